@@ -1,0 +1,214 @@
+//! The linearised sampled closed loop (MODEL.md section 8).
+//!
+//! Around the reference `y_d = 0` with a double-integrator plant of gain
+//! `b_u_hat` (optionally with viscous friction), exact deadzone compensation
+//! and the friction observer left out, one control period maps the state
+//! `X = [q, v, x1_hat, x2_hat, vartheta]` linearly to the next: `X+ = A X`.
+//! `vartheta = xi0^T theta2` is the FWNN output at the operating point: the
+//! weight update `theta+ = theta + T eta xi0 s` moves theta only along `xi0`,
+//! so the `M + 1` directions orthogonal to it are invariant (eigenvalue 1,
+//! never excited, never observed) and the reachable dynamics are 5-dimensional.
+//!
+//! The plant is discretised exactly under the zero-order hold; the observer
+//! with forward Euler, as in [`crate::BacksteppingSmc::step`]. `tanh` and
+//! `sat` enter with their slopes at 0 (`rho^2/kappa`, `K2/phi`); with
+//! `phi = 0` the `sgn` term is not linearisable and is left out.
+
+use nalgebra::{Complex, SMatrix, SVector, Vector2};
+
+use crate::controller::ControllerConfig;
+use crate::scalar::{c, Real};
+
+/// Dimension of the linearised loop.
+pub const LOOP_DIM: usize = 5;
+
+/// Options of the linearisation.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearizationOptions<T> {
+    /// Viscous friction of the plant (Nm s/rad); 0 for the frictionless double integrator.
+    pub viscous_nm_s_per_rad: T,
+    /// Include the adaptive FWNN output as a state (otherwise `eta_theta = 0`).
+    pub include_fwnn: bool,
+}
+
+impl<T: Real> Default for LinearizationOptions<T> {
+    fn default() -> Self {
+        Self {
+            viscous_nm_s_per_rad: T::zero(),
+            include_fwnn: true,
+        }
+    }
+}
+
+/// The matrix `A` of `X+ = A X`, `X = [q, v, x1_hat, x2_hat, vartheta]`.
+pub fn linearize<T: Real, const M: usize>(
+    cfg: &ControllerConfig<T, M>,
+    opts: &LinearizationOptions<T>,
+) -> SMatrix<T, LOOP_DIM, LOOP_DIM> {
+    let dt = cfg.dt_secs;
+    let g = &cfg.gains;
+    let cb = cfg.c1_bar();
+    let d2 = cfg.damping_scale();
+    let r2 = g.rho2 * g.rho2 / g.kappa2;
+    let row = |q: T, v: T, x1: T, x2: T, th: T| SVector::<T, LOOP_DIM>::new(q, v, x1, x2, th);
+    let z = T::zero();
+    let one = T::one();
+    let w1 = row(one, z, z, z, z);
+    let x1t = row(one, z, -one, z, z);
+    let w2 = row(cb, z, z, one, z);
+    let theta_out = row(z, z, z, z, one);
+    let omega2 = x1t * g.k2 + theta_out + row(z, z, z, cb, z);
+    let (a_d, driver) = if cfg.switches.sliding_mode {
+        let s = w1 * g.gamma1 + w2;
+        let phi = cfg.phi();
+        let k2phi = if phi > z { g.big_k2 / phi } else { z };
+        let a = -omega2
+            - (w2 - w1 * cb) * g.gamma1
+            - w1
+            - w2 * (d2 * cb * cb)
+            - s * (r2 + g.big_k1 + k2phi);
+        (a, s)
+    } else {
+        (-omega2 - w1 - w2 * (d2 * cb * cb + g.c2 + r2), w2)
+    };
+    // Plant: q'' = a - beta q', exact ZOH.
+    let beta = cfg.nominal.b_hat * opts.viscous_nm_s_per_rad;
+    let (e, f, h) = if beta * dt > c(1e-9) {
+        let e = (-beta * dt).exp();
+        let f = (one - e) / beta;
+        (e, f, (dt - f) / beta)
+    } else {
+        (one, dt, dt * dt * c(0.5))
+    };
+    let q_next = row(one, f, z, z, z) + a_d * h;
+    let v_next = row(z, e, z, z, z) + a_d * f;
+    let x1_next = row(z, z, one, z, z) + (row(z, z, z, one, z) + x1t * g.k1) * dt;
+    let x2_next = row(z, z, z, one, z) + (a_d + x1t * g.k2 + theta_out) * dt;
+    let xi0 = cfg
+        .fwnn2
+        .network
+        .regressor(&Vector2::zeros())
+        .norm_squared();
+    let rate = if opts.include_fwnn && cfg.fwnn2.enabled {
+        cfg.fwnn2.rate
+    } else {
+        z
+    };
+    let th_next = theta_out + driver * (dt * rate * xi0);
+    SMatrix::<T, LOOP_DIM, LOOP_DIM>::from_rows(&[
+        q_next.transpose(),
+        v_next.transpose(),
+        x1_next.transpose(),
+        x2_next.transpose(),
+        th_next.transpose(),
+    ])
+}
+
+/// The eigenvalues of `A` (a real Schur decomposition; no allocation).
+pub fn eigenvalues<T: Real>(a: &SMatrix<T, LOOP_DIM, LOOP_DIM>) -> [Complex<T>; LOOP_DIM] {
+    let ev = a.complex_eigenvalues();
+    let mut out = [Complex::new(T::zero(), T::zero()); LOOP_DIM];
+    for (o, e) in out.iter_mut().zip(ev.iter()) {
+        *o = *e;
+    }
+    out
+}
+
+/// The spectral radius `max |lambda_i|`: the sampled loop is locally stable iff `< 1`.
+pub fn spectral_radius<T: Real>(a: &SMatrix<T, LOOP_DIM, LOOP_DIM>) -> T {
+    eigenvalues(a)
+        .iter()
+        .fold(T::zero(), |m, e| m.max(e.norm_sqr().sqrt()))
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used, clippy::indexing_slicing)]
+mod tests {
+    use super::*;
+    use crate::controller::{BacksteppingSmc, DampingScale, Preset, Reference};
+
+    fn radius(cfg: &ControllerConfig<f64, 7>) -> f64 {
+        spectral_radius(&linearize(cfg, &LinearizationOptions::default()))
+    }
+
+    #[test]
+    fn defaults_are_stable_and_literal_experiment_is_not() {
+        for p in Preset::ALL {
+            let sim = ControllerConfig::<f64, 7>::paper_simulation(p);
+            let exp = ControllerConfig::<f64, 7>::paper_experiment(p);
+            assert!(radius(&sim) < 1.0, "{p} sim: {}", radius(&sim));
+            assert!(radius(&exp) < 1.0, "{p} exp: {}", radius(&exp));
+        }
+        let mut lit = ControllerConfig::<f64, 7>::paper_experiment(Preset::Bsdfc);
+        lit.damping_scale = DampingScale::Fixed(1.0);
+        let r = radius(&lit);
+        assert!(r > 1.0, "literal experiment radius {r}");
+        // the fast eigenvalue sits near 1 - T (d2 c1b^2 + K1 + rho2^2/kappa2 + K2/phi + gamma1) ~ -6.8
+        let ev = eigenvalues(&linearize(&lit, &LinearizationOptions::default()));
+        let fast = ev.iter().map(|e| e.re).fold(f64::INFINITY, f64::min);
+        let predicted = 1.0 - lit.dt_secs * (lit.c1_bar().powi(2) + lit.other_fast_gains());
+        assert!((fast - predicted).abs() < 0.6, "fast {fast} vs {predicted}");
+        assert!((fast + 7.0).abs() < 0.5, "fast {fast}");
+    }
+
+    #[test]
+    fn f32_linearization_agrees() {
+        let a64 = radius(&ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc));
+        let a32 = spectral_radius(&linearize(
+            &ControllerConfig::<f32, 7>::paper_simulation(Preset::Bsdfc),
+            &LinearizationOptions::default(),
+        ));
+        assert!((a64 - a32 as f64).abs() < 1e-3);
+    }
+
+    /// The analytic matrix equals a finite-difference Jacobian of the real
+    /// controller step composed with the exact plant ZOH (BSC: no deadzone
+    /// or friction path; tiny perturbations keep tanh and sat linear).
+    #[test]
+    fn matches_finite_difference_of_real_step() {
+        for cfg in [
+            ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsc),
+            ControllerConfig::paper_experiment(Preset::Bc),
+        ] {
+            let a = linearize(&cfg, &LinearizationOptions::default());
+            let xi0 = cfg.fwnn2.network.regressor(&Vector2::zeros());
+            let b_u = cfg.nominal.b_u_hat;
+            let dt = cfg.dt_secs;
+            // Map X -> X+ through the real controller.
+            let map = |x: [f64; 5]| -> [f64; 5] {
+                let mut ctl = BacksteppingSmc::new(cfg).unwrap();
+                let mut st = *ctl.state();
+                st.initialized = true;
+                st.observer.x1_hat = x[2];
+                st.observer.x2_hat = x[3];
+                // theta along xi0 with xi0^T theta = x[4]
+                st.theta2 = crate::fwnn::FwnnWeights::zeros();
+                st.theta2.add_scaled(&xi0, x[4] / xi0.norm_squared());
+                ctl.set_state(st).unwrap();
+                let out = ctl.step(x[0], Reference::default());
+                let u = b_u * out.voltage;
+                let q = x[0] + dt * x[1] + 0.5 * dt * dt * u;
+                let v = x[1] + dt * u;
+                let n = ctl.state();
+                let th = n.theta2.output(&xi0);
+                [q, v, n.observer.x1_hat, n.observer.x2_hat, th]
+            };
+            for j in 0..5 {
+                let h = 1e-9;
+                let mut xp = [0.0; 5];
+                let mut xm = [0.0; 5];
+                xp[j] = h;
+                xm[j] = -h;
+                let (fp, fm) = (map(xp), map(xm));
+                for i in 0..5 {
+                    let fd = (fp[i] - fm[i]) / (2.0 * h);
+                    let an = a[(i, j)];
+                    assert!(
+                        (fd - an).abs() <= 1e-5 * (1.0 + an.abs()),
+                        "A[{i},{j}]: fd {fd} vs {an}"
+                    );
+                }
+            }
+        }
+    }
+}

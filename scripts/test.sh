@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# The whole test suite: formatting, lints, Rust tests (debug and the release-only
+# closed-loop tests), the no_std cross build, and (when present) the Python tests.
+# Installs what it needs (the thumbv7em target) so it runs on a fresh machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+step() { printf '\n== %s ==\n' "$*"; }
+
+step "toolchain: thumbv7em-none-eabihf target"
+rustup target add thumbv7em-none-eabihf >/dev/null
+
+step "cargo fmt --check"
+cargo fmt --all -- --check
+
+step "cargo clippy (default features, and bsmc-core without std)"
+cargo clippy --all-targets -- -D warnings
+cargo clippy -p bsmc-core --no-default-features -- -D warnings
+
+step "no_std cross build for Cortex-M4F"
+cargo build -p bsmc-core --no-default-features --target thumbv7em-none-eabihf
+
+step "cargo test (release: the closed-loop tests simulate tens of seconds)"
+cargo test --release --workspace
+
+step "benches compile"
+cargo bench --no-run --workspace >/dev/null
+
+if [ -x scripts/test-python.sh ]; then
+  step "Python package"
+  scripts/test-python.sh
+fi
+
+echo
+echo "all tests passed"
