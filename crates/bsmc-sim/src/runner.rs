@@ -1,0 +1,438 @@
+//! The sampled-data closed loop: controller step, zero-order hold of the
+//! voltage over `T`, plant sub-steps; per-instant records and metrics.
+
+use bsmc_core::{BacksteppingSmc, Preset};
+use serde::Serialize;
+
+use crate::error::SimError;
+use crate::plant::Plant;
+use crate::scenario::Scenario;
+
+macro_rules! columns {
+    ($( $(#[doc = $doc:expr])* $name:ident ),* $(,)?) => {
+        /// Everything known at one control instant (all SI units: rad, rad/s, V, Nm).
+        #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize)]
+        pub struct Sample {
+            $( $(#[doc = $doc])* pub $name: f64, )*
+        }
+
+        /// A run's record: one vector per [`Sample`] field, one entry per control instant.
+        #[derive(Clone, Debug, PartialEq, Default)]
+        pub struct Recording {
+            $( $(#[doc = $doc])* pub $name: Vec<f64>, )*
+        }
+
+        impl Recording {
+            /// Column names, in order.
+            pub const COLUMNS: &'static [&'static str] = &[$(stringify!($name)),*];
+
+            /// Appends one instant.
+            pub fn push(&mut self, s: &Sample) {
+                $( self.$name.push(s.$name); )*
+            }
+
+            /// A column by name.
+            pub fn column(&self, name: &str) -> Option<&[f64]> {
+                match name {
+                    $( stringify!($name) => Some(&self.$name), )*
+                    _ => None,
+                }
+            }
+
+            /// Reserves room for `n` instants.
+            pub fn with_capacity(n: usize) -> Self {
+                Self { $( $name: Vec::with_capacity(n), )* }
+            }
+        }
+
+        impl Sample {
+            /// The values in [`Recording::COLUMNS`] order.
+            pub fn values(&self) -> [f64; Recording::COLUMNS.len()] {
+                [$(self.$name),*]
+            }
+        }
+    };
+}
+
+columns! {
+    /// Time (s).
+    t,
+    /// Measured angle (rad).
+    y,
+    /// Reference (rad).
+    y_d,
+    /// Tracking error `y - y_d` (rad).
+    e,
+    /// True angle (rad).
+    q,
+    /// True velocity (rad/s).
+    v,
+    /// True bristle deflection (rad).
+    z,
+    /// Applied (saturated) controller voltage (V).
+    voltage,
+    /// Desired deadzone output `V_d` (V).
+    v_d,
+    /// Voltage before saturation (V).
+    v_unsat,
+    /// Deadzone output `D(V)` of the controller voltage (V).
+    d_v,
+    /// Disturbance voltage (V).
+    v_dist,
+    /// True friction torque (Nm).
+    friction,
+    /// Estimated friction torque (Nm).
+    friction_hat,
+    /// Observer angle (rad).
+    x1_hat,
+    /// Observer velocity (rad/s).
+    x2_hat,
+    /// Surface `w2` (rad/s).
+    w2,
+    /// Sliding surface `s`.
+    s,
+    /// `||theta2||`.
+    theta2_norm,
+    /// `mr_hat`.
+    mr,
+    /// `ml_hat`.
+    ml,
+    /// `dmr_hat` (V).
+    dmr,
+    /// `dml_hat` (V).
+    dml,
+    /// `sigma0_hat`.
+    sigma0,
+    /// `sigma3_hat`.
+    sigma3,
+    /// `sigma4_hat`.
+    sigma4,
+    /// `alpha_hat`.
+    alpha,
+    /// `z_hat` (rad).
+    z_hat,
+    /// Backstepping share of the voltage (V).
+    term_backstepping,
+    /// Sliding-mode share (V).
+    term_sliding_mode,
+    /// FWNN share (V).
+    term_fwnn,
+    /// Friction-compensation share (V).
+    term_friction,
+    /// Deadzone-inverse share (V).
+    term_deadzone,
+    /// 1 if the voltage saturated.
+    saturated,
+    /// 1 if the step was rejected (fault).
+    fault,
+}
+
+/// The peak error after one disturbance event.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DisturbancePeak {
+    /// Event time (s).
+    pub time_secs: f64,
+    /// `"pulse-start"` or `"mass-change"`.
+    pub kind: &'static str,
+    /// `max |e|` over `[time, time + 1 s)` (rad).
+    pub peak_error_rad: f64,
+}
+
+/// Summary metrics over `[metrics_start_secs, end]`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Scenario name.
+    pub scenario: String,
+    /// Preset name.
+    pub preset: String,
+    /// Simulated time (s).
+    pub duration_secs: f64,
+    /// Control steps run.
+    pub steps: u64,
+    /// RMS tracking error (rad).
+    pub rms_error_rad: f64,
+    /// Max tracking error (rad).
+    pub max_error_rad: f64,
+    /// Peak error within 1 s after each disturbance event.
+    pub disturbance_peaks: Vec<DisturbancePeak>,
+    /// Std of the per-sample voltage change (V).
+    pub voltage_chatter_volts: f64,
+    /// RMS voltage (V).
+    pub rms_voltage_volts: f64,
+    /// Pearson correlation of true and estimated friction (null without friction compensation).
+    pub friction_correlation: Option<f64>,
+    /// RMS(F_hat - F) / RMS(F) (null without friction compensation).
+    pub friction_nrmse: Option<f64>,
+    /// RMS of `D(V) - V_d` (V).
+    pub deadzone_error_rms_volts: f64,
+    /// Fraction of samples at the voltage limit.
+    pub saturation_fraction: f64,
+    /// Rejected (faulted) steps.
+    pub fault_steps: u64,
+    /// Plant sub-steps that were split (stiff bristles).
+    pub substep_splits: u64,
+    /// `|e|` exceeded `divergence_rad` (the run stopped there).
+    pub diverged: bool,
+    /// When it diverged (s).
+    pub diverged_at_secs: Option<f64>,
+    /// `||theta2||` at the end.
+    pub final_theta2_norm: f64,
+}
+
+/// Options of one run.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct RunOptions {
+    /// Override the scenario's duration (s).
+    pub t_end: Option<f64>,
+    /// Keep the per-instant [`Recording`].
+    pub record: bool,
+}
+
+/// A finished run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunResult {
+    /// Metrics.
+    pub metrics: Metrics,
+    /// The record (when asked for).
+    pub recording: Option<Recording>,
+}
+
+#[derive(Default)]
+struct Moments {
+    n: f64,
+    sx: f64,
+    sy: f64,
+    sxx: f64,
+    syy: f64,
+    sxy: f64,
+    sdd: f64,
+}
+
+/// Runs one closed loop.
+pub fn run(scenario: &Scenario, preset: Preset, opts: RunOptions) -> Result<RunResult, SimError> {
+    let mut rec = None;
+    let metrics = run_with(scenario, preset, opts, |s| {
+        if opts.record {
+            rec.get_or_insert_with(Recording::default).push(s);
+        }
+    })?;
+    Ok(RunResult {
+        metrics,
+        recording: if opts.record {
+            Some(rec.unwrap_or_default())
+        } else {
+            None
+        },
+    })
+}
+
+/// Runs one closed loop, handing every control instant to `sink`.
+pub fn run_with(
+    scenario: &Scenario,
+    preset: Preset,
+    opts: RunOptions,
+    mut sink: impl FnMut(&Sample),
+) -> Result<Metrics, SimError> {
+    let duration = opts.t_end.unwrap_or(scenario.duration_secs);
+    if !(duration.is_finite() && duration > 0.0 && duration <= crate::scenario::MAX_DURATION_SECS) {
+        return Err(SimError::Config {
+            field: "t_end".into(),
+            message: format!("must be in (0, {}] s", crate::scenario::MAX_DURATION_SECS),
+        });
+    }
+    let cfg = scenario.controller_config(preset)?;
+    let mut ctl = BacksteppingSmc::new(cfg).map_err(|e| SimError::Config {
+        field: e.field().to_string(),
+        message: e.to_string(),
+    })?;
+    let params = scenario.link_params();
+    let dz = params.deadzone;
+    let mut plant = Plant::new(params, scenario.q0_rad, scenario.plant.substep_secs);
+    let dt = cfg.dt_secs;
+    let steps = (duration / dt).round() as u64;
+    let dist = &scenario.disturbances;
+    let mut events: Vec<(f64, &'static str)> = Vec::new();
+    for p in &dist.voltage_pulses {
+        // the 1 s window after a pulse's start covers its end (pulses are shorter)
+        events.push((p.start_secs, "pulse-start"));
+    }
+    for m in &dist.mass_changes {
+        events.push((m.time_secs, "mass-change"));
+    }
+    events.retain(|(t, _)| *t < duration);
+    events.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut peaks: Vec<DisturbancePeak> = events
+        .iter()
+        .map(|(t, k)| DisturbancePeak {
+            time_secs: *t,
+            kind: k,
+            peak_error_rad: 0.0,
+        })
+        .collect();
+
+    let mut sum_e2 = 0.0;
+    let mut max_e: f64 = 0.0;
+    let mut n_win = 0u64;
+    let mut sum_v2 = 0.0;
+    let mut sum_dz2 = 0.0;
+    let mut n_sat = 0u64;
+    let mut faults = 0u64;
+    let mut fm = Moments::default();
+    let mut chatter = Moments::default();
+    let mut last_v: Option<f64> = None;
+    let mut diverged_at = None;
+    let mut done = 0u64;
+
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        // payload changes take effect at the first instant at or after their time
+        let mut mass = scenario.plant.m;
+        for m in &dist.mass_changes {
+            if t >= m.time_secs {
+                mass += m.added_kg;
+            }
+        }
+        if mass != plant.mass_kg() {
+            plant.set_mass_kg(mass);
+        }
+        let y = plant.measure();
+        let r = scenario.reference_at(t);
+        let out = ctl.step(y, r);
+        let st = plant.state();
+        let est = ctl.estimates();
+        let v_dist: f64 = dist
+            .voltage_pulses
+            .iter()
+            .filter(|p| t >= p.start_secs && t < p.end_secs)
+            .map(|p| p.volts)
+            .sum();
+        let e = y - r.y_d;
+        let d_v = dz.output(out.voltage);
+        let sample = Sample {
+            t,
+            y,
+            y_d: r.y_d,
+            e,
+            q: st.q,
+            v: st.v,
+            z: st.z,
+            voltage: out.voltage,
+            v_d: out.v_desired,
+            v_unsat: out.v_unsaturated,
+            d_v,
+            v_dist,
+            friction: plant.friction_torque(),
+            friction_hat: out.friction_hat,
+            x1_hat: est.x1_hat,
+            x2_hat: est.x2_hat,
+            w2: out.w2,
+            s: out.s,
+            theta2_norm: est.theta2_norm,
+            mr: est.deadzone.mr,
+            ml: est.deadzone.ml,
+            dmr: est.deadzone.dmr,
+            dml: est.deadzone.dml,
+            sigma0: est.friction.sigma0,
+            sigma3: est.friction.sigma3,
+            sigma4: est.friction.sigma4,
+            alpha: est.friction.alpha,
+            z_hat: est.friction.z,
+            term_backstepping: out.terms.backstepping,
+            term_sliding_mode: out.terms.sliding_mode,
+            term_fwnn: out.terms.fwnn,
+            term_friction: out.terms.friction,
+            term_deadzone: out.terms.deadzone,
+            saturated: f64::from(u8::from(out.faults.saturated)),
+            fault: f64::from(u8::from(out.faults.rejected())),
+        };
+        sink(&sample);
+        done = k + 1;
+        if out.faults.rejected() {
+            faults += 1;
+        }
+        for p in peaks.iter_mut() {
+            if t >= p.time_secs && t < p.time_secs + 1.0 {
+                p.peak_error_rad = p.peak_error_rad.max(e.abs());
+            }
+        }
+        if t >= scenario.metrics_start_secs {
+            n_win += 1;
+            sum_e2 += e * e;
+            max_e = max_e.max(e.abs());
+            sum_v2 += out.voltage * out.voltage;
+            let de = d_v - out.v_desired;
+            sum_dz2 += de * de;
+            if out.faults.saturated {
+                n_sat += 1;
+            }
+            let (x, yh) = (sample.friction, sample.friction_hat);
+            fm.n += 1.0;
+            fm.sx += x;
+            fm.sy += yh;
+            fm.sxx += x * x;
+            fm.syy += yh * yh;
+            fm.sxy += x * yh;
+            fm.sdd += (yh - x) * (yh - x);
+            if let Some(lv) = last_v {
+                let d = out.voltage - lv;
+                chatter.n += 1.0;
+                chatter.sx += d;
+                chatter.sxx += d * d;
+            }
+            last_v = Some(out.voltage);
+        }
+        if e.is_nan() || e.abs() > scenario.divergence_rad {
+            diverged_at = Some(t);
+            break;
+        }
+        plant.advance(out.voltage + v_dist, dt);
+    }
+
+    let nw = n_win.max(1) as f64;
+    let rms = |s: f64| (s / nw).sqrt();
+    let (friction_correlation, friction_nrmse) = if cfg.switches.friction_compensation && fm.n > 1.0
+    {
+        let cov = fm.sxy - fm.sx * fm.sy / fm.n;
+        let vx = fm.sxx - fm.sx * fm.sx / fm.n;
+        let vy = fm.syy - fm.sy * fm.sy / fm.n;
+        let corr = if vx > 0.0 && vy > 0.0 {
+            Some(cov / (vx * vy).sqrt())
+        } else {
+            None
+        };
+        let nrmse = if fm.sxx > 0.0 {
+            Some((fm.sdd / fm.sxx).sqrt())
+        } else {
+            None
+        };
+        (corr, nrmse)
+    } else {
+        (None, None)
+    };
+    let chatter_std = if chatter.n > 1.0 {
+        let mean = chatter.sx / chatter.n;
+        ((chatter.sxx / chatter.n - mean * mean).max(0.0)).sqrt()
+    } else {
+        0.0
+    };
+    Ok(Metrics {
+        scenario: scenario.name.clone(),
+        preset: preset.name().to_string(),
+        duration_secs: done as f64 * dt,
+        steps: done,
+        rms_error_rad: rms(sum_e2),
+        max_error_rad: max_e,
+        disturbance_peaks: peaks,
+        voltage_chatter_volts: chatter_std,
+        rms_voltage_volts: rms(sum_v2),
+        friction_correlation,
+        friction_nrmse,
+        deadzone_error_rms_volts: rms(sum_dz2),
+        saturation_fraction: n_sat as f64 / nw,
+        fault_steps: faults,
+        substep_splits: plant.splits(),
+        diverged: diverged_at.is_some(),
+        diverged_at_secs: diverged_at,
+        final_theta2_norm: ctl.estimates().theta2_norm,
+    })
+}

@@ -1,0 +1,280 @@
+//! Command definitions and their execution.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::PathBuf;
+
+use bsmc::{load_scenario, parse_presets, Preset};
+use bsmc_sim::{run, Metrics, Recording, RunOptions};
+use clap::{Args, Parser, Subcommand};
+use rayon::prelude::*;
+
+/// Adaptive backstepping sliding-mode control (Han & Lee 2013) on a simulated Scorbot link.
+#[derive(Parser, Debug)]
+#[command(name = "bsmc", version, about, long_about = None)]
+pub struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// List the shipped scenarios.
+    Scenarios,
+    /// Run one closed loop and print its metrics.
+    Run(RunArgs),
+    /// Run several presets on one scenario in parallel and print a table.
+    Compare(CompareArgs),
+    /// Run a one-parameter sweep in parallel.
+    Sweep(SweepArgs),
+    /// Run every paper scenario with all five presets and write a report with figures.
+    Reproduce(ReproduceArgs),
+}
+
+#[derive(Args, Debug, Clone)]
+struct ScenarioArgs {
+    /// Shipped scenario name (see `bsmc scenarios`) or path to a TOML file.
+    #[arg(long, short = 's', default_value = "paper-sim")]
+    scenario: String,
+    /// Override a scenario field: dotted key as in the TOML files (e.g. `gains.c1=30`,
+    /// `plant.v_s=0.01`, `controller.damping_scale=1`). Repeatable.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    set: Vec<String>,
+}
+
+#[derive(Args, Debug)]
+struct RunArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Controller preset: bc, bsc, bsdc, bdfc or bsdfc.
+    #[arg(long, short = 'p', default_value = "bsdfc")]
+    preset: String,
+    /// Simulated duration (s), overriding the scenario's.
+    #[arg(long, value_name = "SECS")]
+    t_end: Option<f64>,
+    /// Write every control instant as CSV.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+    /// Print the metrics as one JSON object.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct CompareArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Comma-separated presets (default: all five).
+    #[arg(long, value_delimiter = ',')]
+    presets: Option<Vec<String>>,
+    /// Simulated duration (s), overriding the scenario's.
+    #[arg(long, value_name = "SECS")]
+    t_end: Option<f64>,
+    /// Print JSON: {"scenario": ..., "results": [...]}.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct SweepArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Controller preset.
+    #[arg(long, short = 'p', default_value = "bsdfc")]
+    preset: String,
+    /// The dotted key to sweep (same keys as --set).
+    #[arg(long, value_name = "KEY")]
+    param: String,
+    /// Comma-separated values.
+    #[arg(long, value_delimiter = ',', required = true)]
+    values: Vec<String>,
+    /// Simulated duration (s), overriding the scenario's.
+    #[arg(long, value_name = "SECS")]
+    t_end: Option<f64>,
+    /// Print JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args, Debug)]
+struct ReproduceArgs {
+    /// Output directory (REPORT.md, results.json, figures/).
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+}
+
+type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+pub fn execute(cli: Cli) -> Result<(), BoxError> {
+    match cli.command {
+        Command::Scenarios => {
+            for name in bsmc_sim::Scenario::shipped_names() {
+                let s = bsmc_sim::Scenario::load(name)?;
+                println!("{name:<38} {}", s.description);
+            }
+            Ok(())
+        }
+        Command::Run(a) => cmd_run(a),
+        Command::Compare(a) => cmd_compare(a),
+        Command::Sweep(a) => cmd_sweep(a),
+        Command::Reproduce(a) => {
+            let summary = bsmc::reproduce::reproduce(&a.out, bsmc::reproduce::Progress::auto())?;
+            println!("{summary}");
+            Ok(())
+        }
+    }
+}
+
+fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
+    let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
+    let preset: Preset = a
+        .preset
+        .parse()
+        .map_err(|e| format!("--preset {}: {e}", a.preset))?;
+    let res = run(
+        &scenario,
+        preset,
+        RunOptions {
+            t_end: a.t_end,
+            record: a.csv.is_some(),
+        },
+    )?;
+    if let (Some(path), Some(rec)) = (&a.csv, &res.recording) {
+        write_csv(path, rec).map_err(|e| format!("{}: {e}", path.display()))?;
+    }
+    if a.json {
+        println!("{}", serde_json::to_string(&res.metrics)?);
+    } else {
+        print_table(&scenario.name, std::slice::from_ref(&res.metrics));
+    }
+    Ok(())
+}
+
+fn cmd_compare(a: CompareArgs) -> Result<(), BoxError> {
+    let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
+    let presets = match &a.presets {
+        Some(list) => parse_presets(list)?,
+        None => Preset::ALL.to_vec(),
+    };
+    let results: Result<Vec<Metrics>, _> = presets
+        .par_iter()
+        .map(|p| {
+            run(
+                &scenario,
+                *p,
+                RunOptions {
+                    t_end: a.t_end,
+                    record: false,
+                },
+            )
+            .map(|r| r.metrics)
+        })
+        .collect();
+    let results = results?;
+    if a.json {
+        let v = serde_json::json!({ "scenario": scenario.name, "results": results });
+        println!("{}", serde_json::to_string(&v)?);
+    } else {
+        print_table(&scenario.name, &results);
+    }
+    Ok(())
+}
+
+fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
+    let base = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
+    let preset: Preset = a
+        .preset
+        .parse()
+        .map_err(|e| format!("--preset {}: {e}", a.preset))?;
+    let mut variants = Vec::new();
+    for v in &a.values {
+        let mut s = base.clone();
+        s.set(&a.param, v)?;
+        variants.push((v.clone(), s));
+    }
+    let results: Result<Vec<(String, Metrics)>, _> = variants
+        .par_iter()
+        .map(|(v, s)| {
+            run(
+                s,
+                preset,
+                RunOptions {
+                    t_end: a.t_end,
+                    record: false,
+                },
+            )
+            .map(|r| (v.clone(), r.metrics))
+        })
+        .collect();
+    let results = results?;
+    if a.json {
+        let rows: Vec<_> = results
+            .iter()
+            .map(|(v, m)| serde_json::json!({ "value": v, "metrics": m }))
+            .collect();
+        let out = serde_json::json!({ "scenario": base.name, "preset": preset.name(), "param": a.param, "results": rows });
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        println!("sweep of {} on {} with {}", a.param, base.name, preset);
+        println!(
+            "{:>14} {:>14} {:>14} {:>12} {:>9}",
+            a.param.rsplit('.').next().unwrap_or(&a.param),
+            "rms_err_rad",
+            "max_err_rad",
+            "chatter_V",
+            "diverged"
+        );
+        for (v, m) in &results {
+            println!(
+                "{:>14} {:>14.4e} {:>14.4e} {:>12.4} {:>9}",
+                v, m.rms_error_rad, m.max_error_rad, m.voltage_chatter_volts, m.diverged
+            );
+        }
+    }
+    Ok(())
+}
+
+fn print_table(scenario: &str, rows: &[Metrics]) {
+    println!("scenario: {scenario}");
+    println!(
+        "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9}",
+        "preset", "rms_err_rad", "max_err_rad", "chatter_V", "dz_err_V", "fric_corr", "diverged"
+    );
+    for m in rows {
+        let corr = m
+            .friction_correlation
+            .map_or("-".to_string(), |c| format!("{c:.3}"));
+        println!(
+            "{:<7} {:>13.4e} {:>13.4e} {:>11.4} {:>10.4} {:>11} {:>9}",
+            m.preset,
+            m.rms_error_rad,
+            m.max_error_rad,
+            m.voltage_chatter_volts,
+            m.deadzone_error_rms_volts,
+            corr,
+            m.diverged
+        );
+    }
+}
+
+fn write_csv(path: &std::path::Path, rec: &Recording) -> std::io::Result<()> {
+    let mut w = BufWriter::new(File::create(path)?);
+    writeln!(w, "{}", Recording::COLUMNS.join(","))?;
+    let cols: Vec<&[f64]> = Recording::COLUMNS
+        .iter()
+        .filter_map(|c| rec.column(c))
+        .collect();
+    for i in 0..rec.t.len() {
+        let mut first = true;
+        for c in &cols {
+            if !first {
+                w.write_all(b",")?;
+            }
+            first = false;
+            // shortest round-trip representation: the CSV reproduces the f64 exactly
+            write!(w, "{}", c.get(i).copied().unwrap_or(f64::NAN))?;
+        }
+        w.write_all(b"\n")?;
+    }
+    w.flush()
+}

@@ -1,0 +1,38 @@
+//! `bsmc`: the adaptive output-feedback backstepping sliding-mode controller
+//! of Han & Lee (IJCAS 2013) with a simulator of its Scorbot link.
+//!
+//! This root crate holds the `bsmc` command line and re-exports the
+//! controller ([`bsmc_core`], `no_std`) and the simulator ([`bsmc_sim`]).
+
+pub use bsmc_core as core;
+pub use bsmc_core::Preset;
+pub use bsmc_sim as sim;
+
+pub mod reproduce;
+
+use bsmc_sim::{Scenario, SimError};
+
+/// Loads a scenario by name or path and applies `KEY=VALUE` overrides.
+pub fn load_scenario(name_or_path: &str, sets: &[String]) -> Result<Scenario, SimError> {
+    let mut s = Scenario::load(name_or_path)?;
+    for kv in sets {
+        let (k, v) = kv.split_once('=').ok_or_else(|| SimError::BadSet {
+            key: kv.clone(),
+            message: "expected KEY=VALUE".into(),
+        })?;
+        s.set(k.trim(), v.trim())?;
+    }
+    Ok(s)
+}
+
+/// Parses preset names (`bc`, `bsc`, `bsdc`, `bdfc`, `bsdfc`).
+pub fn parse_presets(names: &[String]) -> Result<Vec<Preset>, String> {
+    names
+        .iter()
+        .map(|n| {
+            n.trim()
+                .parse::<Preset>()
+                .map_err(|e| format!("--presets {n}: {e}"))
+        })
+        .collect()
+}
