@@ -286,12 +286,7 @@ pub fn run_with(
     for k in 0..steps {
         let t = k as f64 * dt;
         // payload changes take effect at the first instant at or after their time
-        let mut mass = scenario.plant.m;
-        for m in &dist.mass_changes {
-            if t >= m.time_secs {
-                mass += m.added_kg;
-            }
-        }
+        let mass = dist.mass_at(scenario.plant.m, t);
         if mass != plant.mass_kg() {
             plant.set_mass_kg(mass);
         }
@@ -300,12 +295,7 @@ pub fn run_with(
         let out = ctl.step(y, r);
         let st = plant.state();
         let est = ctl.estimates();
-        let v_dist: f64 = dist
-            .voltage_pulses
-            .iter()
-            .filter(|p| t >= p.start_secs && t < p.end_secs)
-            .map(|p| p.volts)
-            .sum();
+        let v_dist = dist.voltage_at(t);
         let e = y - r.y_d;
         let d_v = dz.output(out.voltage);
         let sample = Sample {

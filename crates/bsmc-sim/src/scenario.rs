@@ -342,6 +342,29 @@ pub struct Disturbances {
     pub mass_changes: Vec<MassChange>,
 }
 
+impl Disturbances {
+    /// Sum of the voltage pulses active at `t` (`start <= t < end`) (V).
+    pub fn voltage_at(&self, t: f64) -> f64 {
+        self.voltage_pulses
+            .iter()
+            .filter(|p| t >= p.start_secs && t < p.end_secs)
+            .map(|p| p.volts)
+            .sum()
+    }
+
+    /// The link mass at `t` given the nominal mass: every change with
+    /// `time_secs <= t` adds its `added_kg` (kg).
+    pub fn mass_at(&self, nominal_kg: f64, t: f64) -> f64 {
+        nominal_kg
+            + self
+                .mass_changes
+                .iter()
+                .filter(|m| t >= m.time_secs)
+                .map(|m| m.added_kg)
+                .sum::<f64>()
+    }
+}
+
 impl Default for Scenario {
     fn default() -> Self {
         Self {
