@@ -497,10 +497,38 @@ fn line_of(text: &str, offset: usize) -> usize {
     text.get(..offset).map_or(0, |t| t.matches('\n').count()) + 1
 }
 
-/// Condenses a toml error to one line with its line number.
+/// The dotted key written on the line holding byte `offset` (`table.key`),
+/// found from the line's `key =` and the nearest `[table]` header above it.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let before = text.get(..offset)?;
+    let start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text.get(start..)?.lines().next()?;
+    let key = line.split_once('=')?.0.trim().trim_matches('"');
+    if key.is_empty() || key.starts_with('[') {
+        return None;
+    }
+    let table = before
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    Some(match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key.to_string(),
+    })
+}
+
+/// Condenses a toml error to one line with its line number and, when the
+/// message does not name it, the key.
 fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> SimError {
     let line = e.span().map(|s| line_of(text, s.start));
-    let msg = e.message().replace('\n', " ");
+    let mut msg = e.message().replace('\n', " ");
+    if !msg.contains('`') {
+        if let Some(key) = e.span().and_then(|s| key_at(text, s.start)) {
+            msg = format!("`{key}`: {msg}");
+        }
+    }
     SimError::Scenario {
         source_name: source.to_string(),
         line,
@@ -893,7 +921,7 @@ mod tests {
         let e = Scenario::from_toml("[gains]\nc1 = \"fast\"\n", "x.toml")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("line 2"), "{e}");
+        assert!(e.contains("line 2") && e.contains("`gains.c1`"), "{e}");
     }
 
     #[test]

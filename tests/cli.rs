@@ -1,0 +1,251 @@
+//! The `bsmc` binary: determinism and one-line errors (bsmc-sim acceptance 4).
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn bsmc(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_bsmc"))
+        .args(args)
+        .env("RUST_BACKTRACE", "1")
+        .output()
+        .unwrap()
+}
+
+fn tmp(name: &str, text: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("bsmc-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// Non-zero exit, exactly one line on stderr mentioning every `needle`, no panic or backtrace.
+fn assert_one_line_error(out: &Output, needles: &[&str]) {
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "expected failure, got success; stderr: {err}"
+    );
+    assert_eq!(out.status.code(), Some(1), "exit code; stderr: {err}");
+    assert_eq!(
+        err.trim_end().lines().count(),
+        1,
+        "one line expected:\n{err}"
+    );
+    assert!(
+        !err.contains("panicked") && !err.contains("backtrace") && !err.contains("RUST_BACKTRACE"),
+        "{err}"
+    );
+    for n in needles {
+        assert!(err.contains(n), "`{n}` missing in: {err}");
+    }
+}
+
+#[test]
+fn run_json_is_byte_identical_across_invocations() {
+    let args = [
+        "run",
+        "--scenario",
+        "paper-sim-disturbed",
+        "--preset",
+        "bsdfc",
+        "--json",
+    ];
+    let (a, b) = (bsmc(&args), bsmc(&args));
+    assert!(a.status.success());
+    assert_eq!(a.stdout, b.stdout);
+    let v: serde_json::Value = serde_json::from_slice(&a.stdout).unwrap();
+    assert_eq!(v["scenario"], "paper-sim-disturbed");
+    assert!(v["rms_error_rad"].as_f64().unwrap() > 0.0);
+    assert_eq!(
+        String::from_utf8_lossy(&a.stdout)
+            .trim_end()
+            .lines()
+            .count(),
+        1,
+        "one JSON object on one line"
+    );
+}
+
+#[test]
+fn compare_json_has_the_documented_shape() {
+    let out = bsmc(&[
+        "compare",
+        "--scenario",
+        "paper-sim",
+        "--presets",
+        "bc,bsdfc",
+        "--t-end",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["scenario"], "paper-sim");
+    let r = v["results"].as_array().unwrap();
+    assert_eq!(r.len(), 2);
+    assert_eq!(r[0]["preset"], "bc");
+    assert_eq!(r[1]["preset"], "bsdfc");
+    for k in ["rms_error_rad", "max_error_rad", "diverged"] {
+        assert!(r[0].get(k).is_some(), "{k}");
+    }
+}
+
+#[test]
+fn sweep_runs_every_value() {
+    let out = bsmc(&[
+        "sweep",
+        "--scenario",
+        "paper-sim",
+        "--preset",
+        "bsc",
+        "--param",
+        "gains.c1",
+        "--values",
+        "10,25,40",
+        "--t-end",
+        "3",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v["results"].as_array().unwrap();
+    assert_eq!(rows.len(), 3);
+    assert_eq!(rows[2]["value"], "40");
+}
+
+#[test]
+fn scenarios_lists_all_shipped() {
+    let out = bsmc(&["scenarios"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for s in [
+        "paper-sim",
+        "paper-sim-disturbed",
+        "paper-experiment",
+        "paper-experiment-disturbed",
+        "paper-sim-vertical",
+        "paper-sim-vertical-disturbed",
+        "paper-experiment-vertical",
+        "paper-experiment-vertical-disturbed",
+    ] {
+        assert!(
+            text.lines().any(|l| l.split_whitespace().next() == Some(s)),
+            "{s} missing"
+        );
+    }
+}
+
+#[test]
+fn every_command_has_help() {
+    for cmd in [
+        vec!["--help"],
+        vec!["run", "--help"],
+        vec!["compare", "--help"],
+        vec!["sweep", "--help"],
+        vec!["reproduce", "--help"],
+        vec!["scenarios", "--help"],
+    ] {
+        let out = bsmc(&cmd);
+        assert!(out.status.success(), "{cmd:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stdout).contains("Usage"),
+            "{cmd:?}"
+        );
+    }
+}
+
+#[test]
+fn bad_scenario_files_fail_with_one_line_naming_the_key() {
+    let cases = [
+        (
+            "unknown.toml",
+            "[gains]\nc1 = 3.0\nc7 = 1.0\n",
+            vec!["c7", "line 3"],
+        ),
+        (
+            "malformed.toml",
+            "[gains\nc1 = 3\n",
+            vec!["malformed.toml", "line 1"],
+        ),
+        (
+            "wrongtype.toml",
+            "duration_secs = \"long\"\n",
+            vec!["duration_secs", "line 1"],
+        ),
+        ("negative.toml", "[gains]\nK1 = -5.0\n", vec!["gains.K1"]),
+        (
+            "absurd.toml",
+            "duration_secs = 1e12\n",
+            vec!["duration_secs"],
+        ),
+        ("hurwitz.toml", "[gains]\nk2 = -1.0\n", vec!["gains.k"]),
+        (
+            "bounds.toml",
+            "[initial]\nmr_offset = 5.0\n",
+            vec!["initial.mr_offset"],
+        ),
+        (
+            "pulse.toml",
+            "[[disturbances.voltage_pulses]]\nstart_secs = 2.0\nend_secs = 1.0\nvolts = 1.0\n",
+            vec!["voltage_pulses[0]"],
+        ),
+    ];
+    for (name, text, needles) in cases {
+        let p = tmp(name, text);
+        let out = bsmc(&["run", "--scenario", p.to_str().unwrap(), "--t-end", "0.1"]);
+        assert_one_line_error(&out, &needles);
+    }
+}
+
+#[test]
+fn bad_set_values_fail_with_one_line_naming_the_key() {
+    for (kv, key) in [
+        ("gains.c1=-3", "gains.c1"),
+        ("gains.c1=fast", "gains.c1"),
+        ("gains.nope=1", "gains.nope"),
+        ("plant.v_s=0", "plant.v_s"),
+        ("plant.friction_model=coulomb", "plant.friction_model"),
+        ("controller.damping_scale=-1", "controller.damping_scale"),
+        ("controller.dt_secs=nan", "controller.dt_secs"),
+        ("nokey", "nokey"),
+    ] {
+        let out = bsmc(&[
+            "run",
+            "--scenario",
+            "paper-sim",
+            "--t-end",
+            "0.1",
+            "--set",
+            kv,
+        ]);
+        assert_one_line_error(&out, &[key]);
+    }
+}
+
+#[test]
+fn bad_arguments_fail_cleanly() {
+    let out = bsmc(&["run", "--scenario", "no-such-scenario"]);
+    assert_one_line_error(&out, &["no-such-scenario"]);
+    let out = bsmc(&["run", "--scenario", "/nonexistent/dir/x.toml"]);
+    assert_one_line_error(&out, &["/nonexistent/dir/x.toml"]);
+    let out = bsmc(&["run", "--preset", "pid"]);
+    assert_one_line_error(&out, &["pid"]);
+    let out = bsmc(&["run", "--t-end=-1"]);
+    assert_one_line_error(&out, &["t_end"]);
+    // argument-parser errors: exit 2, one line
+    let out = bsmc(&["run", "--t-end", "soon"]);
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
+    assert!(err.contains("--t-end"), "{err}");
+    let out = bsmc(&["run", "--t-end", "1", "--csv", "/nonexistent/dir/out.csv"]);
+    assert_one_line_error(&out, &["/nonexistent/dir/out.csv"]);
+}

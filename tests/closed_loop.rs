@@ -1,0 +1,137 @@
+//! Closed-loop claims (bsmc-sim acceptance 2 and 3) and determinism.
+//!
+//! The five-preset tracking tables of `paper-sim` and `paper-sim-vertical`
+//! are a fixture, `tests/fixtures/tracking.json`; a change in any number is
+//! a visible diff. Regenerate it after an intended change with
+//!
+//! ```sh
+//! BSMC_BLESS=1 cargo test --release --test closed_loop
+//! ```
+
+use bsmc::load_scenario;
+use bsmc_core::Preset;
+use bsmc_sim::{run, Metrics, RunOptions, Scenario};
+use rayon::prelude::*;
+
+fn metrics(scenario: &Scenario, p: Preset) -> Metrics {
+    run(scenario, p, RunOptions::default()).unwrap().metrics
+}
+
+#[test]
+fn every_shipped_scenario_and_preset_runs_without_divergence() {
+    let cases: Vec<(&str, Preset)> = Scenario::shipped_names()
+        .flat_map(|s| Preset::ALL.into_iter().map(move |p| (s, p)))
+        .collect();
+    let bad: Vec<String> = cases
+        .par_iter()
+        .filter_map(|(s, p)| {
+            let m = metrics(&Scenario::load(s).unwrap(), *p);
+            (m.diverged || m.fault_steps > 0 || !m.rms_error_rad.is_finite())
+                .then(|| format!("{s}/{p}: diverged {} faults {}", m.diverged, m.fault_steps))
+        })
+        .collect();
+    assert!(bad.is_empty(), "{bad:?}");
+}
+
+#[test]
+fn tracking_tables_match_fixture() {
+    let mut rows = Vec::new();
+    for s in ["paper-sim", "paper-sim-vertical"] {
+        let scenario = Scenario::load(s).unwrap();
+        for p in Preset::ALL {
+            let m = metrics(&scenario, p);
+            rows.push(serde_json::json!({
+                "scenario": s,
+                "preset": p.name(),
+                "rms_error_rad": m.rms_error_rad,
+                "max_error_rad": m.max_error_rad,
+                "voltage_chatter_volts": m.voltage_chatter_volts,
+                "diverged": m.diverged,
+            }));
+        }
+    }
+    let text = serde_json::to_string_pretty(&rows).unwrap() + "\n";
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/tracking.json");
+    if std::env::var_os("BSMC_BLESS").is_some() {
+        std::fs::write(path, &text).unwrap();
+        return;
+    }
+    let expected = std::fs::read_to_string(path).expect("fixture missing: run with BSMC_BLESS=1");
+    assert!(
+        expected == text,
+        "tracking table changed; if intended, regenerate with `BSMC_BLESS=1 cargo test --release --test closed_loop`\n--- expected\n{expected}\n--- got\n{text}"
+    );
+}
+
+#[test]
+fn deadzone_compensation_tracks_clearly_better_at_the_vertical_point() {
+    for s in ["paper-sim-vertical", "paper-experiment-vertical"] {
+        let scenario = Scenario::load(s).unwrap();
+        let bsc = metrics(&scenario, Preset::Bsc).rms_error_rad;
+        for p in [Preset::Bsdc, Preset::Bdfc, Preset::Bsdfc] {
+            let e = metrics(&scenario, p).rms_error_rad;
+            assert!(e < bsc / 3.0, "{s}: {p} rms {e:e} vs BSC {bsc:e}");
+        }
+    }
+}
+
+#[test]
+fn printed_deadzone_laws_do_worse_than_corrected() {
+    let offsets = [
+        "initial.mr_offset=0.2",
+        "initial.ml_offset=0.2",
+        "initial.dmr_offset=0.1",
+        "initial.dml_offset=-0.1",
+    ];
+    for s in ["paper-sim-vertical", "paper-experiment-vertical"] {
+        for p in [Preset::Bsdc, Preset::Bsdfc] {
+            let rms = |law: &str| {
+                let mut sets: Vec<String> = offsets.iter().map(|o| o.to_string()).collect();
+                sets.push(format!("controller.deadzone_law={law}"));
+                metrics(&load_scenario(s, &sets).unwrap(), p).rms_error_rad
+            };
+            let (c, pr) = (rms("corrected"), rms("printed"));
+            assert!(pr > c, "{s}/{p}: printed {pr:e} vs corrected {c:e}");
+        }
+    }
+}
+
+#[test]
+fn runs_are_bit_identical_across_repeats_and_threads() {
+    let s = Scenario::load("paper-sim-disturbed").unwrap();
+    let one = run(
+        &s,
+        Preset::Bsdfc,
+        RunOptions {
+            t_end: None,
+            record: true,
+        },
+    )
+    .unwrap();
+    let many: Vec<_> = (0..4)
+        .into_par_iter()
+        .map(|_| {
+            run(
+                &s,
+                Preset::Bsdfc,
+                RunOptions {
+                    t_end: None,
+                    record: true,
+                },
+            )
+            .unwrap()
+        })
+        .collect();
+    for r in &many {
+        assert_eq!(r, &one);
+        let (a, b) = (
+            r.recording.as_ref().unwrap(),
+            one.recording.as_ref().unwrap(),
+        );
+        assert!(a
+            .voltage
+            .iter()
+            .zip(&b.voltage)
+            .all(|(x, y)| x.to_bits() == y.to_bits()));
+    }
+}
