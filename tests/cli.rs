@@ -249,3 +249,49 @@ fn bad_arguments_fail_cleanly() {
     let out = bsmc(&["run", "--t-end", "1", "--csv", "/nonexistent/dir/out.csv"]);
     assert_one_line_error(&out, &["/nonexistent/dir/out.csv"]);
 }
+
+/// Every numeric field of the scenario schema, set to NaN and to an absurd
+/// value through the real binary, fails with one line naming that key.
+#[test]
+fn every_numeric_field_rejects_nan_through_the_binary() {
+    let root = toml::Value::try_from(bsmc_sim::Scenario::default()).unwrap();
+    let mut keys = Vec::new();
+    fn walk(prefix: &str, v: &toml::Value, out: &mut Vec<String>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, x) in t {
+                    let key = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    walk(&key, x, out);
+                }
+            }
+            toml::Value::Float(_) => out.push(prefix.to_string()),
+            _ => {}
+        }
+    }
+    walk("", &root, &mut keys);
+    assert!(keys.len() > 50, "{keys:?}");
+    let mut tried = 0;
+    for key in &keys {
+        for bad in ["nan", "inf"] {
+            let out = bsmc(&[
+                "run",
+                "--scenario",
+                "paper-sim",
+                "--t-end",
+                "0.01",
+                "--set",
+                &format!("{key}={bad}"),
+            ]);
+            assert_one_line_error(&out, &[key]);
+            tried += 1;
+        }
+    }
+    eprintln!(
+        "{tried} invalid values of {} numeric keys rejected",
+        keys.len()
+    );
+}

@@ -232,6 +232,44 @@ pub enum FaultOutput {
     Zero,
 }
 
+/// Rejection of implausible measurements (an innovation gate, as flight
+/// stacks gate their estimator inputs).
+///
+/// A finite sample whose innovation `|y - x1_hat|` exceeds
+/// `innovation_limit_rad` is treated like a non-finite one: the state is left
+/// unchanged and the [`FaultOutput`] voltage returned, with
+/// [`Faults::measurement_rejected`]. After `max_rejections` consecutive
+/// rejections the sample is accepted and the observer re-synchronised to it
+/// (`x1_hat = y`), with [`Faults::observer_resync`]: a real jump (a fault
+/// that cleared, a re-homed encoder) is not rejected forever.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MeasurementGate<T> {
+    /// Largest accepted `|y - x1_hat|` (rad); 0 disables the gate.
+    pub innovation_limit_rad: T,
+    /// Consecutive rejections before the observer re-synchronises.
+    pub max_rejections: u32,
+}
+
+impl<T: Real> MeasurementGate<T> {
+    /// 0.2 rad and 25 samples (50 ms at 2 ms). In the shipped scenarios the
+    /// innovation peaks at 0.055 rad (start-up of the horizontal link without
+    /// compensation), so the gate never fires in normal operation.
+    pub fn default_gate() -> Self {
+        Self {
+            innovation_limit_rad: c(0.2),
+            max_rejections: 25,
+        }
+    }
+
+    /// The gate switched off.
+    pub fn disabled() -> Self {
+        Self {
+            innovation_limit_rad: T::zero(),
+            max_rejections: 0,
+        }
+    }
+}
+
 /// The controller's nominal model of the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct NominalPlant<T> {
@@ -291,6 +329,8 @@ pub struct ControllerConfig<T, const M: usize> {
     pub observer_drive: ObserverDrive,
     /// Output on a rejected step.
     pub fault_output: FaultOutput,
+    /// Innovation gate on the measurement.
+    pub gate: MeasurementGate<T>,
     /// Channel-1 FWNN (input `x1_hat - q0`).
     pub fwnn1: FwnnChannel<T, 1, M>,
     /// Channel-2 FWNN (inputs `x1_hat - q0`, `x2_hat`).
@@ -354,6 +394,7 @@ impl<T: Real> ControllerConfig<T, 7> {
             nominal: NominalPlant::scorbot(T::zero()),
             observer_drive: ObserverDrive::AppliedAcceleration,
             fault_output: FaultOutput::HoldLast,
+            gate: MeasurementGate::default_gate(),
             fwnn1: FwnnChannel {
                 enabled: false,
                 network: FuzzyWaveletNetwork::paper(),
@@ -404,6 +445,10 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
             check::non_negative(w, "controller.boundary_layer")?;
         }
         check::positive(self.v_max_volts, "controller.v_max_volts")?;
+        check::non_negative(
+            self.gate.innovation_limit_rad,
+            "controller.innovation_limit_rad",
+        )?;
         check::positive(self.nominal.b_hat, "nominal.b_hat")?;
         check::positive(self.nominal.b_u_hat, "nominal.b_u_hat")?;
         check::finite(self.nominal.q0_rad, "nominal.q0")?;
@@ -504,6 +549,12 @@ pub struct Faults {
     pub numerical: bool,
     /// The voltage was clipped to `[-V_max, V_max]`.
     pub saturated: bool,
+    /// The measurement failed the innovation gate ([`MeasurementGate`]):
+    /// rejected like a non-finite one.
+    pub measurement_rejected: bool,
+    /// The observer was re-synchronised to the measurement after
+    /// `max_rejections` consecutive rejections (the step itself ran normally).
+    pub observer_resync: bool,
 }
 
 impl<T: Real> Reference<T> {
@@ -540,7 +591,12 @@ impl<T: Real> Terms<T> {
 impl Faults {
     /// `true` if the step was rejected.
     pub fn rejected(&self) -> bool {
-        self.non_finite_input || self.numerical
+        self.non_finite_input || self.numerical || self.measurement_rejected
+    }
+
+    /// `true` if any flag is set.
+    pub fn any(&self) -> bool {
+        self.rejected() || self.saturated || self.observer_resync
     }
 }
 
@@ -640,6 +696,8 @@ pub struct BacksteppingSmc<T: Real, const M: usize> {
     d2: T,
     phi: T,
     state: ControllerState<T, M>,
+    /// Consecutive gate rejections (fault monitor, not estimator state).
+    rejections: u32,
 }
 
 /// The virtual control `lam1` and its partial derivatives.
@@ -665,6 +723,7 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
             phi: cfg.phi(),
             cfg,
             state,
+            rejections: 0,
         })
     }
 
@@ -686,6 +745,7 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
     /// Back to the initial estimates; the next step sets `x1_hat = y`.
     pub fn reset(&mut self) {
         self.state = Self::initial_state(&self.cfg);
+        self.rejections = 0;
     }
 
     /// The configuration.
@@ -815,13 +875,30 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
             };
             next.initialized = true;
         }
-        let (out, ok) = self.compute(y, reference, &mut next);
+        let gate = self.cfg.gate;
+        let mut resync = false;
+        if gate.innovation_limit_rad > T::zero()
+            && (y - next.observer.x1_hat).abs() > gate.innovation_limit_rad
+        {
+            if self.rejections < gate.max_rejections {
+                self.rejections = self.rejections.saturating_add(1);
+                return self.rejected(Faults {
+                    measurement_rejected: true,
+                    ..Faults::default()
+                });
+            }
+            next.observer.x1_hat = y;
+            resync = true;
+        }
+        let (mut out, ok) = self.compute(y, reference, &mut next);
         if !(ok && next.is_finite()) {
             return self.rejected(Faults {
                 numerical: true,
                 ..Faults::default()
             });
         }
+        self.rejections = 0;
+        out.faults.observer_resync = resync;
         self.state = next;
         out
     }
@@ -1229,5 +1306,43 @@ mod tests {
         assert_ne!(*ctl.state(), fresh);
         ctl.reset();
         assert_eq!(*ctl.state(), fresh);
+    }
+
+    #[test]
+    fn innovation_gate_rejects_spikes_and_resyncs_after_a_real_jump() {
+        let cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
+        let mut ctl = BacksteppingSmc::new(cfg).unwrap();
+        let r = Reference::constant(0.0);
+        for _ in 0..10 {
+            ctl.step(0.0, r);
+        }
+        let before = *ctl.state();
+        let held = ctl.state().last_voltage;
+        // a single spike is rejected, nothing changes, the voltage is held
+        let out = ctl.step(0.5, r);
+        assert!(out.faults.measurement_rejected && out.faults.rejected());
+        assert_eq!(out.voltage, held);
+        assert_eq!(*ctl.state(), before);
+        // normal samples resume as if the spike never happened
+        let mut twin = BacksteppingSmc::new(cfg).unwrap();
+        for _ in 0..10 {
+            twin.step(0.0, r);
+        }
+        assert_eq!(ctl.step(1e-5, r), twin.step(1e-5, r));
+        // a persistent jump: 25 rejections, then the observer follows it
+        let mut flags = Vec::new();
+        for _ in 0..30 {
+            flags.push(ctl.step(0.5, r).faults);
+        }
+        assert!(flags[..25].iter().all(|f| f.measurement_rejected));
+        assert!(flags[25].observer_resync && !flags[25].rejected());
+        assert!(flags[26..].iter().all(|f| !f.rejected()));
+        assert!((ctl.estimates().x1_hat - 0.5).abs() < 0.05);
+        // disabled gate: nothing is rejected
+        let mut c2 = cfg;
+        c2.gate = MeasurementGate::disabled();
+        let mut open = BacksteppingSmc::new(c2).unwrap();
+        open.step(0.0, r);
+        assert!(!open.step(0.5, r).faults.rejected());
     }
 }

@@ -22,8 +22,8 @@ mod scalar;
 
 pub use controller::{
     BacksteppingSmc, BoundaryLayer, ControllerConfig, ControllerState, DampingScale, Estimates,
-    FaultOutput, Faults, FwnnChannel, Gains, NominalPlant, ObserverDrive, Preset, Reference,
-    StepOutput, Switches, Terms, UnknownPreset, VirtualControl,
+    FaultOutput, Faults, FwnnChannel, Gains, MeasurementGate, NominalPlant, ObserverDrive, Preset,
+    Reference, StepOutput, Switches, Terms, UnknownPreset, VirtualControl,
 };
 pub use deadzone::{
     deadzone, Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneEstimate, DeadzoneLaw,

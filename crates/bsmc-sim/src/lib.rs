@@ -15,11 +15,13 @@
 #![deny(missing_docs)]
 
 pub mod error;
+pub mod faults;
 pub mod plant;
 pub mod runner;
 pub mod scenario;
 
 pub use error::SimError;
+pub use faults::{FaultInjector, FaultKind, FaultSpec};
 pub use plant::{LinkParams, Plant, PlantState};
 pub use runner::{
     run, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,

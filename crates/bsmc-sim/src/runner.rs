@@ -149,9 +149,9 @@ pub struct Metrics {
     pub duration_secs: f64,
     /// Control steps run.
     pub steps: u64,
-    /// RMS tracking error (rad).
+    /// RMS of the true tracking error `q - y_d` (rad; equals `y - y_d` with an ideal encoder).
     pub rms_error_rad: f64,
-    /// Max tracking error (rad).
+    /// Max of `|q - y_d|` (rad).
     pub max_error_rad: f64,
     /// Peak error within 1 s after each disturbance event.
     pub disturbance_peaks: Vec<DisturbancePeak>,
@@ -169,6 +169,8 @@ pub struct Metrics {
     pub saturation_fraction: f64,
     /// Rejected (faulted) steps.
     pub fault_steps: u64,
+    /// Steps at which the observer re-synchronised after rejected measurements.
+    pub resync_steps: u64,
     /// Plant sub-steps that were split (stiff bristles).
     pub substep_splits: u64,
     /// `|e|` exceeded `divergence_rad` (the run stopped there).
@@ -277,6 +279,8 @@ pub fn run_with(
     let mut sum_dz2 = 0.0;
     let mut n_sat = 0u64;
     let mut faults = 0u64;
+    let mut resyncs = 0u64;
+    let mut injector = crate::faults::FaultInjector::new(&scenario.faults, params, dt);
     let mut fm = Moments::default();
     let mut chatter = Moments::default();
     let mut last_v: Option<f64> = None;
@@ -290,13 +294,18 @@ pub fn run_with(
         if mass != plant.mass_kg() {
             plant.set_mass_kg(mass);
         }
-        let y = plant.measure();
+        if injector.changes_plant() {
+            plant.params = injector.plant_params(t);
+        }
+        let y = injector.reading(t, plant.measure());
         let r = scenario.reference_at(t);
         let out = ctl.step(y, r);
         let st = plant.state();
         let est = ctl.estimates();
         let v_dist = dist.voltage_at(t);
         let e = y - r.y_d;
+        // metrics and divergence use the true error: a faulty encoder must not hide it
+        let e_true = st.q - r.y_d;
         let d_v = dz.output(out.voltage);
         let sample = Sample {
             t,
@@ -340,15 +349,18 @@ pub fn run_with(
         if out.faults.rejected() {
             faults += 1;
         }
+        if out.faults.observer_resync {
+            resyncs += 1;
+        }
         for p in peaks.iter_mut() {
             if t >= p.time_secs && t < p.time_secs + 1.0 {
-                p.peak_error_rad = p.peak_error_rad.max(e.abs());
+                p.peak_error_rad = p.peak_error_rad.max(e_true.abs());
             }
         }
         if t >= scenario.metrics_start_secs {
             n_win += 1;
-            sum_e2 += e * e;
-            max_e = max_e.max(e.abs());
+            sum_e2 += e_true * e_true;
+            max_e = max_e.max(e_true.abs());
             sum_v2 += out.voltage * out.voltage;
             let de = d_v - out.v_desired;
             sum_dz2 += de * de;
@@ -371,11 +383,11 @@ pub fn run_with(
             }
             last_v = Some(out.voltage);
         }
-        if e.is_nan() || e.abs() > scenario.divergence_rad {
+        if e_true.is_nan() || e_true.abs() > scenario.divergence_rad {
             diverged_at = Some(t);
             break;
         }
-        plant.advance(out.voltage + v_dist, dt);
+        plant.advance(injector.drive(t, out.voltage + v_dist), dt);
     }
 
     let nw = n_win.max(1) as f64;
@@ -420,6 +432,7 @@ pub fn run_with(
         deadzone_error_rms_volts: rms(sum_dz2),
         saturation_fraction: n_sat as f64 / nw,
         fault_steps: faults,
+        resync_steps: resyncs,
         substep_splits: plant.splits(),
         diverged: diverged_at.is_some(),
         diverged_at_secs: diverged_at,

@@ -15,6 +15,7 @@ use bsmc_core::{
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
+use crate::faults::FaultSpec;
 use crate::plant::LinkParams;
 
 /// The scenarios shipped in `scenarios/` (embedded in the binary).
@@ -88,12 +89,32 @@ pub struct Scenario {
     pub initial: InitialSpec,
     /// Disturbances.
     pub disturbances: Disturbances,
+    /// Injected faults (see [`crate::faults`]).
+    pub faults: Vec<FaultSpec>,
 }
 
-/// `y_d(t) = q0 + amplitude sin(frequency t)`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+/// `y_d(t) = q0 + amplitude sin(phase(t))`, `phase' = frequency`.
+///
+/// With a `schedule`, each segment sets amplitude and frequency from its
+/// `start_secs` on; the phase is continuous across segments (the reference
+/// itself jumps where the amplitude does).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceSpec {
+    /// Amplitude (rad).
+    pub amplitude_rad: f64,
+    /// Angular frequency (rad/s).
+    pub frequency_rad_s: f64,
+    /// Optional changes of amplitude and frequency over time.
+    pub schedule: Vec<ReferenceSegment>,
+}
+
+/// One segment of a reference schedule.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSegment {
+    /// From when (s).
+    pub start_secs: f64,
     /// Amplitude (rad).
     pub amplitude_rad: f64,
     /// Angular frequency (rad/s).
@@ -230,6 +251,10 @@ pub struct ControllerSpec {
     pub fwnn1_enabled: bool,
     /// Friction adaptation gate (rad).
     pub friction_gate_rad: f64,
+    /// Innovation gate `|y - x1_hat|` (rad); 0 disables it.
+    pub innovation_limit_rad: f64,
+    /// Consecutive gate rejections before the observer re-synchronises.
+    pub max_rejections: u32,
 }
 
 /// Observer drive selector.
@@ -381,6 +406,7 @@ impl Default for Scenario {
             adaptation: AdaptationSpec::default(),
             initial: InitialSpec::default(),
             disturbances: Disturbances::default(),
+            faults: Vec::new(),
         }
     }
 }
@@ -390,6 +416,7 @@ impl Default for ReferenceSpec {
         Self {
             amplitude_rad: 0.005,
             frequency_rad_s: 1.2566,
+            schedule: Vec::new(),
         }
     }
 }
@@ -456,6 +483,8 @@ impl Default for ControllerSpec {
             fwnn: FwnnPreset::Paper,
             fwnn1_enabled: false,
             friction_gate_rad: 1e-3,
+            innovation_limit_rad: 0.2,
+            max_rejections: 25,
         }
     }
 }
@@ -524,8 +553,8 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
 fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> SimError {
     let line = e.span().map(|s| line_of(text, s.start));
     let mut msg = e.message().replace('\n', " ");
-    if !msg.contains('`') {
-        if let Some(key) = e.span().and_then(|s| key_at(text, s.start)) {
+    if let Some(key) = e.span().and_then(|s| key_at(text, s.start)) {
+        if !msg.contains(&format!("`{key}`")) {
             msg = format!("`{key}`: {msg}");
         }
     }
@@ -719,6 +748,21 @@ impl Scenario {
                 return Err(err(&f, "end_secs is before start_secs"));
             }
         }
+        let mut prev = 0.0;
+        for (i, g) in self.reference.schedule.iter().enumerate() {
+            let f = format!("reference.schedule[{i}]");
+            fin(g.start_secs, &f)?;
+            nonneg(g.amplitude_rad, &f)?;
+            nonneg(g.frequency_rad_s, &f)?;
+            if g.start_secs < prev {
+                return Err(err(&f, "segments must be in increasing start_secs order"));
+            }
+            prev = g.start_secs;
+        }
+        for (i, fault) in self.faults.iter().enumerate() {
+            let f = format!("faults[{i}]");
+            fault.validate(&f).map_err(|m| err(&f, &m))?;
+        }
         for (i, m) in self.disturbances.mass_changes.iter().enumerate() {
             let f = format!("disturbances.mass_changes[{i}]");
             fin(m.time_secs, &f)?;
@@ -837,6 +881,10 @@ impl Scenario {
             eta_alpha: a.eta_alpha,
         };
         c.friction.gate_rad = cs.friction_gate_rad;
+        c.gate = bsmc_core::MeasurementGate {
+            innovation_limit_rad: cs.innovation_limit_rad,
+            max_rejections: cs.max_rejections,
+        };
 
         let link = self.link_params();
         c.nominal = bsmc_core::NominalPlant {
@@ -868,9 +916,15 @@ impl Scenario {
 
     /// The reference at time `t`.
     pub fn reference_at(&self, t: f64) -> bsmc_core::Reference<f64> {
-        let a = self.reference.amplitude_rad;
-        let w = self.reference.frequency_rad_s;
-        let (s, c) = (w * t).sin_cos();
+        let r = &self.reference;
+        let (mut a, mut w, mut phase, mut since) = (r.amplitude_rad, r.frequency_rad_s, 0.0, 0.0);
+        for seg in r.schedule.iter().take_while(|g| g.start_secs <= t) {
+            phase += w * (seg.start_secs - since);
+            since = seg.start_secs;
+            a = seg.amplitude_rad;
+            w = seg.frequency_rad_s;
+        }
+        let (s, c) = (phase + w * (t - since)).sin_cos();
         bsmc_core::Reference {
             y_d: self.q0_rad + a * s,
             y_d_dot: a * w * c,

@@ -1,0 +1,123 @@
+//! Property tests of `step()` (reliability issue, item 1).
+//!
+//! Random and adversarial inputs (NaN, +-inf, subnormals, 1e300, sign flips,
+//! jumping references) for every preset and both printed gain sets, after a
+//! random warm-up: the voltage is always finite and within `[-V_max, V_max]`,
+//! every estimate stays inside its projection set, and a non-finite input
+//! sets `non_finite_input` and leaves the state unchanged.
+//!
+//! 100,000 cases by default (each a warm-up plus 8 adversarial steps); set
+//! `PROPTEST_CASES` for more, e.g. the documented 10^6 run:
+//! `PROPTEST_CASES=1000000 cargo test --release -p bsmc-core --test proptest_step`.
+
+use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, Real, Reference};
+use proptest::prelude::*;
+
+fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+}
+
+/// Finite values of every scale, the special values, and mostly ordinary ones.
+fn adversarial() -> impl Strategy<Value = f64> {
+    prop_oneof![
+        4 => -0.02f64..0.02,
+        1 => -1.0f64..1.0,
+        1 => proptest::num::f64::ANY,
+        1 => prop_oneof![
+            Just(f64::NAN),
+            Just(f64::INFINITY),
+            Just(f64::NEG_INFINITY),
+            Just(1e300),
+            Just(-1e300),
+            Just(f64::MIN_POSITIVE / 4.0),
+            Just(-f64::MIN_POSITIVE),
+            Just(f64::MAX),
+            Just(0.0),
+            Just(-0.0),
+        ],
+    ]
+}
+
+fn check_invariants<T: Real + Into<f64>>(ctl: &BacksteppingSmc<T, 7>) -> Result<(), TestCaseError> {
+    let cfg = ctl.config();
+    let st = ctl.state();
+    let f = |x: T| -> f64 { x.into() };
+    prop_assert!(f(st.theta2.norm()) <= f(cfg.fwnn2.radius) * (1.0 + 1e-6));
+    prop_assert!(f(st.theta1.norm()) <= f(cfg.fwnn1.radius) * (1.0 + 1e-6));
+    prop_assert!(
+        cfg.deadzone.bounds.contains(&st.deadzone),
+        "deadzone {:?}",
+        st.deadzone
+    );
+    prop_assert!(
+        cfg.friction.contains(&st.friction),
+        "friction {:?}",
+        st.friction
+    );
+    prop_assert!(f(st.last_voltage).abs() <= f(cfg.v_max_volts));
+    Ok(())
+}
+
+fn preset(i: usize) -> Preset {
+    Preset::ALL[i % 5]
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(100_000), failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn step_is_safe_for_any_input(
+        p in 0usize..5,
+        experiment in any::<bool>(),
+        warmup in 0usize..40,
+        amplitude in 0.0f64..0.05,
+        steps in proptest::collection::vec((adversarial(), adversarial(), adversarial(), adversarial()), 8),
+    ) {
+        let cfg = if experiment { ControllerConfig::<f64, 7>::paper_experiment(preset(p)) } else { ControllerConfig::paper_simulation(preset(p)) };
+        let mut ctl = BacksteppingSmc::new(cfg).unwrap();
+        for k in 0..warmup {
+            let t = k as f64 * 0.002;
+            ctl.step(amplitude * (3.0 * t).cos(), Reference { y_d: amplitude * (1.3 * t).sin(), y_d_dot: 0.0, y_d_ddot: 0.0 });
+        }
+        let v_max = cfg.v_max_volts;
+        for (y, yd, yd1, yd2) in steps {
+            let before = *ctl.state();
+            let out = ctl.step(y, Reference { y_d: yd, y_d_dot: yd1, y_d_ddot: yd2 });
+            prop_assert!(out.voltage.is_finite() && out.voltage.abs() <= v_max, "voltage {}", out.voltage);
+            let finite = y.is_finite() && yd.is_finite() && yd1.is_finite() && yd2.is_finite();
+            if !finite {
+                prop_assert!(out.faults.non_finite_input);
+                prop_assert_eq!(*ctl.state(), before);
+            }
+            if out.faults.rejected() {
+                prop_assert_eq!(*ctl.state(), before);
+            }
+            check_invariants(&ctl)?;
+        }
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(100_000) / 10, failure_persistence: None, ..ProptestConfig::default() })]
+
+    #[test]
+    fn f32_step_is_safe_for_any_input(
+        p in 0usize..5,
+        steps in proptest::collection::vec((adversarial(), adversarial(), adversarial(), adversarial()), 16),
+    ) {
+        let cfg = ControllerConfig::<f32, 7>::paper_simulation(preset(p));
+        let mut ctl = BacksteppingSmc::new(cfg).unwrap();
+        for (y, yd, yd1, yd2) in steps {
+            let before = *ctl.state();
+            let out = ctl.step(y as f32, Reference { y_d: yd as f32, y_d_dot: yd1 as f32, y_d_ddot: yd2 as f32 });
+            prop_assert!(out.voltage.is_finite() && out.voltage.abs() <= 24.0);
+            if out.faults.rejected() {
+                prop_assert_eq!(*ctl.state(), before);
+            }
+            check_invariants(&ctl)?;
+        }
+    }
+}

@@ -1,0 +1,256 @@
+//! Fault injection (reliability issue, item 3): what the controller outputs,
+//! which flag fires and how the loop recovers, for each kind of fault.
+//! The behaviour asserted here is the documented behaviour (README,
+//! "Reliability"). Scenario: the vertical link (`paper-sim-vertical`, where
+//! the drive works around the deadzone) unless stated, preset BSDFC.
+
+use bsmc_core::Preset;
+use bsmc_sim::{run_with, Metrics, RunOptions, Sample, Scenario};
+
+fn scenario(base: &str, extra: &str) -> Scenario {
+    let text = match base {
+        "vertical" => format!("q0_rad = 1.5707963267948966\n{extra}"),
+        _ => extra.to_string(),
+    };
+    Scenario::from_toml(&text, "fault-test").unwrap()
+}
+
+fn simulate(s: &Scenario) -> (Metrics, Vec<Sample>) {
+    let mut v = Vec::new();
+    let m = run_with(s, Preset::Bsdfc, RunOptions::default(), |x| v.push(*x)).unwrap();
+    (m, v)
+}
+
+/// RMS of the true error `q - y_d` over `[a, b)`.
+fn rms(samples: &[Sample], a: f64, b: f64) -> f64 {
+    let w: Vec<f64> = samples
+        .iter()
+        .filter(|x| x.t >= a && x.t < b)
+        .map(|x| x.q - x.y_d)
+        .collect();
+    (w.iter().map(|e| e * e).sum::<f64>() / w.len() as f64).sqrt()
+}
+
+fn max_abs(samples: &[Sample], a: f64, b: f64) -> f64 {
+    samples
+        .iter()
+        .filter(|x| x.t >= a && x.t < b)
+        .map(|x| (x.q - x.y_d).abs())
+        .fold(0.0, f64::max)
+}
+
+fn in_bounds(samples: &[Sample]) {
+    for x in samples {
+        assert!(x.voltage.is_finite() && x.voltage.abs() <= 24.0);
+        assert!(x.theta2_norm <= 100.0 + 1e-9);
+        assert!((0.5..=1.5).contains(&x.mr) && (0.5..=1.5).contains(&x.ml));
+        assert!((0.0..=1.0).contains(&x.dmr) && (-1.0..=0.0).contains(&x.dml));
+        assert!((0.05..=1.0).contains(&x.alpha));
+    }
+}
+
+fn baseline(base: &str) -> Vec<Sample> {
+    simulate(&scenario(base, "")).1
+}
+
+#[test]
+fn encoder_dropout_holds_the_voltage_and_flags_every_sample() {
+    let (m, v) = simulate(&scenario(
+        "vertical",
+        "[[faults]]\nkind = \"encoder-dropout\"\nstart_secs = 5.0\nend_secs = 5.2\n",
+    ));
+    let base = baseline("vertical");
+    let before = v.iter().rfind(|x| x.t < 5.0).unwrap().voltage;
+    let during: Vec<&Sample> = v
+        .iter()
+        .filter(|x| x.t >= 5.0 && x.t < 5.2 - 1e-9)
+        .collect();
+    assert_eq!(during.len(), 100);
+    assert!(
+        during.iter().all(|x| x.fault == 1.0 && x.voltage == before),
+        "holds the last voltage"
+    );
+    assert!(
+        v.iter().filter(|x| x.t >= 5.2).all(|x| x.fault == 0.0),
+        "resumes at the first good sample"
+    );
+    assert_eq!(m.fault_steps, 100);
+    assert!(!m.diverged);
+    let (r, r0) = (rms(&v, 8.0, 20.0), rms(&base, 8.0, 20.0));
+    eprintln!(
+        "dropout: peak {:.3e} rad in [5, 6); rms [8, 20] {r:.3e} vs {r0:.3e}",
+        max_abs(&v, 5.0, 6.0)
+    );
+    assert!(r < 1.5 * r0, "recovers: {r:e} vs {r0:e}");
+    in_bounds(&v);
+}
+
+#[test]
+fn encoder_spikes_are_rejected_by_the_innovation_gate() {
+    let (m, v) = simulate(&scenario(
+        "vertical",
+        "[[faults]]\nkind = \"encoder-spike\"\nstart_secs = 5.0\nend_secs = 7.0\nvalue = 0.5\nperiod_secs = 0.1\n",
+    ));
+    let base = baseline("vertical");
+    assert_eq!(m.fault_steps, 20, "one rejected sample per spike");
+    assert_eq!(m.resync_steps, 0);
+    let spikes: Vec<usize> = v
+        .iter()
+        .enumerate()
+        .filter(|(_, x)| (x.y - x.q).abs() > 0.1)
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(spikes.len(), 20);
+    for i in spikes {
+        assert_eq!(v[i].fault, 1.0);
+        assert_eq!(
+            v[i].voltage,
+            v[i - 1].voltage,
+            "a rejected sample holds the voltage"
+        );
+    }
+    let (r, r0) = (rms(&v, 2.0, 20.0), rms(&base, 2.0, 20.0));
+    eprintln!("spikes: rms [2, 20] {r:.3e} vs {r0:.3e}");
+    assert!(r < 1.1 * r0, "spikes barely matter: {r:e} vs {r0:e}");
+    in_bounds(&v);
+}
+
+#[test]
+fn spikes_without_the_gate_disturb_the_loop() {
+    // The same spikes with the gate off reach the estimator: the gate is what helps.
+    let s = scenario(
+        "vertical",
+        "[controller]\ninnovation_limit_rad = 0.0\n[[faults]]\nkind = \"encoder-spike\"\nstart_secs = 5.0\nend_secs = 7.0\nvalue = 0.5\nperiod_secs = 0.1\n",
+    );
+    let (m, v) = simulate(&s);
+    let gated = simulate(&scenario(
+        "vertical",
+        "[[faults]]\nkind = \"encoder-spike\"\nstart_secs = 5.0\nend_secs = 7.0\nvalue = 0.5\nperiod_secs = 0.1\n",
+    ))
+    .1;
+    assert_eq!(m.fault_steps, 0);
+    let (open, gate) = (max_abs(&v, 5.0, 8.0), max_abs(&gated, 5.0, 8.0));
+    eprintln!("spikes, gate off: peak {open:.3e} rad vs gated {gate:.3e}");
+    assert!(open > 5.0 * gate);
+}
+
+#[test]
+fn stuck_encoder_is_not_flagged_and_short_outages_recover() {
+    // A frozen reading is indistinguishable from a link at rest: no flag
+    // fires. The controller, seeing the reference move away from a link that
+    // seems still, pushes; with no feedback the true error grows roughly
+    // with the cube of the outage (the FWNN integrates the apparent error).
+    let stuck = |secs: f64| {
+        simulate(&scenario(
+            "vertical",
+            &format!(
+                "[[faults]]\nkind = \"encoder-stuck\"\nstart_secs = 5.0\nend_secs = {}\n",
+                5.0 + secs
+            ),
+        ))
+    };
+    let base = baseline("vertical");
+    let mut last_peak = 0.0;
+    for secs in [0.05, 0.1, 0.2] {
+        let (m, v) = stuck(secs);
+        assert!(!m.diverged && m.fault_steps == 0, "{secs} s: no flag");
+        let frozen = v.iter().find(|x| x.t >= 5.0).unwrap().y;
+        assert!(v
+            .iter()
+            .filter(|x| x.t >= 5.0 && x.t < 5.0 + secs - 1e-9)
+            .all(|x| x.y == frozen));
+        let peak = max_abs(&v, 5.0, 7.0);
+        let (r, r0) = (rms(&v, 8.0, 20.0), rms(&base, 8.0, 20.0));
+        eprintln!("stuck {secs} s: peak {peak:.3e} rad; rms [8, 20] {r:.3e} vs {r0:.3e}");
+        assert!(peak > last_peak, "grows with the outage");
+        last_peak = peak;
+        assert!(r < 2.0 * r0, "recovers: {r:e} vs {r0:e}");
+        in_bounds(&v);
+    }
+    // Half a second is too long: the link runs away by ~0.3 rad; when the
+    // reading returns the innovation gate rejects 25 samples, re-synchronises
+    // the observer, and the true error passes divergence_rad: the run is
+    // reported as diverged (stopped early, every output finite).
+    let (m, v) = stuck(0.5);
+    eprintln!(
+        "stuck 0.5 s: diverged {} at {:?} s, {} rejected, {} resync",
+        m.diverged, m.diverged_at_secs, m.fault_steps, m.resync_steps
+    );
+    assert!(m.diverged && m.fault_steps >= 25 && m.resync_steps >= 1);
+    in_bounds(&v);
+}
+
+#[test]
+fn actuator_limit_below_the_need_then_recovery() {
+    // Vertical link: 0.25 V is below the 0.3 V deadzone, so for 1 s the
+    // drive delivers no torque at all; the controller does not know.
+    let (m, v) = simulate(&scenario(
+        "vertical",
+        "[[faults]]\nkind = \"actuator-limit\"\nstart_secs = 5.0\nend_secs = 6.0\nvalue = 0.25\n",
+    ));
+    let base = baseline("vertical");
+    assert!(
+        !m.diverged && m.fault_steps == 0,
+        "no flag: the controller cannot see the drive's limit"
+    );
+    let (r, r0) = (rms(&v, 9.0, 20.0), rms(&base, 9.0, 20.0));
+    let quiet = rms(&v, 6.5, 8.5);
+    eprintln!(
+        "actuator limit (vertical): peak {:.3e} rad; rms [6.5, 8.5] {quiet:.3e}, [9, 20] {r:.3e} vs fault-free {r0:.3e}",
+        max_abs(&v, 5.0, 9.0)
+    );
+    // The missing torque looks like a deadzone and friction mismatch to the
+    // adaptive laws: their estimates drift (inside their bounds) while the
+    // fault lasts and, without excitation to correct them, stay off after
+    // it: tracking converges right after the fault but is then several times
+    // worse than fault-free for the rest of the run. Documented; the remedy
+    // is to give the controller the drive's real limit (controller.v_max_volts),
+    // so the saturation freeze of the deadzone laws applies, or to reset().
+    assert!(quiet < 5.0 * r0, "converges after the fault: {quiet:e}");
+    assert!(r < 10.0 * r0, "bounded degradation: {r:e} vs {r0:e}");
+    in_bounds(&v);
+    // Horizontal link: holding it takes ~10 V; a 9 V limit for 0.1 s lets it sag.
+    let (m, v) = simulate(&scenario(
+        "horizontal",
+        "[[faults]]\nkind = \"actuator-limit\"\nstart_secs = 5.0\nend_secs = 5.1\nvalue = 9.0\n",
+    ));
+    let base = baseline("horizontal");
+    assert!(!m.diverged);
+    let (r, r0) = (rms(&v, 9.0, 20.0), rms(&base, 9.0, 20.0));
+    eprintln!(
+        "actuator limit (horizontal): peak {:.3e} rad; rms [9, 20] {r:.3e} vs {r0:.3e}",
+        max_abs(&v, 5.0, 9.0)
+    );
+    assert!(r < 2.0 * r0, "recovers: {r:e} vs {r0:e}");
+    in_bounds(&v);
+}
+
+#[test]
+fn sudden_friction_increase_is_absorbed() {
+    let (m, v) = simulate(&scenario(
+        "vertical",
+        "[[faults]]\nkind = \"friction-increase\"\nstart_secs = 10.0\nvalue = 3.0\n",
+    ));
+    let base = baseline("vertical");
+    assert!(!m.diverged && m.fault_steps == 0);
+    let peak = max_abs(&v, 10.0, 12.0);
+    let (r, r0) = (rms(&v, 15.0, 20.0), rms(&base, 15.0, 20.0));
+    eprintln!("friction x3: peak {peak:.3e} rad; rms [15, 20] {r:.3e} vs {r0:.3e}");
+    // sigma estimates are bounded to [0.5, 2] x nominal, so a 3x increase is
+    // only partly followed (the FWNN takes part of the rest)
+    assert!(r < 5.0 * r0, "adapts: {r:e} vs {r0:e}");
+    in_bounds(&v);
+}
+
+#[test]
+fn fault_entries_are_validated() {
+    for (text, key) in [
+        ("[[faults]]\nkind = \"encoder-spike\"\nstart_secs = 1.0\nperiod_secs = 0.0\n", "faults[0]"),
+        ("[[faults]]\nkind = \"actuator-limit\"\nstart_secs = 1.0\nvalue = -1.0\n", "faults[0]"),
+        ("[[faults]]\nkind = \"friction-increase\"\nstart_secs = 2.0\nend_secs = 1.0\nvalue = 2.0\n", "faults[0]"),
+        ("[[faults]]\nkind = \"encoder-melted\"\nstart_secs = 1.0\n", "faults.kind"),
+    ] {
+        let e = Scenario::from_toml(text, "x.toml").unwrap_err().to_string();
+        assert!(e.contains(key), "{e}");
+    }
+}
