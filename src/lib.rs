@@ -8,6 +8,7 @@ pub use bsmc_core as core;
 pub use bsmc_core::Preset;
 pub use bsmc_sim as sim;
 
+pub mod analyze;
 pub mod reproduce;
 
 use bsmc_sim::{Scenario, SimError};

@@ -36,7 +36,10 @@ pub use friction::{
 pub use fwnn::{
     FuzzyWaveletNetwork, FwnnWeights, Membership, MembershipShape, Regressor, RegressorGradient,
 };
-pub use linear::{eigenvalues, linearize, spectral_radius, LinearizationOptions, LOOP_DIM};
+pub use linear::{
+    analyze, eigenvalues, largest_stable, linearize, spectral_radius, Knob, LinearizationOptions,
+    LoopAnalysis, Verdict, LOOP_DIM,
+};
 pub use observer::StateObserver;
 pub use scalar::Real;
 

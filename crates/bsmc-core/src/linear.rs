@@ -121,6 +121,174 @@ pub fn spectral_radius<T: Real>(a: &SMatrix<T, LOOP_DIM, LOOP_DIM>) -> T {
         .fold(T::zero(), |m, e| m.max(e.norm_sqr().sqrt()))
 }
 
+/// A knob of the configuration that [`largest_stable`] can search over.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Knob {
+    /// The sample period `T` (s). Rules that depend on `T` (the damping
+    /// scale and the boundary layer, when set to their rules) follow it.
+    SamplePeriod,
+    /// The channel-2 FWNN adaptation rate `eta_theta`.
+    FwnnRate,
+    /// A fixed damping scale `d2`.
+    DampingScale,
+}
+
+/// The stability verdict of a linearised loop.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Verdict {
+    /// Spectral radius below `1 - MARGIN`.
+    Stable,
+    /// Within `MARGIN` of 1: the slowest mode neither decays nor grows noticeably.
+    Marginal,
+    /// Spectral radius above `1 + MARGIN`.
+    Unstable,
+}
+
+/// Half-width of the [`Verdict::Marginal`] band around a spectral radius of 1.
+/// At T = 2 ms a radius of 0.999 is a continuous-time pole at about -0.5 1/s.
+pub const MARGIN: f64 = 1e-3;
+
+/// The spectrum of the linearised loop.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LoopAnalysis<T> {
+    /// Eigenvalues, sorted by decreasing modulus; only the first `dim` are meaningful.
+    pub eigenvalues: [Complex<T>; LOOP_DIM],
+    /// 5 with the adaptive FWNN, 4 without (its state is then constant and dropped).
+    pub dim: usize,
+    /// Spectral radius.
+    pub radius: T,
+}
+
+impl<T: Real> LoopAnalysis<T> {
+    /// The verdict for this radius.
+    pub fn verdict(&self) -> Verdict {
+        let m: T = c(MARGIN);
+        if self.radius < T::one() - m {
+            Verdict::Stable
+        } else if self.radius > T::one() + m {
+            Verdict::Unstable
+        } else {
+            Verdict::Marginal
+        }
+    }
+
+    /// The eigenvalue with the most negative real part (the fast mode the
+    /// damping term pushes toward -1).
+    pub fn fastest(&self) -> Complex<T> {
+        let mut best = self.eigenvalues[0];
+        for e in self.eigenvalues.iter().take(self.dim) {
+            if e.re < best.re {
+                best = *e;
+            }
+        }
+        best
+    }
+}
+
+/// Linearises and analyses the sampled loop.
+pub fn analyze<T: Real, const M: usize>(
+    cfg: &ControllerConfig<T, M>,
+    opts: &LinearizationOptions<T>,
+) -> LoopAnalysis<T> {
+    let a = linearize(cfg, opts);
+    let with_fwnn = opts.include_fwnn && cfg.fwnn2.enabled && cfg.fwnn2.rate > T::zero();
+    let mut ev = [Complex::new(T::zero(), T::zero()); LOOP_DIM];
+    let dim = if with_fwnn {
+        ev = eigenvalues(&a);
+        LOOP_DIM
+    } else {
+        let sub: SMatrix<T, 4, 4> = a.fixed_view::<4, 4>(0, 0).into_owned();
+        for (o, e) in ev.iter_mut().zip(sub.complex_eigenvalues().iter()) {
+            *o = *e;
+        }
+        4
+    };
+    // sort the meaningful ones by decreasing modulus (insertion sort, fixed size)
+    for i in 1..dim {
+        let mut j = i;
+        while j > 0 {
+            let smaller = match (ev.get(j - 1), ev.get(j)) {
+                (Some(a), Some(b)) => a.norm_sqr() < b.norm_sqr(),
+                _ => false,
+            };
+            if !smaller {
+                break;
+            }
+            ev.swap(j - 1, j);
+            j -= 1;
+        }
+    }
+    let radius = ev
+        .iter()
+        .take(dim)
+        .fold(T::zero(), |m, e| m.max(e.norm_sqr().sqrt()));
+    LoopAnalysis {
+        eigenvalues: ev,
+        dim,
+        radius,
+    }
+}
+
+fn with_knob<T: Real, const M: usize>(
+    cfg: &ControllerConfig<T, M>,
+    knob: Knob,
+    x: T,
+) -> ControllerConfig<T, M> {
+    let mut c = *cfg;
+    match knob {
+        Knob::SamplePeriod => c.dt_secs = x,
+        Knob::FwnnRate => c.fwnn2.rate = x,
+        Knob::DampingScale => c.damping_scale = crate::controller::DampingScale::Fixed(x),
+    }
+    c
+}
+
+/// The largest value of `knob` in `[lo, hi]` for which the loop is stable
+/// (radius < 1), everything else as in `cfg`: a log-spaced scan of `steps`
+/// points from `lo` finds the first unstable value, then 50 bisection steps
+/// refine the boundary. `None` if already unstable at `lo`; `hi` if stable
+/// everywhere scanned. Bounded work, no allocation (a few hundred
+/// eigenvalue problems of size 5).
+pub fn largest_stable<T: Real, const M: usize>(
+    cfg: &ControllerConfig<T, M>,
+    opts: &LinearizationOptions<T>,
+    knob: Knob,
+    lo: T,
+    hi: T,
+    steps: u32,
+) -> Option<T> {
+    let stable = |x: T| analyze(&with_knob(cfg, knob, x), opts).radius < T::one();
+    if !(lo > T::zero() && hi > lo && stable(lo)) {
+        return None;
+    }
+    let n = steps.max(2);
+    let ratio = (hi / lo).ln() / c::<T>(f64::from(n - 1));
+    let mut last_ok = lo;
+    let mut first_bad = None;
+    for k in 1..n {
+        let x = lo * (ratio * c::<T>(f64::from(k))).exp();
+        if stable(x) {
+            last_ok = x;
+        } else {
+            first_bad = Some(x);
+            break;
+        }
+    }
+    let Some(mut bad) = first_bad else {
+        return Some(hi);
+    };
+    let mut ok = last_ok;
+    for _ in 0..50 {
+        let mid = (ok + bad) * c::<T>(0.5);
+        if stable(mid) {
+            ok = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    Some(ok)
+}
+
 #[cfg(test)]
 #[allow(clippy::unwrap_used, clippy::indexing_slicing)]
 mod tests {
@@ -210,5 +378,55 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn analysis_verdicts_and_searches() {
+        let sim = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
+        let opts = LinearizationOptions::default();
+        let a = analyze(&sim, &opts);
+        assert_eq!(a.verdict(), Verdict::Stable);
+        assert_eq!(a.dim, 5);
+        assert!(
+            (a.radius - a.eigenvalues[0].norm_sqr().sqrt()).abs() < 1e-12,
+            "sorted"
+        );
+        let mut lit = ControllerConfig::<f64, 7>::paper_experiment(Preset::Bsdfc);
+        lit.damping_scale = DampingScale::Fixed(1.0);
+        let l = analyze(&lit, &opts);
+        assert_eq!(l.verdict(), Verdict::Unstable);
+        assert!(
+            (l.fastest().re + 7.0).abs() < 0.5,
+            "fast eigenvalue near -7: {}",
+            l.fastest().re
+        );
+        // without the FWNN the constant state is dropped
+        let mut off = sim;
+        off.fwnn2.rate = 0.0;
+        assert_eq!(analyze(&off, &opts).dim, 4);
+        assert!(analyze(&off, &opts).radius < 0.99);
+        // FWNN-rate ceiling: a few thousand with the simulation gains, a few hundred with the experiment gains
+        let eta_sim = largest_stable(&sim, &opts, Knob::FwnnRate, 1.0, 1e6, 200).unwrap();
+        let eta_exp = largest_stable(
+            &ControllerConfig::<f64, 7>::paper_experiment(Preset::Bsdfc),
+            &opts,
+            Knob::FwnnRate,
+            1.0,
+            1e6,
+            200,
+        )
+        .unwrap();
+        assert!((1000.0..10_000.0).contains(&eta_sim), "{eta_sim}");
+        assert!((200.0..1000.0).contains(&eta_exp), "{eta_exp}");
+        // at the ceiling the radius is 1
+        let mut at = sim;
+        at.fwnn2.rate = eta_sim;
+        assert!((analyze(&at, &opts).radius - 1.0).abs() < 1e-6);
+        // the largest stable fixed damping scale lies between the rule and 1 for the experiment gains
+        let exp = ControllerConfig::<f64, 7>::paper_experiment(Preset::Bsdfc);
+        let d2 = largest_stable(&exp, &opts, Knob::DampingScale, 1e-3, 1.0, 100).unwrap();
+        assert!(d2 > exp.damping_scale_rule() && d2 < 1.0, "{d2}");
+        let t = largest_stable(&sim, &opts, Knob::SamplePeriod, 1e-5, 0.1, 200).unwrap();
+        assert!(t > 0.002 && t < 0.1, "{t}");
     }
 }
