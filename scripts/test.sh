@@ -20,11 +20,14 @@ cargo clippy -p bsmc-core --no-default-features -- -D warnings
 step "no_std cross build for Cortex-M4F"
 cargo build -p bsmc-core --no-default-features --target thumbv7em-none-eabihf
 
-step "cargo test (release: the closed-loop tests simulate tens of seconds)"
-cargo test --release --workspace
+step "cargo test (release: the closed-loop tests simulate tens of minutes in all)"
+cargo test --release
 
 step "benches compile"
-cargo bench --no-run --workspace >/dev/null
+cargo bench --no-run >/dev/null
+
+step "MCAP logs: official Python reader, SIGKILL crash test"
+scripts/test-mcap.sh
 
 if [ -x scripts/test-python.sh ]; then
   step "Python package"

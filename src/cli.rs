@@ -3,9 +3,12 @@
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
+use bsmc::mcap_export::{log_sample, run_info};
 use bsmc::{load_scenario, parse_presets, Preset};
-use bsmc_sim::{run, Metrics, Recording, RunOptions};
+use bsmc_log::{BackgroundLogger, Compression, LogError, LogOptions, PublishTime};
+use bsmc_sim::{run, run_with, Metrics, Recording, RunOptions};
 use clap::{Args, Parser, Subcommand};
 use rayon::prelude::*;
 
@@ -58,6 +61,19 @@ struct RunArgs {
     /// Print the metrics as one JSON object.
     #[arg(long)]
     json: bool,
+    /// Write the run as an MCAP log (JSON + jsonschema channels `/bsmc/reference`,
+    /// `/bsmc/measurement`, `/bsmc/control`, `/bsmc/estimates`, `/bsmc/plant`;
+    /// crash-safe: chunks <= 64 KiB, a flush at least every 0.5 s).
+    #[arg(long, value_name = "FILE")]
+    mcap: Option<PathBuf>,
+    /// Chunk compression of the --mcap log: none, lz4 or zstd.
+    #[arg(long, value_name = "CODEC", default_value = "zstd", requires = "mcap")]
+    mcap_compression: String,
+    /// Pace the loop to wall-clock time (one control period per period, as a
+    /// live controller runs); with --mcap, each message's publish time is the
+    /// wall clock.
+    #[arg(long)]
+    realtime: bool,
 }
 
 #[derive(Args, Debug)]
@@ -131,23 +147,95 @@ fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
         .preset
         .parse()
         .map_err(|e| format!("--preset {}: {e}", a.preset))?;
-    let res = run(
-        &scenario,
-        preset,
-        RunOptions {
-            t_end: a.t_end,
-            record: a.csv.is_some(),
-        },
-    )?;
-    if let (Some(path), Some(rec)) = (&a.csv, &res.recording) {
+    let (metrics, recording) = if a.mcap.is_some() || a.realtime {
+        run_instrumented(&a, &scenario, preset)?
+    } else {
+        let res = run(
+            &scenario,
+            preset,
+            RunOptions {
+                t_end: a.t_end,
+                record: a.csv.is_some(),
+            },
+        )?;
+        (res.metrics, res.recording)
+    };
+    if let (Some(path), Some(rec)) = (&a.csv, &recording) {
         write_csv(path, rec).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if a.json {
-        println!("{}", serde_json::to_string(&res.metrics)?);
+        println!("{}", serde_json::to_string(&metrics)?);
     } else {
-        print_table(&scenario.name, std::slice::from_ref(&res.metrics));
+        print_table(&scenario.name, std::slice::from_ref(&metrics));
     }
     Ok(())
+}
+
+/// `run` with `--mcap` and/or `--realtime`: the loop through `run_with`, each
+/// instant logged (on the logger's writer thread) and, in real time, released
+/// at its wall-clock instant.
+fn run_instrumented(
+    a: &RunArgs,
+    scenario: &bsmc_sim::Scenario,
+    preset: Preset,
+) -> Result<(Metrics, Option<Recording>), BoxError> {
+    let opts = RunOptions {
+        t_end: a.t_end,
+        record: false,
+    };
+    let mut recording = a.csv.is_some().then(Recording::default);
+    let realtime = a.realtime;
+    let start = Instant::now();
+    let mut per_sample = |s: &bsmc_sim::Sample| {
+        if let Some(r) = recording.as_mut() {
+            r.push(s);
+        }
+    };
+    // Sleeps until the instant's wall-clock time (an absolute schedule: no drift).
+    let pace = |s: &bsmc_sim::Sample| {
+        if realtime {
+            let due = start + Duration::from_secs_f64(s.t.max(0.0));
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+        }
+    };
+    let metrics = match &a.mcap {
+        Some(path) => {
+            let compression: Compression = a.mcap_compression.parse()?;
+            let options = LogOptions::new()
+                .compression(compression)
+                .publish_time(if realtime {
+                    PublishTime::WallClock
+                } else {
+                    PublishTime::LogTime
+                });
+            let mut log = BackgroundLogger::create(path, options)?;
+            log.write_run_info(&run_info(scenario, preset, opts)?)?;
+            let mut failed: Option<LogError> = None;
+            let m = run_with(scenario, preset, opts, |s| {
+                // pace first, so each step is queued at its wall-clock instant
+                pace(s);
+                if failed.is_none() {
+                    failed = log_sample(&mut log, scenario, s).err();
+                }
+                per_sample(s);
+            })?;
+            if let Some(e) = failed {
+                return Err(format!("{}: {e}", path.display()).into());
+            }
+            log.write_summary(&m)?;
+            log.close()
+                .map_err(|e| format!("{}: {e}", path.display()))?;
+            m
+        }
+        None => run_with(scenario, preset, opts, |s| {
+            pace(s);
+            per_sample(s);
+        })?,
+    };
+    Ok((metrics, recording))
 }
 
 fn cmd_compare(a: CompareArgs) -> Result<(), BoxError> {

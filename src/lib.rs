@@ -9,6 +9,7 @@ pub use bsmc_core::Preset;
 pub use bsmc_sim as sim;
 
 pub mod analyze;
+pub mod mcap_export;
 pub mod reproduce;
 
 use bsmc_sim::{Scenario, SimError};

@@ -6,13 +6,15 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use bsmc_core::{linearize, spectral_radius, LinearizationOptions, Preset};
-use bsmc_sim::{run, Metrics, Recording, RunOptions, SimError};
+use bsmc_log::{LogOptions, Logger};
+use bsmc_sim::{run, Metrics, Recording, RunOptions, RunResult};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use plotters::prelude::*;
 use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::load_scenario;
+use crate::mcap_export::run_logged;
 
 /// Whether to draw a progress bar.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -150,16 +152,28 @@ struct Done {
     recording: Option<Recording>,
 }
 
-fn execute(j: &Job) -> Result<Done, SimError> {
+fn execute(j: &Job, logs: &Path) -> Result<Done, BoxError> {
     let scenario = load_scenario(j.scenario, &j.overrides)?;
-    let res = run(
-        &scenario,
-        j.preset,
-        RunOptions {
-            t_end: None,
-            record: j.record,
-        },
-    )?;
+    let opts = RunOptions {
+        t_end: None,
+        record: j.record,
+    };
+    let res = if j.study == "comparison" {
+        // every comparison run is also kept as an MCAP log (logs/<scenario>-<preset>.mcap)
+        let path = logs.join(format!("{}-{}.mcap", j.scenario, j.preset.name()));
+        let mut log = Logger::create(&path, LogOptions::new())?;
+        let mut rec = Recording::default();
+        let metrics = run_logged(&scenario, j.preset, opts, &mut log, |s| rec.push(s))
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        log.close()
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        RunResult {
+            metrics,
+            recording: j.record.then_some(rec),
+        }
+    } else {
+        run(&scenario, j.preset, opts)?
+    };
     let cfg = scenario.controller_config(j.preset)?;
     let radius = spectral_radius(&linearize(&cfg, &LinearizationOptions::default()));
     let final_deadzone = res
@@ -192,6 +206,8 @@ pub fn reproduce(out: &Path, progress: Progress) -> Result<String, BoxError> {
     let started = Instant::now();
     let figures = out.join("figures");
     std::fs::create_dir_all(&figures).map_err(|e| format!("{}: {e}", figures.display()))?;
+    let logs = out.join("logs");
+    std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
     let jobs = jobs();
     let bar = ProgressBar::with_draw_target(
         Some(jobs.len() as u64),
@@ -204,10 +220,10 @@ pub fn reproduce(out: &Path, progress: Progress) -> Result<String, BoxError> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
-    let done: Result<Vec<Done>, SimError> = jobs
+    let done: Result<Vec<Done>, BoxError> = jobs
         .par_iter()
         .map(|j| {
-            let r = execute(j);
+            let r = execute(j, &logs);
             bar.inc(1);
             r
         })
@@ -295,12 +311,13 @@ pub fn reproduce(out: &Path, progress: Progress) -> Result<String, BoxError> {
     let report = report_markdown(&entries, sim_secs, &figure_files, out);
     write(&out.join("REPORT.md"), &report)?;
     Ok(format!(
-        "{} runs in {:.1} s; report: {}, data: {}, figures: {}",
+        "{} runs in {:.1} s; report: {}, data: {}, figures: {}, logs: {}",
         done.len(),
         started.elapsed().as_secs_f64(),
         out.join("REPORT.md").display(),
         out.join("results.json").display(),
-        figures.display()
+        figures.display(),
+        logs.display()
     ))
 }
 

@@ -1,0 +1,406 @@
+//! A logger that keeps JSON encoding, compression, file I/O and the flush
+//! timer off the control loop's thread.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::Path;
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
+use std::thread::JoinHandle;
+use std::time::Duration;
+
+use bsmc_core::{Estimates, Reference, StepOutput};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::logger::{log_time_ns, wall_clock_ns};
+use crate::records::{
+    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, Record, ReferenceRecord,
+};
+use crate::{LogError, LogOptions, Logger, PublishTime, RunInfo};
+
+/// Commands queued per control step: room for about 4 s of a 2 ms loop
+/// (two commands per step) before [`BackgroundLogger::log`] blocks.
+pub const QUEUE_CAPACITY: usize = 4096;
+
+// Not boxed: the queue's slots are allocated once, boxing a step would
+// allocate on the control thread at every step.
+#[allow(clippy::large_enum_variant)]
+enum Command {
+    Record {
+        t_secs: f64,
+        publish_ns: Option<u64>,
+        record: AnyRecord,
+    },
+    Step {
+        t_secs: f64,
+        publish_ns: Option<u64>,
+        records: [AnyRecord; 4],
+    },
+    Metadata {
+        name: String,
+        entries: BTreeMap<String, String>,
+    },
+    RunInfo(Box<RunInfo>),
+    Summary(Value),
+    Flush(SyncSender<Result<(), LogError>>),
+}
+
+/// A [`Logger`] on a writer thread.
+///
+/// The control loop's thread only copies each record into a bounded queue
+/// ([`QUEUE_CAPACITY`] commands; a full queue blocks the caller rather than
+/// drop data). The writer thread encodes, compresses and writes, and flushes
+/// when [`LogOptions::flush_interval`] has passed since the last flush even
+/// if the loop stops logging, so the crash-safety bound holds for a stalled
+/// loop too. A write error ends the thread; the next call returns it.
+///
+/// Dropping it finishes the file and waits for the thread;
+/// [`BackgroundLogger::finish`] does the same and returns the writer or the error.
+pub struct BackgroundLogger<W: Write + Seek + Send + 'static> {
+    tx: Option<SyncSender<Command>>,
+    worker: Option<JoinHandle<Result<W, LogError>>>,
+    wall_clock: bool,
+    options: LogOptions,
+}
+
+impl<W: Write + Seek + Send + 'static> fmt::Debug for BackgroundLogger<W> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("BackgroundLogger")
+            .field("options", &self.options)
+            .field("running", &self.tx.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl BackgroundLogger<BufWriter<File>> {
+    /// Creates (truncates) the file at `path` and starts a writer thread for it.
+    pub fn create(path: impl AsRef<Path>, options: LogOptions) -> Result<Self, LogError> {
+        Logger::create(path, options)?.into_background()
+    }
+}
+
+impl<W: Write + Seek + Send + 'static> Logger<W> {
+    /// Moves this logger onto a writer thread.
+    pub fn into_background(self) -> Result<BackgroundLogger<W>, LogError> {
+        let options = self.options().clone();
+        let (tx, rx) = mpsc::sync_channel(QUEUE_CAPACITY);
+        let worker = std::thread::Builder::new()
+            .name("bsmc-log-writer".into())
+            .spawn(move || serve(self, rx))?;
+        Ok(BackgroundLogger {
+            tx: Some(tx),
+            worker: Some(worker),
+            wall_clock: options.get_publish_time() == PublishTime::WallClock,
+            options,
+        })
+    }
+}
+
+fn apply<W: Write + Seek>(log: &mut Logger<W>, cmd: Command) -> Result<(), LogError> {
+    match cmd {
+        Command::Record {
+            t_secs,
+            publish_ns,
+            record,
+        } => log.log_any_at(t_secs, publish_ns, &record),
+        Command::Step {
+            t_secs,
+            publish_ns,
+            records,
+        } => records
+            .iter()
+            .try_for_each(|r| log.log_any_at(t_secs, publish_ns, r)),
+        Command::Metadata { name, entries } => log.write_metadata(&name, entries),
+        Command::RunInfo(info) => log.write_run_info(&info),
+        Command::Summary(v) => log.write_summary(&v),
+        Command::Flush(reply) => {
+            let r = log.flush();
+            let failed = r.is_err();
+            let _ = reply.send(r);
+            if failed {
+                Err(LogError::Poisoned)
+            } else {
+                Ok(())
+            }
+        }
+    }
+}
+
+/// How often the writer thread looks for queued commands. It polls rather
+/// than blocks so that queuing a record never has to wake a thread (a
+/// syscall per record would cost more than encoding it).
+const POLL_INTERVAL: Duration = Duration::from_millis(2);
+
+fn serve<W: Write + Seek>(mut log: Logger<W>, rx: Receiver<Command>) -> Result<W, LogError> {
+    loop {
+        loop {
+            match rx.try_recv() {
+                Ok(cmd) => apply(&mut log, cmd)?,
+                Err(TryRecvError::Empty) => break,
+                Err(TryRecvError::Disconnected) => return log.finish(),
+            }
+        }
+        log.flush_if_due()?;
+        let nap = log
+            .time_to_next_flush()
+            .map_or(POLL_INTERVAL, |d| d.min(POLL_INTERVAL));
+        std::thread::sleep(nap);
+    }
+}
+
+impl<W: Write + Seek + Send + 'static> BackgroundLogger<W> {
+    /// Starts a log in `writer` on a writer thread.
+    pub fn new(writer: W, options: LogOptions) -> Result<Self, LogError> {
+        Logger::new(writer, options)?.into_background()
+    }
+
+    /// The options in use.
+    pub fn options(&self) -> &LogOptions {
+        &self.options
+    }
+
+    /// The writer thread's error (it has stopped).
+    fn failure(&mut self) -> LogError {
+        self.tx = None;
+        match self.worker.take().map(JoinHandle::join) {
+            Some(Ok(Err(e))) => e,
+            _ => LogError::Poisoned,
+        }
+    }
+
+    fn send(&mut self, cmd: Command) -> Result<(), LogError> {
+        let sent = match &self.tx {
+            Some(tx) => tx.send(cmd).is_ok(),
+            None => return Err(LogError::Poisoned),
+        };
+        if sent {
+            Ok(())
+        } else {
+            Err(self.failure())
+        }
+    }
+
+    fn publish_ns(&self) -> Option<u64> {
+        self.wall_clock.then(wall_clock_ns)
+    }
+
+    /// Queues one record (see [`Logger::log`]).
+    pub fn log<R: Record>(&mut self, t_secs: f64, record: &R) -> Result<(), LogError> {
+        log_time_ns(t_secs)?;
+        let cmd = Command::Record {
+            t_secs,
+            publish_ns: self.publish_ns(),
+            record: (*record).into(),
+        };
+        self.send(cmd)
+    }
+
+    /// Queues a record of any kind.
+    pub fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
+        log_time_ns(t_secs)?;
+        let cmd = Command::Record {
+            t_secs,
+            publish_ns: self.publish_ns(),
+            record: *record,
+        };
+        self.send(cmd)
+    }
+
+    /// Queues one controller step (see [`Logger::log_step`]).
+    pub fn log_step<T: Copy + Into<f64>>(
+        &mut self,
+        t_secs: f64,
+        y: T,
+        reference: &Reference<T>,
+        output: &StepOutput<T>,
+        estimates: &Estimates<T>,
+    ) -> Result<(), LogError> {
+        self.log_step_records(
+            t_secs,
+            ReferenceRecord::new(reference),
+            MeasurementRecord::new(y),
+            ControlRecord::new(output),
+            EstimatesRecord::new(estimates),
+        )
+    }
+
+    /// Queues one step's four controller records as one command.
+    pub fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        log_time_ns(t_secs)?;
+        let cmd = Command::Step {
+            t_secs,
+            publish_ns: self.publish_ns(),
+            records: [
+                reference.into(),
+                measurement.into(),
+                control.into(),
+                estimates.into(),
+            ],
+        };
+        self.send(cmd)
+    }
+
+    /// Queues a metadata record (see [`Logger::write_metadata`]).
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), LogError> {
+        self.send(Command::Metadata {
+            name: name.to_string(),
+            entries,
+        })
+    }
+
+    /// Queues the run's metadata (see [`Logger::write_run_info`]).
+    pub fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
+        self.send(Command::RunInfo(Box::new(info.clone())))
+    }
+
+    /// Queues the summary metrics (see [`Logger::write_summary`]).
+    pub fn write_summary<S: Serialize + ?Sized>(&mut self, metrics: &S) -> Result<(), LogError> {
+        let v = serde_json::to_value(metrics)?;
+        self.send(Command::Summary(v))
+    }
+
+    /// Waits until everything queued so far is written, the open chunk
+    /// closed and the writer flushed.
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        let (reply, done) = mpsc::sync_channel(1);
+        self.send(Command::Flush(reply))?;
+        match done.recv() {
+            Ok(r) => r,
+            Err(_) => Err(self.failure()),
+        }
+    }
+
+    /// Writes what is queued, finishes the file and returns the writer.
+    pub fn finish(mut self) -> Result<W, LogError> {
+        self.tx = None;
+        match self.worker.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r,
+            _ => Err(LogError::Poisoned),
+        }
+    }
+
+    /// [`BackgroundLogger::finish`], dropping the writer.
+    pub fn close(self) -> Result<(), LogError> {
+        self.finish().map(drop)
+    }
+}
+
+impl<W: Write + Seek + Send + 'static> Drop for BackgroundLogger<W> {
+    fn drop(&mut self) {
+        self.tx = None;
+        if let Some(w) = self.worker.take() {
+            let _ = w.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PlantRecord;
+    use std::io::Cursor;
+    use std::time::Instant;
+
+    #[test]
+    fn everything_queued_is_written_in_order() {
+        let mut log =
+            BackgroundLogger::new(Cursor::new(Vec::new()), LogOptions::new()).expect("logger");
+        log.write_run_info(&RunInfo::new("s", "p")).expect("info");
+        for k in 0..3000 {
+            let t = k as f64 * 0.002;
+            log.log(
+                t,
+                &PlantRecord {
+                    q: t,
+                    ..Default::default()
+                },
+            )
+            .expect("log");
+        }
+        log.write_summary(&serde_json::json!({"steps": 3000}))
+            .expect("summary");
+        let bytes = log.finish().expect("finish").into_inner();
+        let msgs: Vec<_> = mcap::MessageStream::new(&bytes)
+            .expect("stream")
+            .collect::<Result<_, _>>()
+            .expect("messages");
+        assert_eq!(msgs.len(), 3000);
+        for (k, m) in msgs.iter().enumerate() {
+            assert_eq!(m.sequence as usize, k);
+            assert_eq!(m.log_time, k as u64 * 2_000_000);
+        }
+        let summary = mcap::read::Summary::read(&bytes)
+            .expect("summary")
+            .expect("present");
+        let names: Vec<_> = summary
+            .metadata_indexes
+            .iter()
+            .map(|m| m.name.as_str())
+            .collect();
+        assert_eq!(names, ["bsmc.run", "bsmc.summary"]);
+    }
+
+    /// A writer whose contents the test can see while the logger runs.
+    #[derive(Clone, Default)]
+    struct Shared(std::sync::Arc<std::sync::Mutex<Cursor<Vec<u8>>>>);
+    impl Write for Shared {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::ErrorKind::Other)?
+                .write(b)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+    impl Seek for Shared {
+        fn seek(&mut self, p: std::io::SeekFrom) -> std::io::Result<u64> {
+            self.0
+                .lock()
+                .map_err(|_| std::io::ErrorKind::Other)?
+                .seek(p)
+        }
+    }
+
+    #[test]
+    fn a_stalled_loop_is_still_flushed_on_time() {
+        let shared = Shared::default();
+        let mut log = BackgroundLogger::new(
+            shared.clone(),
+            LogOptions::new().flush_interval(Duration::from_millis(50)),
+        )
+        .expect("logger");
+        log.log(0.0, &PlantRecord::default()).expect("log");
+        // nothing else is logged: the writer thread must close the chunk by itself
+        let start = Instant::now();
+        let readable = loop {
+            let bytes = shared.0.lock().expect("lock").get_ref().clone();
+            let n = mcap::read::LinearReader::new(&bytes)
+                .expect("magic")
+                .take_while(Result::is_ok)
+                .filter(|r| matches!(r, Ok(mcap::records::Record::Chunk { .. })))
+                .count();
+            if n == 1 || start.elapsed() > Duration::from_secs(5) {
+                break n;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        };
+        assert_eq!(readable, 1, "the chunk was closed without further writes");
+        assert!(start.elapsed() < Duration::from_secs(2));
+        drop(log);
+    }
+}

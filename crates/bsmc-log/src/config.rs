@@ -1,0 +1,154 @@
+//! The controller configuration as JSON, for the `bsmc.config` metadata record.
+
+use bsmc_core::{
+    BoundaryLayer, ControllerConfig, DampingScale, FuzzyWaveletNetwork, FwnnChannel, Real,
+};
+use serde_json::{json, Value};
+
+fn f<T: Into<f64>>(x: T) -> Value {
+    json!(x.into())
+}
+
+fn pair<T: Into<f64>>(p: (T, T)) -> Value {
+    json!([p.0.into(), p.1.into()])
+}
+
+fn network<T: Real + Into<f64>, const P: usize, const M: usize>(
+    n: &FuzzyWaveletNetwork<T, P, M>,
+) -> Value {
+    Value::Array(
+        n.rules
+            .iter()
+            .map(|rule| {
+                Value::Array(
+                    rule.iter()
+                        .map(|m| {
+                            json!({
+                                "centre": f(m.centre),
+                                "dilation": f(m.dilation),
+                                "frequency": f(m.frequency),
+                                "shape": format!("{:?}", m.shape),
+                            })
+                        })
+                        .collect(),
+                )
+            })
+            .collect(),
+    )
+}
+
+fn channel<T: Real + Into<f64>, const P: usize, const M: usize>(c: &FwnnChannel<T, P, M>) -> Value {
+    json!({
+        "enabled": c.enabled,
+        "rate": f(c.rate),
+        "radius": f(c.radius),
+        "rules": network(&c.network),
+    })
+}
+
+/// Every field of a [`ControllerConfig`] as a JSON object (field names as in
+/// the struct, SI units), plus the resolved `damping_scale_value` and `phi`.
+///
+/// This is what [`RunInfo::controller_config`](crate::RunInfo::controller_config)
+/// stores in the `bsmc.config` metadata record under `controller`.
+pub fn controller_config_json<T: Real + Into<f64>, const M: usize>(
+    c: &ControllerConfig<T, M>,
+) -> Value {
+    let g = &c.gains;
+    let dz = &c.deadzone;
+    let fr = &c.friction;
+    json!({
+        "dt_secs": f(c.dt_secs),
+        "rules": M,
+        "switches": {
+            "sliding_mode": c.switches.sliding_mode,
+            "deadzone_compensation": c.switches.deadzone_compensation,
+            "friction_compensation": c.switches.friction_compensation,
+        },
+        "gains": {
+            "c1": f(g.c1), "c2": f(g.c2), "gamma1": f(g.gamma1),
+            "big_k1": f(g.big_k1), "big_k2": f(g.big_k2),
+            "rho1": f(g.rho1), "kappa1": f(g.kappa1),
+            "rho2": f(g.rho2), "kappa2": f(g.kappa2),
+            "k1": f(g.k1), "k2": f(g.k2),
+        },
+        "damping_scale": match c.damping_scale {
+            DampingScale::Rule => json!("rule"),
+            DampingScale::Fixed(d) => f(d),
+        },
+        "damping_scale_value": f(c.damping_scale()),
+        "boundary_layer": match c.boundary_layer {
+            BoundaryLayer::Rule => json!("rule"),
+            BoundaryLayer::Width(w) => f(w),
+        },
+        "phi": f(c.phi()),
+        "v_max_volts": f(c.v_max_volts),
+        "nominal": {
+            "b_hat": f(c.nominal.b_hat),
+            "b_u_hat": f(c.nominal.b_u_hat),
+            "q0_rad": f(c.nominal.q0_rad),
+        },
+        "observer_drive": format!("{:?}", c.observer_drive),
+        "fault_output": format!("{:?}", c.fault_output),
+        "fwnn1": channel(&c.fwnn1),
+        "fwnn2": channel(&c.fwnn2),
+        "deadzone": {
+            "initial": {
+                "mr": f(dz.initial.mr), "ml": f(dz.initial.ml),
+                "dmr": f(dz.initial.dmr), "dml": f(dz.initial.dml),
+            },
+            "bounds": {
+                "mr": pair(dz.bounds.mr), "ml": pair(dz.bounds.ml),
+                "dmr": pair(dz.bounds.dmr), "dml": pair(dz.bounds.dml),
+            },
+            "rates": {
+                "eta_mr": f(dz.rates.eta_mr), "eta_ml": f(dz.rates.eta_ml),
+                "eta_dr": f(dz.rates.eta_dr), "eta_dl": f(dz.rates.eta_dl),
+            },
+            "law": format!("{:?}", dz.law),
+        },
+        "freeze_deadzone_when_saturated": c.freeze_deadzone_when_saturated,
+        "friction": {
+            "stribeck": {
+                "f_c": f(fr.stribeck.f_c), "f_s": f(fr.stribeck.f_s), "v_s": f(fr.stribeck.v_s),
+            },
+            "initial": {
+                "sigma0": f(fr.initial.sigma0), "sigma3": f(fr.initial.sigma3),
+                "sigma4": f(fr.initial.sigma4), "alpha": f(fr.initial.alpha),
+                "z": f(fr.initial.z),
+            },
+            "sigma0_bounds": pair(fr.sigma0_bounds),
+            "sigma3_bounds": pair(fr.sigma3_bounds),
+            "sigma4_bounds": pair(fr.sigma4_bounds),
+            "alpha_bounds": pair(fr.alpha_bounds),
+            "rates": {
+                "eta_0": f(fr.rates.eta_0), "eta_3": f(fr.rates.eta_3),
+                "eta_4": f(fr.rates.eta_4), "eta_alpha": f(fr.rates.eta_alpha),
+            },
+            "gate_rad": f(fr.gate_rad),
+        },
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bsmc_core::Preset;
+
+    #[test]
+    fn paper_config_serializes_every_section() {
+        let cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
+        let v = controller_config_json(&cfg);
+        assert_eq!(v["dt_secs"], 0.002);
+        assert_eq!(v["rules"], 7);
+        assert_eq!(v["switches"]["friction_compensation"], true);
+        assert_eq!(v["fwnn2"]["rules"].as_array().map(Vec::len), Some(7));
+        assert_eq!(v["fwnn2"]["rules"][0].as_array().map(Vec::len), Some(2));
+        assert!(v["phi"].as_f64().is_some_and(|p| p > 0.0));
+        let cfg32 = ControllerConfig::<f32, 7>::paper_simulation(Preset::Bc);
+        assert_eq!(
+            controller_config_json(&cfg32)["switches"]["sliding_mode"],
+            false
+        );
+    }
+}

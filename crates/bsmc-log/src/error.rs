@@ -1,0 +1,43 @@
+//! The crate's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong while logging.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LogError {
+    /// The log file could not be created.
+    #[error("{path}: {source}")]
+    Create {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed (I/O or encoding).
+    #[error("mcap: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// Flushing the underlying writer failed.
+    #[error("i/o: {0}")]
+    Io(#[from] std::io::Error),
+    /// A record or metadata value could not be encoded as JSON.
+    #[error("json: {0}")]
+    Json(#[from] serde_json::Error),
+    /// A record's time cannot be a log time (negative, not finite or past year 2554).
+    #[error("time {t_secs} s is not a valid log time (finite, >= 0, < 1.8e10 s)")]
+    BadTime {
+        /// The offending time (s).
+        t_secs: f64,
+    },
+    /// An option is out of range.
+    #[error("option {option}: {message}")]
+    BadOption {
+        /// Which option.
+        option: &'static str,
+        /// Why.
+        message: String,
+    },
+    /// The logger was used after an earlier write failed.
+    #[error("the log is unusable after an earlier error")]
+    Poisoned,
+}

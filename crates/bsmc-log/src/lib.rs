@@ -1,0 +1,29 @@
+#![doc = include_str!("../README.md")]
+#![deny(missing_docs)]
+
+mod background;
+mod config;
+mod error;
+mod logger;
+pub mod records;
+mod sink;
+
+pub use background::{BackgroundLogger, QUEUE_CAPACITY};
+pub use config::controller_config_json;
+pub use error::LogError;
+pub use logger::{
+    Compression, LogOptions, Logger, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES,
+    DEFAULT_FLUSH_INTERVAL, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY,
+};
+pub use records::{
+    topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord,
+    FrictionRecord, Kind, MeasurementRecord, PlantRecord, Record, ReferenceRecord, TermsRecord,
+};
+pub use sink::LogSink;
+
+/// This crate's version, written into every log's `bsmc.run` metadata.
+pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The schema encoding of every channel.
+pub const SCHEMA_ENCODING: &str = "jsonschema";
+/// The message encoding of every channel.
+pub const MESSAGE_ENCODING: &str = "json";

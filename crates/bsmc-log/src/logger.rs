@@ -1,0 +1,768 @@
+//! The MCAP logger: channels, chunking, flushing, metadata.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::fs::File;
+use std::io::{BufWriter, Seek, Write};
+use std::path::Path;
+use std::str::FromStr;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use bsmc_core::{ControllerConfig, Estimates, Real, Reference, StepOutput};
+use mcap::records::{MessageHeader, Metadata};
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::records::{
+    AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, Record, ReferenceRecord,
+};
+use crate::{controller_config_json, LogError, MESSAGE_ENCODING, SCHEMA_ENCODING, VERSION};
+
+/// Default chunk size: 64 KiB of uncompressed records.
+pub const DEFAULT_CHUNK_SIZE_BYTES: u64 = 64 * 1024;
+/// Default flush interval: 0.5 s of wall-clock time.
+pub const DEFAULT_FLUSH_INTERVAL: Duration = Duration::from_millis(500);
+/// Name of the metadata record with the scenario, preset and versions.
+pub const METADATA_RUN: &str = "bsmc.run";
+/// Name of the metadata record with the full configuration.
+pub const METADATA_CONFIG: &str = "bsmc.config";
+/// Name of the metadata record with the run's summary metrics (written last).
+pub const METADATA_SUMMARY: &str = "bsmc.summary";
+
+const DEFAULT_ZSTD_LEVEL: u32 = 1;
+const MIN_CHUNK_SIZE_BYTES: u64 = 1024;
+const MAX_CHUNK_SIZE_BYTES: u64 = 16 * 1024 * 1024;
+/// Opcode + length prefix of every MCAP record.
+const RECORD_PREFIX: u64 = 1 + 8;
+/// Message record body without the payload: channel id, sequence, log and publish time.
+const MESSAGE_HEADER: u64 = 2 + 4 + 8 + 8;
+
+/// Chunk compression.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
+pub enum Compression {
+    /// Uncompressed chunks.
+    None,
+    /// LZ4 frames: fastest.
+    Lz4,
+    /// Zstandard: smallest (default).
+    #[default]
+    Zstd,
+}
+
+impl Compression {
+    /// Every setting.
+    pub const ALL: [Compression; 3] = [Compression::None, Compression::Lz4, Compression::Zstd];
+
+    /// `none`, `lz4` or `zstd` (the MCAP chunk compression name, `none` for "").
+    pub fn name(self) -> &'static str {
+        match self {
+            Compression::None => "none",
+            Compression::Lz4 => "lz4",
+            Compression::Zstd => "zstd",
+        }
+    }
+
+    fn to_mcap(self) -> Option<mcap::Compression> {
+        match self {
+            Compression::None => None,
+            Compression::Lz4 => Some(mcap::Compression::Lz4),
+            Compression::Zstd => Some(mcap::Compression::Zstd),
+        }
+    }
+}
+
+impl fmt::Display for Compression {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Compression {
+    type Err = LogError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "none" | "" => Ok(Compression::None),
+            "lz4" => Ok(Compression::Lz4),
+            "zstd" => Ok(Compression::Zstd),
+            _ => Err(LogError::BadOption {
+                option: "compression",
+                message: format!("`{s}`: expected none, lz4 or zstd"),
+            }),
+        }
+    }
+}
+
+/// What goes into each message's `publish_time`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
+pub enum PublishTime {
+    /// The log time (the control-instant time): deterministic files (default).
+    #[default]
+    LogTime,
+    /// Wall-clock time of the write, in ns since the UNIX epoch: shows, in a
+    /// live log, when each step was actually recorded.
+    WallClock,
+}
+
+/// Options of a [`Logger`]: a builder with the crash-safe defaults.
+///
+/// ```
+/// use std::time::Duration;
+/// use bsmc_log::{Compression, LogOptions};
+///
+/// let opts = LogOptions::new()
+///     .compression(Compression::Lz4)
+///     .chunk_size_bytes(32 * 1024)
+///     .flush_interval(Duration::from_millis(200));
+/// assert_eq!(opts.get_compression(), Compression::Lz4);
+/// ```
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct LogOptions {
+    compression: Compression,
+    compression_level: Option<u32>,
+    chunk_size_bytes: u64,
+    flush_interval: Duration,
+    publish_time: PublishTime,
+}
+
+impl Default for LogOptions {
+    fn default() -> Self {
+        Self {
+            compression: Compression::Zstd,
+            compression_level: None,
+            chunk_size_bytes: DEFAULT_CHUNK_SIZE_BYTES,
+            flush_interval: DEFAULT_FLUSH_INTERVAL,
+            publish_time: PublishTime::LogTime,
+        }
+    }
+}
+
+impl LogOptions {
+    /// The defaults: zstd, 64 KiB chunks, a flush at least every 0.5 s.
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Chunk compression (default [`Compression::Zstd`]).
+    pub fn compression(mut self, compression: Compression) -> Self {
+        self.compression = compression;
+        self
+    }
+
+    /// Compression level (0: the codec's own default, zstd 3 and lz4 fast).
+    /// Default: zstd level 1, lz4 0. On 64 KiB chunks of these records zstd
+    /// level 1 compresses as well as level 3 and faster.
+    pub fn compression_level(mut self, level: u32) -> Self {
+        self.compression_level = Some(level);
+        self
+    }
+
+    /// The compression level that will be used.
+    pub fn get_compression_level(&self) -> u32 {
+        self.compression_level.unwrap_or(match self.compression {
+            Compression::Zstd => DEFAULT_ZSTD_LEVEL,
+            Compression::Lz4 | Compression::None => 0,
+        })
+    }
+
+    /// Upper bound on a chunk's uncompressed size, 1 KiB to 16 MiB
+    /// (default 64 KiB). A chunk is closed before the record that would
+    /// overflow it, so every chunk stays within the bound unless a single
+    /// record is larger (ours are < 1 KiB). Finished chunks survive a crash.
+    pub fn chunk_size_bytes(mut self, bytes: u64) -> Self {
+        self.chunk_size_bytes = bytes;
+        self
+    }
+
+    /// Longest wall-clock time between flushes (default 0.5 s; zero flushes
+    /// on every record). A flush closes the open chunk and flushes the
+    /// writer, so a killed process loses at most what it logged since.
+    pub fn flush_interval(mut self, interval: Duration) -> Self {
+        self.flush_interval = interval;
+        self
+    }
+
+    /// What each message's `publish_time` holds (default [`PublishTime::LogTime`]).
+    pub fn publish_time(mut self, publish_time: PublishTime) -> Self {
+        self.publish_time = publish_time;
+        self
+    }
+
+    /// The compression setting.
+    pub fn get_compression(&self) -> Compression {
+        self.compression
+    }
+
+    /// The chunk size bound (bytes).
+    pub fn get_chunk_size_bytes(&self) -> u64 {
+        self.chunk_size_bytes
+    }
+
+    /// The flush interval.
+    pub fn get_flush_interval(&self) -> Duration {
+        self.flush_interval
+    }
+
+    /// The publish-time setting.
+    pub fn get_publish_time(&self) -> PublishTime {
+        self.publish_time
+    }
+
+    /// Checks the ranges.
+    pub fn validate(&self) -> Result<(), LogError> {
+        if !(MIN_CHUNK_SIZE_BYTES..=MAX_CHUNK_SIZE_BYTES).contains(&self.chunk_size_bytes) {
+            return Err(LogError::BadOption {
+                option: "chunk_size_bytes",
+                message: format!(
+                    "{} is outside [{MIN_CHUNK_SIZE_BYTES}, {MAX_CHUNK_SIZE_BYTES}]",
+                    self.chunk_size_bytes
+                ),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// What a run was: written as the `bsmc.run` and `bsmc.config` metadata
+/// records by [`Logger::write_run_info`].
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct RunInfo {
+    /// Scenario name (or a free-form description of the experiment).
+    pub scenario: String,
+    /// Controller preset (`bsdfc`, ...).
+    pub preset: String,
+    /// The program that wrote the log, e.g. `bsmc 0.1.0`.
+    pub application: String,
+    /// The controller configuration as JSON (see [`controller_config_json`]).
+    pub controller: Option<Value>,
+    /// The controller configuration's `Debug` text (complete by construction).
+    pub controller_debug: Option<String>,
+    /// The full scenario definition (for simulated runs).
+    pub scenario_definition: Option<Value>,
+    /// Further key/value pairs for `bsmc.run`.
+    pub extra: BTreeMap<String, String>,
+}
+
+impl RunInfo {
+    /// A run of `preset` on `scenario`.
+    pub fn new(scenario: impl Into<String>, preset: impl Into<String>) -> Self {
+        Self {
+            scenario: scenario.into(),
+            preset: preset.into(),
+            ..Self::default()
+        }
+    }
+
+    /// Sets the writing program's name and version.
+    pub fn application(mut self, application: impl Into<String>) -> Self {
+        self.application = application.into();
+        self
+    }
+
+    /// Records the full controller configuration.
+    pub fn controller_config<T: Real + Into<f64>, const M: usize>(
+        mut self,
+        cfg: &ControllerConfig<T, M>,
+    ) -> Self {
+        self.controller = Some(controller_config_json(cfg));
+        self.controller_debug = Some(format!("{cfg:?}"));
+        self
+    }
+
+    /// Records the scenario definition (any JSON).
+    pub fn scenario_definition(mut self, definition: Value) -> Self {
+        self.scenario_definition = Some(definition);
+        self
+    }
+
+    /// Adds a key/value pair to `bsmc.run`.
+    pub fn with(mut self, key: impl Into<String>, value: impl Into<String>) -> Self {
+        self.extra.insert(key.into(), value.into());
+        self
+    }
+}
+
+/// An MCAP log of a control loop. See the [crate docs](crate) for the
+/// channels and the crash-safety guarantee.
+///
+/// Dropping the logger finishes the file (summary section, indexes, footer);
+/// call [`Logger::finish`] or [`Logger::close`] instead to see errors.
+pub struct Logger<W: Write + Seek> {
+    writer: Option<mcap::Writer<W>>,
+    channels: [Option<u16>; Kind::ALL.len()],
+    sequences: [u32; Kind::ALL.len()],
+    buf: Vec<u8>,
+    chunk_bytes: u64,
+    options: LogOptions,
+    last_flush: Instant,
+    messages: u64,
+    flushes: u64,
+    /// Something was written since the last flush.
+    dirty: bool,
+}
+
+impl<W: Write + Seek> fmt::Debug for Logger<W> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Logger")
+            .field("options", &self.options)
+            .field("channels", &self.channels)
+            .field("messages", &self.messages)
+            .field("flushes", &self.flushes)
+            .field("open", &self.writer.is_some())
+            .finish_non_exhaustive()
+    }
+}
+
+impl Logger<BufWriter<File>> {
+    /// Creates (truncates) the file at `path` and starts a log in it.
+    pub fn create(path: impl AsRef<Path>, options: LogOptions) -> Result<Self, LogError> {
+        let path = path.as_ref();
+        options.validate()?;
+        let file = File::create(path).map_err(|source| LogError::Create {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::new(BufWriter::new(file), options)
+    }
+}
+
+pub(crate) fn log_time_ns(t_secs: f64) -> Result<u64, LogError> {
+    if t_secs.is_finite() && (0.0..1.8e10).contains(&t_secs) {
+        Ok((t_secs * 1e9).round() as u64)
+    } else {
+        Err(LogError::BadTime { t_secs })
+    }
+}
+
+pub(crate) fn wall_clock_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+fn string_len(s: &str) -> u64 {
+    4 + s.len() as u64
+}
+
+impl<W: Write + Seek> Logger<W> {
+    /// Starts a log in `writer` (any `Write + Seek`: a `BufWriter<File>`, a
+    /// `Cursor<Vec<u8>>`, ...).
+    pub fn new(writer: W, options: LogOptions) -> Result<Self, LogError> {
+        options.validate()?;
+        let mut mcap_options = mcap::WriteOptions::new()
+            .compression(options.compression.to_mcap())
+            .profile("")
+            .library(format!("bsmc-log {VERSION} (mcap-rs)"))
+            // The logger closes chunks itself (before the record that would overflow).
+            .chunk_size(None)
+            .compression_level(options.get_compression_level());
+        // One thread: a zstd worker pool per 64 KiB chunk would cost more than it saves.
+        mcap_options = mcap_options.compression_threads(0);
+        let writer = mcap_options.create(writer)?;
+        Ok(Self {
+            writer: Some(writer),
+            channels: [None; Kind::ALL.len()],
+            sequences: [0; Kind::ALL.len()],
+            buf: Vec::with_capacity(1024),
+            chunk_bytes: 0,
+            options,
+            last_flush: Instant::now(),
+            messages: 0,
+            flushes: 0,
+            dirty: true,
+        })
+    }
+
+    /// The options in use.
+    pub fn options(&self) -> &LogOptions {
+        &self.options
+    }
+
+    /// Messages written so far (all channels).
+    pub fn messages_written(&self) -> u64 {
+        self.messages
+    }
+
+    /// Flushes so far (on time, on a full chunk, or asked for).
+    pub fn flushes(&self) -> u64 {
+        self.flushes
+    }
+
+    fn writer(&mut self) -> Result<&mut mcap::Writer<W>, LogError> {
+        self.writer.as_mut().ok_or(LogError::Poisoned)
+    }
+
+    /// Runs `f` on the writer; an error leaves the logger unusable.
+    fn with_writer<R>(
+        &mut self,
+        f: impl FnOnce(&mut mcap::Writer<W>) -> Result<R, LogError>,
+    ) -> Result<R, LogError> {
+        let w = self.writer()?;
+        let r = f(w);
+        if r.is_err() {
+            // Keep what is on disk as it is: release the stream without
+            // writing a summary over a failed one.
+            if let Some(w) = self.writer.take() {
+                drop(w.into_inner());
+            }
+        }
+        r
+    }
+
+    /// Closes the open chunk (if any) and flushes the underlying writer:
+    /// everything logged so far is readable even if the process dies now.
+    pub fn flush(&mut self) -> Result<(), LogError> {
+        self.with_writer(|w| w.flush().map_err(LogError::from))?;
+        self.chunk_bytes = 0;
+        self.flushes += 1;
+        self.last_flush = Instant::now();
+        self.dirty = false;
+        Ok(())
+    }
+
+    /// Flushes if something was written and the flush interval has passed
+    /// since the last flush.
+    pub fn flush_if_due(&mut self) -> Result<(), LogError> {
+        if self.dirty && self.last_flush.elapsed() >= self.options.flush_interval {
+            self.flush()
+        } else {
+            Ok(())
+        }
+    }
+
+    /// How long until a flush is due (`None`: nothing to flush).
+    pub(crate) fn time_to_next_flush(&self) -> Option<Duration> {
+        self.dirty.then(|| {
+            self.options
+                .flush_interval
+                .saturating_sub(self.last_flush.elapsed())
+        })
+    }
+
+    /// Makes room for `bytes` more in the open chunk, closing it if needed.
+    fn reserve(&mut self, bytes: u64) -> Result<(), LogError> {
+        if self.chunk_bytes > 0 && self.chunk_bytes + bytes > self.options.chunk_size_bytes {
+            self.flush()?;
+        }
+        Ok(())
+    }
+
+    fn register(&mut self, kind: Kind) -> Result<u16, LogError> {
+        let schema = serde_json::to_vec(&kind.json_schema())?;
+        let (name, topic) = (kind.schema_name(), kind.topic());
+        let schema_bytes = RECORD_PREFIX
+            + 2
+            + string_len(name)
+            + string_len(SCHEMA_ENCODING)
+            + 4
+            + schema.len() as u64;
+        let channel_bytes =
+            RECORD_PREFIX + 2 + 2 + string_len(topic) + string_len(MESSAGE_ENCODING) + 4;
+        self.reserve(schema_bytes + channel_bytes)?;
+        let id = self.with_writer(|w| {
+            let schema_id = w.add_schema(name, SCHEMA_ENCODING, &schema)?;
+            Ok(w.add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())?)
+        })?;
+        self.chunk_bytes += schema_bytes + channel_bytes;
+        self.channels[kind.index()] = Some(id);
+        Ok(id)
+    }
+
+    /// Logs one record on its channel (registered on first use), with log
+    /// time = `t_secs` (the control-instant time) in ns and the channel's next
+    /// sequence number (from 0: the step index when every step is logged).
+    pub fn log<R: Record>(&mut self, t_secs: f64, record: &R) -> Result<(), LogError> {
+        self.log_at(t_secs, None, record)
+    }
+
+    /// Logs a record of any kind (see [`Logger::log`]).
+    pub fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
+        self.log_any_at(t_secs, None, record)
+    }
+
+    pub(crate) fn log_any_at(
+        &mut self,
+        t_secs: f64,
+        publish_ns: Option<u64>,
+        record: &AnyRecord,
+    ) -> Result<(), LogError> {
+        match record {
+            AnyRecord::Reference(r) => self.log_at(t_secs, publish_ns, r),
+            AnyRecord::Measurement(r) => self.log_at(t_secs, publish_ns, r),
+            AnyRecord::Control(r) => self.log_at(t_secs, publish_ns, r),
+            AnyRecord::Estimates(r) => self.log_at(t_secs, publish_ns, r),
+            AnyRecord::Plant(r) => self.log_at(t_secs, publish_ns, r),
+        }
+    }
+
+    /// [`Logger::log`] with the publish time given (the background logger
+    /// takes the wall clock on the caller's thread).
+    fn log_at<R: Record>(
+        &mut self,
+        t_secs: f64,
+        publish_ns: Option<u64>,
+        record: &R,
+    ) -> Result<(), LogError> {
+        let log_time = log_time_ns(t_secs)?;
+        let k = R::KIND.index();
+        let channel_id = match self.channels[k] {
+            Some(id) => id,
+            None => self.register(R::KIND)?,
+        };
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, record)?;
+        self.reserve(RECORD_PREFIX + MESSAGE_HEADER + self.buf.len() as u64)?;
+        let header = MessageHeader {
+            channel_id,
+            sequence: self.sequences[k],
+            log_time,
+            publish_time: match (self.options.publish_time, publish_ns) {
+                (PublishTime::LogTime, _) => log_time,
+                (PublishTime::WallClock, Some(ns)) => ns,
+                (PublishTime::WallClock, None) => wall_clock_ns(),
+            },
+        };
+        let buf = std::mem::take(&mut self.buf);
+        let r = self.with_writer(|w| Ok(w.write_to_known_channel(&header, &buf)?));
+        self.buf = buf;
+        r?;
+        self.chunk_bytes += RECORD_PREFIX + MESSAGE_HEADER + self.buf.len() as u64;
+        self.sequences[k] = self.sequences[k].wrapping_add(1);
+        self.messages += 1;
+        self.dirty = true;
+        self.flush_if_due()
+    }
+
+    /// Logs one controller step: the reference, the measurement `y`, the
+    /// output and the estimates after the step, all at `t_secs`.
+    pub fn log_step<T: Copy + Into<f64>>(
+        &mut self,
+        t_secs: f64,
+        y: T,
+        reference: &Reference<T>,
+        output: &StepOutput<T>,
+        estimates: &Estimates<T>,
+    ) -> Result<(), LogError> {
+        self.log(t_secs, &ReferenceRecord::new(reference))?;
+        self.log(t_secs, &MeasurementRecord::new(y))?;
+        self.log(t_secs, &ControlRecord::new(output))?;
+        self.log(t_secs, &EstimatesRecord::new(estimates))
+    }
+
+    /// Writes a metadata record (outside chunks; it closes the open chunk).
+    pub fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: BTreeMap<String, String>,
+    ) -> Result<(), LogError> {
+        let record = Metadata {
+            name: name.to_string(),
+            metadata: entries,
+        };
+        self.with_writer(|w| Ok(w.write_metadata(&record)?))?;
+        self.chunk_bytes = 0;
+        self.dirty = true;
+        Ok(())
+    }
+
+    /// Writes `bsmc.run` (scenario, preset, versions, topics, options) and,
+    /// when it has any content, `bsmc.config` (controller and scenario
+    /// configuration as JSON strings).
+    pub fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
+        let mut run = BTreeMap::new();
+        run.insert("scenario".to_string(), info.scenario.clone());
+        run.insert("preset".to_string(), info.preset.clone());
+        run.insert("application".to_string(), info.application.clone());
+        run.insert("bsmc_log_version".to_string(), VERSION.to_string());
+        run.insert("topics".to_string(), Kind::ALL.map(Kind::topic).join(","));
+        run.insert(
+            "compression".to_string(),
+            self.options.compression.name().to_string(),
+        );
+        if let Some(dt) = info.controller.as_ref().and_then(|c| c.get("dt_secs")) {
+            run.insert("dt_secs".to_string(), dt.to_string());
+        }
+        for (k, v) in &info.extra {
+            run.insert(k.clone(), v.clone());
+        }
+        self.write_metadata(crate::METADATA_RUN, run)?;
+        let mut config = BTreeMap::new();
+        if let Some(c) = &info.controller {
+            config.insert("controller".to_string(), serde_json::to_string(c)?);
+        }
+        if let Some(d) = &info.controller_debug {
+            config.insert("controller_debug".to_string(), d.clone());
+        }
+        if let Some(s) = &info.scenario_definition {
+            config.insert("scenario".to_string(), serde_json::to_string(s)?);
+        }
+        if !config.is_empty() {
+            self.write_metadata(crate::METADATA_CONFIG, config)?;
+        }
+        Ok(())
+    }
+
+    /// Writes the run's summary metrics as the `bsmc.summary` metadata
+    /// record: the whole value as JSON under `metrics`, and each top-level
+    /// field of an object under its own key.
+    pub fn write_summary<S: Serialize + ?Sized>(&mut self, metrics: &S) -> Result<(), LogError> {
+        let value = serde_json::to_value(metrics)?;
+        let mut entries = BTreeMap::new();
+        entries.insert("metrics".to_string(), serde_json::to_string(&value)?);
+        if let Value::Object(map) = &value {
+            for (k, v) in map {
+                let text = match v {
+                    Value::String(s) => s.clone(),
+                    other => other.to_string(),
+                };
+                entries.insert(k.clone(), text);
+            }
+        }
+        self.write_metadata(crate::METADATA_SUMMARY, entries)
+    }
+
+    /// Finishes the file (summary section with schemas, channels,
+    /// statistics and indexes; footer) and returns the writer.
+    pub fn finish(mut self) -> Result<W, LogError> {
+        let mut w = self.writer.take().ok_or(LogError::Poisoned)?;
+        w.finish()?;
+        Ok(w.into_inner())
+    }
+
+    /// [`Logger::finish`], dropping the writer.
+    pub fn close(self) -> Result<(), LogError> {
+        self.finish().map(drop)
+    }
+}
+
+impl<W: Write + Seek> Drop for Logger<W> {
+    fn drop(&mut self) {
+        if let Some(mut w) = self.writer.take() {
+            let _ = w.finish();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::{Cursor, SeekFrom};
+
+    /// A `Write + Seek` that counts `flush` calls.
+    #[derive(Default)]
+    struct Counting {
+        inner: Cursor<Vec<u8>>,
+        flushes: usize,
+    }
+    impl Write for Counting {
+        fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+            self.inner.write(b)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            self.flushes += 1;
+            Ok(())
+        }
+    }
+    impl Seek for Counting {
+        fn seek(&mut self, p: SeekFrom) -> std::io::Result<u64> {
+            self.inner.seek(p)
+        }
+    }
+
+    fn plant(t: f64) -> crate::PlantRecord {
+        crate::PlantRecord {
+            q: t.sin(),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn zero_interval_flushes_every_record_and_a_long_one_only_full_chunks() {
+        let mut log = Logger::new(
+            Counting::default(),
+            LogOptions::new().flush_interval(Duration::ZERO),
+        )
+        .expect("logger");
+        for k in 0..10 {
+            log.log(k as f64 * 0.002, &plant(0.1)).expect("log");
+        }
+        assert_eq!(log.flushes(), 10);
+        let w = log.finish().expect("finish");
+        assert!(w.flushes >= 10);
+
+        let mut log = Logger::new(
+            Counting::default(),
+            LogOptions::new().flush_interval(Duration::from_secs(3600)),
+        )
+        .expect("logger");
+        for k in 0..10 {
+            log.log(k as f64 * 0.002, &plant(0.1)).expect("log");
+        }
+        assert_eq!(log.flushes(), 0, "10 small records fit one chunk");
+    }
+
+    #[test]
+    fn chunks_stay_within_the_bound() {
+        let limit = 4096;
+        let mut log = Logger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new()
+                .compression(Compression::None)
+                .chunk_size_bytes(limit),
+        )
+        .expect("logger");
+        for k in 0..2000 {
+            log.log(k as f64 * 0.002, &plant(0.1)).expect("log");
+        }
+        let bytes = log.finish().expect("finish").into_inner();
+        let mut sizes = Vec::new();
+        for rec in mcap::read::LinearReader::new(&bytes).expect("reader") {
+            if let mcap::records::Record::Chunk { header, .. } = rec.expect("record") {
+                sizes.push(header.uncompressed_size);
+            }
+        }
+        assert!(sizes.len() > 20, "{} chunks", sizes.len());
+        assert!(sizes.iter().all(|&s| s <= limit), "{sizes:?}");
+        let small = sizes.iter().filter(|&&s| s <= limit / 2).count();
+        assert!(small <= 1, "chunks are filled: {sizes:?}");
+        let n = mcap::MessageStream::new(&bytes).expect("stream").count();
+        assert_eq!(n, 2000);
+    }
+
+    #[test]
+    fn bad_times_and_options_are_errors() {
+        let mut log = Logger::new(Cursor::new(Vec::new()), LogOptions::new()).expect("logger");
+        for t in [-1e-3, f64::NAN, f64::INFINITY] {
+            assert!(matches!(
+                log.log(t, &plant(0.1)),
+                Err(LogError::BadTime { .. })
+            ));
+        }
+        assert!(Logger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new().chunk_size_bytes(10)
+        )
+        .is_err());
+        assert_eq!("LZ4".parse::<Compression>().ok(), Some(Compression::Lz4));
+        assert!("gzip".parse::<Compression>().is_err());
+    }
+
+    #[test]
+    fn log_time_is_the_control_instant_in_ns() {
+        assert_eq!(log_time_ns(0.0).ok(), Some(0));
+        assert_eq!(log_time_ns(3.0 * 0.002).ok(), Some(6_000_000));
+        assert_eq!(log_time_ns(19_999.0 * 0.002).ok(), Some(39_998_000_000));
+    }
+
+    #[test]
+    fn dropping_finishes_the_file() {
+        let mut buf = Vec::new();
+        {
+            let mut log = Logger::new(Cursor::new(&mut buf), LogOptions::new()).expect("logger");
+            log.log(0.0, &plant(0.0)).expect("log");
+        }
+        let summary = mcap::read::Summary::read(&buf)
+            .expect("summary")
+            .expect("present");
+        assert_eq!(summary.stats.map(|s| s.message_count), Some(1));
+    }
+}

@@ -1,0 +1,72 @@
+//! What code that feeds either logger needs (the simulator adapter, bindings).
+
+use std::io::{Seek, Write};
+
+use serde_json::Value;
+
+use crate::records::{
+    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, ReferenceRecord,
+};
+use crate::{BackgroundLogger, LogError, Logger, RunInfo};
+
+/// A logger of either kind: [`Logger`] (on the caller's thread) or
+/// [`BackgroundLogger`] (on a writer thread).
+pub trait LogSink {
+    /// Logs a record of any kind at `t_secs`.
+    fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError>;
+
+    /// Logs one step's four controller records at `t_secs`.
+    fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        self.log_any(t_secs, &reference.into())?;
+        self.log_any(t_secs, &measurement.into())?;
+        self.log_any(t_secs, &control.into())?;
+        self.log_any(t_secs, &estimates.into())
+    }
+
+    /// Writes the `bsmc.run` and `bsmc.config` metadata.
+    fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError>;
+
+    /// Writes the `bsmc.summary` metadata.
+    fn write_summary_value(&mut self, metrics: &Value) -> Result<(), LogError>;
+}
+
+impl<W: Write + Seek> LogSink for Logger<W> {
+    fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
+        Logger::log_any(self, t_secs, record)
+    }
+    fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
+        Logger::write_run_info(self, info)
+    }
+    fn write_summary_value(&mut self, metrics: &Value) -> Result<(), LogError> {
+        Logger::write_summary(self, metrics)
+    }
+}
+
+impl<W: Write + Seek + Send + 'static> LogSink for BackgroundLogger<W> {
+    fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
+        BackgroundLogger::log_any(self, t_secs, record)
+    }
+    fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        BackgroundLogger::log_step_records(self, t_secs, reference, measurement, control, estimates)
+    }
+    fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
+        BackgroundLogger::write_run_info(self, info)
+    }
+    fn write_summary_value(&mut self, metrics: &Value) -> Result<(), LogError> {
+        BackgroundLogger::write_summary(self, metrics)
+    }
+}

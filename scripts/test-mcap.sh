@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# MCAP logs read by the official Python reader (bsmc-log acceptance 2 and 3):
+# topics, one message per control step per channel, jsonschema schemas and
+# values against `bsmc run --csv`; then `bsmc run --realtime --mcap` killed
+# with SIGKILL must keep every message up to at most 0.5 s before the kill.
+# Needs only python3 (with venv) and pip: the reader is installed into a venv
+# under target/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+VENV=target/mcap-venv
+MCAP_VERSION=1.6.0
+
+if [ ! -x "$VENV/bin/python" ]; then
+  python3 -m venv "$VENV"
+fi
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "mcap==$MCAP_VERSION"
+
+cargo build --release --bin bsmc
+"$VENV/bin/python" tests/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test "$@"

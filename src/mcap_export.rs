@@ -1,0 +1,219 @@
+//! Simulated runs as MCAP logs: the simulator's [`Sample`] mapped onto the
+//! `bsmc-log` records, and a runner that logs every control instant.
+//!
+//! The mapping is kept here (not in `bsmc-log`, which depends on the core
+//! only, nor in the CLI) so the CLI, `bsmc reproduce` and the Python
+//! bindings write the same files.
+//!
+//! ```
+//! use std::io::Cursor;
+//! use bsmc::mcap_export::run_logged;
+//! use bsmc_log::{LogOptions, Logger};
+//! use bsmc_sim::{RunOptions, Scenario};
+//!
+//! let scenario = Scenario::load("paper-sim").unwrap();
+//! let mut log = Logger::new(Cursor::new(Vec::new()), LogOptions::new()).unwrap();
+//! let opts = RunOptions { t_end: Some(0.2), record: false };
+//! let metrics = run_logged(&scenario, bsmc::Preset::Bsdfc, opts, &mut log, |_| {}).unwrap();
+//! let bytes = log.finish().unwrap().into_inner();
+//! let n = mcap::MessageStream::new(&bytes).unwrap().count() as u64;
+//! assert_eq!(n, 5 * metrics.steps); // five channels, one message per step each
+//! ```
+
+use std::fmt;
+
+use bsmc_core::Preset;
+use bsmc_log::{
+    ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord, FrictionRecord, LogError,
+    LogSink, MeasurementRecord, PlantRecord, ReferenceRecord, RunInfo, TermsRecord,
+};
+use bsmc_sim::{run_with, Metrics, RunOptions, Sample, Scenario, SimError};
+
+/// One control instant as the five records.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepRecords {
+    /// `/bsmc/reference`.
+    pub reference: ReferenceRecord,
+    /// `/bsmc/measurement`.
+    pub measurement: MeasurementRecord,
+    /// `/bsmc/control`.
+    pub control: ControlRecord,
+    /// `/bsmc/estimates`.
+    pub estimates: EstimatesRecord,
+    /// `/bsmc/plant`.
+    pub plant: PlantRecord,
+}
+
+/// Maps a [`Sample`] onto the records. The reference's derivatives come from
+/// the scenario (the sample holds `y_d` only); `theta1_norm` is left out (the
+/// sample does not hold it); the fault kind is told apart by the inputs'
+/// finiteness, as the controller does.
+pub fn records_from_sample(scenario: &Scenario, s: &Sample) -> StepRecords {
+    let r = scenario.reference_at(s.t);
+    let rejected = s.fault != 0.0;
+    let finite_inputs = [s.y, s.y_d, r.y_d_dot, r.y_d_ddot]
+        .iter()
+        .all(|x| x.is_finite());
+    StepRecords {
+        reference: ReferenceRecord {
+            y_d: s.y_d,
+            y_d_dot: r.y_d_dot,
+            y_d_ddot: r.y_d_ddot,
+        },
+        measurement: MeasurementRecord { y: s.y },
+        control: ControlRecord {
+            voltage: s.voltage,
+            v_desired: s.v_d,
+            v_unsaturated: s.v_unsat,
+            terms: TermsRecord {
+                backstepping: s.term_backstepping,
+                sliding_mode: s.term_sliding_mode,
+                fwnn: s.term_fwnn,
+                friction: s.term_friction,
+                deadzone: s.term_deadzone,
+            },
+            w1: s.e,
+            w2: s.w2,
+            s: s.s,
+            friction_hat: s.friction_hat,
+            faults: FaultsRecord {
+                non_finite_input: rejected && !finite_inputs,
+                numerical: rejected && finite_inputs,
+                saturated: s.saturated != 0.0,
+                rejected,
+            },
+        },
+        estimates: EstimatesRecord {
+            x1_hat: s.x1_hat,
+            x2_hat: s.x2_hat,
+            theta1_norm: None,
+            theta2_norm: s.theta2_norm,
+            deadzone: DeadzoneRecord {
+                mr: s.mr,
+                ml: s.ml,
+                dmr: s.dmr,
+                dml: s.dml,
+            },
+            friction: FrictionRecord {
+                sigma0: s.sigma0,
+                sigma3: s.sigma3,
+                sigma4: s.sigma4,
+                alpha: s.alpha,
+                z: s.z_hat,
+            },
+        },
+        plant: PlantRecord {
+            q: s.q,
+            v: s.v,
+            z: s.z,
+            friction: s.friction,
+            d_v: s.d_v,
+            v_dist: s.v_dist,
+        },
+    }
+}
+
+/// Logs one control instant on the five channels.
+pub fn log_sample<L: LogSink + ?Sized>(
+    log: &mut L,
+    scenario: &Scenario,
+    s: &Sample,
+) -> Result<(), LogError> {
+    let r = records_from_sample(scenario, s);
+    log.log_step_records(s.t, r.reference, r.measurement, r.control, r.estimates)?;
+    log.log_any(s.t, &r.plant.into())
+}
+
+/// The run's metadata: scenario, preset, this program's version, the full
+/// controller configuration and the scenario definition.
+pub fn run_info(
+    scenario: &Scenario,
+    preset: Preset,
+    opts: RunOptions,
+) -> Result<RunInfo, SimError> {
+    let cfg = scenario.controller_config(preset)?;
+    let definition = serde_json::to_value(scenario).map_err(|e| SimError::Config {
+        field: "scenario".into(),
+        message: e.to_string(),
+    })?;
+    Ok(RunInfo::new(scenario.name.clone(), preset.name())
+        .application(concat!("bsmc ", env!("CARGO_PKG_VERSION")))
+        .controller_config(&cfg)
+        .scenario_definition(definition)
+        .with("description", scenario.description.clone())
+        .with(
+            "t_end_secs",
+            opts.t_end.unwrap_or(scenario.duration_secs).to_string(),
+        ))
+}
+
+/// A failed logged run.
+#[derive(Debug)]
+#[non_exhaustive]
+pub enum ExportError {
+    /// The simulation could not run.
+    Sim(SimError),
+    /// The log could not be written.
+    Log(LogError),
+}
+
+impl fmt::Display for ExportError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            ExportError::Sim(e) => write!(f, "{e}"),
+            ExportError::Log(e) => write!(f, "log: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for ExportError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            ExportError::Sim(e) => Some(e),
+            ExportError::Log(e) => Some(e),
+        }
+    }
+}
+
+impl From<SimError> for ExportError {
+    fn from(e: SimError) -> Self {
+        ExportError::Sim(e)
+    }
+}
+
+impl From<LogError> for ExportError {
+    fn from(e: LogError) -> Self {
+        ExportError::Log(e)
+    }
+}
+
+/// Runs one closed loop ([`run_with`]) and logs it: the run's metadata first,
+/// every control instant on the five channels, the metrics last. `also` sees
+/// every sample after it is logged (to record or pace the run). The log is
+/// left open: finish it with its `finish` or `close`.
+///
+/// Logging stops at the first log error, which is returned after the run.
+pub fn run_logged<L: LogSink + ?Sized>(
+    scenario: &Scenario,
+    preset: Preset,
+    opts: RunOptions,
+    log: &mut L,
+    mut also: impl FnMut(&Sample),
+) -> Result<Metrics, ExportError> {
+    log.write_run_info(&run_info(scenario, preset, opts)?)?;
+    let mut failed: Option<LogError> = None;
+    let metrics = run_with(scenario, preset, opts, |s| {
+        if failed.is_none() {
+            if let Err(e) = log_sample(log, scenario, s) {
+                failed = Some(e);
+            }
+        }
+        also(s);
+    })?;
+    if let Some(e) = failed {
+        return Err(e.into());
+    }
+    let summary = serde_json::to_value(&metrics).map_err(LogError::from)?;
+    log.write_summary_value(&summary)?;
+    Ok(metrics)
+}

@@ -1,0 +1,273 @@
+"""MCAP logs of `bsmc run` read with the official Python reader (the `mcap`
+package from PyPI): bsmc-log acceptance 2 (topics, one message per control
+step per channel, `jsonschema` schemas, values against `bsmc run --csv`) and
+3 (a `--realtime` run killed with SIGKILL keeps every message up to at most
+0.5 s before the kill).
+
+Run by scripts/test-mcap.sh:  python tests/mcap_reader.py --bsmc target/release/bsmc --work DIR
+"""
+
+import argparse
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+import traceback
+
+from mcap.reader import NonSeekingReader, make_reader
+
+TOPICS = {
+    "/bsmc/reference": "bsmc.Reference",
+    "/bsmc/measurement": "bsmc.Measurement",
+    "/bsmc/control": "bsmc.Control",
+    "/bsmc/estimates": "bsmc.Estimates",
+    "/bsmc/plant": "bsmc.Plant",
+}
+
+# CSV column -> (topic, path); `t` is the log time. Same table as the crate README.
+FIELDS = {
+    "y": ("/bsmc/measurement", ("y",)),
+    "y_d": ("/bsmc/reference", ("y_d",)),
+    "e": ("/bsmc/control", ("w1",)),
+    "q": ("/bsmc/plant", ("q",)),
+    "v": ("/bsmc/plant", ("v",)),
+    "z": ("/bsmc/plant", ("z",)),
+    "friction": ("/bsmc/plant", ("friction",)),
+    "d_v": ("/bsmc/plant", ("d_v",)),
+    "v_dist": ("/bsmc/plant", ("v_dist",)),
+    "voltage": ("/bsmc/control", ("voltage",)),
+    "v_d": ("/bsmc/control", ("v_desired",)),
+    "v_unsat": ("/bsmc/control", ("v_unsaturated",)),
+    "friction_hat": ("/bsmc/control", ("friction_hat",)),
+    "w2": ("/bsmc/control", ("w2",)),
+    "s": ("/bsmc/control", ("s",)),
+    "term_backstepping": ("/bsmc/control", ("terms", "backstepping")),
+    "term_sliding_mode": ("/bsmc/control", ("terms", "sliding_mode")),
+    "term_fwnn": ("/bsmc/control", ("terms", "fwnn")),
+    "term_friction": ("/bsmc/control", ("terms", "friction")),
+    "term_deadzone": ("/bsmc/control", ("terms", "deadzone")),
+    "saturated": ("/bsmc/control", ("faults", "saturated")),
+    "fault": ("/bsmc/control", ("faults", "rejected")),
+    "x1_hat": ("/bsmc/estimates", ("x1_hat",)),
+    "x2_hat": ("/bsmc/estimates", ("x2_hat",)),
+    "theta2_norm": ("/bsmc/estimates", ("theta2_norm",)),
+    "mr": ("/bsmc/estimates", ("deadzone", "mr")),
+    "ml": ("/bsmc/estimates", ("deadzone", "ml")),
+    "dmr": ("/bsmc/estimates", ("deadzone", "dmr")),
+    "dml": ("/bsmc/estimates", ("deadzone", "dml")),
+    "sigma0": ("/bsmc/estimates", ("friction", "sigma0")),
+    "sigma3": ("/bsmc/estimates", ("friction", "sigma3")),
+    "sigma4": ("/bsmc/estimates", ("friction", "sigma4")),
+    "alpha": ("/bsmc/estimates", ("friction", "alpha")),
+    "z_hat": ("/bsmc/estimates", ("friction", "z")),
+}
+
+DT_NS = 2_000_000
+MAX_LOSS_NS = 500_000_000
+
+
+def conforms(schema, value, path):
+    """The message matches its JSON Schema (the subset the logs use)."""
+    kind = schema["type"]
+    if kind == "object":
+        assert isinstance(value, dict), f"{path}: not an object"
+        props = schema["properties"]
+        for key in schema.get("required", []):
+            assert key in value, f"{path}.{key}: required, missing"
+        if schema.get("additionalProperties") is False:
+            extra = set(value) - set(props)
+            assert not extra, f"{path}: not in the schema: {extra}"
+        for key, v in value.items():
+            conforms(props[key], v, f"{path}.{key}")
+    elif kind == "number":
+        assert v_is_number(value), f"{path}: {value!r} is not a number"
+    elif kind == "boolean":
+        assert isinstance(value, bool), f"{path}: {value!r} is not a boolean"
+    else:
+        raise AssertionError(f"{path}: unexpected schema type {kind}")
+
+
+def v_is_number(v):
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def get(msg, path):
+    for p in path:
+        msg = msg[p]
+    return msg
+
+
+def run(cmd, **kw):
+    out = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    if out.returncode != 0:
+        raise AssertionError(f"{' '.join(cmd)} failed:\n{out.stderr}")
+    return out.stdout
+
+
+def check_reader(bsmc, work):
+    """acceptance 2: a CLI-written file, read by the official reader."""
+    log = os.path.join(work, "run.mcap")
+    table = os.path.join(work, "run.csv")
+    stdout = run(
+        [bsmc, "run", "-s", "paper-sim-disturbed", "-p", "bsdfc", "--t-end", "6",
+         "--mcap", log, "--csv", table, "--json"]
+    )
+    metrics = json.loads(stdout)
+    with open(table, newline="") as f:
+        rows = list(csv.DictReader(f))
+    steps = len(rows)
+    assert steps == 3000 == metrics["steps"], (steps, metrics["steps"])
+
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, "finished file has a summary"
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert set(channels) == set(TOPICS), sorted(channels)
+        schemas = {}
+        for topic, c in channels.items():
+            s = summary.schemas[c.schema_id]
+            assert s.encoding == "jsonschema", s.encoding
+            assert s.name == TOPICS[topic], (topic, s.name)
+            assert c.message_encoding == "json", c.message_encoding
+            doc = json.loads(s.data)
+            assert doc["type"] == "object" and doc["title"] == s.name
+            schemas[topic] = doc
+        counts = summary.statistics.channel_message_counts
+        assert all(counts[c.id] == steps for c in channels.values()), counts
+
+        per_topic = {t: [] for t in TOPICS}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert schema is not None and schema.encoding == "jsonschema"
+            per_topic[channel.topic].append(message)
+        for topic, msgs in per_topic.items():
+            assert len(msgs) == steps, f"{topic}: {len(msgs)} messages for {steps} steps"
+            for k, m in enumerate(msgs):
+                assert m.sequence == k, (topic, k, m.sequence)
+                t = float(rows[k]["t"])
+                assert m.log_time == round(t * 1e9), (topic, k, m.log_time, t)
+                assert m.publish_time == m.log_time
+                if k % 97 == 0 or k == steps - 1:
+                    conforms(schemas[topic], json.loads(m.data), topic)
+
+        # spot checks: every column at a handful of steps, exactly (shortest round-trip text both sides)
+        spots = [0, 1, 2, 137, 1499, 2500, 2501, steps - 1]
+        for column in rows[0]:
+            if column == "t":
+                continue
+            assert column in FIELDS, f"CSV column {column} has no MCAP field"
+            topic, path = FIELDS[column]
+            for k in spots:
+                want = float(rows[k][column])
+                got = get(json.loads(per_topic[topic][k].data), path)
+                if path[0] == "faults":
+                    assert got == (want != 0.0), (column, k, got, want)
+                elif math.isnan(want):
+                    assert got is None, (column, k, got)
+                else:
+                    assert got == want, f"{column} at step {k}: {got!r} != {want!r}"
+
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert set(meta) == {"bsmc.run", "bsmc.config", "bsmc.summary"}, set(meta)
+        assert meta["bsmc.run"]["scenario"] == "paper-sim-disturbed"
+        assert meta["bsmc.run"]["preset"] == "bsdfc"
+        assert json.loads(meta["bsmc.config"]["controller"])["dt_secs"] == 0.002
+        assert json.loads(meta["bsmc.config"]["scenario"])["name"] == "paper-sim-disturbed"
+        assert json.loads(meta["bsmc.summary"]["metrics"]) == metrics
+
+    for codec in ("lz4", "none"):
+        other = os.path.join(work, f"run-{codec}.mcap")
+        run([bsmc, "run", "-s", "paper-sim", "--t-end", "1", "--mcap-compression", codec, "--mcap", other])
+        with open(other, "rb") as f:
+            n = sum(1 for _ in make_reader(f).iter_messages())
+        assert n == 5 * 500, (codec, n)
+    size = os.path.getsize(log)
+    print(f"  {steps} steps x 5 channels, {size} bytes (zstd); lz4 and none read back too")
+
+
+def check_kill(bsmc, work, seconds):
+    """acceptance 3: SIGKILL a --realtime run; every message up to <= 0.5 s before the kill survives."""
+    log = os.path.join(work, "killed.mcap")
+    if os.path.exists(log):
+        os.remove(log)
+    proc = subprocess.Popen(
+        [bsmc, "run", "-s", "paper-sim", "--t-end", "600", "--realtime", "--mcap", log],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+    )
+    time.sleep(seconds)
+    assert proc.poll() is None, "the run ended before the kill: " + proc.stderr.read().decode()
+    kill_ns = time.time_ns()
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert proc.returncode == -signal.SIGKILL, proc.returncode
+
+    per_topic = {t: [] for t in TOPICS}
+    schemas = {}
+    tail_error = None
+    with open(log, "rb") as f:
+        try:
+            for schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
+                assert schema.encoding == "jsonschema"
+                schemas[channel.topic] = json.loads(schema.data)
+                per_topic[channel.topic].append(message)
+        except Exception as e:  # the truncated tail: an unfinished chunk or record
+            tail_error = f"{type(e).__name__}: {e}"
+    assert set(schemas) == set(TOPICS), sorted(schemas)
+
+    counts = {t: len(m) for t, m in per_topic.items()}
+    assert max(counts.values()) - min(counts.values()) <= 1, counts
+    last_publish = 0
+    for topic, msgs in per_topic.items():
+        for k, m in enumerate(msgs):
+            # contiguous from the first step, at the control instants, intact
+            assert m.sequence == k, (topic, k, m.sequence)
+            assert m.log_time == k * DT_NS, (topic, k, m.log_time)
+            conforms(schemas[topic], json.loads(m.data), topic)
+        last_publish = max(last_publish, msgs[-1].publish_time)
+        first = msgs[0].publish_time
+        # --realtime: the wall clock advanced with the log time
+        span_wall = msgs[-1].publish_time - first
+        span_log = msgs[-1].log_time - msgs[0].log_time
+        assert abs(span_wall - span_log) < 0.1 * span_log + 50_000_000, (topic, span_wall, span_log)
+    steps = min(counts.values())
+    assert steps * DT_NS > (seconds - 1.5) * 1e9, f"only {steps} steps logged in {seconds} s"
+    loss_ns = kill_ns - last_publish
+    assert 0 <= loss_ns <= MAX_LOSS_NS, f"lost the last {loss_ns / 1e6:.1f} ms before the kill"
+    print(f"  killed after {seconds:.3f} s: {steps} steps intact on every channel, "
+          f"last message {loss_ns / 1e6:.1f} ms before the kill ({os.path.getsize(log)} bytes; tail: {tail_error})")
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--bsmc", required=True)
+    ap.add_argument("--work", required=True)
+    ap.add_argument("--kill-after", type=float, default=3.0)
+    ap.add_argument("--kill-runs", type=int, default=3)
+    args = ap.parse_args()
+    os.makedirs(args.work, exist_ok=True)
+    checks = [("official reader reads a CLI-written log", lambda: check_reader(args.bsmc, args.work))]
+    for i in range(args.kill_runs):
+        # different kill phases relative to the chunk boundaries
+        after = args.kill_after + 0.037 * i
+        checks.append((f"SIGKILL of a --realtime run after {after:.3f} s",
+                       lambda after=after: check_kill(args.bsmc, args.work, after)))
+    passed = failed = 0
+    for name, check in checks:
+        print(f"{name}:")
+        try:
+            check()
+            passed += 1
+        except Exception:
+            failed += 1
+            traceback.print_exc()
+            print(f"  FAILED: {name}")
+    print(f"mcap reader: {passed} passed, {failed} failed")
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
