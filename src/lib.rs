@@ -7,9 +7,9 @@
 pub use bsmc_core as core;
 pub use bsmc_core::Preset;
 pub use bsmc_sim as sim;
+pub use bsmc_sim::mcap_export;
 
 pub mod analyze;
-pub mod mcap_export;
 pub mod reproduce;
 
 use bsmc_sim::{Scenario, SimError};

@@ -16,6 +16,7 @@
 
 pub mod error;
 pub mod faults;
+pub mod mcap_export;
 pub mod plant;
 pub mod runner;
 pub mod scenario;

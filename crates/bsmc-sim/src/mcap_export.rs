@@ -7,14 +7,14 @@
 //!
 //! ```
 //! use std::io::Cursor;
-//! use bsmc::mcap_export::run_logged;
+//! use bsmc_sim::mcap_export::run_logged;
 //! use bsmc_log::{LogOptions, Logger};
 //! use bsmc_sim::{RunOptions, Scenario};
 //!
 //! let scenario = Scenario::load("paper-sim").unwrap();
 //! let mut log = Logger::new(Cursor::new(Vec::new()), LogOptions::new()).unwrap();
 //! let opts = RunOptions { t_end: Some(0.2), record: false };
-//! let metrics = run_logged(&scenario, bsmc::Preset::Bsdfc, opts, &mut log, |_| {}).unwrap();
+//! let metrics = run_logged(&scenario, bsmc_core::Preset::Bsdfc, opts, &mut log, |_| {}).unwrap();
 //! let bytes = log.finish().unwrap().into_inner();
 //! let n = mcap::MessageStream::new(&bytes).unwrap().count() as u64;
 //! assert_eq!(n, 5 * metrics.steps); // five channels, one message per step each
@@ -22,12 +22,12 @@
 
 use std::fmt;
 
+use crate::{run_with, Metrics, RunOptions, Sample, Scenario, SimError};
 use bsmc_core::Preset;
 use bsmc_log::{
     ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord, FrictionRecord, LogError,
     LogSink, MeasurementRecord, PlantRecord, ReferenceRecord, RunInfo, TermsRecord,
 };
-use bsmc_sim::{run_with, Metrics, RunOptions, Sample, Scenario, SimError};
 
 /// One control instant as the five records.
 #[derive(Clone, Copy, Debug, PartialEq)]
