@@ -95,18 +95,18 @@ impl FaultSpec {
 
 /// Applies a scenario's faults step by step.
 #[derive(Clone, Debug)]
-pub struct FaultInjector<'a> {
-    faults: &'a [FaultSpec],
+pub struct FaultInjector {
+    faults: Vec<FaultSpec>,
     base: LinkParams,
     last_reading: f64,
     dt: f64,
 }
 
-impl<'a> FaultInjector<'a> {
+impl FaultInjector {
     /// For a plant with parameters `base`, sampled every `dt` seconds.
-    pub fn new(faults: &'a [FaultSpec], base: LinkParams, dt: f64) -> Self {
+    pub fn new(faults: &[FaultSpec], base: LinkParams, dt: f64) -> Self {
         Self {
-            faults,
+            faults: faults.to_vec(),
             base,
             last_reading: f64::NAN,
             dt,

@@ -1,0 +1,73 @@
+"""bsmc: the adaptive output-feedback backstepping sliding-mode controller of
+Han & Lee (IJCAS 2013) and a simulator of its Scorbot link, from Python.
+
+The controller and the simulator are Rust (the ``bsmc-core`` and
+``bsmc-sim`` crates); this package is a thin, typed shell over them:
+
+* :func:`scenarios` - the shipped scenario names.
+* :class:`Controller` - the controller, one ``step(y, yd, yd_dot, yd_ddot)``
+  per sample period, for your own plant (in numpy, or real hardware).
+* :class:`Plant` - the simulated link, one ``step(voltage)`` per period.
+* :func:`simulate` - a whole closed loop in Rust, as a :class:`Run` of numpy
+  arrays and metrics (the same as ``bsmc run --json``).
+* :func:`compare` and :func:`sweep` - many runs at once, in parallel in Rust
+  with the GIL released, or on any ``concurrent.futures.Executor``.
+
+Errors: :class:`BsmcError` is the base of bsmc's own exceptions;
+:class:`ConfigError` (also a ``ValueError``) is raised for bad configuration
+and names the key; arguments of the wrong type raise ``TypeError``.
+
+Example::
+
+    import bsmc
+    run = bsmc.simulate("paper-sim", "bsdfc", t_end=5.0)
+    print(run.metrics["rms_error_rad"], run.e.max())
+
+    ctl = bsmc.Controller("bsdfc", "paper-sim", overrides={"gains.c1": 30.0})
+    plant = bsmc.Plant("paper-sim")
+    y = plant.measure()
+    for k in range(1000):
+        yd, yd_dot, yd_ddot = plant.reference_at(plant.time)
+        y = plant.step(ctl.step(y, yd, yd_dot, yd_ddot).voltage)
+"""
+
+from bsmc._bsmc import (
+    COLUMNS,
+    STEP_FIELDS,
+    Controller,
+    Plant,
+    StepOutput,
+    __version__,
+    describe,
+    scenarios,
+)
+from bsmc._errors import BsmcError, ConfigError
+from bsmc._api import (
+    OverrideValue,
+    Run,
+    RunSpec,
+    ScenarioArg,
+    compare,
+    simulate,
+    sweep,
+)
+
+__all__ = [
+    "__version__",
+    "COLUMNS",
+    "STEP_FIELDS",
+    "BsmcError",
+    "ConfigError",
+    "Controller",
+    "OverrideValue",
+    "Plant",
+    "Run",
+    "RunSpec",
+    "ScenarioArg",
+    "StepOutput",
+    "compare",
+    "describe",
+    "scenarios",
+    "simulate",
+    "sweep",
+]

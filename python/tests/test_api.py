@@ -1,0 +1,173 @@
+"""The API of issue 5: Controller, Plant, simulate, compare, Run."""
+
+from __future__ import annotations
+
+import math
+import pickle
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+
+import bsmc
+from conftest import sets
+
+
+def test_scenarios() -> None:
+    names = bsmc.scenarios()
+    assert isinstance(names, list) and all(isinstance(n, str) for n in names)
+    assert "paper-sim" in names and "paper-experiment-disturbed" in names
+    for n in names:
+        assert bsmc.describe(n)
+
+
+def test_controller_defaults_and_properties() -> None:
+    c = bsmc.Controller()
+    assert c.preset == "bsdfc" and c.scenario == "paper-sim"
+    assert c.dt == pytest.approx(0.002) and c.v_max > 0 and c.q0 == 0.0
+    assert "Controller(" in repr(c)
+    c2 = bsmc.Controller("bc", "paper-experiment", q0=0.3)
+    assert c2.preset == "bc" and c2.scenario == "paper-experiment" and c2.q0 == 0.3
+
+
+def test_step_output_fields() -> None:
+    c = bsmc.Controller()
+    out = c.step(0.001, 0.0, 0.005, 0.0)
+    assert isinstance(out, bsmc.StepOutput)
+    d = out.to_dict()
+    assert tuple(d) == bsmc.STEP_FIELDS
+    for name in bsmc.STEP_FIELDS:
+        assert getattr(out, name) == d[name]
+    assert not out.rejected and math.isfinite(out.voltage)
+    total = (out.term_backstepping + out.term_sliding_mode + out.term_fwnn
+             + out.term_friction + out.term_deadzone)
+    assert total == pytest.approx(out.v_unsaturated, rel=1e-12, abs=1e-12)
+    assert out.w1 == pytest.approx(0.001)
+    with pytest.raises(AttributeError):
+        out.voltage = 1.0  # type: ignore[misc]
+    assert "StepOutput(" in repr(out)
+
+
+def test_estimates_and_reset_reproduce() -> None:
+    c = bsmc.Controller()
+    e0 = c.estimates
+    assert set(e0) == {"x1_hat", "x2_hat", "theta1_norm", "theta2_norm", "mr", "ml", "dmr",
+                       "dml", "sigma0", "sigma3", "sigma4", "alpha", "z_hat"}
+    ys = [0.001 * math.sin(0.1 * k) for k in range(200)]
+    first = [c.step(y, 0.0, 0.0, 0.0).voltage for y in ys]
+    assert c.estimates != e0
+    c.reset()
+    assert c.estimates == e0
+    assert [c.step(y, 0.0, 0.0, 0.0).voltage for y in ys] == first
+
+
+def test_step_many_equals_step() -> None:
+    t = np.arange(500) * 0.002
+    yd = 0.005 * np.sin(1.2566 * t)
+    y = yd + 1e-4 * np.cos(7 * t)
+    a = bsmc.Controller()
+    many = a.step_many(y, yd, 0.005 * 1.2566 * np.cos(1.2566 * t), None)
+    b = bsmc.Controller()
+    one = [b.step(float(y[i]), float(yd[i]), float(0.005 * 1.2566 * np.cos(1.2566 * t[i])))
+           for i in range(len(t))]
+    assert set(many) == set(bsmc.STEP_FIELDS)
+    for name in bsmc.STEP_FIELDS:
+        assert many[name].shape == (500,)
+        assert list(many[name]) == [getattr(o, name) for o in one], name
+    assert many["saturated"].dtype == np.bool_
+    # lists work too
+    c = bsmc.Controller()
+    assert list(c.step_many(list(y[:5]), list(yd[:5]))["w1"]) == pytest.approx(list(y[:5] - yd[:5]))
+
+
+def test_overrides_change_the_controller() -> None:
+    ys = [0.002] * 50
+    base = bsmc.Controller()
+    fast = bsmc.Controller(overrides={"gains.c1": 60.0})
+    assert [base.step(y, 0.0).voltage for y in ys] != [fast.step(y, 0.0).voltage for y in ys]
+    # the same overrides as str (CLI syntax) and as int give the same controller
+    as_str = bsmc.Controller(overrides={"gains.c1": "60"})
+    as_int = bsmc.Controller(overrides={"gains.c1": 60})
+    fast.reset()
+    ref = [fast.step(y, 0.0).voltage for y in ys]
+    assert [as_str.step(y, 0.0).voltage for y in ys] == ref
+    assert [as_int.step(y, 0.0).voltage for y in ys] == ref
+
+
+def test_plant_basics() -> None:
+    p = bsmc.Plant("paper-sim-vertical")
+    assert p.q0 == pytest.approx(math.pi / 2)
+    assert p.state == (p.q0, 0.0, 0.0) and p.time == 0.0 and p.steps == 0
+    assert p.measure() == p.q0
+    y = p.step(1.0)
+    assert isinstance(y, float) and p.steps == 1 and p.time == p.dt
+    q, v, z = p.state
+    assert y == q and v != 0.0
+    assert math.isfinite(p.friction)
+    params = p.params
+    assert params["mass_kg"] == pytest.approx(3.59) and params["gravity_enabled"] is True
+    yd, yd_dot, yd_ddot = p.reference_at(0.0)
+    assert yd == pytest.approx(p.q0) and yd_dot > 0 and yd_ddot == 0.0
+    p.reset()
+    assert p.state == (p.q0, 0.0, 0.0) and p.time == 0.0
+    assert "Plant(" in repr(p)
+
+
+def test_plant_disturbances_by_time() -> None:
+    p = bsmc.Plant("paper-sim-disturbed")
+    assert p.disturbance_at(4.9) == 0.0 and p.disturbance_at(5.2) == 0.5
+    m0 = p.mass
+    n = round(10.0 / p.dt)
+    for _ in range(n - 1):
+        p.step(0.0)
+    assert p.time < 10.0 and p.mass == m0
+    p.step(0.0)  # now at t = 10 s: the payload is on
+    assert p.time == 10.0 and p.mass == pytest.approx(m0 + 1.795)
+
+
+def test_simulate_run_columns() -> None:
+    run = bsmc.simulate("paper-sim", "bsdfc", t_end=2.0)
+    assert isinstance(run, bsmc.Run) and run.recorded
+    assert run.columns == bsmc.COLUMNS
+    n = run.metrics["steps"]
+    assert n == 1000 and len(run) == n
+    for name in bsmc.COLUMNS:
+        col = getattr(run, name)
+        assert isinstance(col, np.ndarray) and col.dtype == np.float64 and col.shape == (n,)
+        assert run.column(name) is col
+    assert np.array_equal(run.t, np.arange(n) * 0.002)
+    assert np.array_equal(run.e, run.y - run.y_d)
+    assert set(run.to_dict()) == set(bsmc.COLUMNS)
+    assert "Run(" in repr(run)
+    # every column is declared on the class (so it is typed)
+    assert set(bsmc.COLUMNS) <= set(bsmc.Run.__annotations__)
+
+
+def test_run_pickles() -> None:
+    run = bsmc.simulate("paper-sim", "bc", t_end=0.5)
+    back = pickle.loads(pickle.dumps(run))
+    assert back.metrics == run.metrics
+    for name in bsmc.COLUMNS:
+        assert np.array_equal(getattr(back, name), getattr(run, name))
+    spec = bsmc.RunSpec("paper-sim", "bc", 0.5, {"gains.c1": 30.0})
+    assert pickle.loads(pickle.dumps(spec)) == spec
+
+
+def test_simulate_accepts_paths(tmp_path: Any) -> None:
+    import pathlib
+
+    f = tmp_path / "mine.toml"
+    f.write_text('duration_secs = 1.0\n[gains]\nc1 = 20.0\n')
+    run = bsmc.simulate(pathlib.Path(f), "bsc")
+    assert run.metrics["scenario"] == "mine" and run.metrics["steps"] == 500
+    assert bsmc.simulate(str(f), "bsc").metrics == run.metrics
+
+
+def test_compare_matches_cli(bsmc_cli: Callable[..., Any]) -> None:
+    got = bsmc.compare("paper-sim", t_end=3.0)
+    assert got == bsmc_cli("compare", "--scenario", "paper-sim", "--t-end", "3")
+    assert [r["preset"] for r in got["results"]] == ["bc", "bsc", "bsdc", "bdfc", "bsdfc"]
+    over = {"gains.c1": 30.0}
+    got = bsmc.compare("paper-sim-disturbed", ["bsdfc", "bc"], t_end=6.0, overrides=over)
+    assert got == bsmc_cli("compare", "--scenario", "paper-sim-disturbed",
+                           "--presets", "bsdfc,bc", "--t-end", "6", *sets(over))

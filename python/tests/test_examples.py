@@ -1,0 +1,30 @@
+"""The examples run (mypy checks them in scripts/test-python.sh)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def run(script: Path, *args: str) -> str:
+    env = dict(os.environ, MPLBACKEND="Agg")
+    res = subprocess.run([sys.executable, str(script), *args], capture_output=True,
+                         text=True, env=env, timeout=600)
+    assert res.returncode == 0, res.stderr
+    return res.stdout
+
+
+def test_own_plant(examples_dir: Path) -> None:
+    out = run(examples_dir / "own_plant.py", "--t-end", "3")
+    assert "numpy plant" in out and "bsmc.Plant" in out
+
+
+def test_reproduce_figures(examples_dir: Path, tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    run(examples_dir / "reproduce_figures.py", "--t-end", "3", "--out", str(tmp_path))
+    pngs = sorted(p.name for p in tmp_path.glob("*.png"))
+    assert pngs == ["friction.png", "tracking_error.png"], pngs

@@ -1,0 +1,153 @@
+"""Acceptance 2: `simulate` equals the CLI, and stepping Controller and Plant by
+hand from Python reproduces `simulate` exactly."""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Optional
+
+import numpy as np
+import pytest
+
+import bsmc
+from conftest import sets
+
+CASES = [
+    ("paper-sim", "bsdfc", None, {}),
+    ("paper-sim", "bc", 5.0, {}),
+    ("paper-sim-disturbed", "bsdfc", 12.0, {}),
+    ("paper-sim-vertical", "bdfc", 6.0, {}),
+    ("paper-experiment", "bsc", 4.0, {}),
+    ("paper-experiment-vertical-disturbed", "bsdc", 7.0, {}),
+    ("paper-sim", "bsdfc", 4.0, {"gains.c1": 30.0, "plant.friction_model": "lugre",
+                                 "controller.damping_scale": 1}),
+    ("paper-sim-vertical-disturbed", "bsdfc", 16.0, {"plant.encoder_resolution_rad": 1e-5}),
+]
+
+
+def assert_close(a: Any, b: Any, path: str = "") -> None:
+    """Equal structure, numbers equal to 1e-12 (relative, or absolute near 0)."""
+    if isinstance(a, dict):
+        assert isinstance(b, dict) and set(a) == set(b), (path, set(a) ^ set(b))
+        for k in a:
+            assert_close(a[k], b[k], f"{path}.{k}")
+    elif isinstance(a, list):
+        assert isinstance(b, list) and len(a) == len(b), path
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_close(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and not isinstance(a, bool):
+        assert isinstance(b, (int, float)), path
+        assert math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-12), (path, a, b)
+    else:
+        assert a == b, (path, a, b)
+
+
+@pytest.mark.parametrize("scenario,preset,t_end,overrides", CASES)
+def test_metrics_equal_cli(bsmc_cli: Callable[..., Any], scenario: str, preset: str,
+                           t_end: Optional[float], overrides: dict) -> None:
+    run = bsmc.simulate(scenario, preset, t_end=t_end, overrides=overrides or None)
+    args = ["run", "--scenario", scenario, "--preset", preset, *sets(overrides)]
+    if t_end is not None:
+        args += ["--t-end", repr(t_end)]
+    cli = bsmc_cli(*args)
+    assert_close(run.metrics, cli)
+    # the same serializer on both sides: in fact bit-identical
+    assert run.metrics == cli
+
+
+def hand_loop(scenario: str, preset: str, t_end: float) -> dict:
+    """The closed loop of `simulate`, written in Python with Controller and Plant."""
+    plant = bsmc.Plant(scenario)
+    ctl = bsmc.Controller(preset, scenario, q0=plant.q0)
+    rows: dict = {k: [] for k in ("t", "y", "y_d", "voltage", "q", "v", "z", "friction",
+                                 "friction_hat", "s", "w2", "v_dist", "x1_hat", "mr")}
+    for _ in range(round(t_end / plant.dt)):
+        t = plant.time
+        y = plant.measure()
+        yd, yd_dot, yd_ddot = plant.reference_at(t)
+        out = ctl.step(y, yd, yd_dot, yd_ddot)
+        q, v, z = plant.state
+        est = ctl.estimates
+        for k, x in (("t", t), ("y", y), ("y_d", yd), ("voltage", out.voltage), ("q", q),
+                     ("v", v), ("z", z), ("friction", plant.friction),
+                     ("friction_hat", out.friction_hat), ("s", out.s), ("w2", out.w2),
+                     ("v_dist", plant.disturbance_at(t)), ("x1_hat", est["x1_hat"]),
+                     ("mr", est["mr"])):
+            rows[k].append(x)
+        plant.step(out.voltage)
+    return rows
+
+
+FAULTS_TOML = """
+name = "faulty"
+duration_secs = 3.0
+[[reference.schedule]]
+start_secs = 1.5
+amplitude_rad = 0.01
+frequency_rad_s = 2.0
+[[disturbances.voltage_pulses]]
+start_secs = 0.5
+end_secs = 0.7
+volts = 0.4
+[[disturbances.mass_changes]]
+time_secs = 1.0
+added_kg = 1.0
+[[faults]]
+kind = "encoder-stuck"
+start_secs = 0.8
+end_secs = 0.9
+[[faults]]
+kind = "encoder-spike"
+start_secs = 1.2
+end_secs = 1.6
+value = 0.002
+period_secs = 0.1
+[[faults]]
+kind = "encoder-dropout"
+start_secs = 1.9
+end_secs = 1.95
+[[faults]]
+kind = "actuator-limit"
+start_secs = 2.0
+end_secs = 2.3
+value = 13.0   # bites: the loop needs about 13.1 V here
+[[faults]]
+kind = "friction-increase"
+start_secs = 2.5
+value = 2.0
+"""
+
+
+@pytest.fixture(scope="module")
+def faulty(tmp_path_factory: pytest.TempPathFactory) -> str:
+    f = tmp_path_factory.mktemp("scenarios") / "faulty.toml"
+    f.write_text(FAULTS_TOML)
+    return str(f)
+
+
+def test_hand_stepping_with_faults_reproduces_simulate(faulty: str,
+                                                       bsmc_cli: Callable[..., Any]) -> None:
+    """Every fault kind, a reference schedule, pulses and a payload change."""
+    run = bsmc.simulate(faulty, "bsdfc")
+    assert run.metrics["fault_steps"] > 0  # the dropout was rejected
+    assert run.metrics == bsmc_cli("run", "--scenario", faulty, "--preset", "bsdfc")
+    rows = hand_loop(faulty, "bsdfc", len(run.t) * 0.002)
+    for name, values in rows.items():
+        assert np.array_equal(np.asarray(values), getattr(run, name), equal_nan=True), name
+
+
+@pytest.mark.parametrize("scenario,preset,t_end", [
+    ("paper-sim-disturbed", "bsdfc", 11.0),   # both pulses' start and the payload change
+    ("paper-sim-vertical", "bdfc", 3.0),       # q0 = pi/2
+    ("paper-experiment", "bc", 2.0),
+])
+def test_hand_stepping_reproduces_simulate(scenario: str, preset: str, t_end: float) -> None:
+    run = bsmc.simulate(scenario, preset, t_end=t_end)
+    assert not run.metrics["diverged"]
+    rows = hand_loop(scenario, preset, t_end)
+    for name, values in rows.items():
+        col = getattr(run, name)
+        assert len(values) == len(col), name
+        # exactly: the same Rust code, called in the same order
+        assert np.array_equal(np.asarray(values), col), (
+            name, int(np.argmax(np.asarray(values) != col)))
