@@ -308,8 +308,17 @@ pub fn radius_grid(
         .collect())
 }
 
-/// The value of a dotted key in a scenario, as a number.
-fn value_of(s: &Scenario, key: &str) -> Option<f64> {
+/// The value of a dotted key in a scenario, as a number (for the damping
+/// scale and the boundary layer set to `"rule"`, the value the rule gives).
+fn value_of(s: &Scenario, preset: Preset, key: &str) -> Option<f64> {
+    // "rule" settings: the value the rule gives
+    match key {
+        "controller.damping_scale" => {
+            return s.controller_config(preset).ok().map(|c| c.damping_scale())
+        }
+        "controller.boundary_layer" => return s.controller_config(preset).ok().map(|c| c.phi()),
+        _ => {}
+    }
     let mut v = toml::Value::try_from(s).ok()?;
     for part in key.split('.') {
         v = v.get(part)?.clone();
@@ -389,21 +398,27 @@ pub fn draw_map(
         }
     }
     // the shipped gain sets
+    // (on a map of a paper scenario, only its own gain set: the other one
+    // differs in gains that are not on the axes)
     for (name, shape) in [("paper-sim", 0), ("paper-experiment", 1)] {
+        let family = if base.name.starts_with("paper-sim") {
+            "paper-sim"
+        } else if base.name.starts_with("paper-experiment") {
+            "paper-experiment"
+        } else {
+            name
+        };
+        if family != name {
+            continue;
+        }
         let Ok(s) = Scenario::load(name) else {
             continue;
         };
-        let (Some(px), Some(py)) = (value_of(&s, &x.key), value_of(&s, &y.key)) else {
+        let (Some(px), Some(py)) = (value_of(&s, preset, &x.key), value_of(&s, preset, &y.key))
+        else {
             continue;
         };
-        let label = format!(
-            "{name} ({})",
-            if value_of(&s, &x.key).is_some() {
-                "shipped"
-            } else {
-                ""
-            }
-        );
+        let label = format!(" {name}");
         let style = BLACK.filled();
         if shape == 0 {
             chart

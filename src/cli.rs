@@ -12,6 +12,24 @@ use bsmc_sim::{run, run_with, Metrics, Recording, RunOptions};
 use clap::{Args, Parser, Subcommand};
 use rayon::prelude::*;
 
+/// `println!` that ends the process quietly when stdout is closed (for
+/// example piped into `head`) instead of panicking on the broken pipe.
+macro_rules! outln {
+    ($($t:tt)*) => { write_out(format_args!("{}\n", format_args!($($t)*))) };
+}
+
+/// `print!` with the same broken-pipe handling as [`outln!`].
+macro_rules! out {
+    ($($t:tt)*) => { write_out(format_args!($($t)*)) };
+}
+
+fn write_out(args: std::fmt::Arguments<'_>) {
+    let mut o = std::io::stdout().lock();
+    if o.write_fmt(args).and_then(|()| o.flush()).is_err() {
+        std::process::exit(0);
+    }
+}
+
 /// Adaptive backstepping sliding-mode control (Han & Lee 2013) on a simulated Scorbot link.
 #[derive(Parser, Debug)]
 #[command(name = "bsmc", version, about, long_about = None)]
@@ -32,6 +50,8 @@ enum Command {
     Sweep(SweepArgs),
     /// Run every paper scenario with all five presets and write a report with figures.
     Reproduce(ReproduceArgs),
+    /// Will these gains be stable at this sample period? Linearised-loop analysis, no simulation.
+    Analyze(AnalyzeArgs),
 }
 
 #[derive(Args, Debug, Clone)]
@@ -119,6 +139,25 @@ struct ReproduceArgs {
     out: PathBuf,
 }
 
+#[derive(Args, Debug)]
+struct AnalyzeArgs {
+    #[command(flatten)]
+    scenario: ScenarioArgs,
+    /// Controller preset.
+    #[arg(long, short = 'p', default_value = "bsdfc")]
+    preset: String,
+    /// Print the analysis as one JSON object.
+    #[arg(long)]
+    json: bool,
+    /// A stability map axis `KEY=A:B:N` (N points from A to B); give two
+    /// (x, then y) to draw the spectral radius over both as SVG.
+    #[arg(long = "grid", value_name = "KEY=A:B:N")]
+    grid: Vec<String>,
+    /// Where to write the stability map.
+    #[arg(long, value_name = "FILE", default_value = "stability-map.svg")]
+    out: PathBuf,
+}
+
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
 pub fn execute(cli: Cli) -> Result<(), BoxError> {
@@ -126,16 +165,17 @@ pub fn execute(cli: Cli) -> Result<(), BoxError> {
         Command::Scenarios => {
             for name in bsmc_sim::Scenario::shipped_names() {
                 let s = bsmc_sim::Scenario::load(name)?;
-                println!("{name:<38} {}", s.description);
+                outln!("{name:<38} {}", s.description);
             }
             Ok(())
         }
         Command::Run(a) => cmd_run(a),
         Command::Compare(a) => cmd_compare(a),
         Command::Sweep(a) => cmd_sweep(a),
+        Command::Analyze(a) => cmd_analyze(a),
         Command::Reproduce(a) => {
             let summary = bsmc::reproduce::reproduce(&a.out, bsmc::reproduce::Progress::auto())?;
-            println!("{summary}");
+            outln!("{summary}");
             Ok(())
         }
     }
@@ -164,7 +204,7 @@ fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
         write_csv(path, rec).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     if a.json {
-        println!("{}", serde_json::to_string(&metrics)?);
+        outln!("{}", serde_json::to_string(&metrics)?);
     } else {
         print_table(&scenario.name, std::slice::from_ref(&metrics));
     }
@@ -261,7 +301,7 @@ fn cmd_compare(a: CompareArgs) -> Result<(), BoxError> {
     let results = results?;
     if a.json {
         let v = serde_json::json!({ "scenario": scenario.name, "results": results });
-        println!("{}", serde_json::to_string(&v)?);
+        outln!("{}", serde_json::to_string(&v)?);
     } else {
         print_table(&scenario.name, &results);
     }
@@ -301,10 +341,10 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
             .map(|(v, m)| serde_json::json!({ "value": v, "metrics": m }))
             .collect();
         let out = serde_json::json!({ "scenario": base.name, "preset": preset.name(), "param": a.param, "results": rows });
-        println!("{}", serde_json::to_string(&out)?);
+        outln!("{}", serde_json::to_string(&out)?);
     } else {
-        println!("sweep of {} on {} with {}", a.param, base.name, preset);
-        println!(
+        outln!("sweep of {} on {} with {}", a.param, base.name, preset);
+        outln!(
             "{:>14} {:>14} {:>14} {:>12} {:>9}",
             a.param.rsplit('.').next().unwrap_or(&a.param),
             "rms_err_rad",
@@ -313,9 +353,13 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
             "diverged"
         );
         for (v, m) in &results {
-            println!(
+            outln!(
                 "{:>14} {:>14.4e} {:>14.4e} {:>12.4} {:>9}",
-                v, m.rms_error_rad, m.max_error_rad, m.voltage_chatter_volts, m.diverged
+                v,
+                m.rms_error_rad,
+                m.max_error_rad,
+                m.voltage_chatter_volts,
+                m.diverged
             );
         }
     }
@@ -323,16 +367,22 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
 }
 
 fn print_table(scenario: &str, rows: &[Metrics]) {
-    println!("scenario: {scenario}");
-    println!(
+    outln!("scenario: {scenario}");
+    outln!(
         "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9}",
-        "preset", "rms_err_rad", "max_err_rad", "chatter_V", "dz_err_V", "fric_corr", "diverged"
+        "preset",
+        "rms_err_rad",
+        "max_err_rad",
+        "chatter_V",
+        "dz_err_V",
+        "fric_corr",
+        "diverged"
     );
     for m in rows {
         let corr = m
             .friction_correlation
             .map_or("-".to_string(), |c| format!("{c:.3}"));
-        println!(
+        outln!(
             "{:<7} {:>13.4e} {:>13.4e} {:>11.4} {:>10.4} {:>11} {:>9}",
             m.preset,
             m.rms_error_rad,
@@ -365,4 +415,51 @@ fn write_csv(path: &std::path::Path, rec: &Recording) -> std::io::Result<()> {
         w.write_all(b"\n")?;
     }
     w.flush()
+}
+
+fn cmd_analyze(a: AnalyzeArgs) -> Result<(), BoxError> {
+    use bsmc::analyze::{analyze_scenario, draw_map, radius_grid, render, GridAxis};
+    let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
+    let preset: Preset = a
+        .preset
+        .parse()
+        .map_err(|e| format!("--preset {}: {e}", a.preset))?;
+    match a.grid.len() {
+        0 => {
+            let r = analyze_scenario(&scenario, preset)?;
+            if a.json {
+                outln!("{}", serde_json::to_string(&r)?);
+            } else {
+                out!("{}", render(&r));
+            }
+        }
+        2 => {
+            let x: GridAxis = a.grid[0].parse()?;
+            let y: GridAxis = a.grid[1].parse()?;
+            let grid = radius_grid(&scenario, preset, &x, &y)?;
+            draw_map(&a.out, &scenario, preset, &x, &y, &grid)
+                .map_err(|e| format!("{}: {e}", a.out.display()))?;
+            let cells = grid.iter().flatten().count();
+            let stable = grid
+                .iter()
+                .flatten()
+                .filter(|r| r.is_some_and(|r| r < 1.0))
+                .count();
+            if a.json {
+                let v = serde_json::json!({
+                    "scenario": scenario.name, "preset": preset.name(),
+                    "x": {"key": x.key, "values": x.values}, "y": {"key": y.key, "values": y.values},
+                    "spectral_radius": grid, "figure": a.out.display().to_string(),
+                });
+                outln!("{}", serde_json::to_string(&v)?);
+            } else {
+                outln!(
+                    "{stable} of {cells} grid points stable; map: {}",
+                    a.out.display()
+                );
+            }
+        }
+        n => return Err(format!("--grid: give exactly two axes (x and y), got {n}").into()),
+    }
+    Ok(())
 }

@@ -295,3 +295,57 @@ fn every_numeric_field_rejects_nan_through_the_binary() {
         keys.len()
     );
 }
+
+#[test]
+fn analyze_reports_verdicts_and_draws_a_map() {
+    let out = bsmc(&[
+        "analyze",
+        "--scenario",
+        "paper-experiment",
+        "--set",
+        "controller.damping_scale=1",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["verdict"], "unstable");
+    assert!((v["fastest_eigenvalue"]["re"].as_f64().unwrap() + 7.0).abs() < 0.5);
+    let out = bsmc(&["analyze", "--scenario", "paper-sim"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("verdict: STABLE"), "{text}");
+    let svg = std::env::temp_dir().join(format!("bsmc-map-{}.svg", std::process::id()));
+    let out = bsmc(&[
+        "analyze",
+        "--scenario",
+        "paper-sim",
+        "--grid",
+        "gains.c1=5:80:6",
+        "--grid",
+        "controller.dt_secs=0.001:0.004:5",
+        "--out",
+        svg.to_str().unwrap(),
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["spectral_radius"].as_array().unwrap().len(), 5);
+    assert!(std::fs::read_to_string(&svg).unwrap().contains("<svg"));
+    let out = bsmc(&["analyze", "--grid", "gains.c1=1:2:3"]);
+    assert_one_line_error(&out, &["--grid"]);
+    let out = bsmc(&[
+        "analyze",
+        "--grid",
+        "gains.nope=1:2:3",
+        "--grid",
+        "gains.c1=1:2:3",
+    ]);
+    assert_one_line_error(&out, &["gains.nope"]);
+}
