@@ -3,7 +3,7 @@
 //! friction observer of the controller.
 
 use crate::error::{check, ConfigError};
-use crate::scalar::{c, clamp, sgn, Real};
+use crate::scalar::{c, clamp, sgn, sin_cos, Real};
 
 /// The Stribeck curve `g(v) = F_c + (F_s - F_c) exp(-(v/v_s)^2)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -118,6 +118,13 @@ impl<T: Real> ElastoPlastic<T> {
     /// The adhesion map `alpha(z, v)` (MODEL.md section 1).
     #[inline]
     pub fn alpha(&self, z: T, v: T) -> T {
+        self.alpha_with_g(z, v, || self.stribeck.g(v))
+    }
+
+    /// `alpha(z, v)` with the Stribeck level `g(v)` supplied (evaluated only
+    /// where it is needed), so [`Self::z_dot`] evaluates the curve once.
+    #[inline]
+    fn alpha_with_g(&self, z: T, v: T, g: impl FnOnce() -> T) -> T {
         match self.adhesion {
             AdhesionModel::LuGre => T::one(),
             AdhesionModel::ElastoPlastic => {
@@ -125,7 +132,7 @@ impl<T: Real> ElastoPlastic<T> {
                     return T::zero();
                 }
                 let az = z.abs();
-                let z_ss = self.z_ss(v);
+                let z_ss = g() / self.sigma0;
                 if az <= self.z_ba {
                     T::zero()
                 } else if az >= z_ss {
@@ -133,16 +140,23 @@ impl<T: Real> ElastoPlastic<T> {
                 } else {
                     let half = c::<T>(0.5);
                     let arg = T::pi() * (az - half * (z_ss + self.z_ba)) / (z_ss - self.z_ba);
-                    half * arg.sin() + half
+                    half * sin_cos(arg).0 + half
                 }
             }
         }
     }
 
     /// Bristle rate `z' = v - alpha(z, v) sigma0 h(v) z` (rad/s).
+    ///
+    /// `g(v)` (one `exp`) is evaluated once and shared by `alpha` (through
+    /// `z_ss = g / sigma0`) and `h = |v| / g`: the same operations as
+    /// [`Self::alpha`] and [`Stribeck::h`] separately, so the same result bit
+    /// for bit, one `exp` cheaper. The plant calls this four times per RK4
+    /// sub-step; it is the simulator's hot path.
     #[inline]
     pub fn z_dot(&self, z: T, v: T) -> T {
-        v - self.alpha(z, v) * self.sigma0 * self.stribeck.h(v) * z
+        let g = self.stribeck.g(v);
+        v - self.alpha_with_g(z, v, || g) * self.sigma0 * (v.abs() / g) * z
     }
 
     /// Friction torque `F_f = sigma0 z + sigma1 z' + sigma2 v` (Nm).
@@ -346,6 +360,29 @@ mod tests {
 
     fn fd(f: impl Fn(f64) -> f64, x: f64, h: f64) -> f64 {
         (f(x + h) - f(x - h)) / (2.0 * h)
+    }
+
+    #[test]
+    fn z_dot_is_the_separate_formula_bit_for_bit() {
+        for m in [ElastoPlastic::<f64>::paper(), {
+            let mut l = ElastoPlastic::<f64>::paper();
+            l.adhesion = AdhesionModel::LuGre;
+            l
+        }] {
+            let zs = m.z_ss(0.0);
+            for i in -60..=60 {
+                for j in -60..=60 {
+                    let z = f64::from(i) / 50.0 * zs;
+                    let v = f64::from(j) * 7e-5;
+                    let separate = v - m.alpha(z, v) * m.sigma0 * m.stribeck.h(v) * z;
+                    assert_eq!(
+                        m.z_dot(z, v).to_bits(),
+                        separate.to_bits(),
+                        "z={z:e} v={v:e}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]

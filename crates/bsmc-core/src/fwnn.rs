@@ -11,7 +11,7 @@
 use nalgebra::{SMatrix, SVector};
 
 use crate::error::{check, ConfigError};
-use crate::scalar::{c, Real};
+use crate::scalar::{c, sin_cos, Real};
 
 /// The shape of one membership function.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -36,6 +36,20 @@ pub struct Membership<T> {
 }
 
 impl<T: Real> Membership<T> {
+    /// `mu(x)` alone: the same operations as [`Self::eval`]'s first
+    /// component (bit for bit), without the derivative.
+    #[inline]
+    pub(crate) fn value(&self, x: T) -> T {
+        let z = (x - self.centre) / self.dilation;
+        match self.shape {
+            MembershipShape::Wavelet => {
+                let e = (-z * z).exp();
+                sin_cos(self.frequency * z).1 * e
+            }
+            MembershipShape::Bell => T::one() / (T::one() + (z * z).exp()),
+        }
+    }
+
     /// `(mu(x), dmu/dx)`.
     ///
     /// Wavelet: `mu = cos(w z) e^{-z^2}`, `dmu/dz = -(w sin(w z) + 2 z cos(w z)) e^{-z^2}`.
@@ -47,7 +61,7 @@ impl<T: Real> Membership<T> {
         match self.shape {
             MembershipShape::Wavelet => {
                 let e = (-z * z).exp();
-                let (s, co) = (self.frequency * z).sin_cos();
+                let (s, co) = sin_cos(self.frequency * z);
                 let mu = co * e;
                 let dmu_dz = -(self.frequency * s + c::<T>(2.0) * z * co) * e;
                 (mu, dmu_dz / self.dilation)
@@ -151,9 +165,18 @@ impl<T: Real, const P: usize, const M: usize> FwnnWeights<T, P, M> {
     }
 
     /// `true` if every weight is finite.
+    #[inline]
     pub fn is_finite(&self) -> bool {
-        self.phi.iter().chain(self.wf.iter()).all(|x| x.is_finite())
+        // Two plain loops: a `Chain` of the two iterators is not inlined and
+        // cost about 300 instructions per controller step (callgrind).
+        self.phi.iter().all(|x| x.is_finite()) && self.wf.iter().all(|x| x.is_finite())
     }
+}
+
+/// The feed-forward sigmoid `varphi(x) = 1 / (1 + e^{-x})`.
+#[inline]
+fn sigmoid<T: Real>(x: T) -> T {
+    T::one() / (T::one() + (-x).exp())
 }
 
 /// A fuzzy wavelet neural network with `P` inputs and `M` rules.
@@ -236,10 +259,25 @@ impl<T: Real, const P: usize, const M: usize> FuzzyWaveletNetwork<T, P, M> {
         Ok(())
     }
 
-    /// The regressor `xi(x)`.
+    /// The regressor `xi(x)`: the same values as the first component of
+    /// [`Self::regressor_with_gradient`], bit for bit, without the work of the
+    /// Jacobian (the controller needs the Jacobian only for channel 1).
     #[inline]
     pub fn regressor(&self, x: &SVector<T, P>) -> Regressor<T, P, M> {
-        self.regressor_with_gradient(x).0
+        let mut psi = SVector::<T, M>::zeros();
+        // Plain slices: nalgebra's strided matrix iterators do not fold away
+        // completely in this loop nest (about 80 instructions per step on a
+        // Cortex-M4F).
+        for (p, rule) in psi.as_mut_slice().iter_mut().zip(self.rules.iter()) {
+            *p = rule
+                .iter()
+                .zip(x.as_slice().iter())
+                .fold(T::one(), |acc, (m, xi)| acc * m.value(*xi));
+        }
+        Regressor {
+            psi,
+            varphi: x.map(sigmoid),
+        }
     }
 
     /// The regressor `xi(x)` and its Jacobian `dxi/dx`.
@@ -278,7 +316,7 @@ impl<T: Real, const P: usize, const M: usize> FuzzyWaveletNetwork<T, P, M> {
                 }
             }
         }
-        let varphi = x.map(|xi| T::one() / (T::one() + (-xi).exp()));
+        let varphi = x.map(sigmoid);
         let dvarphi = varphi.map(|s| s * (T::one() - s));
         (
             Regressor { psi, varphi },
@@ -373,6 +411,23 @@ mod tests {
                     grad[i]
                 );
             }
+        }
+    }
+
+    #[test]
+    fn regressor_is_the_first_half_of_regressor_with_gradient_bit_for_bit() {
+        for net in networks() {
+            for k in 0..500 {
+                let t = k as f64 * 0.173;
+                let x = Vector2::new(1e-2 * t.sin(), 2e-2 * (0.9 * t).cos());
+                assert_eq!(net.regressor(&x), net.regressor_with_gradient(&x).0);
+            }
+        }
+        let net32 = FuzzyWaveletNetwork::<f32, 2, 7>::matched([5e-3, 6.3e-3]);
+        for k in 0..500 {
+            let t = k as f32 * 0.173;
+            let x = Vector2::new(1e-2 * t.sin(), 2e-2 * (0.9 * t).cos());
+            assert_eq!(net32.regressor(&x), net32.regressor_with_gradient(&x).0);
         }
     }
 

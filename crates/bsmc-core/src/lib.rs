@@ -19,6 +19,7 @@ pub mod linear;
 pub mod observer;
 pub mod paper;
 mod scalar;
+mod sincos_f32;
 
 pub use controller::{
     BacksteppingSmc, BoundaryLayer, ControllerConfig, ControllerState, DampingScale, Estimates,

@@ -19,6 +19,20 @@ pub(crate) fn c<T: Real>(x: f64) -> T {
     nalgebra::convert(x)
 }
 
+/// `(sin x, cos x)`. For `T = f32` this is the single-precision routine of
+/// [`crate::sincos_f32`] (without `std`, `libm::sincosf` computes in `f64`,
+/// which a Cortex-M4F emulates in software); every other type keeps its own
+/// `sin_cos`, so `f64` results are unchanged. The type test is on
+/// `TypeId`s and folds away at compile time.
+#[inline(always)]
+pub(crate) fn sin_cos<T: Real>(x: T) -> (T, T) {
+    if let Some(x32) = (&x as &dyn core::any::Any).downcast_ref::<f32>() {
+        let (s, co) = crate::sincos_f32::sin_cos(*x32);
+        return (nalgebra::convert(s), nalgebra::convert(co));
+    }
+    x.sin_cos()
+}
+
 /// `min(max(x, lo), hi)` that never panics (unlike `f64::clamp` with `lo > hi`)
 /// and maps NaN to `lo`.
 #[inline]

@@ -1,0 +1,241 @@
+//! The measurement code shared by the `f32` harness (`src/main.rs`, the one
+//! the targets are about) and the `f64` comparison (`src/bin/f64.rs`).
+//!
+//! Counting instructions under QEMU: QEMU does not emulate the DWT cycle
+//! counter, but with `-icount shift=0` its virtual clock advances exactly
+//! 1 ns per executed instruction, and the SysTick timer (clocked from the
+//! board's 25 MHz system clock when CLKSOURCE = processor clock) counts that
+//! virtual time. So SysTick ticks are instructions / 40, deterministic to the
+//! instruction. The harness does not assume the 40: it also times a spin loop
+//! of exactly 2 instructions per iteration (`subs; bne`) for two iteration
+//! counts and prints both, so the script derives instructions per tick from
+//! the same clock. Every figure is a difference of two runs (N1 and N2
+//! steps, each from a fresh controller), so the set-up, the timer reads and
+//! the call cancel, and the start-up transient of the first N1 steps too.
+//! On real hardware the same code counts core clock cycles.
+//!
+//! Output is one `key=value` line group per measurement, integers only (no
+//! float formatting, which could pull in other code), parsed by
+//! `scripts/m4-count.sh`.
+#![no_std]
+
+use core::hint::black_box;
+
+use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, Real};
+use cortex_m::peripheral::{syst::SystClkSource, SYST};
+use cortex_m_semihosting::{debug, hprintln};
+
+#[path = "../../../benches/common/trajectory.rs"]
+mod trajectory;
+pub use trajectory::Trajectory;
+
+/// Steps of the shorter run.
+pub const N1: u32 = 500;
+/// Steps of the longer run.
+pub const N2: u32 = 2500;
+/// Iterations of the shorter and the longer calibration spin.
+pub const SPIN: (u32, u32) = (100_000, 2_100_000);
+
+/// Ends the emulation (semihosting `SYS_EXIT`) with success or failure;
+/// without a debugger attached (real hardware) it parks the core.
+pub fn exit(success: bool) -> ! {
+    debug::exit(if success {
+        debug::EXIT_SUCCESS
+    } else {
+        debug::EXIT_FAILURE
+    });
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+/// SysTick as a free-running 24-bit down counter on the processor clock.
+#[allow(missing_debug_implementations)]
+pub struct Clock {
+    syst: SYST,
+}
+
+impl Clock {
+    /// Starts SysTick.
+    pub fn new(mut syst: SYST) -> Self {
+        syst.disable_interrupt();
+        syst.set_clock_source(SystClkSource::Core);
+        syst.set_reload(0x00FF_FFFF);
+        syst.clear_current();
+        syst.enable_counter();
+        Self { syst }
+    }
+
+    /// Ticks taken by `f`. Exits with failure if the counter wrapped (a
+    /// measurement longer than 2^24 ticks, about 670 M instructions).
+    #[inline(never)]
+    pub fn ticks<R>(&mut self, f: impl FnOnce() -> R) -> u32 {
+        self.syst.clear_current();
+        // Clears COUNTFLAG (it is read-to-clear).
+        let _ = self.syst.has_wrapped();
+        let start = SYST::get_current();
+        let r = f();
+        let end = SYST::get_current();
+        black_box(r);
+        if self.syst.has_wrapped() {
+            hprintln!("error=SysTick wrapped during a measurement");
+            exit(false);
+        }
+        start.wrapping_sub(end) & 0x00FF_FFFF
+    }
+}
+
+/// Exactly `2 n` instructions (`n >= 1`).
+#[inline(never)]
+pub fn spin(n: u32) {
+    // SAFETY: register-only loop, no memory access, no stack use.
+    #[allow(unsafe_code)]
+    unsafe {
+        core::arch::asm!(
+            "1:",
+            "subs {0}, {0}, #1",
+            "bne 1b",
+            inout(reg) n => _,
+            options(nomem, nostack),
+        );
+    }
+}
+
+/// `n` controller steps on the shared trajectory; returns the sum of the
+/// voltages so nothing is optimised away.
+#[inline(never)]
+pub fn run_steps<T: Real>(ctl: &mut BacksteppingSmc<T, 7>, traj: &mut Trajectory<T>, n: u32) -> T {
+    let mut acc = T::zero();
+    for _ in 0..n {
+        let (y, r) = traj.next_sample();
+        acc += ctl.step(y, r).voltage;
+    }
+    acc
+}
+
+fn controller<T: Real>(preset: Preset) -> BacksteppingSmc<T, 7> {
+    match BacksteppingSmc::new(ControllerConfig::<T, 7>::paper_simulation(preset)) {
+        Ok(c) => c,
+        Err(_) => {
+            hprintln!("error=paper_simulation config rejected");
+            exit(false)
+        }
+    }
+}
+
+/// Ticks of `n` steps from a fresh controller.
+fn ticks_for<T: Real>(clock: &mut Clock, preset: Preset, n: u32) -> u32 {
+    let mut ctl = controller::<T>(preset);
+    let mut traj = Trajectory::<T>::new();
+    clock.ticks(|| run_steps(&mut ctl, &mut traj, n))
+}
+
+/// The shortest and the longest single step over `n` steps from a fresh
+/// controller, in ticks (each to +-1 tick), and the index of the longest.
+/// Each step is timed as `run_steps(.., 1)`, the same code as the averages
+/// (so inlining is the same), which adds the call and the timer reads: a few
+/// tens of instructions, which the script reports.
+fn step_extremes<T: Real>(preset: Preset, n: u32) -> (u32, u32, u32) {
+    let mut ctl = controller::<T>(preset);
+    let mut traj = Trajectory::<T>::new();
+    let (mut lo, mut hi, mut at) = (u32::MAX, 0, 0);
+    for k in 0..n {
+        let t0 = SYST::get_current();
+        let v = run_steps(&mut ctl, &mut traj, 1);
+        let t1 = SYST::get_current();
+        black_box(v);
+        // The counter's period is exactly 2^24 ticks, so the modular difference is exact.
+        let d = t0.wrapping_sub(t1) & 0x00FF_FFFF;
+        lo = lo.min(d);
+        if d > hi {
+            hi = d;
+            at = k;
+        }
+    }
+    (lo, hi, at)
+}
+
+/// Bytes of stack one step uses below its caller's stack pointer (stack
+/// painting: fill 16 KiB below SP with a pattern, run a step, find the
+/// lowest overwritten word).
+fn stack_bytes<T: Real>(preset: Preset) -> u32 {
+    const PAINT: u32 = 0xA5A5_A5A5;
+    const DEPTH: u32 = 16 * 1024;
+    let mut ctl = controller::<T>(preset);
+    let mut traj = Trajectory::<T>::new();
+    run_steps(&mut ctl, &mut traj, 10);
+    let sp = cortex_m::register::msp::read();
+    // Leave 64 bytes for this frame's own spills.
+    let top = sp - 64;
+    let bottom = top - DEPTH;
+    #[allow(unsafe_code)]
+    // SAFETY: the 16 KiB below the stack pointer are free stack (the stack
+    // of this 4 MiB RAM grows down from its end; nothing else lives there).
+    unsafe {
+        let mut a = bottom;
+        while a < top {
+            (a as *mut u32).write_volatile(PAINT);
+            a += 4;
+        }
+    }
+    black_box(run_steps(&mut ctl, &mut traj, 1));
+    #[allow(unsafe_code)]
+    // SAFETY: as above; reads of the painted region only.
+    let lowest = unsafe {
+        let mut a = bottom;
+        while a < top && (a as *const u32).read_volatile() == PAINT {
+            a += 4;
+        }
+        a
+    };
+    sp - lowest
+}
+
+/// Runs every measurement for scalar `T` and prints it.
+pub fn measure<T: Real>(scalar: &str, syst: SYST) {
+    let mut clock = Clock::new(syst);
+    hprintln!("harness scalar={}", scalar);
+    hprintln!(
+        "size_of controller={} state={} config={}",
+        core::mem::size_of::<BacksteppingSmc<T, 7>>(),
+        core::mem::size_of::<bsmc_core::ControllerState<T, 7>>(),
+        core::mem::size_of::<ControllerConfig<T, 7>>()
+    );
+    let ta = clock.ticks(|| spin(SPIN.0));
+    let tb = clock.ticks(|| spin(SPIN.1));
+    hprintln!(
+        "calibration spin_a={} ticks_a={} spin_b={} ticks_b={}",
+        SPIN.0,
+        ta,
+        SPIN.1,
+        tb
+    );
+    for preset in Preset::ALL {
+        let t1 = ticks_for::<T>(&mut clock, preset, N1);
+        let t2 = ticks_for::<T>(&mut clock, preset, N2);
+        hprintln!(
+            "steps preset={} n1={} ticks1={} n2={} ticks2={}",
+            preset.name(),
+            N1,
+            t1,
+            N2,
+            t2
+        );
+    }
+    for preset in Preset::ALL {
+        let (lo, hi, at) = step_extremes::<T>(preset, N2);
+        hprintln!(
+            "extremes preset={} n={} min_ticks={} max_ticks={} max_at_step={}",
+            preset.name(),
+            N2,
+            lo,
+            hi,
+            at
+        );
+    }
+    hprintln!(
+        "stack preset=bsdfc bytes={}",
+        stack_bytes::<T>(Preset::Bsdfc)
+    );
+    hprintln!("done");
+}

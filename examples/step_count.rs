@@ -1,0 +1,76 @@
+//! Runs N controller steps on the shared benchmark trajectory
+//! (`benches/common/trajectory.rs`: the `paper-sim` reference and a
+//! measurement lagging it by 4 ms), for counting instructions with
+//! valgrind/callgrind: `scripts/callgrind-count.sh` runs it for two N and
+//! divides the difference of the instruction counts by the difference of
+//! the N, so start-up, set-up and the first N1 steps cancel.
+//!
+//! ```sh
+//! cargo build --release --example step_count
+//! valgrind --tool=callgrind --toggle-collect='*step_count*run_steps*' \
+//!     target/release/examples/step_count bsdfc f64 2500
+//! ```
+//!
+//! Arguments: preset (`bc`, `bsc`, `bsdc`, `bdfc`, `bsdfc`), scalar (`f64`
+//! or `f32`), number of steps. Prints the sum of the voltages (so the work
+//! is not optimised away) and the size of the controller.
+
+use std::hint::black_box;
+use std::process::ExitCode;
+
+use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, Real};
+
+#[path = "../benches/common/trajectory.rs"]
+mod trajectory;
+use trajectory::Trajectory;
+
+/// The measured region (callgrind's `--toggle-collect` names it).
+#[inline(never)]
+fn run_steps<T: Real>(ctl: &mut BacksteppingSmc<T, 7>, traj: &mut Trajectory<T>, n: u64) -> T {
+    let mut acc = T::zero();
+    for _ in 0..n {
+        let (y, r) = traj.next_sample();
+        acc += ctl.step(y, r).voltage;
+    }
+    acc
+}
+
+fn run<T: Real>(preset: Preset, n: u64) -> Result<T, String> {
+    let cfg = ControllerConfig::<T, 7>::paper_simulation(preset);
+    let mut ctl = BacksteppingSmc::new(cfg).map_err(|e| e.to_string())?;
+    let mut traj = Trajectory::<T>::new();
+    Ok(black_box(run_steps(&mut ctl, &mut traj, n)))
+}
+
+fn main() -> ExitCode {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [preset, scalar, n] = args.as_slice() else {
+        eprintln!("usage: step_count PRESET f64|f32 N");
+        return ExitCode::from(2);
+    };
+    let Ok(preset) = preset.parse::<Preset>() else {
+        eprintln!("unknown preset {preset}");
+        return ExitCode::from(2);
+    };
+    let Ok(n) = n.parse::<u64>() else {
+        eprintln!("N must be a non-negative integer, got {n}");
+        return ExitCode::from(2);
+    };
+    let result = match scalar.as_str() {
+        "f64" => run::<f64>(preset, n).map(|v| (v, size_of::<BacksteppingSmc<f64, 7>>())),
+        "f32" => {
+            run::<f32>(preset, n).map(|v| (f64::from(v), size_of::<BacksteppingSmc<f32, 7>>()))
+        }
+        other => Err(format!("scalar must be f64 or f32, got {other}")),
+    };
+    match result {
+        Ok((sum, size)) => {
+            println!("preset={preset} scalar={scalar} steps={n} voltage_sum={sum:.6} size_of_controller={size}");
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("{e}");
+            ExitCode::FAILURE
+        }
+    }
+}

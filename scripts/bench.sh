@@ -1,0 +1,82 @@
+#!/usr/bin/env bash
+# Every benchmark of issue 6, from fresh runs, and BENCHMARKS.md from them:
+#   1. criterion benches (benches/*.rs, short runs: 1 s warm-up, 3 s measurement),
+#   2. instructions per controller step on the host (scripts/callgrind-count.sh),
+#   3. instructions per step, memory and code size on an emulated Cortex-M4F,
+#      and the no-soft-double check (scripts/m4-count.sh).
+# Takes about 4 minutes on 2 cores once the release build is cached (a cold build adds 2-3).
+#
+#   scripts/bench.sh               # everything, writes BENCHMARKS.md
+#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4), still writes BENCHMARKS.md
+#
+# Results (criterion's JSON, callgrind outputs, QEMU logs) go to target/bench-results/.
+# Not measured: the logging overhead bench (it goes with the MCAP logger).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out=target/bench-results
+only="${BENCH_ONLY:-all}"
+load=$(cut -d' ' -f1-3 /proc/loadavg)
+[ "$only" = all ] && rm -rf "$out"
+mkdir -p "$out"
+
+CRITERION_ARGS=(--warm-up-time 1 --measurement-time 3)
+BENCHES=(controller_step fwnn_regressor friction_observer plant_period closed_loop)
+
+if [ "$only" = all ] || [ "$only" = criterion ]; then
+  echo "== criterion benches =="
+  rm -rf "$out/criterion"
+  bench_flags=()
+  for b in "${BENCHES[@]}"; do bench_flags+=(--bench "$b"); done
+  CRITERION_HOME="$PWD/$out/criterion" cargo bench "${bench_flags[@]}" -- "${CRITERION_ARGS[@]}" 2>&1 |
+    tee "$out/criterion.log" | grep -E '^[a-z_]+/|time:' || true
+  [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "cargo bench failed, see $out/criterion.log" >&2; exit 1; }
+fi
+if [ "$only" = all ] || [ "$only" = callgrind ]; then
+  echo "== callgrind: instructions per step on the host =="
+  scripts/callgrind-count.sh "$out"
+fi
+if [ "$only" = all ] || [ "$only" = m4 ]; then
+  echo "== Cortex-M4F under QEMU =="
+  scripts/m4-count.sh "$out"
+fi
+
+# the machine and the tree
+cpu=$(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2- | sed 's/^ *//')
+mem=$(awk '/MemTotal/ {printf "%.0f GiB RAM", $2 / 1048576}' /proc/meminfo)
+os="$(. /etc/os-release 2>/dev/null && echo "${PRETTY_NAME:-linux}"), kernel $(uname -r)"
+rev=$(git rev-parse --short HEAD 2>/dev/null || echo unknown)
+dirty=$(git status --porcelain 2>/dev/null | grep -q . && echo " with uncommitted changes" || true)
+det=$(python3 -c "import json; print(json.load(open('$out/m4-size.json'))['deterministic'])" 2>/dev/null || echo False)
+python3 - "$out" <<PY
+import json, subprocess, sys
+def ver(cmd):
+    try:
+        return subprocess.run(cmd, capture_output=True, text=True).stdout.splitlines()[0]
+    except Exception:
+        return "?"
+size = None
+try:
+    size = json.load(open("$out/m4-size.json"))
+except FileNotFoundError:
+    pass
+json.dump({
+    "date": subprocess.run(["date", "-u", "+%Y-%m-%d %H:%M UTC"], capture_output=True, text=True).stdout.strip(),
+    "cpu": """$cpu""",
+    "cores": "$(nproc)",
+    "load": "$load",
+    "mem": "$mem",
+    "os": """$os""",
+    "rustc": ver(["rustc", "-V"]),
+    "valgrind": ver(["valgrind", "--version"]).replace("valgrind-", ""),
+    "qemu": ver(["qemu-system-arm", "--version"]),
+    "git": "$rev$dirty",
+    "command": "scripts/bench.sh",
+    "criterion_command": "cargo bench $(printf -- '--bench %s ' "${BENCHES[@]}")-- ${CRITERION_ARGS[*]}",
+    "m4_command": "scripts/m4-count.sh",
+    "qemu_cmd": "qemu-system-arm -M mps2-an386 -cpu cortex-m4 -nographic -icount shift=0 -semihosting-config enable=on,target=native -kernel m4-harness",
+    "m4_deterministic": "$det" == "True",
+    "m4_size": size,
+}, open(sys.argv[1] + "/meta.json", "w"), indent=1)
+PY
+python3 scripts/bench_tools.py report "$out" >BENCHMARKS.md
+echo "wrote BENCHMARKS.md"

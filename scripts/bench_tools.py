@@ -1,0 +1,567 @@
+#!/usr/bin/env python3
+"""Helpers of the benchmark scripts (issue 6); standard library only.
+
+  bench_tools.py cg-total FILE                      total Ir of a callgrind output file
+  bench_tools.py cg-profile OUT1 N1 OUT2 N2 [TOP]   self Ir per step by function (difference of two runs), TSV
+  bench_tools.py cg-loop FILE                       closed-loop run: total, plant, controller, libm Ir -> JSON
+  bench_tools.py m4-parse QEMU_OUTPUT               the harness's key=value lines -> JSON
+  bench_tools.py elf ELF OBJDUMP NM ROOT            soft-double symbols and callers, code reachable from ROOT -> JSON
+  bench_tools.py report RESULTS_DIR                 BENCHMARKS.md on stdout, from RESULTS_DIR/*.json and criterion/
+"""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from collections import defaultdict
+
+# --- callgrind ---------------------------------------------------------------
+
+
+def cg_total(path):
+    with open(path) as f:
+        for line in f:
+            if line.startswith("totals:") or line.startswith("summary:"):
+                return int(line.split()[1])
+    raise SystemExit(f"{path}: no totals line")
+
+
+def cg_self_by_function(path):
+    """Self Ir by `file: function` (callgrind_annotate's function table; code
+    inlined into a function is listed under the file it came from)."""
+    out = subprocess.run(
+        ["callgrind_annotate", "--inclusive=no", "--threshold=100", "--auto=no", path],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    costs = defaultdict(int)
+    pat = re.compile(r"^\s*([\d,]+)\s+\([\s\d.]+%\)\s+(.*)$")
+    in_table = False
+    for line in out.splitlines():
+        if re.match(r"^Ir\s+file:function", line):
+            in_table = True
+            continue
+        m = pat.match(line)
+        if not in_table or not m:
+            continue
+        rest = re.sub(r"\s+\[[^\]]*\]$", "", m.group(2))
+        # "file:function"; the file part has no ':' (Rust paths in the name do).
+        file, fn = rest.split(":", 1) if ":" in rest else ("???", rest)
+        costs[f"{os.path.basename(file)}: {fn}"] += int(m.group(1).replace(",", ""))
+    return costs
+
+
+def cg_inclusive(path, pattern):
+    """Largest inclusive Ir among the functions whose name matches `pattern`
+    (the real, non-inlined symbol carries the whole cost)."""
+    out = subprocess.run(
+        ["callgrind_annotate", "--inclusive=yes", "--threshold=100", "--auto=no", path],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    best = 0
+    pat = re.compile(r"^\s*([\d,]+)\s+\([\s\d.]+%\)\s+(.*)$")
+    for line in out.splitlines():
+        m = pat.match(line)
+        if m and re.search(pattern, m.group(2)):
+            best = max(best, int(m.group(1).replace(",", "")))
+    return best
+
+
+def cg_loop(path):
+    """The closed-loop run's split: total, plant, controller, libm; top self costs."""
+    total = cg_total(path)
+    plant = cg_inclusive(path, r"Plant::advance")
+    ctl = cg_inclusive(path, r"BacksteppingSmc<T,_>::step")
+    self_costs = cg_self_by_function(path)
+    libm = sum(c for f, c in self_costs.items() if is_libm(f))
+    by_fn = defaultdict(int)
+    for f, c in self_costs.items():
+        by_fn[f.split(": ", 1)[-1]] += c
+    top = sorted(((c, short_name(f)) for f, c in by_fn.items()), reverse=True)[:8]
+    json.dump(
+        {"total": total, "plant": plant, "controller": ctl, "libm": libm, "top": top},
+        sys.stdout,
+    )
+    print()
+
+
+def short_name(fn):
+    fn = re.sub(r"\{\{closure\}\}", "closure", fn)
+    fn = fn.replace("bsmc_core::controller::BacksteppingSmc<T,_>::step", "BacksteppingSmc::step")
+    return fn
+
+
+LIBM = re.compile(r"^(__)?(ieee754_)?(exp|expf|cos|cosf|sin|sinf|sincos|sincosf|tanh|tanhf|expm1|expm1f)(_fma)?(@.*)?$")
+
+
+def is_libm(row):
+    """A profile row `file: function` that is the C maths library."""
+    return bool(LIBM.match(row.split(": ", 1)[-1]))
+
+
+def cg_profile(out1, n1, out2, n2, top=14):
+    a, b = cg_self_by_function(out1), cg_self_by_function(out2)
+    dn = n2 - n1
+    rows = []
+    for fn in set(a) | set(b):
+        d = (b.get(fn, 0) - a.get(fn, 0)) / dn
+        if abs(d) >= 0.5:
+            rows.append((d, fn))
+    loop = sum(d for d, fn in rows if "run_steps" in fn)
+    rows = sorted((r for r in rows if "run_steps" not in r[1]), reverse=True)
+    for d, fn in rows[:top]:
+        print(f"{d:.1f}\t{short_name(fn)}")
+    rest = sum(d for d, _ in rows[top:])
+    if rest:
+        print(f"{rest:.1f}\t(all other functions)")
+    print(f"{loop:.1f}\trun_steps (bench loop and input)")
+
+
+# --- Cortex-M4F harness output ----------------------------------------------
+
+
+def m4_parse(path):
+    result = {"steps": {}, "lines": []}
+    with open(path) as f:
+        for line in f:
+            line = line.strip()
+            if not line:
+                continue
+            result["lines"].append(line)
+            head, *pairs = line.split()
+            kv = dict(p.split("=", 1) for p in pairs if "=" in p)
+            if head == "harness":
+                result["scalar"] = kv["scalar"]
+            elif head == "size_of":
+                result["size_of"] = {k: int(v) for k, v in kv.items()}
+            elif head == "calibration":
+                c = {k: int(v) for k, v in kv.items()}
+                instr = 2 * (c["spin_b"] - c["spin_a"])
+                result["calibration"] = c
+                result["instr_per_tick"] = instr / (c["ticks_b"] - c["ticks_a"])
+            elif head == "steps":
+                p = kv.pop("preset")
+                s = {k: int(v) for k, v in kv.items()}
+                ipt = result["instr_per_tick"]
+                s["instr_per_step"] = (s["ticks2"] - s["ticks1"]) * ipt / (s["n2"] - s["n1"])
+                # one tick of uncertainty at each of the four timer reads
+                s["resolution"] = 2 * ipt / (s["n2"] - s["n1"])
+                result["steps"][p] = s
+            elif head == "extremes":
+                p = kv.pop("preset")
+                e = {k: int(v) for k, v in kv.items()}
+                ipt = result["instr_per_tick"]
+                e["min_instr"] = e["min_ticks"] * ipt
+                e["max_instr"] = e["max_ticks"] * ipt
+                result.setdefault("extremes", {})[p] = e
+            elif head == "stack":
+                result["stack_bytes"] = int(kv["bytes"])
+            elif head == "done":
+                result["done"] = True
+            elif head.startswith("error") or head.startswith("panic"):
+                raise SystemExit(f"harness failed: {line}")
+    if not result.get("done"):
+        raise SystemExit(f"{path}: the harness did not finish")
+    json.dump(result, sys.stdout, indent=1)
+    print()
+
+
+# --- ELF analysis --------------------------------------------------------------
+
+SOFT_DOUBLE = re.compile(
+    r"^(__aeabi_(d[a-z0-9]+|f2d|i2d|ui2d|l2d|ul2d)|__(add|sub|mul|div|neg|cmp|eq|ne|lt|le|gt|ge|unord)df[23]|__extendsfdf2|__truncdfsf2|__float(un)?(si|di)df|__fix(uns)?df(si|di))$"
+)
+
+
+def elf(path, objdump, nm, root):
+    syms = {}  # address -> (name, size)
+    names = {}
+    for line in subprocess.run(
+        [nm, "-S", "--defined-only", path], check=True, capture_output=True, text=True
+    ).stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 4:
+            addr, size, kind, name = parts
+            a = int(addr, 16) & ~1
+            syms[a] = (name, int(size, 16), kind)
+            names[name] = a
+    demangled = {}
+    for line in subprocess.run(
+        [nm, "-S", "-C", "--defined-only", path], check=True, capture_output=True, text=True
+    ).stdout.splitlines():
+        parts = line.split(maxsplit=3)
+        if len(parts) == 4:
+            demangled[int(parts[0], 16) & ~1] = parts[3]
+    soft = sorted(n for n in names if SOFT_DOUBLE.match(n))
+
+    # call graph from the disassembly: bl / b.w / b to a symbol
+    calls = defaultdict(set)
+    current = None
+    head = re.compile(r"^([0-9a-f]+) <(.+)>:$")
+    call = re.compile(r"\t(bl|blx|b|b\.w)\t(?:0x)?([0-9a-f]+) <([^>+]+)>")
+    dis = subprocess.run(
+        [objdump, "-d", "--no-show-raw-insn", path], check=True, capture_output=True, text=True
+    ).stdout
+    for line in dis.splitlines():
+        m = head.match(line)
+        if m:
+            a = int(m.group(1), 16)
+            if a in syms:
+                current = a
+            continue
+        m = call.search(line)
+        if m and current is not None:
+            t = int(m.group(2), 16) & ~1
+            if t in syms and t != current:
+                calls[current].add(t)
+    callers_of_soft = defaultdict(int)
+    for src, dsts in calls.items():
+        for d in dsts:
+            if SOFT_DOUBLE.match(syms[d][0]) and not SOFT_DOUBLE.match(syms[src][0]):
+                callers_of_soft[demangled.get(src, syms[src][0])] += 1
+
+    roots = [a for a, n in demangled.items() if re.search(root, n)]
+    seen, todo = set(), list(roots)
+    while todo:
+        a = todo.pop()
+        if a in seen:
+            continue
+        seen.add(a)
+        todo.extend(calls.get(a, ()))
+    reach = sorted(((syms[a][1], demangled.get(a, syms[a][0])) for a in seen), reverse=True)
+    json.dump(
+        {
+            "soft_double_symbols": soft,
+            "soft_double_callers": dict(callers_of_soft),
+            "step_code_bytes": sum(s for s, _ in reach),
+            "step_code": [[s, re.sub(r"::h[0-9a-f]{16}$", "", n)] for s, n in reach],
+        },
+        sys.stdout,
+        indent=1,
+    )
+    print()
+
+
+# --- BENCHMARKS.md -----------------------------------------------------------
+
+
+def load(path, default=None):
+    try:
+        with open(path) as f:
+            return json.load(f)
+    except FileNotFoundError:
+        return default
+
+
+def criterion_results(root):
+    """{full_id: median ns} from CRITERION_HOME."""
+    res = {}
+    for dirpath, _, files in os.walk(root):
+        if os.path.basename(dirpath) == "new" and "benchmark.json" in files:
+            b = load(os.path.join(dirpath, "benchmark.json"))
+            e = load(os.path.join(dirpath, "estimates.json"))
+            med = e["median"]
+            res[b["full_id"]] = {
+                "median_ns": med["point_estimate"],
+                "lo_ns": med["confidence_interval"]["lower_bound"],
+                "hi_ns": med["confidence_interval"]["upper_bound"],
+                "mad_ns": e["median_abs_dev"]["point_estimate"],
+            }
+    return res
+
+
+def fmt_time(ns):
+    if ns >= 1e6:
+        return f"{ns / 1e6:.2f} ms"
+    if ns >= 1e3:
+        return f"{ns / 1e3:.3f} us"
+    return f"{ns:.1f} ns"
+
+
+def verdict(value, target):
+    ok = value <= target
+    return f"{value / target:.2f} of target: {'**met**' if ok else '**missed**'}"
+
+
+def loop_overhead(cg):
+    prof = cg.get("profiles", {}).get("bsdfc/f64", [])
+    return sum(c for c, f in prof if "run_steps" in f)
+
+
+def report(d):
+    meta = load(os.path.join(d, "meta.json"), {})
+    cg = load(os.path.join(d, "callgrind.json"), {})
+    m4 = load(os.path.join(d, "m4-f32.json"))
+    m4d = load(os.path.join(d, "m4-f64.json"))
+    elf32 = load(os.path.join(d, "m4-f32-elf.json"))
+    crit = criterion_results(os.path.join(d, "criterion"))
+    out = []
+    w = out.append
+
+    w("# Benchmarks")
+    w("")
+    w(
+        "Written by `scripts/bench.sh` from fresh runs; do not edit by hand. Issue 6 sets the "
+        "targets. Wall-clock figures are criterion medians on a shared machine (they move by tens "
+        "of percent between runs); instruction counts are exact and repeat to the instruction."
+    )
+    w("")
+    w(f"* Date: {meta.get('date', '?')}")
+    w(f"* Machine: {meta.get('cpu', '?')}, {meta.get('cores', '?')} logical cores, {meta.get('mem', '?')}; {meta.get('os', '?')}")
+    if meta.get("load"):
+        w(f"* Load average (1, 5, 15 min) when the run started: {meta['load']} (other work on the machine slows the wall-clock figures, not the instruction counts)")
+    w(f"* Toolchain: {meta.get('rustc', '?')}; valgrind {meta.get('valgrind', '?')}; {meta.get('qemu', '?')}")
+    w(f"* Tree: {meta.get('git', '?')}")
+    w(f"* Command: `{meta.get('command', 'scripts/bench.sh')}`")
+    w("")
+
+    # targets
+    w("## Targets")
+    w("")
+    w("| target | measured | verdict |")
+    w("| --- | --- | --- |")
+    step = crit.get("controller_step/f64/bsdfc")
+    if step:
+        w(f"| host BSDFC step (f64), median <= 1 us | {fmt_time(step['median_ns'])} | {verdict(step['median_ns'], 1000.0)} |")
+    hb = cg.get("runs", {}).get("bsdfc/f64")
+    if hb:
+        w(f"| host BSDFC step (f64) <= 3,500 instructions | {hb['per_step']:,.1f} instructions | {verdict(hb['per_step'], 3500.0)} |")
+    if m4:
+        s = m4["steps"]["bsdfc"]
+        w(f"| Cortex-M4F BSDFC step (f32) <= 3,000 instructions | {s['instr_per_step']:,.1f} instructions | {verdict(s['instr_per_step'], 3000.0)} |")
+    if elf32 is not None:
+        n = len(elf32["soft_double_symbols"])
+        w(f"| Cortex-M4F f32 build: no software double precision (`__aeabi_d*`) | {n} soft-double symbols in the binary | {'**met**' if n == 0 else '**missed**'} |")
+    cl = crit.get("closed_loop/paper-sim/bsdfc")
+    if cl:
+        w(f"| 20 s `paper-sim` closed loop (BSDFC) <= 20 ms | {fmt_time(cl['median_ns'])} ({20e9 / cl['median_ns']:,.0f}x real time) | {verdict(cl['median_ns'], 20e6)} |")
+    w("")
+
+    # criterion
+    w("## Wall clock (criterion medians)")
+    w("")
+    w(f"`{meta.get('criterion_command', 'cargo bench')}`; 95 % confidence interval of the median in brackets.")
+    w("")
+    w("| benchmark | median | 95 % CI | what |")
+    w("| --- | --- | --- | --- |")
+    what = {
+        "controller_step": "one `BacksteppingSmc::step`, paper simulation gains",
+        "fwnn_regressor": "channel-2 FWNN, 7 rules x 2 inputs",
+        "friction_observer": "friction observer of one step",
+        "plant_period": "one 2 ms plant period (20 RK4 sub-steps)",
+        "closed_loop": "20 s paper-sim run (10,000 steps, 200,000 sub-steps)",
+    }
+    for k in sorted(crit, key=lambda s: (list(what).index(s.split("/")[0]) if s.split("/")[0] in what else 99, s)):
+        c = crit[k]
+        w(f"| `{k}` | {fmt_time(c['median_ns'])} | [{fmt_time(c['lo_ns'])}, {fmt_time(c['hi_ns'])}] | {what.get(k.split('/')[0], '')} |")
+    w("")
+    w("Not measured here: the logging overhead bench of issue 6 (the MCAP logger was being written in parallel; it belongs with that work).")
+    w("")
+
+    # callgrind
+    if cg:
+        w("## Instructions per controller step on x86-64 (valgrind/callgrind)")
+        w("")
+        w(
+            f"`{cg['command']}`: instructions retired inside `run_steps` (`--toggle-collect`) for "
+            f"N1 = {cg['n1']} and N2 = {cg['n2']} steps from a fresh controller, per step = "
+            f"(I(N2) - I(N1)) / (N2 - N1): start-up, set-up and the first N1 steps cancel. The input is "
+            "`benches/common/trajectory.rs` (the `paper-sim` reference, a measurement lagging it by 4 ms), "
+            "the same on the Cortex-M4F. Includes the glibc `libm` calls and "
+            f"about {loop_overhead(cg):.0f} instructions of loop and input generation per step (the `run_steps` row below). "
+            + ("Deterministic: a repeated N1 run gave the same count to the instruction." if cg.get("deterministic") else "**A repeated run differed.**")
+        )
+        w("")
+        w("| preset | f64 | f32 |")
+        w("| --- | ---: | ---: |")
+        for p in ["bc", "bsc", "bsdc", "bdfc", "bsdfc"]:
+            a = cg["runs"].get(f"{p}/f64")
+            b = cg["runs"].get(f"{p}/f32")
+            w(f"| {p} | {a['per_step']:,.1f} | {b['per_step']:,.1f} |" if a and b else f"| {p} | - | - |")
+        w("")
+        for key in ["bsdfc/f64", "bsdfc/f32"]:
+            prof = cg.get("profiles", {}).get(key)
+            if not prof:
+                continue
+            w(
+                f"Where a BSDFC step ({key.split('/')[1]}) spends its instructions: self cost per step by source "
+                "file and function (code inlined into `BacksteppingSmc::step` is listed under the file it came from):"
+            )
+            w("")
+            w("| instructions / step | function |")
+            w("| ---: | --- |")
+            for cost, fn in prof:
+                w(f"| {cost:,.1f} | `{fn}` |")
+            w("")
+
+    # M4
+    if m4:
+        w("## Cortex-M4F (thumbv7em-none-eabihf, f32), emulated")
+        w("")
+        w(
+            f"`{meta.get('m4_command', 'scripts/m4-count.sh')}`: `embedded/m4-harness` (no_std, cortex-m-rt, semihosting) "
+            f"under `{meta.get('qemu_cmd', 'qemu-system-arm')}`. With `-icount shift=0` the virtual clock advances 1 ns per "
+            "executed instruction and SysTick (processor clock, 25 MHz on this board) counts it: "
+            f"{m4['instr_per_tick']:.3f} instructions per tick, measured with a 2-instruction spin loop of two lengths. "
+            "Per step = difference of two runs (N1, N2 steps from a fresh controller), so set-up and timer reads cancel; "
+            f"resolution about {m4['steps']['bsdfc']['resolution']:.2f} instructions. "
+            + ("Deterministic: two QEMU runs printed identical counts." if meta.get("m4_deterministic") else "**Two QEMU runs differed.**")
+        )
+        w("")
+        w("Instructions are not cycles: on a real M4F most FPU and ALU instructions take 1 cycle, loads and taken branches 2-3, `vdiv`/`vsqrt` 14, so cycles are somewhat higher; at 168 MHz a 2 ms period is 336,000 cycles.")
+        w("")
+        w(
+            "| preset | f32 instructions / step (mean) | share of 336,000 | f32 single step, min - max | "
+            "f64 (software double) instructions / step |"
+        )
+        w("| --- | ---: | ---: | ---: | ---: |")
+        for p in ["bc", "bsc", "bsdc", "bdfc", "bsdfc"]:
+            s = m4["steps"][p]["instr_per_step"]
+            dd = m4d["steps"][p]["instr_per_step"] if m4d else float("nan")
+            e = m4.get("extremes", {}).get(p)
+            ex = f"{e['min_instr']:,.0f} - {e['max_instr']:,.0f}" if e else "-"
+            w(f"| {p} | {s:,.1f} | {100 * s / 336000:.2f} % | {ex} | {dd:,.0f} |")
+        w("")
+        e = m4.get("extremes", {}).get("bsdfc")
+        if e:
+            w(
+                f"Single steps: each of the first {e['n']:,} steps timed on its own (one SysTick tick = "
+                f"{m4['instr_per_tick']:.0f} instructions, so each figure is +-{m4['instr_per_tick']:.0f}, and includes "
+                "the call and the two timer reads, a few tens of instructions). The spread comes from the "
+                f"data-dependent branches of the law and of `libm`; the longest BSDFC step was step {e['max_at_step']}."
+            )
+            w("")
+        so = m4["size_of"]
+        w("Memory and code (f32 build, `opt-level = 3`, fat LTO):")
+        w("")
+        w(f"* `size_of::<BacksteppingSmc<f32, 7>>()` = {so['controller']} bytes (of which the estimator state `ControllerState` {so['state']} bytes, the configuration {so['config']} bytes); f64: {m4d['size_of']['controller'] if m4d else '?'} bytes.")
+        w(f"* Stack used by one `step` (stack painting below the caller): {m4['stack_bytes']} bytes.")
+        if elf32:
+            w(f"* Code reachable from the step loop (`run_steps`, the step inlined into it, and every routine it calls): {elf32['step_code_bytes']:,} bytes:")
+            w("")
+            w("  | bytes | symbol |")
+            w("  | ---: | --- |")
+            for size, name in elf32["step_code"][:12]:
+                w(f"  | {size:,} | `{name}` |")
+            w("")
+        sz = meta.get("m4_size")
+        if sz:
+            w(f"* Whole harness binary (`llvm-size`): text {sz['text']:,} B, data {sz['data']:,} B, bss {sz['bss']:,} B (includes cortex-m-rt, semihosting, formatting and the controller's set-up and validation).")
+        if elf32 is not None:
+            if elf32["soft_double_symbols"]:
+                w(f"* **Software double precision linked**: {', '.join(elf32['soft_double_symbols'])}; called from {elf32['soft_double_callers']}.")
+            else:
+                w("* No software double-precision routine (`__aeabi_d*`, `__*df3`, f32<->f64 conversions) is linked into the f32 binary; the script fails if one is.")
+        w("")
+
+    loop = cg.get("closed_loop") if cg else None
+    if loop:
+        t = loop["total"]
+        w("## What bounds the closed loop")
+        w("")
+        w(
+            f"`valgrind --tool=callgrind target/release/examples/closed_loop_run` (one 20 s `paper-sim` BSDFC run, "
+            f"whole program): {t / 1e6:,.1f} M instructions, of which the plant (`Plant::advance`) "
+            f"{loop['plant'] / 1e6:,.1f} M ({100 * loop['plant'] / t:.0f} %), the controller "
+            f"{loop['controller'] / 1e6:,.1f} M ({100 * loop['controller'] / t:.0f} %); {loop['libm'] / 1e6:,.1f} M "
+            f"({100 * loop['libm'] / t:.0f} %) of all of them are in the C maths library."
+        )
+        w("")
+        w("| instructions (M) | function (self cost) |")
+        w("| ---: | --- |")
+        for c, f in loop["top"]:
+            w(f"| {c / 1e6:,.1f} | `{f}` |")
+        w("")
+        cl = crit.get("closed_loop/paper-sim/bsdfc")
+        met = cl is not None and cl["median_ns"] <= 20e6
+        w(
+            "The loop is bound by the plant: 10,000 periods x 20 RK4 sub-steps x 4 evaluations of "
+            "`Plant::derivatives`, each with `cos(q)` for gravity, the Stribeck curve (`exp`) and, in the "
+            "elasto-plastic transition zone, a `sin` (`ElastoPlastic::z_dot` in `bsmc-core` evaluates the Stribeck "
+            "curve once per call, shared by `alpha` and `h`); the controller's 10,000 steps are the smaller part."
+            + ("" if met else
+               " The 20 ms target is missed on this machine. Fixes, in the simulator (`bsmc-sim`, not changed here): "
+               "(1) an exponential (exact for frozen `v`) update of the bristle state `z` inside the sub-step, as the "
+               "controller's observer does, could let the 0.1 ms sub-step grow several-fold, since the 0.1 ms is set "
+               "by the stiffness of `z' = v - alpha sigma0 h(v) z`, not by the link (validate against the 0.1 ms RK4 "
+               "reference first); (2) `cos(q)` at the RK4 stages from one `sin_cos` per sub-step and the angle-addition "
+               "formula (q moves by micro-radians within a sub-step); (3) for sweeps, runs are independent and scale "
+               "with cores (rayon).")
+        )
+        w("")
+
+    # what bounds the step
+    w("## What bounds a step")
+    w("")
+    if cg:
+        for key in ["bsdfc/f64", "bsdfc/f32"]:
+            prof, run = cg.get("profiles", {}).get(key), cg["runs"].get(key)
+            if prof and run:
+                lib = sum(c for c, f in prof if is_libm(f))
+                w(
+                    f"* Host {key.split('/')[1]}: {lib:,.0f} of {run['per_step']:,.0f} instructions per step "
+                    f"({100 * lib / run['per_step']:.0f} %) are in the C maths library (glibc `libm`); the rest is the "
+                    "law's arithmetic, inlined into `BacksteppingSmc::step`."
+                )
+    w(
+        "* Per step the law makes 32 calls of transcendental functions: the channel-2 FWNN's 10 wavelets "
+        "(`exp` and `cos` each), 4 bells and 2 sigmoids (`exp`), the friction observer's Stribeck curve "
+        "and exact `z_hat` update (`exp` x 3, `exp_m1`; the curve is evaluated at the same velocity by "
+        "`force`, `adapt` and `advance_z`), and 2 `tanh`. With the paper's FWNN (`a = 1`) every membership "
+        "is about 1 over the working range, but the network is evaluated in full."
+    )
+    w(
+        "* The friction observer is the largest optional part: compare `bdfc`/`bsdfc` with `bc`/`bsc`/`bsdc` above."
+    )
+    w(
+        "* Cortex-M4F: `libm`'s `expf`/`expm1f` run in single precision; `sin`/`cos` for `f32` come from "
+        "`bsmc-core`'s own single-precision routine (`crates/bsmc-core/src/sincos_f32.rs`), because "
+        "`libm::sincosf` works in `f64`, i.e. in software on this core. `libm`'s `sqrtf` is its generic "
+        "integer routine on this target (no `vsqrt.f32`); the step calls it once, in the FWNN projection."
+    )
+    w("")
+    w("Further levers for the step, not taken (its targets are met, and each changes a public signature or the rounding of a result):")
+    w("")
+    w(
+        "* Evaluate the Stribeck curve `h(v_hat)` once per step and pass it to `force`, `adapt` and "
+        "`advance_z` (one or two `exp` fewer)."
+    )
+    w(
+        "* In `FwnnWeights::project`, compare `||theta||^2` with `M_theta^2` and take the square root only "
+        "when projecting (no `sqrt` in the usual step)."
+    )
+    w(
+        "* For `f64` on the host, a polynomial `cos`/`exp` for the FWNN's small arguments (every `z` is "
+        "tiny with `a = 1`) would halve the libm share, at the cost of `f64` results no longer matching "
+        "the platform's `libm` to the last bit."
+    )
+    w("")
+    print("\n".join(out))
+
+
+def main():
+    if len(sys.argv) < 2:
+        raise SystemExit(__doc__)
+    cmd, args = sys.argv[1], sys.argv[2:]
+    if cmd == "cg-total":
+        print(cg_total(args[0]))
+    elif cmd == "cg-loop":
+        cg_loop(args[0])
+    elif cmd == "cg-profile":
+        cg_profile(args[0], int(args[1]), args[2], int(args[3]), *(int(a) for a in args[4:5]))
+    elif cmd == "m4-parse":
+        m4_parse(args[0])
+    elif cmd == "elf":
+        elf(*args)
+    elif cmd == "report":
+        report(args[0])
+    else:
+        raise SystemExit(__doc__)
+
+
+if __name__ == "__main__":
+    main()
