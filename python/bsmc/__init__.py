@@ -10,6 +10,8 @@ The controller and the simulator are Rust (the ``bsmc-core`` and
 * :class:`Plant` - the simulated link, one ``step(voltage)`` per period.
 * :func:`simulate` - a whole closed loop in Rust, as a :class:`Run` of numpy
   arrays and metrics (the same as ``bsmc run --json``).
+* :func:`analyze` - will these gains be stable at this sample period?
+  (the linearised sampled loop, no simulation; ``bsmc analyze --json``).
 * :func:`compare` and :func:`sweep` - many runs at once, in parallel in Rust
   with the GIL released, or on any ``concurrent.futures.Executor``.
 
@@ -47,6 +49,7 @@ from bsmc._api import (
     Run,
     RunSpec,
     ScenarioArg,
+    analyze,
     compare,
     simulate,
     sweep,
@@ -65,6 +68,7 @@ __all__ = [
     "RunSpec",
     "ScenarioArg",
     "StepOutput",
+    "analyze",
     "compare",
     "describe",
     "scenarios",

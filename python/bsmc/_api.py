@@ -29,7 +29,16 @@ from numpy.typing import NDArray
 
 from bsmc import _bsmc
 
-__all__ = ["Run", "RunSpec", "simulate", "compare", "sweep", "OverrideValue", "ScenarioArg"]
+__all__ = [
+    "Run",
+    "RunSpec",
+    "simulate",
+    "compare",
+    "sweep",
+    "analyze",
+    "OverrideValue",
+    "ScenarioArg",
+]
 
 #: A value in ``overrides``: bool, int or float; a str is parsed like the
 #: value of the CLI's ``--set KEY=VALUE`` (``"lugre"``, ``"rule"``, ``"30"``).
@@ -296,6 +305,36 @@ def compare(
             )
         )
     )
+
+
+def analyze(
+    scenario: ScenarioArg = "paper-sim",
+    preset: str = "bsdfc",
+    *,
+    overrides: Optional[Mapping[str, OverrideValue]] = None,
+) -> Dict[str, Any]:
+    """Will these gains be stable at this sample period? Answered from the
+    linearised sampled loop, before any run (no simulation).
+
+    Args:
+        scenario: a shipped scenario name or a path to a TOML file (its
+            gains, rates and sample period are analysed).
+        preset: ``"bc"``, ``"bsc"``, ``"bsdc"``, ``"bdfc"`` or ``"bsdfc"``.
+        overrides: dotted keys as for ``--set``, e.g.
+            ``{"controller.dt_secs": 0.004}``.
+
+    Returns:
+        The same dict ``bsmc analyze --json`` prints: ``spectral_radius``,
+        ``verdict`` (``"stable"``, ``"marginal"`` or ``"unstable"``),
+        ``eigenvalues``, ``fastest_eigenvalue``, the damping scale in use and by
+        the rule, ``literal_damping_radius`` (with ``d2 = 1``), ``margins``
+        (largest stable sample period, damping scale and FWNN rate),
+        ``first_to_break`` and a one-line ``summary``.
+
+    Raises:
+        ConfigError: unknown scenario, preset or key, or a bad value.
+    """
+    return dict(json.loads(_bsmc._analyze(scenario, preset, overrides)))
 
 
 RunLike = Union[RunSpec, Mapping[str, Any]]

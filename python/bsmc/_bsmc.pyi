@@ -18,6 +18,7 @@ __all__ = [
     "STEP_FIELDS",
     "StepOutput",
     "__version__",
+    "_analyze",
     "_compare",
     "_rust_step_ns",
     "_simulate",
@@ -140,6 +141,11 @@ def _simulate(
     overrides: _Overrides = None,
     record: bool = True,
 ) -> Tuple[str, Optional[_Columns]]: ...
+def _analyze(
+    scenario: _Scenario,
+    preset: str,
+    overrides: _Overrides = None,
+) -> str: ...
 def _compare(
     scenario: _Scenario,
     presets: Optional[Sequence[str]] = None,

@@ -151,3 +151,27 @@ def test_hand_stepping_reproduces_simulate(scenario: str, preset: str, t_end: fl
         # exactly: the same Rust code, called in the same order
         assert np.array_equal(np.asarray(values), col), (
             name, int(np.argmax(np.asarray(values) != col)))
+
+
+@pytest.mark.parametrize(
+    "scenario, preset, overrides",
+    [
+        ("paper-sim", "bsdfc", {}),
+        ("paper-experiment", "bsdfc", {"controller.damping_scale": 1.0}),
+        ("paper-experiment-vertical", "bsc", {"gains.c1": 40.0, "adaptation.eta_theta": 900.0}),
+    ],
+)
+def test_analyze_equals_cli(bsmc_cli: Any, scenario: str, preset: str, overrides: dict) -> None:
+    """bsmc.analyze returns exactly what `bsmc analyze --json` prints."""
+    py = bsmc.analyze(scenario, preset, overrides=overrides or None)
+    cli = bsmc_cli("analyze", "--scenario", scenario, "--preset", preset, *sets(overrides))
+    assert py == cli
+    assert py["verdict"] in ("stable", "marginal", "unstable")
+
+
+def test_analyze_literal_experiment_is_unstable() -> None:
+    a = bsmc.analyze("paper-experiment", overrides={"controller.damping_scale": 1.0})
+    assert a["verdict"] == "unstable"
+    assert abs(a["fastest_eigenvalue"]["re"] + 7.0) < 0.5
+    with pytest.raises(bsmc.ConfigError):
+        bsmc.analyze("paper-sim", overrides={"gains.c9": 1.0})

@@ -1079,6 +1079,29 @@ fn _compare(
     })
 }
 
+/// Private: `bsmc analyze --json` for one scenario and preset.
+#[pyfunction]
+#[pyo3(signature = (scenario, preset, overrides = None))]
+fn _analyze(
+    py: Python<'_>,
+    scenario: PathBuf,
+    preset: String,
+    overrides: Option<&Bound<'_, PyAny>>,
+) -> PyResult<String> {
+    guard(|| {
+        let sets = override_pairs(overrides)?;
+        let out = py.detach(|| {
+            no_panic(|| {
+                let s = load_scenario(&scenario, &sets)?;
+                let p = parse_preset(&preset, "preset")?;
+                let a = bsmc_sim::analysis::analyze_scenario(&s, p)?;
+                serde_json::to_string(&a).map_err(|e| Error::Internal(e.to_string()))
+            })
+        });
+        out.map_err(|e| e.into_pyerr(py))
+    })
+}
+
 /// One run of a batch: (scenario, preset, t_end, overrides).
 type SpecTuple<'py> = (PathBuf, String, Option<f64>, Option<Bound<'py, PyAny>>);
 
@@ -1321,8 +1344,8 @@ mod _bsmc {
 
     #[pymodule_export]
     use super::{
-        _compare, _rust_step_ns, _simulate, _sweep, _test_panic, _write_mcap, describe, scenarios,
-        PyController, PyPlant, PyStepOutput,
+        _analyze, _compare, _rust_step_ns, _simulate, _sweep, _test_panic, _write_mcap, describe,
+        scenarios, PyController, PyPlant, PyStepOutput,
     };
 
     #[pymodule_init]

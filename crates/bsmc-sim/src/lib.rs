@@ -14,6 +14,7 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod analysis;
 pub mod error;
 pub mod faults;
 pub mod mcap_export;
