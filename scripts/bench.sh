@@ -30,6 +30,16 @@ if [ "$only" = all ] || [ "$only" = criterion ]; then
   CRITERION_HOME="$PWD/$out/criterion" cargo bench "${bench_flags[@]}" -- "${CRITERION_ARGS[@]}" 2>&1 |
     tee "$out/criterion.log" | grep -E '^[a-z_]+/|time:' || true
   [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "cargo bench failed, see $out/criterion.log" >&2; exit 1; }
+  echo "== what MCAP logging adds to a 20 s closed loop (bsmc-log) =="
+  CRITERION_HOME="$PWD/$out/criterion" cargo bench -p bsmc-log --bench logging -- "${CRITERION_ARGS[@]}" 2>&1 |
+    tee "$out/logging.log" | grep -E '^[a-z_0-9]+/|time:' || true
+  [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "logging bench failed, see $out/logging.log" >&2; exit 1; }
+  echo "== bsmc reproduce: wall clock against CPU time =="
+  cargo build --release --bin bsmc
+  rm -rf "$out/reproduce"
+  /usr/bin/time -f '{"wall_secs": %e, "user_secs": %U, "sys_secs": %S}' -o "$out/reproduce-time.json" \
+    "${CARGO_TARGET_DIR:-target}/release/bsmc" reproduce --out "$out/reproduce" >/dev/null
+  cat "$out/reproduce-time.json"
 fi
 if [ "$only" = all ] || [ "$only" = callgrind ]; then
   echo "== callgrind: instructions per step on the host =="

@@ -359,8 +359,27 @@ def report(d):
         c = crit[k]
         w(f"| `{k}` | {fmt_time(c['median_ns'])} | [{fmt_time(c['lo_ns'])}, {fmt_time(c['hi_ns'])}] | {what.get(k.split('/')[0], '')} |")
     w("")
-    w("Not measured here: the logging overhead bench of issue 6 (the MCAP logger was being written in parallel; it belongs with that work).")
-    w("")
+    base = crit.get("closed_loop_20s/simulate")
+    if base:
+        w("### What MCAP logging adds (`cargo bench -p bsmc-log --bench logging`)")
+        w("")
+        w("20 s `paper-sim` BSDFC runs, every step logged on all five channels into memory. `simulate+log` logs on the loop's thread (the total work logging adds); `simulate+background-log` uses the `BackgroundLogger` that `bsmc run --mcap` uses (encoding, compression and I/O on a writer thread: what logging adds to the run's wall time when a second core is free).")
+        w("")
+        w("| run | median | added by logging, relative to the simulation |")
+        w("| --- | --- | --- |")
+        for k in sorted(x for x in crit if x.startswith("closed_loop_20s/")):
+            m = crit[k]["median_ns"]
+            extra = "" if k.endswith("/simulate") else f"{(m - base['median_ns']) / base['median_ns']:.2f}x"
+            w(f"| `{k}` | {fmt_time(m)} | {extra} |")
+        w("")
+    rt = load(os.path.join(d, "reproduce-time.json"))
+    if rt:
+        cores = os.cpu_count() or 1
+        busy = (rt["user_secs"] + rt["sys_secs"]) / rt["wall_secs"] if rt["wall_secs"] > 0 else 0.0
+        w("### `bsmc reproduce`")
+        w("")
+        w(f"86 runs, figures and 40 MCAP logs: {rt['wall_secs']:.2f} s wall clock, {rt['user_secs']:.2f} s user + {rt['sys_secs']:.2f} s system CPU: {busy:.2f} of the {cores} cores busy on average, so it is bound by the cores (rayon), not by I/O, when that figure is near {cores}.")
+        w("")
 
     # callgrind
     if cg:
