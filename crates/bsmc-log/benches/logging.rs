@@ -49,8 +49,10 @@ fn bench(c: &mut Criterion) {
                     LogOptions::new().compression(comp),
                 )
                 .expect("logger");
-                let m = run_with(&scenario, Preset::Bsdfc, opts, |s| log_sample(&mut log, &scenario, s))
-                    .expect("run");
+                let m = run_with(&scenario, Preset::Bsdfc, opts, |s| {
+                    log_sample(&mut log, &scenario, s)
+                })
+                .expect("run");
                 log.write_summary(&m).expect("summary");
                 black_box(log.finish().expect("finish").into_inner().len())
             })
@@ -61,8 +63,10 @@ fn bench(c: &mut Criterion) {
             let mut log =
                 BackgroundLogger::new(Cursor::new(Vec::with_capacity(16 << 20)), LogOptions::new())
                     .expect("logger");
-            let m =
-                run_with(&scenario, Preset::Bsdfc, opts, |s| log_sample(&mut log, &scenario, s)).expect("run");
+            let m = run_with(&scenario, Preset::Bsdfc, opts, |s| {
+                log_sample(&mut log, &scenario, s)
+            })
+            .expect("run");
             log.write_summary(&m).expect("summary");
             black_box(log.finish().expect("finish").into_inner().len())
         })
