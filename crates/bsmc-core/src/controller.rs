@@ -775,12 +775,7 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
             return Err(ConfigError::NonFinite { field: "state" });
         }
         self.cfg.deadzone.bounds.project(&mut state.deadzone);
-        let f = &self.cfg.friction;
-        let e = &mut state.friction;
-        e.sigma0 = clamp(e.sigma0, f.sigma0_bounds.0, f.sigma0_bounds.1);
-        e.sigma3 = clamp(e.sigma3, f.sigma3_bounds.0, f.sigma3_bounds.1);
-        e.sigma4 = clamp(e.sigma4, f.sigma4_bounds.0, f.sigma4_bounds.1);
-        e.alpha = clamp(e.alpha, f.alpha_bounds.0, f.alpha_bounds.1);
+        self.cfg.friction.project(&mut state.friction);
         state.theta1.project(self.cfg.fwnn1.radius);
         state.theta2.project(self.cfg.fwnn2.radius);
         state.last_voltage = clamp(
@@ -1052,15 +1047,13 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
             st.theta2.project(cfg.fwnn2.radius);
         }
         if sw.friction_compensation {
-            let mut f = st.friction;
-            if x1t.abs() < cfg.friction.gate_rad {
-                cfg.friction.adapt(&mut f, x2h, s, dt);
-            }
-            // z_hat advances with the estimates of this instant.
+            // z_hat advances with the estimates of this instant, before they adapt
             let mut z = st.friction;
             z.advance_z(&cfg.friction.stribeck, x2h, dt);
-            f.z = z.z;
-            st.friction = f;
+            if x1t.abs() < cfg.friction.gate_rad {
+                cfg.friction.adapt(&mut st.friction, x2h, s, dt);
+            }
+            st.friction.z = z.z;
         }
         if sw.deadzone_compensation && !(saturated && cfg.freeze_deadzone_when_saturated) {
             cfg.deadzone

@@ -337,10 +337,20 @@ impl<T: Real> FrictionObserverConfig<T> {
         let d3 = r.eta_3 * zs * h;
         let d4 = -r.eta_4 * v_hat * s * dt;
         let da = r.eta_alpha * e.sigma3 * zs * h;
-        e.sigma0 = clamp(e.sigma0 + d0, self.sigma0_bounds.0, self.sigma0_bounds.1);
-        e.sigma3 = clamp(e.sigma3 + d3, self.sigma3_bounds.0, self.sigma3_bounds.1);
-        e.sigma4 = clamp(e.sigma4 + d4, self.sigma4_bounds.0, self.sigma4_bounds.1);
-        e.alpha = clamp(e.alpha + da, self.alpha_bounds.0, self.alpha_bounds.1);
+        e.sigma0 += d0;
+        e.sigma3 += d3;
+        e.sigma4 += d4;
+        e.alpha += da;
+        self.project(e);
+    }
+
+    /// Clamps the estimates into their bounds (`z` is not bounded).
+    #[inline]
+    pub fn project(&self, e: &mut FrictionEstimate<T>) {
+        e.sigma0 = clamp(e.sigma0, self.sigma0_bounds.0, self.sigma0_bounds.1);
+        e.sigma3 = clamp(e.sigma3, self.sigma3_bounds.0, self.sigma3_bounds.1);
+        e.sigma4 = clamp(e.sigma4, self.sigma4_bounds.0, self.sigma4_bounds.1);
+        e.alpha = clamp(e.alpha, self.alpha_bounds.0, self.alpha_bounds.1);
     }
 
     /// `true` if the estimate is inside every bound.
