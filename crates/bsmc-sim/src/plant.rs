@@ -1,6 +1,16 @@
 //! The Scorbot link (MODEL.md section 1): `J q'' = K_u D(V + V_dist) - G(q) - F_f`
 //! with elasto-plastic friction, integrated with fixed-step RK4 sub-steps
 //! under a zero-order hold of the voltage.
+//!
+//! [`Plant::derivatives`] writes the right-hand side with the model's
+//! reference functions (`bsmc_core::ElastoPlastic`). [`Plant::advance`]
+//! evaluates the same right-hand side through a per-period kernel with the
+//! constants folded in and the operations ordered for a short dependency
+//! chain (the four RK4 stages of a sub-step are serial, so their latency,
+//! not their instruction count, sets the simulator's speed). The kernel
+//! agrees with [`Plant::derivatives`] to a few ulp of the largest term, and
+//! whole periods with a plain RK4 on [`Plant::derivatives`] to 1e-12 rad
+//! (unit tests); it is not bit-identical to that RK4.
 
 use bsmc_core::{paper, AdhesionModel, Deadzone, ElastoPlastic, Stribeck};
 
@@ -166,7 +176,9 @@ impl Plant {
         }
     }
 
-    /// `(q', v', z')` for a deadzone output `u` (V, already through `D`).
+    /// `(q', v', z')` for a deadzone output `u` (V, already through `D`),
+    /// written with the model's reference functions (what
+    /// [`Plant::advance`] integrates, to a few ulp).
     #[inline]
     pub fn derivatives(&self, s: &PlantState, u: f64) -> PlantState {
         let (zd, ff) = self.params.friction.z_dot_and_force(s.z, s.v);
@@ -179,47 +191,504 @@ impl Plant {
         }
     }
 
-    fn rk4(&self, s: &PlantState, u: f64, h: f64) -> PlantState {
-        let add = |a: &PlantState, k: &PlantState, f: f64| PlantState {
-            q: a.q + f * k.q,
-            v: a.v + f * k.v,
-            z: a.z + f * k.z,
-        };
-        let k1 = self.derivatives(s, u);
-        let k2 = self.derivatives(&add(s, &k1, 0.5 * h), u);
-        let k3 = self.derivatives(&add(s, &k2, 0.5 * h), u);
-        let k4 = self.derivatives(&add(s, &k3, h), u);
-        PlantState {
-            q: s.q + h / 6.0 * (k1.q + 2.0 * k2.q + 2.0 * k3.q + k4.q),
-            v: s.v + h / 6.0 * (k1.v + 2.0 * k2.v + 2.0 * k3.v + k4.v),
-            z: s.z + h / 6.0 * (k1.z + 2.0 * k2.z + 2.0 * k3.z + k4.z),
-        }
-    }
-
     /// Holds the drive voltage `voltage` (V, incl. any disturbance) for
     /// `period_secs`: fixed RK4 sub-steps of `substep_secs`; a sub-step whose
     /// bristle rate `sigma0 |v| / g(v)` times its length exceeds 1.5 is split
     /// deterministically into `ceil(rate dt / 1.5)` pieces (at most
     /// [`MAX_SPLIT`]), and counted in [`Plant::splits`].
+    ///
+    /// The sub-steps evaluate [`Plant::derivatives`] through a kernel with
+    /// the period's constants folded in (see the module docs); it agrees with
+    /// [`Plant::derivatives`] to a few ulp (tested), not bit for bit.
     pub fn advance(&mut self, voltage: f64, period_secs: f64) {
         let u = self.params.deadzone.output(voltage);
         let n = (period_secs / self.substep_secs).round().max(1.0) as u64;
         let h = period_secs / n as f64;
-        let mut s = self.state;
+        let kernel = Kernel::new(self, u);
+        let mut x = StageInput {
+            s: self.state,
+            r: self.state.v * kernel.inv_v_s,
+        };
         for _ in 0..n {
-            let stiffness = self.params.friction.bristle_rate(s.v) * h;
-            if stiffness > 1.5 && stiffness.is_finite() {
+            let k1 = kernel.derivatives(&x);
+            if let Some(stiffness) = kernel.split_stiffness(x.s.v, h) {
                 let pieces = ((stiffness / 1.5).ceil() as u32).clamp(2, MAX_SPLIT);
                 let hp = h / pieces as f64;
-                for _ in 0..pieces {
-                    s = self.rk4(&s, u, hp);
+                x = kernel.rk4(&x, &k1, hp);
+                for _ in 1..pieces {
+                    let k1 = kernel.derivatives(&x);
+                    x = kernel.rk4(&x, &k1, hp);
                 }
                 self.splits += 1;
             } else {
-                s = self.rk4(&s, u, h);
+                x = kernel.rk4(&x, &k1, h);
             }
         }
-        self.state = s;
+        self.state = x.s;
         self.time_secs += period_secs;
+    }
+}
+
+/// `1`, `-1` or `0` (also for NaN), as the model's `sgn`.
+#[inline(always)]
+fn sgn(x: f64) -> f64 {
+    if x > 0.0 {
+        1.0
+    } else if x < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+/// Taylor polynomials of `cos d - 1` and `sin d` are used for `|d|` below
+/// this (rad); their truncation errors there are below 1.6e-22 and 5e-20,
+/// far below an ulp of `cos q`.
+const SMALL_ANGLE_RAD: f64 = 0.03;
+
+/// A stage's state with `v / v_s`, carried so that `g` needs one multiply.
+#[derive(Clone, Copy, Debug)]
+struct StageInput {
+    s: PlantState,
+    r: f64,
+}
+
+/// A stage's derivatives `d`, with `d.v = p + q t` where `t` is the last
+/// value of the stage's chain (`w` or `sin arg`, 0 when elastic): the next
+/// stage forms its `v` from `p`, `q`, `t` rather than from `d.v`.
+#[derive(Clone, Copy, Debug)]
+struct Stage {
+    d: PlantState,
+    p: f64,
+    q: f64,
+    t: f64,
+}
+
+/// [`Plant::derivatives`] for one held period with its constants folded in:
+/// the simulator's hot path (four evaluations per RK4 sub-step, 200,000
+/// sub-steps in a 20 s run).
+///
+/// The same equations as [`Plant::derivatives`] (which calls the model's
+/// reference functions in `bsmc_core::ElastoPlastic`), arranged for a short
+/// dependency chain; each rearrangement changes results by at most a few
+/// ulp (the unit test `kernel_matches_reference_derivatives` bounds it):
+/// * `K_u u / J`, `m L g / J`, `sigma_i / J`, `1/v_s^2` are computed once
+///   per period, so the derivative has one division by `g` (only where
+///   `alpha > 0`; a second one in the transition) instead of five;
+/// * `g(v) = F_c` exactly once `(F_s - F_c) exp(-(v/v_s)^2)` is below a
+///   quarter ulp of `F_c` (it would not change the sum), without the `exp`;
+/// * `cos q` comes from `(sin q0, cos q0)` at the period's start angle `q0`
+///   and `cos(q0 + d) = cos q0 cos d - sin q0 sin d` with Taylor polynomials
+///   of `cos d`, `sin d` for `|d| < 0.03 rad`: one `sin_cos` per period
+///   instead of 80 `cos` (a direct `cos` beyond).
+#[derive(Clone, Copy, Debug)]
+struct Kernel {
+    /// `K_u u / J` (rad/s^2).
+    drive: f64,
+    /// `m L g / J` (rad/s^2), 0 without gravity.
+    gravity: f64,
+    /// `sigma0/J`, `sigma1/J`, `sigma2/J`: the friction torque's terms as accelerations.
+    k0: f64,
+    k1: f64,
+    k2: f64,
+    sigma0: f64,
+    z_ba: f64,
+    f_c: f64,
+    /// `F_s - F_c`.
+    f_diff: f64,
+    /// `min(F_c, F_s)`: the least value of `g`.
+    g_min: f64,
+    /// `1/v_s`.
+    inv_v_s: f64,
+    /// The transition's `arg = (n0 |z| - n1 - n2 e) / (d0 + (F_s - F_c) e)`:
+    /// `n0 = pi sigma0`, `n1 = pi/2 (F_c + sigma0 z_ba)`, `n2 = pi/2 (F_s - F_c)`,
+    /// `d0 = F_c - sigma0 z_ba`.
+    arg_num0: f64,
+    arg_num1: f64,
+    arg_num2: f64,
+    arg_den0: f64,
+    /// `(v/v_s)^2` beyond which `g = F_c` exactly.
+    r2_cut: f64,
+    adhesion: AdhesionModel,
+    q0: f64,
+    sin_q0: f64,
+    cos_q0: f64,
+}
+
+impl Kernel {
+    fn new(plant: &Plant, u: f64) -> Self {
+        let p = &plant.params;
+        let f = &p.friction;
+        let st = &f.stribeck;
+        let j = p.inertia_kg_m2(plant.mass_kg);
+        let inv_j = 1.0 / j;
+        let f_diff = st.f_s - st.f_c;
+        // (F_s - F_c) e < ulp(F_c)/4 <= eps |F_c| / 4 for e < eps |F_c| / (4 |F_s - F_c|).
+        let r2_cut = if f_diff == 0.0 {
+            0.0
+        } else {
+            -(0.25 * f64::EPSILON * st.f_c.abs() / f_diff.abs()).ln()
+        };
+        let gravity = if p.gravity_enabled {
+            plant.mass_kg * p.length_m * p.gravity_m_s2 * inv_j
+        } else {
+            0.0
+        };
+        let q0 = plant.state.q;
+        let (sin_q0, cos_q0) = if gravity != 0.0 && q0.is_finite() {
+            q0.sin_cos()
+        } else {
+            (0.0, 1.0)
+        };
+        Self {
+            drive: p.torque_gain() * u * inv_j,
+            gravity,
+            k0: f.sigma0 * inv_j,
+            k1: f.sigma1 * inv_j,
+            k2: f.sigma2 * inv_j,
+            sigma0: f.sigma0,
+            z_ba: f.z_ba,
+            f_c: st.f_c,
+            f_diff,
+            g_min: st.f_c.min(st.f_s),
+            inv_v_s: 1.0 / st.v_s,
+            arg_num0: core::f64::consts::PI * f.sigma0,
+            arg_num1: core::f64::consts::FRAC_PI_2 * (st.f_c + f.sigma0 * f.z_ba),
+            arg_num2: core::f64::consts::FRAC_PI_2 * f_diff,
+            arg_den0: st.f_c - f.sigma0 * f.z_ba,
+            r2_cut: if r2_cut.is_nan() {
+                f64::INFINITY
+            } else {
+                r2_cut
+            },
+            adhesion: f.adhesion,
+            q0,
+            sin_q0,
+            cos_q0,
+        }
+    }
+
+    /// `g(v)` (Nm).
+    #[inline(always)]
+    fn g(&self, v: f64) -> f64 {
+        self.f_c + self.f_diff * self.stribeck_e(v * self.inv_v_s)
+    }
+
+    /// `exp(-r^2)` for `r = v/v_s`, or 0 where it no longer changes `g`.
+    #[inline(always)]
+    fn stribeck_e(&self, r: f64) -> f64 {
+        let r2 = r * r;
+        if r2 < self.r2_cut {
+            (-r2).exp()
+        } else {
+            0.0
+        }
+    }
+
+    /// The sub-step's stiffness `sigma0 |v| h / g(v)` if it exceeds 1.5
+    /// (and is finite): the sub-step must be split. Skips the `exp` when
+    /// the bound `sigma0 |v| h / min g` already shows it does not.
+    #[inline(always)]
+    fn split_stiffness(&self, v: f64, h: f64) -> Option<f64> {
+        let num = self.sigma0 * v.abs() * h;
+        if num <= 1.5 * self.g_min {
+            return None;
+        }
+        let stiffness = num / self.g(v);
+        (stiffness > 1.5 && stiffness.is_finite()).then_some(stiffness)
+    }
+
+    /// `cos q`.
+    #[inline(always)]
+    fn cos_q(&self, q: f64) -> f64 {
+        let d = q - self.q0;
+        if d.abs() < SMALL_ANGLE_RAD {
+            let d2 = d * d;
+            let cos_m1 =
+                -d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40_320.0))));
+            let sin_d = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5_040.0))));
+            self.cos_q0 + (self.cos_q0 * cos_m1 - self.sin_q0 * sin_d)
+        } else {
+            q.cos()
+        }
+    }
+
+    /// `(q', v', z')` at `x`, with `v'` as `p + q t` (see [`Stage`]).
+    /// Arranged for a short dependency chain from `v` to `v'`: the chain
+    /// through the four stages of a sub-step is what bounds its time, not
+    /// the instruction count. With `e = exp(-(v/v_s)^2)`,
+    /// `g = F_c + (F_s - F_c) e`, `w = sigma0 |v| z / g`, `k1 = sigma1/J` and
+    /// `B = (K_u u - m L g cos q - sigma0 z - sigma2 v)/J`, `v' = B - k1 z'` and
+    /// * elastic (`alpha = 0`): `z' = v`, `t = 0`;
+    /// * sliding (`alpha = 1`): `z' = v - w`, `v' = (B - k1 v) + k1 w`, `t = w`;
+    /// * transition, `alpha = (1 + sin arg)/2` with
+    ///   `arg = pi (sigma0 |z| - (g + sigma0 z_ba)/2) / (g - sigma0 z_ba)`
+    ///   written in `e`: `z' = (v - w/2) - (w/2) sin arg`,
+    ///   `v' = (B - k1 v + k1 w/2) + (k1 w/2) sin arg`, `t = sin arg`.
+    #[inline(always)]
+    fn derivatives(&self, x: &StageInput) -> Stage {
+        let (z, v) = (x.s.z, x.s.v);
+        let grav = if self.gravity != 0.0 {
+            self.gravity * self.cos_q(x.s.q)
+        } else {
+            0.0
+        };
+        let b = self.drive - grav - self.k0 * z - self.k2 * v;
+        let stage = |zd: f64, p: f64, q: f64, t: f64| Stage {
+            d: PlantState {
+                q: v,
+                v: p + q * t,
+                z: zd,
+            },
+            p,
+            q,
+            t,
+        };
+        let sliding = |e: f64| {
+            let w = self.sigma0 * v.abs() * z / (self.f_c + self.f_diff * e);
+            stage(v - w, b - self.k1 * v, self.k1, w)
+        };
+        match self.adhesion {
+            AdhesionModel::LuGre => sliding(self.stribeck_e(x.r)),
+            AdhesionModel::ElastoPlastic => {
+                let az = z.abs();
+                if sgn(v) != sgn(z) || az <= self.z_ba {
+                    stage(v, b - self.k1 * v, 0.0, 0.0)
+                } else {
+                    let e = self.stribeck_e(x.r);
+                    let g = self.f_c + self.f_diff * e;
+                    // |z| >= z_ss = g / sigma0: alpha = 1
+                    if self.sigma0 * az >= g {
+                        sliding(e)
+                    } else {
+                        let arg = (self.arg_num0 * az - self.arg_num1 - self.arg_num2 * e)
+                            / (self.arg_den0 + self.f_diff * e);
+                        let half_w = 0.5 * self.sigma0 * v.abs() * z / g;
+                        let sin = arg.sin();
+                        let k1_half_w = self.k1 * half_w;
+                        stage(
+                            (v - half_w) - half_w * sin,
+                            b - self.k1 * v + k1_half_w,
+                            k1_half_w,
+                            sin,
+                        )
+                    }
+                }
+            }
+        }
+    }
+
+    /// `x0 + c k`, with `v` and `v/v_s` formed from `p + c q t` so that
+    /// only one multiply-add follows `t`.
+    #[inline(always)]
+    fn stage_input(&self, x0: &StageInput, k: &Stage, c: f64) -> StageInput {
+        let base = x0.s.v + c * k.p;
+        let slope = c * k.q;
+        StageInput {
+            s: PlantState {
+                q: x0.s.q + c * k.d.q,
+                v: base + slope * k.t,
+                z: x0.s.z + c * k.d.z,
+            },
+            r: base * self.inv_v_s + (slope * self.inv_v_s) * k.t,
+        }
+    }
+
+    /// One RK4 step of length `h` from `x`, whose derivatives are `k1`.
+    #[inline(always)]
+    fn rk4(&self, x: &StageInput, k1: &Stage, h: f64) -> StageInput {
+        let k2 = self.derivatives(&self.stage_input(x, k1, 0.5 * h));
+        let k3 = self.derivatives(&self.stage_input(x, &k2, 0.5 * h));
+        let k4 = self.derivatives(&self.stage_input(x, &k3, h));
+        let sixth = h / 6.0;
+        let sum = |f: fn(&PlantState) -> f64| f(&k1.d) + 2.0 * f(&k2.d) + 2.0 * f(&k3.d);
+        // v: the k4 term enters as p4 + q4 t4, as in `stage_input`
+        let partial = Stage {
+            d: PlantState {
+                q: sum(|d| d.q) + k4.d.q,
+                v: 0.0,
+                z: sum(|d| d.z) + k4.d.z,
+            },
+            p: sum(|d| d.v) + k4.p,
+            q: k4.q,
+            t: k4.t,
+        };
+        self.stage_input(x, &partial, sixth)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// The plant with gravity/LuGre as chosen, at state `s`, mass `m`.
+    fn plant(gravity: bool, lugre: bool, s: PlantState, mass_kg: f64) -> Plant {
+        let mut params = LinkParams {
+            gravity_enabled: gravity,
+            ..LinkParams::default()
+        };
+        if lugre {
+            params = params.lugre();
+        }
+        let mut p = Plant::new(params, 0.0, 1e-4);
+        p.set_state(s);
+        p.set_mass_kg(mass_kg);
+        p
+    }
+
+    /// Fixed RK4 on [`Plant::derivatives`] (the model's reference
+    /// functions, nothing folded) with the same split rule: the oracle for
+    /// [`Plant::advance`].
+    fn reference_advance(p: &mut Plant, voltage: f64, period_secs: f64) {
+        let u = p.params.deadzone.output(voltage);
+        let n = (period_secs / p.substep_secs).round().max(1.0) as u64;
+        let h = period_secs / n as f64;
+        let rk4 = |p: &Plant, s: &PlantState, h: f64| {
+            let add = |a: &PlantState, k: &PlantState, f: f64| PlantState {
+                q: a.q + f * k.q,
+                v: a.v + f * k.v,
+                z: a.z + f * k.z,
+            };
+            let k1 = p.derivatives(s, u);
+            let k2 = p.derivatives(&add(s, &k1, 0.5 * h), u);
+            let k3 = p.derivatives(&add(s, &k2, 0.5 * h), u);
+            let k4 = p.derivatives(&add(s, &k3, h), u);
+            PlantState {
+                q: s.q + h / 6.0 * (k1.q + 2.0 * k2.q + 2.0 * k3.q + k4.q),
+                v: s.v + h / 6.0 * (k1.v + 2.0 * k2.v + 2.0 * k3.v + k4.v),
+                z: s.z + h / 6.0 * (k1.z + 2.0 * k2.z + 2.0 * k3.z + k4.z),
+            }
+        };
+        let mut s = p.state;
+        for _ in 0..n {
+            let stiffness = p.params.friction.bristle_rate(s.v) * h;
+            if stiffness > 1.5 && stiffness.is_finite() {
+                let pieces = ((stiffness / 1.5).ceil() as u32).clamp(2, MAX_SPLIT);
+                for _ in 0..pieces {
+                    s = rk4(p, &s, h / pieces as f64);
+                }
+                p.splits += 1;
+            } else {
+                s = rk4(p, &s, h);
+            }
+        }
+        p.state = s;
+        p.time_secs += period_secs;
+    }
+
+    /// States in every friction regime: `z` as a multiple of `z_ba` (below
+    /// 1: elastic; 1 to ~2: transition; beyond: sliding), `v` as a multiple
+    /// of `v_s` (beyond ~6: `g = F_c`), either sign, and `q` near and far
+    /// from a period's start angle.
+    fn state() -> impl Strategy<Value = PlantState> {
+        let f = ElastoPlastic::<f64>::paper();
+        (
+            -3.0..3.0f64,
+            prop_oneof![-10.0..10.0f64, -1e3..1e3f64],
+            -4.0..4.0f64,
+        )
+            .prop_map(move |(q, v, z)| PlantState {
+                q,
+                v: v * f.stribeck.v_s,
+                z: z * f.z_ba,
+            })
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(20_000))]
+
+        /// The kernel's derivatives equal the reference ones to 4e-15 of the
+        /// magnitude of their terms (a few ulp of the largest term): every
+        /// regime, gravity on/off, LuGre, payload masses, the small-angle
+        /// `cos` near and far from the anchor.
+        #[test]
+        fn kernel_matches_reference_derivatives(
+            s in state(),
+            anchor_offset in prop_oneof![-0.05..0.05f64, -2.0..2.0f64],
+            volts in -24.0..24.0f64,
+            gravity in any::<bool>(),
+            lugre in any::<bool>(),
+            mass_kg in 0.5..3.0f64,
+        ) {
+            let anchor = PlantState { q: s.q + anchor_offset, ..s };
+            let p = plant(gravity, lugre, anchor, mass_kg);
+            let u = p.params.deadzone.output(volts);
+            let kernel = Kernel::new(&p, u);
+            let k = kernel.derivatives(&StageInput { s, r: s.v * kernel.inv_v_s });
+            let want = p.derivatives(&s, u);
+            prop_assert_eq!(k.d.q, want.q);
+            prop_assert!((k.d.v - (k.p + k.q * k.t)).abs() <= 4.0 * f64::EPSILON * k.d.v.abs());
+            let f = &p.params.friction;
+            let w = f.sigma0 * s.v.abs() * s.z.abs() / f.stribeck.g(s.v);
+            let z_scale = s.v.abs() + w;
+            prop_assert!(
+                (k.d.z - want.z).abs() <= 4e-15 * z_scale,
+                "z': kernel {} reference {} (scale {z_scale})", k.d.z, want.z
+            );
+            let j = p.params.inertia_kg_m2(mass_kg);
+            let v_scale = (p.params.torque_gain() * u.abs()
+                + mass_kg * p.params.length_m * p.params.gravity_m_s2
+                + f.sigma0 * s.z.abs()
+                + f.sigma1 * z_scale
+                + f.sigma2 * s.v.abs())
+                / j;
+            prop_assert!(
+                (k.d.v - want.v).abs() <= 4e-15 * v_scale,
+                "v': kernel {} reference {} (scale {v_scale})", k.d.v, want.v
+            );
+        }
+    }
+
+    /// `g = F_c` beyond the cut-off exactly as the reference computes it.
+    #[test]
+    fn stribeck_cutoff_does_not_change_g() {
+        let p = plant(true, false, PlantState::default(), 1.0);
+        let kernel = Kernel::new(&p, 0.0);
+        let st = p.params.friction.stribeck;
+        assert!(
+            kernel.r2_cut > 30.0 && kernel.r2_cut < 40.0,
+            "{}",
+            kernel.r2_cut
+        );
+        let r_cut = kernel.r2_cut.sqrt();
+        for k in 0..1000 {
+            let r = r_cut * (1.0 + k as f64 * 1e-3);
+            assert_eq!(st.g(r * st.v_s), st.f_c, "r = {r}");
+            assert_eq!(kernel.g(r * st.v_s), st.f_c);
+        }
+    }
+
+    /// Whole periods: `advance` follows the reference RK4 to 1e-12 rad over
+    /// 4 s of a voltage sweeping through the deadzone and into sliding (with
+    /// split sub-steps), with and without gravity, elasto-plastic and LuGre.
+    #[test]
+    fn advance_follows_reference_rk4() {
+        for (gravity, lugre) in [(true, false), (false, false), (true, true)] {
+            let start = PlantState {
+                q: 0.3,
+                v: 0.0,
+                z: 0.0,
+            };
+            let mut fast = plant(gravity, lugre, start, 1.0);
+            let mut slow = fast.clone();
+            let mut max_dq: f64 = 0.0;
+            let mut max_q: f64 = 0.0;
+            for k in 0..2000 {
+                let t = k as f64 * 0.002;
+                let volts = 6.0 * (2.0 * t).sin() + 1.5 * (37.0 * t).sin();
+                fast.advance(volts, 0.002);
+                reference_advance(&mut slow, volts, 0.002);
+                max_dq = max_dq.max((fast.state.q - slow.state.q).abs());
+                max_q = max_q.max((fast.state.q - start.q).abs());
+            }
+            assert!(max_q > 0.05, "the link hardly moved: {max_q}");
+            assert!(fast.splits > 0 && fast.splits == slow.splits);
+            assert!(
+                max_dq < 1e-12,
+                "gravity {gravity} lugre {lugre}: {max_dq:e} rad"
+            );
+            assert!((fast.state.v - slow.state.v).abs() < 1e-9);
+        }
     }
 }
