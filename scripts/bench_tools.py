@@ -3,7 +3,7 @@
 
   bench_tools.py cg-total FILE                      total Ir of a callgrind output file
   bench_tools.py cg-profile OUT1 N1 OUT2 N2 [TOP]   self Ir per step by function (difference of two runs), TSV
-  bench_tools.py cg-loop FILE                       closed-loop run: total, plant, controller, libm Ir -> JSON
+  bench_tools.py cg-loop FILE [STDOUT]              closed-loop run: total, plant, controller, libm Ir, plant libm calls -> JSON
   bench_tools.py m4-parse QEMU_OUTPUT               the harness's key=value lines -> JSON
   bench_tools.py elf ELF OBJDUMP NM ROOT            soft-double symbols and callers, code reachable from ROOT -> JSON
   bench_tools.py report RESULTS_DIR                 BENCHMARKS.md on stdout, from RESULTS_DIR/*.json and criterion/
@@ -71,9 +71,43 @@ def cg_inclusive(path, pattern):
     return best
 
 
-def cg_loop(path):
-    """The closed-loop run's split: total, plant, controller, libm; top self costs."""
+def cg_calls_from(path, caller_pattern):
+    """{libm function: number of calls from callers matching `caller_pattern`}
+    (callgrind_annotate's caller tree)."""
+    out = subprocess.run(
+        ["callgrind_annotate", "--tree=caller", "--threshold=100", "--auto=no", path],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout
+    calls = defaultdict(int)
+    callers = []
+    caller_pat = re.compile(r"^\s*[\d,]+\s+\([\s\d.]+%\)\s+<\s+(.*)\s+\(([\d,]+)x\)")
+    callee_pat = re.compile(r"^\s*[\d,]+\s+\([\s\d.]+%\)\s+\*\s+(.*?)(\s+\[[^\]]*\])?$")
+    for line in out.splitlines():
+        m = caller_pat.match(line)
+        if m:
+            callers.append((m.group(1), int(m.group(2).replace(",", ""))))
+            continue
+        m = callee_pat.match(line)
+        if m:
+            fn = m.group(1).split(":", 1)[-1]
+            if is_libm(fn):
+                name = re.sub(r"^(__)?(ieee754_)?|(_fma)?(@.*)?$", "", fn)
+                calls[name] += sum(n for c, n in callers if re.search(caller_pattern, c))
+        callers = []
+    return dict(calls)
+
+
+def cg_loop(path, stdout_path=None):
+    """The closed-loop run's split: total, plant, controller, libm; top self
+    costs; the maths-library calls the plant makes; the split sub-steps
+    (from the run's own output, if given)."""
     total = cg_total(path)
+    splits = None
+    if stdout_path:
+        m = re.search(r"sub-step splits (\d+)", open(stdout_path).read())
+        splits = int(m.group(1)) if m else None
     plant = cg_inclusive(path, r"Plant::advance")
     ctl = cg_inclusive(path, r"BacksteppingSmc<T,_>::step")
     self_costs = cg_self_by_function(path)
@@ -83,7 +117,15 @@ def cg_loop(path):
         by_fn[f.split(": ", 1)[-1]] += c
     top = sorted(((c, short_name(f)) for f, c in by_fn.items()), reverse=True)[:8]
     json.dump(
-        {"total": total, "plant": plant, "controller": ctl, "libm": libm, "top": top},
+        {
+            "total": total,
+            "plant": plant,
+            "controller": ctl,
+            "libm": libm,
+            "top": top,
+            "splits": splits,
+            "plant_calls": {k: n for k, n in cg_calls_from(path, r"Plant::advance").items() if n},
+        },
         sys.stdout,
     )
     print()
@@ -354,6 +396,8 @@ def report(d):
         "friction_observer": "friction observer of one step",
         "plant_period": "one 2 ms plant period (20 RK4 sub-steps)",
         "closed_loop": "20 s paper-sim run (10,000 steps, 200,000 sub-steps)",
+        "plant_latency": "1,000 dependent evaluations (latency x 1,000; see below)",
+        "closed_loop_20s": "20 s paper-sim run with/without MCAP logging (see below)",
     }
     for k in sorted(crit, key=lambda s: (list(what).index(s.split("/")[0]) if s.split("/")[0] in what else 99, s)):
         c = crit[k]
@@ -496,20 +540,61 @@ def report(d):
             w(f"| {c / 1e6:,.1f} | `{f}` |")
         w("")
         cl = crit.get("closed_loop/paper-sim/bsdfc")
+        pp = crit.get("plant_period/paper-sim")
+        cs = crit.get("controller_step/f64/bsdfc")
+        lat = {k: crit.get(f"plant_latency/{k}") for k in ["exp", "sin", "div", "mul_add"]}
+        calls = loop.get("plant_calls", {})
+        splits = loop.get("splits")
         met = cl is not None and cl["median_ns"] <= 20e6
         w(
-            "The loop is bound by the plant: 10,000 periods x 20 RK4 sub-steps x 4 evaluations of "
-            "`Plant::derivatives`, each with `cos(q)` for gravity, the Stribeck curve (`exp`) and, in the "
-            "elasto-plastic transition zone, a `sin` (`ElastoPlastic::z_dot` in `bsmc-core` evaluates the Stribeck "
-            "curve once per call, shared by `alpha` and `h`); the controller's 10,000 steps are the smaller part."
+            "The loop is bound by the plant, and the plant by the latency of one serial chain, not by its "
+            "instruction count: the four RK4 stages of a sub-step depend on each other (a stage's `v` is formed "
+            "from the previous stage's `v'`), and inside a stage `v'` depends on `v` through the Stribeck curve "
+            "`g = F_c + (F_s - F_c) exp(-(v/v_s)^2)`, a division by `g` (or by the transition's width "
+            "`g - sigma0 z_ba`) and, in the elasto-plastic transition zone, a `sin`; 10,000 periods x 20 "
+            "sub-steps are 800,000 such stages"
+            + (f" ({splits:,} sub-steps were split because the bristle dynamics were stiff)" if splits is not None else "")
+            + "."
+        )
+        w("")
+        if all(lat.values()) and calls.get("exp") and pp and cs:
+            l = {k: v["median_ns"] / 1000 for k, v in lat.items()}
+            n_exp, n_sin = calls.get("exp", 0), calls.get("sin", 0)
+            chain = (n_exp * (l["exp"] + l["div"]) + n_sin * l["sin"]) / 1e6
+            plant = pp["median_ns"] * 10_000 / 1e6
+            ctl = cs["median_ns"] * 10_000 / 1e6
+            w("| on the chain | count in the run | latency on this machine | total |")
+            w("| --- | ---: | ---: | ---: |")
+            w(f"| `exp` (every stage outside the elastic zone) | {n_exp:,} | {l['exp']:.2f} ns | {n_exp * l['exp'] / 1e6:.2f} ms |")
+            w(f"| division after it | {n_exp:,} | {l['div']:.2f} ns | {n_exp * l['div'] / 1e6:.2f} ms |")
+            w(f"| `sin` (transition zone) | {n_sin:,} | {l['sin']:.2f} ns | {n_sin * l['sin'] / 1e6:.2f} ms |")
+            w(f"| **sum** | | | **{chain:.2f} ms** |")
+            w("")
+            w(
+                f"Counts: the plant's calls into the C maths library in the callgrind run above (`plant_calls`). "
+                f"Latencies: `plant_latency/*` in `benches/plant_period.rs`, chains of 1,000 dependent "
+                f"evaluations (each includes one add or negation; a multiply and an add take {l['mul_add']:.2f} ns). "
+                f"So {chain:.1f} ms of the plant's {plant:.1f} ms (`plant_period` x 10,000) is the latency of these "
+                f"three operations alone; the rest is the dependent multiply-adds between them (about five per stage "
+                f"in the kernel's code) and the calls' overhead. With the controller's {ctl:.1f} ms (`controller_step/f64/bsdfc` x 10,000) that "
+                f"leaves {20 - chain - ctl:.1f} ms of the 20 ms target for everything else in 800,000 stages."
+            )
+            w("")
+        w(
+            "What the plant kernel (`bsmc-sim/src/plant.rs`) already does to shorten the chain, each step tested "
+            "against the reference right-hand side `Plant::derivatives` (to a few ulp) and plain RK4 on it (to "
+            "1e-12 rad over 4 s): constants folded per period (`K_u u/J`, `sigma_i/J`, `1/v_s`), so a stage has one "
+            "division instead of five; `cos q` for gravity from one `sin_cos` per period and the angle-addition "
+            "formula; no `exp` where it cannot change `g` (|v| > ~6 v_s); the transition's argument written in "
+            "`exp(-(v/v_s)^2)` directly; the next stage's `v` formed with one multiply-add after the last "
+            "transcendental."
             + ("" if met else
-               " The 20 ms target is missed on this machine. Fixes, in the simulator (`bsmc-sim`, not changed here): "
-               "(1) an exponential (exact for frozen `v`) update of the bristle state `z` inside the sub-step, as the "
-               "controller's observer does, could let the 0.1 ms sub-step grow several-fold, since the 0.1 ms is set "
-               "by the stiffness of `z' = v - alpha sigma0 h(v) z`, not by the link (validate against the 0.1 ms RK4 "
-               "reference first); (2) `cos(q)` at the RK4 stages from one `sin_cos` per sub-step and the angle-addition "
-               "formula (q moves by micro-radians within a sub-step); (3) for sweeps, runs are independent and scale "
-               "with cores (rayon).")
+               " The 20 ms target is still missed on this machine. What is left: fused multiply-adds (an "
+               "x86-64-v3 build of the kernel with `mul_add`) would shorten each multiply-add step; beyond that "
+               "the chain is the C library's `exp` and `sin`, which are already the fastest available here. A "
+               "cheaper integration (larger sub-steps with an exponential bristle update) would change the "
+               "integration MODEL.md prescribes (RK4, 0.1 ms) and needs its own validation. For sweeps, runs are "
+               "independent and scale with the cores (`bsmc reproduce`, rayon).")
         )
         w("")
 
@@ -569,7 +654,7 @@ def main():
     if cmd == "cg-total":
         print(cg_total(args[0]))
     elif cmd == "cg-loop":
-        cg_loop(args[0])
+        cg_loop(args[0], args[1] if len(args) > 1 else None)
     elif cmd == "cg-profile":
         cg_profile(args[0], int(args[1]), args[2], int(args[3]), *(int(a) for a in args[4:5]))
     elif cmd == "m4-parse":

@@ -26,7 +26,7 @@ if ! command -v valgrind >/dev/null || ! command -v callgrind_annotate >/dev/nul
 fi
 
 cargo build --release --example step_count --example closed_loop_run
-bin=target/release/examples/step_count
+bin="${CARGO_TARGET_DIR:-target}/release/examples/step_count"
 
 count() { # preset scalar n -> total Ir (and keeps the profile file)
   local f="$out/callgrind/$1-$2-$3.out"
@@ -65,8 +65,8 @@ python3 -c 'import json,sys; [print(f"  {c:8.1f}  {f}") for c, f in json.loads(s
 
 # the 20 s paper-sim closed loop: where its instructions go
 valgrind --tool=callgrind --callgrind-out-file="$out/callgrind/closed-loop.out" \
-  target/release/examples/closed_loop_run >/dev/null 2>"$out/callgrind/closed-loop.log"
-loop=$(python3 scripts/bench_tools.py cg-loop "$out/callgrind/closed-loop.out")
+  "${CARGO_TARGET_DIR:-target}/release/examples/closed_loop_run" >"$out/callgrind/closed-loop.stdout" 2>"$out/callgrind/closed-loop.log"
+loop=$(python3 scripts/bench_tools.py cg-loop "$out/callgrind/closed-loop.out" "$out/callgrind/closed-loop.stdout")
 echo "closed loop (one 20 s paper-sim run, whole program): $loop"
 
 {
