@@ -241,6 +241,38 @@ fn sgn(x: f64) -> f64 {
     }
 }
 
+/// `sin x` for `|x| <= pi/2` (the elasto-plastic transition's argument):
+/// `x P(x^2)` with `P` of degree 8, evaluated by Estrin's scheme (depth 4
+/// instead of Horner's 9). Inline, it takes the call to the C library's
+/// `sin` and its range reduction off the plant's serial chain (about 2 ms
+/// of a 20 s `paper-sim` run). `P` approximates `sin(sqrt u)/sqrt u` on
+/// `[0, (pi/2)^2]` to 3.3e-19 (mpmath 1.3, 40 digits:
+/// `mpmath.chebyfit(lambda u: sin(sqrt(u))/sqrt(u), [0, (pi/2)**2], 9)`);
+/// with rounding, within 3.4 ulp of `sin x` and 3.8e-16 absolute (unit
+/// test against `f64::sin`). Beyond `pi/2` it degrades slowly; the caller's
+/// argument leaves `[-pi/2, pi/2]` by rounding only.
+#[inline(always)]
+fn sin_half_pi(x: f64) -> f64 {
+    const C: [f64; 9] = [
+        1.0,
+        -0.166_666_666_666_666_66,
+        0.008_333_333_333_333_186,
+        -0.000_198_412_698_412_086_76,
+        2.755_731_921_122_960_6e-6,
+        -2.505_210_689_056_952e-8,
+        1.605_894_087_848_656e-10,
+        -7.643_026_557_971_632e-13,
+        2.721_574_942_298_344_3e-15,
+    ];
+    let u = x * x;
+    let u2 = u * u;
+    let u4 = u2 * u2;
+    let u8 = u4 * u4;
+    let q0 = (C[0] + C[1] * u) + (C[2] + C[3] * u) * u2;
+    let q1 = (C[4] + C[5] * u) + (C[6] + C[7] * u) * u2;
+    x * ((q0 + q1 * u4) + C[8] * u8)
+}
+
 /// Taylor polynomials of `cos d - 1` and `sin d` are used for `|d|` below
 /// this (rad); their truncation errors there are below 1.6e-22 and 5e-20,
 /// far below an ulp of `cos q`.
@@ -464,7 +496,7 @@ impl Kernel {
                         let arg = (self.arg_num0 * az - self.arg_num1 - self.arg_num2 * e)
                             / (self.arg_den0 + self.f_diff * e);
                         let half_w = 0.5 * self.sigma0 * v.abs() * z / g;
-                        let sin = arg.sin();
+                        let sin = sin_half_pi(arg);
                         let k1_half_w = self.k1 * half_w;
                         stage(
                             (v - half_w) - half_w * sin,
@@ -638,6 +670,31 @@ mod tests {
                 "v': kernel {} reference {} (scale {v_scale})", k.d.v, want.v
             );
         }
+    }
+
+    /// The inline `sin` against the C library's over its range and a little beyond.
+    #[test]
+    fn sin_half_pi_matches_std() {
+        let half_pi = core::f64::consts::FRAC_PI_2;
+        let mut worst_ulp: f64 = 0.0;
+        let mut worst_abs: f64 = 0.0;
+        let n = 200_000;
+        for k in 0..=n {
+            let x = -half_pi * 1.001 + 2.002 * half_pi * k as f64 / n as f64;
+            for x in [x, x * 1e-3, x * 1e-9] {
+                let (got, want) = (sin_half_pi(x), x.sin());
+                let err = (got - want).abs();
+                worst_abs = worst_abs.max(err);
+                if want != 0.0 {
+                    worst_ulp = worst_ulp.max(err / (f64::EPSILON * want.abs()));
+                }
+            }
+        }
+        assert_eq!(sin_half_pi(0.0), 0.0);
+        assert!(
+            worst_ulp <= 4.0 && worst_abs <= 4.5e-16,
+            "{worst_ulp} ulp, {worst_abs:e}"
+        );
     }
 
     /// `g = F_c` beyond the cut-off exactly as the reference computes it.
