@@ -933,9 +933,14 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
         } else {
             T::zero()
         };
-        // Friction estimate at v_hat = x2_hat.
+        // Friction estimate at v_hat = x2_hat; h(v_hat) serves force, advance_z and adapt.
+        let h_v = if sw.friction_compensation {
+            cfg.friction.stribeck.h(x2h)
+        } else {
+            T::zero()
+        };
         let f_hat = if sw.friction_compensation {
-            st.friction.force(&cfg.friction.stribeck, x2h)
+            st.friction.force_with_h(h_v, x2h)
         } else {
             T::zero()
         };
@@ -1049,9 +1054,9 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
         if sw.friction_compensation {
             // z_hat advances with the estimates of this instant, before they adapt
             let mut z = st.friction;
-            z.advance_z(&cfg.friction.stribeck, x2h, dt);
+            z.advance_z_with_h(h_v, x2h, dt);
             if x1t.abs() < cfg.friction.gate_rad {
-                cfg.friction.adapt(&mut st.friction, x2h, s, dt);
+                cfg.friction.adapt_with_h(&mut st.friction, h_v, x2h, s, dt);
             }
             st.friction.z = z.z;
         }

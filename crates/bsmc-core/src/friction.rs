@@ -198,7 +198,14 @@ impl<T: Real> FrictionEstimate<T> {
     /// `F_f_hat = sigma0 z - alpha sigma3 h(v) z + sigma4 v` (Nm), `h` from the nominal Stribeck curve.
     #[inline]
     pub fn force(&self, stribeck: &Stribeck<T>, v_hat: T) -> T {
-        let h = stribeck.h(v_hat);
+        self.force_with_h(stribeck.h(v_hat), v_hat)
+    }
+
+    /// [`Self::force`] with `h = h(v_hat)` supplied: the controller evaluates
+    /// `h` once per step for `force`, `advance_z` and `adapt` (the same
+    /// value bit for bit, two `exp` fewer).
+    #[inline]
+    pub fn force_with_h(&self, h: T, v_hat: T) -> T {
         self.sigma0 * self.z - self.alpha * self.sigma3 * h * self.z + self.sigma4 * v_hat
     }
 
@@ -207,7 +214,13 @@ impl<T: Real> FrictionEstimate<T> {
     /// Forward Euler is unstable once `r dt > 2` (already at |v| ~ 0.05 rad/s).
     #[inline]
     pub fn advance_z(&mut self, stribeck: &Stribeck<T>, v_hat: T, dt: T) {
-        let r = self.alpha * self.sigma0 * stribeck.h(v_hat);
+        self.advance_z_with_h(stribeck.h(v_hat), v_hat, dt);
+    }
+
+    /// [`Self::advance_z`] with `h = h(v_hat)` supplied.
+    #[inline]
+    pub fn advance_z_with_h(&mut self, h: T, v_hat: T, dt: T) {
+        let r = self.alpha * self.sigma0 * h;
         let x = r * dt;
         // (1 - e^{-x}) / r without cancellation; its series for tiny x.
         let phi = if x > c(1e-6) {
@@ -330,7 +343,12 @@ impl<T: Real> FrictionObserverConfig<T> {
     /// `alpha' = eta_alpha sigma3 z h s`; then clamped into the bounds.
     #[inline]
     pub fn adapt(&self, e: &mut FrictionEstimate<T>, v_hat: T, s: T, dt: T) {
-        let h = self.stribeck.h(v_hat);
+        self.adapt_with_h(e, self.stribeck.h(v_hat), v_hat, s, dt);
+    }
+
+    /// [`Self::adapt`] with `h = h(v_hat)` (nominal curve) supplied.
+    #[inline]
+    pub fn adapt_with_h(&self, e: &mut FrictionEstimate<T>, h: T, v_hat: T, s: T, dt: T) {
         let r = &self.rates;
         let zs = e.z * s * dt;
         let d0 = -r.eta_0 * zs;
