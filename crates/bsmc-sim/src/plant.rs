@@ -10,7 +10,12 @@
 //! not their instruction count, sets the simulator's speed). The kernel
 //! agrees with [`Plant::derivatives`] to a few ulp of the largest term, and
 //! whole periods with a plain RK4 on [`Plant::derivatives`] to 1e-12 rad
-//! (unit tests); it is not bit-identical to that RK4.
+//! (unit tests); it is not bit-identical to that RK4. Its `exp` and `sin`
+//! are inline polynomials (within 3 and 3.4 ulp of the C library's, tested)
+//! and its multiply-adds are `f64::mul_add`: on an x86 CPU with FMA,
+//! [`Plant::advance`] runs a copy compiled with FMA instructions (chosen at
+//! run time), elsewhere the same code calls the C library's `fma`; both give
+//! the same bits, so results do not depend on the CPU.
 
 use bsmc_core::{paper, AdhesionModel, Deadzone, ElastoPlastic, Stribeck};
 
@@ -201,13 +206,40 @@ impl Plant {
     /// the period's constants folded in (see the module docs); it agrees with
     /// [`Plant::derivatives`] to a few ulp (tested), not bit for bit.
     pub fn advance(&mut self, voltage: f64, period_secs: f64) {
+        #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+        if std::is_x86_feature_detected!("fma") {
+            // SAFETY: `advance_fma` only requires the FMA instructions, and
+            // the CPU has them (checked just above).
+            #[allow(unsafe_code)]
+            unsafe {
+                self.advance_fma(voltage, period_secs)
+            };
+            return;
+        }
+        self.advance_portable(voltage, period_secs);
+    }
+
+    /// [`Self::advance`] compiled with FMA instructions: the kernel's
+    /// `mul_add`s become single instructions instead of calls to the C
+    /// library's `fma`. Identical results (`mul_add` is exactly rounded
+    /// either way; unit test `fma_and_portable_paths_are_bit_identical`).
+    #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
+    #[target_feature(enable = "fma")]
+    #[allow(unsafe_code)]
+    unsafe fn advance_fma(&mut self, voltage: f64, period_secs: f64) {
+        self.advance_portable(voltage, period_secs);
+    }
+
+    /// The body of [`Self::advance`], for any CPU.
+    #[inline(always)]
+    fn advance_portable(&mut self, voltage: f64, period_secs: f64) {
         let u = self.params.deadzone.output(voltage);
         let n = (period_secs / self.substep_secs).round().max(1.0) as u64;
         let h = period_secs / n as f64;
         let kernel = Kernel::new(self, u);
         let mut x = StageInput {
             s: self.state,
-            r: self.state.v * kernel.inv_v_s,
+            r: self.state.v * kernel.r_scale,
         };
         for _ in 0..n {
             let k1 = kernel.derivatives(&x);
@@ -241,6 +273,113 @@ fn sgn(x: f64) -> f64 {
     }
 }
 
+/// `sqrt(64 / ln 2)`.
+const R_SCALE: f64 = 9.608_979_270_291_599;
+
+/// `2^(-j/64)`, `j = 0..63`, correctly rounded (mpmath 1.3, 40 digits).
+#[rustfmt::skip]
+#[allow(clippy::approx_constant)] // entry 32 is 2^(-1/2), written like every other
+const EXP2_NEG_64THS: [f64; 64] = [
+    1.0,
+    0.9892280131939755,
+    0.9785720620877001,
+    0.9680308967461472,
+    0.9576032806985737,
+    0.9472879907934828,
+    0.93708381705515,
+    0.9269895625416927,
+    0.9170040432046712,
+    0.9071260877501994,
+    0.8973545375015536,
+    0.8876882462632606,
+    0.8781260801866497,
+    0.8686669176368531,
+    0.859309649061239,
+    0.8500531768592617,
+    0.8408964152537145,
+    0.8318382901633682,
+    0.8228777390769825,
+    0.8140137109286739,
+    0.8052451659746271,
+    0.7965710756711335,
+    0.7879904225539432,
+    0.7795022001189185,
+    0.7711054127039704,
+    0.7627990753722692,
+    0.7545822137967114,
+    0.7464538641456324,
+    0.7384130729697497,
+    0.7304588970903235,
+    0.7225904034885233,
+    0.714806669195985,
+    0.7071067811865476,
+    0.6994898362691556,
+    0.691954940981916,
+    0.6845012114872953,
+    0.6771277734684463,
+    0.6698337620266515,
+    0.6626183215798707,
+    0.6554806057623822,
+    0.6484197773255048,
+    0.6414350080393891,
+    0.6345254785958666,
+    0.6276903785123455,
+    0.620928906036742,
+    0.614240268053435,
+    0.6076236799902345,
+    0.6010783657263515,
+    0.5946035575013605,
+    0.5881984958251406,
+    0.5818624293887887,
+    0.5755946149764913,
+    0.5693943173783458,
+    0.5632608093041209,
+    0.5571933712979462,
+    0.5511912916539204,
+    0.5452538663326288,
+    0.5393803988785599,
+    0.5335702003384118,
+    0.5278225891802786,
+    0.5221368912137069,
+    0.5165124395106142,
+    0.5109485743270583,
+    0.5054446430258502,
+];
+
+/// `2^(-y/64)` for `0 <= y < 64 * 1000` (the Stribeck curve's
+/// `exp(-(v/v_s)^2)` with `y = (v/v_s)^2 64/ln 2`), inline: the table entry
+/// `2^(-(k mod 64)/64)` scaled by `2^(-floor(k/64))` in its exponent bits,
+/// times a degree-5 polynomial for the remaining `2^(-f/64)`, `|f| <= 1/2`,
+/// `k = round(y)`. No special cases: the caller keeps `y` in range (NaN and
+/// infinity never reach it). Within 3 eps (relative) of `f64::exp2(-y/64)` (unit test).
+#[inline(always)]
+fn exp2_neg_64ths(y: f64) -> f64 {
+    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
+                                                // exp(-f ln2/64) = sum (-ln2/64)^n f^n / n!, |f| <= 1/2: Taylor to f^5 (error < 3.5e-17)
+    const A: [f64; 6] = [
+        1.0,
+        -0.010830424696249145,
+        5.86490495505617e-05,
+        -2.1173137155464776e-07,
+        5.732851688640402e-10,
+        -1.2417843701716925e-12,
+    ];
+    let shifted = y + SHIFT;
+    // k = round(y) is the low mantissa bits of `shifted` (0 <= k < 2^51):
+    // taken from the bits, not converted back, so the table lookup runs
+    // in parallel with the polynomial
+    let k = shifted.to_bits().wrapping_sub(SHIFT.to_bits());
+    let f = y - (shifted - SHIFT); // exact, |f| <= 1/2
+    let f2 = f * f;
+    let p = A[5].mul_add(f, A[4]).mul_add(
+        f2 * f2,
+        A[3].mul_add(f, A[2]).mul_add(f2, A[1].mul_add(f, A[0])),
+    );
+    let t = EXP2_NEG_64THS[(k & 63) as usize];
+    let scale = f64::from_bits(t.to_bits().wrapping_sub((k >> 6) << 52));
+    scale * p
+}
+
 /// `sin x` for `|x| <= pi/2` (the elasto-plastic transition's argument):
 /// `x P(x^2)` with `P` of degree 8, evaluated by Estrin's scheme (depth 4
 /// instead of Horner's 9). Inline, it takes the call to the C library's
@@ -267,10 +406,10 @@ fn sin_half_pi(x: f64) -> f64 {
     let u = x * x;
     let u2 = u * u;
     let u4 = u2 * u2;
-    let u8 = u4 * u4;
-    let q0 = (C[0] + C[1] * u) + (C[2] + C[3] * u) * u2;
-    let q1 = (C[4] + C[5] * u) + (C[6] + C[7] * u) * u2;
-    x * ((q0 + q1 * u4) + C[8] * u8)
+    let q0 = C[3].mul_add(u, C[2]).mul_add(u2, C[1].mul_add(u, C[0]));
+    let q1 = C[7].mul_add(u, C[6]).mul_add(u2, C[5].mul_add(u, C[4]));
+    // x (q0 + u4 (q1 + C8 u4)), with x multiplied in early
+    (x * u4).mul_add(C[8].mul_add(u4, q1), x * q0)
 }
 
 /// Taylor polynomials of `cos d - 1` and `sin d` are used for `|d|` below
@@ -304,11 +443,14 @@ struct Stage {
 /// reference functions in `bsmc_core::ElastoPlastic`), arranged for a short
 /// dependency chain; each rearrangement changes results by at most a few
 /// ulp (the unit test `kernel_matches_reference_derivatives` bounds it):
-/// * `K_u u / J`, `m L g / J`, `sigma_i / J`, `1/v_s^2` are computed once
+/// * `K_u u / J`, `m L g / J`, `sigma_i / J`, `1/v_s` are computed once
 ///   per period, so the derivative has one division by `g` (only where
 ///   `alpha > 0`; a second one in the transition) instead of five;
 /// * `g(v) = F_c` exactly once `(F_s - F_c) exp(-(v/v_s)^2)` is below a
 ///   quarter ulp of `F_c` (it would not change the sum), without the `exp`;
+/// * `exp(-(v/v_s)^2)` itself is [`exp2_neg_64ths`], inline (the C
+///   library's `exp` is a call through a wrapper on the serial chain);
+/// * the elasto-plastic transition's `sin` is [`sin_half_pi`], inline;
 /// * `cos q` comes from `(sin q0, cos q0)` at the period's start angle `q0`
 ///   and `cos(q0 + d) = cos q0 cos d - sin q0 sin d` with Taylor polynomials
 ///   of `cos d`, `sin d` for `|d| < 0.03 rad`: one `sin_cos` per period
@@ -330,8 +472,9 @@ struct Kernel {
     f_diff: f64,
     /// `min(F_c, F_s)`: the least value of `g`.
     g_min: f64,
-    /// `1/v_s`.
-    inv_v_s: f64,
+    /// `sqrt(64/ln 2) / v_s`: a stage carries `r = v r_scale`, so that
+    /// `r^2 = (v/v_s)^2 64/ln 2` and `exp(-(v/v_s)^2) = 2^(-r^2/64)`.
+    r_scale: f64,
     /// The transition's `arg = (n0 |z| - n1 - n2 e) / (d0 + (F_s - F_c) e)`:
     /// `n0 = pi sigma0`, `n1 = pi/2 (F_c + sigma0 z_ba)`, `n2 = pi/2 (F_s - F_c)`,
     /// `d0 = F_c - sigma0 z_ba`.
@@ -339,8 +482,10 @@ struct Kernel {
     arg_num1: f64,
     arg_num2: f64,
     arg_den0: f64,
-    /// `(v/v_s)^2` beyond which `g = F_c` exactly.
-    r2_cut: f64,
+    /// `min(c, 700) 64/ln 2` where `(v/v_s)^2 = c` is the point beyond
+    /// which `g = F_c` exactly: the same bound on `r^2`, within the range of
+    /// [`exp2_neg_64ths`] (`exp(-700)` is 1e-304).
+    y_cut: f64,
     adhesion: AdhesionModel,
     q0: f64,
     sin_q0: f64,
@@ -383,16 +528,12 @@ impl Kernel {
             f_c: st.f_c,
             f_diff,
             g_min: st.f_c.min(st.f_s),
-            inv_v_s: 1.0 / st.v_s,
+            r_scale: R_SCALE / st.v_s,
             arg_num0: core::f64::consts::PI * f.sigma0,
             arg_num1: core::f64::consts::FRAC_PI_2 * (st.f_c + f.sigma0 * f.z_ba),
             arg_num2: core::f64::consts::FRAC_PI_2 * f_diff,
             arg_den0: st.f_c - f.sigma0 * f.z_ba,
-            r2_cut: if r2_cut.is_nan() {
-                f64::INFINITY
-            } else {
-                r2_cut
-            },
+            y_cut: r2_cut.min(700.0) * (R_SCALE * R_SCALE),
             adhesion: f.adhesion,
             q0,
             sin_q0,
@@ -403,15 +544,15 @@ impl Kernel {
     /// `g(v)` (Nm).
     #[inline(always)]
     fn g(&self, v: f64) -> f64 {
-        self.f_c + self.f_diff * self.stribeck_e(v * self.inv_v_s)
+        self.f_c + self.f_diff * self.stribeck_e(v * self.r_scale)
     }
 
     /// `exp(-r^2)` for `r = v/v_s`, or 0 where it no longer changes `g`.
     #[inline(always)]
     fn stribeck_e(&self, r: f64) -> f64 {
-        let r2 = r * r;
-        if r2 < self.r2_cut {
-            (-r2).exp()
+        let y = r * r;
+        if y < self.y_cut {
+            exp2_neg_64ths(y)
         } else {
             0.0
         }
@@ -477,7 +618,7 @@ impl Kernel {
             t,
         };
         let sliding = |e: f64| {
-            let w = self.sigma0 * v.abs() * z / (self.f_c + self.f_diff * e);
+            let w = self.sigma0 * v.abs() * z / self.f_diff.mul_add(e, self.f_c);
             stage(v - w, b - self.k1 * v, self.k1, w)
         };
         match self.adhesion {
@@ -488,13 +629,13 @@ impl Kernel {
                     stage(v, b - self.k1 * v, 0.0, 0.0)
                 } else {
                     let e = self.stribeck_e(x.r);
-                    let g = self.f_c + self.f_diff * e;
+                    let g = self.f_diff.mul_add(e, self.f_c);
                     // |z| >= z_ss = g / sigma0: alpha = 1
                     if self.sigma0 * az >= g {
                         sliding(e)
                     } else {
-                        let arg = (self.arg_num0 * az - self.arg_num1 - self.arg_num2 * e)
-                            / (self.arg_den0 + self.f_diff * e);
+                        let arg = (-self.arg_num2).mul_add(e, self.arg_num0 * az - self.arg_num1)
+                            / self.f_diff.mul_add(e, self.arg_den0);
                         let half_w = 0.5 * self.sigma0 * v.abs() * z / g;
                         let sin = sin_half_pi(arg);
                         let k1_half_w = self.k1 * half_w;
@@ -519,10 +660,10 @@ impl Kernel {
         StageInput {
             s: PlantState {
                 q: x0.s.q + c * k.d.q,
-                v: base + slope * k.t,
+                v: slope.mul_add(k.t, base),
                 z: x0.s.z + c * k.d.z,
             },
-            r: base * self.inv_v_s + (slope * self.inv_v_s) * k.t,
+            r: (slope * self.r_scale).mul_add(k.t, base * self.r_scale),
         }
     }
 
@@ -647,7 +788,7 @@ mod tests {
             let p = plant(gravity, lugre, anchor, mass_kg);
             let u = p.params.deadzone.output(volts);
             let kernel = Kernel::new(&p, u);
-            let k = kernel.derivatives(&StageInput { s, r: s.v * kernel.inv_v_s });
+            let k = kernel.derivatives(&StageInput { s, r: s.v * kernel.r_scale });
             let want = p.derivatives(&s, u);
             prop_assert_eq!(k.d.q, want.q);
             prop_assert!((k.d.v - (k.p + k.q * k.t)).abs() <= 4.0 * f64::EPSILON * k.d.v.abs());
@@ -697,22 +838,66 @@ mod tests {
         );
     }
 
+    /// The inline `2^(-y/64)` against the C library's `exp2` over the
+    /// whole range the kernel uses (`y = x 64/ln 2` for `exp(-x)`,
+    /// `0 <= x <= 700`; `y/64` is exact, so both see the same argument).
+    #[test]
+    fn exp2_neg_64ths_matches_std() {
+        let mut worst: f64 = 0.0;
+        let n = 1_000_000;
+        let y_max = 700.0 * R_SCALE * R_SCALE;
+        for k in 0..=n {
+            // dense near 0 (the top of the Stribeck curve), uniform to the end
+            let t = k as f64 / n as f64;
+            for y in [36.0 * R_SCALE * R_SCALE * t * t, y_max * t, 3.0 * t] {
+                let want = (-(y / 64.0)).exp2();
+                let got = exp2_neg_64ths(y);
+                worst = worst.max((got - want).abs() / (f64::EPSILON * want));
+            }
+        }
+        assert_eq!(exp2_neg_64ths(0.0), 1.0);
+        assert_eq!(exp2_neg_64ths(64.0), 0.5);
+        assert!(worst <= 3.0, "{worst} eps");
+    }
+
     /// `g = F_c` beyond the cut-off exactly as the reference computes it.
     #[test]
     fn stribeck_cutoff_does_not_change_g() {
         let p = plant(true, false, PlantState::default(), 1.0);
         let kernel = Kernel::new(&p, 0.0);
         let st = p.params.friction.stribeck;
-        assert!(
-            kernel.r2_cut > 30.0 && kernel.r2_cut < 40.0,
-            "{}",
-            kernel.r2_cut
-        );
-        let r_cut = kernel.r2_cut.sqrt();
+        let r2_cut = kernel.y_cut / (R_SCALE * R_SCALE);
+        assert!(r2_cut > 30.0 && r2_cut < 40.0, "{r2_cut}");
+        let r_cut = r2_cut.sqrt();
         for k in 0..1000 {
             let r = r_cut * (1.0 + k as f64 * 1e-3);
             assert_eq!(st.g(r * st.v_s), st.f_c, "r = {r}");
             assert_eq!(kernel.g(r * st.v_s), st.f_c);
+        }
+    }
+
+    /// `advance` (the FMA path on a CPU with FMA) and the portable path
+    /// (`mul_add` through the C library's `fma`) give the same bits: results
+    /// do not depend on the CPU. On a CPU without FMA both are the portable
+    /// path and the test checks nothing more than determinism.
+    #[test]
+    fn fma_and_portable_paths_are_bit_identical() {
+        for (gravity, lugre) in [(true, false), (false, false), (true, true)] {
+            let start = PlantState {
+                q: 0.3,
+                v: 0.0,
+                z: 0.0,
+            };
+            let mut a = plant(gravity, lugre, start, 1.0);
+            let mut b = a.clone();
+            for k in 0..2000 {
+                let t = k as f64 * 0.002;
+                let volts = 6.0 * (2.0 * t).sin() + 1.5 * (37.0 * t).sin();
+                a.advance(volts, 0.002);
+                b.advance_portable(volts, 0.002);
+                assert_eq!(a.state, b.state, "period {k}");
+            }
+            assert_eq!(a.splits, b.splits);
         }
     }
 
