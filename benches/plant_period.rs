@@ -10,12 +10,8 @@
 //! (including its stiff, split sub-steps) and the figure times 10,000 is the
 //! plant's share of the closed-loop bench.
 //!
-//! The `plant_latency/*` group times the operations on the plant's serial
-//! chain (`v -> exp -> division -> sin -> v'` through the four RK4 stages),
-//! each as a chain of 1,000 dependent evaluations on this machine:
-//! `exp(-x)`, `sin(x + 0.5)`, `1/(x + 1)` and `x a + b` (a multiply and an
-//! add). Divided by 1,000 they are the latencies `BENCHMARKS.md` uses to
-//! say what bounds the closed loop.
+//! On an x86 CPU with FMA this is the FMA copy of `Plant::advance` (chosen
+//! at run time); the portable copy gives the same bits.
 //!
 //! Run: `cargo bench --bench plant_period`
 //! (short run: `cargo bench --bench plant_period -- --warm-up-time 1 --measurement-time 3`).
@@ -75,32 +71,11 @@ fn plant_period(c: &mut Criterion) {
     });
 }
 
-/// Latency of `f` in a chain of 1,000 dependent evaluations.
-fn chain(c: &mut Criterion, name: &str, x0: f64, f: fn(f64) -> f64) {
-    c.bench_function(&format!("plant_latency/{name}"), |b| {
-        b.iter(|| {
-            let mut x = black_box(x0);
-            for _ in 0..1000 {
-                x = f(x);
-            }
-            black_box(x)
-        })
-    });
-}
-
-fn plant_latency(c: &mut Criterion) {
-    // fixed points 0.567, 0.93, 0.618, 1: arguments stay in the ranges the plant sees
-    chain(c, "exp", 0.5, |x| (-x).exp());
-    chain(c, "sin", 0.9, |x| (x + 0.5).sin());
-    chain(c, "div", 0.6, |x| 1.0 / (x + 1.0));
-    chain(c, "mul_add", 0.9, |x| x * 0.999 + 0.001);
-}
-
 criterion_group! {
     name = benches;
     config = Criterion::default()
         .warm_up_time(Duration::from_secs(1))
         .measurement_time(Duration::from_secs(3));
-    targets = plant_period, plant_latency
+    targets = plant_period
 }
 criterion_main!(benches);

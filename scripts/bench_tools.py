@@ -396,7 +396,6 @@ def report(d):
         "friction_observer": "friction observer of one step",
         "plant_period": "one 2 ms plant period (20 RK4 sub-steps)",
         "closed_loop": "20 s paper-sim run (10,000 steps, 200,000 sub-steps)",
-        "plant_latency": "1,000 dependent evaluations (latency x 1,000; see below)",
         "closed_loop_20s": "20 s paper-sim run with/without MCAP logging (see below)",
     }
     for k in sorted(crit, key=lambda s: (list(what).index(s.split("/")[0]) if s.split("/")[0] in what else 99, s)):
@@ -542,61 +541,50 @@ def report(d):
         cl = crit.get("closed_loop/paper-sim/bsdfc")
         pp = crit.get("plant_period/paper-sim")
         cs = crit.get("controller_step/f64/bsdfc")
-        lat = {k: crit.get(f"plant_latency/{k}") for k in ["exp", "sin", "div", "mul_add"]}
         calls = loop.get("plant_calls", {})
         splits = loop.get("splits")
-        met = cl is not None and cl["median_ns"] <= 20e6
-        w(
-            "The loop is bound by the plant, and the plant by the latency of one serial chain, not by its "
-            "instruction count: the four RK4 stages of a sub-step depend on each other (a stage's `v` is formed "
-            "from the previous stage's `v'`), and inside a stage `v'` depends on `v` through the Stribeck curve "
-            "`g = F_c + (F_s - F_c) exp(-(v/v_s)^2)`, a division by `g` (or by the transition's width "
-            "`g - sigma0 z_ba`) and, in the elasto-plastic transition zone, a `sin`; 10,000 periods x 20 "
-            "sub-steps are 800,000 such stages"
-            + (f" ({splits:,} sub-steps were split because the bristle dynamics were stiff)" if splits is not None else "")
-            + "."
-        )
-        w("")
-        if all(lat.values()) and calls.get("exp") and pp and cs:
-            l = {k: v["median_ns"] / 1000 for k, v in lat.items()}
-            n_exp, n_sin = calls.get("exp", 0), calls.get("sin", 0)
-            chain = (n_exp * (l["exp"] + l["div"]) + n_sin * l["sin"]) / 1e6
+        if cl and pp and cs:
             plant = pp["median_ns"] * 10_000 / 1e6
             ctl = cs["median_ns"] * 10_000 / 1e6
-            w("| on the chain | count in the run | latency on this machine | total |")
-            w("| --- | ---: | ---: | ---: |")
-            w(f"| `exp` (every stage outside the elastic zone) | {n_exp:,} | {l['exp']:.2f} ns | {n_exp * l['exp'] / 1e6:.2f} ms |")
-            w(f"| division after it | {n_exp:,} | {l['div']:.2f} ns | {n_exp * l['div'] / 1e6:.2f} ms |")
-            w(f"| `sin` (transition zone) | {n_sin:,} | {l['sin']:.2f} ns | {n_sin * l['sin'] / 1e6:.2f} ms |")
-            w(f"| **sum** | | | **{chain:.2f} ms** |")
-            w("")
+            total = cl["median_ns"] / 1e6
             w(
-                f"Counts: the plant's calls into the C maths library in the callgrind run above (`plant_calls`). "
-                f"Latencies: `plant_latency/*` in `benches/plant_period.rs`, chains of 1,000 dependent "
-                f"evaluations (each includes one add or negation; a multiply and an add take {l['mul_add']:.2f} ns). "
-                f"So {chain:.1f} ms of the plant's {plant:.1f} ms (`plant_period` x 10,000) is the latency of these "
-                f"three operations alone; the rest is the dependent multiply-adds between them (about five per stage "
-                f"in the kernel's code) and the calls' overhead. With the controller's {ctl:.1f} ms (`controller_step/f64/bsdfc` x 10,000) that "
-                f"leaves {20 - chain - ctl:.1f} ms of the 20 ms target for everything else in 800,000 stages."
+                f"Wall clock: of the loop's {total:.1f} ms, the plant takes {plant:.1f} ms (`plant_period` x 10,000), "
+                f"the controller {ctl:.1f} ms (`controller_step/f64/bsdfc` x 10,000) and the runner's own work "
+                f"(reference, disturbances, metrics) the remaining {max(total - plant - ctl, 0):.1f} ms. "
+                f"10,000 periods x 20 sub-steps x 4 RK4 stages are 800,000 evaluations of the link's right-hand side"
+                + (f" (plus those of the {splits:,} sub-steps split because the bristle dynamics were stiff)" if splits is not None else "")
+                + f": {pp['median_ns'] / 80:.1f} ns each."
             )
             w("")
         w(
-            "What the plant kernel (`bsmc-sim/src/plant.rs`) already does to shorten the chain, each step tested "
-            "against the reference right-hand side `Plant::derivatives` (to a few ulp) and plain RK4 on it (to "
-            "1e-12 rad over 4 s): constants folded per period (`K_u u/J`, `sigma_i/J`, `1/v_s`), so a stage has one "
-            "division instead of five; `cos q` for gravity from one `sin_cos` per period and the angle-addition "
-            "formula; no `exp` where it cannot change `g` (|v| > ~6 v_s); the transition's argument written in "
-            "`exp(-(v/v_s)^2)` directly; the next stage's `v` formed with one multiply-add after the last "
-            "transcendental."
-            + ("" if met else
-               " The 20 ms target is still missed on this machine. What is left: fused multiply-adds (an "
-               "x86-64-v3 build of the kernel with `mul_add`) would shorten each multiply-add step; beyond that "
-               "the chain is the C library's `exp` and `sin`, which are already the fastest available here. A "
-               "cheaper integration (larger sub-steps with an exponential bristle update) would change the "
-               "integration MODEL.md prescribes (RK4, 0.1 ms) and needs its own validation. For sweeps, runs are "
-               "independent and scale with the cores (`bsmc reproduce`, rayon).")
+            "A stage's time is the latency of one serial chain, not its instruction count: the four RK4 stages of "
+            "a sub-step depend on each other (a stage's `v` is formed from the previous stage's `v'`), and inside a "
+            "stage `v'` depends on `v` through the Stribeck curve `g = F_c + (F_s - F_c) exp(-(v/v_s)^2)`, a "
+            "division by `g` (or by the transition's width `g - sigma0 z_ba`) and, in the elasto-plastic transition "
+            "zone, a `sin`. The plant kernel (`bsmc-sim/src/plant.rs`) shortens that chain; each step is tested "
+            "against the reference right-hand side `Plant::derivatives` (to a few ulp of the largest term) and a "
+            "plain RK4 on it (to 1e-12 rad over 4 s): constants folded per period (`K_u u/J`, `sigma_i/J`, "
+            "`1/v_s`), so a stage has one division on the chain instead of five; `cos q` for gravity from one "
+            "`sin_cos` per period and the angle-addition formula; no `exp` where it cannot change `g`; `exp` and "
+            "`sin` as inline polynomials (table-driven `2^(-y/64)`, degree-17 odd `sin` on [-pi/2, pi/2]) instead "
+            "of calls into the C library; the transition's argument written in `exp(-(v/v_s)^2)` directly; the "
+            "next stage's `v` formed with one multiply-add after the last transcendental; `f64::mul_add` "
+            "throughout, with a copy of `Plant::advance` compiled with FMA instructions chosen at run time on x86 "
+            "(the portable copy calls the C library's `fma` and gives the same bits; unit test). The figures here "
+            "are the FMA copy; a CPU without FMA runs the portable copy, which is slower."
+            + (f" The plant's remaining calls into the C maths library: "
+               + ", ".join(f"`{k}` {n:,}" for k, n in sorted(calls.items()))
+               + " (`sincos`: the gravity anchor, once per period)." if calls else "")
         )
         w("")
+        if cl is not None and cl["median_ns"] > 20e6:
+            w(
+                "The 20 ms target is missed on this run. The chain that remains is the polynomial `exp`, the "
+                "division and the polynomial `sin`; a cheaper integration (larger sub-steps with an exponential "
+                "bristle update) would change the integration MODEL.md prescribes (RK4, 0.1 ms) and needs its own "
+                "validation. For sweeps, runs are independent and scale with the cores (`bsmc reproduce`, rayon)."
+            )
+            w("")
 
     # what bounds the step
     w("## What bounds a step")
