@@ -5,7 +5,8 @@
 //! * `force`: `F_f_hat = sigma0 z - alpha sigma3 h(v) z + sigma4 v` (one Stribeck `exp`);
 //! * `advance_z`: the exact exponential update of `z_hat` (`exp`, `exp_m1`);
 //! * `adapt`: the four projected adaptive laws (one Stribeck `exp`);
-//! * `period`: the three together, as `BacksteppingSmc::step` runs them.
+//! * `period`: the three together, as `BacksteppingSmc::step` runs them
+//!   (one `h(v)`, i.e. one Stribeck `exp`, shared by the three: `*_with_h`).
 //!
 //! The velocity estimate and the surface cycle through 64 values of the
 //! operating range (`|v| <= 6.3 mrad/s`, `|s| <= 1 mrad/s`).
@@ -67,11 +68,12 @@ fn bench_scalar<T: Real>(c: &mut Criterion, name: &str) {
             k = (k + 1) & 63;
             let (v, s) = black_box(vs[k]);
             let e0 = black_box(est);
-            let f_hat = e0.force(&obs.stribeck, v);
+            let h = obs.stribeck.h(v);
+            let f_hat = e0.force_with_h(h, v);
             let mut e = e0;
-            obs.adapt(&mut e, v, s, dt);
+            obs.adapt_with_h(&mut e, h, v, s, dt);
             let mut z = e0;
-            z.advance_z(&obs.stribeck, v, dt);
+            z.advance_z_with_h(h, v, dt);
             e.z = z.z;
             black_box((f_hat, e))
         })

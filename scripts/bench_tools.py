@@ -137,7 +137,7 @@ def short_name(fn):
     return fn
 
 
-LIBM = re.compile(r"^(__)?(ieee754_)?(exp|expf|cos|cosf|sin|sinf|sincos|sincosf|tanh|tanhf|expm1|expm1f)(_fma)?(@.*)?$")
+LIBM = re.compile(r"^(__)?(ieee754_)?(exp|expf|cos|cosf|sin|sinf|sincos|sincosf|tanh|tanhf|expm1|expm1f|log|logf|fma)(_fma)?(@.*)?$")
 
 
 def is_libm(row):
@@ -553,7 +553,7 @@ def report(d):
                 f"(reference, disturbances, metrics) the remaining {max(total - plant - ctl, 0):.1f} ms. "
                 f"10,000 periods x 20 sub-steps x 4 RK4 stages are 800,000 evaluations of the link's right-hand side"
                 + (f" (plus those of the {splits:,} sub-steps split because the bristle dynamics were stiff)" if splits is not None else "")
-                + f": {pp['median_ns'] / 80:.1f} ns each."
+                + f": {pp['median_ns'] / 80:.1f} ns each (`plant_period` / 80, ignoring the few extra evaluations of split sub-steps)."
             )
             w("")
         w(
@@ -570,11 +570,11 @@ def report(d):
             "of calls into the C library; the transition's argument written in `exp(-(v/v_s)^2)` directly; the "
             "next stage's `v` formed with one multiply-add after the last transcendental; `f64::mul_add` "
             "throughout, with a copy of `Plant::advance` compiled with FMA instructions chosen at run time on x86 "
-            "(the portable copy calls the C library's `fma` and gives the same bits; unit test). The figures here "
-            "are the FMA copy; a CPU without FMA runs the portable copy, which is slower."
-            + (f" The plant's remaining calls into the C maths library: "
+            "(the portable copy calls the C library's `fma` and gives the same bits on glibc; unit test). The "
+            "figures here are the FMA copy; a CPU without FMA runs the portable copy, which is slower."
+            + (f" The plant's remaining calls into the C maths library in the callgrind run: "
                + ", ".join(f"`{k}` {n:,}" for k, n in sorted(calls.items()))
-               + " (`sincos`: the gravity anchor, once per period)." if calls else "")
+               + "." if calls else " The plant made no calls into the C maths library in the callgrind run.")
         )
         w("")
         if cl is not None and cl["median_ns"] > 20e6:

@@ -75,16 +75,18 @@ def test_gil_is_released_during_runs() -> None:
     th.start()
     try:
         time.sleep(0.05)
-        for call in (lambda: bsmc.sweep([bsmc.RunSpec(t_end=4.0)] * 2),
-                     lambda: bsmc.simulate("paper-sim", t_end=4.0),
-                     lambda: bsmc.compare("paper-sim", ["bc", "bsdfc"], t_end=4.0)):
+        # whole 20 s runs (~20 ms each on a desktop core) so that every call
+        # lasts several GIL switch intervals (5 ms) however fast the simulator
+        for call in (lambda: bsmc.sweep([bsmc.RunSpec()] * 4),
+                     lambda: [bsmc.simulate("paper-sim") for _ in range(2)],
+                     lambda: bsmc.compare("paper-sim", ["bc", "bsdfc"])):
             before = counter[0]
             t0 = time.perf_counter()
             call()
             elapsed = time.perf_counter() - t0
             progressed = counter[0] - before
             # holding the GIL for the whole call would leave the spinner at ~0
-            assert elapsed > 0.01 and progressed > 10_000, (elapsed, progressed)
+            assert progressed > 10_000, (elapsed, progressed)
     finally:
         stop.set()
         th.join()

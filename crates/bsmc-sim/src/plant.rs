@@ -14,8 +14,13 @@
 //! are inline polynomials (within 3 and 3.4 ulp of the C library's, tested)
 //! and its multiply-adds are `f64::mul_add`: on an x86 CPU with FMA,
 //! [`Plant::advance`] runs a copy compiled with FMA instructions (chosen at
-//! run time), elsewhere the same code calls the C library's `fma`; both give
-//! the same bits, so results do not depend on the CPU.
+//! run time); elsewhere the same code uses the target's `fma` (an instruction
+//! on aarch64, the C library's `fma` on x86 without FMA). `mul_add` is
+//! exactly rounded either way (given a correctly rounded C `fma`, as glibc's
+//! is), so both copies give the same bits (unit test). The few C-library
+//! calls left (`sin_cos` once per period for gravity, `cos` for angle steps
+//! over 0.03 rad within a period, `ln` when the Stribeck curve changes) are
+//! not correctly rounded and may differ in the last bit between C libraries.
 
 use bsmc_core::{paper, AdhesionModel, Deadzone, ElastoPlastic, Stribeck};
 
@@ -108,6 +113,9 @@ pub struct Plant {
     time_secs: f64,
     substep_secs: f64,
     splits: u64,
+    /// `(F_c, F_s, y_cut)` of the last period: the Stribeck cut-off (a `ln`)
+    /// is recomputed only when the curve changes.
+    cut_cache: (f64, f64, f64),
 }
 
 impl Plant {
@@ -124,6 +132,7 @@ impl Plant {
             time_secs: 0.0,
             substep_secs,
             splits: 0,
+            cut_cache: (f64::NAN, f64::NAN, 0.0),
         }
     }
 
@@ -221,8 +230,9 @@ impl Plant {
 
     /// [`Self::advance`] compiled with FMA instructions: the kernel's
     /// `mul_add`s become single instructions instead of calls to the C
-    /// library's `fma`. Identical results (`mul_add` is exactly rounded
-    /// either way; unit test `fma_and_portable_paths_are_bit_identical`).
+    /// library's `fma`. The same results (`mul_add` is exactly rounded
+    /// either way, given a correctly rounded C `fma`; unit test
+    /// `fma_and_portable_paths_are_bit_identical`).
     #[cfg(any(target_arch = "x86", target_arch = "x86_64"))]
     #[target_feature(enable = "fma")]
     #[allow(unsafe_code)]
@@ -236,7 +246,12 @@ impl Plant {
         let u = self.params.deadzone.output(voltage);
         let n = (period_secs / self.substep_secs).round().max(1.0) as u64;
         let h = period_secs / n as f64;
-        let kernel = Kernel::new(self, u);
+        let st = self.params.friction.stribeck;
+        let (c_fc, c_fs, _) = self.cut_cache;
+        if st.f_c.to_bits() != c_fc.to_bits() || st.f_s.to_bits() != c_fs.to_bits() {
+            self.cut_cache = (st.f_c, st.f_s, stribeck_y_cut(st.f_c, st.f_s));
+        }
+        let kernel = Kernel::new(self, u, self.cut_cache.2);
         let mut x = StageInput {
             s: self.state,
             r: self.state.v * kernel.r_scale,
@@ -271,6 +286,24 @@ fn sgn(x: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// The bound on `y = (v/v_s)^2 64/ln 2` beyond which the kernel takes
+/// `g = F_c` without the `exp`: where `|F_s - F_c| e <= eps |F_c| / 8`,
+/// which is at most a quarter ulp of `F_c` (`ulp(x) >= eps |x| / 2`), so
+/// `F_c + (F_s - F_c) e` rounds to `F_c` exactly as the reference computes
+/// it. Capped at `(v/v_s)^2 = 700` (`exp(-700)` is 1e-304) to stay inside
+/// [`exp2_neg_64ths`]'s range; 0 when `F_s = F_c`, and no cut-off (700)
+/// for non-finite parameters.
+fn stribeck_y_cut(f_c: f64, f_s: f64) -> f64 {
+    let f_diff = f_s - f_c;
+    let r2_cut = if f_diff == 0.0 {
+        0.0
+    } else {
+        -(0.125 * f64::EPSILON * f_c.abs() / f_diff.abs()).ln()
+    };
+    // f64::min: a NaN cut-off becomes 700
+    r2_cut.min(700.0) * (R_SCALE * R_SCALE)
 }
 
 /// `sqrt(64 / ln 2)`.
@@ -346,7 +379,7 @@ const EXP2_NEG_64THS: [f64; 64] = [
     0.5054446430258502,
 ];
 
-/// `2^(-y/64)` for `0 <= y < 64 * 1000` (the Stribeck curve's
+/// `2^(-y/64)` for `0 <= y < 64 * 1021` (the Stribeck curve's
 /// `exp(-(v/v_s)^2)` with `y = (v/v_s)^2 64/ln 2`), inline: the table entry
 /// `2^(-(k mod 64)/64)` scaled by `2^(-floor(k/64))` in its exponent bits,
 /// times a degree-5 polynomial for the remaining `2^(-f/64)`, `|f| <= 1/2`,
@@ -354,8 +387,9 @@ const EXP2_NEG_64THS: [f64; 64] = [
 /// infinity never reach it). Within 3 eps (relative) of `f64::exp2(-y/64)` (unit test).
 #[inline(always)]
 fn exp2_neg_64ths(y: f64) -> f64 {
-    const SHIFT: f64 = 6_755_399_441_055_744.0; // 1.5 * 2^52: adding it rounds to an integer
-                                                // exp(-f ln2/64) = sum (-ln2/64)^n f^n / n!, |f| <= 1/2: Taylor to f^5 (error < 3.5e-17)
+    // 1.5 * 2^52: adding it rounds to an integer
+    const SHIFT: f64 = 6_755_399_441_055_744.0;
+    // exp(-f ln2/64) = sum (-ln2/64)^n f^n / n!, |f| <= 1/2: Taylor to f^5 (error < 3.5e-17)
     const A: [f64; 6] = [
         1.0,
         -0.010830424696249145,
@@ -440,14 +474,16 @@ struct Stage {
 /// sub-steps in a 20 s run).
 ///
 /// The same equations as [`Plant::derivatives`] (which calls the model's
-/// reference functions in `bsmc_core::ElastoPlastic`), arranged for a short
+/// reference functions in `bsmc_core::ElastoPlastic`) for finite states (a
+/// non-finite state stays non-finite, not always the same NaN/inf), arranged for a short
 /// dependency chain; each rearrangement changes results by at most a few
 /// ulp (the unit test `kernel_matches_reference_derivatives` bounds it):
 /// * `K_u u / J`, `m L g / J`, `sigma_i / J`, `1/v_s` are computed once
 ///   per period, so the derivative has one division by `g` (only where
 ///   `alpha > 0`; a second one in the transition) instead of five;
 /// * `g(v) = F_c` exactly once `(F_s - F_c) exp(-(v/v_s)^2)` is below a
-///   quarter ulp of `F_c` (it would not change the sum), without the `exp`;
+///   quarter ulp of `F_c` (it cannot change the rounded sum), without the
+///   `exp` (see [`stribeck_y_cut`]);
 /// * `exp(-(v/v_s)^2)` itself is [`exp2_neg_64ths`], inline (the C
 ///   library's `exp` is a call through a wrapper on the serial chain);
 /// * the elasto-plastic transition's `sin` is [`sin_half_pi`], inline;
@@ -493,19 +529,13 @@ struct Kernel {
 }
 
 impl Kernel {
-    fn new(plant: &Plant, u: f64) -> Self {
+    fn new(plant: &Plant, u: f64, y_cut: f64) -> Self {
         let p = &plant.params;
         let f = &p.friction;
         let st = &f.stribeck;
         let j = p.inertia_kg_m2(plant.mass_kg);
         let inv_j = 1.0 / j;
         let f_diff = st.f_s - st.f_c;
-        // (F_s - F_c) e < ulp(F_c)/4 <= eps |F_c| / 4 for e < eps |F_c| / (4 |F_s - F_c|).
-        let r2_cut = if f_diff == 0.0 {
-            0.0
-        } else {
-            -(0.25 * f64::EPSILON * st.f_c.abs() / f_diff.abs()).ln()
-        };
         let gravity = if p.gravity_enabled {
             plant.mass_kg * p.length_m * p.gravity_m_s2 * inv_j
         } else {
@@ -533,7 +563,7 @@ impl Kernel {
             arg_num1: core::f64::consts::FRAC_PI_2 * (st.f_c + f.sigma0 * f.z_ba),
             arg_num2: core::f64::consts::FRAC_PI_2 * f_diff,
             arg_den0: st.f_c - f.sigma0 * f.z_ba,
-            y_cut: r2_cut.min(700.0) * (R_SCALE * R_SCALE),
+            y_cut,
             adhesion: f.adhesion,
             q0,
             sin_q0,
@@ -697,8 +727,20 @@ mod tests {
 
     /// The plant with gravity/LuGre as chosen, at state `s`, mass `m`.
     fn plant(gravity: bool, lugre: bool, s: PlantState, mass_kg: f64) -> Plant {
+        plant_with(gravity, lugre, s, mass_kg, ElastoPlastic::paper())
+    }
+
+    /// [`plant`] with another friction model.
+    fn plant_with(
+        gravity: bool,
+        lugre: bool,
+        s: PlantState,
+        mass_kg: f64,
+        friction: ElastoPlastic<f64>,
+    ) -> Plant {
         let mut params = LinkParams {
             gravity_enabled: gravity,
+            friction,
             ..LinkParams::default()
         };
         if lugre {
@@ -750,21 +792,43 @@ mod tests {
         p.time_secs += period_secs;
     }
 
-    /// States in every friction regime: `z` as a multiple of `z_ba` (below
-    /// 1: elastic; 1 to ~2: transition; beyond: sliding), `v` as a multiple
-    /// of `v_s` (beyond ~6: `g = F_c`), either sign, and `q` near and far
-    /// from a period's start angle.
-    fn state() -> impl Strategy<Value = PlantState> {
-        let f = ElastoPlastic::<f64>::paper();
+    /// Friction models around the paper's: `F_s` above, equal to and below
+    /// `F_c`, `z_ba` from 0 to near its bound, `sigma1 = 0`, another `v_s`.
+    fn friction() -> impl Strategy<Value = ElastoPlastic<f64>> {
         (
+            prop_oneof![Just(0.06), Just(0.054), Just(0.045), Just(0.2)],
+            prop_oneof![Just(0.5), Just(0.0), Just(0.95)],
+            prop_oneof![Just(5.4), Just(0.0)],
+            prop_oneof![Just(1e-3), Just(1e-2)],
+        )
+            .prop_map(|(f_s, zba, sigma1, v_s)| {
+                let mut f = ElastoPlastic::<f64>::paper();
+                f.stribeck.f_s = f_s;
+                f.stribeck.v_s = v_s;
+                f.sigma1 = sigma1;
+                f.z_ba = zba * f.stribeck.f_c.min(f_s) / f.sigma0;
+                f
+            })
+    }
+
+    /// A friction model and states in each of its regimes: `z` in units of
+    /// `min(F_c, F_s)/sigma0` (below `z_ba`: elastic; up to `g/sigma0`:
+    /// transition; beyond: sliding), `v` in units of `v_s` (beyond ~6:
+    /// `g = F_c`), either sign, and `q` near and far from a period's start.
+    fn friction_and_state() -> impl Strategy<Value = (ElastoPlastic<f64>, PlantState)> {
+        (
+            friction(),
             -3.0..3.0f64,
             prop_oneof![-10.0..10.0f64, -1e3..1e3f64],
-            -4.0..4.0f64,
+            -5.0..5.0f64,
         )
-            .prop_map(move |(q, v, z)| PlantState {
-                q,
-                v: v * f.stribeck.v_s,
-                z: z * f.z_ba,
+            .prop_map(|(f, q, v, z)| {
+                let s = PlantState {
+                    q,
+                    v: v * f.stribeck.v_s,
+                    z: z * f.stribeck.f_c.min(f.stribeck.f_s) / f.sigma0,
+                };
+                (f, s)
             })
     }
 
@@ -777,7 +841,7 @@ mod tests {
         /// `cos` near and far from the anchor.
         #[test]
         fn kernel_matches_reference_derivatives(
-            s in state(),
+            (fr, s) in friction_and_state(),
             anchor_offset in prop_oneof![-0.05..0.05f64, -2.0..2.0f64],
             volts in -24.0..24.0f64,
             gravity in any::<bool>(),
@@ -785,13 +849,13 @@ mod tests {
             mass_kg in 0.5..3.0f64,
         ) {
             let anchor = PlantState { q: s.q + anchor_offset, ..s };
-            let p = plant(gravity, lugre, anchor, mass_kg);
+            let p = plant_with(gravity, lugre, anchor, mass_kg, fr);
             let u = p.params.deadzone.output(volts);
-            let kernel = Kernel::new(&p, u);
+            let st = fr.stribeck;
+            let kernel = Kernel::new(&p, u, stribeck_y_cut(st.f_c, st.f_s));
             let k = kernel.derivatives(&StageInput { s, r: s.v * kernel.r_scale });
             let want = p.derivatives(&s, u);
             prop_assert_eq!(k.d.q, want.q);
-            prop_assert!((k.d.v - (k.p + k.q * k.t)).abs() <= 4.0 * f64::EPSILON * k.d.v.abs());
             let f = &p.params.friction;
             let w = f.sigma0 * s.v.abs() * s.z.abs() / f.stribeck.g(s.v);
             let z_scale = s.v.abs() + w;
@@ -810,6 +874,51 @@ mod tests {
                 (k.d.v - want.v).abs() <= 4e-15 * v_scale,
                 "v': kernel {} reference {} (scale {v_scale})", k.d.v, want.v
             );
+        }
+
+        /// The next stage's input: `v` and the carried `r = v r_scale`
+        /// formed from `p + q t` agree with `x0 + c k` and with `v r_scale`
+        /// to a few ulp of their terms.
+        #[test]
+        fn stage_input_matches_plain_update(
+            (fr, s) in friction_and_state(),
+            lugre in any::<bool>(),
+            c in prop_oneof![Just(5e-5), Just(1e-4), 1e-7..1e-3f64],
+        ) {
+            let p = plant_with(true, lugre, s, 1.0, fr);
+            let st = fr.stribeck;
+            let kernel = Kernel::new(&p, 3.0, stribeck_y_cut(st.f_c, st.f_s));
+            let x0 = StageInput { s, r: s.v * kernel.r_scale };
+            let k = kernel.derivatives(&x0);
+            let x = kernel.stage_input(&x0, &k, c);
+            let scale = s.v.abs() + c * (k.p.abs() + (k.q * k.t).abs());
+            prop_assert!((x.s.v - (s.v + c * k.d.v)).abs() <= 8.0 * f64::EPSILON * scale);
+            prop_assert!(
+                (x.r - x.s.v * kernel.r_scale).abs() <= 8.0 * f64::EPSILON * scale * kernel.r_scale
+            );
+            prop_assert_eq!(x.s.q, s.q + c * k.d.q);
+            prop_assert_eq!(x.s.z, s.z + c * k.d.z);
+        }
+
+        /// The split test: `split_stiffness` says "split" exactly when the
+        /// reference `bristle_rate(v) h > 1.5` (up to rounding at 1.5), with
+        /// the same stiffness.
+        #[test]
+        fn split_stiffness_matches_bristle_rate(
+            (fr, s) in friction_and_state(),
+            h in prop_oneof![Just(1e-4), Just(1e-5), Just(1e-3)],
+        ) {
+            let p = plant_with(true, false, s, 1.0, fr);
+            let st = fr.stribeck;
+            let kernel = Kernel::new(&p, 0.0, stribeck_y_cut(st.f_c, st.f_s));
+            let want = fr.bristle_rate(s.v) * h;
+            match kernel.split_stiffness(s.v, h) {
+                Some(got) => {
+                    prop_assert!(want > 1.5 * (1.0 - 1e-14), "{got} vs {want}");
+                    prop_assert!((got - want).abs() <= 1e-14 * want, "{got} vs {want}");
+                }
+                None => prop_assert!(want <= 1.5 * (1.0 + 1e-14), "missed a split: {want}"),
+            }
         }
     }
 
@@ -864,7 +973,8 @@ mod tests {
     #[test]
     fn stribeck_cutoff_does_not_change_g() {
         let p = plant(true, false, PlantState::default(), 1.0);
-        let kernel = Kernel::new(&p, 0.0);
+        let st = p.params.friction.stribeck;
+        let kernel = Kernel::new(&p, 0.0, stribeck_y_cut(st.f_c, st.f_s));
         let st = p.params.friction.stribeck;
         let r2_cut = kernel.y_cut / (R_SCALE * R_SCALE);
         assert!(r2_cut > 30.0 && r2_cut < 40.0, "{r2_cut}");
@@ -876,10 +986,14 @@ mod tests {
         }
     }
 
-    /// `advance` (the FMA path on a CPU with FMA) and the portable path
-    /// (`mul_add` through the C library's `fma`) give the same bits: results
-    /// do not depend on the CPU. On a CPU without FMA both are the portable
-    /// path and the test checks nothing more than determinism.
+    /// `advance` (on x86 with FMA: the copy with inline FMA instructions)
+    /// and the portable copy (each `mul_add` a call to the C library's
+    /// `fma`) give the same bits. On such a CPU this compares the inline
+    /// instructions with glibc's `fma`, which uses the same instruction: it
+    /// checks that no `mul_add` is lowered differently in the two copies and
+    /// that dispatching changes nothing. On a CPU without FMA both are the
+    /// portable copy and the test checks determinism only; that glibc's
+    /// software `fma` is correctly rounded is glibc's guarantee.
     #[test]
     fn fma_and_portable_paths_are_bit_identical() {
         for (gravity, lugre) in [(true, false), (false, false), (true, true)] {
@@ -901,36 +1015,79 @@ mod tests {
         }
     }
 
-    /// Whole periods: `advance` follows the reference RK4 to 1e-12 rad over
-    /// 4 s of a voltage sweeping through the deadzone and into sliding (with
-    /// split sub-steps), with and without gravity, elasto-plastic and LuGre.
+    /// Whole periods: `advance` follows the reference RK4 to 1e-12 rad (and
+    /// 1e-9 rad/s, 1e-12 rad of bristle deflection) over 4 s, with and
+    /// without gravity, elasto-plastic and LuGre, for two drives: a voltage
+    /// sweeping through the deadzone into fast sliding (split sub-steps),
+    /// and a gravity-compensated torque of +-1.3 F_c (stick, presliding,
+    /// breakaway, slow sliding: the Stribeck region); a payload change at
+    /// 2 s. Together the elasto-plastic runs visit every friction regime
+    /// (checked at the period starts).
     #[test]
     fn advance_follows_reference_rk4() {
         for (gravity, lugre) in [(true, false), (false, false), (true, true)] {
-            let start = PlantState {
-                q: 0.3,
-                v: 0.0,
-                z: 0.0,
-            };
-            let mut fast = plant(gravity, lugre, start, 1.0);
-            let mut slow = fast.clone();
-            let mut max_dq: f64 = 0.0;
-            let mut max_q: f64 = 0.0;
-            for k in 0..2000 {
-                let t = k as f64 * 0.002;
-                let volts = 6.0 * (2.0 * t).sin() + 1.5 * (37.0 * t).sin();
-                fast.advance(volts, 0.002);
-                reference_advance(&mut slow, volts, 0.002);
-                max_dq = max_dq.max((fast.state.q - slow.state.q).abs());
-                max_q = max_q.max((fast.state.q - start.q).abs());
+            // elastic, transition, sliding, g = F_c (|v| beyond the cut-off)
+            let mut seen = [0u32; 4];
+            for stick_slip in [false, true] {
+                let start = PlantState {
+                    q: 0.3,
+                    v: 0.0,
+                    z: 0.0,
+                };
+                let mut fast = plant(gravity, lugre, start, 1.0);
+                let mut slow = fast.clone();
+                let (mut max_dq, mut max_dv, mut max_dz): (f64, f64, f64) = (0.0, 0.0, 0.0);
+                let mut max_q: f64 = 0.0;
+                let f = fast.params.friction;
+                let ku = fast.params.torque_gain();
+                let dz = fast.params.deadzone.as_estimate();
+                for k in 0..2000 {
+                    if k == 1000 {
+                        fast.set_mass_kg(1.6);
+                        slow.set_mass_kg(1.6);
+                    }
+                    let t = k as f64 * 0.002;
+                    let volts = if stick_slip {
+                        let torque = fast.gravity_torque(fast.state.q)
+                            + 1.3 * f.stribeck.f_c * (std::f64::consts::PI * t).sin();
+                        dz.inverse(torque / ku)
+                    } else {
+                        6.0 * (2.0 * t).sin() + 1.5 * (37.0 * t).sin()
+                    };
+                    fast.advance(volts, 0.002);
+                    reference_advance(&mut slow, volts, 0.002);
+                    let (a, b) = (fast.state, slow.state);
+                    max_dq = max_dq.max((a.q - b.q).abs());
+                    max_dv = max_dv.max((a.v - b.v).abs());
+                    max_dz = max_dz.max((a.z - b.z).abs());
+                    max_q = max_q.max((a.q - start.q).abs());
+                    let az = b.z.abs();
+                    let regime = if sgn(b.v) != sgn(b.z) || az <= f.z_ba {
+                        0
+                    } else if az < f.z_ss(b.v) {
+                        1
+                    } else {
+                        2
+                    };
+                    seen[regime] += 1;
+                    if (b.v / f.stribeck.v_s).abs() > 6.5 {
+                        seen[3] += 1;
+                    }
+                }
+                assert!(max_q > 1e-3, "the link hardly moved: {max_q}");
+                assert!(fast.splits == slow.splits);
+                if !stick_slip {
+                    assert!(fast.splits > 0);
+                }
+                assert!(
+                    max_dq < 1e-12 && max_dv < 1e-9 && max_dz < 1e-12,
+                    "gravity {gravity} lugre {lugre} stick-slip {stick_slip}: \
+                     {max_dq:e} rad, {max_dv:e} rad/s, {max_dz:e} rad"
+                );
             }
-            assert!(max_q > 0.05, "the link hardly moved: {max_q}");
-            assert!(fast.splits > 0 && fast.splits == slow.splits);
-            assert!(
-                max_dq < 1e-12,
-                "gravity {gravity} lugre {lugre}: {max_dq:e} rad"
-            );
-            assert!((fast.state.v - slow.state.v).abs() < 1e-9);
+            if !lugre {
+                assert!(seen.iter().all(|&n| n > 50), "regimes visited: {seen:?}");
+            }
         }
     }
 }
