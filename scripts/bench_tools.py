@@ -27,15 +27,20 @@ def cg_total(path):
     raise SystemExit(f"{path}: no totals line")
 
 
-def cg_self_by_function(path):
-    """Self Ir by `file: function` (callgrind_annotate's function table; code
-    inlined into a function is listed under the file it came from)."""
-    out = subprocess.run(
-        ["callgrind_annotate", "--inclusive=no", "--threshold=100", "--auto=no", path],
+def annotate(path, mode):
+    """callgrind_annotate's text for one view (`--inclusive=no|yes`, `--tree=caller`)."""
+    return subprocess.run(
+        ["callgrind_annotate", mode, "--threshold=100", "--auto=no", path],
         check=True,
         capture_output=True,
         text=True,
     ).stdout
+
+
+def cg_self_by_function(path):
+    """Self Ir by `file: function` (callgrind_annotate's function table; code
+    inlined into a function is listed under the file it came from)."""
+    out = annotate(path, "--inclusive=no")
     costs = defaultdict(int)
     pat = re.compile(r"^\s*([\d,]+)\s+\([\s\d.]+%\)\s+(.*)$")
     in_table = False
@@ -56,12 +61,7 @@ def cg_self_by_function(path):
 def cg_inclusive(path, pattern):
     """Largest inclusive Ir among the functions whose name matches `pattern`
     (the real, non-inlined symbol carries the whole cost)."""
-    out = subprocess.run(
-        ["callgrind_annotate", "--inclusive=yes", "--threshold=100", "--auto=no", path],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
+    out = annotate(path, "--inclusive=yes")
     best = 0
     pat = re.compile(r"^\s*([\d,]+)\s+\([\s\d.]+%\)\s+(.*)$")
     for line in out.splitlines():
@@ -74,12 +74,7 @@ def cg_inclusive(path, pattern):
 def cg_calls_from(path, caller_pattern):
     """{libm function: number of calls from callers matching `caller_pattern`}
     (callgrind_annotate's caller tree)."""
-    out = subprocess.run(
-        ["callgrind_annotate", "--tree=caller", "--threshold=100", "--auto=no", path],
-        check=True,
-        capture_output=True,
-        text=True,
-    ).stdout
+    out = annotate(path, "--tree=caller")
     calls = defaultdict(int)
     callers = []
     caller_pat = re.compile(r"^\s*[\d,]+\s+\([\s\d.]+%\)\s+<\s+(.*)\s+\(([\d,]+)x\)")
