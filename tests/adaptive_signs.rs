@@ -75,8 +75,13 @@ impl TestPlant {
 }
 
 /// All adaptation off; FWNN off; q0 = 0 with no gravity in the test plant.
+/// The deadzone gate is opened: these tests check the sign of each law, and
+/// with a 30 % slope mismatch the innovation stays above the 1 mrad gate
+/// for most of the run (the gate has tests of its own, in
+/// `tests/closed_loop.rs` and the controller's unit tests).
 fn frozen(preset: Preset) -> Cfg {
     let mut c = Cfg::paper_simulation(preset);
+    c.deadzone.gate_rad = None;
     c.fwnn2.rate = 0.0;
     c.deadzone.rates = bsmc_core::DeadzoneRates {
         eta_mr: 0.0,

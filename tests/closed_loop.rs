@@ -135,3 +135,48 @@ fn runs_are_bit_identical_across_repeats_and_threads() {
             .all(|(x, y)| x.to_bits() == y.to_bits()));
     }
 }
+
+/// Final `(mr, dmr)` and the `D(V) - V_d` RMS over the metrics window
+/// [2 s, 20 s] of a 20 s run.
+fn deadzone_outcome(scenario: &Scenario, p: Preset) -> (f64, f64, f64) {
+    let mut last = None;
+    let m = bsmc_sim::run_with(scenario, p, RunOptions::default(), |x| last = Some(*x)).unwrap();
+    let x = last.unwrap();
+    assert_eq!(scenario.metrics_start_secs, 2.0);
+    assert_eq!(scenario.duration_secs, 20.0);
+    (x.mr, x.dmr, m.deadzone_error_rms_volts)
+}
+
+#[test]
+fn gated_deadzone_laws_converge_on_the_horizontal_link() {
+    // On the horizontal link the drive sits near +10 V, on the right branch
+    // of the deadzone: mr and dmr are the excited estimates. Gravity drops
+    // the link at start-up before the observer converges; ungated, the
+    // deadzone laws take that load and never recover (MODEL.md section 8).
+    let gated = Scenario::load("paper-sim").unwrap();
+    let ungated = load_scenario("paper-sim", &["controller.deadzone_gate_rad=off".into()]).unwrap();
+    let truth = gated.link_params().deadzone.as_estimate();
+    for p in [Preset::Bsdc, Preset::Bdfc, Preset::Bsdfc] {
+        let (mr, dmr, dz_rms) = deadzone_outcome(&gated, p);
+        assert!(
+            (mr - truth.mr).abs() <= 0.03 * truth.mr,
+            "{p}: mr {mr} vs {}",
+            truth.mr
+        );
+        assert!(
+            (dmr - truth.dmr).abs() <= 0.05,
+            "{p}: dmr {dmr} vs {}",
+            truth.dmr
+        );
+        assert!(dz_rms < 0.5, "{p}: D(V) - V_d RMS {dz_rms} V");
+        // the same run without the gate drifts (so this test can fail)
+        let (mr_u, dmr_u, dz_u) = deadzone_outcome(&ungated, p);
+        eprintln!(
+            "{p}: gated mr {mr:.4} dmr {dmr:.4} rms {dz_rms:.3} V; ungated mr {mr_u:.4} dmr {dmr_u:.4} rms {dz_u:.3} V"
+        );
+        assert!(
+            (mr_u - truth.mr).abs() > 0.03 * truth.mr && dz_u > 0.5,
+            "{p}: ungated mr {mr_u} dmr {dmr_u} D(V) - V_d RMS {dz_u}"
+        );
+    }
+}

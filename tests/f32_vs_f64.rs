@@ -9,12 +9,20 @@
 //! an input rounding of 6e-8 x 5e-3 rad = 3e-10 rad becomes ~1e-7 V per
 //! step, and the adaptive states integrate such errors over the run; the
 //! observer and surfaces contract them (spectral radius < 1), so they do not
-//! grow geometrically. Measured worst differences: 1.5e-5 V of 17.6 V
-//! (paper-sim), 3.1e-4 V of 0.60 V (vertical, where the voltage sits at the
+//! grow geometrically. Measured worst differences: 3.3e-5 V of 12.0 V
+//! (paper-sim), 2.8e-4 V of 0.60 V (vertical, where the voltage sits at the
 //! deadzone edge and the rounding shows most). The bound is 2e-3 of the
 //! largest |V| (0.2 %) plus 1e-4 V absolute for near-zero voltages: 4x to
 //! 2,000x above what is observed, far below any physical effect (the
 //! deadzone alone is 0.3 V).
+//!
+//! One exception, by design: the deadzone inverse (paper (3)) jumps from
+//! `-dml/ml` to `dmr/mr` (~0.6 V) where `V_d` crosses 0, so a `V_d` within
+//! rounding of 0 may take the other branch in f32 (seen once in the vertical
+//! BSDFC run: `V_d` 5.6e-5 V in f64, -1.0e-5 V in f32). `V_d` itself is
+//! continuous and is compared at every step; the voltage is compared at
+//! every step except such branch flips (`|V_d| < 1e-3 V` with opposite
+//! signs), and the flips must stay rare (at most 5 of 1,000 steps).
 
 use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, Reference};
 use bsmc_sim::{run_with, RunOptions, Scenario};
@@ -66,7 +74,7 @@ fn f32_and_f64_agree_over_1000_steps() {
             cfg32.friction.rates = e.friction.rates;
         }
         let mut c32 = BacksteppingSmc::new(cfg32).unwrap();
-        let (mut worst, mut vmax) = (0.0f64, 0.0f64);
+        let (mut worst, mut vmax, mut worst_vd, mut flips) = (0.0f64, 0.0f64, 0.0f64, 0);
         for (y, t, v_logged) in &inputs {
             let r = s.reference_at(*t);
             let a = c64.step(*y, r);
@@ -78,13 +86,28 @@ fn f32_and_f64_agree_over_1000_steps() {
                 y_d_ddot: r.y_d_ddot as f32,
             };
             let b = c32.step(*y as f32, r32);
-            worst = worst.max((a.voltage - f64::from(b.voltage)).abs());
+            let vd32 = f64::from(b.v_desired);
+            worst_vd = worst_vd.max((a.v_desired - vd32).abs());
             vmax = vmax.max(a.voltage.abs());
+            let flip = a.v_desired.abs() < 1e-3
+                && vd32.abs() < 1e-3
+                && (a.v_desired >= 0.0) != (vd32 >= 0.0);
+            if flip {
+                flips += 1;
+            } else {
+                worst = worst.max((a.voltage - f64::from(b.voltage)).abs());
+            }
         }
-        assert!(
-            worst <= 2e-3 * vmax + 1e-4,
-            "{scenario}/{preset}: max |V64 - V32| = {worst:e} V (max |V| {vmax})"
+        eprintln!(
+            "{scenario}/{preset}: max |V64 - V32| = {worst:e} V, max |Vd64 - Vd32| = {worst_vd:e} V, max |V| = {vmax:.3} V, {flips} branch flips"
         );
-        eprintln!("{scenario}/{preset}: max |V64 - V32| = {worst:e} V, max |V| = {vmax:.3} V");
+        assert!(
+            worst <= 2e-3 * vmax + 1e-4 && worst_vd <= 2e-3 * vmax + 1e-4,
+            "{scenario}/{preset}: max |V64 - V32| = {worst:e} V, |Vd64 - Vd32| = {worst_vd:e} V (max |V| {vmax})"
+        );
+        assert!(
+            flips <= 5,
+            "{scenario}/{preset}: {flips} deadzone branch flips"
+        );
     }
 }

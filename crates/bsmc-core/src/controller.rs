@@ -189,15 +189,51 @@ impl<T: Real> Gains<T> {
 /// Scale `d2` of the nonlinear damping term `d2 (dlam1/dy)^2 w2`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum DampingScale<T> {
-    /// MODEL.md section 8 rule:
+    /// MODEL.md section 8 rule, one value per gain set (default):
     /// `d2 = min(1, (0.8/T - F) / (c1 + 1/2 + rho1^2/kappa1)^2)`, clamped at 0,
-    /// with `F = K1 + rho2^2/kappa2 + K2/phi + gamma1` (sliding mode; the
-    /// `K2/phi` term is dropped when `phi = 0`) or `F = c2 + rho2^2/kappa2`
-    /// (plain backstepping). It places the fast pole of the linearised loop
-    /// at about `1 - 0.8 = 0.2`.
+    /// with `F = K1 + rho2^2/kappa2 + K2/phi + gamma1` (the `K2/phi` term is
+    /// dropped when `phi = 0`), evaluated with the gain set's `K2` and
+    /// `gamma1` for every preset, also those without sliding mode, so that
+    /// the five presets differ only in their switches. It places the fast
+    /// pole of the linearised sliding-mode loop at about `1 - 0.8 = 0.2`.
     Rule,
+    /// The same rule with each preset's own fast gains: `F` as above with
+    /// sliding mode, `F = c2 + rho2^2/kappa2` without it (the default before
+    /// MODEL.md section 8 was amended; BC and BDFC then get a larger `d2`).
+    PerPresetRule,
     /// A fixed value; `Fixed(1)` is the paper's literal law.
     Fixed(T),
+}
+
+/// Which adaptive laws stop while the voltage saturates.
+///
+/// While the drive saturates, the law's `s` no longer reflects what the
+/// estimates could change: a blocked or limited actuator would wind them up
+/// (a blocked link drove `||theta2||` to `M_theta`, about 11 V of learned
+/// bias, before this freeze). The state observer and the friction observer's
+/// `z_hat` keep running in every setting.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SaturationFreeze {
+    /// Every law (FWNN, friction, deadzone) holds its estimates while
+    /// saturated (MODEL.md section 8 default).
+    #[default]
+    AllLaws,
+    /// Only the deadzone laws hold (the default before the amendment).
+    DeadzoneOnly,
+    /// Nothing holds: the paper's literal laws.
+    Off,
+}
+
+impl SaturationFreeze {
+    /// `true` if the FWNN and friction laws hold while saturated.
+    pub const fn freezes_fwnn_and_friction(self) -> bool {
+        matches!(self, SaturationFreeze::AllLaws)
+    }
+
+    /// `true` if the deadzone laws hold while saturated.
+    pub const fn freezes_deadzone(self) -> bool {
+        !matches!(self, SaturationFreeze::Off)
+    }
 }
 
 /// Width `phi` of the boundary layer of `K2 sat(s/phi)`.
@@ -337,8 +373,15 @@ pub struct ControllerConfig<T, const M: usize> {
     pub fwnn2: FwnnChannel<T, 2, M>,
     /// Adaptive deadzone inverse.
     pub deadzone: DeadzoneConfig<T>,
-    /// Freeze the deadzone laws while the voltage saturates (default `true`).
-    pub freeze_deadzone_when_saturated: bool,
+    /// Which adaptive laws hold while the voltage saturates (default: all).
+    pub saturation_freeze: SaturationFreeze,
+    /// Samples the observer must have run since its last (re)initialisation
+    /// (the first step, or a resync after [`MeasurementGate::max_rejections`])
+    /// before the friction and deadzone gates may open (default 10). A resync
+    /// sets `x1_hat = y`, so `|y - x1_hat| = 0` would open the gates on a
+    /// resync's say-so; this makes the innovation a statement about a
+    /// running observer. 0 disables the wait.
+    pub gate_settle_samples: u32,
     /// Friction observer.
     pub friction: FrictionObserverConfig<T>,
 }
@@ -417,8 +460,10 @@ impl<T: Real> ControllerConfig<T, 7> {
                     eta_dl: c(r.dr),
                 },
                 law: DeadzoneLaw::Corrected,
+                gate_rad: Some(c(1e-3)),
             },
-            freeze_deadzone_when_saturated: true,
+            saturation_freeze: SaturationFreeze::AllLaws,
+            gate_settle_samples: 10,
             friction: FrictionObserverConfig::nominal(
                 &ElastoPlastic::paper(),
                 FrictionRates {
@@ -453,11 +498,11 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
         check::positive(self.nominal.b_u_hat, "nominal.b_u_hat")?;
         check::finite(self.nominal.q0_rad, "nominal.q0")?;
         self.fwnn1.network.validate("fwnn1.network")?;
-        check::non_negative(self.fwnn1.rate, "adaptation.eta_theta1")?;
-        check::positive(self.fwnn1.radius, "adaptation.m_theta")?;
+        check::non_negative(self.fwnn1.rate, "fwnn1.rate")?;
+        check::positive(self.fwnn1.radius, "fwnn1.radius")?;
         self.fwnn2.network.validate("fwnn2.network")?;
-        check::non_negative(self.fwnn2.rate, "adaptation.eta_theta")?;
-        check::positive(self.fwnn2.radius, "adaptation.m_theta")?;
+        check::non_negative(self.fwnn2.rate, "fwnn2.rate")?;
+        check::positive(self.fwnn2.radius, "fwnn2.radius")?;
         self.deadzone.validate()?;
         self.friction.validate()?;
         Ok(())
@@ -477,34 +522,56 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
         g.c1 + c(0.5) + g.rho1 * g.rho1 / g.kappa1
     }
 
-    /// The sum of the fast gains other than the damping term (see [`DampingScale::Rule`]).
+    /// The fast gains of the sliding-mode law other than the damping term,
+    /// `K1 + rho2^2/kappa2 + K2/phi + gamma1` (`K2/phi` dropped when
+    /// `phi = 0`), whatever the switches: the `F` of [`DampingScale::Rule`].
+    pub fn sliding_fast_gains(&self) -> T {
+        let g = &self.gains;
+        let phi = self.phi();
+        let k2phi = if phi > T::zero() {
+            g.big_k2 / phi
+        } else {
+            T::zero()
+        };
+        g.big_k1 + g.rho2 * g.rho2 / g.kappa2 + k2phi + g.gamma1
+    }
+
+    /// The fast gains other than the damping term of the law these switches
+    /// select: [`Self::sliding_fast_gains`] with sliding mode,
+    /// `c2 + rho2^2/kappa2` without (the `F` of [`DampingScale::PerPresetRule`]
+    /// and of the fast pole `1 - T (d2 c1_bar^2 + F)`).
     pub fn other_fast_gains(&self) -> T {
         let g = &self.gains;
-        let r2 = g.rho2 * g.rho2 / g.kappa2;
         if self.switches.sliding_mode {
-            let phi = self.phi();
-            let k2phi = if phi > T::zero() {
-                g.big_k2 / phi
-            } else {
-                T::zero()
-            };
-            g.big_k1 + r2 + k2phi + g.gamma1
+            self.sliding_fast_gains()
         } else {
-            g.c2 + r2
+            g.c2 + g.rho2 * g.rho2 / g.kappa2
         }
     }
 
-    /// The damping scale that [`DampingScale::Rule`] gives for this configuration.
-    pub fn damping_scale_rule(&self) -> T {
+    fn damping_rule_with(&self, fast: T) -> T {
         let cb = self.c1_bar();
-        let d = (c::<T>(0.8) / self.dt_secs - self.other_fast_gains()) / (cb * cb);
+        let d = (c::<T>(0.8) / self.dt_secs - fast) / (cb * cb);
         clamp(d, T::zero(), T::one())
+    }
+
+    /// The damping scale that [`DampingScale::Rule`] gives for this gain
+    /// set: the same for every preset.
+    pub fn damping_scale_rule(&self) -> T {
+        self.damping_rule_with(self.sliding_fast_gains())
+    }
+
+    /// The damping scale that [`DampingScale::PerPresetRule`] gives for this
+    /// configuration (depends on the switches).
+    pub fn damping_scale_per_preset_rule(&self) -> T {
+        self.damping_rule_with(self.other_fast_gains())
     }
 
     /// The damping scale `d2` in use.
     pub fn damping_scale(&self) -> T {
         match self.damping_scale {
             DampingScale::Rule => self.damping_scale_rule(),
+            DampingScale::PerPresetRule => self.damping_scale_per_preset_rule(),
             DampingScale::Fixed(d) => d,
         }
     }
@@ -640,6 +707,10 @@ pub struct ControllerState<T: Real, const M: usize> {
     pub last_voltage: T,
     /// `false` until the first accepted step sets `x1_hat = y(0)`.
     pub initialized: bool,
+    /// Samples the observer has run since it was last set to the
+    /// measurement (the first step or a resync), saturating; the friction
+    /// and deadzone gates wait for [`ControllerConfig::gate_settle_samples`].
+    pub observer_age: u32,
 }
 
 impl<T: Real, const M: usize> ControllerState<T, M> {
@@ -739,6 +810,7 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
             friction: cfg.friction.initial,
             last_voltage: T::zero(),
             initialized: false,
+            observer_age: 0,
         }
     }
 
@@ -869,6 +941,7 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
                 x2_hat: T::zero(),
             };
             next.initialized = true;
+            next.observer_age = 0;
         }
         let gate = self.cfg.gate;
         let mut resync = false;
@@ -883,6 +956,7 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
                 });
             }
             next.observer.x1_hat = y;
+            next.observer_age = 0;
             resync = true;
         }
         let (mut out, ok) = self.compute(y, reference, &mut next);
@@ -963,10 +1037,24 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
         };
 
         let x1h_dot = x2h + g.k1 * x1t + th1xi1;
-        // xi1^T theta1' = eta1 ||xi1||^2 driver1, i.e. -dlam1/dtheta1 theta1'.
-        let xi1_theta1_dot = match &xi1 {
-            Some(xi) => cfg.fwnn1.rate * xi.norm_squared() * driver1,
-            None => T::zero(),
+        // The channel-1 update this step applies (projected onto the ball),
+        // and -dlam1/dtheta1 theta1' = xi1^T theta1' with that applied rate:
+        // eta1 ||xi1||^2 driver1 inside the ball, (theta1+ - theta1)^T xi1 / T
+        // when the projection acts. (While saturated with the freeze on, the
+        // update is withheld afterwards; the voltage is clipped then, so the
+        // term only decides how far beyond the limit the command lies.)
+        let (theta1_next, xi1_theta1_dot) = match &xi1 {
+            Some(xi) => {
+                let mut next = st.theta1;
+                next.add_scaled(xi, dt * cfg.fwnn1.rate * driver1);
+                let rate_term = if next.project(cfg.fwnn1.radius) {
+                    (next.output(xi) - th1xi1) / dt
+                } else {
+                    cfg.fwnn1.rate * xi.norm_squared() * driver1
+                };
+                (next, rate_term)
+            }
+            None => (st.theta1, T::zero()),
         };
         let omega2 = g.k2 * x1t + th2xi2
             - b_hat * f_hat
@@ -1043,28 +1131,38 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
         };
         let x2h_dot = drive + g.k2 * x1t + th2xi2 - b_hat * f_hat;
 
-        if let Some(xi) = &xi1 {
-            st.theta1.add_scaled(xi, dt * cfg.fwnn1.rate * driver1);
-            st.theta1.project(cfg.fwnn1.radius);
-        }
-        if cfg.fwnn2.enabled {
-            st.theta2.add_scaled(&xi2, dt * cfg.fwnn2.rate * s);
-            st.theta2.project(cfg.fwnn2.radius);
+        // Adaptation: held while saturated (SaturationFreeze); the friction
+        // and deadzone laws also wait for a settled observer whose innovation
+        // is inside their gate (MODEL.md section 8).
+        let hold_fwnn_friction = saturated && cfg.saturation_freeze.freezes_fwnn_and_friction();
+        let hold_deadzone = saturated && cfg.saturation_freeze.freezes_deadzone();
+        let settled = st.observer_age >= cfg.gate_settle_samples;
+        if !hold_fwnn_friction {
+            st.theta1 = theta1_next;
+            if cfg.fwnn2.enabled {
+                st.theta2.add_scaled(&xi2, dt * cfg.fwnn2.rate * s);
+                st.theta2.project(cfg.fwnn2.radius);
+            }
         }
         if sw.friction_compensation {
             // z_hat advances with the estimates of this instant, before they adapt
             let mut z = st.friction;
             z.advance_z_with_h(h_v, x2h, dt);
-            if x1t.abs() < cfg.friction.gate_rad {
+            if settled && !hold_fwnn_friction && x1t.abs() < cfg.friction.gate_rad {
                 cfg.friction.adapt_with_h(&mut st.friction, h_v, x2h, s, dt);
             }
             st.friction.z = z.z;
         }
-        if sw.deadzone_compensation && !(saturated && cfg.freeze_deadzone_when_saturated) {
+        let deadzone_gate_open = match cfg.deadzone.gate_rad {
+            Some(gate) => settled && x1t.abs() < gate,
+            None => true,
+        };
+        if sw.deadzone_compensation && !hold_deadzone && deadzone_gate_open {
             cfg.deadzone
                 .adapt(&mut st.deadzone, v_d >= T::zero(), v_sat, s, dt);
         }
         st.observer.advance((x1h_dot, x2h_dot), dt);
+        st.observer_age = st.observer_age.saturating_add(1);
         st.last_voltage = v_sat;
         (out, true)
     }
@@ -1098,6 +1196,171 @@ mod tests {
             exp.damping_scale()
         );
         assert!((sim.phi() - 0.002).abs() < 1e-12);
+    }
+
+    #[test]
+    fn default_damping_scale_is_one_value_per_gain_set() {
+        type Cfg = ControllerConfig<f64, 7>;
+        for (name, make, rule) in [
+            (
+                "simulation",
+                Cfg::paper_simulation as fn(Preset) -> Cfg,
+                0.373,
+            ),
+            (
+                "experiment",
+                Cfg::paper_experiment as fn(Preset) -> Cfg,
+                0.042,
+            ),
+        ] {
+            let reference = make(Preset::Bsdfc);
+            // section 8 rule with the sliding-mode fast gains, by hand
+            let g = &reference.gains;
+            let cb = g.c1 + 0.5 + g.rho1 * g.rho1 / g.kappa1;
+            let fast = g.big_k1 + g.rho2 * g.rho2 / g.kappa2 + 1.0 / (4.0 * 0.002) + g.gamma1;
+            let by_hand = ((0.8 / 0.002 - fast) / (cb * cb)).clamp(0.0, 1.0);
+            assert!((by_hand - rule).abs() < 0.003, "{name}: {by_hand}");
+            for p in Preset::ALL {
+                let cfg = make(p);
+                assert_eq!(cfg.damping_scale, DampingScale::Rule, "{name}/{p}");
+                let ctl = BacksteppingSmc::new(cfg).unwrap();
+                assert!(
+                    (ctl.damping_scale() - by_hand).abs() <= 1e-12,
+                    "{name}/{p}: d2 {} vs {by_hand}",
+                    ctl.damping_scale()
+                );
+            }
+            // the per-preset rule stays reachable and differs without sliding mode
+            let mut bc = make(Preset::Bc);
+            bc.damping_scale = DampingScale::PerPresetRule;
+            assert!(
+                bc.damping_scale() > by_hand,
+                "{name}: {}",
+                bc.damping_scale()
+            );
+        }
+    }
+
+    /// A BSDFC controller with the channel-1 FWNN on, `theta1` on the
+    /// surface of its ball, pointing along `xi1`, so that the update
+    /// (`eta xi1 (gamma1 s + w1)`, outward for the state below) is removed by
+    /// the projection. `radius` is the projection radius.
+    fn channel1_on_its_ball(radius: f64) -> (BacksteppingSmc<f64, 7>, Reference<f64>, f64) {
+        let mut cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
+        cfg.fwnn1.enabled = true;
+        cfg.fwnn1.network = FuzzyWaveletNetwork::matched([5e-3]);
+        cfg.fwnn1.radius = radius;
+        let mut ctl = BacksteppingSmc::new(cfg).unwrap();
+        let y = 1e-3;
+        let xi = cfg.fwnn1.network.regressor(&Vector1::new(y));
+        let mut th = FwnnWeights::<f64, 1, 7>::zeros();
+        th.add_scaled(&xi, 1.0);
+        let n = th.norm();
+        th.phi *= 1e-3 / n;
+        th.wf *= 1e-3 / n; // norm 1e-3, along xi1
+        let mut st = *ctl.state();
+        st.initialized = true;
+        st.observer.x1_hat = y;
+        st.observer.x2_hat = 0.0;
+        st.theta1 = th;
+        ctl.set_state(st).unwrap();
+        (ctl, Reference::constant(0.0), y)
+    }
+
+    #[test]
+    fn omega2_uses_the_projected_channel1_update() {
+        // On the ball (radius 1e-3) the outward update is projected away;
+        // with radius 1 the same state is inside and the update applies.
+        let (mut on_ball, r, y) = channel1_on_its_ball(1e-3);
+        let (mut inside, _, _) = channel1_on_its_ball(1.0);
+        let dt = on_ball.config().dt_secs;
+        let b_u = on_ball.config().nominal.b_u_hat;
+        let net = on_ball.config().fwnn1.network;
+        let xi = net.regressor(&Vector1::new(y));
+        let before = on_ball.state().theta1;
+        assert!((before.norm() - 1e-3).abs() < 1e-15);
+        let a = on_ball.step(y, r);
+        let b = inside.step(y, r);
+        assert!(
+            !a.faults.saturated && !b.faults.saturated,
+            "{} {}",
+            a.v_unsaturated,
+            b.v_unsaturated
+        );
+        // -dlam1/dtheta1 theta1' from the update each controller applied
+        let applied =
+            |after: &FwnnWeights<f64, 1, 7>| (after.output(&xi) - before.output(&xi)) / dt;
+        let rate_on_ball = applied(&on_ball.state().theta1);
+        let rate_inside = applied(&inside.state().theta1);
+        assert!(rate_inside > 1e-3, "the update is outward: {rate_inside}");
+        assert!(rate_on_ball.abs() < 1e-6 * rate_inside, "{rate_on_ball}");
+        // theta1 enters nothing else differently: a_d = -Omega2 + ..., so the
+        // voltages differ by exactly the difference of the applied rates
+        let expected = -(rate_on_ball - rate_inside) / b_u;
+        let got = a.v_desired - b.v_desired;
+        assert!(
+            (got - expected).abs() <= 1e-6 * expected.abs(),
+            "V_d difference {got} vs {expected} from the applied updates"
+        );
+    }
+
+    #[test]
+    fn gates_stay_shut_right_after_a_resync() {
+        // Re-homed encoder: measurement and reference jump by 0.3 rad; after
+        // `max_rejections` rejected samples the observer resyncs (x1_hat = y,
+        // so |y - x1_hat| = 0). Neither the friction nor the deadzone laws may
+        // adapt on that sample or the ones right after it.
+        let run = |settle: u32| {
+            let mut cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
+            cfg.gate_settle_samples = settle;
+            let mut ctl = BacksteppingSmc::new(cfg).unwrap();
+            let at = |k: usize, offset: f64| {
+                let t = k as f64 * 0.002;
+                let y = offset + 2e-4 * (3.0 * t).sin();
+                let r = Reference {
+                    y_d: offset + 2e-4 * (3.0 * t).sin() + 1e-4,
+                    y_d_dot: 6e-4 * (3.0 * t).cos(),
+                    y_d_ddot: -1.8e-3 * (3.0 * t).sin(),
+                };
+                (y, r)
+            };
+            let mut k = 0;
+            for _ in 0..300 {
+                let (y, r) = at(k, 0.0);
+                assert!(!ctl.step(y, r).faults.any());
+                k += 1;
+            }
+            let mut resync_at = None;
+            let mut changes = Vec::new();
+            for _ in 0..40 {
+                let (y, r) = at(k, 0.3);
+                let before = *ctl.state();
+                let out = ctl.step(y, r);
+                assert!(!out.faults.saturated);
+                if out.faults.observer_resync {
+                    resync_at = Some(changes.len());
+                }
+                let after = ctl.state();
+                let f = |e: &FrictionEstimate<f64>| (e.sigma0, e.sigma3, e.sigma4, e.alpha);
+                changes.push((
+                    f(&before.friction) != f(&after.friction),
+                    before.deadzone != after.deadzone,
+                ));
+                k += 1;
+            }
+            let i = resync_at.unwrap();
+            (changes, i)
+        };
+        let (changes, i) = run(10);
+        assert_eq!(i, 25);
+        // the resync sample and the next nine: both gates shut
+        for (j, c) in changes[i..i + 10].iter().enumerate() {
+            assert_eq!(*c, (false, false), "sample {j} after the resync");
+        }
+        // without the wait the gates open on the resync's say-so (the test can fail)
+        let (changes, i) = run(0);
+        assert!(changes[i].0 && changes[i].1, "{:?}", changes[i]);
+        assert!(changes[i + 1].0 && changes[i + 1].1, "{:?}", changes[i + 1]);
     }
 
     #[test]

@@ -174,6 +174,12 @@ pub struct DeadzoneConfig<T> {
     pub rates: DeadzoneRates<T>,
     /// Sign convention of the laws.
     pub law: DeadzoneLaw,
+    /// Convergence gate (rad): the laws adapt only while `|y - x1_hat| <
+    /// gate`, like the friction laws (MODEL.md section 8, default `1e-3`).
+    /// `None` adapts whatever the innovation (the paper's ungated laws). On
+    /// the horizontal link the ungated laws take the start-up sag of the
+    /// link, before the observer has converged, and end far from the truth.
+    pub gate_rad: Option<T>,
 }
 
 impl<T: Real> DeadzoneConfig<T> {
@@ -198,6 +204,9 @@ impl<T: Real> DeadzoneConfig<T> {
         check::non_negative(r.eta_ml, "adaptation.eta_ml")?;
         check::non_negative(r.eta_dr, "adaptation.eta_dr")?;
         check::non_negative(r.eta_dl, "adaptation.eta_dl")?;
+        if let Some(g) = self.gate_rad {
+            check::non_negative(g, "deadzone.gate_rad")?;
+        }
         Ok(())
     }
 
@@ -287,6 +296,7 @@ mod tests {
                 eta_dl: 1e6,
             },
             law: DeadzoneLaw::Corrected,
+            gate_rad: None,
         };
         let mut e = cfg.initial;
         for k in 0..1000 {

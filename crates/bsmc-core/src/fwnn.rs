@@ -153,14 +153,18 @@ impl<T: Real, const P: usize, const M: usize> FwnnWeights<T, P, M> {
 
     /// Projection onto the ball `||theta|| <= radius` (paper (71)-(72)): a
     /// vector outside the ball is scaled back onto its surface, which removes
-    /// exactly the outward component of the update that left it.
+    /// exactly the outward component of the update that left it. Returns
+    /// `true` if the vector was outside and has been scaled.
     #[inline]
-    pub fn project(&mut self, radius: T) {
+    pub fn project(&mut self, radius: T) -> bool {
         let n = self.norm();
         if n > radius && n > T::zero() {
             let k = radius / n;
             self.phi *= k;
             self.wf *= k;
+            true
+        } else {
+            false
         }
     }
 
@@ -246,13 +250,13 @@ impl<T: Real, const P: usize> FuzzyWaveletNetwork<T, P, 7> {
 
 impl<T: Real, const P: usize, const M: usize> FuzzyWaveletNetwork<T, P, M> {
     /// Checks that every centre, dilation and frequency is finite and every
-    /// dilation non-zero. `field` names the network in errors.
+    /// dilation positive. `field` names the network in errors.
     pub fn validate(&self, field: &'static str) -> Result<(), ConfigError> {
         for m in self.rules.iter().flat_map(|r| r.iter()) {
             check::finite(m.centre, field)?;
             check::finite(m.frequency, field)?;
             check::finite(m.dilation, field)?;
-            if m.dilation == T::zero() {
+            if m.dilation <= T::zero() {
                 return Err(ConfigError::NotPositive { field });
             }
         }

@@ -24,7 +24,7 @@ mod sincos_f32;
 pub use controller::{
     BacksteppingSmc, BoundaryLayer, ControllerConfig, ControllerState, DampingScale, Estimates,
     FaultOutput, Faults, FwnnChannel, Gains, MeasurementGate, NominalPlant, ObserverDrive, Preset,
-    Reference, StepOutput, Switches, Terms, UnknownPreset, VirtualControl,
+    Reference, SaturationFreeze, StepOutput, Switches, Terms, UnknownPreset, VirtualControl,
 };
 pub use deadzone::{
     deadzone, Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneEstimate, DeadzoneLaw,

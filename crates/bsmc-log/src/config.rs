@@ -74,6 +74,7 @@ pub fn controller_config_json<T: Real + Into<f64>, const M: usize>(
         },
         "damping_scale": match c.damping_scale {
             DampingScale::Rule => json!("rule"),
+            DampingScale::PerPresetRule => json!("per-preset-rule"),
             DampingScale::Fixed(d) => f(d),
         },
         "damping_scale_value": f(c.damping_scale()),
@@ -106,8 +107,10 @@ pub fn controller_config_json<T: Real + Into<f64>, const M: usize>(
                 "eta_dr": f(dz.rates.eta_dr), "eta_dl": f(dz.rates.eta_dl),
             },
             "law": format!("{:?}", dz.law),
+            "gate_rad": dz.gate_rad.map_or(json!("off"), f),
         },
-        "freeze_deadzone_when_saturated": c.freeze_deadzone_when_saturated,
+        "saturation_freeze": format!("{:?}", c.saturation_freeze),
+        "gate_settle_samples": c.gate_settle_samples,
         "friction": {
             "stribeck": {
                 "f_c": f(fr.stribeck.f_c), "f_s": f(fr.stribeck.f_s), "v_s": f(fr.stribeck.v_s),

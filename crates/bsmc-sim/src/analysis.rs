@@ -224,10 +224,15 @@ pub fn render(a: &Analysis) -> String {
     if let Some(tc) = a.slowest_time_constant_secs {
         out += &format!("slowest mode         decays with time constant {tc:.3} s\n");
     }
-    out += &format!(
-        "fastest eigenvalue   {:.4} (negative: the fast mode alternates sign each sample)\n",
-        a.fastest_eigenvalue.re
-    );
+    let fast = &a.fastest_eigenvalue;
+    let what = if fast.im.abs() > 1e-12 {
+        "complex: the fast mode oscillates"
+    } else if fast.re < 0.0 {
+        "negative: the fast mode alternates sign each sample"
+    } else {
+        "positive: the fast mode does not alternate"
+    };
+    out += &format!("fastest eigenvalue   {:.4} ({what})\n", fast.re);
     out += &format!(
         "damping scale d2     {:.4} in use, {:.4} by the rule; literal d2 = 1 gives radius {:.4} ({})\n",
         a.damping_scale, a.damping_scale_rule, a.literal_damping_radius, a.literal_damping_verdict

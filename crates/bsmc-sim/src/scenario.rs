@@ -227,14 +227,65 @@ pub enum RuleWord {
     Rule,
 }
 
+/// `d2`: `"rule"`, `"per-preset-rule"` or a number.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum DampingSpec {
+    /// A number (`1` = the paper's literal law).
+    Value(f64),
+    /// A rule of MODEL.md section 8.
+    Rule(DampingRule),
+}
+
+/// The damping-scale rules.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DampingRule {
+    /// `"rule"`: one `d2` per gain set, the same for every preset (default).
+    Rule,
+    /// `"per-preset-rule"`: the rule with each preset's own fast gains.
+    PerPresetRule,
+}
+
+/// A gate in rad or `"off"`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GateSpec {
+    /// The gate (rad).
+    Value(f64),
+    /// No gate.
+    Off(OffWord),
+}
+
+/// The word `off`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OffWord {
+    /// `"off"`.
+    Off,
+}
+
+/// Which adaptive laws hold while the voltage saturates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Freeze {
+    /// `"all"`: FWNN, friction and deadzone laws (default).
+    All,
+    /// `"deadzone"`: the deadzone laws only.
+    Deadzone,
+    /// `"none"`: the paper's literal laws.
+    None,
+}
+
 /// Controller options.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerSpec {
     /// Sample period `T` (s).
     pub dt_secs: f64,
-    /// `d2`: `"rule"` (default) or a number (1 = literal paper law).
-    pub damping_scale: RuleOr,
+    /// `d2`: `"rule"` (default, one value per gain set), `"per-preset-rule"`
+    /// or a number (1 = literal paper law).
+    pub damping_scale: DampingSpec,
     /// `phi`: `"rule"` (`4 K2 T`, default) or a width (0 = literal `sgn`).
     pub boundary_layer: RuleOr,
     /// `V_max` (V).
@@ -243,14 +294,20 @@ pub struct ControllerSpec {
     pub observer_drive: Drive,
     /// `"corrected"` (default) or `"printed"`.
     pub deadzone_law: Law,
-    /// Freeze deadzone laws while saturated.
-    pub freeze_deadzone_when_saturated: bool,
+    /// Which adaptive laws hold while the voltage saturates: `"all"`
+    /// (default), `"deadzone"` or `"none"`.
+    pub freeze_when_saturated: Freeze,
     /// `"paper"` (default) or `"matched"` FWNN memberships.
     pub fwnn: FwnnPreset,
     /// Use the channel-1 FWNN.
     pub fwnn1_enabled: bool,
     /// Friction adaptation gate (rad).
     pub friction_gate_rad: f64,
+    /// Deadzone adaptation gate (rad) or `"off"`.
+    pub deadzone_gate_rad: GateSpec,
+    /// Samples the observer must have run since its last (re)sync before
+    /// the friction and deadzone gates may open.
+    pub gate_settle_samples: u32,
     /// Innovation gate `|y - x1_hat|` (rad); 0 disables it.
     pub innovation_limit_rad: f64,
     /// Consecutive gate rejections before the observer re-synchronises.
@@ -474,15 +531,17 @@ impl Default for ControllerSpec {
     fn default() -> Self {
         Self {
             dt_secs: bsmc_core::paper::SAMPLE_PERIOD_SECS,
-            damping_scale: RuleOr::Rule(RuleWord::Rule),
+            damping_scale: DampingSpec::Rule(DampingRule::Rule),
             boundary_layer: RuleOr::Rule(RuleWord::Rule),
             v_max_volts: 24.0,
             observer_drive: Drive::Applied,
             deadzone_law: Law::Corrected,
-            freeze_deadzone_when_saturated: true,
+            freeze_when_saturated: Freeze::All,
             fwnn: FwnnPreset::Paper,
             fwnn1_enabled: false,
             friction_gate_rad: 1e-3,
+            deadzone_gate_rad: GateSpec::Value(1e-3),
+            gate_settle_samples: 10,
             innovation_limit_rad: 0.2,
             max_rejections: 25,
         }
@@ -832,8 +891,9 @@ impl Scenario {
         let cs = &self.controller;
         c.dt_secs = cs.dt_secs;
         c.damping_scale = match cs.damping_scale {
-            RuleOr::Rule(_) => DampingScale::Rule,
-            RuleOr::Value(v) => DampingScale::Fixed(v),
+            DampingSpec::Rule(DampingRule::Rule) => DampingScale::Rule,
+            DampingSpec::Rule(DampingRule::PerPresetRule) => DampingScale::PerPresetRule,
+            DampingSpec::Value(v) => DampingScale::Fixed(v),
         };
         c.boundary_layer = match cs.boundary_layer {
             RuleOr::Rule(_) => BoundaryLayer::Rule,
@@ -848,7 +908,16 @@ impl Scenario {
             Law::Corrected => DeadzoneLaw::Corrected,
             Law::Printed => DeadzoneLaw::Printed,
         };
-        c.freeze_deadzone_when_saturated = cs.freeze_deadzone_when_saturated;
+        c.saturation_freeze = match cs.freeze_when_saturated {
+            Freeze::All => bsmc_core::SaturationFreeze::AllLaws,
+            Freeze::Deadzone => bsmc_core::SaturationFreeze::DeadzoneOnly,
+            Freeze::None => bsmc_core::SaturationFreeze::Off,
+        };
+        c.gate_settle_samples = cs.gate_settle_samples;
+        c.deadzone.gate_rad = match cs.deadzone_gate_rad {
+            GateSpec::Value(v) => Some(v),
+            GateSpec::Off(_) => None,
+        };
         let (net1, net2) = match cs.fwnn {
             FwnnPreset::Paper => (FuzzyWaveletNetwork::paper(), FuzzyWaveletNetwork::paper()),
             FwnnPreset::Matched => {
@@ -945,7 +1014,9 @@ fn spec_field(core: &str) -> &str {
         "friction.sigma4" => "initial.sigma4_factor",
         "friction.alpha" => "initial.alpha",
         "friction.gate_rad" => "controller.friction_gate_rad",
-        "adaptation.eta_theta1" => "adaptation.eta_theta",
+        "fwnn1.rate" | "fwnn2.rate" => "adaptation.eta_theta",
+        "fwnn1.radius" | "fwnn2.radius" => "adaptation.m_theta",
+        "deadzone.gate_rad" => "controller.deadzone_gate_rad",
         "nominal.q0" => "q0_rad",
         other => other,
     }
@@ -1002,9 +1073,22 @@ mod tests {
         s.set("plant.friction_model", "lugre").unwrap();
         assert_eq!(s.plant.friction_model, FrictionModel::Lugre);
         s.set("controller.damping_scale", "1").unwrap();
-        assert_eq!(s.controller.damping_scale, RuleOr::Value(1.0));
+        assert_eq!(s.controller.damping_scale, DampingSpec::Value(1.0));
         s.set("controller.damping_scale", "rule").unwrap();
-        assert_eq!(s.controller.damping_scale, RuleOr::Rule(RuleWord::Rule));
+        assert_eq!(
+            s.controller.damping_scale,
+            DampingSpec::Rule(DampingRule::Rule)
+        );
+        s.set("controller.damping_scale", "per-preset-rule")
+            .unwrap();
+        assert_eq!(
+            s.controller.damping_scale,
+            DampingSpec::Rule(DampingRule::PerPresetRule)
+        );
+        s.set("controller.deadzone_gate_rad", "off").unwrap();
+        assert_eq!(s.controller.deadzone_gate_rad, GateSpec::Off(OffWord::Off));
+        s.set("controller.freeze_when_saturated", "none").unwrap();
+        assert_eq!(s.controller.freeze_when_saturated, Freeze::None);
         for (k, v) in [
             ("gains.c9", "1"),
             ("gains.c1", "-1"),
