@@ -317,6 +317,28 @@ fn analyze_reports_verdicts_and_draws_a_map() {
     let out = bsmc(&["analyze", "--scenario", "paper-sim"]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("verdict: STABLE"), "{text}");
+    // the fastest eigenvalue's sign is described as it is
+    let fast = |args: &[&str]| {
+        let out = bsmc(args);
+        let text = String::from_utf8_lossy(&out.stdout).to_string();
+        text.lines()
+            .find(|l| l.starts_with("fastest eigenvalue"))
+            .unwrap()
+            .to_string()
+    };
+    let line = fast(&["analyze", "--scenario", "paper-experiment"]);
+    assert!(line.contains("(positive:"), "{line}");
+    let line = fast(&[
+        "analyze",
+        "--scenario",
+        "paper-experiment",
+        "--set",
+        "controller.damping_scale=1",
+    ]);
+    assert!(
+        line.contains("-7.") && line.contains("(negative:"),
+        "{line}"
+    );
     let svg = std::env::temp_dir().join(format!("bsmc-map-{}.svg", std::process::id()));
     let out = bsmc(&[
         "analyze",

@@ -1513,6 +1513,29 @@ mod tests {
             "fwnn2.network"
         );
         let mut c = base;
+        c.fwnn2.network.rules[2][0].dilation = -0.5;
+        assert_eq!(
+            BacksteppingSmc::new(c).unwrap_err(),
+            ConfigError::NotPositive {
+                field: "fwnn2.network"
+            }
+        );
+        let mut c = base;
+        c.fwnn1.radius = 0.0;
+        assert_eq!(BacksteppingSmc::new(c).unwrap_err().field(), "fwnn1.radius");
+        let mut c = base;
+        c.fwnn2.radius = -1.0;
+        assert_eq!(BacksteppingSmc::new(c).unwrap_err().field(), "fwnn2.radius");
+        let mut c = base;
+        c.fwnn1.rate = -1.0;
+        assert_eq!(BacksteppingSmc::new(c).unwrap_err().field(), "fwnn1.rate");
+        let mut c = base;
+        c.deadzone.gate_rad = Some(-1e-3);
+        assert_eq!(
+            BacksteppingSmc::new(c).unwrap_err().field(),
+            "deadzone.gate_rad"
+        );
+        let mut c = base;
         c.v_max_volts = f64::INFINITY;
         assert_eq!(
             BacksteppingSmc::new(c).unwrap_err().field(),

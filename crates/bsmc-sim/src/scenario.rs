@@ -1059,6 +1059,22 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("plant.v_s"), "{e}");
+        // core field paths map to the keys the user wrote
+        for (text, key) in [
+            ("[adaptation]\nm_theta = 0.0\n", "adaptation.m_theta"),
+            ("[adaptation]\neta_theta = -1.0\n", "adaptation.eta_theta"),
+            (
+                "[controller]\ndeadzone_gate_rad = -1e-3\n",
+                "controller.deadzone_gate_rad",
+            ),
+            (
+                "[controller]\nfriction_gate_rad = -1e-3\n",
+                "controller.friction_gate_rad",
+            ),
+        ] {
+            let e = Scenario::from_toml(text, "x.toml").unwrap_err().to_string();
+            assert!(e.contains(key), "{text}: {e}");
+        }
         let e = Scenario::from_toml("duration_secs = 1e9\n", "x.toml")
             .unwrap_err()
             .to_string();
