@@ -62,8 +62,10 @@ fn f32_and_f64_agree_over_1000_steps() {
             kappa1: cfg64.gains.kappa1 as f32,
             rho2: cfg64.gains.rho2 as f32,
             kappa2: cfg64.gains.kappa2 as f32,
-            k1: cfg64.gains.k1 as f32,
-            k2: cfg64.gains.k2 as f32,
+        };
+        cfg32.observer = bsmc_core::ObserverGains {
+            k1: cfg64.observer.k1 as f32,
+            k2: cfg64.observer.k2 as f32,
         };
         cfg32.nominal.q0_rad = cfg64.nominal.q0_rad as f32;
         if scenario == "paper-experiment" {

@@ -186,24 +186,24 @@ impl<T: Real> DeadzoneConfig<T> {
     /// Validates every field; the bound pairs and the initial estimate.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let b = &self.bounds;
-        check::bounds(b.mr.0, b.mr.1, "deadzone.mr_bounds")?;
-        check::bounds(b.ml.0, b.ml.1, "deadzone.ml_bounds")?;
-        check::bounds(b.dmr.0, b.dmr.1, "deadzone.dmr_bounds")?;
-        check::bounds(b.dml.0, b.dml.1, "deadzone.dml_bounds")?;
-        check::positive(b.mr.0, "deadzone.mr_bounds")?;
-        check::positive(b.ml.0, "deadzone.ml_bounds")?;
-        check::non_negative(b.dmr.0, "deadzone.dmr_bounds")?;
-        check::non_positive(b.dml.1, "deadzone.dml_bounds")?;
+        check::bounds(b.mr.0, b.mr.1, "deadzone.bounds.mr")?;
+        check::bounds(b.ml.0, b.ml.1, "deadzone.bounds.ml")?;
+        check::bounds(b.dmr.0, b.dmr.1, "deadzone.bounds.dmr")?;
+        check::bounds(b.dml.0, b.dml.1, "deadzone.bounds.dml")?;
+        check::positive(b.mr.0, "deadzone.bounds.mr")?;
+        check::positive(b.ml.0, "deadzone.bounds.ml")?;
+        check::non_negative(b.dmr.0, "deadzone.bounds.dmr")?;
+        check::non_positive(b.dml.1, "deadzone.bounds.dml")?;
         let i = &self.initial;
-        check::within(i.mr, b.mr.0, b.mr.1, "deadzone.mr")?;
-        check::within(i.ml, b.ml.0, b.ml.1, "deadzone.ml")?;
-        check::within(i.dmr, b.dmr.0, b.dmr.1, "deadzone.dmr")?;
-        check::within(i.dml, b.dml.0, b.dml.1, "deadzone.dml")?;
+        check::within(i.mr, b.mr.0, b.mr.1, "deadzone.initial.mr")?;
+        check::within(i.ml, b.ml.0, b.ml.1, "deadzone.initial.ml")?;
+        check::within(i.dmr, b.dmr.0, b.dmr.1, "deadzone.initial.dmr")?;
+        check::within(i.dml, b.dml.0, b.dml.1, "deadzone.initial.dml")?;
         let r = &self.rates;
-        check::non_negative(r.eta_mr, "adaptation.eta_mr")?;
-        check::non_negative(r.eta_ml, "adaptation.eta_ml")?;
-        check::non_negative(r.eta_dr, "adaptation.eta_dr")?;
-        check::non_negative(r.eta_dl, "adaptation.eta_dl")?;
+        check::non_negative(r.eta_mr, "deadzone.rates.eta_mr")?;
+        check::non_negative(r.eta_ml, "deadzone.rates.eta_ml")?;
+        check::non_negative(r.eta_dr, "deadzone.rates.eta_dr")?;
+        check::non_negative(r.eta_dl, "deadzone.rates.eta_dl")?;
         if let Some(g) = self.gate_rad {
             check::non_negative(g, "deadzone.gate_rad")?;
         }

@@ -4,8 +4,10 @@ use core::fmt;
 
 /// Why a configuration was rejected by `validate()` or a constructor.
 ///
-/// Every variant names the offending field by its dotted path, the same path
-/// the scenario files and the CLI's `--set` use (for example `gains.c1`).
+/// Every variant names the offending field by its Rust path from
+/// [`ControllerConfig`](crate::ControllerConfig) (for example `gains.c1`,
+/// `friction.rates.eta_0`, `deadzone.bounds.mr`); [`ConfigError::renamed`]
+/// words the message with other names (the simulator uses its scenario keys).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum ConfigError {
@@ -31,7 +33,7 @@ pub enum ConfigError {
     },
     /// A bound pair with `min > max`.
     InvertedBounds {
-        /// Dotted path of the bound pair (for example `deadzone.mr_bounds`).
+        /// Dotted path of the bound pair (for example `deadzone.bounds.mr`).
         field: &'static str,
     },
     /// An initial estimate lies outside its projection bounds.
@@ -63,35 +65,68 @@ impl ConfigError {
             | ConfigError::OutsideBounds { field }
             | ConfigError::OutOfRange { field } => field,
             ConfigError::ObserverNotHurwitz | ConfigError::ObserverUnstableAtSamplePeriod => {
-                "gains.k1"
+                "observer.k1"
             }
+        }
+    }
+}
+
+impl ConfigError {
+    /// The message with every field named by `name(field)` instead of its
+    /// Rust path: a shell (the simulator, a firmware's own parameter store)
+    /// maps the path once to the name its users wrote. `Display` is
+    /// `renamed(|f| f)`.
+    pub fn renamed<F: Fn(&'static str) -> &'static str>(&self, name: F) -> Renamed<F> {
+        Renamed { error: *self, name }
+    }
+}
+
+/// A [`ConfigError`]'s message with the fields renamed; see
+/// [`ConfigError::renamed`].
+#[derive(Clone, Copy, Debug)]
+pub struct Renamed<F> {
+    error: ConfigError,
+    name: F,
+}
+
+impl<F: Fn(&'static str) -> &'static str> fmt::Display for Renamed<F> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let n = &self.name;
+        match self.error {
+            ConfigError::NonFinite { field } => write!(f, "`{}` must be a finite number", n(field)),
+            ConfigError::NotPositive { field } => write!(f, "`{}` must be > 0", n(field)),
+            ConfigError::Negative { field } => write!(f, "`{}` must be >= 0", n(field)),
+            ConfigError::Positive { field } => write!(f, "`{}` must be <= 0", n(field)),
+            ConfigError::InvertedBounds { field } => {
+                write!(f, "`{}`: the lower bound exceeds the upper bound", n(field))
+            }
+            ConfigError::OutsideBounds { field } => {
+                write!(
+                    f,
+                    "`{}`: the initial estimate lies outside its bounds",
+                    n(field)
+                )
+            }
+            ConfigError::OutOfRange { field } => write!(f, "`{}` is out of range", n(field)),
+            ConfigError::ObserverNotHurwitz => write!(
+                f,
+                "`{}`, `{}`: observer gains must both be > 0 (A = [[-k1, 1], [-k2, 0]] Hurwitz)",
+                n("observer.k1"),
+                n("observer.k2")
+            ),
+            ConfigError::ObserverUnstableAtSamplePeriod => write!(
+                f,
+                "`{}`, `{}`: the forward-Euler observer I + T A is unstable at this sample period",
+                n("observer.k1"),
+                n("observer.k2")
+            ),
         }
     }
 }
 
 impl fmt::Display for ConfigError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match *self {
-            ConfigError::NonFinite { field } => write!(f, "`{field}` must be a finite number"),
-            ConfigError::NotPositive { field } => write!(f, "`{field}` must be > 0"),
-            ConfigError::Negative { field } => write!(f, "`{field}` must be >= 0"),
-            ConfigError::Positive { field } => write!(f, "`{field}` must be <= 0"),
-            ConfigError::InvertedBounds { field } => {
-                write!(f, "`{field}`: the lower bound exceeds the upper bound")
-            }
-            ConfigError::OutsideBounds { field } => {
-                write!(f, "`{field}`: the initial estimate lies outside its bounds")
-            }
-            ConfigError::OutOfRange { field } => write!(f, "`{field}` is out of range"),
-            ConfigError::ObserverNotHurwitz => write!(
-                f,
-                "`gains.k1`, `gains.k2`: observer gains must both be > 0 (A = [[-k1, 1], [-k2, 0]] Hurwitz)"
-            ),
-            ConfigError::ObserverUnstableAtSamplePeriod => write!(
-                f,
-                "`gains.k1`, `gains.k2`: the forward-Euler observer I + T A is unstable at this sample period"
-            ),
-        }
+        self.renamed(|field| field).fmt(f)
     }
 }
 

@@ -294,33 +294,33 @@ impl<T: Real> FrictionObserverConfig<T> {
 
     /// Validates every field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        check::positive(self.stribeck.f_c, "friction.F_c")?;
-        check::positive(self.stribeck.f_s, "friction.F_s")?;
-        check::positive(self.stribeck.v_s, "friction.v_s")?;
+        check::positive(self.stribeck.f_c, "friction.stribeck.f_c")?;
+        check::positive(self.stribeck.f_s, "friction.stribeck.f_s")?;
+        check::positive(self.stribeck.v_s, "friction.stribeck.v_s")?;
         let i = &self.initial;
         for (v, b, f, fb) in [
             (
                 i.sigma0,
                 self.sigma0_bounds,
-                "friction.sigma0",
+                "friction.initial.sigma0",
                 "friction.sigma0_bounds",
             ),
             (
                 i.sigma3,
                 self.sigma3_bounds,
-                "friction.sigma3",
+                "friction.initial.sigma3",
                 "friction.sigma3_bounds",
             ),
             (
                 i.sigma4,
                 self.sigma4_bounds,
-                "friction.sigma4",
+                "friction.initial.sigma4",
                 "friction.sigma4_bounds",
             ),
             (
                 i.alpha,
                 self.alpha_bounds,
-                "friction.alpha",
+                "friction.initial.alpha",
                 "friction.alpha_bounds",
             ),
         ] {
@@ -328,11 +328,11 @@ impl<T: Real> FrictionObserverConfig<T> {
             check::non_negative(b.0, fb)?;
             check::within(v, b.0, b.1, f)?;
         }
-        check::finite(i.z, "friction.z")?;
-        check::non_negative(self.rates.eta_0, "adaptation.eta_0")?;
-        check::non_negative(self.rates.eta_3, "adaptation.eta_3")?;
-        check::non_negative(self.rates.eta_4, "adaptation.eta_4")?;
-        check::non_negative(self.rates.eta_alpha, "adaptation.eta_alpha")?;
+        check::finite(i.z, "friction.initial.z")?;
+        check::non_negative(self.rates.eta_0, "friction.rates.eta_0")?;
+        check::non_negative(self.rates.eta_3, "friction.rates.eta_3")?;
+        check::non_negative(self.rates.eta_4, "friction.rates.eta_4")?;
+        check::non_negative(self.rates.eta_alpha, "friction.rates.eta_alpha")?;
         check::non_negative(self.gate_rad, "friction.gate_rad")?;
         Ok(())
     }

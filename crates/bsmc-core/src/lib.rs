@@ -10,27 +10,30 @@
     clippy::todo
 )]
 
-pub mod controller;
-pub mod deadzone;
-pub mod error;
-pub mod friction;
-pub mod fwnn;
-pub mod linear;
-pub mod observer;
+mod config;
+mod controller;
+mod deadzone;
+mod error;
+mod friction;
+mod fwnn;
+mod linear;
+mod observer;
+mod output;
 pub mod paper;
+mod preset;
 mod scalar;
 mod sincos_f32;
 
-pub use controller::{
-    BacksteppingSmc, BoundaryLayer, ControllerConfig, ControllerState, DampingScale, Estimates,
-    FaultOutput, Faults, FwnnChannel, Gains, MeasurementGate, NominalPlant, ObserverDrive, Preset,
-    Reference, SaturationFreeze, StepOutput, Switches, Terms, UnknownPreset, VirtualControl,
+pub use config::{
+    BoundaryLayer, ControllerConfig, DampingScale, FaultOutput, FwnnChannel, Gains,
+    MeasurementGate, NominalPlant, ObserverDrive, ObserverGains, SaturationFreeze,
 };
+pub use controller::{BacksteppingSmc, ControllerState, VirtualControl};
 pub use deadzone::{
     deadzone, Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneEstimate, DeadzoneLaw,
     DeadzoneRates,
 };
-pub use error::ConfigError;
+pub use error::{ConfigError, Renamed};
 pub use friction::{
     AdhesionModel, ElastoPlastic, FrictionEstimate, FrictionObserverConfig, FrictionRates, Stribeck,
 };
@@ -42,6 +45,8 @@ pub use linear::{
     LoopAnalysis, Verdict, LOOP_DIM,
 };
 pub use observer::StateObserver;
+pub use output::{Estimates, Faults, Reference, StepOutput, Terms};
+pub use preset::{Preset, Switches, UnknownPreset};
 pub use scalar::Real;
 
 /// The paper's controller: `f64`, 7 fuzzy rules.

@@ -16,7 +16,7 @@
 
 use nalgebra::{Complex, SMatrix, SVector, Vector2};
 
-use crate::controller::ControllerConfig;
+use crate::config::ControllerConfig;
 use crate::scalar::{c, Real};
 
 /// Dimension of the linearised loop.
@@ -57,7 +57,7 @@ pub fn linearize<T: Real, const M: usize>(
     let x1t = row(one, z, -one, z, z);
     let w2 = row(cb, z, z, one, z);
     let theta_out = row(z, z, z, z, one);
-    let omega2 = x1t * g.k2 + theta_out + row(z, z, z, cb, z);
+    let omega2 = x1t * cfg.observer.k2 + theta_out + row(z, z, z, cb, z);
     let (a_d, driver) = if cfg.switches.sliding_mode {
         let s = w1 * g.gamma1 + w2;
         let phi = cfg.phi();
@@ -82,8 +82,8 @@ pub fn linearize<T: Real, const M: usize>(
     };
     let q_next = row(one, f, z, z, z) + a_d * h;
     let v_next = row(z, e, z, z, z) + a_d * f;
-    let x1_next = row(z, z, one, z, z) + (row(z, z, z, one, z) + x1t * g.k1) * dt;
-    let x2_next = row(z, z, z, one, z) + (a_d + x1t * g.k2 + theta_out) * dt;
+    let x1_next = row(z, z, one, z, z) + (row(z, z, z, one, z) + x1t * cfg.observer.k1) * dt;
+    let x2_next = row(z, z, z, one, z) + (a_d + x1t * cfg.observer.k2 + theta_out) * dt;
     let xi0 = cfg
         .fwnn2
         .network
@@ -238,7 +238,7 @@ fn with_knob<T: Real, const M: usize>(
     match knob {
         Knob::SamplePeriod => c.dt_secs = x,
         Knob::FwnnRate => c.fwnn2.rate = x,
-        Knob::DampingScale => c.damping_scale = crate::controller::DampingScale::Fixed(x),
+        Knob::DampingScale => c.damping_scale = crate::config::DampingScale::Fixed(x),
     }
     c
 }
@@ -293,7 +293,7 @@ pub fn largest_stable<T: Real, const M: usize>(
 #[allow(clippy::unwrap_used, clippy::indexing_slicing)]
 mod tests {
     use super::*;
-    use crate::controller::{BacksteppingSmc, DampingScale, Preset, Reference};
+    use crate::{BacksteppingSmc, DampingScale, Preset, Reference};
 
     fn radius(cfg: &ControllerConfig<f64, 7>) -> f64 {
         spectral_radius(&linearize(cfg, &LinearizationOptions::default()))

@@ -7,8 +7,8 @@ use crate::scalar::Real;
 /// its forward-Euler discretisation `I + T A` is Schur stable (Jury test on
 /// `z^2 - (2 - T k1) z + (1 - T k1 + T^2 k2)`).
 pub fn validate_observer_gains<T: Real>(k1: T, k2: T, dt: T) -> Result<(), ConfigError> {
-    crate::error::check::finite(k1, "gains.k1")?;
-    crate::error::check::finite(k2, "gains.k2")?;
+    crate::error::check::finite(k1, "observer.k1")?;
+    crate::error::check::finite(k2, "observer.k2")?;
     if !(k1 > T::zero() && k2 > T::zero()) {
         return Err(ConfigError::ObserverNotHurwitz);
     }

@@ -5,10 +5,37 @@ use nalgebra::RealField;
 /// A real scalar usable by the controller: `f64` (default) or `f32` (for a
 /// single-precision FPU such as the Cortex-M4F).
 ///
-/// This is `nalgebra::RealField + Copy`; it is implemented for every such type.
-pub trait Real: RealField + Copy {}
+/// `nalgebra::RealField + Copy`, implemented for exactly these two types
+/// (the trait is sealed): each brings its own `sin_cos`, so that `f32`
+/// never goes through double precision.
+pub trait Real: RealField + Copy + sealed::Sealed {
+    /// `(sin x, cos x)` in this precision.
+    #[doc(hidden)]
+    fn sin_cos_in_precision(self) -> (Self, Self);
+}
 
-impl<T: RealField + Copy> Real for T {}
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for f32 {}
+    impl Sealed for f64 {}
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn sin_cos_in_precision(self) -> (f64, f64) {
+        <f64 as nalgebra::ComplexField>::sin_cos(self)
+    }
+}
+
+/// Without `std`, `libm::sincosf` computes in `f64`, which a Cortex-M4F
+/// emulates in software: `f32` uses the single-precision routine of
+/// [`crate::sincos_f32`].
+impl Real for f32 {
+    #[inline(always)]
+    fn sin_cos_in_precision(self) -> (f32, f32) {
+        crate::sincos_f32::sin_cos(self)
+    }
+}
 
 /// Converts an `f64` literal to `T`.
 ///
@@ -19,18 +46,10 @@ pub(crate) fn c<T: Real>(x: f64) -> T {
     nalgebra::convert(x)
 }
 
-/// `(sin x, cos x)`. For `T = f32` this is the single-precision routine of
-/// [`crate::sincos_f32`] (without `std`, `libm::sincosf` computes in `f64`,
-/// which a Cortex-M4F emulates in software); every other type keeps its own
-/// `sin_cos`, so `f64` results are unchanged. The type test is on
-/// `TypeId`s and folds away at compile time.
+/// `(sin x, cos x)` in `T`'s own precision (see [`Real`]).
 #[inline(always)]
 pub(crate) fn sin_cos<T: Real>(x: T) -> (T, T) {
-    if let Some(x32) = (&x as &dyn core::any::Any).downcast_ref::<f32>() {
-        let (s, co) = crate::sincos_f32::sin_cos(*x32);
-        return (nalgebra::convert(s), nalgebra::convert(co));
-    }
-    x.sin_cos()
+    x.sin_cos_in_precision()
 }
 
 /// `min(max(x, lo), hi)` that never panics (unlike `f64::clamp` with `lo > hi`)

@@ -70,7 +70,7 @@ pub fn controller_config_json<T: Real + Into<f64>, const M: usize>(
             "big_k1": f(g.big_k1), "big_k2": f(g.big_k2),
             "rho1": f(g.rho1), "kappa1": f(g.kappa1),
             "rho2": f(g.rho2), "kappa2": f(g.kappa2),
-            "k1": f(g.k1), "k2": f(g.k2),
+            "k1": f(c.observer.k1), "k2": f(c.observer.k2),
         },
         "damping_scale": match c.damping_scale {
             DampingScale::Rule => json!("rule"),

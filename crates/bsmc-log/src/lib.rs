@@ -5,15 +5,16 @@ mod background;
 mod config;
 mod error;
 mod logger;
+mod options;
 pub mod records;
 mod sink;
 
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
 pub use config::controller_config_json;
 pub use error::LogError;
-pub use logger::{
-    Compression, LogOptions, Logger, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES,
-    DEFAULT_FLUSH_INTERVAL, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY,
+pub use logger::{Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
+pub use options::{
+    Compression, LogOptions, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES, DEFAULT_FLUSH_INTERVAL,
 };
 pub use records::{
     topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord,

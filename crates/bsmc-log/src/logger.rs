@@ -5,23 +5,19 @@ use std::fmt;
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
-use std::str::FromStr;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use bsmc_core::{ControllerConfig, Estimates, Real, Reference, StepOutput};
+use bsmc_core::{Estimates, Reference, StepOutput};
 use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 use serde_json::Value;
 
+use crate::options::{LogOptions, PublishTime, RunInfo};
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, Record, ReferenceRecord,
 };
-use crate::{controller_config_json, LogError, MESSAGE_ENCODING, SCHEMA_ENCODING, VERSION};
+use crate::{LogError, MESSAGE_ENCODING, SCHEMA_ENCODING, VERSION};
 
-/// Default chunk size: 64 KiB of uncompressed records.
-pub const DEFAULT_CHUNK_SIZE_BYTES: u64 = 64 * 1024;
-/// Default flush interval: 0.5 s of wall-clock time.
-pub const DEFAULT_FLUSH_INTERVAL: Duration = Duration::from_millis(500);
 /// Name of the metadata record with the scenario, preset and versions.
 pub const METADATA_RUN: &str = "bsmc.run";
 /// Name of the metadata record with the full configuration.
@@ -29,257 +25,10 @@ pub const METADATA_CONFIG: &str = "bsmc.config";
 /// Name of the metadata record with the run's summary metrics (written last).
 pub const METADATA_SUMMARY: &str = "bsmc.summary";
 
-const DEFAULT_ZSTD_LEVEL: u32 = 1;
-const MIN_CHUNK_SIZE_BYTES: u64 = 1024;
-const MAX_CHUNK_SIZE_BYTES: u64 = 16 * 1024 * 1024;
 /// Opcode + length prefix of every MCAP record.
 const RECORD_PREFIX: u64 = 1 + 8;
 /// Message record body without the payload: channel id, sequence, log and publish time.
 const MESSAGE_HEADER: u64 = 2 + 4 + 8 + 8;
-
-/// Chunk compression.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
-pub enum Compression {
-    /// Uncompressed chunks.
-    None,
-    /// LZ4 frames: fastest.
-    Lz4,
-    /// Zstandard: smallest (default).
-    #[default]
-    Zstd,
-}
-
-impl Compression {
-    /// Every setting.
-    pub const ALL: [Compression; 3] = [Compression::None, Compression::Lz4, Compression::Zstd];
-
-    /// `none`, `lz4` or `zstd` (the MCAP chunk compression name, `none` for "").
-    pub fn name(self) -> &'static str {
-        match self {
-            Compression::None => "none",
-            Compression::Lz4 => "lz4",
-            Compression::Zstd => "zstd",
-        }
-    }
-
-    fn to_mcap(self) -> Option<mcap::Compression> {
-        match self {
-            Compression::None => None,
-            Compression::Lz4 => Some(mcap::Compression::Lz4),
-            Compression::Zstd => Some(mcap::Compression::Zstd),
-        }
-    }
-}
-
-impl fmt::Display for Compression {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl FromStr for Compression {
-    type Err = LogError;
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        match s.trim().to_ascii_lowercase().as_str() {
-            "none" | "" => Ok(Compression::None),
-            "lz4" => Ok(Compression::Lz4),
-            "zstd" => Ok(Compression::Zstd),
-            _ => Err(LogError::BadOption {
-                option: "compression",
-                message: format!("`{s}`: expected none, lz4 or zstd"),
-            }),
-        }
-    }
-}
-
-/// What goes into each message's `publish_time`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
-pub enum PublishTime {
-    /// The log time (the control-instant time): deterministic files (default).
-    #[default]
-    LogTime,
-    /// Wall-clock time of the write, in ns since the UNIX epoch: shows, in a
-    /// live log, when each step was actually recorded.
-    WallClock,
-}
-
-/// Options of a [`Logger`]: a builder with the crash-safe defaults.
-///
-/// ```
-/// use std::time::Duration;
-/// use bsmc_log::{Compression, LogOptions};
-///
-/// let opts = LogOptions::new()
-///     .compression(Compression::Lz4)
-///     .chunk_size_bytes(32 * 1024)
-///     .flush_interval(Duration::from_millis(200));
-/// assert_eq!(opts.get_compression(), Compression::Lz4);
-/// ```
-#[derive(Clone, Debug, PartialEq, Eq)]
-pub struct LogOptions {
-    compression: Compression,
-    compression_level: Option<u32>,
-    chunk_size_bytes: u64,
-    flush_interval: Duration,
-    publish_time: PublishTime,
-}
-
-impl Default for LogOptions {
-    fn default() -> Self {
-        Self {
-            compression: Compression::Zstd,
-            compression_level: None,
-            chunk_size_bytes: DEFAULT_CHUNK_SIZE_BYTES,
-            flush_interval: DEFAULT_FLUSH_INTERVAL,
-            publish_time: PublishTime::LogTime,
-        }
-    }
-}
-
-impl LogOptions {
-    /// The defaults: zstd, 64 KiB chunks, a flush at least every 0.5 s.
-    pub fn new() -> Self {
-        Self::default()
-    }
-
-    /// Chunk compression (default [`Compression::Zstd`]).
-    pub fn compression(mut self, compression: Compression) -> Self {
-        self.compression = compression;
-        self
-    }
-
-    /// Compression level (0: the codec's own default, zstd 3 and lz4 fast).
-    /// Default: zstd level 1, lz4 0. On 64 KiB chunks of these records zstd
-    /// level 1 compresses as well as level 3 and faster.
-    pub fn compression_level(mut self, level: u32) -> Self {
-        self.compression_level = Some(level);
-        self
-    }
-
-    /// The compression level that will be used.
-    pub fn get_compression_level(&self) -> u32 {
-        self.compression_level.unwrap_or(match self.compression {
-            Compression::Zstd => DEFAULT_ZSTD_LEVEL,
-            Compression::Lz4 | Compression::None => 0,
-        })
-    }
-
-    /// Upper bound on a chunk's uncompressed size, 1 KiB to 16 MiB
-    /// (default 64 KiB). A chunk is closed before the record that would
-    /// overflow it, so every chunk stays within the bound unless a single
-    /// record is larger (ours are < 1 KiB). Finished chunks survive a crash.
-    pub fn chunk_size_bytes(mut self, bytes: u64) -> Self {
-        self.chunk_size_bytes = bytes;
-        self
-    }
-
-    /// Longest wall-clock time between flushes (default 0.5 s; zero flushes
-    /// on every record). A flush closes the open chunk and flushes the
-    /// writer, so a killed process loses at most what it logged since.
-    pub fn flush_interval(mut self, interval: Duration) -> Self {
-        self.flush_interval = interval;
-        self
-    }
-
-    /// What each message's `publish_time` holds (default [`PublishTime::LogTime`]).
-    pub fn publish_time(mut self, publish_time: PublishTime) -> Self {
-        self.publish_time = publish_time;
-        self
-    }
-
-    /// The compression setting.
-    pub fn get_compression(&self) -> Compression {
-        self.compression
-    }
-
-    /// The chunk size bound (bytes).
-    pub fn get_chunk_size_bytes(&self) -> u64 {
-        self.chunk_size_bytes
-    }
-
-    /// The flush interval.
-    pub fn get_flush_interval(&self) -> Duration {
-        self.flush_interval
-    }
-
-    /// The publish-time setting.
-    pub fn get_publish_time(&self) -> PublishTime {
-        self.publish_time
-    }
-
-    /// Checks the ranges.
-    pub fn validate(&self) -> Result<(), LogError> {
-        if !(MIN_CHUNK_SIZE_BYTES..=MAX_CHUNK_SIZE_BYTES).contains(&self.chunk_size_bytes) {
-            return Err(LogError::BadOption {
-                option: "chunk_size_bytes",
-                message: format!(
-                    "{} is outside [{MIN_CHUNK_SIZE_BYTES}, {MAX_CHUNK_SIZE_BYTES}]",
-                    self.chunk_size_bytes
-                ),
-            });
-        }
-        Ok(())
-    }
-}
-
-/// What a run was: written as the `bsmc.run` and `bsmc.config` metadata
-/// records by [`Logger::write_run_info`].
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct RunInfo {
-    /// Scenario name (or a free-form description of the experiment).
-    pub scenario: String,
-    /// Controller preset (`bsdfc`, ...).
-    pub preset: String,
-    /// The program that wrote the log, e.g. `bsmc 0.1.0`.
-    pub application: String,
-    /// The controller configuration as JSON (see [`controller_config_json`]).
-    pub controller: Option<Value>,
-    /// The controller configuration's `Debug` text (complete by construction).
-    pub controller_debug: Option<String>,
-    /// The full scenario definition (for simulated runs).
-    pub scenario_definition: Option<Value>,
-    /// Further key/value pairs for `bsmc.run`.
-    pub extra: BTreeMap<String, String>,
-}
-
-impl RunInfo {
-    /// A run of `preset` on `scenario`.
-    pub fn new(scenario: impl Into<String>, preset: impl Into<String>) -> Self {
-        Self {
-            scenario: scenario.into(),
-            preset: preset.into(),
-            ..Self::default()
-        }
-    }
-
-    /// Sets the writing program's name and version.
-    pub fn application(mut self, application: impl Into<String>) -> Self {
-        self.application = application.into();
-        self
-    }
-
-    /// Records the full controller configuration.
-    pub fn controller_config<T: Real + Into<f64>, const M: usize>(
-        mut self,
-        cfg: &ControllerConfig<T, M>,
-    ) -> Self {
-        self.controller = Some(controller_config_json(cfg));
-        self.controller_debug = Some(format!("{cfg:?}"));
-        self
-    }
-
-    /// Records the scenario definition (any JSON).
-    pub fn scenario_definition(mut self, definition: Value) -> Self {
-        self.scenario_definition = Some(definition);
-        self
-    }
-
-    /// Adds a key/value pair to `bsmc.run`.
-    pub fn with(mut self, key: impl Into<String>, value: impl Into<String>) -> Self {
-        self.extra.insert(key.into(), value.into());
-        self
-    }
-}
 
 /// An MCAP log of a control loop. See the [crate docs](crate) for the
 /// channels and the crash-safety guarantee.
@@ -645,6 +394,7 @@ impl<W: Write + Seek> Drop for Logger<W> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Compression;
     use std::io::{Cursor, SeekFrom};
 
     /// A `Write + Seek` that counts `flush` calls.

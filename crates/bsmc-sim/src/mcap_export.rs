@@ -20,8 +20,6 @@
 //! assert_eq!(n, 5 * metrics.steps); // five channels, one message per step each
 //! ```
 
-use std::fmt;
-
 use crate::{run_with, Metrics, RunOptions, Sample, Scenario, SimError};
 use bsmc_core::Preset;
 use bsmc_log::{
@@ -132,8 +130,8 @@ pub fn run_info(
     opts: RunOptions,
 ) -> Result<RunInfo, SimError> {
     let cfg = scenario.controller_config(preset)?;
-    let definition = serde_json::to_value(scenario).map_err(|e| SimError::Config {
-        field: "scenario".into(),
+    let definition = serde_json::to_value(scenario).map_err(|e| SimError::Serialize {
+        what: "the scenario",
         message: e.to_string(),
     })?;
     Ok(RunInfo::new(scenario.name.clone(), preset.name())
@@ -148,43 +146,15 @@ pub fn run_info(
 }
 
 /// A failed logged run.
-#[derive(Debug)]
+#[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ExportError {
     /// The simulation could not run.
-    Sim(SimError),
+    #[error(transparent)]
+    Sim(#[from] SimError),
     /// The log could not be written.
-    Log(LogError),
-}
-
-impl fmt::Display for ExportError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            ExportError::Sim(e) => write!(f, "{e}"),
-            ExportError::Log(e) => write!(f, "log: {e}"),
-        }
-    }
-}
-
-impl std::error::Error for ExportError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match self {
-            ExportError::Sim(e) => Some(e),
-            ExportError::Log(e) => Some(e),
-        }
-    }
-}
-
-impl From<SimError> for ExportError {
-    fn from(e: SimError) -> Self {
-        ExportError::Sim(e)
-    }
-}
-
-impl From<LogError> for ExportError {
-    fn from(e: LogError) -> Self {
-        ExportError::Log(e)
-    }
+    #[error("log: {0}")]
+    Log(#[from] LogError),
 }
 
 /// Runs one closed loop ([`run_with`]) and logs it: the run's metadata first,

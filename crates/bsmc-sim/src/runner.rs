@@ -243,10 +243,7 @@ pub fn run_with(
         });
     }
     let cfg = scenario.controller_config(preset)?;
-    let mut ctl = BacksteppingSmc::new(cfg).map_err(|e| SimError::Config {
-        field: e.field().to_string(),
-        message: e.to_string(),
-    })?;
+    let mut ctl = BacksteppingSmc::new(cfg)?;
     let params = scenario.link_params();
     let dz = params.deadzone;
     let mut plant = Plant::new(params, scenario.q0_rad, scenario.plant.substep_secs);

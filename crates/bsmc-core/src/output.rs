@@ -1,0 +1,137 @@
+//! What goes into and comes out of one step: the [`Reference`], the
+//! [`StepOutput`] with its per-term breakdown ([`Terms`]) and fault flags
+//! ([`Faults`]), and the [`Estimates`] summary.
+
+use crate::deadzone::DeadzoneEstimate;
+use crate::friction::FrictionEstimate;
+use crate::scalar::Real;
+
+/// The reference at one instant.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Reference<T> {
+    /// `y_d` (rad).
+    pub y_d: T,
+    /// `y_d'` (rad/s).
+    pub y_d_dot: T,
+    /// `y_d''` (rad/s^2).
+    pub y_d_ddot: T,
+}
+
+/// Each term's share of the voltage, in volts. Before saturation,
+/// `backstepping + sliding_mode + fwnn + friction + deadzone = v_unsaturated`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Terms<T> {
+    /// Backstepping part of `V_d` (everything not listed below, incl. the
+    /// observer-error and reference terms and `c2 w2` without sliding mode).
+    pub backstepping: T,
+    /// Sliding-mode terms `-gamma1 (...) - rho2 tanh(rho2 s/kappa2) - K1 s - K2 sat(s/phi)`, over `b_u_hat`.
+    pub sliding_mode: T,
+    /// Channel-2 FWNN compensation `-theta2^T xi2 / b_u_hat`.
+    pub fwnn: T,
+    /// Friction compensation `b_hat F_f_hat / b_u_hat`.
+    pub friction: T,
+    /// Deadzone inverse `V - V_d`.
+    pub deadzone: T,
+}
+
+/// Fault flags of one step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub struct Faults {
+    /// The measurement or the reference was NaN or infinite: the step was
+    /// rejected, the state left unchanged, the [`FaultOutput`] voltage returned.
+    pub non_finite_input: bool,
+    /// Finite inputs produced a non-finite intermediate (for example `1e300`
+    /// rad): rejected the same way.
+    pub numerical: bool,
+    /// The voltage was clipped to `[-V_max, V_max]`.
+    pub saturated: bool,
+    /// The measurement failed the innovation gate ([`MeasurementGate`]):
+    /// rejected like a non-finite one.
+    pub measurement_rejected: bool,
+    /// The observer was re-synchronised to the measurement after
+    /// `max_rejections` consecutive rejections (the step itself ran normally).
+    pub observer_resync: bool,
+}
+
+impl<T: Real> Reference<T> {
+    /// A constant set point `y_d` (zero derivatives).
+    pub fn constant(y_d: T) -> Self {
+        Self {
+            y_d,
+            y_d_dot: T::zero(),
+            y_d_ddot: T::zero(),
+        }
+    }
+}
+
+impl<T: Real> Default for Reference<T> {
+    fn default() -> Self {
+        Self::constant(T::zero())
+    }
+}
+
+impl<T: Real> Terms<T> {
+    /// All terms zero.
+    pub fn zero() -> Self {
+        let z = T::zero();
+        Self {
+            backstepping: z,
+            sliding_mode: z,
+            fwnn: z,
+            friction: z,
+            deadzone: z,
+        }
+    }
+}
+
+impl Faults {
+    /// `true` if the step was rejected.
+    pub fn rejected(&self) -> bool {
+        self.non_finite_input || self.numerical || self.measurement_rejected
+    }
+
+    /// `true` if any flag is set.
+    pub fn any(&self) -> bool {
+        self.rejected() || self.saturated || self.observer_resync
+    }
+}
+
+/// What one [`BacksteppingSmc::step`] returns.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepOutput<T> {
+    /// The drive voltage to apply, in `[-V_max, V_max]` (V). Always finite.
+    pub voltage: T,
+    /// Desired deadzone output `V_d = a_d / b_u_hat` (V).
+    pub v_desired: T,
+    /// The voltage before saturation (V).
+    pub v_unsaturated: T,
+    /// Per-term breakdown (V).
+    pub terms: Terms<T>,
+    /// Tracking error `w1 = y - y_d` (rad).
+    pub w1: T,
+    /// Second error surface `w2 = x2_hat - lam1` (rad/s).
+    pub w2: T,
+    /// Sliding surface `s = gamma1 w1 + w2` (equals `w2` without sliding mode).
+    pub s: T,
+    /// Friction estimate `F_f_hat` used in this step (Nm).
+    pub friction_hat: T,
+    /// Fault flags.
+    pub faults: Faults,
+}
+
+/// A summary of the estimates, for logs and displays.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimates<T> {
+    /// `x1_hat` (rad).
+    pub x1_hat: T,
+    /// `x2_hat` (rad/s).
+    pub x2_hat: T,
+    /// `||theta1||`.
+    pub theta1_norm: T,
+    /// `||theta2||`.
+    pub theta2_norm: T,
+    /// Deadzone estimates.
+    pub deadzone: DeadzoneEstimate<T>,
+    /// Friction estimates.
+    pub friction: FrictionEstimate<T>,
+}

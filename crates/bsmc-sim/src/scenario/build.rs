@@ -1,0 +1,177 @@
+//! From a scenario to what runs: the plant's parameters, the controller
+//! configuration (the one place scenario keys become `ControllerConfig`
+//! fields) and the reference.
+
+use bsmc_core::{
+    AdhesionModel, BoundaryLayer, ControllerConfig, DampingScale, Deadzone, DeadzoneLaw,
+    ElastoPlastic, FuzzyWaveletNetwork, ObserverDrive, Preset, Stribeck,
+};
+
+use super::*;
+use crate::error::SimError;
+use crate::plant::LinkParams;
+
+impl Scenario {
+    /// The plant parameters.
+    pub fn link_params(&self) -> LinkParams {
+        let p = &self.plant;
+        LinkParams {
+            mass_kg: p.m,
+            length_m: p.L,
+            gravity_m_s2: p.g,
+            gear_ratio: p.n,
+            torque_constant_nm_per_a: p.k_t,
+            resistance_ohm: p.R_m,
+            gravity_enabled: p.gravity,
+            deadzone: Deadzone {
+                m_r: p.m_r,
+                m_l: p.m_l,
+                d_r_volts: p.d_r,
+                d_l_volts: p.d_l,
+            },
+            friction: ElastoPlastic {
+                sigma0: p.sigma0,
+                sigma1: p.sigma1,
+                sigma2: p.sigma2,
+                stribeck: Stribeck {
+                    f_c: p.F_c,
+                    f_s: p.F_s,
+                    v_s: p.v_s,
+                },
+                z_ba: p.z_ba_fraction * p.F_c / p.sigma0,
+                adhesion: match p.friction_model {
+                    FrictionModel::ElastoPlastic => AdhesionModel::ElastoPlastic,
+                    FrictionModel::Lugre => AdhesionModel::LuGre,
+                },
+            },
+            encoder_resolution_rad: p.encoder_resolution_rad,
+        }
+    }
+
+    /// The controller configuration for `preset`: nominal model from the
+    /// plant's initial parameters, estimates offset by [`InitialSpec`].
+    pub fn controller_config(&self, preset: Preset) -> Result<ControllerConfig<f64, 7>, SimError> {
+        let mut c = ControllerConfig::<f64, 7>::paper_simulation(preset);
+        let g = &self.gains;
+        c.gains = bsmc_core::Gains {
+            c1: g.c1,
+            c2: g.c2,
+            gamma1: g.gamma1,
+            big_k1: g.K1,
+            big_k2: g.K2,
+            rho1: g.rho1,
+            kappa1: g.kappa1,
+            rho2: g.rho2,
+            kappa2: g.kappa2,
+        };
+        c.observer = bsmc_core::ObserverGains { k1: g.k1, k2: g.k2 };
+        let cs = &self.controller;
+        c.dt_secs = cs.dt_secs;
+        c.damping_scale = match cs.damping_scale {
+            DampingSpec::Rule(DampingRule::Rule) => DampingScale::Rule,
+            DampingSpec::Rule(DampingRule::PerPresetRule) => DampingScale::PerPresetRule,
+            DampingSpec::Value(v) => DampingScale::Fixed(v),
+        };
+        c.boundary_layer = match cs.boundary_layer {
+            RuleOr::Rule(_) => BoundaryLayer::Rule,
+            RuleOr::Value(v) => BoundaryLayer::Width(v),
+        };
+        c.v_max_volts = cs.v_max_volts;
+        c.observer_drive = match cs.observer_drive {
+            Drive::Applied => ObserverDrive::AppliedAcceleration,
+            Drive::Desired => ObserverDrive::DesiredAcceleration,
+        };
+        c.deadzone.law = match cs.deadzone_law {
+            Law::Corrected => DeadzoneLaw::Corrected,
+            Law::Printed => DeadzoneLaw::Printed,
+        };
+        c.saturation_freeze = match cs.freeze_when_saturated {
+            Freeze::All => bsmc_core::SaturationFreeze::AllLaws,
+            Freeze::Deadzone => bsmc_core::SaturationFreeze::DeadzoneOnly,
+            Freeze::None => bsmc_core::SaturationFreeze::Off,
+        };
+        c.gate_settle_samples = cs.gate_settle_samples;
+        c.deadzone.gate_rad = match cs.deadzone_gate_rad {
+            GateSpec::Value(v) => Some(v),
+            GateSpec::Off(_) => None,
+        };
+        let (net1, net2) = match cs.fwnn {
+            FwnnPreset::Paper => (FuzzyWaveletNetwork::paper(), FuzzyWaveletNetwork::paper()),
+            FwnnPreset::Matched => {
+                let a = self.reference.amplitude_rad.max(1e-4);
+                let w = a * self.reference.frequency_rad_s.max(1e-3);
+                (
+                    FuzzyWaveletNetwork::matched([a]),
+                    FuzzyWaveletNetwork::matched([a, w]),
+                )
+            }
+        };
+        c.fwnn1.enabled = cs.fwnn1_enabled;
+        c.fwnn1.network = net1;
+        c.fwnn2.network = net2;
+        let a = &self.adaptation;
+        c.fwnn1.rate = a.eta_theta;
+        c.fwnn2.rate = a.eta_theta;
+        c.fwnn1.radius = a.m_theta;
+        c.fwnn2.radius = a.m_theta;
+        c.deadzone.rates = bsmc_core::DeadzoneRates {
+            eta_mr: a.eta_mr,
+            eta_ml: a.eta_ml,
+            eta_dr: a.eta_dr,
+            eta_dl: a.eta_dl,
+        };
+        c.friction.rates = bsmc_core::FrictionRates {
+            eta_0: a.eta_0,
+            eta_3: a.eta_3,
+            eta_4: a.eta_4,
+            eta_alpha: a.eta_alpha,
+        };
+        c.friction.gate_rad = cs.friction_gate_rad;
+        c.gate = bsmc_core::MeasurementGate {
+            innovation_limit_rad: cs.innovation_limit_rad,
+            max_rejections: cs.max_rejections,
+        };
+
+        let link = self.link_params();
+        c.nominal = bsmc_core::NominalPlant {
+            b_hat: 1.0 / link.inertia_kg_m2(link.mass_kg),
+            b_u_hat: link.torque_gain() / link.inertia_kg_m2(link.mass_kg),
+            q0_rad: self.q0_rad,
+        };
+        // Friction: nominal from the plant, bounds around it, initial offsets.
+        let mut fr = bsmc_core::FrictionObserverConfig::nominal(&link.friction, c.friction.rates);
+        fr.gate_rad = cs.friction_gate_rad;
+        let i = &self.initial;
+        fr.initial.sigma0 *= i.sigma0_factor;
+        fr.initial.sigma3 *= i.sigma3_factor;
+        fr.initial.sigma4 *= i.sigma4_factor;
+        fr.initial.alpha = i.alpha;
+        c.friction = fr;
+        let mut dz = link.deadzone.as_estimate();
+        dz.mr += i.mr_offset;
+        dz.ml += i.ml_offset;
+        dz.dmr += i.dmr_offset;
+        dz.dml += i.dml_offset;
+        c.deadzone.initial = dz;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The reference at time `t`.
+    pub fn reference_at(&self, t: f64) -> bsmc_core::Reference<f64> {
+        let r = &self.reference;
+        let (mut a, mut w, mut phase, mut since) = (r.amplitude_rad, r.frequency_rad_s, 0.0, 0.0);
+        for seg in r.schedule.iter().take_while(|g| g.start_secs <= t) {
+            phase += w * (seg.start_secs - since);
+            since = seg.start_secs;
+            a = seg.amplitude_rad;
+            w = seg.frequency_rad_s;
+        }
+        let (s, c) = (phase + w * (t - since)).sin_cos();
+        bsmc_core::Reference {
+            y_d: self.q0_rad + a * s,
+            y_d_dot: a * w * c,
+            y_d_ddot: -a * w * w * s,
+        }
+    }
+}

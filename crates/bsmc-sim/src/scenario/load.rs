@@ -1,0 +1,267 @@
+//! Reading a scenario: TOML parsing with errors that name the key and line,
+//! the shipped names, `--set` overrides and validation.
+
+use std::path::Path;
+
+use bsmc_core::Preset;
+
+use super::*;
+use crate::error::SimError;
+
+/// Line number (1-based) of a byte offset.
+fn line_of(text: &str, offset: usize) -> usize {
+    text.get(..offset).map_or(0, |t| t.matches('\n').count()) + 1
+}
+
+/// The dotted key written on the line holding byte `offset` (`table.key`),
+/// found from the line's `key =` and the nearest `[table]` header above it.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    let before = text.get(..offset)?;
+    let start = before.rfind('\n').map_or(0, |i| i + 1);
+    let line = text.get(start..)?.lines().next()?;
+    let key = line.split_once('=')?.0.trim().trim_matches('"');
+    if key.is_empty() || key.starts_with('[') {
+        return None;
+    }
+    let table = before
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+    Some(match table {
+        Some(t) if !t.is_empty() => format!("{t}.{key}"),
+        _ => key.to_string(),
+    })
+}
+
+/// Condenses a toml error to one line with its line number and, when the
+/// message does not name it, the key.
+fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> SimError {
+    let line = e.span().map(|s| line_of(text, s.start));
+    let mut msg = e.message().replace('\n', " ");
+    if let Some(key) = e.span().and_then(|s| key_at(text, s.start)) {
+        if !msg.contains(&format!("`{key}`")) {
+            msg = format!("`{key}`: {msg}");
+        }
+    }
+    SimError::Scenario {
+        source_name: source.to_string(),
+        line,
+        message: msg,
+    }
+}
+
+impl Scenario {
+    /// Names of the shipped scenarios.
+    pub fn shipped_names() -> impl Iterator<Item = &'static str> {
+        SHIPPED.iter().map(|(n, _)| *n)
+    }
+
+    /// Parses TOML text; `source` names the file in errors.
+    pub fn from_toml(text: &str, source: &str) -> Result<Self, SimError> {
+        let s: Scenario = toml::from_str(text).map_err(|e| toml_error(source, text, &e))?;
+        s.validate()?;
+        Ok(s)
+    }
+
+    /// A shipped scenario by name, or a TOML file by path (anything with a
+    /// `.toml` suffix or a path separator, or that exists on disk).
+    pub fn load(name_or_path: &str) -> Result<Self, SimError> {
+        if let Some((_, text)) = SHIPPED.iter().find(|(n, _)| *n == name_or_path) {
+            return Self::from_toml(text, name_or_path);
+        }
+        let path = Path::new(name_or_path);
+        let looks_like_path = name_or_path.ends_with(".toml")
+            || name_or_path.contains(std::path::MAIN_SEPARATOR)
+            || path.exists();
+        if !looks_like_path {
+            let known: Vec<&str> = Self::shipped_names().collect();
+            return Err(SimError::UnknownScenario {
+                name: name_or_path.to_string(),
+                known: known.join(", "),
+            });
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+            path: name_or_path.to_string(),
+            message: e.to_string(),
+        })?;
+        let mut s = Self::from_toml(&text, name_or_path)?;
+        if s.name == "custom" {
+            if let Some(stem) = path.file_stem().and_then(|x| x.to_str()) {
+                s.name = stem.to_string();
+            }
+        }
+        Ok(s)
+    }
+
+    /// Sets the field at dotted path `key` (for example `gains.c1`) from a
+    /// TOML literal (`30`, `"lugre"`, `true`); a bare word is taken as a
+    /// string. Errors name the key.
+    pub fn set(&mut self, key: &str, value: &str) -> Result<(), SimError> {
+        let bad = |message: String| SimError::BadSet {
+            key: key.to_string(),
+            message,
+        };
+        let mut root = toml::Value::try_from(&*self).map_err(|e| bad(e.to_string()))?;
+        let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+            Ok(mut t) => t
+                .remove("v")
+                .unwrap_or(toml::Value::String(value.to_string())),
+            Err(_) => toml::Value::String(value.to_string()),
+        };
+        let mut cur = &mut root;
+        let parts: Vec<&str> = key.split('.').collect();
+        for (i, part) in parts.iter().enumerate() {
+            let table = cur
+                .as_table_mut()
+                .ok_or_else(|| bad("unknown key".into()))?;
+            let entry = table
+                .get_mut(*part)
+                .ok_or_else(|| bad("unknown key".into()))?;
+            if i + 1 == parts.len() {
+                if entry.is_table() || entry.is_array() {
+                    return Err(bad(
+                        "not a single value (set its fields, e.g. `gains.c1`)".into()
+                    ));
+                }
+                // accept an integer where a float is expected
+                *entry = match (&*entry, parsed) {
+                    (toml::Value::Float(_), toml::Value::Integer(i)) => {
+                        toml::Value::Float(i as f64)
+                    }
+                    (_, p) => p,
+                };
+                break;
+            }
+            cur = entry;
+        }
+        let next: Scenario = root
+            .try_into()
+            .map_err(|e: toml::de::Error| bad(e.message().replace('\n', " ")))?;
+        next.validate().map_err(|e| match e {
+            SimError::Config { field, message } if field == key => bad(message),
+            SimError::Controller(e) if crate::error::scenario_key(e.field()) == key => {
+                bad(e.renamed(crate::error::scenario_key).to_string())
+            }
+            other => other,
+        })?;
+        *self = next;
+        Ok(())
+    }
+
+    /// Checks the values the plant and the runner depend on; the controller
+    /// configuration is checked by [`bsmc_core`] when it is built.
+    pub fn validate(&self) -> Result<(), SimError> {
+        let err = |field: &str, message: &str| SimError::Config {
+            field: field.to_string(),
+            message: message.to_string(),
+        };
+        let pos = |x: f64, f: &str| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(err(f, "must be a finite number > 0"))
+            }
+        };
+        let nonneg = |x: f64, f: &str| {
+            if x.is_finite() && x >= 0.0 {
+                Ok(())
+            } else {
+                Err(err(f, "must be a finite number >= 0"))
+            }
+        };
+        let fin = |x: f64, f: &str| {
+            if x.is_finite() {
+                Ok(())
+            } else {
+                Err(err(f, "must be a finite number"))
+            }
+        };
+        pos(self.duration_secs, "duration_secs")?;
+        if self.duration_secs > MAX_DURATION_SECS {
+            return Err(err(
+                "duration_secs",
+                &format!("must be <= {MAX_DURATION_SECS} s (runs are recorded in memory)"),
+            ));
+        }
+        fin(self.q0_rad, "q0_rad")?;
+        nonneg(self.metrics_start_secs, "metrics_start_secs")?;
+        pos(self.divergence_rad, "divergence_rad")?;
+        nonneg(self.reference.amplitude_rad, "reference.amplitude_rad")?;
+        nonneg(self.reference.frequency_rad_s, "reference.frequency_rad_s")?;
+        let p = &self.plant;
+        for (x, f) in [
+            (p.m, "plant.m"),
+            (p.L, "plant.L"),
+            (p.n, "plant.n"),
+            (p.k_t, "plant.k_t"),
+            (p.R_m, "plant.R_m"),
+        ] {
+            pos(x, f)?;
+        }
+        nonneg(p.g, "plant.g")?;
+        pos(p.m_r, "plant.m_r")?;
+        pos(p.m_l, "plant.m_l")?;
+        nonneg(p.d_r, "plant.d_r")?;
+        if !(p.d_l.is_finite() && p.d_l <= 0.0) {
+            return Err(err("plant.d_l", "must be a finite number <= 0"));
+        }
+        if !(p.z_ba_fraction.is_finite() && (0.0..1.0).contains(&p.z_ba_fraction)) {
+            return Err(err("plant.z_ba_fraction", "must be in [0, 1)"));
+        }
+        nonneg(p.encoder_resolution_rad, "plant.encoder_resolution_rad")?;
+        pos(p.substep_secs, "plant.substep_secs")?;
+        pos(self.controller.dt_secs, "controller.dt_secs")?;
+        if p.substep_secs > self.controller.dt_secs {
+            return Err(err(
+                "plant.substep_secs",
+                "must not exceed controller.dt_secs",
+            ));
+        }
+        if self.controller.dt_secs / p.substep_secs > 10_000.0 {
+            return Err(err(
+                "plant.substep_secs",
+                "must be >= controller.dt_secs / 10000",
+            ));
+        }
+        self.link_params()
+            .friction
+            .validate()
+            .map_err(|e| err(e.field(), &e.to_string()))?;
+        for (i, pulse) in self.disturbances.voltage_pulses.iter().enumerate() {
+            let f = format!("disturbances.voltage_pulses[{i}]");
+            fin(pulse.start_secs, &f)?;
+            fin(pulse.end_secs, &f)?;
+            fin(pulse.volts, &f)?;
+            if pulse.end_secs < pulse.start_secs {
+                return Err(err(&f, "end_secs is before start_secs"));
+            }
+        }
+        let mut prev = 0.0;
+        for (i, g) in self.reference.schedule.iter().enumerate() {
+            let f = format!("reference.schedule[{i}]");
+            fin(g.start_secs, &f)?;
+            nonneg(g.amplitude_rad, &f)?;
+            nonneg(g.frequency_rad_s, &f)?;
+            if g.start_secs < prev {
+                return Err(err(&f, "segments must be in increasing start_secs order"));
+            }
+            prev = g.start_secs;
+        }
+        for (i, fault) in self.faults.iter().enumerate() {
+            let f = format!("faults[{i}]");
+            fault.validate(&f).map_err(|m| err(&f, &m))?;
+        }
+        for (i, m) in self.disturbances.mass_changes.iter().enumerate() {
+            let f = format!("disturbances.mass_changes[{i}]");
+            fin(m.time_secs, &f)?;
+            fin(m.added_kg, &f)?;
+            if p.m + m.added_kg <= 0.0 {
+                return Err(err(&f, "the link mass would not be positive"));
+            }
+        }
+        let _ = self.controller_config(Preset::Bsdfc)?;
+        Ok(())
+    }
+}

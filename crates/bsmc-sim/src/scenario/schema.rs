@@ -1,0 +1,570 @@
+//! The scenario file's schema: every table and key, their defaults (the
+//! paper-simulation values) and the shipped scenarios.
+
+use serde::{Deserialize, Serialize};
+
+use crate::faults::FaultSpec;
+use crate::plant::LinkParams;
+
+/// The scenarios shipped in `scenarios/` (embedded in the binary).
+pub const SHIPPED: &[(&str, &str)] = &[
+    (
+        "paper-sim",
+        include_str!("../../../../scenarios/paper-sim.toml"),
+    ),
+    (
+        "paper-sim-disturbed",
+        include_str!("../../../../scenarios/paper-sim-disturbed.toml"),
+    ),
+    (
+        "paper-sim-vertical",
+        include_str!("../../../../scenarios/paper-sim-vertical.toml"),
+    ),
+    (
+        "paper-sim-vertical-disturbed",
+        include_str!("../../../../scenarios/paper-sim-vertical-disturbed.toml"),
+    ),
+    (
+        "paper-experiment",
+        include_str!("../../../../scenarios/paper-experiment.toml"),
+    ),
+    (
+        "paper-experiment-disturbed",
+        include_str!("../../../../scenarios/paper-experiment-disturbed.toml"),
+    ),
+    (
+        "paper-experiment-vertical",
+        include_str!("../../../../scenarios/paper-experiment-vertical.toml"),
+    ),
+    (
+        "paper-experiment-vertical-disturbed",
+        include_str!("../../../../scenarios/paper-experiment-vertical-disturbed.toml"),
+    ),
+];
+
+/// Longest simulated duration accepted (s): a scenario may not make a run
+/// record without bound. One hour is 1.8 million control steps.
+pub const MAX_DURATION_SECS: f64 = 3600.0;
+
+/// A closed-loop scenario.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scenario {
+    /// Name (defaults to the file stem).
+    pub name: String,
+    /// One-line description.
+    pub description: String,
+    /// Simulated duration (s).
+    pub duration_secs: f64,
+    /// Operating point `q0` (rad): the plant starts at rest there and the
+    /// reference oscillates around it.
+    pub q0_rad: f64,
+    /// Start of the metrics window (s).
+    pub metrics_start_secs: f64,
+    /// `|e|` beyond which a run counts as diverged and stops (rad).
+    pub divergence_rad: f64,
+    /// Reference.
+    pub reference: ReferenceSpec,
+    /// Plant.
+    pub plant: PlantSpec,
+    /// Controller gains (MODEL.md symbols).
+    pub gains: GainsSpec,
+    /// Controller options.
+    pub controller: ControllerSpec,
+    /// Adaptation rates and bounds.
+    pub adaptation: AdaptationSpec,
+    /// Offsets of the initial estimates from the truth.
+    pub initial: InitialSpec,
+    /// Disturbances.
+    pub disturbances: Disturbances,
+    /// Injected faults (see [`crate::faults`]).
+    pub faults: Vec<FaultSpec>,
+}
+
+/// `y_d(t) = q0 + amplitude sin(phase(t))`, `phase' = frequency`.
+///
+/// With a `schedule`, each segment sets amplitude and frequency from its
+/// `start_secs` on; the phase is continuous across segments (the reference
+/// itself jumps where the amplitude does).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReferenceSpec {
+    /// Amplitude (rad).
+    pub amplitude_rad: f64,
+    /// Angular frequency (rad/s).
+    pub frequency_rad_s: f64,
+    /// Optional changes of amplitude and frequency over time.
+    pub schedule: Vec<ReferenceSegment>,
+}
+
+/// One segment of a reference schedule.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReferenceSegment {
+    /// From when (s).
+    pub start_secs: f64,
+    /// Amplitude (rad).
+    pub amplitude_rad: f64,
+    /// Angular frequency (rad/s).
+    pub frequency_rad_s: f64,
+}
+
+/// Plant parameters (MODEL.md section 1 symbols).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(non_snake_case)]
+pub struct PlantSpec {
+    /// `m` (kg).
+    pub m: f64,
+    /// `L` (m).
+    pub L: f64,
+    /// `g` (m/s^2).
+    pub g: f64,
+    /// Gear ratio `n`.
+    pub n: f64,
+    /// `k_t` (Nm/A).
+    pub k_t: f64,
+    /// `R_m` (Ohm).
+    pub R_m: f64,
+    /// Gravity torque on/off.
+    pub gravity: bool,
+    /// Deadzone right slope.
+    pub m_r: f64,
+    /// Deadzone left slope.
+    pub m_l: f64,
+    /// Deadzone right break point (V).
+    pub d_r: f64,
+    /// Deadzone left break point (V).
+    pub d_l: f64,
+    /// `sigma0` (Nm/rad).
+    pub sigma0: f64,
+    /// `sigma1` (Nm s/rad).
+    pub sigma1: f64,
+    /// `sigma2` (Nm s/rad).
+    pub sigma2: f64,
+    /// `F_c` (Nm).
+    pub F_c: f64,
+    /// `F_s` (Nm).
+    pub F_s: f64,
+    /// Stribeck velocity `v_s` (rad/s).
+    pub v_s: f64,
+    /// Breakaway deflection as a fraction of `F_c / sigma0` (MODEL.md default 0.5).
+    pub z_ba_fraction: f64,
+    /// `"elasto-plastic"` or `"lugre"`.
+    pub friction_model: FrictionModel,
+    /// Encoder resolution (rad), 0 = ideal.
+    pub encoder_resolution_rad: f64,
+    /// RK4 sub-step (s).
+    pub substep_secs: f64,
+}
+
+/// Friction model selector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FrictionModel {
+    /// Elasto-plastic (Dupont et al.).
+    ElastoPlastic,
+    /// LuGre.
+    Lugre,
+}
+
+/// Gains, MODEL.md symbols.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+#[allow(non_snake_case)]
+pub struct GainsSpec {
+    /// `c1`.
+    pub c1: f64,
+    /// `c2` (without sliding mode).
+    pub c2: f64,
+    /// `gamma1`.
+    pub gamma1: f64,
+    /// `K1`.
+    pub K1: f64,
+    /// `K2`.
+    pub K2: f64,
+    /// `rho1`.
+    pub rho1: f64,
+    /// `kappa1`.
+    pub kappa1: f64,
+    /// `rho2`.
+    pub rho2: f64,
+    /// `kappa2`.
+    pub kappa2: f64,
+    /// Observer `k1`.
+    pub k1: f64,
+    /// Observer `k2`.
+    pub k2: f64,
+}
+
+/// `"rule"` or a number.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum RuleOr {
+    /// A number.
+    Value(f64),
+    /// The MODEL.md section 8 rule.
+    Rule(RuleWord),
+}
+
+/// The word `rule`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RuleWord {
+    /// `"rule"`.
+    Rule,
+}
+
+/// `d2`: `"rule"`, `"per-preset-rule"` or a number.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum DampingSpec {
+    /// A number (`1` = the paper's literal law).
+    Value(f64),
+    /// A rule of MODEL.md section 8.
+    Rule(DampingRule),
+}
+
+/// The damping-scale rules.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DampingRule {
+    /// `"rule"`: one `d2` per gain set, the same for every preset (default).
+    Rule,
+    /// `"per-preset-rule"`: the rule with each preset's own fast gains.
+    PerPresetRule,
+}
+
+/// A gate in rad or `"off"`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GateSpec {
+    /// The gate (rad).
+    Value(f64),
+    /// No gate.
+    Off(OffWord),
+}
+
+/// The word `off`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum OffWord {
+    /// `"off"`.
+    Off,
+}
+
+/// Which adaptive laws hold while the voltage saturates.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Freeze {
+    /// `"all"`: FWNN, friction and deadzone laws (default).
+    All,
+    /// `"deadzone"`: the deadzone laws only.
+    Deadzone,
+    /// `"none"`: the paper's literal laws.
+    None,
+}
+
+/// Controller options.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerSpec {
+    /// Sample period `T` (s).
+    pub dt_secs: f64,
+    /// `d2`: `"rule"` (default, one value per gain set), `"per-preset-rule"`
+    /// or a number (1 = literal paper law).
+    pub damping_scale: DampingSpec,
+    /// `phi`: `"rule"` (`4 K2 T`, default) or a width (0 = literal `sgn`).
+    pub boundary_layer: RuleOr,
+    /// `V_max` (V).
+    pub v_max_volts: f64,
+    /// `"applied"` (default) or `"desired"` (the paper's `a_d`).
+    pub observer_drive: Drive,
+    /// `"corrected"` (default) or `"printed"`.
+    pub deadzone_law: Law,
+    /// Which adaptive laws hold while the voltage saturates: `"all"`
+    /// (default), `"deadzone"` or `"none"`.
+    pub freeze_when_saturated: Freeze,
+    /// `"paper"` (default) or `"matched"` FWNN memberships.
+    pub fwnn: FwnnPreset,
+    /// Use the channel-1 FWNN.
+    pub fwnn1_enabled: bool,
+    /// Friction adaptation gate (rad).
+    pub friction_gate_rad: f64,
+    /// Deadzone adaptation gate (rad) or `"off"`.
+    pub deadzone_gate_rad: GateSpec,
+    /// Samples the observer must have run since its last (re)sync before
+    /// the friction and deadzone gates may open.
+    pub gate_settle_samples: u32,
+    /// Innovation gate `|y - x1_hat|` (rad); 0 disables it.
+    pub innovation_limit_rad: f64,
+    /// Consecutive gate rejections before the observer re-synchronises.
+    pub max_rejections: u32,
+}
+
+/// Observer drive selector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Drive {
+    /// Applied acceleration.
+    Applied,
+    /// Desired acceleration `a_d`.
+    Desired,
+}
+
+/// Deadzone law selector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Law {
+    /// Sign-corrected.
+    Corrected,
+    /// As printed.
+    Printed,
+}
+
+/// FWNN membership preset.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FwnnPreset {
+    /// The paper's memberships (`a = 1`).
+    Paper,
+    /// Dilations matched to the working range.
+    Matched,
+}
+
+/// Adaptation rates and projection radius.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AdaptationSpec {
+    /// `eta_theta` (channel 2; channel 1 uses the same).
+    pub eta_theta: f64,
+    /// `eta_mr`.
+    pub eta_mr: f64,
+    /// `eta_ml`.
+    pub eta_ml: f64,
+    /// `eta_dr`.
+    pub eta_dr: f64,
+    /// `eta_dl`.
+    pub eta_dl: f64,
+    /// `eta_0`.
+    pub eta_0: f64,
+    /// `eta_3`.
+    pub eta_3: f64,
+    /// `eta_4`.
+    pub eta_4: f64,
+    /// `eta_alpha`.
+    pub eta_alpha: f64,
+    /// `M_theta`.
+    pub m_theta: f64,
+}
+
+/// Initial estimates relative to the truth.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct InitialSpec {
+    /// Added to the true `m_r`.
+    pub mr_offset: f64,
+    /// Added to the true `m_l`.
+    pub ml_offset: f64,
+    /// Added to the true `m_r d_r` (V).
+    pub dmr_offset: f64,
+    /// Added to the true `m_l d_l` (V).
+    pub dml_offset: f64,
+    /// Multiplies the true `sigma0`.
+    pub sigma0_factor: f64,
+    /// Multiplies the true `sigma0 sigma1`.
+    pub sigma3_factor: f64,
+    /// Multiplies the true `sigma1 + sigma2`.
+    pub sigma4_factor: f64,
+    /// Initial `alpha_hat`.
+    pub alpha: f64,
+}
+
+/// A voltage pulse added to the drive voltage.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VoltagePulse {
+    /// Start (s).
+    pub start_secs: f64,
+    /// End (s).
+    pub end_secs: f64,
+    /// Height (V).
+    pub volts: f64,
+}
+
+/// A change of the link mass.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MassChange {
+    /// When (s).
+    pub time_secs: f64,
+    /// Mass added to the nominal link mass from then on (kg).
+    pub added_kg: f64,
+}
+
+/// Disturbance lists.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Disturbances {
+    /// Voltage pulses.
+    pub voltage_pulses: Vec<VoltagePulse>,
+    /// Mass changes.
+    pub mass_changes: Vec<MassChange>,
+}
+
+impl Disturbances {
+    /// Sum of the voltage pulses active at `t` (`start <= t < end`) (V).
+    pub fn voltage_at(&self, t: f64) -> f64 {
+        self.voltage_pulses
+            .iter()
+            .filter(|p| t >= p.start_secs && t < p.end_secs)
+            .map(|p| p.volts)
+            .sum()
+    }
+
+    /// The link mass at `t` given the nominal mass: every change with
+    /// `time_secs <= t` adds its `added_kg` (kg).
+    pub fn mass_at(&self, nominal_kg: f64, t: f64) -> f64 {
+        nominal_kg
+            + self
+                .mass_changes
+                .iter()
+                .filter(|m| t >= m.time_secs)
+                .map(|m| m.added_kg)
+                .sum::<f64>()
+    }
+}
+
+impl Default for Scenario {
+    fn default() -> Self {
+        Self {
+            name: "custom".into(),
+            description: String::new(),
+            duration_secs: 20.0,
+            q0_rad: 0.0,
+            metrics_start_secs: 2.0,
+            divergence_rad: 0.5,
+            reference: ReferenceSpec::default(),
+            plant: PlantSpec::default(),
+            gains: GainsSpec::default(),
+            controller: ControllerSpec::default(),
+            adaptation: AdaptationSpec::default(),
+            initial: InitialSpec::default(),
+            disturbances: Disturbances::default(),
+            faults: Vec::new(),
+        }
+    }
+}
+
+impl Default for ReferenceSpec {
+    fn default() -> Self {
+        Self {
+            amplitude_rad: 0.005,
+            frequency_rad_s: 1.2566,
+            schedule: Vec::new(),
+        }
+    }
+}
+
+impl Default for PlantSpec {
+    fn default() -> Self {
+        let p = LinkParams::default();
+        let f = p.friction;
+        Self {
+            m: p.mass_kg,
+            L: p.length_m,
+            g: p.gravity_m_s2,
+            n: p.gear_ratio,
+            k_t: p.torque_constant_nm_per_a,
+            R_m: p.resistance_ohm,
+            gravity: true,
+            m_r: p.deadzone.m_r,
+            m_l: p.deadzone.m_l,
+            d_r: p.deadzone.d_r_volts,
+            d_l: p.deadzone.d_l_volts,
+            sigma0: f.sigma0,
+            sigma1: f.sigma1,
+            sigma2: f.sigma2,
+            F_c: f.stribeck.f_c,
+            F_s: f.stribeck.f_s,
+            v_s: f.stribeck.v_s,
+            z_ba_fraction: 0.5,
+            friction_model: FrictionModel::ElastoPlastic,
+            encoder_resolution_rad: 0.0,
+            substep_secs: 1e-4,
+        }
+    }
+}
+
+impl Default for GainsSpec {
+    fn default() -> Self {
+        let g = bsmc_core::Gains::<f64>::paper_simulation();
+        let o = bsmc_core::ObserverGains::<f64>::paper_simulation();
+        Self {
+            c1: g.c1,
+            c2: g.c2,
+            gamma1: g.gamma1,
+            K1: g.big_k1,
+            K2: g.big_k2,
+            rho1: g.rho1,
+            kappa1: g.kappa1,
+            rho2: g.rho2,
+            kappa2: g.kappa2,
+            k1: o.k1,
+            k2: o.k2,
+        }
+    }
+}
+
+impl Default for ControllerSpec {
+    fn default() -> Self {
+        Self {
+            dt_secs: bsmc_core::paper::SAMPLE_PERIOD_SECS,
+            damping_scale: DampingSpec::Rule(DampingRule::Rule),
+            boundary_layer: RuleOr::Rule(RuleWord::Rule),
+            v_max_volts: 24.0,
+            observer_drive: Drive::Applied,
+            deadzone_law: Law::Corrected,
+            freeze_when_saturated: Freeze::All,
+            fwnn: FwnnPreset::Paper,
+            fwnn1_enabled: false,
+            friction_gate_rad: 1e-3,
+            deadzone_gate_rad: GateSpec::Value(1e-3),
+            gate_settle_samples: 10,
+            innovation_limit_rad: 0.2,
+            max_rejections: 25,
+        }
+    }
+}
+
+impl Default for AdaptationSpec {
+    fn default() -> Self {
+        Self {
+            eta_theta: 1000.0,
+            eta_mr: 10.0,
+            eta_ml: 10.0,
+            eta_dr: 30.0,
+            eta_dl: 30.0,
+            eta_0: 3e9,
+            eta_3: 3e10,
+            eta_4: 3e4,
+            eta_alpha: 3e3,
+            m_theta: 100.0,
+        }
+    }
+}
+
+impl Default for InitialSpec {
+    fn default() -> Self {
+        Self {
+            mr_offset: 0.0,
+            ml_offset: 0.0,
+            dmr_offset: 0.0,
+            dml_offset: 0.0,
+            sigma0_factor: 1.0,
+            sigma3_factor: 1.0,
+            sigma4_factor: 1.0,
+            alpha: 0.9,
+        }
+    }
+}

@@ -1,0 +1,95 @@
+//! Unit tests of scenario parsing, overrides and error messages.
+
+use super::*;
+
+#[test]
+fn every_shipped_scenario_parses() {
+    for name in Scenario::shipped_names() {
+        let s = Scenario::load(name).unwrap();
+        assert_eq!(s.name, name);
+    }
+}
+
+#[test]
+fn unknown_key_names_key_and_line() {
+    let e = Scenario::from_toml(
+        "duration_secs = 3.0\n[gains]\nc1 = 3.0\nc3 = 4.0\n",
+        "x.toml",
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("c3") && e.contains("line 4"), "{e}");
+    let e = Scenario::from_toml("[gains]\nc1 = \"fast\"\n", "x.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("line 2") && e.contains("`gains.c1`"), "{e}");
+}
+
+#[test]
+fn bad_value_names_key() {
+    let e = Scenario::from_toml("[gains]\nc1 = -3.0\n", "x.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("gains.c1"), "{e}");
+    let e = Scenario::from_toml("[plant]\nv_s = 0.0\n", "x.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("plant.v_s"), "{e}");
+    // core field paths map to the keys the user wrote
+    for (text, key) in [
+        ("[adaptation]\nm_theta = 0.0\n", "adaptation.m_theta"),
+        ("[adaptation]\neta_theta = -1.0\n", "adaptation.eta_theta"),
+        (
+            "[controller]\ndeadzone_gate_rad = -1e-3\n",
+            "controller.deadzone_gate_rad",
+        ),
+        (
+            "[controller]\nfriction_gate_rad = -1e-3\n",
+            "controller.friction_gate_rad",
+        ),
+    ] {
+        let e = Scenario::from_toml(text, "x.toml").unwrap_err().to_string();
+        assert!(e.contains(key), "{text}: {e}");
+    }
+    let e = Scenario::from_toml("duration_secs = 1e9\n", "x.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("duration_secs"), "{e}");
+}
+
+#[test]
+fn set_overrides_and_rejects() {
+    let mut s = Scenario::load("paper-sim").unwrap();
+    s.set("gains.c1", "30").unwrap();
+    assert_eq!(s.gains.c1, 30.0);
+    s.set("plant.friction_model", "lugre").unwrap();
+    assert_eq!(s.plant.friction_model, FrictionModel::Lugre);
+    s.set("controller.damping_scale", "1").unwrap();
+    assert_eq!(s.controller.damping_scale, DampingSpec::Value(1.0));
+    s.set("controller.damping_scale", "rule").unwrap();
+    assert_eq!(
+        s.controller.damping_scale,
+        DampingSpec::Rule(DampingRule::Rule)
+    );
+    s.set("controller.damping_scale", "per-preset-rule")
+        .unwrap();
+    assert_eq!(
+        s.controller.damping_scale,
+        DampingSpec::Rule(DampingRule::PerPresetRule)
+    );
+    s.set("controller.deadzone_gate_rad", "off").unwrap();
+    assert_eq!(s.controller.deadzone_gate_rad, GateSpec::Off(OffWord::Off));
+    s.set("controller.freeze_when_saturated", "none").unwrap();
+    assert_eq!(s.controller.freeze_when_saturated, Freeze::None);
+    for (k, v) in [
+        ("gains.c9", "1"),
+        ("gains.c1", "-1"),
+        ("gains.c1", "abc"),
+        ("gains", "1"),
+        ("plant.v_s", "nan"),
+    ] {
+        let e = s.set(k, v).unwrap_err().to_string();
+        assert!(e.contains(k), "{k}={v}: {e}");
+    }
+    assert_eq!(s.gains.c1, 30.0, "a failed set changes nothing");
+}
