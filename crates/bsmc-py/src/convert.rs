@@ -1,0 +1,182 @@
+//! Argument conversion: override values as TOML literals, the `overrides`
+//! mapping, scenario loading, preset names and array-likes to vectors.
+
+use std::str::FromStr;
+
+use bsmc_core::Preset;
+use bsmc_sim::Scenario;
+use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::sync::PyOnceLock;
+use pyo3::types::{IntoPyDict, PyBool, PyFloat, PyInt, PyMapping, PyString};
+
+use crate::errors::Error;
+
+fn type_name(obj: &Bound<'_, PyAny>) -> String {
+    obj.get_type()
+        .qualname()
+        .map(|n| n.to_string())
+        .unwrap_or_else(|_| "?".into())
+}
+
+/// A TOML literal that parses back to exactly `x` (shortest round trip).
+fn toml_float(x: f64) -> String {
+    if x.is_nan() {
+        "nan".into()
+    } else if x.is_infinite() {
+        if x > 0.0 { "inf" } else { "-inf" }.into()
+    } else {
+        format!("{x:?}")
+    }
+}
+
+/// One override value as the `VALUE` of the CLI's `--set KEY=VALUE`.
+fn override_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
+    let int_literal = |v: &Bound<'_, PyAny>| -> PyResult<String> {
+        v.extract::<i64>().map(|i| i.to_string()).map_err(|_| {
+            Error::config(
+                key,
+                format!("overrides[{key:?}]: integer out of range (use a float)"),
+            )
+            .into()
+        })
+    };
+    if v.is_instance_of::<PyBool>() {
+        return Ok(if v.is_truthy()? { "true" } else { "false" }.into());
+    }
+    if v.is_instance_of::<PyInt>() {
+        return int_literal(v);
+    }
+    if v.is_instance_of::<PyFloat>() {
+        return Ok(toml_float(v.extract::<f64>()?));
+    }
+    if v.is_instance_of::<PyString>() {
+        // parsed like the CLI's value: a TOML literal, or else a bare word
+        return v.extract::<String>();
+    }
+    let ty = v.get_type();
+    let module: String = ty
+        .getattr("__module__")
+        .and_then(|m| m.extract())
+        .unwrap_or_default();
+    let name = type_name(v);
+    if module == "numpy" && (name == "bool" || name == "bool_") {
+        return Ok(if v.is_truthy()? { "true" } else { "false" }.into());
+    }
+    if v.hasattr("__index__")? {
+        if let Ok(s) = int_literal(v) {
+            return Ok(s);
+        }
+    }
+    if v.hasattr("__float__")? {
+        if let Ok(x) = v.extract::<f64>() {
+            return Ok(toml_float(x));
+        }
+    }
+    Err(PyTypeError::new_err(format!(
+        "overrides[{key:?}]: expected bool, int, float or str, got {name}"
+    )))
+}
+
+/// `overrides` (a mapping of dotted keys to values, or `None`) as
+/// `(key, value)` pairs for [`Scenario::set`], in the mapping's order.
+pub(crate) fn override_pairs(
+    overrides: Option<&Bound<'_, PyAny>>,
+) -> PyResult<Vec<(String, String)>> {
+    let Some(obj) = overrides.filter(|o| !o.is_none()) else {
+        return Ok(Vec::new());
+    };
+    let mapping = obj.cast::<PyMapping>().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "overrides must be a mapping of dotted keys to values (like {{\"gains.c1\": 30.0}}), got {}",
+            type_name(obj)
+        ))
+    })?;
+    let mut out = Vec::new();
+    for item in mapping.items()?.iter() {
+        let (k, v): (Bound<'_, PyAny>, Bound<'_, PyAny>) = item.extract()?;
+        let key: String = k.extract().map_err(|_| {
+            PyTypeError::new_err(format!(
+                "override keys must be str (dotted keys like \"gains.c1\"), got {}",
+                type_name(&k)
+            ))
+        })?;
+        let value = override_value(&key, &v)?;
+        out.push((key, value));
+    }
+    Ok(out)
+}
+
+pub(crate) fn path_str(p: &std::path::Path) -> Result<&str, Error> {
+    p.to_str()
+        .ok_or_else(|| Error::config("scenario", format!("{}: not valid UTF-8", p.display())))
+}
+
+/// A shipped scenario or TOML file, with the overrides applied in order.
+pub(crate) fn load_scenario(
+    name_or_path: &std::path::Path,
+    sets: &[(String, String)],
+) -> Result<Scenario, Error> {
+    let mut s = Scenario::load(path_str(name_or_path)?)?;
+    for (k, v) in sets {
+        s.set(k, v)?;
+    }
+    Ok(s)
+}
+
+pub(crate) fn parse_preset(name: &str, key: &str) -> Result<Preset, Error> {
+    Preset::from_str(name.trim()).map_err(|e| Error::config(key, format!("{key} {name:?}: {e}")))
+}
+
+/// Converts an array-like of real numbers to a 1-D float64 vector: `TypeError`
+/// for anything that is not real numbers, `ValueError` for another shape.
+pub(crate) fn real_vector(
+    py: Python<'_>,
+    name: &str,
+    obj: &Bound<'_, PyAny>,
+) -> PyResult<Vec<f64>> {
+    static AS_ARRAY: PyOnceLock<Py<PyAny>> = PyOnceLock::new();
+    let as_array = AS_ARRAY
+        .get_or_try_init(py, || {
+            py.import("numpy")?.getattr("asarray").map(Bound::unbind)
+        })?
+        .bind(py);
+    if obj.is_instance_of::<PyString>() {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be a 1-D array of real numbers, got str"
+        )));
+    }
+    let arr = as_array.call1((obj,)).map_err(|e| {
+        if e.is_instance_of::<PyValueError>(py) {
+            // numpy's word for a ragged nesting: a shape error
+            PyValueError::new_err(format!("{name}: {}", e.value(py)))
+        } else {
+            PyTypeError::new_err(format!(
+                "{name} must be a 1-D array of real numbers, got {}",
+                type_name(obj)
+            ))
+        }
+    })?;
+    let arr = arr
+        .cast_into::<numpy::PyUntypedArray>()
+        .map_err(|_| PyTypeError::new_err(format!("{name} must be a 1-D array of real numbers")))?;
+    let kind = arr.dtype().kind();
+    if !matches!(kind, b'b' | b'i' | b'u' | b'f') {
+        return Err(PyTypeError::new_err(format!(
+            "{name} must be a 1-D array of real numbers, got dtype {}",
+            arr.dtype()
+        )));
+    }
+    if arr.ndim() != 1 {
+        return Err(PyValueError::new_err(format!(
+            "{name} must be 1-D, got shape {:?}",
+            arr.shape()
+        )));
+    }
+    let arr = as_array
+        .call((arr,), Some(&[("dtype", "float64")].into_py_dict(py)?))?
+        .cast_into::<PyArray1<f64>>()?;
+    let ro = arr.readonly();
+    Ok(ro.as_array().iter().copied().collect())
+}
