@@ -1,0 +1,108 @@
+//! `Run.to_mcap`: a recorded run written as an MCAP file, the way
+//! `bsmc run --mcap` writes one.
+
+use std::collections::HashMap;
+use std::path::PathBuf;
+
+use bsmc_core::Preset;
+use bsmc_sim::{Recording, RunOptions, Sample, Scenario};
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::convert::{load_scenario, override_pairs, parse_preset, real_vector};
+use crate::errors::{guard, no_panic, Error};
+
+/// One recorded instant as the simulator's [`Sample`]. The struct literal
+/// lists every field, so a column added to the simulator fails to compile
+/// here until the bindings map it.
+macro_rules! sample_at {
+    ($col:expr, $i:expr; $($name:ident),* $(,)?) => {
+        Sample { $( $name: $col(stringify!($name), $i), )* }
+    };
+}
+
+/// Writes a recorded run as an MCAP file the way `bsmc run --mcap` does
+/// (`bsmc_sim::mcap_export`: the same records, topics and metadata), from the
+/// recorded columns. The scenario (with its overrides) gives the reference
+/// derivatives and the configuration metadata.
+fn write_mcap(
+    path: &std::path::Path,
+    cols: &HashMap<&'static str, Vec<f64>>,
+    metrics: &serde_json::Value,
+    scenario: &Scenario,
+    preset: Preset,
+    t_end: Option<f64>,
+) -> Result<(), Error> {
+    use bsmc_log::{LogOptions, LogSink, Logger};
+    use bsmc_sim::mcap_export::{log_sample, run_info};
+
+    let log_err = |e: bsmc_log::LogError| Error::Runtime(format!("to_mcap: {e}"));
+    let col = |name: &str, i: usize| -> f64 {
+        cols.get(name)
+            .and_then(|c| c.get(i))
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+    let n = cols.get("t").map_or(0, Vec::len);
+    let opts = RunOptions {
+        t_end,
+        record: false,
+    };
+    let info = run_info(scenario, preset, opts)?;
+    let mut log = Logger::create(path, LogOptions::new()).map_err(log_err)?;
+    log.write_run_info(&info).map_err(log_err)?;
+    for i in 0..n {
+        let sample = sample_at!(col, i;
+            t, y, y_d, e, q, v, z, voltage, v_d, v_unsat, d_v, v_dist, friction, friction_hat,
+            x1_hat, x2_hat, w2, s, theta2_norm, mr, ml, dmr, dml, sigma0, sigma3, sigma4, alpha,
+            z_hat, term_backstepping, term_sliding_mode, term_fwnn, term_friction, term_deadzone,
+            saturated, fault,
+        );
+        log_sample(&mut log, scenario, &sample).map_err(log_err)?;
+    }
+    log.write_summary_value(metrics).map_err(log_err)?;
+    log.close().map_err(log_err)
+}
+
+/// Private: `Run.to_mcap`. Writes `columns` (a recorded run of `preset` on
+/// `scenario` with `overrides`) and `metrics_json` to `path`, GIL released.
+#[pyfunction]
+#[pyo3(signature = (path, columns, metrics_json, scenario, preset, t_end = None, overrides = None))]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn _write_mcap(
+    py: Python<'_>,
+    path: PathBuf,
+    columns: &Bound<'_, PyDict>,
+    metrics_json: String,
+    scenario: PathBuf,
+    preset: String,
+    t_end: Option<f64>,
+    overrides: Option<&Bound<'_, PyAny>>,
+) -> PyResult<()> {
+    guard(|| {
+        let sets = override_pairs(overrides)?;
+        let mut cols = HashMap::new();
+        let mut n = None;
+        for name in Recording::COLUMNS {
+            let obj = columns
+                .get_item(name)?
+                .ok_or_else(|| PyValueError::new_err(format!("columns: missing {name:?}")))?;
+            let v = real_vector(py, name, &obj)?;
+            if *n.get_or_insert(v.len()) != v.len() {
+                return Err(PyValueError::new_err("columns: not all of the same length"));
+            }
+            cols.insert(*name, v);
+        }
+        let metrics: serde_json::Value = serde_json::from_str(&metrics_json)
+            .map_err(|e| PyValueError::new_err(format!("metrics: {e}")))?;
+        py.detach(|| {
+            no_panic(|| {
+                let preset = parse_preset(&preset, "preset")?;
+                let s = load_scenario(&scenario, &sets)?;
+                write_mcap(&path, &cols, &metrics, &s, preset, t_end)
+            })
+        })
+        .map_err(|e| e.into_pyerr(py))
+    })
+}
