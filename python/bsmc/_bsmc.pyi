@@ -1,5 +1,6 @@
 # Hand-written stubs of the Rust extension module bsmc._bsmc
-# (crates/bsmc-py/src/lib.rs); checked with `python -m mypy.stubtest bsmc`.
+# (crates/bsmc-py/src/, one module per type); checked with
+# `python -m mypy.stubtest bsmc`.
 
 import os
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, final
