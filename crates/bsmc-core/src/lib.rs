@@ -1,3 +1,5 @@
+// The crate root: its docs are README.md; the modules are private and every
+// public item is exported once, here.
 #![doc = include_str!("../README.md")]
 #![cfg_attr(not(feature = "std"), no_std)]
 #![deny(missing_docs)]

@@ -1,3 +1,5 @@
+// The crate root: its docs are README.md; it declares the modules and
+// exports the public items.
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
@@ -16,6 +18,7 @@ pub use logger::{Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
 pub use options::{
     Compression, LogOptions, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES, DEFAULT_FLUSH_INTERVAL,
 };
+#[doc(no_inline)]
 pub use records::{
     topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord,
     FrictionRecord, Kind, MeasurementRecord, PlantRecord, Record, ReferenceRecord, TermsRecord,

@@ -61,7 +61,7 @@ impl Error {
 impl From<SimError> for Error {
     fn from(e: SimError) -> Self {
         let key = match &e {
-            SimError::Config { field, .. } => Some(field.clone()),
+            SimError::Config { .. } | SimError::Controller(_) => e.key().map(str::to_string),
             SimError::BadSet { key, message } => {
                 // The core's message says `--set KEY`; in Python it is an override.
                 return Error::Config {
@@ -79,9 +79,11 @@ impl From<SimError> for Error {
     }
 }
 
+/// A core error names the Rust field; Python users wrote the scenario key.
 impl From<bsmc_core::ConfigError> for Error {
     fn from(e: bsmc_core::ConfigError) -> Self {
-        Error::config(e.field(), e.to_string())
+        use bsmc_sim::error::scenario_key;
+        Error::config(scenario_key(e.field()), e.renamed(scenario_key).to_string())
     }
 }
 

@@ -22,10 +22,15 @@ pub mod plant;
 pub mod runner;
 pub mod scenario;
 
+#[doc(no_inline)]
 pub use error::SimError;
+#[doc(no_inline)]
 pub use faults::{FaultInjector, FaultKind, FaultSpec};
+#[doc(no_inline)]
 pub use plant::{LinkParams, Plant, PlantState};
+#[doc(no_inline)]
 pub use runner::{
     run, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,
 };
+#[doc(no_inline)]
 pub use scenario::Scenario;
