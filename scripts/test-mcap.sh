@@ -17,4 +17,4 @@ fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "mcap==$MCAP_VERSION"
 
 cargo build --release --bin bsmc
-"$VENV/bin/python" tests/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test "$@"
+"$VENV/bin/python" scripts/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test "$@"

@@ -4,7 +4,7 @@ step per channel, `jsonschema` schemas, values against `bsmc run --csv`) and
 3 (a `--realtime` run killed with SIGKILL keeps every message up to at most
 0.5 s before the kill).
 
-Run by scripts/test-mcap.sh:  python tests/mcap_reader.py --bsmc target/release/bsmc --work DIR
+Run by scripts/test-mcap.sh:  python scripts/mcap_reader.py --bsmc target/release/bsmc --work DIR
 """
 
 import argparse
