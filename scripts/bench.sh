@@ -10,7 +10,7 @@
 #   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4), still writes BENCHMARKS.md
 #
 # Results (criterion's JSON, callgrind outputs, QEMU logs) go to target/bench-results/.
-# Not measured: the logging overhead bench (it goes with the MCAP logger).
+# The MCAP logging bench (benches/logging.rs) runs as a second `cargo bench`, its output in logging.log.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out=target/bench-results
@@ -30,8 +30,8 @@ if [ "$only" = all ] || [ "$only" = criterion ]; then
   CRITERION_HOME="$PWD/$out/criterion" cargo bench "${bench_flags[@]}" -- "${CRITERION_ARGS[@]}" 2>&1 |
     tee "$out/criterion.log" | grep -E '^[a-z_]+/|time:' || true
   [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "cargo bench failed, see $out/criterion.log" >&2; exit 1; }
-  echo "== what MCAP logging adds to a 20 s closed loop (bsmc-log) =="
-  CRITERION_HOME="$PWD/$out/criterion" cargo bench -p bsmc-log --bench logging -- "${CRITERION_ARGS[@]}" 2>&1 |
+  echo "== what MCAP logging adds to a 20 s closed loop (benches/logging.rs) =="
+  CRITERION_HOME="$PWD/$out/criterion" cargo bench --bench logging -- "${CRITERION_ARGS[@]}" 2>&1 |
     tee "$out/logging.log" | grep -E '^[a-z_0-9]+/|time:' || true
   [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "logging bench failed, see $out/logging.log" >&2; exit 1; }
   echo "== bsmc reproduce: wall clock against CPU time =="

@@ -399,7 +399,7 @@ def report(d):
     w("")
     base = crit.get("closed_loop_20s/simulate")
     if base:
-        w("### What MCAP logging adds (`cargo bench -p bsmc-log --bench logging`)")
+        w("### What MCAP logging adds (`cargo bench --bench logging`)")
         w("")
         w("20 s `paper-sim` BSDFC runs, every step logged on all five channels into memory. `simulate+log` logs on the loop's thread (the total work logging adds); `simulate+background-log` uses the `BackgroundLogger` that `bsmc run --mcap` uses (encoding, compression and I/O on a writer thread: what logging adds to the run's wall time when a second core is free).")
         w("")

@@ -7,10 +7,10 @@
 //! `simulate+background-log/zstd` (a `BackgroundLogger`, as `bsmc run --mcap`
 //! uses: what logging adds to the loop's wall-clock time when a second core
 //! is free). `(simulate+log - simulate) / simulate` is the cost of logging
-//! relative to the simulation. Run: `cargo bench -p bsmc-log --bench logging`.
+//! relative to the simulation. Run: `cargo bench --bench logging`.
 //!
 //! The Sample -> record mapping is the simulator's own
-//! (`bsmc_sim::mcap_export`, a dev-dependency here), as `bsmc run --mcap` uses.
+//! (`bsmc_sim::mcap_export`), as `bsmc run --mcap` uses.
 
 use std::hint::black_box;
 use std::io::Cursor;
