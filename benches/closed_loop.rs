@@ -4,7 +4,7 @@
 //! the metrics (`bsmc_sim::run(.., RunOptions { t_end: None, record: false })`).
 //! Scenario loading (TOML parsing) is outside the timed loop.
 //!
-//! Target (issue 6): <= 20 ms per run on this machine (>= 1,000x real time).
+//! Target: <= 20 ms per run on this machine (>= 1,000x real time).
 //!
 //! Run: `cargo bench --bench closed_loop`
 //! (short run: `cargo bench --bench closed_loop -- --warm-up-time 1 --measurement-time 3`).

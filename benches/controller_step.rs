@@ -9,7 +9,7 @@
 //! The time per iteration is the time per step (the input generator, a
 //! 2x2 rotation, is included: about 1 ns).
 //!
-//! Target (issue 6): BSDFC in `f64`, median <= 1 us.
+//! Target: BSDFC in `f64`, median <= 1 us.
 //!
 //! Run: `cargo bench --bench controller_step`
 //! (short run: `cargo bench --bench controller_step -- --warm-up-time 1 --measurement-time 3`;

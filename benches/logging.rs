@@ -1,4 +1,4 @@
-//! What MCAP logging adds to a closed-loop run (bsmc-log acceptance 5).
+//! What MCAP logging adds to a closed-loop run.
 //!
 //! 20 s runs of `paper-sim` with BSDFC (10 000 control steps, 50 000
 //! messages): `simulate` (the closed loop alone), `simulate+log/<codec>`

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Every benchmark of issue 6, from fresh runs, and BENCHMARKS.md from them:
+# Every benchmark, from fresh runs, and BENCHMARKS.md from them:
 #   1. criterion benches (benches/*.rs, short runs: 1 s warm-up, 3 s measurement),
 #   2. instructions per controller step on the host (scripts/callgrind-count.sh),
 #   3. instructions per step, memory and code size on an emulated Cortex-M4F,

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Helpers of the benchmark scripts (issue 6); standard library only.
+"""Helpers of the benchmark scripts; standard library only.
 
   bench_tools.py cg-total FILE                      total Ir of a callgrind output file
   bench_tools.py cg-profile OUT1 N1 OUT2 N2 [TOP]   self Ir per step by function (difference of two runs), TSV

@@ -1,8 +1,8 @@
 """MCAP logs of `bsmc run` read with the official Python reader (the `mcap`
-package from PyPI): bsmc-log acceptance 2 (topics, one message per control
-step per channel, `jsonschema` schemas, values against `bsmc run --csv`) and
-3 (a `--realtime` run killed with SIGKILL keeps every message up to at most
-0.5 s before the kill).
+package from PyPI): the file has the documented topics, one message per
+control step per channel, `jsonschema` schemas and the values of
+`bsmc run --csv`; and a `--realtime` run killed with SIGKILL keeps every
+message up to at most 0.5 s before the kill.
 
 Run by scripts/test-mcap.sh:  python scripts/mcap_reader.py --bsmc target/release/bsmc --work DIR
 """
@@ -109,7 +109,7 @@ def run(cmd, **kw):
 
 
 def check_reader(bsmc, work):
-    """acceptance 2: a CLI-written file, read by the official reader."""
+    """A CLI-written file, read by the official reader."""
     log = os.path.join(work, "run.mcap")
     table = os.path.join(work, "run.csv")
     stdout = run(
@@ -190,7 +190,7 @@ def check_reader(bsmc, work):
 
 
 def check_kill(bsmc, work, seconds):
-    """acceptance 3: SIGKILL a --realtime run; every message up to <= 0.5 s before the kill survives."""
+    """SIGKILL a --realtime run; every message up to <= 0.5 s before the kill survives."""
     log = os.path.join(work, "killed.mcap")
     if os.path.exists(log):
         os.remove(log)

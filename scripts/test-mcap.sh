@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# MCAP logs read by the official Python reader (bsmc-log acceptance 2 and 3):
+# MCAP logs read by the official Python reader:
 # topics, one message per control step per channel, jsonschema schemas and
 # values against `bsmc run --csv`; then `bsmc run --realtime --mcap` killed
 # with SIGKILL must keep every message up to at most 0.5 s before the kill.

@@ -1,5 +1,6 @@
-//! `bsmc analyze` agrees with closed-loop simulation (analyze issue,
-//! acceptance 1 and 2).
+//! `bsmc analyze` agrees with closed-loop simulation: the gain sets it calls
+//! stable run without diverging; the ones it calls unstable diverge, saturate
+//! or oscillate.
 //!
 //! A grid of gain sets around both printed sets (c1 scaled, the damping
 //! scale fixed or by rule, the FWNN rate scaled): every set the analysis

@@ -1,4 +1,7 @@
-//! The `bsmc` binary: determinism and one-line errors (bsmc-sim acceptance 4).
+//! The `bsmc` binary: the same command prints byte-identical JSON, every
+//! command has help and works as documented, and bad input (scenario files,
+//! `--set` values, arguments) fails with exactly one line on stderr naming
+//! the key, never a panic or a backtrace.
 
 use std::path::PathBuf;
 use std::process::{Command, Output};

@@ -1,4 +1,9 @@
-//! Closed-loop claims (bsmc-sim acceptance 2 and 3) and determinism.
+//! Closed-loop behaviour of the simulated link: every shipped scenario runs
+//! with every preset without diverging; the tracking tables match their
+//! fixture; deadzone compensation tracks clearly better at the vertical
+//! point; the printed deadzone laws do worse than the corrected ones and the
+//! gated laws converge on the horizontal link; runs are bit-identical across
+//! repeats and threads.
 //!
 //! The five-preset tracking tables of `paper-sim` and `paper-sim-vertical`
 //! are a fixture, `tests/fixtures/tracking.json`; a change in any number is

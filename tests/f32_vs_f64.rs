@@ -1,4 +1,6 @@
-//! f32 and f64 controllers agree (bsmc-core acceptance 6).
+//! f32 and f64 controllers agree: given identical inputs, their desired
+//! voltage `V_d` and voltage stay within the tolerance below (apart from the
+//! rare deadzone-branch flips explained there).
 //!
 //! Both controllers get the same inputs: the measurements and references of
 //! a 1,000-step (2 s) f64 closed loop on the simulated link (replayed open

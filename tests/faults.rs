@@ -1,4 +1,4 @@
-//! Fault injection (reliability issue, item 3): what the controller outputs,
+//! Fault injection: what the controller outputs,
 //! which flag fires and how the loop recovers, for each kind of fault.
 //! The behaviour asserted here is the documented behaviour (README,
 //! "Reliability"). Scenario: the vertical link (`paper-sim-vertical`, where

@@ -1,7 +1,7 @@
-//! MCAP logs of simulated runs, read back with the `mcap` crate (bsmc-log
-//! acceptance 1 and 4): every message of every channel, in order, with its
-//! schema, and values equal to the run's recorded columns; every compression
-//! round-trips and zstd is at least 3x smaller than uncompressed.
+//! MCAP logs of simulated runs, read back with the `mcap` crate, hold every
+//! message of every channel, in order, with its schema, and values equal to
+//! the run's recorded columns; every compression round-trips and zstd is at
+//! least 3x smaller than uncompressed.
 
 use std::collections::BTreeMap;
 use std::io::Cursor;

@@ -1,4 +1,4 @@
-//! Soak (reliability issue, item 2): 10^6 control steps (2000 s simulated)
+//! Soak: 10^6 control steps (2000 s simulated)
 //! of `scenarios/soak.toml` (horizontal link, simulation gains, the reference
 //! changing amplitude and frequency every 100 s, voltage pulses every 300 s,
 //! a payload on the link in [500, 900) and [1400, 1800) s: all periodic with

@@ -6,8 +6,7 @@
 * ``simulate`` (a whole closed loop in Rust; the call, the run and building
   the numpy columns) per call and per control step.
 
-Prints medians over repeats. Target (issue 5): Controller.step under 1 us per
-call.
+Prints medians over repeats. Target: Controller.step under 1 us per call.
 
     python python/benches/timing.py [--scenario paper-sim] [--preset bsdfc] [--quick]
 """

@@ -1,4 +1,5 @@
-"""The API of issue 5: Controller, Plant, simulate, compare, Run."""
+"""The Python API behaves as documented: Controller, Plant, simulate, compare,
+Run."""
 
 from __future__ import annotations
 

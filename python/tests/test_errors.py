@@ -1,4 +1,4 @@
-"""Acceptance 4: bad input raises the documented exceptions (ConfigError naming
+"""Bad input raises the documented exceptions (ConfigError naming
 the key, TypeError for wrong types, ValueError for wrong shapes) and never a
 PanicException or a crash. PanicException derives from BaseException, so the
 `except Exception`-free assertions below would let one through as a failure."""

@@ -1,5 +1,5 @@
-"""Acceptance 1: the tests drive the installed wheel, and the wheel carries the
-package, the stubs and the py.typed marker."""
+"""The tests drive the installed wheel, and the wheel carries the package, the
+stubs and the py.typed marker."""
 
 from __future__ import annotations
 

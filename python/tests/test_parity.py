@@ -1,4 +1,4 @@
-"""Acceptance 2: `simulate` equals the CLI, and stepping Controller and Plant by
+"""`simulate` equals the CLI, and stepping Controller and Plant by
 hand from Python reproduces `simulate` exactly."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Acceptance 5: `sweep` gives the same results serially, with its Rust
+"""`sweep` gives the same results serially, with its Rust
 parallelism (GIL released), and on executors, including a real
 dask.distributed LocalCluster."""
 

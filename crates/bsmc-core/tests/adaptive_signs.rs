@@ -1,4 +1,5 @@
-//! Sign tests of every adaptive law (bsmc-core acceptance 2).
+//! Every adaptive law has the right sign: it moves its estimate toward the
+//! truth (and the printed deadzone laws, which have the wrong sign, away).
 //!
 //! Each test starts one estimate off the truth with everything else exact
 //! and the other laws frozen (rate 0), runs the closed loop on a minimal test

@@ -1,4 +1,4 @@
-//! `step()` does not allocate (bsmc-core acceptance 7): a counting global
+//! `step()` does not allocate: a counting global
 //! allocator counts allocations made by this thread while the controller
 //! runs, over finite, non-finite and absurd inputs, for every preset.
 #![allow(unsafe_code)] // the counting allocator is the point of this test

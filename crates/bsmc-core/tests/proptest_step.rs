@@ -1,4 +1,5 @@
-//! Property tests of `step()` (reliability issue, item 1).
+//! Property tests of `step()`: no input, however adversarial, makes the
+//! voltage non-finite or out of range or an estimate leave its set.
 //!
 //! Random and adversarial inputs (NaN, +-inf, subnormals, 1e300, sign flips,
 //! jumping references) for every preset and both printed gain sets, after a

@@ -1,4 +1,9 @@
-//! Physics of the plant (bsmc-sim acceptance 1).
+//! Physics of the simulated plant: below breakaway the elasto-plastic
+//! friction does not drift (LuGre does); steady sliding friction is the
+//! Stribeck curve plus viscous friction; the presliding displacement is force
+//! over sigma0; a free link only loses energy; the RK4 sub-steps converge at
+//! fourth order, the default one is accurate, and stiff sub-steps are split
+//! and counted.
 
 use bsmc_core::{AdhesionModel, Deadzone, Preset};
 use bsmc_sim::{run, LinkParams, Plant, PlantState, RunOptions, Scenario};
