@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
-# The whole test suite: formatting, lints, Rust tests (debug and the release-only
-# closed-loop tests), the no_std cross build, and (when present) the Python tests.
+# The whole test suite: the declared MSRV against the dependencies, formatting,
+# lints, Rust tests (debug and the release-only closed-loop tests), the no_std
+# cross build, and (when present) the Python tests.
 # Installs what it needs (the thumbv7em target) so it runs on a fresh machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 step() { printf '\n== %s ==\n' "$*"; }
+
+step "MSRV: no dependency needs a newer Rust than the declared rust-version"
+python3 scripts/check-msrv.py
 
 step "toolchain: thumbv7em-none-eabihf target"
 rustup target add thumbv7em-none-eabihf >/dev/null
