@@ -2,7 +2,9 @@
 # The Python package's tests, against the installed wheel (not the sources):
 #   1. a fresh virtual environment under target/py-venv;
 #   2. build the wheel from ./python (pip fetches maturin through the
-#      build-system table) and install it; check its file list;
+#      build-system table) and install it with its `test` extra (the test
+#      dependencies, declared once in python/pyproject.toml); check its file
+#      list;
 #   3. stubtest (the hand-written _bsmc.pyi against the extension), mypy
 #      --strict on the examples;
 #   4. pytest from a directory where the sources are not importable, with
@@ -28,11 +30,12 @@ mkdir -p "$run_dir"
 vpy=$venv/bin/python
 "$vpy" --version
 
-step "build the wheel (maturin, release) and install it"
+step "build the wheel (maturin, release) and install it with its test extra"
 "$vpy" -m pip wheel --no-deps --wheel-dir "$wheels" ./python
 wheel=$(ls "$wheels"/bsmc-*.whl)
 echo "built $wheel"
-"$vpy" -m pip install "$wheel"
+# The test dependencies are the wheel's `test` extra (python/pyproject.toml).
+"$vpy" -m pip install "${wheel}[test]"
 
 step "wheel contents"
 "$vpy" - "$wheel" <<'EOF'
@@ -45,9 +48,6 @@ print("\n".join(sorted(n for n in names if n.startswith("bsmc/"))))
 if missing or not ext:
     sys.exit(f"wheel is missing {missing or 'the extension module'}")
 EOF
-
-step "test dependencies"
-"$vpy" -m pip install --quiet pytest hypothesis numpy mypy matplotlib distributed mcap
 
 step "the bsmc CLI (for the parity tests)"
 cargo build --release -p bsmc --bin bsmc
