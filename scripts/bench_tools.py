@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Helpers of the benchmark scripts (issue 6); standard library only.
+"""Helpers of the benchmark scripts; standard library only.
 
   bench_tools.py cg-total FILE                      total Ir of a callgrind output file
   bench_tools.py cg-profile OUT1 N1 OUT2 N2 [TOP]   self Ir per step by function (difference of two runs), TSV
@@ -399,7 +399,7 @@ def report(d):
     w("")
     base = crit.get("closed_loop_20s/simulate")
     if base:
-        w("### What MCAP logging adds (`cargo bench -p bsmc-log --bench logging`)")
+        w("### What MCAP logging adds (`cargo bench --bench logging`)")
         w("")
         w("20 s `paper-sim` BSDFC runs, every step logged on all five channels into memory. `simulate+log` logs on the loop's thread (the total work logging adds); `simulate+background-log` uses the `BackgroundLogger` that `bsmc run --mcap` uses (encoding, compression and I/O on a writer thread: what logging adds to the run's wall time when a second core is free).")
         w("")

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# MCAP logs read by the official Python reader (bsmc-log acceptance 2 and 3):
+# MCAP logs read by the official Python reader:
 # topics, one message per control step per channel, jsonschema schemas and
 # values against `bsmc run --csv`; then `bsmc run --realtime --mcap` killed
 # with SIGKILL must keep every message up to at most 0.5 s before the kill.
@@ -17,4 +17,4 @@ fi
 "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "mcap==$MCAP_VERSION"
 
 cargo build --release --bin bsmc
-"$VENV/bin/python" tests/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test "$@"
+"$VENV/bin/python" scripts/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test "$@"
