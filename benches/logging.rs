@@ -23,7 +23,7 @@ use criterion::{criterion_group, criterion_main, Criterion};
 const T_END: f64 = 20.0;
 
 fn log_sample<L: LogSink>(log: &mut L, scenario: &Scenario, s: &Sample) {
-    bsmc_sim::mcap_export::log_sample(log, scenario, s).expect("log");
+    bsmc_sim::log_sample(log, scenario, s).expect("log");
 }
 
 fn bench(c: &mut Criterion) {

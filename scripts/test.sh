@@ -21,6 +21,9 @@ step "cargo clippy (default features, and bsmc-core without std)"
 cargo clippy --all-targets -- -D warnings
 cargo clippy -p bsmc-core --no-default-features -- -D warnings
 
+step "API docs: no rustdoc warnings, every public item documented once"
+python3 scripts/check-docs.py
+
 step "no_std cross build for Cortex-M4F"
 cargo build -p bsmc-core --no-default-features --target thumbv7em-none-eabihf
 

@@ -1,4 +1,4 @@
-//! `bsmc analyze`: the report comes from [`bsmc_sim::analysis`]; this
+//! `bsmc analyze`: the report comes from [`bsmc_sim::analyze_scenario`]; this
 //! module draws the two-key stability map.
 
 use std::path::Path;
@@ -7,7 +7,9 @@ use bsmc_core::Preset;
 use bsmc_sim::Scenario;
 use plotters::prelude::*;
 
-pub use bsmc_sim::analysis::*;
+pub use bsmc_sim::{
+    analyze_config, analyze_scenario, radius_grid, render, Analysis, Eigen, GridAxis, Margin,
+};
 
 /// The value of a dotted key in a scenario, as a number (for the damping
 /// scale and the boundary layer set to `"rule"`, the value the rule gives).

@@ -5,9 +5,9 @@ use std::io::{BufWriter, Write};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use bsmc::mcap_export::{log_sample, run_info};
 use bsmc::{load_scenario, parse_presets, Preset};
 use bsmc_log::{BackgroundLogger, Compression, LogError, LogOptions, PublishTime};
+use bsmc_sim::{log_sample, run_info};
 use bsmc_sim::{run, run_with, Metrics, Recording, RunOptions};
 use clap::{Args, Parser, Subcommand};
 use rayon::prelude::*;

@@ -7,7 +7,6 @@
 pub use bsmc_core as core;
 pub use bsmc_core::Preset;
 pub use bsmc_sim as sim;
-pub use bsmc_sim::mcap_export;
 
 pub mod analyze;
 pub mod reproduce;

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::load_scenario;
-use crate::mcap_export::run_logged;
+use bsmc_sim::run_logged;
 
 /// Whether to draw a progress bar.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -7,9 +7,9 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 use std::process::Command;
 
-use bsmc::mcap_export::run_logged;
 use bsmc::Preset;
 use bsmc_log::{topics, BackgroundLogger, Compression, Kind, LogOptions, Logger};
+use bsmc_sim::run_logged;
 use bsmc_sim::{Metrics, Recording, RunOptions, Scenario};
 use serde_json::Value;
 

@@ -195,9 +195,9 @@ pub enum FaultOutput {
 /// A finite sample whose innovation `|y - x1_hat|` exceeds
 /// `innovation_limit_rad` is treated like a non-finite one: the state is left
 /// unchanged and the [`FaultOutput`] voltage returned, with
-/// [`Faults::measurement_rejected`]. After `max_rejections` consecutive
+/// [`Faults::measurement_rejected`](crate::Faults::measurement_rejected). After `max_rejections` consecutive
 /// rejections the sample is accepted and the observer re-synchronised to it
-/// (`x1_hat = y`), with [`Faults::observer_resync`]: a real jump (a fault
+/// (`x1_hat = y`), with [`Faults::observer_resync`](crate::Faults::observer_resync): a real jump (a fault
 /// that cleared, a re-homed encoder) is not rejected forever.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MeasurementGate<T> {

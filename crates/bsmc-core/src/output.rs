@@ -38,14 +38,14 @@ pub struct Terms<T> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct Faults {
     /// The measurement or the reference was NaN or infinite: the step was
-    /// rejected, the state left unchanged, the [`FaultOutput`] voltage returned.
+    /// rejected, the state left unchanged, the [`FaultOutput`](crate::FaultOutput) voltage returned.
     pub non_finite_input: bool,
     /// Finite inputs produced a non-finite intermediate (for example `1e300`
     /// rad): rejected the same way.
     pub numerical: bool,
     /// The voltage was clipped to `[-V_max, V_max]`.
     pub saturated: bool,
-    /// The measurement failed the innovation gate ([`MeasurementGate`]):
+    /// The measurement failed the innovation gate ([`MeasurementGate`](crate::MeasurementGate)):
     /// rejected like a non-finite one.
     pub measurement_rejected: bool,
     /// The observer was re-synchronised to the measurement after
@@ -96,7 +96,7 @@ impl Faults {
     }
 }
 
-/// What one [`BacksteppingSmc::step`] returns.
+/// What one [`BacksteppingSmc::step`](crate::BacksteppingSmc::step) returns.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepOutput<T> {
     /// The drive voltage to apply, in `[-V_max, V_max]` (V). Always finite.

@@ -27,9 +27,9 @@ impl Real for f64 {
     }
 }
 
-/// Without `std`, `libm::sincosf` computes in `f64`, which a Cortex-M4F
-/// emulates in software: `f32` uses the single-precision routine of
-/// [`crate::sincos_f32`].
+// Without `std`, `libm::sincosf` computes in `f64`, which a Cortex-M4F
+// emulates in software: `f32` uses the crate's single-precision routine
+// (`sincos_f32`).
 impl Real for f32 {
     #[inline(always)]
     fn sin_cos_in_precision(self) -> (f32, f32) {

@@ -8,7 +8,7 @@ mod config;
 mod error;
 mod logger;
 mod options;
-pub mod records;
+mod records;
 mod sink;
 
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
@@ -18,7 +18,7 @@ pub use logger::{Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
 pub use options::{
     Compression, LogOptions, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES, DEFAULT_FLUSH_INTERVAL,
 };
-#[doc(no_inline)]
+
 pub use records::{
     topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord,
     FrictionRecord, Kind, MeasurementRecord, PlantRecord, Record, ReferenceRecord, TermsRecord,

@@ -205,7 +205,7 @@ impl LogOptions {
 }
 
 /// What a run was: written as the `bsmc.run` and `bsmc.config` metadata
-/// records by [`Logger::write_run_info`].
+/// records by [`Logger::write_run_info`](crate::Logger::write_run_info).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct RunInfo {
     /// Scenario name (or a free-form description of the experiment).

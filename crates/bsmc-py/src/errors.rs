@@ -82,7 +82,7 @@ impl From<SimError> for Error {
 /// A core error names the Rust field; Python users wrote the scenario key.
 impl From<bsmc_core::ConfigError> for Error {
     fn from(e: bsmc_core::ConfigError) -> Self {
-        use bsmc_sim::error::scenario_key;
+        use bsmc_sim::scenario_key;
         Error::config(scenario_key(e.field()), e.renamed(scenario_key).to_string())
     }
 }

@@ -35,7 +35,7 @@ fn write_mcap(
     t_end: Option<f64>,
 ) -> Result<(), Error> {
     use bsmc_log::{LogOptions, LogSink, Logger};
-    use bsmc_sim::mcap_export::{log_sample, run_info};
+    use bsmc_sim::{log_sample, run_info};
 
     let log_err = |e: bsmc_log::LogError| Error::Runtime(format!("to_mcap: {e}"));
     let col = |name: &str, i: usize| -> f64 {

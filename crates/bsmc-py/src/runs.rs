@@ -131,7 +131,7 @@ pub(crate) fn _analyze(
             no_panic(|| {
                 let s = load_scenario(&scenario, &sets)?;
                 let p = parse_preset(&preset, "preset")?;
-                let a = bsmc_sim::analysis::analyze_scenario(&s, p)?;
+                let a = bsmc_sim::analyze_scenario(&s, p)?;
                 serde_json::to_string(&a).map_err(|e| Error::Internal(e.to_string()))
             })
         });

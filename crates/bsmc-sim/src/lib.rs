@@ -14,23 +14,30 @@
 //! ```
 #![deny(missing_docs)]
 
-pub mod analysis;
-pub mod error;
-pub mod faults;
-pub mod mcap_export;
-pub mod plant;
-pub mod runner;
-pub mod scenario;
+// The modules are private: every public item is exported once, here.
+mod analysis;
+mod error;
+mod faults;
+mod mcap_export;
+mod plant;
+mod runner;
+mod scenario;
 
-#[doc(no_inline)]
-pub use error::SimError;
-#[doc(no_inline)]
+pub use analysis::{
+    analyze_config, analyze_scenario, radius_grid, render, Analysis, Eigen, GridAxis, Margin,
+};
+pub use error::{scenario_key, SimError};
 pub use faults::{FaultInjector, FaultKind, FaultSpec};
-#[doc(no_inline)]
-pub use plant::{LinkParams, Plant, PlantState};
-#[doc(no_inline)]
+pub use mcap_export::{
+    log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
+};
+pub use plant::{LinkParams, Plant, PlantState, MAX_SPLIT};
 pub use runner::{
     run, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,
 };
-#[doc(no_inline)]
-pub use scenario::Scenario;
+pub use scenario::{
+    AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances, Drive, Freeze,
+    FrictionModel, FwnnPreset, GainsSpec, GateSpec, InitialSpec, Law, MassChange, OffWord,
+    PlantSpec, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord, Scenario, VoltagePulse,
+    MAX_DURATION_SECS, SHIPPED,
+};

@@ -7,7 +7,7 @@
 //!
 //! ```
 //! use std::io::Cursor;
-//! use bsmc_sim::mcap_export::run_logged;
+//! use bsmc_sim::run_logged;
 //! use bsmc_log::{LogOptions, Logger};
 //! use bsmc_sim::{RunOptions, Scenario};
 //!

@@ -77,7 +77,7 @@ pub struct Scenario {
     pub initial: InitialSpec,
     /// Disturbances.
     pub disturbances: Disturbances,
-    /// Injected faults (see [`crate::faults`]).
+    /// Injected faults (see [`FaultSpec`](crate::FaultSpec)).
     pub faults: Vec<FaultSpec>,
 }
 
