@@ -32,7 +32,7 @@ fn write_out(args: std::fmt::Arguments<'_>) {
 
 /// Adaptive backstepping sliding-mode control (Han & Lee 2013) on a simulated Scorbot link.
 #[derive(Parser, Debug)]
-#[command(name = "bsmc", version, about, long_about = None)]
+#[command(name = "bsmc", version, about, long_about = None, arg_required_else_help = true)]
 pub struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -40,8 +40,8 @@ pub struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
-    /// List the shipped scenarios.
-    Scenarios,
+    /// List the shipped scenarios, or show one with every default resolved.
+    Scenarios(ScenariosArgs),
     /// Run one closed loop and print its metrics.
     Run(RunArgs),
     /// Run several presets on one scenario in parallel and print a table.
@@ -52,6 +52,61 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Will these gains be stable at this sample period? Linearised-loop analysis, no simulation.
     Analyze(AnalyzeArgs),
+}
+
+#[derive(Args, Debug)]
+struct ScenariosArgs {
+    #[command(subcommand)]
+    action: Option<ScenariosAction>,
+}
+
+#[derive(Subcommand, Debug)]
+enum ScenariosAction {
+    /// Print the reference of every scenario key (Markdown: type, default,
+    /// meaning), generated from the schema; `docs/SCENARIOS.md` is this output.
+    Keys,
+    /// Print a scenario as TOML with every key set (defaults resolved, `--set`
+    /// applied): a complete file to copy and edit; run as a scenario it gives
+    /// the same results.
+    Show {
+        /// Shipped scenario name or path to a TOML file.
+        scenario: String,
+        /// Override a field first (as for `run`). Repeatable.
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+    },
+}
+
+/// `--t-end`: a duration in (0, MAX_DURATION_SECS] s (negative numbers are
+/// parsed as values, so `--t-end -5` is named as a bad duration).
+fn parse_t_end(text: &str) -> Result<f64, String> {
+    let max = bsmc_sim::MAX_DURATION_SECS;
+    match text.trim().parse::<f64>() {
+        Ok(t) if t.is_finite() && t > 0.0 && t <= max => Ok(t),
+        Ok(_) => Err(format!("must be a duration in (0, {max}] s")),
+        Err(_) => Err("not a number (a duration in seconds)".into()),
+    }
+}
+
+/// Chunk compression of an MCAP log.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum Codec {
+    /// No compression.
+    None,
+    /// LZ4 frames (fast).
+    Lz4,
+    /// Zstandard (smaller; the default).
+    Zstd,
+}
+
+impl From<Codec> for Compression {
+    fn from(c: Codec) -> Self {
+        match c {
+            Codec::None => Compression::None,
+            Codec::Lz4 => Compression::Lz4,
+            Codec::Zstd => Compression::Zstd,
+        }
+    }
 }
 
 #[derive(Args, Debug, Clone)]
@@ -73,7 +128,7 @@ struct RunArgs {
     #[arg(long, short = 'p', default_value = "bsdfc")]
     preset: String,
     /// Simulated duration (s), overriding the scenario's.
-    #[arg(long, value_name = "SECS")]
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = parse_t_end)]
     t_end: Option<f64>,
     /// Write every control instant as CSV.
     #[arg(long, value_name = "FILE")]
@@ -86,9 +141,15 @@ struct RunArgs {
     /// crash-safe: chunks <= 64 KiB, a flush at least every 0.5 s).
     #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,
-    /// Chunk compression of the --mcap log: none, lz4 or zstd.
-    #[arg(long, value_name = "CODEC", default_value = "zstd", requires = "mcap")]
-    mcap_compression: String,
+    /// Chunk compression of the --mcap log.
+    #[arg(
+        long,
+        value_name = "CODEC",
+        value_enum,
+        default_value = "zstd",
+        requires = "mcap"
+    )]
+    mcap_compression: Codec,
     /// Pace the loop to wall-clock time (one control period per period, as a
     /// live controller runs); with --mcap, each message's publish time is the
     /// wall clock.
@@ -104,7 +165,7 @@ struct CompareArgs {
     #[arg(long, value_delimiter = ',')]
     presets: Option<Vec<String>>,
     /// Simulated duration (s), overriding the scenario's.
-    #[arg(long, value_name = "SECS")]
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = parse_t_end)]
     t_end: Option<f64>,
     /// Print JSON: {"scenario": ..., "results": [...]}.
     #[arg(long)]
@@ -125,7 +186,7 @@ struct SweepArgs {
     #[arg(long, value_delimiter = ',', required = true)]
     values: Vec<String>,
     /// Simulated duration (s), overriding the scenario's.
-    #[arg(long, value_name = "SECS")]
+    #[arg(long, value_name = "SECS", allow_negative_numbers = true, value_parser = parse_t_end)]
     t_end: Option<f64>,
     /// Print JSON.
     #[arg(long)]
@@ -162,11 +223,24 @@ type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
 pub fn execute(cli: Cli) -> Result<(), BoxError> {
     match cli.command {
-        Command::Scenarios => {
+        Command::Scenarios(ScenariosArgs { action: None }) => {
             for name in bsmc_sim::Scenario::shipped_names() {
                 let s = bsmc_sim::Scenario::load(name)?;
                 outln!("{name:<38} {}", s.description);
             }
+            Ok(())
+        }
+        Command::Scenarios(ScenariosArgs {
+            action: Some(ScenariosAction::Keys),
+        }) => {
+            out!("{}", bsmc_sim::key_reference_markdown());
+            Ok(())
+        }
+        Command::Scenarios(ScenariosArgs {
+            action: Some(ScenariosAction::Show { scenario, set }),
+        }) => {
+            let s = load_scenario(&scenario, &set)?;
+            out!("{}", s.to_toml()?);
             Ok(())
         }
         Command::Run(a) => cmd_run(a),
@@ -243,7 +317,7 @@ fn run_instrumented(
     };
     let metrics = match &a.mcap {
         Some(path) => {
-            let compression: Compression = a.mcap_compression.parse()?;
+            let compression = Compression::from(a.mcap_compression);
             let options = LogOptions::new()
                 .compression(compression)
                 .publish_time(if realtime {
@@ -317,7 +391,13 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
     let mut variants = Vec::new();
     for v in &a.values {
         let mut s = base.clone();
-        s.set(&a.param, v)?;
+        s.set(&a.param, v).map_err(|e| match e {
+            // the value came from --values, not from a --set
+            bsmc_sim::SimError::BadSet { key, message } => {
+                format!("--values {v:?} (for --param {key}): {message}")
+            }
+            other => other.to_string(),
+        })?;
         variants.push((v.clone(), s));
     }
     let results: Result<Vec<(String, Metrics)>, _> = variants

@@ -16,10 +16,10 @@ fn main() -> ExitCode {
             return ExitCode::SUCCESS;
         }
         Err(e) => {
-            // one line, like every other error of this tool (`--help` has the usage)
-            let text = e.render().to_string();
-            let first = text.lines().next().unwrap_or("invalid arguments");
-            eprintln!("{first} (see --help)");
+            // clap's whole message: what is wrong, the flag or argument it is
+            // about, a suggestion for a misspelling, the usage; a bare `bsmc`
+            // prints the command list. Exit status 2, as for every argument error.
+            let _ = e.print();
             return ExitCode::from(2);
         }
     };

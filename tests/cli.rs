@@ -241,16 +241,113 @@ fn bad_arguments_fail_cleanly() {
     assert_one_line_error(&out, &["/nonexistent/dir/x.toml"]);
     let out = bsmc(&["run", "--preset", "pid"]);
     assert_one_line_error(&out, &["pid"]);
-    let out = bsmc(&["run", "--t-end=-1"]);
-    assert_one_line_error(&out, &["t_end"]);
-    // argument-parser errors: exit 2, one line
-    let out = bsmc(&["run", "--t-end", "soon"]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    assert!(err.contains("--t-end"), "{err}");
     let out = bsmc(&["run", "--t-end", "1", "--csv", "/nonexistent/dir/out.csv"]);
     assert_one_line_error(&out, &["/nonexistent/dir/out.csv"]);
+}
+
+/// An argument error: exit status 2 and clap's whole message, which says
+/// what is wrong and names what the user typed (the first line starts with
+/// `error:`, the usage follows).
+fn assert_argument_error(args: &[&str], expect: &[&str]) {
+    let out = bsmc(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    for e in expect {
+        assert!(err.contains(e), "{args:?}: expected {e:?} in\n{err}");
+    }
+}
+
+#[test]
+fn argument_errors_name_what_the_user_typed() {
+    // a bare `bsmc` lists the commands
+    let out = bsmc(&[]);
+    let text =
+        String::from_utf8_lossy(&out.stderr).to_string() + &String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(2));
+    for c in [
+        "scenarios",
+        "run",
+        "compare",
+        "sweep",
+        "reproduce",
+        "analyze",
+    ] {
+        assert!(
+            text.contains(&format!("  {c} ")),
+            "{c} missing from\n{text}"
+        );
+    }
+    // a missing required argument is named
+    assert_argument_error(&["sweep", "--param", "gains.c1"], &["--values"]);
+    // a misspelled flag gets a suggestion
+    assert_argument_error(
+        &["run", "--scenari", "paper-sim"],
+        &["--scenari", "--scenario"],
+    );
+    // a negative or bad duration names --t-end (was "unexpected argument")
+    assert_argument_error(&["run", "--t-end", "-5"], &["--t-end", "-5"]);
+    assert_argument_error(&["run", "--t-end=-1"], &["--t-end", "-1"]);
+    assert_argument_error(&["run", "--t-end", "soon"], &["--t-end", "soon"]);
+    // an unknown codec names the flag and the choices (was "option compression")
+    assert_argument_error(
+        &["run", "--mcap", "x.mcap", "--mcap-compression", "gzip"],
+        &["--mcap-compression", "gzip", "zstd"],
+    );
+    // a bad sweep value names --values, not --set
+    let out = bsmc(&[
+        "sweep", "--param", "gains.c1", "--values", "1,,2", "--t-end", "0.1",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("--values") && !err.contains("--set"), "{err}");
+    // an unknown --set key lists the valid keys, as the same mistake in a file does
+    let out = bsmc(&["run", "--set", "gains.c9=1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("gains.c9") && err.contains("`gains.c1`") && err.contains("`gains.K2`"),
+        "{err}"
+    );
+    let out = bsmc(&["run", "--set", "gainz.c1=1"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("`gains.*`") && err.contains("`controller.*`"),
+        "{err}"
+    );
+}
+
+#[test]
+fn scenarios_show_round_trips() {
+    // the printed TOML, run as a scenario file, gives bit-identical results
+    for (name, sets) in [
+        ("paper-sim", vec![]),
+        ("paper-sim-vertical-disturbed", vec!["--set", "gains.c1=30"]),
+    ] {
+        let mut args = vec!["scenarios", "show", name];
+        args.extend(sets.iter().copied());
+        let out = bsmc(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let path =
+            std::env::temp_dir().join(format!("bsmc-show-{}-{name}.toml", std::process::id()));
+        std::fs::write(&path, &out.stdout).unwrap();
+        let mut direct = vec!["run", "--scenario", name, "--json", "--t-end", "3"];
+        direct.extend(sets.iter().copied());
+        let a = bsmc(&direct);
+        let b = bsmc(&[
+            "run",
+            "--scenario",
+            path.to_str().unwrap(),
+            "--json",
+            "--t-end",
+            "3",
+        ]);
+        assert!(a.status.success() && b.status.success());
+        assert_eq!(a.stdout, b.stdout, "{name}: results differ after show");
+        let _ = std::fs::remove_file(&path);
+    }
 }
 
 /// Every numeric field of the scenario schema, set to NaN and to an absurd

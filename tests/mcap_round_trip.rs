@@ -448,9 +448,13 @@ fn cli_run_writes_a_finished_log_with_one_message_per_step_per_channel() {
         .arg(dir.join("bad.mcap"))
         .output()
         .unwrap();
-    assert!(!bad.status.success());
+    // an argument error: exit status 2, naming the flag, the value and the choices
+    assert_eq!(bad.status.code(), Some(2));
     let err = String::from_utf8_lossy(&bad.stderr);
-    assert_eq!(err.trim_end().lines().count(), 1, "{err}");
-    assert!(err.contains("gzip"), "{err}");
+    assert!(
+        err.contains("gzip") && err.contains("--mcap-compression") && err.contains("zstd"),
+        "{err}"
+    );
+    assert!(!dir.join("bad.mcap").exists(), "nothing written");
     let _ = std::fs::remove_dir_all(&dir);
 }

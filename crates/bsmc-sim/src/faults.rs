@@ -10,28 +10,29 @@
 //!
 //! `end_secs` defaults to never (the fault persists).
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::plant::LinkParams;
 
 /// Kind of fault.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum FaultKind {
-    /// Frozen encoder reading.
+    /// The reading freezes at its last value before the fault.
     EncoderStuck,
-    /// Isolated wrong readings.
+    /// Every `period_secs` one reading is off by `value` rad.
     EncoderSpike,
-    /// NaN readings.
+    /// Every reading is NaN.
     EncoderDropout,
-    /// Drive voltage limit below what the task needs.
+    /// The drive delivers at most `value` V (either sign), unknown to the controller.
     ActuatorLimit,
-    /// Sudden increase of the plant's friction.
+    /// `F_c`, `F_s`, `sigma1` and `sigma2` of the plant are multiplied by `value`.
     FrictionIncrease,
 }
 
 /// One injected fault.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct FaultSpec {
     /// Kind.
@@ -41,7 +42,8 @@ pub struct FaultSpec {
     /// End (s); absent = until the end of the run.
     #[serde(default = "never", skip_serializing_if = "is_never")]
     pub end_secs: f64,
-    /// Magnitude (see the table above).
+    /// Magnitude: the spike (rad) for `encoder-spike`, the drive's limit (V)
+    /// for `actuator-limit`, the factor for `friction-increase`; unused otherwise.
     #[serde(default)]
     pub value: f64,
     /// Spike period (s), `encoder-spike` only.

@@ -36,8 +36,8 @@ pub use runner::{
     run, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,
 };
 pub use scenario::{
-    AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances, Drive, Freeze,
-    FrictionModel, FwnnPreset, GainsSpec, GateSpec, InitialSpec, Law, MassChange, OffWord,
-    PlantSpec, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord, Scenario, VoltagePulse,
+    key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances,
+    Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec, InitialSpec, Law, MassChange,
+    OffWord, PlantSpec, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord, Scenario, VoltagePulse,
     MAX_DURATION_SECS, SHIPPED,
 };

@@ -8,8 +8,10 @@
 
 mod build;
 mod load;
+mod reference;
 mod schema;
 
+pub use reference::key_reference_markdown;
 pub use schema::*;
 
 #[cfg(test)]

@@ -65,6 +65,16 @@ impl Scenario {
         Ok(s)
     }
 
+    /// The scenario as TOML with every key written out (defaults resolved):
+    /// [`Scenario::from_toml`] of it gives back an equal scenario (floats are
+    /// written in their shortest round-trip form).
+    pub fn to_toml(&self) -> Result<String, SimError> {
+        toml::to_string(self).map_err(|e| SimError::Serialize {
+            what: "the scenario",
+            message: e.to_string(),
+        })
+    }
+
     /// A shipped scenario by name, or a TOML file by path (anything with a
     /// `.toml` suffix or a path separator, or that exists on disk).
     pub fn load(name_or_path: &str) -> Result<Self, SimError> {
@@ -116,6 +126,29 @@ impl Scenario {
             let table = cur
                 .as_table_mut()
                 .ok_or_else(|| bad("unknown key".into()))?;
+            if !table.contains_key(*part) {
+                // list what the table has, as a misspelled key in a file does
+                let known: Vec<String> = table
+                    .iter()
+                    .map(|(k, v)| {
+                        let prefix = parts.get(..i).map(|p| p.join(".")).unwrap_or_default();
+                        let full = if prefix.is_empty() {
+                            k.clone()
+                        } else {
+                            format!("{prefix}.{k}")
+                        };
+                        if v.is_table() {
+                            format!("`{full}.*`")
+                        } else {
+                            format!("`{full}`")
+                        }
+                    })
+                    .collect();
+                return Err(bad(format!(
+                    "unknown key, expected one of {}",
+                    known.join(", ")
+                )));
+            }
             let entry = table
                 .get_mut(*part)
                 .ok_or_else(|| bad("unknown key".into()))?;

@@ -1,6 +1,7 @@
 //! The scenario file's schema: every table and key, their defaults (the
 //! paper-simulation values) and the shipped scenarios.
 
+use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
 use crate::faults::FaultSpec;
@@ -47,7 +48,7 @@ pub const SHIPPED: &[(&str, &str)] = &[
 pub const MAX_DURATION_SECS: f64 = 3600.0;
 
 /// A closed-loop scenario.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Scenario {
     /// Name (defaults to the file stem).
@@ -77,7 +78,7 @@ pub struct Scenario {
     pub initial: InitialSpec,
     /// Disturbances.
     pub disturbances: Disturbances,
-    /// Injected faults (see [`FaultSpec`](crate::FaultSpec)).
+    /// Injected faults, one `[[faults]]` table each (see [`FaultSpec`](crate::FaultSpec)).
     pub faults: Vec<FaultSpec>,
 }
 
@@ -86,7 +87,7 @@ pub struct Scenario {
 /// With a `schedule`, each segment sets amplitude and frequency from its
 /// `start_secs` on; the phase is continuous across segments (the reference
 /// itself jumps where the amplitude does).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceSpec {
     /// Amplitude (rad).
@@ -98,7 +99,7 @@ pub struct ReferenceSpec {
 }
 
 /// One segment of a reference schedule.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct ReferenceSegment {
     /// From when (s).
@@ -110,7 +111,7 @@ pub struct ReferenceSegment {
 }
 
 /// Plant parameters (MODEL.md section 1 symbols).
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 #[allow(non_snake_case)]
 pub struct PlantSpec {
@@ -159,7 +160,7 @@ pub struct PlantSpec {
 }
 
 /// Friction model selector.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum FrictionModel {
     /// Elasto-plastic (Dupont et al.).
@@ -169,7 +170,7 @@ pub enum FrictionModel {
 }
 
 /// Gains, MODEL.md symbols.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 #[allow(non_snake_case)]
 pub struct GainsSpec {
@@ -198,7 +199,7 @@ pub struct GainsSpec {
 }
 
 /// `"rule"` or a number.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(untagged)]
 pub enum RuleOr {
     /// A number.
@@ -208,7 +209,7 @@ pub enum RuleOr {
 }
 
 /// The word `rule`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum RuleWord {
     /// `"rule"`.
@@ -216,7 +217,7 @@ pub enum RuleWord {
 }
 
 /// `d2`: `"rule"`, `"per-preset-rule"` or a number.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(untagged)]
 pub enum DampingSpec {
     /// A number (`1` = the paper's literal law).
@@ -226,7 +227,7 @@ pub enum DampingSpec {
 }
 
 /// The damping-scale rules.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "kebab-case")]
 pub enum DampingRule {
     /// `"rule"`: one `d2` per gain set, the same for every preset (default).
@@ -236,7 +237,7 @@ pub enum DampingRule {
 }
 
 /// A gate in rad or `"off"`.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(untagged)]
 pub enum GateSpec {
     /// The gate (rad).
@@ -246,7 +247,7 @@ pub enum GateSpec {
 }
 
 /// The word `off`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum OffWord {
     /// `"off"`.
@@ -254,7 +255,7 @@ pub enum OffWord {
 }
 
 /// Which adaptive laws hold while the voltage saturates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Freeze {
     /// `"all"`: FWNN, friction and deadzone laws (default).
@@ -266,7 +267,7 @@ pub enum Freeze {
 }
 
 /// Controller options.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerSpec {
     /// Sample period `T` (s).
@@ -303,7 +304,7 @@ pub struct ControllerSpec {
 }
 
 /// Observer drive selector.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Drive {
     /// Applied acceleration.
@@ -313,7 +314,7 @@ pub enum Drive {
 }
 
 /// Deadzone law selector.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum Law {
     /// Sign-corrected.
@@ -323,7 +324,7 @@ pub enum Law {
 }
 
 /// FWNN membership preset.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "lowercase")]
 pub enum FwnnPreset {
     /// The paper's memberships (`a = 1`).
@@ -333,7 +334,7 @@ pub enum FwnnPreset {
 }
 
 /// Adaptation rates and projection radius.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdaptationSpec {
     /// `eta_theta` (channel 2; channel 1 uses the same).
@@ -359,7 +360,7 @@ pub struct AdaptationSpec {
 }
 
 /// Initial estimates relative to the truth.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct InitialSpec {
     /// Added to the true `m_r`.
@@ -381,7 +382,7 @@ pub struct InitialSpec {
 }
 
 /// A voltage pulse added to the drive voltage.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct VoltagePulse {
     /// Start (s).
@@ -393,7 +394,7 @@ pub struct VoltagePulse {
 }
 
 /// A change of the link mass.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields)]
 pub struct MassChange {
     /// When (s).
@@ -403,7 +404,7 @@ pub struct MassChange {
 }
 
 /// Disturbance lists.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct Disturbances {
     /// Voltage pulses.
