@@ -185,3 +185,34 @@ fn gated_deadzone_laws_converge_on_the_horizontal_link() {
         );
     }
 }
+
+#[test]
+fn a_nominal_model_20_percent_off_still_tracks() {
+    // [nominal] changes what the controller believes, not the plant
+    let exact = Scenario::load("paper-sim").unwrap();
+    let text = "name = \"off\"\n[nominal]\nm = 4.308\nk_t = 0.01456\nsigma0 = 2760.0\nsigma2 = 1.84\nF_c = 0.0648\nd_r = 0.36\n";
+    let off = Scenario::from_toml(text, "off.toml").unwrap();
+    assert_eq!(
+        off.link_params(),
+        exact.link_params(),
+        "the plant is the paper's"
+    );
+    let (c_exact, c_off) = (
+        exact.controller_config(Preset::Bsdfc).unwrap(),
+        off.controller_config(Preset::Bsdfc).unwrap(),
+    );
+    // b_u = K_u / J: torque constant 20 % low, mass 20 % high
+    assert!(c_off.nominal.b_u_hat < 0.75 * c_exact.nominal.b_u_hat);
+    assert!((c_off.deadzone.initial.dmr - 0.36).abs() < 1e-12);
+    for p in Preset::ALL {
+        let m = metrics(&off, p);
+        let e = metrics(&exact, p);
+        eprintln!(
+            "{p}: rms {:.4} mrad with the model 20 % off, {:.4} exact",
+            m.rms_error_rad * 1e3,
+            e.rms_error_rad * 1e3
+        );
+        assert!(!m.diverged && m.fault_steps == 0, "{p}: {m:?}");
+        assert!(m.rms_error_rad < 1e-3, "{p}: {:e}", m.rms_error_rad);
+    }
+}

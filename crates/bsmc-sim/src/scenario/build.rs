@@ -48,8 +48,41 @@ impl Scenario {
         }
     }
 
+    /// The plant as the controller believes it to be: [`Self::link_params`]
+    /// with the keys set in `[nominal]` ([`NominalSpec`]) replaced.
+    pub fn nominal_link_params(&self) -> LinkParams {
+        let mut s = self.clone();
+        let (p, n) = (&mut s.plant, &self.nominal);
+        let pairs = [
+            (&mut p.m, n.m),
+            (&mut p.L, n.L),
+            (&mut p.g, n.g),
+            (&mut p.n, n.n),
+            (&mut p.k_t, n.k_t),
+            (&mut p.R_m, n.R_m),
+            (&mut p.m_r, n.m_r),
+            (&mut p.m_l, n.m_l),
+            (&mut p.d_r, n.d_r),
+            (&mut p.d_l, n.d_l),
+            (&mut p.sigma0, n.sigma0),
+            (&mut p.sigma1, n.sigma1),
+            (&mut p.sigma2, n.sigma2),
+            (&mut p.F_c, n.F_c),
+            (&mut p.F_s, n.F_s),
+            (&mut p.v_s, n.v_s),
+            (&mut p.z_ba_fraction, n.z_ba_fraction),
+        ];
+        for (field, value) in pairs {
+            if let Some(v) = value {
+                *field = v;
+            }
+        }
+        s.link_params()
+    }
+
     /// The controller configuration for `preset`: nominal model from the
-    /// plant's initial parameters, estimates offset by [`InitialSpec`].
+    /// plant's initial parameters (or `[nominal]`), estimates offset by
+    /// [`InitialSpec`].
     pub fn controller_config(&self, preset: Preset) -> Result<ControllerConfig<f64, 7>, SimError> {
         let mut c = ControllerConfig::<f64, 7>::paper_simulation(preset);
         let g = &self.gains;
@@ -132,7 +165,7 @@ impl Scenario {
             max_rejections: cs.max_rejections,
         };
 
-        let link = self.link_params();
+        let link = self.nominal_link_params();
         c.nominal = bsmc_core::NominalPlant {
             b_hat: 1.0 / link.inertia_kg_m2(link.mass_kg),
             b_u_hat: link.torque_gain() / link.inertia_kg_m2(link.mass_kg),

@@ -67,7 +67,11 @@ pub fn key_reference_markdown() -> String {
                 .cloned()
                 .or_else(|| defaults.and_then(|d| d.get(field)).cloned())
                 .or_else(|| {
-                    (is_array && !required.contains(&field.as_str()))
+                    let optional = fp
+                        .get("type")
+                        .and_then(Value::as_array)
+                        .is_some_and(|t| t.iter().any(|x| x.as_str() == Some("null")));
+                    (optional || (is_array && !required.contains(&field.as_str())))
                         .then(|| Value::String("(none)".into()))
                 });
             row(
@@ -119,7 +123,7 @@ fn table_head(out: &mut String) {
 
 fn row(out: &mut String, key: &str, p: &Value, default: Option<&Value>, defs: &Map<String, Value>) {
     let default = match default {
-        Some(Value::String(s)) if s == "(none)" => "(none)".to_string(),
+        Some(Value::String(s)) if s == "(none)" => "unset".to_string(),
         Some(v) => format!("`{}`", toml_literal(v)),
         None => "required".to_string(),
     };
@@ -180,6 +184,19 @@ fn type_of(p: &Value, defs: &Map<String, Value>) -> String {
                 .collect::<Vec<_>>()
                 .join(" \\| ");
         }
+    }
+    if let Some(types) = d.get("type").and_then(Value::as_array) {
+        // an optional value: its type without the null
+        let one: Vec<String> = types
+            .iter()
+            .filter(|t| t.as_str() != Some("null"))
+            .map(|t| {
+                let mut x = d.clone();
+                x["type"] = t.clone();
+                type_of(&x, defs)
+            })
+            .collect();
+        return one.join(" \\| ");
     }
     match d.get("type").and_then(Value::as_str) {
         Some("number") => "number".into(),

@@ -74,7 +74,10 @@ pub struct Scenario {
     pub controller: ControllerSpec,
     /// Adaptation rates and bounds.
     pub adaptation: AdaptationSpec,
-    /// Offsets of the initial estimates from the truth.
+    /// What the controller believes about the plant, where it differs from
+    /// `[plant]`.
+    pub nominal: NominalSpec,
+    /// Offsets of the initial estimates from the nominal values.
     pub initial: InitialSpec,
     /// Disturbances.
     pub disturbances: Disturbances,
@@ -403,6 +406,70 @@ pub struct MassChange {
     pub added_kg: f64,
 }
 
+/// The controller's model of the plant: each key, when set, replaces the
+/// `[plant]` value in what the controller is built from (its nominal `b_hat =
+/// 1/J` and `b_u_hat = K_u/J`, the friction observer's nominal curve and
+/// bounds, the initial deadzone estimates), while the simulated plant keeps
+/// `[plant]`. Unset keys take the plant's value, so without this section the
+/// controller knows the plant exactly (the paper's setting). For robustness
+/// studies: a model 20 % off is `[nominal] m = 4.3` for `plant.m = 3.59`.
+#[allow(non_snake_case)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct NominalSpec {
+    /// Nominal link mass (kg); unset = `plant.m`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub m: Option<f64>,
+    /// Nominal distance to the centre of mass (m); unset = `plant.L`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub L: Option<f64>,
+    /// Nominal gravity (m/s^2); unset = `plant.g`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub g: Option<f64>,
+    /// Nominal gear ratio; unset = `plant.n`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub n: Option<f64>,
+    /// Nominal torque constant (Nm/A); unset = `plant.k_t`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k_t: Option<f64>,
+    /// Nominal armature resistance (Ohm); unset = `plant.R_m`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub R_m: Option<f64>,
+    /// Nominal deadzone right slope; unset = `plant.m_r`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub m_r: Option<f64>,
+    /// Nominal deadzone left slope; unset = `plant.m_l`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub m_l: Option<f64>,
+    /// Nominal deadzone right break point (V); unset = `plant.d_r`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub d_r: Option<f64>,
+    /// Nominal deadzone left break point (V); unset = `plant.d_l`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub d_l: Option<f64>,
+    /// Nominal bristle stiffness (Nm/rad); unset = `plant.sigma0`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma0: Option<f64>,
+    /// Nominal bristle damping (Nm s/rad); unset = `plant.sigma1`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma1: Option<f64>,
+    /// Nominal viscous friction (Nm s/rad); unset = `plant.sigma2`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sigma2: Option<f64>,
+    /// Nominal Coulomb friction (Nm); unset = `plant.F_c`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub F_c: Option<f64>,
+    /// Nominal static friction (Nm); unset = `plant.F_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub F_s: Option<f64>,
+    /// Nominal Stribeck velocity (rad/s); unset = `plant.v_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub v_s: Option<f64>,
+    /// Nominal breakaway deflection as a fraction of `F_c / sigma0`; unset = `plant.z_ba_fraction`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub z_ba_fraction: Option<f64>,
+}
+
 /// Disturbance lists.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
@@ -450,6 +517,7 @@ impl Default for Scenario {
             gains: GainsSpec::default(),
             controller: ControllerSpec::default(),
             adaptation: AdaptationSpec::default(),
+            nominal: NominalSpec::default(),
             initial: InitialSpec::default(),
             disturbances: Disturbances::default(),
             faults: Vec::new(),
