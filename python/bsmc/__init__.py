@@ -5,8 +5,11 @@ The controller and the simulator are Rust (the ``bsmc-core`` and
 ``bsmc-sim`` crates); this package is a thin, typed shell over them:
 
 * :func:`scenarios` - the shipped scenario names.
-* :class:`Controller` - the controller, one ``step(y, yd, yd_dot, yd_ddot)``
-  per sample period, for your own plant (in numpy, or real hardware).
+* :class:`Controller` - the controller, one ``step(y, y_d, y_d_dot, y_d_ddot)``
+  per sample period ``dt_secs``, for your own plant (in numpy, or real
+  hardware); ``Controller(preset, scenario)`` is configured as
+  :func:`simulate` configures it, the scenario's operating point
+  ``q0_rad`` included.
 * :class:`Plant` - the simulated link, one ``step(voltage)`` per period.
 * :func:`simulate` - a whole closed loop in Rust, as a :class:`Run` of numpy
   arrays and metrics (the same as ``bsmc run --json``).
@@ -29,8 +32,8 @@ Example::
     plant = bsmc.Plant("paper-sim")
     y = plant.measure()
     for k in range(1000):
-        yd, yd_dot, yd_ddot = plant.reference_at(plant.time)
-        y = plant.step(ctl.step(y, yd, yd_dot, yd_ddot).voltage)
+        y_d, y_d_dot, y_d_ddot = plant.reference_at(plant.time_secs)
+        y = plant.step(ctl.step(y, y_d, y_d_dot, y_d_ddot).voltage)
 """
 
 from bsmc._bsmc import (

@@ -7,6 +7,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union, f
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from typing_extensions import deprecated
 
 _Scenario = Union[str, os.PathLike[str]]
 _Overrides = Optional[Mapping[str, Union[bool, int, float, str]]]
@@ -77,20 +78,20 @@ class Controller:
     def __new__(
         cls,
         preset: str = "bsdfc",
-        gains: _Scenario = "paper-sim",
+        scenario: _Scenario = "paper-sim",
         *,
-        q0: float = 0.0,
+        q0_rad: Optional[float] = None,
         overrides: _Overrides = None,
     ) -> Controller: ...
     def step(
-        self, y: float, yd: float, yd_dot: float = 0.0, yd_ddot: float = 0.0
+        self, y: float, y_d: float, y_d_dot: float = 0.0, y_d_ddot: float = 0.0
     ) -> StepOutput: ...
     def step_many(
         self,
         y: ArrayLike,
-        yd: ArrayLike,
-        yd_dot: Optional[ArrayLike] = None,
-        yd_ddot: Optional[ArrayLike] = None,
+        y_d: ArrayLike,
+        y_d_dot: Optional[ArrayLike] = None,
+        y_d_ddot: Optional[ArrayLike] = None,
     ) -> Dict[str, NDArray[Any]]: ...
     def reset(self) -> None: ...
     @property
@@ -100,16 +101,32 @@ class Controller:
     @property
     def scenario(self) -> str: ...
     @property
+    def dt_secs(self) -> float: ...
+    @property
+    def v_max_volts(self) -> float: ...
+    @property
+    def q0_rad(self) -> float: ...
+    # Deprecated names (a DeprecationWarning at run time; removed in the next
+    # release). The constructor's deprecated keywords gains= and q0= are not
+    # declared, so a type checker flags them.
+    @property
+    @deprecated("use Controller.dt_secs")
     def dt(self) -> float: ...
     @property
+    @deprecated("use Controller.v_max_volts")
     def v_max(self) -> float: ...
     @property
+    @deprecated("use Controller.q0_rad")
     def q0(self) -> float: ...
 
 @final
 class Plant:
     def __new__(
-        cls, scenario: _Scenario = "paper-sim", *, overrides: _Overrides = None
+        cls,
+        scenario: _Scenario = "paper-sim",
+        *,
+        q0_rad: Optional[float] = None,
+        overrides: _Overrides = None,
     ) -> Plant: ...
     def step(self, voltage: float) -> float: ...
     def measure(self) -> float: ...
@@ -119,21 +136,37 @@ class Plant:
     @property
     def state(self) -> Tuple[float, float, float]: ...
     @property
-    def time(self) -> float: ...
+    def time_secs(self) -> float: ...
     @property
     def steps(self) -> int: ...
     @property
-    def friction(self) -> float: ...
+    def friction_torque_nm(self) -> float: ...
     @property
-    def mass(self) -> float: ...
+    def mass_kg(self) -> float: ...
     @property
-    def dt(self) -> float: ...
+    def dt_secs(self) -> float: ...
     @property
-    def q0(self) -> float: ...
+    def q0_rad(self) -> float: ...
     @property
     def scenario(self) -> str: ...
     @property
     def params(self) -> Dict[str, Union[float, bool]]: ...
+    # Deprecated names (a DeprecationWarning at run time; removed in the next release).
+    @property
+    @deprecated("use Plant.time_secs")
+    def time(self) -> float: ...
+    @property
+    @deprecated("use Plant.friction_torque_nm")
+    def friction(self) -> float: ...
+    @property
+    @deprecated("use Plant.mass_kg")
+    def mass(self) -> float: ...
+    @property
+    @deprecated("use Plant.dt_secs")
+    def dt(self) -> float: ...
+    @property
+    @deprecated("use Plant.q0_rad")
+    def q0(self) -> float: ...
 
 def _simulate(
     scenario: _Scenario,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import pickle
+import warnings
 from typing import Any, Callable
 
 import numpy as np
@@ -25,10 +26,58 @@ def test_scenarios() -> None:
 def test_controller_defaults_and_properties() -> None:
     c = bsmc.Controller()
     assert c.preset == "bsdfc" and c.scenario == "paper-sim"
-    assert c.dt == pytest.approx(0.002) and c.v_max > 0 and c.q0 == 0.0
+    assert c.dt_secs == pytest.approx(0.002) and c.v_max_volts > 0 and c.q0_rad == 0.0
     assert "Controller(" in repr(c)
-    c2 = bsmc.Controller("bc", "paper-experiment", q0=0.3)
-    assert c2.preset == "bc" and c2.scenario == "paper-experiment" and c2.q0 == 0.3
+    c2 = bsmc.Controller("bc", "paper-experiment", q0_rad=0.3)
+    assert c2.preset == "bc" and c2.scenario == "paper-experiment" and c2.q0_rad == 0.3
+    # q0_rad=None (the default) is the scenario's own operating point, as for Plant
+    c3 = bsmc.Controller("bsdfc", scenario="paper-experiment-vertical")
+    assert c3.q0_rad == bsmc.Plant("paper-experiment-vertical").q0_rad == math.pi / 2
+    assert bsmc.Controller(scenario="paper-sim-vertical", q0_rad=None).q0_rad == math.pi / 2
+    # overrides come after q0_rad, as for Plant
+    c4 = bsmc.Controller(q0_rad=0.3, overrides={"q0_rad": 0.2})
+    assert c4.q0_rad == 0.2 == bsmc.Plant(q0_rad=0.3, overrides={"q0_rad": 0.2}).q0_rad
+    assert bsmc.Plant("paper-sim-vertical", q0_rad=0.1).q0_rad == 0.1
+
+
+def test_step_keywords_are_the_run_columns() -> None:
+    a, b = bsmc.Controller(), bsmc.Controller()
+    kw = a.step(0.001, y_d=0.0005, y_d_dot=0.002, y_d_ddot=-0.01)
+    assert kw.to_dict() == b.step(0.001, 0.0005, 0.002, -0.01).to_dict()
+    many = bsmc.Controller().step_many(y=[0.001], y_d=[0.0005], y_d_dot=[0.002],
+                                       y_d_ddot=[-0.01])
+    assert float(many["voltage"][0]) == kw.voltage
+    assert "y_d" in bsmc.COLUMNS
+
+
+def test_deprecated_names_warn_and_still_work() -> None:
+    with pytest.warns(DeprecationWarning, match="gains=.*scenario=") as w:
+        c = bsmc.Controller("bc", gains="paper-sim-vertical")
+    assert w[0].filename == __file__  # attributed to the caller's line
+    assert c.scenario == "paper-sim-vertical" and c.q0_rad == math.pi / 2
+    with pytest.warns(DeprecationWarning, match="q0=.*q0_rad="):
+        c = bsmc.Controller("bc", "paper-sim-vertical", q0=0.3)
+    assert c.q0_rad == 0.3
+    p = bsmc.Plant("paper-sim-disturbed")
+    p.step(0.5)
+    for obj, old, new in [(c, "dt", "dt_secs"), (c, "v_max", "v_max_volts"), (c, "q0", "q0_rad"),
+                          (p, "time", "time_secs"), (p, "mass", "mass_kg"),
+                          (p, "friction", "friction_torque_nm"), (p, "dt", "dt_secs"),
+                          (p, "q0", "q0_rad")]:
+        with pytest.warns(DeprecationWarning, match=f"`{old}` is deprecated.*`{new}`"):
+            assert getattr(obj, old) == getattr(obj, new)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(DeprecationWarning):
+            c.dt  # noqa: B018
+        with pytest.raises(DeprecationWarning):
+            bsmc.Controller(gains="paper-sim")
+    with pytest.warns(DeprecationWarning), pytest.raises(TypeError, match="both"):
+        bsmc.Controller(scenario="paper-sim-vertical", gains="paper-sim")
+    with pytest.warns(DeprecationWarning), pytest.raises(TypeError, match="both"):
+        bsmc.Controller(q0_rad=0.1, q0=0.2)
+    with pytest.raises(TypeError, match="unexpected keyword argument 'q'"):
+        bsmc.Controller(q=0.1)
 
 
 def test_step_output_fields() -> None:
@@ -64,12 +113,12 @@ def test_estimates_and_reset_reproduce() -> None:
 
 def test_step_many_equals_step() -> None:
     t = np.arange(500) * 0.002
-    yd = 0.005 * np.sin(1.2566 * t)
-    y = yd + 1e-4 * np.cos(7 * t)
+    y_d = 0.005 * np.sin(1.2566 * t)
+    y = y_d + 1e-4 * np.cos(7 * t)
     a = bsmc.Controller()
-    many = a.step_many(y, yd, 0.005 * 1.2566 * np.cos(1.2566 * t), None)
+    many = a.step_many(y, y_d, 0.005 * 1.2566 * np.cos(1.2566 * t), None)
     b = bsmc.Controller()
-    one = [b.step(float(y[i]), float(yd[i]), float(0.005 * 1.2566 * np.cos(1.2566 * t[i])))
+    one = [b.step(float(y[i]), float(y_d[i]), float(0.005 * 1.2566 * np.cos(1.2566 * t[i])))
            for i in range(len(t))]
     assert set(many) == set(bsmc.STEP_FIELDS)
     for name in bsmc.STEP_FIELDS:
@@ -78,7 +127,7 @@ def test_step_many_equals_step() -> None:
     assert many["saturated"].dtype == np.bool_
     # lists work too
     c = bsmc.Controller()
-    assert list(c.step_many(list(y[:5]), list(yd[:5]))["w1"]) == pytest.approx(list(y[:5] - yd[:5]))
+    assert list(c.step_many(list(y[:5]), list(y_d[:5]))["w1"]) == pytest.approx(list(y[:5] - y_d[:5]))
 
 
 def test_overrides_change_the_controller() -> None:
@@ -97,33 +146,34 @@ def test_overrides_change_the_controller() -> None:
 
 def test_plant_basics() -> None:
     p = bsmc.Plant("paper-sim-vertical")
-    assert p.q0 == pytest.approx(math.pi / 2)
-    assert p.state == (p.q0, 0.0, 0.0) and p.time == 0.0 and p.steps == 0
-    assert p.measure() == p.q0
+    assert p.q0_rad == math.pi / 2
+    assert p.state == (p.q0_rad, 0.0, 0.0) and p.time_secs == 0.0 and p.steps == 0
+    assert p.measure() == p.q0_rad
     y = p.step(1.0)
-    assert isinstance(y, float) and p.steps == 1 and p.time == p.dt
+    assert isinstance(y, float) and p.steps == 1 and p.time_secs == p.dt_secs
     q, v, z = p.state
     assert y == q and v != 0.0
-    assert math.isfinite(p.friction)
+    assert math.isfinite(p.friction_torque_nm)
+    assert p.mass_kg == pytest.approx(3.59)
     params = p.params
     assert params["mass_kg"] == pytest.approx(3.59) and params["gravity_enabled"] is True
-    yd, yd_dot, yd_ddot = p.reference_at(0.0)
-    assert yd == pytest.approx(p.q0) and yd_dot > 0 and yd_ddot == 0.0
+    y_d, y_d_dot, y_d_ddot = p.reference_at(0.0)
+    assert y_d == pytest.approx(p.q0_rad) and y_d_dot > 0 and y_d_ddot == 0.0
     p.reset()
-    assert p.state == (p.q0, 0.0, 0.0) and p.time == 0.0
+    assert p.state == (p.q0_rad, 0.0, 0.0) and p.time_secs == 0.0
     assert "Plant(" in repr(p)
 
 
 def test_plant_disturbances_by_time() -> None:
     p = bsmc.Plant("paper-sim-disturbed")
     assert p.disturbance_at(4.9) == 0.0 and p.disturbance_at(5.2) == 0.5
-    m0 = p.mass
-    n = round(10.0 / p.dt)
+    m0 = p.mass_kg
+    n = round(10.0 / p.dt_secs)
     for _ in range(n - 1):
         p.step(0.0)
-    assert p.time < 10.0 and p.mass == m0
+    assert p.time_secs < 10.0 and p.mass_kg == m0
     p.step(0.0)  # now at t = 10 s: the payload is on
-    assert p.time == 10.0 and p.mass == pytest.approx(m0 + 1.795)
+    assert p.time_secs == 10.0 and p.mass_kg == pytest.approx(m0 + 1.795)
 
 
 def test_simulate_run_columns() -> None:

@@ -38,16 +38,19 @@ def test_hierarchy() -> None:
 
 @pytest.mark.parametrize("make,key", [
     (lambda: bsmc.Controller("bsdfcx"), "preset"),
-    (lambda: bsmc.Controller(gains="no-such-scenario"), "scenario"),
-    (lambda: bsmc.Controller(gains="/nonexistent/x.toml"), "scenario"),
+    (lambda: bsmc.Controller(scenario="no-such-scenario"), "scenario"),
+    (lambda: bsmc.Controller(scenario="/nonexistent/x.toml"), "scenario"),
     (lambda: bsmc.Controller(overrides={"gains.c9": 1.0}), "gains.c9"),
     (lambda: bsmc.Controller(overrides={"gains.c1": -1.0}), "gains.c1"),
     (lambda: bsmc.Controller(overrides={"gains.c1": "fast"}), "gains.c1"),
     (lambda: bsmc.Controller(overrides={"gains": 1.0}), "gains"),
     (lambda: bsmc.Controller(overrides={"plant.v_s": math.nan}), "plant.v_s"),
     (lambda: bsmc.Controller(overrides={"gains.c1": 2**70}), "gains.c1"),
-    (lambda: bsmc.Controller(q0=math.inf), "q0"),
+    (lambda: bsmc.Controller(q0_rad=math.inf), "q0_rad"),
+    (lambda: bsmc.Controller(q0_rad=math.nan), "q0_rad"),
+    (lambda: bsmc.Controller(overrides={"q0_rad": math.inf}), "q0_rad"),
     (lambda: bsmc.Plant("nope"), "scenario"),
+    (lambda: bsmc.Plant(q0_rad=-math.inf), "q0_rad"),
     (lambda: bsmc.Plant(overrides={"plant.m": 0.0}), "plant.m"),
     (lambda: bsmc.simulate("paper-sim", "zz"), "preset"),
     (lambda: bsmc.simulate("paper-sim", t_end=-1.0), "t_end"),
@@ -88,13 +91,14 @@ def test_bad_scenario_file_names_line(tmp_path: Any) -> None:
 
 @pytest.mark.parametrize("make", [
     lambda: bsmc.Controller(3),
-    lambda: bsmc.Controller(gains=3),
-    lambda: bsmc.Controller(q0="0"),
+    lambda: bsmc.Controller(scenario=3),
+    lambda: bsmc.Controller(q0_rad="0"),
+    lambda: bsmc.Controller(y_d=0.0),
     lambda: bsmc.Controller(overrides=[("gains.c1", 1.0)]),
     lambda: bsmc.Controller(overrides={1: 1.0}),
     lambda: bsmc.Controller(overrides={"gains.c1": [1.0]}),
     lambda: bsmc.Controller(overrides={"gains.c1": None}),
-    lambda: bsmc.Controller("bsdfc", "paper-sim", 0.0),  # q0 is keyword-only
+    lambda: bsmc.Controller("bsdfc", "paper-sim", 0.0),  # q0_rad is keyword-only
     lambda: bsmc.Controller().step("0.1", 0.0),
     lambda: bsmc.Controller().step(None, 0.0),
     lambda: bsmc.Controller().step(0.0),
@@ -102,6 +106,7 @@ def test_bad_scenario_file_names_line(tmp_path: Any) -> None:
     lambda: bsmc.Controller().step_many("abc", [0.0]),
     lambda: bsmc.Controller().step_many(object(), [0.0]),
     lambda: bsmc.Plant(3),
+    lambda: bsmc.Plant(q0_rad="0"),
     lambda: bsmc.Plant().step("1"),
     lambda: bsmc.Plant().step([1.0]),
     lambda: bsmc.simulate(None),
@@ -129,10 +134,20 @@ def test_wrong_shapes_raise_value_error(args: Any) -> None:
 
 
 @FAST
-@given(preset=anything, gains=anything, q0=anything, overrides=anything)
-def test_controller_constructor_any_input(preset: Any, gains: Any, q0: Any, overrides: Any) -> None:
+@given(preset=anything, scenario=anything, q0_rad=anything, overrides=anything)
+def test_controller_constructor_any_input(preset: Any, scenario: Any, q0_rad: Any,
+                                          overrides: Any) -> None:
     try:
-        bsmc.Controller(preset, gains, q0=q0, overrides=overrides)
+        bsmc.Controller(preset, scenario, q0_rad=q0_rad, overrides=overrides)
+    except DOCUMENTED:
+        pass
+
+
+@FAST
+@given(scenario=anything, q0_rad=anything, overrides=anything)
+def test_plant_constructor_any_input(scenario: Any, q0_rad: Any, overrides: Any) -> None:
+    try:
+        bsmc.Plant(scenario, q0_rad=q0_rad, overrides=overrides)
     except DOCUMENTED:
         pass
 
@@ -169,8 +184,8 @@ def test_known_keys_any_value(key: str, value: Any) -> None:
         assert e.key is not None
     else:
         for _ in range(20):
-            out = c.step(p.measure(), *p.reference_at(p.time))
-            assert math.isfinite(out.voltage) and abs(out.voltage) <= c.v_max
+            out = c.step(p.measure(), *p.reference_at(p.time_secs))
+            assert math.isfinite(out.voltage) and abs(out.voltage) <= c.v_max_volts
             try:
                 p.step(out.voltage)
             except bsmc.BsmcError:
@@ -182,20 +197,20 @@ def test_known_keys_any_value(key: str, value: Any) -> None:
                 min_size=1, max_size=30))
 def test_step_any_floats_gives_finite_bounded_voltage(inputs: list) -> None:
     c = bsmc.Controller()
-    for y, yd, v, a in inputs:
-        out = c.step(y, yd, v, a)
-        assert math.isfinite(out.voltage) and abs(out.voltage) <= c.v_max
-        if not all(math.isfinite(x) for x in (y, yd, v, a)):
+    for y, y_d, v, a in inputs:
+        out = c.step(y, y_d, v, a)
+        assert math.isfinite(out.voltage) and abs(out.voltage) <= c.v_max_volts
+        if not all(math.isfinite(x) for x in (y, y_d, v, a)):
             assert out.non_finite_input and out.rejected
     for value in c.estimates.values():
         assert math.isfinite(value)
 
 
 @FAST
-@given(y=anything, yd=anything)
-def test_step_any_types(y: Any, yd: Any) -> None:
+@given(y=anything, y_d=anything)
+def test_step_any_types(y: Any, y_d: Any) -> None:
     try:
-        out = bsmc.Controller().step(y, yd)
+        out = bsmc.Controller().step(y, y_d)
     except DOCUMENTED:
         return
     assert math.isfinite(out.voltage)
@@ -224,9 +239,9 @@ def test_plant_any_voltage(volts: list) -> None:
        dtype=st.sampled_from(["float64", "float32", "int64", "bool", "U2", "complex128", "O"]))
 def test_step_many_any_shape(shape: list, n2: int, dtype: str) -> None:
     y = np.zeros(shape, dtype=dtype)
-    yd = np.zeros(n2)
+    y_d = np.zeros(n2)
     try:
-        out = bsmc.Controller().step_many(y, yd)
+        out = bsmc.Controller().step_many(y, y_d)
     except TypeError:
         assert dtype in ("U2", "complex128", "O")
     except ValueError:
@@ -251,7 +266,7 @@ def test_huge_values_do_not_crash() -> None:
     c = bsmc.Controller()
     for y in (1e308, -1e308, 1e300, 5e-324, 1e30):
         out = c.step(y, 0.0, 1e308, -1e308)
-        assert math.isfinite(out.voltage) and abs(out.voltage) <= c.v_max
+        assert math.isfinite(out.voltage) and abs(out.voltage) <= c.v_max_volts
     p = bsmc.Plant()
     for u in (1e308, 1e30, 1e12):
         try:

@@ -55,21 +55,24 @@ def test_metrics_equal_cli(bsmc_cli: Callable[..., Any], scenario: str, preset: 
     assert run.metrics == cli
 
 
-def hand_loop(scenario: str, preset: str, t_end: float) -> dict:
-    """The closed loop of `simulate`, written in Python with Controller and Plant."""
-    plant = bsmc.Plant(scenario)
-    ctl = bsmc.Controller(preset, scenario, q0=plant.q0)
+def hand_loop(scenario: str, preset: str, t_end: float,
+              q0_rad: Optional[float] = None) -> dict:
+    """The closed loop of `simulate`, written in Python with Controller and Plant
+    built from the same scenario (at its own operating point unless `q0_rad`)."""
+    plant = bsmc.Plant(scenario, q0_rad=q0_rad)
+    ctl = bsmc.Controller(preset, scenario, q0_rad=q0_rad)
+    assert ctl.q0_rad == plant.q0_rad and ctl.dt_secs == plant.dt_secs
     rows: dict = {k: [] for k in ("t", "y", "y_d", "voltage", "q", "v", "z", "friction",
                                  "friction_hat", "s", "w2", "v_dist", "x1_hat", "mr")}
-    for _ in range(round(t_end / plant.dt)):
-        t = plant.time
+    for _ in range(round(t_end / plant.dt_secs)):
+        t = plant.time_secs
         y = plant.measure()
-        yd, yd_dot, yd_ddot = plant.reference_at(t)
-        out = ctl.step(y, yd, yd_dot, yd_ddot)
+        y_d, y_d_dot, y_d_ddot = plant.reference_at(t)
+        out = ctl.step(y, y_d, y_d_dot, y_d_ddot)
         q, v, z = plant.state
         est = ctl.estimates
-        for k, x in (("t", t), ("y", y), ("y_d", yd), ("voltage", out.voltage), ("q", q),
-                     ("v", v), ("z", z), ("friction", plant.friction),
+        for k, x in (("t", t), ("y", y), ("y_d", y_d), ("voltage", out.voltage), ("q", q),
+                     ("v", v), ("z", z), ("friction", plant.friction_torque_nm),
                      ("friction_hat", out.friction_hat), ("s", out.s), ("w2", out.w2),
                      ("v_dist", plant.disturbance_at(t)), ("x1_hat", est["x1_hat"]),
                      ("mr", est["mr"])):
@@ -136,21 +139,56 @@ def test_hand_stepping_with_faults_reproduces_simulate(faulty: str,
         assert np.array_equal(np.asarray(values), getattr(run, name), equal_nan=True), name
 
 
-@pytest.mark.parametrize("scenario,preset,t_end", [
-    ("paper-sim-disturbed", "bsdfc", 11.0),   # both pulses' start and the payload change
-    ("paper-sim-vertical", "bdfc", 3.0),       # q0 = pi/2
-    ("paper-experiment", "bc", 2.0),
+@pytest.mark.parametrize("scenario,preset,t_end,q0_rad", [
+    ("paper-sim-disturbed", "bsdfc", 11.0, None),  # both pulses' start and the payload change
+    ("paper-sim-vertical", "bdfc", 3.0, None),     # q0_rad = pi/2, from the scenario
+    ("paper-experiment", "bc", 2.0, None),
+    ("paper-sim", "bsdfc", 3.0, 0.4),              # q0_rad given to both, = overrides
 ])
-def test_hand_stepping_reproduces_simulate(scenario: str, preset: str, t_end: float) -> None:
-    run = bsmc.simulate(scenario, preset, t_end=t_end)
+def test_hand_stepping_reproduces_simulate(scenario: str, preset: str, t_end: float,
+                                           q0_rad: Optional[float]) -> None:
+    """Controller(preset, scenario) and Plant(scenario) stepped by hand are
+    `simulate`, bit for bit, the operating point included."""
+    overrides = None if q0_rad is None else {"q0_rad": q0_rad}
+    run = bsmc.simulate(scenario, preset, t_end=t_end, overrides=overrides)
     assert not run.metrics["diverged"]
-    rows = hand_loop(scenario, preset, t_end)
+    rows = hand_loop(scenario, preset, t_end, q0_rad)
     for name, values in rows.items():
         col = getattr(run, name)
         assert len(values) == len(col), name
         # exactly: the same Rust code, called in the same order
         assert np.array_equal(np.asarray(values), col), (
             name, int(np.argmax(np.asarray(values) != col)))
+
+
+def test_vertical_controller_takes_the_scenarios_operating_point() -> None:
+    """The vertical scenarios start at q0_rad = pi/2, and so does a Controller
+    built from one without a q0_rad. Stepped by hand with its Plant over the
+    whole scenario it equals simulate bit for bit (every column the hand loop
+    records: voltage, angles, estimates); at q0_rad = 0 (what the constructor
+    used to default to) it tracks several times worse."""
+    ctl = bsmc.Controller("bsdfc", scenario="paper-sim-vertical")
+    assert ctl.q0_rad == math.pi / 2
+    run = bsmc.simulate("paper-sim-vertical", "bsdfc")
+    assert run.metrics["steps"] == round(20.0 / 0.002)  # the whole scenario
+    rows = hand_loop("paper-sim-vertical", "bsdfc", 20.0)
+    for name, values in rows.items():
+        assert np.array_equal(np.asarray(values), getattr(run, name)), name
+
+    # the old default: the controller at 0 while the link and reference sit at pi/2
+    plant = bsmc.Plant("paper-sim-vertical")
+    wrong = bsmc.Controller("bsdfc", "paper-sim-vertical", q0_rad=0.0)
+    err = []
+    for _ in range(len(run.t)):
+        t = plant.time_secs
+        y = plant.measure()
+        y_d, y_d_dot, y_d_ddot = plant.reference_at(t)
+        err.append(y - y_d)
+        plant.step(wrong.step(y, y_d, y_d_dot, y_d_ddot).voltage)
+    late = run.t >= 2.0
+    rms_wrong = float(np.sqrt(np.mean(np.asarray(err)[late] ** 2)))
+    rms_right = float(np.sqrt(np.mean(run.e[late] ** 2)))
+    assert rms_wrong > 3.0 * rms_right, (rms_wrong, rms_right)  # 4.6x when written
 
 
 @pytest.mark.parametrize(

@@ -4,14 +4,13 @@
 use std::path::PathBuf;
 
 use bsmc_core::{BacksteppingSmc, Preset, Reference};
-use bsmc_sim::Scenario;
 use numpy::PyArray1;
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{override_pairs, parse_preset, path_str, real_vector};
-use crate::errors::{guard, no_panic, Error};
+use crate::convert::{load_scenario_at, override_pairs, parse_preset, real_vector};
+use crate::errors::{guard, no_panic, warn_renamed};
 use crate::step_output::{PyStepOutput, STEP_FIELDS};
 
 /// The paper's controller: `f64`, 7 fuzzy rules.
@@ -22,14 +21,20 @@ pub(crate) type Controller = BacksteppingSmc<f64, 7>;
 ///
 /// Args:
 ///     preset: "bc", "bsc", "bsdc", "bdfc" or "bsdfc" (the proposed controller).
-///     gains: a shipped scenario name (see `bsmc.scenarios()`) or a path to a
-///         scenario TOML file; its gains, adaptation rates, controller options,
-///         nominal plant and initial estimates configure the controller.
-///     q0: operating point (rad): the FWNN input is x1_hat - q0. Replaces the
-///         scenario's `q0_rad` (pass the plant's operating point, e.g. pi/2
-///         for the vertical scenarios).
-///     overrides: dotted keys as for the CLI's `--set`, applied after `q0`
-///         (e.g. {"gains.c1": 30.0}); str values are parsed like `--set` values.
+///     scenario: a shipped scenario name (see `bsmc.scenarios()`) or a path to
+///         a scenario TOML file; its gains, adaptation rates, controller
+///         options, nominal plant, initial estimates and operating point
+///         configure the controller (as `bsmc.simulate` configures it).
+///     q0_rad: operating point (rad): the FWNN input is x1_hat - q0_rad.
+///         None (the default) takes the scenario's `q0_rad`, the point where
+///         `bsmc.Plant(scenario)` starts (pi/2 for the vertical scenarios);
+///         a number replaces it.
+///     overrides: dotted keys as for the CLI's `--set`, applied after
+///         `q0_rad` (e.g. {"gains.c1": 30.0}); str values are parsed like
+///         `--set` values.
+///
+/// Deprecated keywords (a DeprecationWarning; removed in the next release):
+/// `gains=` for `scenario=`, `q0=` for `q0_rad=`.
 ///
 /// Raises:
 ///     ConfigError: an unknown preset, scenario or key, or a bad value (the
@@ -43,38 +48,78 @@ pub(crate) struct PyController {
     scenario: String,
 }
 
+/// The default of `Controller(scenario=...)`.
+const DEFAULT_SCENARIO: &str = "paper-sim";
+
+/// Applies the deprecated keywords of `Controller(...)` (`gains=`, `q0=`):
+/// each warns and stands for its new name; giving both names is a TypeError,
+/// and so is any other unknown keyword.
+fn deprecated_keywords(
+    kwargs: Option<&Bound<'_, PyDict>>,
+    scenario: &mut PathBuf,
+    q0_rad: &mut Option<f64>,
+) -> PyResult<()> {
+    let Some(kwargs) = kwargs else {
+        return Ok(());
+    };
+    for (k, v) in kwargs.iter() {
+        let key: String = k.extract()?;
+        match key.as_str() {
+            "gains" => {
+                warn_renamed(k.py(), "Controller()", "gains=", "scenario=")?;
+                if scenario.as_os_str() != DEFAULT_SCENARIO {
+                    return Err(PyTypeError::new_err(
+                        "Controller() got both scenario and its deprecated name gains",
+                    ));
+                }
+                *scenario = v.extract()?;
+            }
+            "q0" => {
+                warn_renamed(k.py(), "Controller()", "q0=", "q0_rad=")?;
+                if q0_rad.is_some() {
+                    return Err(PyTypeError::new_err(
+                        "Controller() got both q0_rad and its deprecated name q0",
+                    ));
+                }
+                *q0_rad = Some(v.extract()?);
+            }
+            other => {
+                return Err(PyTypeError::new_err(format!(
+                    "Controller() got an unexpected keyword argument '{other}'"
+                )))
+            }
+        }
+    }
+    Ok(())
+}
+
 #[pymethods]
 impl PyController {
     #[new]
     #[pyo3(
-        signature = (preset = "bsdfc".to_string(), gains = PathBuf::from("paper-sim"), *, q0 = 0.0, overrides = None),
-        text_signature = "(preset='bsdfc', gains='paper-sim', *, q0=0.0, overrides=None)"
+        signature = (
+            preset = "bsdfc".to_string(),
+            scenario = PathBuf::from(DEFAULT_SCENARIO),
+            *,
+            q0_rad = None,
+            overrides = None,
+            **deprecated
+        ),
+        text_signature = "(preset='bsdfc', scenario='paper-sim', *, q0_rad=None, overrides=None)"
     )]
     fn new(
         preset: String,
-        gains: PathBuf,
-        q0: f64,
+        mut scenario: PathBuf,
+        mut q0_rad: Option<f64>,
         overrides: Option<&Bound<'_, PyAny>>,
+        deprecated: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
+        deprecated_keywords(deprecated, &mut scenario, &mut q0_rad)?;
         guard(|| {
             let sets = override_pairs(overrides)?;
             let built = no_panic(|| {
                 let preset = parse_preset(&preset, "preset")?;
-                let mut s = Scenario::load(path_str(&gains)?)?;
-                if !q0.is_finite() {
-                    return Err(Error::config(
-                        "q0",
-                        format!("q0 must be a finite number (rad), got {q0}"),
-                    ));
-                }
-                s.q0_rad = q0;
-                s.validate().map_err(|e| match Error::from(e) {
-                    Error::Config { message, .. } => Error::config("q0", message),
-                    other => other,
-                })?;
-                for (k, v) in &sets {
-                    s.set(k, v)?;
-                }
+                let s = load_scenario_at(&scenario, q0_rad, &sets)?;
                 let cfg = s.controller_config(preset)?;
                 let inner = Controller::new(cfg)?;
                 Ok(Self {
@@ -91,20 +136,21 @@ impl PyController {
     ///
     /// Args:
     ///     y: measured angle (rad).
-    ///     yd, yd_dot, yd_ddot: reference angle (rad), velocity (rad/s) and
-    ///         acceleration (rad/s^2) at this sample.
+    ///     y_d, y_d_dot, y_d_ddot: reference angle (rad), velocity (rad/s)
+    ///         and acceleration (rad/s^2) at this sample (the `y_d` column of
+    ///         a run; `Plant.reference_at(t)` returns all three).
     ///
     /// Returns:
-    ///     StepOutput; hold its `voltage` for one period `dt`. A NaN or
+    ///     StepOutput; hold its `voltage` for one period `dt_secs`. A NaN or
     ///     infinite input does not raise: the step is rejected (the state is
     ///     left unchanged, `non_finite_input` is set and the last voltage is
     ///     returned) so that a control loop keeps running.
-    #[pyo3(signature = (y, yd, yd_dot = 0.0, yd_ddot = 0.0))]
-    fn step(&mut self, y: f64, yd: f64, yd_dot: f64, yd_ddot: f64) -> PyResult<PyStepOutput> {
+    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0))]
+    fn step(&mut self, y: f64, y_d: f64, y_d_dot: f64, y_d_ddot: f64) -> PyResult<PyStepOutput> {
         let r = Reference {
-            y_d: yd,
-            y_d_dot: yd_dot,
-            y_d_ddot: yd_ddot,
+            y_d,
+            y_d_dot,
+            y_d_ddot,
         };
         let ctl = &mut self.inner;
         guard(|| Ok(PyStepOutput::from(ctl.step(y, r))))
@@ -113,8 +159,8 @@ impl PyController {
     /// Steps through whole arrays at once (open loop: for replaying logged
     /// measurements; a closed loop needs `step` or `bsmc.simulate`).
     ///
-    /// Args: 1-D array-likes of equal length (`yd_dot`, `yd_ddot` default to
-    /// zeros).
+    /// Args: 1-D array-likes of equal length, as the arguments of `step`
+    /// (`y_d_dot`, `y_d_ddot` default to zeros).
     ///
     /// Returns:
     ///     dict of 1-D numpy arrays, one per `StepOutput` field (flags as bool).
@@ -122,14 +168,14 @@ impl PyController {
     /// Raises:
     ///     TypeError: not arrays of real numbers. ValueError: not 1-D or of
     ///     different lengths.
-    #[pyo3(signature = (y, yd, yd_dot = None, yd_ddot = None))]
+    #[pyo3(signature = (y, y_d, y_d_dot = None, y_d_ddot = None))]
     fn step_many<'py>(
         &mut self,
         py: Python<'py>,
         y: &Bound<'py, PyAny>,
-        yd: &Bound<'py, PyAny>,
-        yd_dot: Option<&Bound<'py, PyAny>>,
-        yd_ddot: Option<&Bound<'py, PyAny>>,
+        y_d: &Bound<'py, PyAny>,
+        y_d_dot: Option<&Bound<'py, PyAny>>,
+        y_d_ddot: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let y = real_vector(py, "y", y)?;
         let n = y.len();
@@ -139,10 +185,14 @@ impl PyController {
                 None => Ok(vec![0.0; n]),
             }
         };
-        let yd = real_vector(py, "yd", yd)?;
-        let yd_dot = opt("yd_dot", yd_dot)?;
-        let yd_ddot = opt("yd_ddot", yd_ddot)?;
-        for (name, v) in [("yd", &yd), ("yd_dot", &yd_dot), ("yd_ddot", &yd_ddot)] {
+        let y_d = real_vector(py, "y_d", y_d)?;
+        let y_d_dot = opt("y_d_dot", y_d_dot)?;
+        let y_d_ddot = opt("y_d_ddot", y_d_ddot)?;
+        for (name, v) in [
+            ("y_d", &y_d),
+            ("y_d_dot", &y_d_dot),
+            ("y_d_ddot", &y_d_ddot),
+        ] {
             if v.len() != n {
                 return Err(PyValueError::new_err(format!(
                     "{name} has length {}, y has length {n}",
@@ -157,9 +207,9 @@ impl PyController {
                 .collect();
             for i in 0..n {
                 let r = Reference {
-                    y_d: yd[i],
-                    y_d_dot: yd_dot[i],
-                    y_d_ddot: yd_ddot[i],
+                    y_d: y_d[i],
+                    y_d_dot: y_d_dot[i],
+                    y_d_ddot: y_d_ddot[i],
                 };
                 let out = PyStepOutput::from(ctl.step(y[i], r));
                 for (c, v) in cols.iter_mut().zip(out.values()) {
@@ -221,7 +271,7 @@ impl PyController {
         self.preset.name()
     }
 
-    /// Name of the scenario the gains came from.
+    /// Name of the scenario that configured the controller.
     #[getter]
     fn scenario(&self) -> &str {
         &self.scenario
@@ -229,28 +279,49 @@ impl PyController {
 
     /// Sample period T (s): call `step` once per period.
     #[getter]
-    fn dt(&self) -> f64 {
+    fn dt_secs(&self) -> f64 {
         self.inner.config().dt_secs
     }
 
     /// Voltage limit V_max (V).
     #[getter]
-    fn v_max(&self) -> f64 {
+    fn v_max_volts(&self) -> f64 {
         self.inner.config().v_max_volts
     }
 
-    /// Operating point q0 (rad).
+    /// Operating point q0 (rad): the scenario's `q0_rad` unless replaced.
     #[getter]
-    fn q0(&self) -> f64 {
+    fn q0_rad(&self) -> f64 {
         self.inner.config().nominal.q0_rad
+    }
+
+    /// Deprecated name of `dt_secs`.
+    #[getter]
+    fn dt(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Controller", "dt", "dt_secs")?;
+        Ok(self.dt_secs())
+    }
+
+    /// Deprecated name of `v_max_volts`.
+    #[getter]
+    fn v_max(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Controller", "v_max", "v_max_volts")?;
+        Ok(self.v_max_volts())
+    }
+
+    /// Deprecated name of `q0_rad`.
+    #[getter]
+    fn q0(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Controller", "q0", "q0_rad")?;
+        Ok(self.q0_rad())
     }
 
     fn __repr__(&self) -> String {
         format!(
-            "Controller(preset={:?}, gains={:?}, q0={:?})",
+            "Controller(preset={:?}, scenario={:?}, q0_rad={:?})",
             self.preset.name(),
             self.scenario,
-            self.inner.config().nominal.q0_rad
+            self.q0_rad()
         )
     }
 }

@@ -118,7 +118,31 @@ pub(crate) fn load_scenario(
     name_or_path: &std::path::Path,
     sets: &[(String, String)],
 ) -> Result<Scenario, Error> {
+    load_scenario_at(name_or_path, None, sets)
+}
+
+/// [`load_scenario`] at an operating point: `q0_rad` (if given) replaces the
+/// scenario's `q0_rad` before the overrides are applied; `None` keeps the
+/// scenario's own. A bad `q0_rad` is a config error naming the key "q0_rad".
+pub(crate) fn load_scenario_at(
+    name_or_path: &std::path::Path,
+    q0_rad: Option<f64>,
+    sets: &[(String, String)],
+) -> Result<Scenario, Error> {
     let mut s = Scenario::load(path_str(name_or_path)?)?;
+    if let Some(q0) = q0_rad {
+        if !q0.is_finite() {
+            return Err(Error::config(
+                "q0_rad",
+                format!("q0_rad must be a finite number (rad), got {q0}"),
+            ));
+        }
+        s.q0_rad = q0;
+        s.validate().map_err(|e| match Error::from(e) {
+            Error::Config { message, .. } => Error::config("q0_rad", message),
+            other => other,
+        })?;
+    }
     for (k, v) in sets {
         s.set(k, v)?;
     }

@@ -1,11 +1,13 @@
 //! The internal [`Error`], its conversion to the `bsmc` Python exceptions,
-//! panic catching, and the `_test_panic` hook that shows the catching works.
+//! panic catching, deprecation warnings, and the `_test_panic` hook that
+//! shows the catching works.
 
 use std::any::Any;
+use std::ffi::CString;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use bsmc_sim::SimError;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyDeprecationWarning, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyType;
@@ -117,6 +119,22 @@ fn bsmc_error(py: Python<'_>, message: String) -> PyErr {
         Ok(instance) => PyErr::from_value(instance),
         Err(_) => PyRuntimeError::new_err(message),
     }
+}
+
+/// Warns that the attribute or keyword `old` of `owner` is deprecated in
+/// favour of `new` (a `DeprecationWarning` attributed to the caller's line;
+/// an error if warnings are turned into errors).
+pub(crate) fn warn_renamed(py: Python<'_>, owner: &str, old: &str, new: &str) -> PyResult<()> {
+    let message = format!(
+        "{owner}: `{old}` is deprecated and will be removed in the next release; use `{new}`"
+    );
+    let message = CString::new(message).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    PyErr::warn(
+        py,
+        py.get_type::<PyDeprecationWarning>().as_any(),
+        &message,
+        1,
+    )
 }
 
 fn panic_message(payload: Box<dyn Any + Send>) -> String {

@@ -8,14 +8,14 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{load_scenario, override_pairs};
-use crate::errors::{guard, no_panic, Error};
+use crate::convert::{load_scenario_at, override_pairs};
+use crate::errors::{guard, no_panic, warn_renamed, Error};
 
 /// The simulated Scorbot link of a scenario (deadzone on the voltage,
 /// elasto-plastic friction, gravity), stepped one control period at a time.
 ///
-/// `step(voltage)` holds the voltage for one period `dt` (zero-order hold,
-/// RK4 sub-steps) and returns the measured angle. The scenario's disturbances
+/// `step(voltage)` holds the voltage for one period `dt_secs` (zero-order
+/// hold, RK4 sub-steps) and returns the measured angle. The scenario's disturbances
 /// and injected faults are applied by time exactly as `bsmc.simulate` applies
 /// them: at the instant t = k dt (after k steps) the link mass is the
 /// scenario's mass at t (a payload change takes effect at the first instant
@@ -25,7 +25,12 @@ use crate::errors::{guard, no_panic, Error};
 ///
 /// Args:
 ///     scenario: a shipped scenario name or a path to a scenario TOML file.
-///     overrides: dotted keys as for the CLI's `--set`.
+///     q0_rad: operating point (rad), where the link starts at rest and
+///         what the reference oscillates about. None (the default) takes the
+///         scenario's `q0_rad`, as `bsmc.simulate` and `bsmc.Controller` do;
+///         a number replaces it (pass the same to the Controller).
+///     overrides: dotted keys as for the CLI's `--set`, applied after
+///         `q0_rad`.
 ///
 /// Raises:
 ///     ConfigError: an unknown scenario or key, or a bad value.
@@ -65,14 +70,18 @@ impl PyPlant {
 impl PyPlant {
     #[new]
     #[pyo3(
-        signature = (scenario = PathBuf::from("paper-sim"), *, overrides = None),
-        text_signature = "(scenario='paper-sim', *, overrides=None)"
+        signature = (scenario = PathBuf::from("paper-sim"), *, q0_rad = None, overrides = None),
+        text_signature = "(scenario='paper-sim', *, q0_rad=None, overrides=None)"
     )]
-    fn new(scenario: PathBuf, overrides: Option<&Bound<'_, PyAny>>) -> PyResult<Self> {
+    fn new(
+        scenario: PathBuf,
+        q0_rad: Option<f64>,
+        overrides: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Self> {
         guard(|| {
             let sets = override_pairs(overrides)?;
             let built = no_panic(|| {
-                let s = load_scenario(&scenario, &sets)?;
+                let s = load_scenario_at(&scenario, q0_rad, &sets)?;
                 let base = s.link_params();
                 let dt = s.controller.dt_secs;
                 let mut p = Self {
@@ -91,7 +100,7 @@ impl PyPlant {
     }
 
     /// Holds `voltage` (V, the controller's output; the scenario's disturbance
-    /// voltage is added) for one period `dt` and returns the measured angle
+    /// voltage is added) for one period `dt_secs` and returns the measured angle
     /// (rad) at the end of it (what `measure()` then returns).
     ///
     /// Raises:
@@ -132,8 +141,9 @@ impl PyPlant {
         self.injector.reading(t, self.plant.measure())
     }
 
-    /// The reference of the scenario at time `t` (s): (yd, yd_dot, yd_ddot)
-    /// in rad, rad/s, rad/s^2, computed as `bsmc.simulate` computes it.
+    /// The reference of the scenario at time `t` (s): (y_d, y_d_dot,
+    /// y_d_ddot) in rad, rad/s, rad/s^2, computed as `bsmc.simulate` computes
+    /// it; the arguments `Controller.step` takes after `y`.
     fn reference_at(&self, t: f64) -> (f64, f64, f64) {
         let r = self.scenario.reference_at(t);
         (r.y_d, r.y_d_dot, r.y_d_ddot)
@@ -162,8 +172,8 @@ impl PyPlant {
     }
 
     /// Simulated time (s): k dt after k steps.
-    #[getter(time)]
-    fn get_time(&self) -> f64 {
+    #[getter]
+    fn time_secs(&self) -> f64 {
         self.time()
     }
 
@@ -175,26 +185,61 @@ impl PyPlant {
 
     /// The true friction torque F_f at the current state (Nm).
     #[getter]
-    fn friction(&self) -> f64 {
+    fn friction_torque_nm(&self) -> f64 {
         self.plant.friction_torque()
     }
 
     /// The current link mass (kg), payload changes included.
     #[getter]
-    fn mass(&self) -> f64 {
+    fn mass_kg(&self) -> f64 {
         self.plant.mass_kg()
     }
 
     /// Control period T (s) that `step` holds the voltage for.
     #[getter]
-    fn dt(&self) -> f64 {
+    fn dt_secs(&self) -> f64 {
         self.dt
     }
 
     /// Operating point q0 (rad): where the link starts, at rest.
     #[getter]
-    fn q0(&self) -> f64 {
+    fn q0_rad(&self) -> f64 {
         self.scenario.q0_rad
+    }
+
+    /// Deprecated name of `time_secs`.
+    #[getter(time)]
+    fn deprecated_time(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Plant", "time", "time_secs")?;
+        Ok(self.time())
+    }
+
+    /// Deprecated name of `friction_torque_nm`.
+    #[getter]
+    fn friction(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Plant", "friction", "friction_torque_nm")?;
+        Ok(self.friction_torque_nm())
+    }
+
+    /// Deprecated name of `mass_kg`.
+    #[getter]
+    fn mass(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Plant", "mass", "mass_kg")?;
+        Ok(self.mass_kg())
+    }
+
+    /// Deprecated name of `dt_secs`.
+    #[getter]
+    fn dt(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Plant", "dt", "dt_secs")?;
+        Ok(self.dt)
+    }
+
+    /// Deprecated name of `q0_rad`.
+    #[getter]
+    fn q0(&self, py: Python<'_>) -> PyResult<f64> {
+        warn_renamed(py, "Plant", "q0", "q0_rad")?;
+        Ok(self.q0_rad())
     }
 
     /// Scenario name.
@@ -238,7 +283,7 @@ impl PyPlant {
 
     fn __repr__(&self) -> String {
         format!(
-            "Plant(scenario={:?}, time={:?}, state={:?})",
+            "Plant(scenario={:?}, time_secs={:?}, state={:?})",
             self.scenario.name,
             self.time(),
             self.state()
