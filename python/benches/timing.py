@@ -40,20 +40,20 @@ def main() -> None:
     n = len(inputs)
 
     def python_step() -> float:
-        ctl = bsmc.Controller(a.preset, a.scenario, q0=plant.q0)
+        ctl = bsmc.Controller(a.preset, a.scenario)
         step = ctl.step
         t0 = time.perf_counter()
-        for y, yd, yd_dot, yd_ddot in inputs:
-            step(y, yd, yd_dot, yd_ddot)
+        for y, y_d, y_d_dot, y_d_ddot in inputs:
+            step(y, y_d, y_d_dot, y_d_ddot)
         return (time.perf_counter() - t0) / n * 1e9
 
     def python_loop_only() -> float:
-        def nothing(y: float, yd: float, yd_dot: float, yd_ddot: float) -> None:
+        def nothing(y: float, y_d: float, y_d_dot: float, y_d_ddot: float) -> None:
             pass
 
         t0 = time.perf_counter()
-        for y, yd, yd_dot, yd_ddot in inputs:
-            nothing(y, yd, yd_dot, yd_ddot)
+        for y, y_d, y_d_dot, y_d_ddot in inputs:
+            nothing(y, y_d, y_d_dot, y_d_ddot)
         return (time.perf_counter() - t0) / n * 1e9
 
     def simulate_call() -> float:

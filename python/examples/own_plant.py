@@ -72,18 +72,18 @@ def run_loop(
 ) -> Tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """Returns (t, tracking error, voltage) of one closed loop."""
     sim = bsmc.Plant(scenario)  # also the reference trajectory and the parameters
-    ctl = bsmc.Controller(preset, scenario, q0=sim.q0)
-    link: Optional[NumpyLink] = NumpyLink(sim.params, sim.q0) if own else None
-    dt = ctl.dt
+    ctl = bsmc.Controller(preset, scenario)  # at the scenario's q0_rad, as sim
+    link: Optional[NumpyLink] = NumpyLink(sim.params, sim.q0_rad) if own else None
+    dt = ctl.dt_secs
     n = round(t_end / dt)
     t: NDArray[np.float64] = np.arange(n, dtype=np.float64) * dt
     err: List[float] = []
     volts: List[float] = []
     y = sim.measure()
     for k in range(n):
-        yd, yd_dot, yd_ddot = sim.reference_at(t[k])
-        out = ctl.step(y, yd, yd_dot, yd_ddot)
-        err.append(y - yd)
+        y_d, y_d_dot, y_d_ddot = sim.reference_at(t[k])
+        out = ctl.step(y, y_d, y_d_dot, y_d_ddot)
+        err.append(y - y_d)
         volts.append(out.voltage)
         y = link.step(out.voltage, dt) if link is not None else sim.step(out.voltage)
     return t, np.asarray(err, dtype=np.float64), np.asarray(volts, dtype=np.float64)
