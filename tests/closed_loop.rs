@@ -216,3 +216,35 @@ fn a_nominal_model_20_percent_off_still_tracks() {
         assert!(m.rms_error_rad < 1e-3, "{p}: {:e}", m.rms_error_rad);
     }
 }
+
+#[test]
+fn every_reference_kind_runs_and_tracks() {
+    // step, ramp, chirp and minimum-jerk move on the horizontal link, every
+    // preset: no divergence, no fault, and the error after the transient
+    // small against the motion (their derivatives are checked against finite
+    // differences in bsmc-sim's unit tests)
+    for (kind, extra, bound_rad) in [
+        ("step", "amplitude_rad = 0.05\n", 5e-3),
+        ("ramp", "rate_rad_s = 0.02\n", 1e-3),
+        (
+            "chirp",
+            "end_frequency_rad_s = 10.0\nsweep_secs = 4.0\n",
+            5e-3,
+        ),
+        ("min-jerk", "amplitude_rad = -0.2\nmove_secs = 1.5\n", 5e-3),
+    ] {
+        let text = format!(
+            "name = \"{kind}\"\nduration_secs = 6.0\n[reference]\nkind = \"{kind}\"\nstart_secs = 1.0\n{extra}"
+        );
+        let s = Scenario::from_toml(&text, "ref.toml").unwrap();
+        for p in Preset::ALL {
+            let m = metrics(&s, p);
+            assert!(!m.diverged && m.fault_steps == 0, "{kind}/{p}: {m:?}");
+            assert!(
+                m.max_error_rad < bound_rad,
+                "{kind}/{p}: max error {:e} rad",
+                m.max_error_rad
+            );
+        }
+    }
+}

@@ -38,6 +38,6 @@ pub use runner::{
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances,
     Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec, InitialSpec, Law, MassChange,
-    OffWord, PlantSpec, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord, Scenario, VoltagePulse,
-    MAX_DURATION_SECS, SHIPPED,
+    NominalSpec, OffWord, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr,
+    RuleWord, Scenario, VoltagePulse, MAX_DURATION_SECS, SHIPPED,
 };

@@ -10,6 +10,7 @@ mod build;
 mod load;
 mod reference;
 mod schema;
+mod signals;
 
 pub use reference::key_reference_markdown;
 pub use schema::*;

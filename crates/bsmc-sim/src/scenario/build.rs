@@ -7,6 +7,7 @@ use bsmc_core::{
     ElastoPlastic, FuzzyWaveletNetwork, ObserverDrive, Preset, Stribeck,
 };
 
+use super::signals;
 use super::*;
 use crate::error::SimError;
 use crate::plant::LinkParams;
@@ -49,7 +50,7 @@ impl Scenario {
     }
 
     /// The plant as the controller believes it to be: [`Self::link_params`]
-    /// with the keys set in `[nominal]` ([`NominalSpec`]) replaced.
+    /// with the keys set in `[nominal]` ([`NominalSpec`](crate::NominalSpec)) replaced.
     pub fn nominal_link_params(&self) -> LinkParams {
         let mut s = self.clone();
         let (p, n) = (&mut s.plant, &self.nominal);
@@ -193,6 +194,35 @@ impl Scenario {
     /// The reference at time `t`.
     pub fn reference_at(&self, t: f64) -> bsmc_core::Reference<f64> {
         let r = &self.reference;
+        let local = t - r.start_secs;
+        let signal = match r.kind {
+            ReferenceKind::Sine => None,
+            ReferenceKind::Step => Some(signals::filtered_step(
+                r.amplitude_rad,
+                r.time_constant_secs,
+                local,
+            )),
+            ReferenceKind::Ramp => Some(signals::filtered_ramp(
+                r.rate_rad_s,
+                r.time_constant_secs,
+                local,
+            )),
+            ReferenceKind::Chirp => Some(signals::chirp(
+                r.amplitude_rad,
+                r.frequency_rad_s,
+                r.end_frequency_rad_s,
+                r.sweep_secs,
+                local,
+            )),
+            ReferenceKind::MinJerk => Some(signals::min_jerk(r.amplitude_rad, r.move_secs, local)),
+        };
+        if let Some((y, v, a)) = signal {
+            return bsmc_core::Reference {
+                y_d: self.q0_rad + y,
+                y_d_dot: v,
+                y_d_ddot: a,
+            };
+        }
         let (mut a, mut w, mut phase, mut since) = (r.amplitude_rad, r.frequency_rad_s, 0.0, 0.0);
         for seg in r.schedule.iter().take_while(|g| g.start_secs <= t) {
             phase += w * (seg.start_secs - since);

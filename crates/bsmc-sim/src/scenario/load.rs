@@ -221,8 +221,17 @@ impl Scenario {
         fin(self.q0_rad, "q0_rad")?;
         nonneg(self.metrics_start_secs, "metrics_start_secs")?;
         pos(self.divergence_rad, "divergence_rad")?;
-        nonneg(self.reference.amplitude_rad, "reference.amplitude_rad")?;
+        fin(self.reference.amplitude_rad, "reference.amplitude_rad")?;
         nonneg(self.reference.frequency_rad_s, "reference.frequency_rad_s")?;
+        let r = &self.reference;
+        nonneg(r.start_secs, "reference.start_secs")?;
+        pos(r.time_constant_secs, "reference.time_constant_secs")?;
+        if !r.rate_rad_s.is_finite() {
+            return Err(err("reference.rate_rad_s", "must be a finite number"));
+        }
+        pos(r.move_secs, "reference.move_secs")?;
+        nonneg(r.end_frequency_rad_s, "reference.end_frequency_rad_s")?;
+        pos(r.sweep_secs, "reference.sweep_secs")?;
         let p = &self.plant;
         for (x, f) in [
             (p.m, "plant.m"),

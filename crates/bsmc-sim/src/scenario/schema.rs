@@ -85,20 +85,59 @@ pub struct Scenario {
     pub faults: Vec<FaultSpec>,
 }
 
-/// `y_d(t) = q0 + amplitude sin(phase(t))`, `phase' = frequency`.
-///
-/// With a `schedule`, each segment sets amplitude and frequency from its
-/// `start_secs` on; the phase is continuous across segments (the reference
-/// itself jumps where the amplitude does).
+/// The reference `y_d(t)` around the operating point `q0`. The default, a
+/// `"sine"`: `y_d = q0 + amplitude sin(phase(t))`, `phase' = frequency`;
+/// with a `schedule`, each segment sets amplitude and frequency from its
+/// `start_secs` on, the phase continuous across segments (the reference
+/// itself jumps where the amplitude does). The other kinds start at
+/// `start_secs` (before it `y_d = q0`) and give `y_d'` and `y_d''` in closed
+/// form: `"step"` (height `amplitude_rad` through a critically damped
+/// third-order prefilter of time constant `time_constant_secs`), `"ramp"`
+/// (slope `rate_rad_s` through the same prefilter), `"chirp"` (amplitude
+/// `amplitude_rad`, angular frequency rising linearly from `frequency_rad_s`
+/// to `end_frequency_rad_s` over `sweep_secs`, then held) and `"min-jerk"`
+/// (a minimum-jerk move by `amplitude_rad` in `move_secs`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceSpec {
-    /// Amplitude (rad).
+    /// The kind of reference.
+    pub kind: ReferenceKind,
+    /// Amplitude (rad): of the sine and the chirp, the height of the step,
+    /// the distance of the move.
     pub amplitude_rad: f64,
-    /// Angular frequency (rad/s).
+    /// Angular frequency (rad/s) of the sine; the chirp's start frequency.
     pub frequency_rad_s: f64,
-    /// Optional changes of amplitude and frequency over time.
+    /// Optional changes of the sine's amplitude and frequency over time.
     pub schedule: Vec<ReferenceSegment>,
+    /// When a step, ramp, chirp or move starts (s).
+    pub start_secs: f64,
+    /// Time constant of the step's and the ramp's prefilter (s).
+    pub time_constant_secs: f64,
+    /// Slope of the ramp (rad/s).
+    pub rate_rad_s: f64,
+    /// Duration of the minimum-jerk move (s).
+    pub move_secs: f64,
+    /// The chirp's final angular frequency (rad/s).
+    pub end_frequency_rad_s: f64,
+    /// Duration of the chirp's sweep (s).
+    pub sweep_secs: f64,
+}
+
+/// Reference kind selector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum ReferenceKind {
+    /// A sine, optionally with a schedule of amplitudes and frequencies.
+    #[default]
+    Sine,
+    /// A prefiltered step.
+    Step,
+    /// A prefiltered ramp.
+    Ramp,
+    /// A linear chirp.
+    Chirp,
+    /// A minimum-jerk point-to-point move.
+    MinJerk,
 }
 
 /// One segment of a reference schedule.
@@ -528,9 +567,16 @@ impl Default for Scenario {
 impl Default for ReferenceSpec {
     fn default() -> Self {
         Self {
+            kind: ReferenceKind::Sine,
             amplitude_rad: 0.005,
             frequency_rad_s: 1.2566,
             schedule: Vec::new(),
+            start_secs: 0.0,
+            time_constant_secs: 0.05,
+            rate_rad_s: 0.01,
+            move_secs: 1.0,
+            end_frequency_rad_s: 12.566,
+            sweep_secs: 10.0,
         }
     }
 }
