@@ -1,7 +1,7 @@
 //! The law itself: the n = 2 output-feedback backstepping sliding-mode
 //! controller (MODEL.md section 5, paper sections 3.1-3.2), its estimator
 //! state and `step()`: a pure evaluation of the law, then the updates of the
-//! estimators in the order MODEL.md gives.
+//! estimators in one function whose order reads top to bottom.
 
 use nalgebra::{Vector1, Vector2};
 

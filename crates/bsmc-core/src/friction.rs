@@ -92,7 +92,8 @@ impl<T: Real> ElastoPlastic<T> {
         }
     }
 
-    /// Validates the parameters; `prefix` is unused in messages beyond naming.
+    /// Validates the parameters. Errors name them `plant.<symbol>` (`plant.z_ba`
+    /// for the breakaway deflection), as the simulator's `[plant]` table does.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.sigma0, "plant.sigma0")?;
         check::non_negative(self.sigma1, "plant.sigma1")?;

@@ -53,7 +53,14 @@ impl Scenario {
     /// with the keys set in `[nominal]` ([`NominalSpec`](crate::NominalSpec)) replaced.
     pub fn nominal_link_params(&self) -> LinkParams {
         let mut s = self.clone();
-        let (p, n) = (&mut s.plant, &self.nominal);
+        s.plant = self.nominal_plant_spec();
+        s.link_params()
+    }
+
+    /// `[plant]` with the keys set in `[nominal]` replaced.
+    pub(super) fn nominal_plant_spec(&self) -> PlantSpec {
+        let mut plant = self.plant;
+        let (p, n) = (&mut plant, &self.nominal);
         let pairs = [
             (&mut p.m, n.m),
             (&mut p.L, n.L),
@@ -78,7 +85,7 @@ impl Scenario {
                 *field = v;
             }
         }
-        s.link_params()
+        plant
     }
 
     /// The controller configuration for `preset`: nominal model from the

@@ -120,8 +120,27 @@ impl Scenario {
                 .unwrap_or(toml::Value::String(value.to_string())),
             Err(_) => toml::Value::String(value.to_string()),
         };
-        let mut cur = &mut root;
         let parts: Vec<&str> = key.split('.').collect();
+        // an optional key left unset (`[nominal]`) is absent from `root`: add
+        // it, and let the schema say whether it exists
+        if let Some((last, parents)) = parts.split_last() {
+            let mut with = root.clone();
+            let parent = parents
+                .iter()
+                .try_fold(&mut with, |v, p| v.get_mut(*p))
+                .and_then(toml::Value::as_table_mut);
+            if let Some(t) = parent.filter(|t| !parents.is_empty() && !t.contains_key(*last)) {
+                let value = match &parsed {
+                    toml::Value::Integer(n) => toml::Value::Float(*n as f64),
+                    p => p.clone(),
+                };
+                t.insert((*last).to_string(), value);
+                if let Ok(next) = with.try_into::<Scenario>() {
+                    return self.accept(next, key);
+                }
+            }
+        }
+        let mut cur = &mut root;
         for (i, part) in parts.iter().enumerate() {
             let table = cur
                 .as_table_mut()
@@ -144,10 +163,11 @@ impl Scenario {
                         }
                     })
                     .collect();
-                return Err(bad(format!(
-                    "unknown key, expected one of {}",
-                    known.join(", ")
-                )));
+                return Err(bad(if known.is_empty() {
+                    "unknown key (`bsmc scenarios keys` lists them all)".to_string()
+                } else {
+                    format!("unknown key, expected one of {}", known.join(", "))
+                }));
             }
             let entry = table
                 .get_mut(*part)
@@ -172,6 +192,16 @@ impl Scenario {
         let next: Scenario = root
             .try_into()
             .map_err(|e: toml::de::Error| bad(e.message().replace('\n', " ")))?;
+        self.accept(next, key)
+    }
+
+    /// Validates `next` (the scenario with `key` set) and keeps it; an error
+    /// about `key` itself is reported as a bad `--set`.
+    fn accept(&mut self, next: Scenario, key: &str) -> Result<(), SimError> {
+        let bad = |message: String| SimError::BadSet {
+            key: key.to_string(),
+            message,
+        };
         next.validate().map_err(|e| match e {
             SimError::Config { field, message } if field == key => bad(message),
             SimError::Controller(e) if crate::error::scenario_key(e.field()) == key => {
@@ -181,6 +211,61 @@ impl Scenario {
         })?;
         *self = next;
         Ok(())
+    }
+
+    /// Checks the plant constants `p`, naming each key `{section}.{key}`.
+    fn check_link(&self, p: &PlantSpec, section: &str) -> Result<(), SimError> {
+        let err = |key: &str, message: &str| SimError::Config {
+            field: format!("{section}.{key}"),
+            message: message.to_string(),
+        };
+        let pos = |x: f64, key: &str| {
+            if x.is_finite() && x > 0.0 {
+                Ok(())
+            } else {
+                Err(err(key, "must be a finite number > 0"))
+            }
+        };
+        let nonneg = |x: f64, key: &str| {
+            if x.is_finite() && x >= 0.0 {
+                Ok(())
+            } else {
+                Err(err(key, "must be a finite number >= 0"))
+            }
+        };
+        for (x, f) in [
+            (p.m, "m"),
+            (p.L, "L"),
+            (p.n, "n"),
+            (p.k_t, "k_t"),
+            (p.R_m, "R_m"),
+        ] {
+            pos(x, f)?;
+        }
+        nonneg(p.g, "g")?;
+        pos(p.m_r, "m_r")?;
+        pos(p.m_l, "m_l")?;
+        nonneg(p.d_r, "d_r")?;
+        if !(p.d_l.is_finite() && p.d_l <= 0.0) {
+            return Err(err("d_l", "must be a finite number <= 0"));
+        }
+        if !(p.z_ba_fraction.is_finite() && (0.0..1.0).contains(&p.z_ba_fraction)) {
+            return Err(err("z_ba_fraction", "must be in [0, 1)"));
+        }
+        let mut s = self.clone();
+        s.plant = *p;
+        s.link_params().friction.validate().map_err(|e| {
+            // the friction model names its parameters `plant.<symbol>`
+            let key = match e.field() {
+                "plant.z_ba" => "z_ba_fraction",
+                other => other.strip_prefix("plant.").unwrap_or(other),
+            };
+            err(
+                key,
+                &e.to_string()
+                    .replace(e.field(), &format!("{section}.{key}")),
+            )
+        })
     }
 
     /// Checks the values the plant and the runner depend on; the controller
@@ -232,26 +317,11 @@ impl Scenario {
         pos(r.move_secs, "reference.move_secs")?;
         nonneg(r.end_frequency_rad_s, "reference.end_frequency_rad_s")?;
         pos(r.sweep_secs, "reference.sweep_secs")?;
+        // the plant, then the controller's model of it (the plant with the
+        // `[nominal]` keys replaced), each error naming its own section
+        self.check_link(&self.plant, "plant")?;
+        self.check_link(&self.nominal_plant_spec(), "nominal")?;
         let p = &self.plant;
-        for (x, f) in [
-            (p.m, "plant.m"),
-            (p.L, "plant.L"),
-            (p.n, "plant.n"),
-            (p.k_t, "plant.k_t"),
-            (p.R_m, "plant.R_m"),
-        ] {
-            pos(x, f)?;
-        }
-        nonneg(p.g, "plant.g")?;
-        pos(p.m_r, "plant.m_r")?;
-        pos(p.m_l, "plant.m_l")?;
-        nonneg(p.d_r, "plant.d_r")?;
-        if !(p.d_l.is_finite() && p.d_l <= 0.0) {
-            return Err(err("plant.d_l", "must be a finite number <= 0"));
-        }
-        if !(p.z_ba_fraction.is_finite() && (0.0..1.0).contains(&p.z_ba_fraction)) {
-            return Err(err("plant.z_ba_fraction", "must be in [0, 1)"));
-        }
         nonneg(p.encoder_resolution_rad, "plant.encoder_resolution_rad")?;
         pos(p.substep_secs, "plant.substep_secs")?;
         pos(self.controller.dt_secs, "controller.dt_secs")?;
@@ -267,10 +337,6 @@ impl Scenario {
                 "must be >= controller.dt_secs / 10000",
             ));
         }
-        self.link_params()
-            .friction
-            .validate()
-            .map_err(|e| err(e.field(), &e.to_string()))?;
         for (i, pulse) in self.disturbances.voltage_pulses.iter().enumerate() {
             let f = format!("disturbances.voltage_pulses[{i}]");
             fin(pulse.start_secs, &f)?;

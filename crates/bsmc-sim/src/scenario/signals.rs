@@ -1,8 +1,10 @@
 //! References beyond the sine: a step and a ramp through a third-order
 //! critically damped prefilter, a linear chirp and a minimum-jerk
 //! point-to-point move. Each gives `y_d - q0` and its first two derivatives
-//! in closed form (the law needs `y_d'` and `y_d''`), continuous in `y_d`,
-//! `y_d'` and (except the chirp at the end of its sweep) `y_d''`.
+//! in closed form (the law needs `y_d'` and `y_d''`). The step, the ramp and
+//! the move start at rest and are continuous in `y_d`, `y_d'` and `y_d''`;
+//! the chirp, like the sine, starts with velocity `a w0` (its `y_d'` and
+//! `y_d''` jump at the start) and its `y_d''` jumps at the end of the sweep.
 
 /// `(y, y', y'')` of a reference relative to the operating point.
 pub(super) type Triple = (f64, f64, f64);

@@ -47,6 +47,12 @@ fn bad_value_names_key() {
             "[controller]\nfriction_gate_rad = -1e-3\n",
             "controller.friction_gate_rad",
         ),
+        // the controller's model is checked like the plant, under its own keys
+        ("[nominal]\nF_c = -1.0\n", "nominal.F_c"),
+        ("[nominal]\nsigma1 = -1.0\n", "nominal.sigma1"),
+        ("[nominal]\nm = 0.0\n", "nominal.m"),
+        ("[nominal]\nF_s = 0.02\n", "nominal.z_ba_fraction"),
+        ("[plant]\nF_s = 0.02\n", "plant.z_ba_fraction"),
     ] {
         let e = Scenario::from_toml(text, "x.toml").unwrap_err().to_string();
         assert!(e.contains(key), "{text}: {e}");
@@ -81,6 +87,13 @@ fn set_overrides_and_rejects() {
     assert_eq!(s.controller.deadzone_gate_rad, GateSpec::Off(OffWord::Off));
     s.set("controller.freeze_when_saturated", "none").unwrap();
     assert_eq!(s.controller.freeze_when_saturated, Freeze::None);
+    // an optional key left unset can be set, and a bad one is named
+    s.set("nominal.m", "4").unwrap();
+    assert_eq!(s.nominal.m, Some(4.0));
+    let e = s.set("nominal.mass", "4").unwrap_err().to_string();
+    assert!(e.contains("nominal.mass") && e.contains("unknown"), "{e}");
+    let e = s.set("nominal.F_c", "-1").unwrap_err().to_string();
+    assert!(e.contains("nominal.F_c"), "{e}");
     for (k, v) in [
         ("gains.c9", "1"),
         ("gains.c1", "-1"),
