@@ -15,46 +15,13 @@ use crate::plant::LinkParams;
 impl Scenario {
     /// The plant parameters.
     pub fn link_params(&self) -> LinkParams {
-        let p = &self.plant;
-        LinkParams {
-            mass_kg: p.m,
-            length_m: p.L,
-            gravity_m_s2: p.g,
-            gear_ratio: p.n,
-            torque_constant_nm_per_a: p.k_t,
-            resistance_ohm: p.R_m,
-            gravity_enabled: p.gravity,
-            deadzone: Deadzone {
-                m_r: p.m_r,
-                m_l: p.m_l,
-                d_r_volts: p.d_r,
-                d_l_volts: p.d_l,
-            },
-            friction: ElastoPlastic {
-                sigma0: p.sigma0,
-                sigma1: p.sigma1,
-                sigma2: p.sigma2,
-                stribeck: Stribeck {
-                    f_c: p.F_c,
-                    f_s: p.F_s,
-                    v_s: p.v_s,
-                },
-                z_ba: p.z_ba_fraction * p.F_c / p.sigma0,
-                adhesion: match p.friction_model {
-                    FrictionModel::ElastoPlastic => AdhesionModel::ElastoPlastic,
-                    FrictionModel::Lugre => AdhesionModel::LuGre,
-                },
-            },
-            encoder_resolution_rad: p.encoder_resolution_rad,
-        }
+        link_params_of(&self.plant)
     }
 
     /// The plant as the controller believes it to be: [`Self::link_params`]
     /// with the keys set in `[nominal]` ([`NominalSpec`](crate::NominalSpec)) replaced.
     pub fn nominal_link_params(&self) -> LinkParams {
-        let mut s = self.clone();
-        s.plant = self.nominal_plant_spec();
-        s.link_params()
+        link_params_of(&self.nominal_plant_spec())
     }
 
     /// `[plant]` with the keys set in `[nominal]` replaced.
@@ -243,5 +210,40 @@ impl Scenario {
             y_d_dot: a * w * c,
             y_d_ddot: -a * w * w * s,
         }
+    }
+}
+
+/// The simulator's link parameters from `[plant]` constants `p`.
+pub(super) fn link_params_of(p: &PlantSpec) -> LinkParams {
+    LinkParams {
+        mass_kg: p.m,
+        length_m: p.L,
+        gravity_m_s2: p.g,
+        gear_ratio: p.n,
+        torque_constant_nm_per_a: p.k_t,
+        resistance_ohm: p.R_m,
+        gravity_enabled: p.gravity,
+        deadzone: Deadzone {
+            m_r: p.m_r,
+            m_l: p.m_l,
+            d_r_volts: p.d_r,
+            d_l_volts: p.d_l,
+        },
+        friction: ElastoPlastic {
+            sigma0: p.sigma0,
+            sigma1: p.sigma1,
+            sigma2: p.sigma2,
+            stribeck: Stribeck {
+                f_c: p.F_c,
+                f_s: p.F_s,
+                v_s: p.v_s,
+            },
+            z_ba: p.z_ba_fraction * p.F_c / p.sigma0,
+            adhesion: match p.friction_model {
+                FrictionModel::ElastoPlastic => AdhesionModel::ElastoPlastic,
+                FrictionModel::Lugre => AdhesionModel::LuGre,
+            },
+        },
+        encoder_resolution_rad: p.encoder_resolution_rad,
     }
 }

@@ -215,24 +215,10 @@ impl Scenario {
 
     /// Checks the plant constants `p`, naming each key `{section}.{key}`.
     fn check_link(&self, p: &PlantSpec, section: &str) -> Result<(), SimError> {
-        let err = |key: &str, message: &str| SimError::Config {
-            field: format!("{section}.{key}"),
-            message: message.to_string(),
-        };
-        let pos = |x: f64, key: &str| {
-            if x.is_finite() && x > 0.0 {
-                Ok(())
-            } else {
-                Err(err(key, "must be a finite number > 0"))
-            }
-        };
-        let nonneg = |x: f64, key: &str| {
-            if x.is_finite() && x >= 0.0 {
-                Ok(())
-            } else {
-                Err(err(key, "must be a finite number >= 0"))
-            }
-        };
+        let name = |key: &str| format!("{section}.{key}");
+        let err = |key: &str, message: &str| invalid(&name(key), message);
+        let pos = |x: f64, key: &str| positive(x, &name(key));
+        let nonneg = |x: f64, key: &str| non_negative(x, &name(key));
         for (x, f) in [
             (p.m, "m"),
             (p.L, "L"),
@@ -252,43 +238,27 @@ impl Scenario {
         if !(p.z_ba_fraction.is_finite() && (0.0..1.0).contains(&p.z_ba_fraction)) {
             return Err(err("z_ba_fraction", "must be in [0, 1)"));
         }
-        let mut s = self.clone();
-        s.plant = *p;
-        s.link_params().friction.validate().map_err(|e| {
-            // the friction model names its parameters `plant.<symbol>`
-            let key = match e.field() {
-                "plant.z_ba" => "z_ba_fraction",
-                other => other.strip_prefix("plant.").unwrap_or(other),
-            };
-            err(
-                key,
-                &e.to_string()
-                    .replace(e.field(), &format!("{section}.{key}")),
-            )
-        })
+        super::build::link_params_of(p)
+            .friction
+            .validate()
+            .map_err(|e| {
+                // the friction model names its parameters `plant.<symbol>`
+                let key = match e.field() {
+                    "plant.z_ba" => "z_ba_fraction",
+                    other => other.strip_prefix("plant.").unwrap_or(other),
+                };
+                err(
+                    key,
+                    &e.to_string()
+                        .replace(e.field(), &format!("{section}.{key}")),
+                )
+            })
     }
 
     /// Checks the values the plant and the runner depend on; the controller
     /// configuration is checked by [`bsmc_core`] when it is built.
     pub fn validate(&self) -> Result<(), SimError> {
-        let err = |field: &str, message: &str| SimError::Config {
-            field: field.to_string(),
-            message: message.to_string(),
-        };
-        let pos = |x: f64, f: &str| {
-            if x.is_finite() && x > 0.0 {
-                Ok(())
-            } else {
-                Err(err(f, "must be a finite number > 0"))
-            }
-        };
-        let nonneg = |x: f64, f: &str| {
-            if x.is_finite() && x >= 0.0 {
-                Ok(())
-            } else {
-                Err(err(f, "must be a finite number >= 0"))
-            }
-        };
+        let (err, pos, nonneg) = (invalid, positive, non_negative);
         let fin = |x: f64, f: &str| {
             if x.is_finite() {
                 Ok(())
@@ -371,5 +341,29 @@ impl Scenario {
         }
         let _ = self.controller_config(Preset::Bsdfc)?;
         Ok(())
+    }
+}
+
+/// A scenario value that fails validation.
+fn invalid(field: &str, message: &str) -> SimError {
+    SimError::Config {
+        field: field.to_string(),
+        message: message.to_string(),
+    }
+}
+
+fn positive(x: f64, field: &str) -> Result<(), SimError> {
+    if x.is_finite() && x > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, "must be a finite number > 0"))
+    }
+}
+
+fn non_negative(x: f64, field: &str) -> Result<(), SimError> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(field, "must be a finite number >= 0"))
     }
 }
