@@ -140,6 +140,10 @@ def check_reader(bsmc, work):
         counts = summary.statistics.channel_message_counts
         assert all(counts[c.id] == steps for c in channels.values()), counts
 
+        assert reader.get_header().profile == "bsmc.v1"
+        start = int({m.name: m.metadata for m in reader.iter_metadata()}["bsmc.run"]["log_start_ns"])
+        # the log's clock starts at the run's wall-clock start (Foxglove shows when it ran)
+        assert abs(start / 1e9 - time.time()) < 600, start
         per_topic = {t: [] for t in TOPICS}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
             assert schema is not None and schema.encoding == "jsonschema"
@@ -149,7 +153,7 @@ def check_reader(bsmc, work):
             for k, m in enumerate(msgs):
                 assert m.sequence == k, (topic, k, m.sequence)
                 t = float(rows[k]["t"])
-                assert m.log_time == round(t * 1e9), (topic, k, m.log_time, t)
+                assert m.log_time - start == round(t * 1e9), (topic, k, m.log_time, t)
                 assert m.publish_time == m.log_time
                 if k % 97 == 0 or k == steps - 1:
                     conforms(schemas[topic], json.loads(m.data), topic)
@@ -225,7 +229,7 @@ def check_kill(bsmc, work, seconds):
         for k, m in enumerate(msgs):
             # contiguous from the first step, at the control instants, intact
             assert m.sequence == k, (topic, k, m.sequence)
-            assert m.log_time == k * DT_NS, (topic, k, m.log_time)
+            assert m.log_time - msgs[0].log_time == k * DT_NS, (topic, k, m.log_time)
             conforms(schemas[topic], json.loads(m.data), topic)
         last_publish = max(last_publish, msgs[-1].publish_time)
         first = msgs[0].publish_time

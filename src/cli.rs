@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
 use bsmc::{load_scenario, parse_presets, Preset};
-use bsmc_log::{BackgroundLogger, Compression, LogError, LogOptions, PublishTime};
+use bsmc_log::{BackgroundLogger, Compression, LogError, LogOptions, LogStart, PublishTime};
 use bsmc_sim::{log_sample, run_info};
 use bsmc_sim::{run, run_with, Metrics, Recording, RunOptions};
 use clap::{Args, Parser, Subcommand};
@@ -88,6 +88,12 @@ fn parse_t_end(text: &str) -> Result<f64, String> {
     }
 }
 
+fn parse_log_start(text: &str) -> Result<LogStart, String> {
+    text.parse::<LogStart>().map_err(|_| {
+        "expected `now` or a UNIX time in seconds in [0, 1.8e10) (e.g. 0 or 1700000000)".into()
+    })
+}
+
 /// Chunk compression of an MCAP log.
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
 enum Codec {
@@ -150,6 +156,18 @@ struct RunArgs {
         requires = "mcap"
     )]
     mcap_compression: Codec,
+    /// Where the --mcap log's clock starts: `now` (the run's wall-clock
+    /// start, so Foxglove shows when it ran) or a UNIX time in seconds (`0`:
+    /// log time = simulated time; any fixed value: identical runs log
+    /// identical messages). Message log time = start + t.
+    #[arg(
+        long,
+        value_name = "now|SECS",
+        default_value = "now",
+        value_parser = parse_log_start,
+        requires = "mcap"
+    )]
+    log_start: LogStart,
     /// Pace the loop to wall-clock time (one control period per period, as a
     /// live controller runs); with --mcap, each message's publish time is the
     /// wall clock.
@@ -320,6 +338,7 @@ fn run_instrumented(
             let compression = Compression::from(a.mcap_compression);
             let options = LogOptions::new()
                 .compression(compression)
+                .start(a.log_start)
                 .publish_time(if realtime {
                     PublishTime::WallClock
                 } else {

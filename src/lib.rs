@@ -16,13 +16,19 @@ use bsmc_sim::{Scenario, SimError};
 /// Loads a scenario by name or path and applies `KEY=VALUE` overrides.
 pub fn load_scenario(name_or_path: &str, sets: &[String]) -> Result<Scenario, SimError> {
     let mut s = Scenario::load(name_or_path)?;
-    for kv in sets {
-        let (k, v) = kv.split_once('=').ok_or_else(|| SimError::BadSet {
-            key: kv.clone(),
-            message: "expected KEY=VALUE".into(),
-        })?;
-        s.set(k.trim(), v.trim())?;
-    }
+    let pairs = sets
+        .iter()
+        .map(|kv| {
+            kv.split_once('=')
+                .map(|(k, v)| (k.trim(), v.trim()))
+                .ok_or_else(|| SimError::BadSet {
+                    key: kv.clone(),
+                    message: "expected KEY=VALUE".into(),
+                })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    // all at once: keys that depend on each other may come in any order
+    s.set_all(&pairs)?;
     Ok(s)
 }
 

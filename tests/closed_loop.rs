@@ -247,4 +247,29 @@ fn every_reference_kind_runs_and_tracks() {
             );
         }
     }
+    // a trajectory from a CSV file (scenarios/csv-trajectory.toml: a
+    // pick-and-place cycle of 0.15 and 0.25 rad moves, values only, so a
+    // spline gives the derivatives): every preset tracks it, and the
+    // resolved scenario written as TOML reads back equal, samples included
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/csv-trajectory.toml");
+    let s = Scenario::load(path).unwrap();
+    let back = Scenario::from_toml(&s.to_toml().unwrap(), "show").unwrap();
+    assert_eq!(back, s);
+    let peak = (0..5000)
+        .map(|k| (s.reference_at(k as f64 * 0.002).y_d - s.q0_rad).abs())
+        .fold(0.0, f64::max);
+    assert!(
+        (peak - 0.15).abs() < 1e-6,
+        "the file's largest excursion: {peak}"
+    );
+    for p in Preset::ALL {
+        let m = metrics(&s, p);
+        assert!(!m.diverged && m.fault_steps == 0, "csv/{p}: {m:?}");
+        assert!(
+            m.max_error_rad < 1e-2 && m.rms_error_rad < 2e-3,
+            "csv/{p}: max {:e}, rms {:e} rad",
+            m.max_error_rad,
+            m.rms_error_rad
+        );
+    }
 }

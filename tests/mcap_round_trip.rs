@@ -8,7 +8,7 @@ use std::io::Cursor;
 use std::process::Command;
 
 use bsmc::Preset;
-use bsmc_log::{topics, BackgroundLogger, Compression, Kind, LogOptions, Logger};
+use bsmc_log::{topics, BackgroundLogger, Compression, Kind, LogOptions, LogStart, Logger};
 use bsmc_sim::run_logged;
 use bsmc_sim::{Metrics, Recording, RunOptions, Scenario};
 use serde_json::Value;
@@ -125,6 +125,9 @@ fn as_json(x: f64) -> Exact {
     }
 }
 
+/// A fixed log start (2023-11-14T22:13:20Z): identical runs log identical messages.
+const FIXED_START: LogStart = LogStart::UnixNs(1_700_000_000_000_000_000);
+
 fn logged_run(
     scenario: &str,
     t_end: f64,
@@ -237,6 +240,16 @@ fn every_message_of_every_channel_in_order_equals_the_recorded_columns() {
     assert_eq!(msgs.len(), 5 * steps);
     let mut next_seq: BTreeMap<&str, u32> = BTreeMap::new();
     let mut by_topic: BTreeMap<&str, Vec<&Decoded>> = BTreeMap::new();
+    let meta = metadata(&bytes);
+    let start: u64 = meta["bsmc.run"]["log_start_ns"].parse().unwrap();
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64;
+    assert!(
+        start <= now && now - start < 3_600_000_000_000,
+        "the log starts at the wall-clock time of the run ({start} ns)"
+    );
     let mut last_time = 0;
     for m in &msgs {
         let topic = TOPICS.iter().find(|t| **t == m.topic).unwrap();
@@ -244,7 +257,11 @@ fn every_message_of_every_channel_in_order_equals_the_recorded_columns() {
         assert_eq!(m.sequence, *seq, "{topic}: sequence");
         *seq += 1;
         let t = rec.t[m.sequence as usize];
-        assert_eq!(m.log_time, (t * 1e9).round() as u64, "log time = t in ns");
+        assert_eq!(
+            m.log_time - start,
+            (t * 1e9).round() as u64,
+            "log time = start + t in ns"
+        );
         assert_eq!(m.publish_time, m.log_time);
         assert!(m.log_time >= last_time, "messages in time order");
         last_time = m.log_time;
@@ -330,8 +347,12 @@ fn every_compression_round_trips_and_zstd_is_3x_smaller_on_a_20_s_run() {
     let mut sizes = Vec::new();
     let mut reference: Option<Vec<Decoded>> = None;
     for c in Compression::ALL {
-        let (bytes, rec, _) =
-            logged_run("paper-sim", 20.0, LogOptions::new().compression(c), false);
+        let (bytes, rec, _) = logged_run(
+            "paper-sim",
+            20.0,
+            LogOptions::new().compression(c).start(FIXED_START),
+            false,
+        );
         assert_eq!(rec.t.len(), 10_000);
         // every chunk names the codec and stays within 64 KiB uncompressed
         let mut chunks = 0;
@@ -384,8 +405,18 @@ fn every_compression_round_trips_and_zstd_is_3x_smaller_on_a_20_s_run() {
 
 #[test]
 fn the_background_logger_writes_the_same_messages() {
-    let (a, _, _) = logged_run("paper-sim-vertical", 2.0, LogOptions::new(), false);
-    let (b, _, _) = logged_run("paper-sim-vertical", 2.0, LogOptions::new(), true);
+    let (a, _, _) = logged_run(
+        "paper-sim-vertical",
+        2.0,
+        LogOptions::new().start(FIXED_START),
+        false,
+    );
+    let (b, _, _) = logged_run(
+        "paper-sim-vertical",
+        2.0,
+        LogOptions::new().start(FIXED_START),
+        true,
+    );
     let (a, b) = (decode(&a), decode(&b));
     assert_eq!(a.len(), b.len());
     for (x, y) in a.iter().zip(&b) {

@@ -188,7 +188,9 @@ class Run:
         """The columns as a dict of arrays (for ``pandas.DataFrame(run.to_dict())``)."""
         return {name: self.column(name) for name in self._columns}
 
-    def to_mcap(self, path: Union[str, "os.PathLike[str]"]) -> None:
+    def to_mcap(
+        self, path: Union[str, "os.PathLike[str]"], *, start_secs: Optional[float] = None
+    ) -> None:
         """Writes the run as an MCAP file, the same records and metadata as
         ``bsmc run --mcap`` writes (the ``bsmc-log`` format: one JSON channel
         per record kind, ``/bsmc/reference``, ``/bsmc/measurement``,
@@ -197,6 +199,13 @@ class Run:
         ``bsmc.summary`` metadata records); Foxglove opens it, the ``mcap``
         package reads it. The recording has no ``theta1_norm``, so that
         field is absent; the reference derivatives come from the scenario.
+
+        Each message's log time is the log's start plus the control instant
+        ``t``, in ns since the UNIX epoch. ``start_secs`` is that start as a
+        UNIX time in seconds; ``None`` (the default) is the wall clock when
+        the file is written, ``0`` makes the log time the simulated time, and
+        any fixed value makes identical runs log identical messages. The start
+        is recorded in ``bsmc.run`` as ``log_start_ns``.
 
         Raises:
             BsmcError: the run has no recording or no spec, or writing failed.
@@ -216,6 +225,7 @@ class Run:
             spec.preset,
             spec.t_end,
             spec.overrides,
+            start_secs,
         )
 
     def __len__(self) -> int:

@@ -201,5 +201,6 @@ def _write_mcap(
     preset: str,
     t_end: Optional[float] = None,
     overrides: _Overrides = None,
+    start_secs: Optional[float] = None,
 ) -> None: ...
 def _test_panic(parallel: bool = False) -> None: ...

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import time
 from pathlib import Path
 from typing import Any, Dict, List, Tuple
 
@@ -42,7 +43,12 @@ def test_to_mcap_round_trip(tmp_path: Path) -> None:
                 reference.append(json.loads(message.data))
             elif channel.topic == "/bsmc/plant":
                 plant.append(json.loads(message.data))
-        assert [t for t, _ in control] == [round(t * 1e9) for t in run.t]
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        start = int(meta["bsmc.run"]["log_start_ns"])
+        # the log's clock starts at the wall-clock time of the write
+        assert abs(start / 1e9 - time.time()) < 600
+        assert [t - start for t, _ in control] == [round(t * 1e9) for t in run.t]
+        assert reader.get_header().profile == "bsmc.v1"
         assert np.array_equal([m["voltage"] for _, m in control], run.voltage)
         assert np.array_equal([m["terms"]["fwnn"] for _, m in control], run.term_fwnn)
         assert np.array_equal([m["v_dist"] for m in plant], run.v_dist)
@@ -62,6 +68,20 @@ def test_to_mcap_needs_a_recording(tmp_path: Path) -> None:
     with pytest.raises(bsmc.BsmcError, match="spec"):
         bsmc.Run(run.metrics, bsmc.simulate("paper-sim", t_end=0.1).to_dict()).to_mcap(
             tmp_path / "y.mcap")
+
+
+def test_to_mcap_start_secs(tmp_path: Path) -> None:
+    reader_mod = pytest.importorskip("mcap.reader")
+    run = bsmc.simulate("paper-sim", t_end=0.1)
+    run.to_mcap(tmp_path / "zero.mcap", start_secs=0)
+    msgs, meta = read_all(tmp_path / "zero.mcap")
+    assert meta["bsmc.run"]["log_start_ns"] == "0"
+    assert sorted({t for _topic, t, _seq, _data in msgs}) == [round(t * 1e9) for t in run.t]
+    with open(tmp_path / "zero.mcap", "rb") as f:
+        assert reader_mod.make_reader(f).get_header().profile == "bsmc.v1"
+    for bad in (-1.0, float("nan"), 2e10):
+        with pytest.raises(ValueError, match="start_secs"):
+            run.to_mcap(tmp_path / "bad.mcap", start_secs=bad)
 
 
 def test_to_mcap_bad_path(tmp_path: Path) -> None:
@@ -90,10 +110,12 @@ def test_to_mcap_writes_what_the_cli_writes(tmp_path: Path, scenario: str, prese
     if not exe:
         pytest.skip("BSMC_BIN is not set")
     cli_file = tmp_path / "cli.mcap"
+    # a fixed log start on both sides: then the files hold the same messages
     subprocess.run([exe, "run", "--scenario", scenario, "--preset", preset, "--t-end",
-                    repr(t_end), "--mcap", str(cli_file)], check=True, capture_output=True)
+                    repr(t_end), "--mcap", str(cli_file), "--log-start", "1700000000"],
+                   check=True, capture_output=True)
     py_file = tmp_path / "py.mcap"
-    bsmc.simulate(scenario, preset, t_end=t_end).to_mcap(py_file)
+    bsmc.simulate(scenario, preset, t_end=t_end).to_mcap(py_file, start_secs=1700000000)
     cli_msgs, cli_meta = read_all(cli_file)
     py_msgs, py_meta = read_all(py_file)
     assert len(py_msgs) == len(cli_msgs)

@@ -63,6 +63,7 @@ pub struct BackgroundLogger<W: Write + Seek + Send + 'static> {
     worker: Option<JoinHandle<Result<W, LogError>>>,
     wall_clock: bool,
     options: LogOptions,
+    start_ns: u64,
 }
 
 impl<W: Write + Seek + Send + 'static> fmt::Debug for BackgroundLogger<W> {
@@ -85,6 +86,7 @@ impl<W: Write + Seek + Send + 'static> Logger<W> {
     /// Moves this logger onto a writer thread.
     pub fn into_background(self) -> Result<BackgroundLogger<W>, LogError> {
         let options = self.options().clone();
+        let start_ns = self.start_ns();
         let (tx, rx) = mpsc::sync_channel(QUEUE_CAPACITY);
         let worker = std::thread::Builder::new()
             .name("bsmc-log-writer".into())
@@ -94,6 +96,7 @@ impl<W: Write + Seek + Send + 'static> Logger<W> {
             worker: Some(worker),
             wall_clock: options.get_publish_time() == PublishTime::WallClock,
             options,
+            start_ns,
         })
     }
 }
@@ -159,6 +162,11 @@ impl<W: Write + Seek + Send + 'static> BackgroundLogger<W> {
     /// The options in use.
     pub fn options(&self) -> &LogOptions {
         &self.options
+    }
+
+    /// The `log_time` of the control instant 0 (see [`Logger::start_ns`]).
+    pub fn start_ns(&self) -> u64 {
+        self.start_ns
     }
 
     /// The writer thread's error (it has stopped).
@@ -332,6 +340,7 @@ mod tests {
         }
         log.write_summary(&serde_json::json!({"steps": 3000}))
             .expect("summary");
+        let start = log.start_ns();
         let bytes = log.finish().expect("finish").into_inner();
         let msgs: Vec<_> = mcap::MessageStream::new(&bytes)
             .expect("stream")
@@ -340,7 +349,7 @@ mod tests {
         assert_eq!(msgs.len(), 3000);
         for (k, m) in msgs.iter().enumerate() {
             assert_eq!(m.sequence as usize, k);
-            assert_eq!(m.log_time, k as u64 * 2_000_000);
+            assert_eq!(m.log_time - start, k as u64 * 2_000_000);
         }
         let summary = mcap::read::Summary::read(&bytes)
             .expect("summary")

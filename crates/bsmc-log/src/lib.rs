@@ -16,7 +16,8 @@ pub use config::controller_config_json;
 pub use error::LogError;
 pub use logger::{Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
 pub use options::{
-    Compression, LogOptions, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES, DEFAULT_FLUSH_INTERVAL,
+    Compression, LogOptions, LogStart, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES,
+    DEFAULT_FLUSH_INTERVAL,
 };
 
 pub use records::{
@@ -27,6 +28,9 @@ pub use sink::LogSink;
 
 /// This crate's version, written into every log's `bsmc.run` metadata.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+/// The MCAP header's profile: names bsmc's record schemas and their version
+/// (bumped when a record's fields change incompatibly).
+pub const PROFILE: &str = "bsmc.v1";
 /// The schema encoding of every channel.
 pub const SCHEMA_ENCODING: &str = "jsonschema";
 /// The message encoding of every channel.

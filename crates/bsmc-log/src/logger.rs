@@ -47,6 +47,8 @@ pub struct Logger<W: Write + Seek> {
     flushes: u64,
     /// Something was written since the last flush.
     dirty: bool,
+    /// `log_time` of the control instant 0, ns since the UNIX epoch.
+    start_ns: u64,
 }
 
 impl<W: Write + Seek> fmt::Debug for Logger<W> {
@@ -56,6 +58,7 @@ impl<W: Write + Seek> fmt::Debug for Logger<W> {
             .field("channels", &self.channels)
             .field("messages", &self.messages)
             .field("flushes", &self.flushes)
+            .field("start_ns", &self.start_ns)
             .field("open", &self.writer.is_some())
             .finish_non_exhaustive()
     }
@@ -99,7 +102,7 @@ impl<W: Write + Seek> Logger<W> {
         options.validate()?;
         let mut mcap_options = mcap::WriteOptions::new()
             .compression(options.compression.to_mcap())
-            .profile("")
+            .profile(crate::PROFILE)
             .library(format!("bsmc-log {VERSION} (mcap-rs)"))
             // The logger closes chunks itself (before the record that would overflow).
             .chunk_size(None)
@@ -107,7 +110,9 @@ impl<W: Write + Seek> Logger<W> {
         // One thread: a zstd worker pool per 64 KiB chunk would cost more than it saves.
         mcap_options = mcap_options.compression_threads(0);
         let writer = mcap_options.create(writer)?;
+        let start_ns = options.start.resolve();
         Ok(Self {
+            start_ns,
             writer: Some(writer),
             channels: [None; Kind::ALL.len()],
             sequences: [0; Kind::ALL.len()],
@@ -119,6 +124,13 @@ impl<W: Write + Seek> Logger<W> {
             flushes: 0,
             dirty: true,
         })
+    }
+
+    /// The `log_time` of the control instant 0 in ns since the UNIX epoch
+    /// (see [`LogOptions::start`](crate::LogOptions::start)); also written
+    /// into `bsmc.run` as `log_start_ns`.
+    pub fn start_ns(&self) -> u64 {
+        self.start_ns
     }
 
     /// The options in use.
@@ -251,7 +263,9 @@ impl<W: Write + Seek> Logger<W> {
         publish_ns: Option<u64>,
         record: &R,
     ) -> Result<(), LogError> {
-        let log_time = log_time_ns(t_secs)?;
+        let log_time = log_time_ns(t_secs)?
+            .checked_add(self.start_ns)
+            .ok_or(LogError::BadTime { t_secs })?;
         let k = R::KIND.index();
         let channel_id = match self.channels[k] {
             Some(id) => id,
@@ -323,6 +337,8 @@ impl<W: Write + Seek> Logger<W> {
         run.insert("application".to_string(), info.application.clone());
         run.insert("bsmc_log_version".to_string(), VERSION.to_string());
         run.insert("topics".to_string(), Kind::ALL.map(Kind::topic).join(","));
+        run.insert("log_start_ns".to_string(), self.start_ns.to_string());
+        run.insert("profile".to_string(), crate::PROFILE.to_string());
         run.insert(
             "compression".to_string(),
             self.options.compression.name().to_string(),
@@ -394,7 +410,7 @@ impl<W: Write + Seek> Drop for Logger<W> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Compression;
+    use crate::{Compression, LogStart};
     use std::io::{Cursor, SeekFrom};
 
     /// A `Write + Seek` that counts `flush` calls.
@@ -501,6 +517,67 @@ mod tests {
         assert_eq!(log_time_ns(0.0).ok(), Some(0));
         assert_eq!(log_time_ns(3.0 * 0.002).ok(), Some(6_000_000));
         assert_eq!(log_time_ns(19_999.0 * 0.002).ok(), Some(39_998_000_000));
+    }
+
+    #[test]
+    fn log_time_starts_at_the_configured_instant_and_the_header_names_the_profile() {
+        let before = wall_clock_ns();
+        let mut log = Logger::new(Cursor::new(Vec::new()), LogOptions::new()).expect("logger");
+        let start = log.start_ns();
+        assert!(
+            start >= before && start <= wall_clock_ns(),
+            "wall clock by default"
+        );
+        log.write_run_info(&RunInfo::new("s", "p")).expect("info");
+        log.log(0.004, &plant(0.0)).expect("log");
+        let bytes = log.finish().expect("finish").into_inner();
+        let m = mcap::MessageStream::new(&bytes)
+            .expect("stream")
+            .next()
+            .expect("one")
+            .expect("message");
+        assert_eq!(m.log_time, start + 4_000_000);
+        let mut profile = None;
+        let mut logged_start = None;
+        for rec in mcap::read::LinearReader::new(&bytes).expect("reader") {
+            match rec.expect("record") {
+                mcap::records::Record::Header(h) => profile = Some(h.profile),
+                mcap::records::Record::Metadata(md) if md.name == crate::METADATA_RUN => {
+                    logged_start = md.metadata.get("log_start_ns").cloned();
+                }
+                _ => {}
+            }
+        }
+        assert_eq!(profile.as_deref(), Some(crate::PROFILE));
+        assert_eq!(logged_start, Some(start.to_string()));
+
+        let fixed = 1_700_000_000_000_000_000;
+        let mut log = Logger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new().start(LogStart::UnixNs(fixed)),
+        )
+        .expect("logger");
+        log.log(0.002, &plant(0.0)).expect("log");
+        let bytes = log.finish().expect("finish").into_inner();
+        let m = mcap::MessageStream::new(&bytes)
+            .expect("stream")
+            .next()
+            .expect("one")
+            .expect("message");
+        assert_eq!(
+            (m.log_time, m.publish_time),
+            (fixed + 2_000_000, fixed + 2_000_000)
+        );
+
+        assert_eq!("now".parse::<LogStart>().ok(), Some(LogStart::WallClock));
+        assert_eq!("0".parse::<LogStart>().ok(), Some(LogStart::UnixNs(0)));
+        assert_eq!(
+            "1700000000.5".parse::<LogStart>().ok(),
+            Some(LogStart::UnixNs(1_700_000_000_500_000_000))
+        );
+        for bad in ["-1", "yesterday", "inf", "2e10"] {
+            assert!(bad.parse::<LogStart>().is_err(), "{bad}");
+        }
     }
 
     #[test]

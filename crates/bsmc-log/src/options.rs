@@ -85,6 +85,51 @@ pub enum PublishTime {
     WallClock,
 }
 
+/// Where a log's clock starts: the `log_time` of the control instant
+/// `t_secs` is `start + t_secs` (in ns since the UNIX epoch, as MCAP and
+/// Foxglove expect).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
+pub enum LogStart {
+    /// The wall-clock time at which the logger was created (default): Foxglove
+    /// shows the run at the date and time it was recorded.
+    #[default]
+    WallClock,
+    /// A fixed instant, in ns since the UNIX epoch. `UnixNs(0)` gives log
+    /// times equal to the control instants (shown as 1970 by Foxglove); any
+    /// fixed value makes two identical runs log identical messages.
+    UnixNs(u64),
+}
+
+impl LogStart {
+    /// The start in ns since the UNIX epoch (reads the clock for `WallClock`).
+    pub fn resolve(self) -> u64 {
+        match self {
+            LogStart::WallClock => crate::logger::wall_clock_ns(),
+            LogStart::UnixNs(ns) => ns,
+        }
+    }
+}
+
+impl FromStr for LogStart {
+    type Err = LogError;
+    /// `now` (the wall clock), or a UNIX time in seconds (`0`, `1700000000.5`).
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let s = s.trim();
+        if s.eq_ignore_ascii_case("now") {
+            return Ok(LogStart::WallClock);
+        }
+        match s.parse::<f64>() {
+            Ok(secs) if secs.is_finite() && (0.0..1.8e10).contains(&secs) => {
+                Ok(LogStart::UnixNs((secs * 1e9).round() as u64))
+            }
+            _ => Err(LogError::BadOption {
+                option: "log start",
+                message: format!("`{s}`: expected `now` or a UNIX time in seconds in [0, 1.8e10)"),
+            }),
+        }
+    }
+}
+
 /// Options of a [`Logger`](crate::Logger): a builder with the crash-safe defaults.
 ///
 /// ```
@@ -104,6 +149,7 @@ pub struct LogOptions {
     pub(crate) chunk_size_bytes: u64,
     pub(crate) flush_interval: Duration,
     pub(crate) publish_time: PublishTime,
+    pub(crate) start: LogStart,
 }
 
 impl Default for LogOptions {
@@ -114,6 +160,7 @@ impl Default for LogOptions {
             chunk_size_bytes: DEFAULT_CHUNK_SIZE_BYTES,
             flush_interval: DEFAULT_FLUSH_INTERVAL,
             publish_time: PublishTime::LogTime,
+            start: LogStart::WallClock,
         }
     }
 }
@@ -167,6 +214,20 @@ impl LogOptions {
     pub fn publish_time(mut self, publish_time: PublishTime) -> Self {
         self.publish_time = publish_time;
         self
+    }
+
+    /// Where the log's clock starts (default [`LogStart::WallClock`]: the
+    /// logger's creation time). The start in use is written into `bsmc.run`
+    /// as `log_start_ns`, so a reader gets a control instant back as
+    /// `(log_time - log_start_ns) / 1e9`.
+    pub fn start(mut self, start: LogStart) -> Self {
+        self.start = start;
+        self
+    }
+
+    /// The start setting.
+    pub fn get_start(&self) -> LogStart {
+        self.start
     }
 
     /// The compression setting.

@@ -143,9 +143,8 @@ pub(crate) fn load_scenario_at(
             other => other,
         })?;
     }
-    for (k, v) in sets {
-        s.set(k, v)?;
-    }
+    // all at once: keys that depend on each other may come in any order
+    s.set_all(sets)?;
     Ok(s)
 }
 

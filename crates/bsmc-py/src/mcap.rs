@@ -33,6 +33,7 @@ fn write_mcap(
     scenario: &Scenario,
     preset: Preset,
     t_end: Option<f64>,
+    start: bsmc_log::LogStart,
 ) -> Result<(), Error> {
     use bsmc_log::{LogOptions, LogSink, Logger};
     use bsmc_sim::{log_sample, run_info};
@@ -50,7 +51,7 @@ fn write_mcap(
         record: false,
     };
     let info = run_info(scenario, preset, opts)?;
-    let mut log = Logger::create(path, LogOptions::new()).map_err(log_err)?;
+    let mut log = Logger::create(path, LogOptions::new().start(start)).map_err(log_err)?;
     log.write_run_info(&info).map_err(log_err)?;
     for i in 0..n {
         let sample = sample_at!(col, i;
@@ -68,7 +69,7 @@ fn write_mcap(
 /// Private: `Run.to_mcap`. Writes `columns` (a recorded run of `preset` on
 /// `scenario` with `overrides`) and `metrics_json` to `path`, GIL released.
 #[pyfunction]
-#[pyo3(signature = (path, columns, metrics_json, scenario, preset, t_end = None, overrides = None))]
+#[pyo3(signature = (path, columns, metrics_json, scenario, preset, t_end = None, overrides = None, start_secs = None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn _write_mcap(
     py: Python<'_>,
@@ -79,9 +80,21 @@ pub(crate) fn _write_mcap(
     preset: String,
     t_end: Option<f64>,
     overrides: Option<&Bound<'_, PyAny>>,
+    start_secs: Option<f64>,
 ) -> PyResult<()> {
     guard(|| {
         let sets = override_pairs(overrides)?;
+        let start = match start_secs {
+            None => bsmc_log::LogStart::WallClock,
+            Some(secs) if secs.is_finite() && (0.0..1.8e10).contains(&secs) => {
+                bsmc_log::LogStart::UnixNs((secs * 1e9).round() as u64)
+            }
+            Some(secs) => {
+                return Err(PyValueError::new_err(format!(
+                    "start_secs: {secs} is not a UNIX time in seconds in [0, 1.8e10)"
+                )))
+            }
+        };
         let mut cols = HashMap::new();
         let mut n = None;
         for name in Recording::COLUMNS {
@@ -100,7 +113,7 @@ pub(crate) fn _write_mcap(
             no_panic(|| {
                 let preset = parse_preset(&preset, "preset")?;
                 let s = load_scenario(&scenario, &sets)?;
-                write_mcap(&path, &cols, &metrics, &s, preset, t_end)
+                write_mcap(&path, &cols, &metrics, &s, preset, t_end, start)
             })
         })
         .map_err(|e| e.into_pyerr(py))

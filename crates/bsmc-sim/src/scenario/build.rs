@@ -189,6 +189,12 @@ impl Scenario {
                 local,
             )),
             ReferenceKind::MinJerk => Some(signals::min_jerk(r.amplitude_rad, r.move_secs, local)),
+            // validation guarantees the samples are loaded
+            ReferenceKind::Csv => Some(
+                r.trajectory
+                    .as_ref()
+                    .map_or((0.0, 0.0, 0.0), |tr| tr.at(local)),
+            ),
         };
         if let Some((y, v, a)) = signal {
             return bsmc_core::Reference {

@@ -35,6 +35,93 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
     })
 }
 
+/// Sets dotted `key` in a scenario's TOML tree `root` from the literal
+/// `value`, checking that the key exists and the value has its type.
+fn set_in(root: &mut toml::Value, key: &str, value: &str) -> Result<(), SimError> {
+    let bad = |message: String| SimError::BadSet {
+        key: key.to_string(),
+        message,
+    };
+    let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or(toml::Value::String(value.to_string())),
+        Err(_) => toml::Value::String(value.to_string()),
+    };
+    let parts: Vec<&str> = key.split('.').collect();
+    // an optional key left unset (`[nominal]`) is absent from `root`: add
+    // it, and let the schema say whether it exists
+    if let Some((last, parents)) = parts.split_last() {
+        let mut with = root.clone();
+        let parent = parents
+            .iter()
+            .try_fold(&mut with, |v, p| v.get_mut(*p))
+            .and_then(toml::Value::as_table_mut);
+        if let Some(t) = parent.filter(|t| !parents.is_empty() && !t.contains_key(*last)) {
+            let value = match &parsed {
+                toml::Value::Integer(n) => toml::Value::Float(*n as f64),
+                p => p.clone(),
+            };
+            t.insert((*last).to_string(), value);
+            if with.clone().try_into::<Scenario>().is_ok() {
+                *root = with;
+                return Ok(());
+            }
+        }
+    }
+    let mut cur = &mut *root;
+    for (i, part) in parts.iter().enumerate() {
+        let table = cur
+            .as_table_mut()
+            .ok_or_else(|| bad("unknown key".into()))?;
+        if !table.contains_key(*part) {
+            // list what the table has, as a misspelled key in a file does
+            let known: Vec<String> = table
+                .iter()
+                .map(|(k, v)| {
+                    let prefix = parts.get(..i).map(|p| p.join(".")).unwrap_or_default();
+                    let full = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    if v.is_table() {
+                        format!("`{full}.*`")
+                    } else {
+                        format!("`{full}`")
+                    }
+                })
+                .collect();
+            return Err(bad(if known.is_empty() {
+                "unknown key (`bsmc scenarios keys` lists them all)".to_string()
+            } else {
+                format!("unknown key, expected one of {}", known.join(", "))
+            }));
+        }
+        let entry = table
+            .get_mut(*part)
+            .ok_or_else(|| bad("unknown key".into()))?;
+        if i + 1 == parts.len() {
+            if entry.is_table() || entry.is_array() {
+                return Err(bad(
+                    "not a single value (set its fields, e.g. `gains.c1`)".into()
+                ));
+            }
+            // accept an integer where a float is expected
+            *entry = match (&*entry, parsed) {
+                (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+                (_, p) => p,
+            };
+            break;
+        }
+        cur = entry;
+    }
+    root.clone()
+        .try_into::<Scenario>()
+        .map(|_| ())
+        .map_err(|e: toml::de::Error| bad(e.message().replace('\n', " ")))
+}
+
 /// Condenses a toml error to one line with its line number and, when the
 /// message does not name it, the key.
 fn toml_error(source: &str, text: &str, e: &toml::de::Error) -> SimError {
@@ -58,11 +145,45 @@ impl Scenario {
         SHIPPED.iter().map(|(n, _)| *n)
     }
 
-    /// Parses TOML text; `source` names the file in errors.
+    /// Parses TOML text; `source` names the file in errors. A relative
+    /// `reference.file` is taken from the working directory.
     pub fn from_toml(text: &str, source: &str) -> Result<Self, SimError> {
-        let s: Scenario = toml::from_str(text).map_err(|e| toml_error(source, text, &e))?;
+        Self::from_toml_in(text, source, Path::new(""))
+    }
+
+    /// [`Scenario::from_toml`] with relative files taken from `base`.
+    fn from_toml_in(text: &str, source: &str, base: &Path) -> Result<Self, SimError> {
+        let mut s: Scenario = toml::from_str(text).map_err(|e| toml_error(source, text, &e))?;
+        s.read_files(base)?;
         s.validate()?;
         Ok(s)
+    }
+
+    /// Reads the files the scenario names (the `"csv"` reference's samples),
+    /// resolving a relative path against `base` and writing it back resolved.
+    fn read_files(&mut self, base: &Path) -> Result<(), SimError> {
+        let r = &mut self.reference;
+        if r.kind != ReferenceKind::Csv {
+            r.trajectory = None;
+            return Ok(());
+        }
+        let Some(file) = r.file.as_deref() else {
+            return Err(invalid(
+                "reference.file",
+                "`reference.kind = \"csv\"` needs the trajectory file",
+            ));
+        };
+        let path = Path::new(file);
+        let path = if path.is_relative() && !base.as_os_str().is_empty() {
+            base.join(path)
+        } else {
+            path.to_path_buf()
+        };
+        let loaded = signals::Trajectory::from_csv(&path)
+            .map_err(|message| invalid("reference.file", &message))?;
+        r.file = Some(path.to_string_lossy().into_owned());
+        r.trajectory = Some(std::sync::Arc::new(loaded));
+        Ok(())
     }
 
     /// The scenario as TOML with every key written out (defaults resolved):
@@ -96,7 +217,8 @@ impl Scenario {
             path: name_or_path.to_string(),
             message: e.to_string(),
         })?;
-        let mut s = Self::from_toml(&text, name_or_path)?;
+        let base = path.parent().unwrap_or(Path::new(""));
+        let mut s = Self::from_toml_in(&text, name_or_path, base)?;
         if s.name == "custom" {
             if let Some(stem) = path.file_stem().and_then(|x| x.to_str()) {
                 s.name = stem.to_string();
@@ -109,106 +231,62 @@ impl Scenario {
     /// TOML literal (`30`, `"lugre"`, `true`); a bare word is taken as a
     /// string. Errors name the key.
     pub fn set(&mut self, key: &str, value: &str) -> Result<(), SimError> {
-        let bad = |message: String| SimError::BadSet {
-            key: key.to_string(),
-            message,
-        };
-        let mut root = toml::Value::try_from(&*self).map_err(|e| bad(e.to_string()))?;
-        let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
-            Ok(mut t) => t
-                .remove("v")
-                .unwrap_or(toml::Value::String(value.to_string())),
-            Err(_) => toml::Value::String(value.to_string()),
-        };
-        let parts: Vec<&str> = key.split('.').collect();
-        // an optional key left unset (`[nominal]`) is absent from `root`: add
-        // it, and let the schema say whether it exists
-        if let Some((last, parents)) = parts.split_last() {
-            let mut with = root.clone();
-            let parent = parents
-                .iter()
-                .try_fold(&mut with, |v, p| v.get_mut(*p))
-                .and_then(toml::Value::as_table_mut);
-            if let Some(t) = parent.filter(|t| !parents.is_empty() && !t.contains_key(*last)) {
-                let value = match &parsed {
-                    toml::Value::Integer(n) => toml::Value::Float(*n as f64),
-                    p => p.clone(),
-                };
-                t.insert((*last).to_string(), value);
-                if let Ok(next) = with.try_into::<Scenario>() {
-                    return self.accept(next, key);
-                }
-            }
-        }
-        let mut cur = &mut root;
-        for (i, part) in parts.iter().enumerate() {
-            let table = cur
-                .as_table_mut()
-                .ok_or_else(|| bad("unknown key".into()))?;
-            if !table.contains_key(*part) {
-                // list what the table has, as a misspelled key in a file does
-                let known: Vec<String> = table
-                    .iter()
-                    .map(|(k, v)| {
-                        let prefix = parts.get(..i).map(|p| p.join(".")).unwrap_or_default();
-                        let full = if prefix.is_empty() {
-                            k.clone()
-                        } else {
-                            format!("{prefix}.{k}")
-                        };
-                        if v.is_table() {
-                            format!("`{full}.*`")
-                        } else {
-                            format!("`{full}`")
-                        }
-                    })
-                    .collect();
-                return Err(bad(if known.is_empty() {
-                    "unknown key (`bsmc scenarios keys` lists them all)".to_string()
-                } else {
-                    format!("unknown key, expected one of {}", known.join(", "))
-                }));
-            }
-            let entry = table
-                .get_mut(*part)
-                .ok_or_else(|| bad("unknown key".into()))?;
-            if i + 1 == parts.len() {
-                if entry.is_table() || entry.is_array() {
-                    return Err(bad(
-                        "not a single value (set its fields, e.g. `gains.c1`)".into()
-                    ));
-                }
-                // accept an integer where a float is expected
-                *entry = match (&*entry, parsed) {
-                    (toml::Value::Float(_), toml::Value::Integer(i)) => {
-                        toml::Value::Float(i as f64)
-                    }
-                    (_, p) => p,
-                };
-                break;
-            }
-            cur = entry;
-        }
-        let next: Scenario = root
-            .try_into()
-            .map_err(|e: toml::de::Error| bad(e.message().replace('\n', " ")))?;
-        self.accept(next, key)
+        self.set_all(&[(key, value)])
     }
 
-    /// Validates `next` (the scenario with `key` set) and keeps it; an error
-    /// about `key` itself is reported as a bad `--set`.
-    fn accept(&mut self, next: Scenario, key: &str) -> Result<(), SimError> {
-        let bad = |message: String| SimError::BadSet {
+    /// Sets several keys (as [`Scenario::set`], in order) and validates the
+    /// result once, so that keys that depend on each other can be set in any
+    /// order (`reference.kind = "csv"` and `reference.file`). Nothing changes
+    /// on an error, which names the key.
+    pub fn set_all<K: AsRef<str>, V: AsRef<str>>(
+        &mut self,
+        pairs: &[(K, V)],
+    ) -> Result<(), SimError> {
+        let mut root = toml::Value::try_from(&*self).map_err(|e| SimError::BadSet {
+            key: pairs
+                .first()
+                .map(|(k, _)| k.as_ref().to_string())
+                .unwrap_or_default(),
+            message: e.to_string(),
+        })?;
+        for (key, value) in pairs {
+            set_in(&mut root, key.as_ref(), value.as_ref())?;
+        }
+        let keys: Vec<&str> = pairs.iter().map(|(k, _)| k.as_ref()).collect();
+        let next: Scenario = root
+            .try_into()
+            .map_err(|e: toml::de::Error| SimError::BadSet {
+                key: keys.join(", "),
+                message: e.message().replace('\n', " "),
+            })?;
+        self.accept(next, &keys)
+    }
+
+    /// Validates `next` (the scenario with `keys` set) and keeps it; an error
+    /// about one of `keys` itself is reported as a bad `--set` of it.
+    fn accept(&mut self, mut next: Scenario, keys: &[&str]) -> Result<(), SimError> {
+        let bad = |key: &str, message: String| SimError::BadSet {
             key: key.to_string(),
             message,
         };
-        next.validate().map_err(|e| match e {
-            SimError::Config { field, message } if field == key => bad(message),
-            SimError::Controller(e) if crate::error::scenario_key(e.field()) == key => {
-                bad(e.renamed(crate::error::scenario_key).to_string())
-            }
-            other => other,
-        })?;
+        // the samples are not part of the serialized scenario: read them
+        // again (a path set here is taken from the working directory)
+        next.read_files(Path::new(""))
+            .and_then(|()| next.validate())
+            .map_err(|e| match e {
+                SimError::Config { field, message } if keys.contains(&field.as_str()) => {
+                    bad(&field, message)
+                }
+                SimError::Controller(e)
+                    if keys.contains(&crate::error::scenario_key(e.field())) =>
+                {
+                    bad(
+                        crate::error::scenario_key(e.field()),
+                        e.renamed(crate::error::scenario_key).to_string(),
+                    )
+                }
+                other => other,
+            })?;
         *self = next;
         Ok(())
     }
@@ -287,6 +365,12 @@ impl Scenario {
         pos(r.move_secs, "reference.move_secs")?;
         nonneg(r.end_frequency_rad_s, "reference.end_frequency_rad_s")?;
         pos(r.sweep_secs, "reference.sweep_secs")?;
+        if r.kind == ReferenceKind::Csv && r.trajectory.is_none() {
+            return Err(err(
+                "reference.file",
+                "the trajectory is not loaded (load the scenario from TOML, or set `reference.file`)",
+            ));
+        }
         // the plant, then the controller's model of it (the plant with the
         // `[nominal]` keys replaced), each error naming its own section
         self.check_link(&self.plant, "plant")?;

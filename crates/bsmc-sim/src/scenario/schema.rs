@@ -96,7 +96,8 @@ pub struct Scenario {
 /// (slope `rate_rad_s` through the same prefilter), `"chirp"` (amplitude
 /// `amplitude_rad`, angular frequency rising linearly from `frequency_rad_s`
 /// to `end_frequency_rad_s` over `sweep_secs`, then held) and `"min-jerk"`
-/// (a minimum-jerk move by `amplitude_rad` in `move_secs`).
+/// (a minimum-jerk move by `amplitude_rad` in `move_secs`) and `"csv"` (a
+/// trajectory sampled in the CSV file `file`, interpolated: see `file`).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceSpec {
@@ -121,6 +122,23 @@ pub struct ReferenceSpec {
     pub end_frequency_rad_s: f64,
     /// Duration of the chirp's sweep (s).
     pub sweep_secs: f64,
+    /// The trajectory file of `kind = "csv"`: a header row, then one row per
+    /// sample; columns `t` (s from `start_secs`, strictly increasing, >= 0),
+    /// `y_d` (rad, relative to `q0_rad` like every reference) and optionally
+    /// both `y_d_dot` (rad/s) and `y_d_ddot` (rad/s^2); `#` starts a comment
+    /// line; at most 1,000,000 rows. With the values alone a natural cubic
+    /// spline through them gives the derivatives; with both derivatives a
+    /// quintic Hermite interpolation matches all three at every sample.
+    /// Before the first sample and after the last the trajectory holds its
+    /// end values at rest. A relative path is taken from the scenario file's
+    /// directory (from the working directory for `--set` and shipped
+    /// scenarios) and is written back resolved.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// The samples of `file`, read when the scenario is loaded.
+    #[serde(skip)]
+    #[schemars(skip)]
+    pub(crate) trajectory: Option<std::sync::Arc<super::signals::Trajectory>>,
 }
 
 /// Reference kind selector.
@@ -138,6 +156,8 @@ pub enum ReferenceKind {
     Chirp,
     /// A minimum-jerk point-to-point move.
     MinJerk,
+    /// A trajectory sampled in a CSV file.
+    Csv,
 }
 
 /// One segment of a reference schedule.
@@ -577,6 +597,8 @@ impl Default for ReferenceSpec {
             move_secs: 1.0,
             end_frequency_rad_s: 12.566,
             sweep_secs: 10.0,
+            file: None,
+            trajectory: None,
         }
     }
 }

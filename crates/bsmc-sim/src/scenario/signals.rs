@@ -1,6 +1,7 @@
 //! References beyond the sine: a step and a ramp through a third-order
-//! critically damped prefilter, a linear chirp and a minimum-jerk
-//! point-to-point move. Each gives `y_d - q0` and its first two derivatives
+//! critically damped prefilter, a linear chirp, a minimum-jerk
+//! point-to-point move and a sampled trajectory ([`Trajectory`], read from a
+//! CSV file). Each gives `y_d - q0` and its first two derivatives
 //! in closed form (the law needs `y_d'` and `y_d''`). The step, the ramp and
 //! the move start at rest and are continuous in `y_d`, `y_d'` and `y_d''`;
 //! the chirp, like the sine, starts with velocity `a w0` (its `y_d'` and
@@ -70,6 +71,238 @@ pub(super) fn min_jerk(a: f64, d: f64, t: f64) -> Triple {
     )
 }
 
+/// Most rows a trajectory file may have (a 2 ms loop for 2,000 s): the
+/// trajectory is held in memory.
+pub const MAX_TRAJECTORY_ROWS: usize = 1_000_000;
+
+/// A trajectory given at sample instants `t_k` (s, strictly increasing),
+/// interpolated so that `y_d`, `y_d'` and `y_d''` are continuous and
+/// consistent with each other (the law needs both derivatives):
+///
+/// * with the values alone, a natural cubic spline through them (`y''`
+///   piecewise linear, 0 at both ends);
+/// * with `y_d'` and `y_d''` given too, the quintic Hermite polynomial on each
+///   interval that matches all three at both ends.
+///
+/// Before `t_0` the trajectory holds its first value and after the last
+/// sample its last one, with zero derivatives (a derivative jumps there
+/// unless the file starts and ends at rest).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    t: Vec<f64>,
+    y: Vec<f64>,
+    /// `y'` at the samples (given, or 0 for the spline: unused there).
+    v: Vec<f64>,
+    /// `y''` at the samples (given, or the spline's second derivatives).
+    a: Vec<f64>,
+    hermite: bool,
+}
+
+impl Trajectory {
+    /// A natural cubic spline through `(t, y)`.
+    pub fn spline(t: Vec<f64>, y: Vec<f64>) -> Result<Self, String> {
+        check_samples(&t, &[&y])?;
+        let n = t.len();
+        // second derivatives m: natural ends, tridiagonal system (Thomas).
+        let mut m = vec![0.0; n];
+        if n > 2 {
+            let mut diag = vec![0.0; n];
+            let mut rhs = vec![0.0; n];
+            for i in 1..n - 1 {
+                let (h0, h1) = (t[i] - t[i - 1], t[i + 1] - t[i]);
+                diag[i] = 2.0 * (h0 + h1);
+                rhs[i] = 6.0 * ((y[i + 1] - y[i]) / h1 - (y[i] - y[i - 1]) / h0);
+                if i > 1 {
+                    let w = h0 / diag[i - 1];
+                    diag[i] -= w * h0;
+                    rhs[i] -= w * rhs[i - 1];
+                }
+            }
+            for i in (1..n - 1).rev() {
+                let upper = if i + 1 < n - 1 { t[i + 1] - t[i] } else { 0.0 };
+                m[i] = (rhs[i] - upper * m[i + 1]) / diag[i];
+            }
+        }
+        Ok(Self {
+            v: vec![0.0; n],
+            t,
+            y,
+            a: m,
+            hermite: false,
+        })
+    }
+
+    /// Quintic Hermite interpolation of `(t, y, y', y'')`.
+    pub fn hermite(t: Vec<f64>, y: Vec<f64>, v: Vec<f64>, a: Vec<f64>) -> Result<Self, String> {
+        check_samples(&t, &[&y, &v, &a])?;
+        Ok(Self {
+            t,
+            y,
+            v,
+            a,
+            hermite: true,
+        })
+    }
+
+    /// Reads a CSV file with a header row naming its columns: `t` (s) and
+    /// `y_d` (rad, relative to the operating point), and optionally both
+    /// `y_d_dot` (rad/s) and `y_d_ddot` (rad/s^2).
+    pub fn from_csv(path: &std::path::Path) -> Result<Self, String> {
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .comment(Some(b'#'))
+            .from_path(path)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+        let headers = reader
+            .headers()
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .clone();
+        const KNOWN: [&str; 4] = ["t", "y_d", "y_d_dot", "y_d_ddot"];
+        let mut index = [None; 4];
+        for (i, h) in headers.iter().enumerate() {
+            match KNOWN.iter().position(|k| *k == h) {
+                Some(k) if index[k].is_none() => index[k] = Some(i),
+                Some(_) => return Err(format!("{}: column `{h}` appears twice", path.display())),
+                None => {
+                    return Err(format!(
+                    "{}: unknown column `{h}` (expected t, y_d and optionally y_d_dot, y_d_ddot)",
+                    path.display()
+                ))
+                }
+            }
+        }
+        let (Some(it), Some(iy)) = (index[0], index[1]) else {
+            return Err(format!(
+                "{}: needs a header row with columns `t` and `y_d` (found: {})",
+                path.display(),
+                headers.iter().collect::<Vec<_>>().join(", ")
+            ));
+        };
+        let derivatives = match (index[2], index[3]) {
+            (Some(a), Some(b)) => Some((a, b)),
+            (None, None) => None,
+            _ => {
+                return Err(format!(
+                    "{}: give both `y_d_dot` and `y_d_ddot`, or neither (then a spline gives them)",
+                    path.display()
+                ))
+            }
+        };
+        let mut cols: [Vec<f64>; 4] = Default::default();
+        for (row, record) in reader.records().enumerate() {
+            if row >= MAX_TRAJECTORY_ROWS {
+                return Err(format!(
+                    "{}: more than {MAX_TRAJECTORY_ROWS} rows",
+                    path.display()
+                ));
+            }
+            let record = record.map_err(|e| format!("{}: {e}", path.display()))?;
+            let line = record.position().map_or(row + 2, |p| p.line() as usize);
+            let field = |i: usize, name: &str| -> Result<f64, String> {
+                let text = record.get(i).unwrap_or("");
+                text.parse::<f64>()
+                    .ok()
+                    .filter(|x| x.is_finite())
+                    .ok_or_else(|| {
+                        format!(
+                            "{} line {line}: `{name}` = `{text}` is not a finite number",
+                            path.display()
+                        )
+                    })
+            };
+            cols[0].push(field(it, "t")?);
+            cols[1].push(field(iy, "y_d")?);
+            if let Some((a, b)) = derivatives {
+                cols[2].push(field(a, "y_d_dot")?);
+                cols[3].push(field(b, "y_d_ddot")?);
+            }
+        }
+        let [t, y, v, a] = cols;
+        let built = if derivatives.is_some() {
+            Self::hermite(t, y, v, a)
+        } else {
+            Self::spline(t, y)
+        };
+        built.map_err(|e| format!("{}: {e}", path.display()))
+    }
+
+    /// `(y, y', y'')` at `t`.
+    pub fn at(&self, t: f64) -> Triple {
+        let n = self.t.len();
+        let (Some(&first), Some(&last)) = (self.t.first(), self.t.last()) else {
+            return (0.0, 0.0, 0.0);
+        };
+        if t.is_nan() || t <= first {
+            return (self.y[0], 0.0, 0.0);
+        }
+        if t >= last {
+            return (self.y[n - 1], 0.0, 0.0);
+        }
+        // the interval [t_i, t_(i+1)) holding t
+        let i = self.t.partition_point(|&x| x <= t).clamp(1, n - 1) - 1;
+        let h = self.t[i + 1] - self.t[i];
+        let tau = t - self.t[i];
+        if self.hermite {
+            let (y0, v0, a0) = (self.y[i], self.v[i], self.a[i]);
+            let (y1, v1, a1) = (self.y[i + 1], self.v[i + 1], self.a[i + 1]);
+            let c2 = 0.5 * a0;
+            let dy = y1 - (y0 + v0 * h + c2 * h * h);
+            let dv = v1 - (v0 + 2.0 * c2 * h);
+            let da = a1 - a0;
+            let (h2, h3) = (h * h, h * h * h);
+            let c3 = (10.0 * dy - 4.0 * dv * h + 0.5 * da * h2) / h3;
+            let c4 = (-15.0 * dy + 7.0 * dv * h - da * h2) / (h3 * h);
+            let c5 = (6.0 * dy - 3.0 * dv * h + 0.5 * da * h2) / (h3 * h2);
+            let y = y0 + tau * (v0 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))));
+            let v = v0 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)));
+            let a = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5));
+            (y, v, a)
+        } else {
+            let (m0, m1) = (self.a[i], self.a[i + 1]);
+            let (y0, y1) = (self.y[i], self.y[i + 1]);
+            let u = h - tau;
+            let y = (m0 * u * u * u + m1 * tau * tau * tau) / (6.0 * h)
+                + (y0 / h - m0 * h / 6.0) * u
+                + (y1 / h - m1 * h / 6.0) * tau;
+            let v =
+                (-m0 * u * u + m1 * tau * tau) / (2.0 * h) + (y1 - y0) / h - (m1 - m0) * h / 6.0;
+            let a = (m0 * u + m1 * tau) / h;
+            (y, v, a)
+        }
+    }
+}
+
+fn check_samples(t: &[f64], columns: &[&Vec<f64>]) -> Result<(), String> {
+    if t.len() < 2 {
+        return Err(format!("needs at least 2 samples, got {}", t.len()));
+    }
+    if t.len() > MAX_TRAJECTORY_ROWS {
+        return Err(format!("more than {MAX_TRAJECTORY_ROWS} samples"));
+    }
+    if let Some(c) = columns.iter().find(|c| c.len() != t.len()) {
+        return Err(format!("{} values for {} instants", c.len(), t.len()));
+    }
+    if let Some(x) = t
+        .iter()
+        .chain(columns.iter().flat_map(|c| c.iter()))
+        .find(|x| !x.is_finite())
+    {
+        return Err(format!("{x} is not a finite number"));
+    }
+    if let Some(k) = t.windows(2).position(|w| w[1] <= w[0]) {
+        return Err(format!(
+            "`t` must increase strictly: {} at sample {} follows {}",
+            t[k + 1],
+            k + 2,
+            t[k]
+        ));
+    }
+    if t[0] < 0.0 {
+        return Err(format!("`t` starts at {} < 0", t[0]));
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -107,6 +340,108 @@ mod tests {
             &[0.0, 3.0],
         );
         consistent("min-jerk", |t| min_jerk(0.3, 1.5, t), 2.0, &[0.0, 1.5]);
+        // sampled trajectories, away from their ends (where they are held)
+        let ts: Vec<f64> = (0..40)
+            .map(|k| 0.05 * f64::from(k) + 0.01 * f64::from(k % 3))
+            .collect();
+        let ys: Vec<f64> = ts
+            .iter()
+            .map(|t| 0.2 * (2.0 * t).sin() + 0.05 * t)
+            .collect();
+        let spline = Trajectory::spline(ts.clone(), ys.clone()).unwrap();
+        let end = *ts.last().unwrap();
+        consistent("spline", |t| spline.at(t), end, &[0.0, end]);
+        let vs: Vec<f64> = ts.iter().map(|t| 0.4 * (2.0 * t).cos() + 0.05).collect();
+        let acc: Vec<f64> = ts.iter().map(|t| -0.8 * (2.0 * t).sin()).collect();
+        let quintic = Trajectory::hermite(ts.clone(), ys.clone(), vs, acc).unwrap();
+        consistent("hermite", |t| quintic.at(t), end, &[0.0, end]);
+    }
+
+    #[test]
+    fn trajectories_pass_through_their_samples_and_a_sampled_sine_comes_back() {
+        let ts: Vec<f64> = (0..=200).map(|k| 0.01 * f64::from(k)).collect();
+        let f = |t: f64| {
+            (
+                0.3 * (3.0 * t).sin(),
+                0.9 * (3.0 * t).cos(),
+                -2.7 * (3.0 * t).sin(),
+            )
+        };
+        let ys: Vec<f64> = ts.iter().map(|&t| f(t).0).collect();
+        let vs: Vec<f64> = ts.iter().map(|&t| f(t).1).collect();
+        let acc: Vec<f64> = ts.iter().map(|&t| f(t).2).collect();
+        let spline = Trajectory::spline(ts.clone(), ys.clone()).unwrap();
+        let quintic = Trajectory::hermite(ts.clone(), ys.clone(), vs, acc).unwrap();
+        for (k, &t) in ts.iter().enumerate().skip(1).take(198) {
+            assert!(
+                (spline.at(t).0 - ys[k]).abs() < 1e-12,
+                "spline through sample {k}"
+            );
+            let q = quintic.at(t);
+            let want = f(t);
+            assert!(
+                (q.0 - want.0).abs() < 1e-12 && (q.1 - want.1).abs() < 1e-9,
+                "{k}"
+            );
+        }
+        // between the samples, away from the natural ends: close to the sine
+        for k in 20..180 {
+            let t = 0.01 * f64::from(k) + 0.005;
+            let (s, q, want) = (spline.at(t), quintic.at(t), f(t));
+            assert!(
+                (s.0 - want.0).abs() < 1e-7 && (s.1 - want.1).abs() < 1e-4,
+                "spline {t}"
+            );
+            assert!(
+                (s.2 - want.2).abs() < 1e-2,
+                "spline y'' {t}: {} vs {}",
+                s.2,
+                want.2
+            );
+            assert!(
+                (q.0 - want.0).abs() < 1e-12 && (q.2 - want.2).abs() < 1e-7,
+                "hermite {t}"
+            );
+        }
+        // held outside the samples
+        assert_eq!(spline.at(-1.0), (ys[0], 0.0, 0.0));
+        assert_eq!(spline.at(5.0), (*ys.last().unwrap(), 0.0, 0.0));
+        assert_eq!(spline.at(f64::NAN), (ys[0], 0.0, 0.0));
+    }
+
+    #[test]
+    fn bad_samples_and_files_are_errors_that_say_what_is_wrong() {
+        let e = Trajectory::spline(vec![0.0], vec![0.0]).unwrap_err();
+        assert!(e.contains("at least 2"), "{e}");
+        let e = Trajectory::spline(vec![0.0, 0.1, 0.1], vec![0.0; 3]).unwrap_err();
+        assert!(e.contains("increase strictly"), "{e}");
+        let e = Trajectory::spline(vec![0.0, f64::NAN], vec![0.0; 2]).unwrap_err();
+        assert!(e.contains("finite"), "{e}");
+        let dir = std::env::temp_dir().join(format!("bsmc-traj-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (text, needle) in [
+            ("t,yd\n0,0\n1,1\n", "unknown column `yd`"),
+            ("t\n0\n1\n", "columns `t` and `y_d`"),
+            (
+                "t,y_d,y_d_dot\n0,0,0\n1,1,0\n",
+                "both `y_d_dot` and `y_d_ddot`",
+            ),
+            ("t,y_d\n0,0\n1,abc\n", "line 3: `y_d` = `abc`"),
+            ("t,y_d\n0,0\n1,inf\n", "not a finite number"),
+        ] {
+            let path = dir.join("bad.csv");
+            std::fs::write(&path, text).unwrap();
+            let e = Trajectory::from_csv(&path).unwrap_err();
+            assert!(e.contains(needle), "{text:?}: {e}");
+        }
+        let path = dir.join("good.csv");
+        std::fs::write(&path, "# a comment\nt, y_d\n0, 0\n0.5, 0.1\n1.0, 0.1\n").unwrap();
+        let traj = Trajectory::from_csv(&path).unwrap();
+        assert_eq!(traj.t.len(), 3);
+        assert!((traj.at(0.5).0 - 0.1).abs() < 1e-15);
+        let e = Trajectory::from_csv(&dir.join("missing.csv")).unwrap_err();
+        assert!(e.contains("missing.csv"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
     }
 
     #[test]

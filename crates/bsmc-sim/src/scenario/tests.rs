@@ -106,3 +106,33 @@ fn set_overrides_and_rejects() {
     }
     assert_eq!(s.gains.c1, 30.0, "a failed set changes nothing");
 }
+
+#[test]
+fn keys_that_depend_on_each_other_can_be_set_in_either_order() {
+    let csv = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/pick-and-place.csv"
+    );
+    let file = format!("\"{csv}\"");
+    let kind = ("reference.kind", "csv");
+    let path = ("reference.file", file.as_str());
+    let base = Scenario::load("paper-sim").unwrap();
+    let mut a = base.clone();
+    a.set_all(&[kind, path]).unwrap();
+    let mut b = base.clone();
+    b.set_all(&[path, kind]).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(a.reference.kind, ReferenceKind::Csv);
+    assert!((a.reference_at(2.5).y_d - 0.15).abs() < 1e-9);
+    // one at a time, the kind alone is an error, and nothing changes
+    let mut c = base.clone();
+    let e = c.set("reference.kind", "csv").unwrap_err().to_string();
+    assert!(e.contains("reference.file"), "{e}");
+    assert_eq!(c, base);
+    let e = c
+        .set_all(&[kind, ("reference.file", "\"no/such.csv\"")])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("no/such.csv"), "{e}");
+    assert_eq!(c, base);
+}
