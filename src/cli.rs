@@ -195,9 +195,12 @@ struct SweepArgs {
 
 #[derive(Args, Debug)]
 struct ReproduceArgs {
-    /// Output directory (REPORT.md, results.json, figures/).
+    /// Output directory (REPORT.md, results.json, figures/, logs/).
     #[arg(long, default_value = "results")]
     out: PathBuf,
+    /// Do not write the MCAP logs (logs/, about 140 MB).
+    #[arg(long)]
+    no_logs: bool,
 }
 
 #[derive(Args, Debug)]
@@ -248,7 +251,11 @@ pub fn execute(cli: Cli) -> Result<(), BoxError> {
         Command::Sweep(a) => cmd_sweep(a),
         Command::Analyze(a) => cmd_analyze(a),
         Command::Reproduce(a) => {
-            let summary = bsmc::reproduce::reproduce(&a.out, bsmc::reproduce::Progress::auto())?;
+            let options = bsmc::reproduce::Options {
+                progress: bsmc::reproduce::Progress::auto(),
+                logs: !a.no_logs,
+            };
+            let summary = bsmc::reproduce::reproduce(&a.out, options)?;
             outln!("{summary}");
             Ok(())
         }

@@ -9,6 +9,8 @@ pub use bsmc_core::Preset;
 pub use bsmc_sim as sim;
 
 pub mod analyze;
+mod plot;
+mod report;
 pub mod reproduce;
 
 use bsmc_sim::{Scenario, SimError};
