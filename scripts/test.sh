@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The whole test suite: the declared MSRV against the dependencies, formatting,
 # lints, Rust tests (debug and the release-only closed-loop tests), the no_std
-# cross build, and (when present) the Python tests.
+# cross build, (when present) the Python tests, and the README's shell blocks.
 # Installs what it needs (the thumbv7em target) so it runs on a fresh machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -40,6 +40,9 @@ if [ -x scripts/test-python.sh ]; then
   step "Python package"
   scripts/test-python.sh
 fi
+
+step "README: every shell block runs as pasted (bsmc installed as the README says)"
+python3 scripts/test-readme.py
 
 echo
 echo "all tests passed"

@@ -1,0 +1,110 @@
+#!/usr/bin/env python3
+"""The README's shell blocks run as pasted, with `bsmc` on the PATH the way
+the README says to put it there (`cargo install --locked --path .`, into a
+scratch root instead of ~/.cargo/bin).
+
+Every line of every ```sh block of README.md is run with bash from the
+repository root and must exit 0, except:
+  * `./scripts/test.sh`: the suite that runs this test (it would recurse);
+  * `pip install ./python`: scripts/test-python.sh runs that step (pip builds
+    the wheel from ./python and installs it), and python/tests/test_readme.py
+    runs the README's Python blocks against it;
+  * bare `bsmc`, which lists the commands and exits 2, as clap does when a
+    subcommand is required: its output must list them.
+A plain ``` block that starts with `$ COMMAND` is a transcript: the command is
+run and every line shown under it must appear in its output, so the README's
+excerpts cannot drift from what the program prints.
+Files the commands write into the repository root (run.csv, run.mcap) are
+removed afterwards; results/ (gitignored) is the main job's output directory.
+"""
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SKIP = {
+    "./scripts/test.sh": "the suite running this test",
+    "pip install ./python": "run by scripts/test-python.sh (wheel built from ./python, installed)",
+}
+EXPECT = {"bsmc": (2, "Commands:")}
+
+
+def blocks(text):
+    for m in re.finditer(r"```(\w*)\n(.*?)```", text, re.S):
+        yield m.group(1), m.group(2), text[: m.start()].count("\n") + 1
+
+
+def command_of(line):
+    """The command without its trailing comment (` # ...`)."""
+    return re.sub(r"\s+#.*$", "", line).strip()
+
+
+def main():
+    text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
+    before = set(os.listdir(ROOT))
+    scratch = tempfile.mkdtemp(prefix="bsmc-readme-")
+    env = dict(os.environ)
+    # `cargo install` reuses the release build of the suite instead of
+    # building again in a temporary target directory
+    env.setdefault("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
+    env["PATH"] = os.path.join(scratch, "bin") + os.pathsep + env.get("PATH", "")
+    failures, ran, skipped = [], 0, 0
+    try:
+        for lang, body, line_no in blocks(text):
+            if lang == "sh":
+                for k, line in enumerate(body.splitlines()):
+                    cmd = command_of(line)
+                    if not cmd:
+                        continue
+                    where = f"README.md:{line_no + 1 + k}"
+                    if cmd in SKIP:
+                        print(f"  skip {where}: {cmd}  ({SKIP[cmd]})")
+                        skipped += 1
+                        continue
+                    if cmd.startswith("cargo install"):
+                        cmd += f" --root {scratch} --quiet"
+                    status, needle = EXPECT.get(cmd, (0, None))
+                    p = subprocess.run(["bash", "-c", cmd], cwd=ROOT, env=env,
+                                       capture_output=True, text=True)
+                    ran += 1
+                    out = p.stdout + p.stderr
+                    ok = p.returncode == status and (needle is None or needle in out)
+                    print(f"  {'ok  ' if ok else 'FAIL'} {where}: {cmd}  (exit {p.returncode})")
+                    if not ok:
+                        failures.append(f"{where}: `{cmd}` exited {p.returncode} "
+                                        f"(expected {status}):\n{out[-2000:]}")
+                    if cmd.startswith("cargo install") and not shutil.which("bsmc", path=env["PATH"]):
+                        failures.append(f"{where}: `bsmc` is not on the PATH after `{cmd}`")
+            elif lang == "" and body.startswith("$ "):
+                first, *shown = body.splitlines()
+                cmd = command_of(first[2:])
+                p = subprocess.run(["bash", "-c", cmd], cwd=ROOT, env=env,
+                                   capture_output=True, text=True)
+                ran += 1
+                missing = [s for s in shown if s.strip() and s not in p.stdout]
+                where = f"README.md:{line_no + 1}"
+                print(f"  {'ok  ' if not missing and p.returncode == 0 else 'FAIL'} {where}: "
+                      f"transcript of `{cmd}` ({len(shown)} lines)")
+                if p.returncode != 0 or missing:
+                    failures.append(f"{where}: `{cmd}` exited {p.returncode}; lines shown in the "
+                                    f"README but not printed:\n  " + "\n  ".join(missing))
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+        for name in set(os.listdir(ROOT)) - before - {"results"}:
+            path = os.path.join(ROOT, name)
+            if os.path.isdir(path):
+                shutil.rmtree(path, ignore_errors=True)
+            else:
+                os.remove(path)
+    if failures:
+        sys.exit("README shell blocks: FAILED\n" + "\n".join(failures))
+    if ran < 10:
+        sys.exit(f"README shell blocks: only {ran} commands found; the README lost its examples?")
+    print(f"README shell blocks: {ran} commands ran as pasted, {skipped} skipped (reasons above)")
+
+
+if __name__ == "__main__":
+    main()
