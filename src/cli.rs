@@ -322,7 +322,13 @@ fn run_instrumented(
         t_end: a.t_end,
         record: false,
     };
-    let mut recording = a.csv.is_some().then(Recording::default);
+    // checked against the recording budget and allocated once, in full
+    let mut recording = match &a.csv {
+        Some(_) => Some(Recording::try_with_capacity(
+            scenario.budget(a.t_end, true)?.control_steps,
+        )?),
+        None => None,
+    };
     let realtime = a.realtime;
     let start = Instant::now();
     let mut per_sample = |s: &bsmc_sim::Sample| {

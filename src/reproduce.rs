@@ -191,7 +191,7 @@ fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
         // every comparison run is also kept as an MCAP log (logs/<scenario>-<preset>.mcap)
         let path = logs.join(format!("{}-{}.mcap", j.scenario, j.preset.name()));
         let mut log = Logger::create(&path, LogOptions::new())?;
-        let mut rec = Recording::default();
+        let mut rec = Recording::try_with_capacity(scenario.budget(None, true)?.control_steps)?;
         let metrics = run_logged(&scenario, j.preset, opts, &mut log, |s| rec.push(s))
             .map_err(|e| format!("{}: {e}", path.display()))?;
         log.close()

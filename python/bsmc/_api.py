@@ -281,7 +281,11 @@ def simulate(
         ``bsmc run --scenario S --preset P --json`` prints.
 
     Raises:
-        ConfigError: unknown scenario, preset or key, or a bad value.
+        ConfigError: unknown scenario, preset or key, or a bad value, or a
+            run over its budget (10,000,000 control steps, 400,000,000 plant
+            sub-steps, 2^28 recorded values), before anything runs.
+        MemoryError: the recording could not be allocated.
+        KeyboardInterrupt: Ctrl-C, within 0.2 s (the run is cancelled).
         TypeError: an argument of the wrong type.
     """
     spec = RunSpec(scenario, preset, t_end, overrides)
@@ -389,14 +393,22 @@ def sweep(
         runs: :class:`RunSpec` objects, or mappings with the same keys
             (``{"scenario": "paper-sim", "overrides": {"gains.c1": 30.0}}``).
         executor: where to run them (default: in-process, in parallel).
-        record: keep every run's columns (memory: about 3 MB per 20 s run).
+        record: keep every run's columns (memory: 280 bytes per control
+            step, about 2.8 MB per 20 s run at 2 ms; held once: each run's
+            columns move from Rust into its numpy arrays without a copy).
 
     Returns:
         one :class:`Run` per spec, in order.
 
     Raises:
-        ConfigError: a run's configuration is bad (the first such run, in
-            order, names its index ``runs[i]``).
+        ConfigError: a run's configuration is bad, or over its budget (at
+            most 10,000,000 control steps, 400,000,000 plant sub-steps, and
+            2^28 recorded values): every run is checked before any runs, and
+            the first bad one, in order, names its index ``runs[i]``.
+        MemoryError: a recording could not be allocated (the other runs are
+            cancelled; names ``runs[i]``).
+        KeyboardInterrupt: Ctrl-C, raised within 0.2 s; the runs still going
+            are cancelled.
         TypeError: a run that is neither a RunSpec nor a mapping.
     """
     specs = [_spec(r) for r in runs]

@@ -73,6 +73,9 @@ class StepOutput:
     def rejected(self) -> bool: ...
     def to_dict(self) -> Dict[str, Union[float, bool]]: ...
 
+# Thread safety: a Controller or Plant may be shared between threads; each
+# method holds an internal lock for its whole call, so concurrent calls run
+# one after another (never "Already borrowed"); waiting releases the GIL.
 @final
 class Controller:
     def __new__(

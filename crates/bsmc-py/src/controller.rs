@@ -9,7 +9,11 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{load_scenario_at, override_pairs, parse_preset, real_vector};
+use std::sync::{Mutex, MutexGuard};
+
+use pyo3::sync::MutexExt;
+
+use crate::convert::{load_scenario_at, numpy_ready, override_pairs, parse_preset, real_vector};
 use crate::errors::{guard, no_panic, warn_renamed};
 use crate::step_output::{PyStepOutput, STEP_FIELDS};
 
@@ -40,12 +44,31 @@ pub(crate) type Controller = BacksteppingSmc<f64, 7>;
 ///     ConfigError: an unknown preset, scenario or key, or a bad value (the
 ///         exception's `key` names it).
 ///     TypeError: an argument of the wrong type.
-#[pyclass(name = "Controller", module = "bsmc")]
+///
+/// Thread safety: a Controller may be shared between threads. Every method
+/// holds an internal lock for its whole call, so concurrent calls run one
+/// after another, each seeing the state the previous one left (never an
+/// exception); a thread waiting for the lock releases the GIL, and
+/// `step_many` releases it while it computes. The order of concurrent steps
+/// is the threads' order of arrival: one loop per controller is still the
+/// way to get a meaningful trajectory.
+#[pyclass(name = "Controller", module = "bsmc", frozen)]
 #[derive(Debug)]
 pub(crate) struct PyController {
-    inner: Controller,
+    inner: Mutex<Controller>,
     preset: Preset,
     scenario: String,
+}
+
+impl PyController {
+    /// The controller, locked; waits (without the GIL) for another thread's call.
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Controller> {
+        // a panic while locked is already reported as BsmcError; the state
+        // a step leaves is whole, so the lock stays usable
+        self.inner
+            .lock_py_attached(py)
+            .unwrap_or_else(|e| e.into_inner())
+    }
 }
 
 /// The default of `Controller(scenario=...)`.
@@ -123,7 +146,7 @@ impl PyController {
                 let cfg = s.controller_config(preset)?;
                 let inner = Controller::new(cfg)?;
                 Ok(Self {
-                    inner,
+                    inner: Mutex::new(inner),
                     preset,
                     scenario: s.name,
                 })
@@ -146,13 +169,20 @@ impl PyController {
     ///     left unchanged, `non_finite_input` is set and the last voltage is
     ///     returned) so that a control loop keeps running.
     #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0))]
-    fn step(&mut self, y: f64, y_d: f64, y_d_dot: f64, y_d_ddot: f64) -> PyResult<PyStepOutput> {
+    fn step(
+        &self,
+        py: Python<'_>,
+        y: f64,
+        y_d: f64,
+        y_d_dot: f64,
+        y_d_ddot: f64,
+    ) -> PyResult<PyStepOutput> {
         let r = Reference {
             y_d,
             y_d_dot,
             y_d_ddot,
         };
-        let ctl = &mut self.inner;
+        let mut ctl = self.lock(py);
         guard(|| Ok(PyStepOutput::from(ctl.step(y, r))))
     }
 
@@ -170,7 +200,7 @@ impl PyController {
     ///     different lengths.
     #[pyo3(signature = (y, y_d, y_d_dot = None, y_d_ddot = None))]
     fn step_many<'py>(
-        &mut self,
+        &self,
         py: Python<'py>,
         y: &Bound<'py, PyAny>,
         y_d: &Bound<'py, PyAny>,
@@ -200,24 +230,30 @@ impl PyController {
                 )));
             }
         }
-        let ctl = &mut self.inner;
-        let cols = guard(|| {
-            let mut cols: Vec<Vec<f64>> = (0..STEP_FIELDS.len())
-                .map(|_| Vec::with_capacity(n))
-                .collect();
-            for i in 0..n {
-                let r = Reference {
-                    y_d: y_d[i],
-                    y_d_dot: y_d_dot[i],
-                    y_d_ddot: y_d_ddot[i],
-                };
-                let out = PyStepOutput::from(ctl.step(y[i], r));
-                for (c, v) in cols.iter_mut().zip(out.values()) {
-                    c.push(v);
+        let mut guard_ = self.lock(py);
+        let ctl: &mut Controller = &mut guard_;
+        let cols = py.detach(|| {
+            no_panic(|| {
+                let mut cols: Vec<Vec<f64>> = (0..STEP_FIELDS.len())
+                    .map(|_| Vec::with_capacity(n))
+                    .collect();
+                for i in 0..n {
+                    let r = Reference {
+                        y_d: y_d[i],
+                        y_d_dot: y_d_dot[i],
+                        y_d_ddot: y_d_ddot[i],
+                    };
+                    let out = PyStepOutput::from(ctl.step(y[i], r));
+                    for (c, v) in cols.iter_mut().zip(out.values()) {
+                        c.push(v);
+                    }
                 }
-            }
-            Ok(cols)
-        })?;
+                Ok(cols)
+            })
+        });
+        drop(guard_);
+        let cols = cols.map_err(|e| e.into_pyerr(py))?;
+        numpy_ready(py)?;
         let d = PyDict::new(py);
         for (name, col) in STEP_FIELDS.iter().zip(cols) {
             let arr = PyArray1::from_vec(py, col);
@@ -234,8 +270,8 @@ impl PyController {
     }
 
     /// Back to the initial estimates; the next step sets x1_hat = y.
-    fn reset(&mut self) {
-        self.inner.reset();
+    fn reset(&self, py: Python<'_>) {
+        self.lock(py).reset();
     }
 
     /// The current estimates: observer states, FWNN weight norms, deadzone
@@ -243,7 +279,7 @@ impl PyController {
     /// `theta1_norm`).
     #[getter]
     fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let e = self.inner.estimates();
+        let e = self.lock(py).estimates();
         let d = PyDict::new(py);
         for (k, v) in [
             ("x1_hat", e.x1_hat),
@@ -279,49 +315,49 @@ impl PyController {
 
     /// Sample period T (s): call `step` once per period.
     #[getter]
-    fn dt_secs(&self) -> f64 {
-        self.inner.config().dt_secs
+    fn dt_secs(&self, py: Python<'_>) -> f64 {
+        self.lock(py).config().dt_secs
     }
 
     /// Voltage limit V_max (V).
     #[getter]
-    fn v_max_volts(&self) -> f64 {
-        self.inner.config().v_max_volts
+    fn v_max_volts(&self, py: Python<'_>) -> f64 {
+        self.lock(py).config().v_max_volts
     }
 
     /// Operating point q0 (rad): the scenario's `q0_rad` unless replaced.
     #[getter]
-    fn q0_rad(&self) -> f64 {
-        self.inner.config().nominal.q0_rad
+    fn q0_rad(&self, py: Python<'_>) -> f64 {
+        self.lock(py).config().nominal.q0_rad
     }
 
     /// Deprecated name of `dt_secs`.
     #[getter]
     fn dt(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Controller", "dt", "dt_secs")?;
-        Ok(self.dt_secs())
+        Ok(self.dt_secs(py))
     }
 
     /// Deprecated name of `v_max_volts`.
     #[getter]
     fn v_max(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Controller", "v_max", "v_max_volts")?;
-        Ok(self.v_max_volts())
+        Ok(self.v_max_volts(py))
     }
 
     /// Deprecated name of `q0_rad`.
     #[getter]
     fn q0(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Controller", "q0", "q0_rad")?;
-        Ok(self.q0_rad())
+        Ok(self.q0_rad(py))
     }
 
-    fn __repr__(&self) -> String {
+    fn __repr__(&self, py: Python<'_>) -> String {
         format!(
             "Controller(preset={:?}, scenario={:?}, q0_rad={:?})",
             self.preset.name(),
             self.scenario,
-            self.q0_rad()
+            self.q0_rad(py)
         )
     }
 }

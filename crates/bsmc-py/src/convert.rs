@@ -2,11 +2,12 @@
 //! mapping, scenario loading, preset names and array-likes to vectors.
 
 use std::str::FromStr;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 use bsmc_core::Preset;
 use bsmc_sim::Scenario;
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArrayMethods};
-use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::exceptions::{PyImportError, PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::{IntoPyDict, PyBool, PyFloat, PyInt, PyMapping, PyString};
@@ -32,14 +33,22 @@ fn toml_float(x: f64) -> String {
 }
 
 /// One override value as the `VALUE` of the CLI's `--set KEY=VALUE`.
+/// An exception raised by the value itself (its `__index__`, `__float__` or
+/// `__bool__`: a `KeyboardInterrupt`, a `MemoryError`, ...) propagates
+/// unchanged; only "not a number" becomes the `TypeError` below.
 fn override_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
+    let py = v.py();
     let int_literal = |v: &Bound<'_, PyAny>| -> PyResult<String> {
-        v.extract::<i64>().map(|i| i.to_string()).map_err(|_| {
-            Error::config(
-                key,
-                format!("overrides[{key:?}]: integer out of range (use a float)"),
-            )
-            .into()
+        v.extract::<i64>().map(|i| i.to_string()).map_err(|e| {
+            if e.is_instance_of::<PyOverflowError>(py) {
+                Error::config(
+                    key,
+                    format!("overrides[{key:?}]: integer out of range (use a float)"),
+                )
+                .into()
+            } else {
+                e
+            }
         })
     };
     if v.is_instance_of::<PyBool>() {
@@ -64,14 +73,20 @@ fn override_value(key: &str, v: &Bound<'_, PyAny>) -> PyResult<String> {
     if module == "numpy" && (name == "bool" || name == "bool_") {
         return Ok(if v.is_truthy()? { "true" } else { "false" }.into());
     }
+    // a TypeError from the conversion means "not this kind of number": try
+    // the next kind; anything else the object raised is its own error
     if v.hasattr("__index__")? {
-        if let Ok(s) = int_literal(v) {
-            return Ok(s);
+        match int_literal(v) {
+            Ok(s) => return Ok(s),
+            Err(e) if !e.is_instance_of::<PyTypeError>(py) => return Err(e),
+            Err(_) => {}
         }
     }
     if v.hasattr("__float__")? {
-        if let Ok(x) = v.extract::<f64>() {
-            return Ok(toml_float(x));
+        match v.extract::<f64>() {
+            Ok(x) => return Ok(toml_float(x)),
+            Err(e) if !e.is_instance_of::<PyTypeError>(py) => return Err(e),
+            Err(_) => {}
         }
     }
     Err(PyTypeError::new_err(format!(
@@ -170,15 +185,19 @@ pub(crate) fn real_vector(
             "{name} must be a 1-D array of real numbers, got str"
         )));
     }
+    numpy_ready(py)?;
     let arr = as_array.call1((obj,)).map_err(|e| {
         if e.is_instance_of::<PyValueError>(py) {
             // numpy's word for a ragged nesting: a shape error
             PyValueError::new_err(format!("{name}: {}", e.value(py)))
-        } else {
+        } else if e.is_instance_of::<PyTypeError>(py) {
             PyTypeError::new_err(format!(
                 "{name} must be a 1-D array of real numbers, got {}",
                 type_name(obj)
             ))
+        } else {
+            // raised by the object itself (KeyboardInterrupt, MemoryError, ...)
+            e
         }
     })?;
     let arr = arr
@@ -202,4 +221,41 @@ pub(crate) fn real_vector(
         .cast_into::<PyArray1<f64>>()?;
     let ro = arr.readonly();
     Ok(ro.as_array().iter().copied().collect())
+}
+
+static NUMPY_READY: AtomicBool = AtomicBool::new(false);
+
+/// Loads the numpy C API that the `numpy` crate uses, once, before its first
+/// use. The crate loads it lazily and panics if that fails; loading runs
+/// Python code (`numpy.lib.NumpyVersion`), so a Ctrl-C landing then would
+/// become a panic and the interrupt would be lost. Loaded here on a helper
+/// thread instead, where Python runs no signal handlers: a signal stays
+/// pending and is raised in this thread as `KeyboardInterrupt` afterwards.
+/// A genuine failure (numpy missing or broken) is an `ImportError`.
+pub(crate) fn numpy_ready(py: Python<'_>) -> PyResult<()> {
+    if NUMPY_READY.load(Ordering::Acquire) {
+        return Ok(());
+    }
+    let loaded: Result<(), String> = py.detach(|| {
+        std::thread::spawn(|| {
+            Python::attach(|py| {
+                std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    let a = PyArray1::<f64>::zeros(py, 0usize, false);
+                    drop(a.readonly());
+                }))
+                .map_err(crate::errors::panic_message)
+            })
+        })
+        .join()
+        .unwrap_or_else(|p| Err(crate::errors::panic_message(p)))
+    });
+    match loaded {
+        Ok(()) => {
+            NUMPY_READY.store(true, Ordering::Release);
+            Ok(())
+        }
+        Err(m) => Err(PyImportError::new_err(format!(
+            "bsmc needs numpy's C API: {m}"
+        ))),
+    }
 }

@@ -7,7 +7,7 @@ use std::ffi::CString;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use bsmc_sim::SimError;
-use pyo3::exceptions::{PyDeprecationWarning, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyDeprecationWarning, PyMemoryError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
 use pyo3::types::PyType;
@@ -24,6 +24,11 @@ pub(crate) enum Error {
     },
     /// A failure at run time -> `bsmc.BsmcError`.
     Runtime(String),
+    /// A refused allocation -> `MemoryError`.
+    Memory(String),
+    /// The run was cancelled (an interrupt or another run's failure); never
+    /// shown: the caller raises the reason instead.
+    Cancelled,
     /// A bug: a Rust panic -> `bsmc.BsmcError` (never `PanicException`).
     Internal(String),
 }
@@ -44,6 +49,8 @@ impl Error {
                 message: format!("{prefix}: {message}"),
             },
             Error::Runtime(m) => Error::Runtime(format!("{prefix}: {m}")),
+            Error::Memory(m) => Error::Memory(format!("{prefix}: {m}")),
+            Error::Cancelled => Error::Cancelled,
             Error::Internal(m) => Error::Internal(format!("{prefix}: {m}")),
         }
     }
@@ -52,6 +59,8 @@ impl Error {
         match self {
             Error::Config { key, message } => config_error(py, message, key),
             Error::Runtime(m) => bsmc_error(py, m),
+            Error::Memory(m) => PyMemoryError::new_err(m),
+            Error::Cancelled => bsmc_error(py, "cancelled".into()),
             Error::Internal(m) => bsmc_error(
                 py,
                 format!("internal error (a bug in bsmc, please report it): {m}"),
@@ -71,6 +80,7 @@ impl From<SimError> for Error {
                     message: format!("overrides[{key:?}]: {message}"),
                 };
             }
+            SimError::OutOfMemory { .. } => return Error::Memory(e.to_string()),
             SimError::UnknownScenario { .. } | SimError::Io { .. } => Some("scenario".into()),
             _ => None,
         };
@@ -137,7 +147,7 @@ pub(crate) fn warn_renamed(py: Python<'_>, owner: &str, old: &str, new: &str) ->
     )
 }
 
-fn panic_message(payload: Box<dyn Any + Send>) -> String {
+pub(crate) fn panic_message(payload: Box<dyn Any + Send>) -> String {
     if let Some(s) = payload.downcast_ref::<&str>() {
         (*s).to_string()
     } else if let Some(s) = payload.downcast_ref::<String>() {

@@ -8,6 +8,10 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
+use std::sync::{Mutex, MutexGuard};
+
+use pyo3::sync::MutexExt;
+
 use crate::convert::{load_scenario_at, override_pairs};
 use crate::errors::{guard, no_panic, warn_renamed, Error};
 
@@ -35,9 +39,20 @@ use crate::errors::{guard, no_panic, warn_renamed, Error};
 /// Raises:
 ///     ConfigError: an unknown scenario or key, or a bad value.
 ///     TypeError: an argument of the wrong type.
-#[pyclass(name = "Plant", module = "bsmc")]
+///
+/// Thread safety: a Plant may be shared between threads. Every method holds
+/// an internal lock for its whole call, so concurrent calls run one after
+/// another (never an exception); a thread waiting for the lock releases the
+/// GIL.
+#[pyclass(name = "Plant", module = "bsmc", frozen)]
 #[derive(Debug)]
 pub(crate) struct PyPlant {
+    inner: Mutex<PlantInner>,
+}
+
+/// The state behind a `Plant`'s lock.
+#[derive(Debug)]
+pub(crate) struct PlantInner {
     plant: Plant,
     base: LinkParams,
     injector: FaultInjector,
@@ -47,6 +62,26 @@ pub(crate) struct PyPlant {
 }
 
 impl PyPlant {
+    /// The plant, locked; waits (without the GIL) for another thread's call.
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, PlantInner> {
+        // a failed step restores the state before it: the lock stays usable
+        self.inner
+            .lock_py_attached(py)
+            .unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl PlantInner {
+    fn measure(&mut self) -> f64 {
+        let t = self.time();
+        self.injector.reading(t, self.plant.measure())
+    }
+
+    fn state(&self) -> (f64, f64, f64) {
+        let s = self.plant.state();
+        (s.q, s.v, s.z)
+    }
+
     fn time(&self) -> f64 {
         // the runner's instants are k dt, not a running sum
         self.k as f64 * self.dt
@@ -84,7 +119,7 @@ impl PyPlant {
                 let s = load_scenario_at(&scenario, q0_rad, &sets)?;
                 let base = s.link_params();
                 let dt = s.controller.dt_secs;
-                let mut p = Self {
+                let mut p = PlantInner {
                     plant: Plant::new(base, s.q0_rad, s.plant.substep_secs),
                     base,
                     injector: FaultInjector::new(&s.faults, base, dt),
@@ -93,7 +128,9 @@ impl PyPlant {
                     k: 0,
                 };
                 p.enter_instant();
-                Ok(p)
+                Ok(Self {
+                    inner: Mutex::new(p),
+                })
             })?;
             Ok(built)
         })
@@ -106,152 +143,163 @@ impl PyPlant {
     /// Raises:
     ///     ValueError: `voltage` is NaN or infinite.
     ///     BsmcError: the state would become non-finite (the step is undone).
-    fn step(&mut self, voltage: f64) -> PyResult<f64> {
+    fn step(&self, py: Python<'_>, voltage: f64) -> PyResult<f64> {
+        let mut locked = self.lock(py);
+        let this = &mut *locked;
         if !voltage.is_finite() {
             return Err(PyValueError::new_err(format!(
                 "voltage must be a finite number (V), got {voltage}"
             )));
         }
         guard(|| {
-            let t = self.time();
-            let drive = self
+            let t = this.time();
+            let drive = this
                 .injector
-                .drive(t, voltage + self.scenario.disturbances.voltage_at(t));
-            let before = self.plant.clone();
-            self.plant.advance(drive, self.dt);
-            let s = self.plant.state();
+                .drive(t, voltage + this.scenario.disturbances.voltage_at(t));
+            let before = this.plant.clone();
+            this.plant.advance(drive, this.dt);
+            let s = this.plant.state();
             if !(s.q.is_finite() && s.v.is_finite() && s.z.is_finite()) {
-                self.plant = before;
+                this.plant = before;
                 return Err(Error::Runtime(format!(
                     "the plant state became non-finite at t = {t} s with {voltage} V; the step was undone"
                 ))
                 .into());
             }
-            self.k += 1;
-            self.enter_instant();
-            Ok(self.measure())
+            this.k += 1;
+            this.enter_instant();
+            Ok(this.measure())
         })
     }
 
     /// The measured angle now (rad): the encoder reading of the true angle
     /// (quantised if the scenario says so, and through any encoder fault
     /// active now); what a controller sees. NaN during an encoder dropout.
-    fn measure(&mut self) -> f64 {
-        let t = self.time();
-        self.injector.reading(t, self.plant.measure())
+    fn measure(&self, py: Python<'_>) -> f64 {
+        let mut locked = self.lock(py);
+        locked.measure()
     }
 
     /// The reference of the scenario at time `t` (s): (y_d, y_d_dot,
     /// y_d_ddot) in rad, rad/s, rad/s^2, computed as `bsmc.simulate` computes
     /// it; the arguments `Controller.step` takes after `y`.
-    fn reference_at(&self, t: f64) -> (f64, f64, f64) {
-        let r = self.scenario.reference_at(t);
+    fn reference_at(&self, py: Python<'_>, t: f64) -> (f64, f64, f64) {
+        let this = self.lock(py);
+        let r = this.scenario.reference_at(t);
         (r.y_d, r.y_d_dot, r.y_d_ddot)
     }
 
     /// The disturbance voltage the scenario adds at time `t` (s) (V).
-    fn disturbance_at(&self, t: f64) -> f64 {
-        self.scenario.disturbances.voltage_at(t)
+    fn disturbance_at(&self, py: Python<'_>, t: f64) -> f64 {
+        let this = self.lock(py);
+        this.scenario.disturbances.voltage_at(t)
     }
 
     /// Back to the initial state at t = 0.
-    fn reset(&mut self) {
-        let s = &self.scenario;
-        self.plant = Plant::new(self.base, s.q0_rad, s.plant.substep_secs);
-        self.injector = FaultInjector::new(&s.faults, self.base, self.dt);
-        self.k = 0;
-        self.enter_instant();
+    fn reset(&self, py: Python<'_>) {
+        let mut locked = self.lock(py);
+        let this = &mut *locked;
+        let s = &this.scenario;
+        this.plant = Plant::new(this.base, s.q0_rad, s.plant.substep_secs);
+        this.injector = FaultInjector::new(&s.faults, this.base, this.dt);
+        this.k = 0;
+        this.enter_instant();
     }
 
     /// The true state (q, v, z): angle (rad), velocity (rad/s), bristle
     /// deflection (rad).
     #[getter]
-    fn state(&self) -> (f64, f64, f64) {
-        let s = self.plant.state();
-        (s.q, s.v, s.z)
+    fn state(&self, py: Python<'_>) -> (f64, f64, f64) {
+        self.lock(py).state()
     }
 
     /// Simulated time (s): k dt after k steps.
     #[getter]
-    fn time_secs(&self) -> f64 {
-        self.time()
+    fn time_secs(&self, py: Python<'_>) -> f64 {
+        let this = self.lock(py);
+        this.time()
     }
 
     /// Steps taken since construction or `reset()`.
     #[getter]
-    fn steps(&self) -> u64 {
-        self.k
+    fn steps(&self, py: Python<'_>) -> u64 {
+        let this = self.lock(py);
+        this.k
     }
 
     /// The true friction torque F_f at the current state (Nm).
     #[getter]
-    fn friction_torque_nm(&self) -> f64 {
-        self.plant.friction_torque()
+    fn friction_torque_nm(&self, py: Python<'_>) -> f64 {
+        let this = self.lock(py);
+        this.plant.friction_torque()
     }
 
     /// The current link mass (kg), payload changes included.
     #[getter]
-    fn mass_kg(&self) -> f64 {
-        self.plant.mass_kg()
+    fn mass_kg(&self, py: Python<'_>) -> f64 {
+        let this = self.lock(py);
+        this.plant.mass_kg()
     }
 
     /// Control period T (s) that `step` holds the voltage for.
     #[getter]
-    fn dt_secs(&self) -> f64 {
-        self.dt
+    fn dt_secs(&self, py: Python<'_>) -> f64 {
+        let this = self.lock(py);
+        this.dt
     }
 
     /// Operating point q0 (rad): where the link starts, at rest.
     #[getter]
-    fn q0_rad(&self) -> f64 {
-        self.scenario.q0_rad
+    fn q0_rad(&self, py: Python<'_>) -> f64 {
+        let this = self.lock(py);
+        this.scenario.q0_rad
     }
 
     /// Deprecated name of `time_secs`.
     #[getter(time)]
     fn deprecated_time(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Plant", "time", "time_secs")?;
-        Ok(self.time())
+        Ok(self.time_secs(py))
     }
 
     /// Deprecated name of `friction_torque_nm`.
     #[getter]
     fn friction(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Plant", "friction", "friction_torque_nm")?;
-        Ok(self.friction_torque_nm())
+        Ok(self.friction_torque_nm(py))
     }
 
     /// Deprecated name of `mass_kg`.
     #[getter]
     fn mass(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Plant", "mass", "mass_kg")?;
-        Ok(self.mass_kg())
+        Ok(self.mass_kg(py))
     }
 
     /// Deprecated name of `dt_secs`.
     #[getter]
     fn dt(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Plant", "dt", "dt_secs")?;
-        Ok(self.dt)
+        Ok(self.dt_secs(py))
     }
 
     /// Deprecated name of `q0_rad`.
     #[getter]
     fn q0(&self, py: Python<'_>) -> PyResult<f64> {
         warn_renamed(py, "Plant", "q0", "q0_rad")?;
-        Ok(self.q0_rad())
+        Ok(self.q0_rad(py))
     }
 
     /// Scenario name.
     #[getter]
-    fn scenario(&self) -> &str {
-        &self.scenario.name
+    fn scenario(&self, py: Python<'_>) -> String {
+        self.lock(py).scenario.name.clone()
     }
 
     /// The physical parameters (SI units) as a dict.
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = &self.plant.params;
+        let p = self.lock(py).plant.params;
         let f = &p.friction;
         let d = PyDict::new(py);
         for (k, v) in [
@@ -281,12 +329,13 @@ impl PyPlant {
         Ok(d)
     }
 
-    fn __repr__(&self) -> String {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        let this = self.lock(py);
         format!(
             "Plant(scenario={:?}, time_secs={:?}, state={:?})",
-            self.scenario.name,
-            self.time(),
-            self.state()
+            this.scenario.name,
+            this.time(),
+            this.state()
         )
     }
 }

@@ -3,31 +3,110 @@
 //! step timing for the benches.
 
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::Duration;
 
 use bsmc_core::{Preset, Reference};
-use bsmc_sim::{run, Metrics, Recording, RunOptions};
+use bsmc_sim::{run, run_until, Metrics, Recording, RunOptions, Scenario};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
 use crate::controller::Controller;
-use crate::convert::{load_scenario, override_pairs, parse_preset};
-use crate::errors::{guard, no_panic, Error};
+use crate::convert::{load_scenario, numpy_ready, override_pairs, parse_preset};
+use crate::errors::{guard, no_panic, panic_message, Error};
 
-/// One closed-loop run, all in Rust (no GIL needed).
-fn run_one(
+/// How often a thread waiting for runs checks for signals (Ctrl-C).
+const SIGNAL_POLL: Duration = Duration::from_millis(20);
+
+/// Runs `work` on a worker thread (which may fan out to rayon) while the
+/// calling thread waits for it without the GIL, waking every
+/// [`SIGNAL_POLL`] to run Python's signal handlers (`py.check_signals()`).
+/// If a handler raises (Ctrl-C: `KeyboardInterrupt`), `cancel` is set, the
+/// work (whose runs look at it after every control step) is waited for, and
+/// the handler's exception is returned unchanged.
+fn interruptible<T: Send>(
+    py: Python<'_>,
+    work: impl FnOnce(&AtomicBool) -> Result<T, Error> + Send,
+) -> PyResult<T> {
+    let cancel = AtomicBool::new(false);
+    let slot: (Mutex<Option<Result<T, Error>>>, Condvar) = (Mutex::new(None), Condvar::new());
+    let wait = |timeout: Option<Duration>| {
+        py.detach(|| {
+            let g = slot.0.lock().unwrap_or_else(|e| e.into_inner());
+            let mut g = match timeout {
+                Some(t) => {
+                    slot.1
+                        .wait_timeout_while(g, t, |v| v.is_none())
+                        .unwrap_or_else(|e| e.into_inner())
+                        .0
+                }
+                None => slot
+                    .1
+                    .wait_while(g, |v| v.is_none())
+                    .unwrap_or_else(|e| e.into_inner()),
+            };
+            g.take()
+        })
+    };
+    std::thread::scope(|sc| {
+        sc.spawn(|| {
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| work(&cancel)))
+                .unwrap_or_else(|p| Err(Error::Internal(panic_message(p))));
+            *slot.0.lock().unwrap_or_else(|e| e.into_inner()) = Some(r);
+            slot.1.notify_all();
+        });
+        loop {
+            if let Some(r) = wait(Some(SIGNAL_POLL)) {
+                return r.map_err(|e| e.into_pyerr(py));
+            }
+            if let Err(interrupt) = py.check_signals() {
+                cancel.store(true, Ordering::Relaxed);
+                // the runs stop at their next step; their results are dropped
+                drop(wait(None));
+                return Err(interrupt);
+            }
+        }
+    })
+}
+
+/// One closed-loop run, all in Rust (no GIL needed), stopped early (as
+/// [`Error::Cancelled`]) once `stop()` is true (asked after every step).
+fn run_loaded(
+    s: &Scenario,
+    preset: Preset,
+    t_end: Option<f64>,
+    record: bool,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<(Metrics, Option<Recording>), Error> {
+    no_panic(|| {
+        if stop() {
+            return Err(Error::Cancelled);
+        }
+        let (res, stopped) = run_until(s, preset, RunOptions { t_end, record }, stop)?;
+        if stopped {
+            return Err(Error::Cancelled);
+        }
+        Ok((res.metrics, res.recording))
+    })
+}
+
+/// A run's scenario and preset, loaded and checked against the run's budget
+/// (steps, sub-steps, and the recording if `record`) before anything runs.
+fn load_run(
     scenario: &std::path::Path,
     preset: &str,
     t_end: Option<f64>,
     sets: &[(String, String)],
     record: bool,
-) -> Result<(Metrics, Option<Recording>), Error> {
+) -> Result<(Scenario, Preset), Error> {
     no_panic(|| {
         let preset = parse_preset(preset, "preset")?;
         let s = load_scenario(scenario, sets)?;
-        let res = run(&s, preset, RunOptions { t_end, record })?;
-        Ok((res.metrics, res.recording))
+        s.budget(t_end, record)?;
+        Ok((s, preset))
     })
 }
 
@@ -35,11 +114,13 @@ fn metrics_json(m: &Metrics) -> Result<String, Error> {
     serde_json::to_string(m).map_err(|e| Error::Internal(e.to_string()))
 }
 
-fn columns_dict<'py>(py: Python<'py>, rec: &Recording) -> PyResult<Bound<'py, PyDict>> {
+/// The recording as a dict of numpy arrays, one per column: each column's
+/// vector is moved into its array (no copy), so the data exist once.
+fn columns_dict(py: Python<'_>, rec: Recording) -> PyResult<Bound<'_, PyDict>> {
+    numpy_ready(py)?;
     let d = PyDict::new(py);
-    for name in Recording::COLUMNS {
-        let col = rec.column(name).unwrap_or(&[]);
-        d.set_item(*name, PyArray1::from_slice(py, col))?;
+    for (name, col) in rec.into_columns() {
+        d.set_item(name, PyArray1::from_vec(py, col))?;
     }
     Ok(d)
 }
@@ -60,11 +141,12 @@ pub(crate) fn _simulate<'py>(
 ) -> PyResult<RunTuple<'py>> {
     guard(|| {
         let sets = override_pairs(overrides)?;
-        let (metrics, rec) = py
-            .detach(|| run_one(&scenario, &preset, t_end, &sets, record))
-            .map_err(|e| e.into_pyerr(py))?;
+        let (metrics, rec) = interruptible(py, |cancel| {
+            let (s, p) = load_run(&scenario, &preset, t_end, &sets, record)?;
+            run_loaded(&s, p, t_end, record, &|| cancel.load(Ordering::Relaxed))
+        })?;
         let json = metrics_json(&metrics).map_err(|e| e.into_pyerr(py))?;
-        let cols = rec.as_ref().map(|r| columns_dict(py, r)).transpose()?;
+        let cols = rec.map(|r| columns_dict(py, r)).transpose()?;
         Ok((json, cols))
     })
 }
@@ -82,9 +164,10 @@ pub(crate) fn _compare(
 ) -> PyResult<String> {
     guard(|| {
         let sets = override_pairs(overrides)?;
-        let out = py.detach(|| {
+        interruptible(py, |cancel| {
             no_panic(|| {
                 let s = load_scenario(&scenario, &sets)?;
+                s.budget(t_end, false)?;
                 let presets: Vec<Preset> = match &presets {
                     Some(list) => list
                         .iter()
@@ -95,24 +178,14 @@ pub(crate) fn _compare(
                 let results: Vec<Metrics> = presets
                     .par_iter()
                     .map(|p| {
-                        no_panic(|| {
-                            Ok(run(
-                                &s,
-                                *p,
-                                RunOptions {
-                                    t_end,
-                                    record: false,
-                                },
-                            )?
-                            .metrics)
-                        })
+                        run_loaded(&s, *p, t_end, false, &|| cancel.load(Ordering::Relaxed))
+                            .map(|(m, _)| m)
                     })
                     .collect::<Result<_, _>>()?;
                 let v = serde_json::json!({ "scenario": s.name, "results": results });
                 serde_json::to_string(&v).map_err(|e| Error::Internal(e.to_string()))
             })
-        });
-        out.map_err(|e| e.into_pyerr(py))
+        })
     })
 }
 
@@ -143,8 +216,11 @@ pub(crate) fn _analyze(
 type SpecTuple<'py> = (PathBuf, String, Option<f64>, Option<Bound<'py, PyAny>>);
 
 /// Private: many runs in parallel (rayon) with the GIL released. Returns one
-/// `(metrics_json, columns_or_None)` per run, in order; the first failing run
-/// (in order) raises, naming its index.
+/// `(metrics_json, columns_or_None)` per run, in order. Every run is loaded
+/// and checked against its budget first: the first bad run (in order) raises,
+/// naming its index, before any runs. A failure while running (a refused
+/// allocation) cancels the other runs and raises, naming its index; Ctrl-C
+/// cancels them all and raises `KeyboardInterrupt`.
 #[pyfunction]
 #[pyo3(signature = (runs, record = false))]
 pub(crate) fn _sweep<'py>(
@@ -162,17 +238,51 @@ pub(crate) fn _sweep<'py>(
                 override_pairs(overrides.as_ref())?,
             ));
         }
-        let results: Vec<Result<(Metrics, Option<Recording>), Error>> = py.detach(|| {
-            specs
+        let results = interruptible(py, |cancel| {
+            let mut loaded = Vec::with_capacity(specs.len());
+            for (i, (s, p, t, sets)) in specs.iter().enumerate() {
+                if cancel.load(Ordering::Relaxed) {
+                    return Err(Error::Cancelled);
+                }
+                let (scenario, preset) = load_run(s, p, *t, sets, record)
+                    .map_err(|e| e.context(&format!("runs[{i}]")))?;
+                loaded.push((scenario, preset, *t));
+            }
+            let failed = AtomicBool::new(false);
+            let stop = || cancel.load(Ordering::Relaxed) || failed.load(Ordering::Relaxed);
+            let results: Vec<Result<(Metrics, Option<Recording>), Error>> = loaded
                 .par_iter()
-                .map(|(s, p, t, sets)| run_one(s, p, *t, sets, record))
-                .collect()
-        });
+                .map(|(s, p, t)| {
+                    let r = run_loaded(s, *p, *t, record, &stop);
+                    if matches!(&r, Err(e) if !matches!(e, Error::Cancelled)) {
+                        failed.store(true, Ordering::Relaxed);
+                    }
+                    r
+                })
+                .collect();
+            // the first real failure, in order (the runs it cancelled are not failures)
+            let mut done = Vec::with_capacity(results.len());
+            let mut first_failure = None;
+            for (i, r) in results.into_iter().enumerate() {
+                match r {
+                    Ok(v) => done.push(v),
+                    Err(Error::Cancelled) => {}
+                    Err(e) => {
+                        first_failure.get_or_insert_with(|| e.context(&format!("runs[{i}]")));
+                    }
+                }
+            }
+            match first_failure {
+                Some(e) => Err(e),
+                None if cancel.load(Ordering::Relaxed) => Err(Error::Cancelled),
+                None => Ok(done),
+            }
+        })?;
         let mut out = Vec::with_capacity(results.len());
-        for (i, r) in results.into_iter().enumerate() {
-            let (metrics, rec) = r.map_err(|e| e.context(&format!("runs[{i}]")).into_pyerr(py))?;
+        // run by run: each recording moves into its arrays and is gone
+        for (metrics, rec) in results {
             let json = metrics_json(&metrics).map_err(|e| e.into_pyerr(py))?;
-            let cols = rec.as_ref().map(|r| columns_dict(py, r)).transpose()?;
+            let cols = rec.map(|r| columns_dict(py, r)).transpose()?;
             out.push((json, cols));
         }
         Ok(out)

@@ -52,6 +52,17 @@ pub enum SimError {
         /// The serializer's message.
         message: String,
     },
+    /// Memory for a run's recording could not be allocated (the allocator
+    /// refused it; the process keeps running).
+    #[error("cannot allocate {bytes} bytes for {what}: {message}")]
+    OutOfMemory {
+        /// What the memory was for.
+        what: String,
+        /// How much was asked for.
+        bytes: u64,
+        /// The allocator's message.
+        message: String,
+    },
     /// A file could not be read or written.
     #[error("{path}: {message}")]
     Io {

@@ -33,11 +33,13 @@ pub use mcap_export::{
 };
 pub use plant::{LinkParams, Plant, PlantState, MAX_SPLIT};
 pub use runner::{
-    run, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,
+    run, run_until, run_with, run_with_stop, DisturbancePeak, Metrics, Recording, RunOptions,
+    RunResult, Sample,
 };
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances,
     Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec, InitialSpec, Law, MassChange,
     NominalSpec, OffWord, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr,
-    RuleWord, Scenario, VoltagePulse, MAX_DURATION_SECS, SHIPPED,
+    RuleWord, RunBudget, Scenario, VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS,
+    MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES, SHIPPED,
 };

@@ -1,6 +1,8 @@
 //! The sampled-data closed loop: controller step, zero-order hold of the
 //! voltage over `T`, plant sub-steps; per-instant records and metrics.
 
+use std::ops::ControlFlow;
+
 use bsmc_core::{BacksteppingSmc, Preset};
 use serde::Serialize;
 
@@ -42,6 +44,27 @@ macro_rules! columns {
             /// Reserves room for `n` instants.
             pub fn with_capacity(n: usize) -> Self {
                 Self { $( $name: Vec::with_capacity(n), )* }
+            }
+
+            /// Reserves room for exactly `n` instants, failing with
+            /// [`SimError::OutOfMemory`] (instead of aborting) if the
+            /// allocator refuses. Pushing `n` instants then never reallocates.
+            pub fn try_with_capacity(n: u64) -> Result<Self, SimError> {
+                let bytes = n.saturating_mul(8 * Self::COLUMNS.len() as u64);
+                let oom = |message: String| SimError::OutOfMemory {
+                    what: format!("a recording of {n} control steps"),
+                    bytes,
+                    message,
+                };
+                let n = usize::try_from(n).map_err(|e| oom(e.to_string()))?;
+                let mut r = Self::default();
+                $( r.$name.try_reserve_exact(n).map_err(|e| oom(e.to_string()))?; )*
+                Ok(r)
+            }
+
+            /// The columns, moved out, in [`Recording::COLUMNS`] order.
+            pub fn into_columns(self) -> Vec<(&'static str, Vec<f64>)> {
+                vec![$( (stringify!($name), self.$name), )*]
             }
         }
 
@@ -210,22 +233,49 @@ struct Moments {
     sdd: f64,
 }
 
-/// Runs one closed loop.
+/// Runs one closed loop. With `opts.record`, the recording is checked
+/// against [`crate::MAX_RECORDED_VALUES`] and allocated at its full size
+/// ([`Recording::try_with_capacity`]) before the first step: too long a
+/// recording is a [`SimError::Config`], a refused allocation a
+/// [`SimError::OutOfMemory`], never an abort.
 pub fn run(scenario: &Scenario, preset: Preset, opts: RunOptions) -> Result<RunResult, SimError> {
-    let mut rec = None;
-    let metrics = run_with(scenario, preset, opts, |s| {
-        if opts.record {
-            rec.get_or_insert_with(Recording::default).push(s);
+    run_until(scenario, preset, opts, || false).map(|(r, _)| r)
+}
+
+/// [`run`] that stops early when `stop()` returns true (it is asked after
+/// every control instant): returns the result so far and whether it stopped.
+/// For cancelling runs from another thread (a flag `stop` reads).
+pub fn run_until(
+    scenario: &Scenario,
+    preset: Preset,
+    opts: RunOptions,
+    mut stop: impl FnMut() -> bool,
+) -> Result<(RunResult, bool), SimError> {
+    let mut rec = if opts.record {
+        let b = scenario.budget(opts.t_end, true)?;
+        Some(Recording::try_with_capacity(b.control_steps)?)
+    } else {
+        None
+    };
+    let mut stopped = false;
+    let metrics = run_with_stop(scenario, preset, opts, |s| {
+        if let Some(r) = rec.as_mut() {
+            r.push(s);
+        }
+        if stop() {
+            stopped = true;
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
         }
     })?;
-    Ok(RunResult {
-        metrics,
-        recording: if opts.record {
-            Some(rec.unwrap_or_default())
-        } else {
-            None
+    Ok((
+        RunResult {
+            metrics,
+            recording: rec,
         },
-    })
+        stopped,
+    ))
 }
 
 /// Runs one closed loop, handing every control instant to `sink`.
@@ -235,6 +285,22 @@ pub fn run_with(
     opts: RunOptions,
     mut sink: impl FnMut(&Sample),
 ) -> Result<Metrics, SimError> {
+    run_with_stop(scenario, preset, opts, |s| {
+        sink(s);
+        ControlFlow::Continue(())
+    })
+}
+
+/// [`run_with`] whose `sink` may end the run after any instant by returning
+/// [`ControlFlow::Break`]: the metrics then cover the instants handed to it.
+/// The run's step and sub-step budget ([`Scenario::budget`], with
+/// `opts.t_end`) is checked before the first step.
+pub fn run_with_stop(
+    scenario: &Scenario,
+    preset: Preset,
+    opts: RunOptions,
+    mut sink: impl FnMut(&Sample) -> ControlFlow<()>,
+) -> Result<Metrics, SimError> {
     let duration = opts.t_end.unwrap_or(scenario.duration_secs);
     if !(duration.is_finite() && duration > 0.0 && duration <= crate::scenario::MAX_DURATION_SECS) {
         return Err(SimError::Config {
@@ -242,6 +308,7 @@ pub fn run_with(
             message: format!("must be in (0, {}] s", crate::scenario::MAX_DURATION_SECS),
         });
     }
+    scenario.budget(opts.t_end, false)?;
     let cfg = scenario.controller_config(preset)?;
     let mut ctl = BacksteppingSmc::new(cfg)?;
     let params = scenario.link_params();
@@ -341,7 +408,7 @@ pub fn run_with(
             saturated: f64::from(u8::from(out.faults.saturated)),
             fault: f64::from(u8::from(out.faults.rejected())),
         };
-        sink(&sample);
+        let flow = sink(&sample);
         done = k + 1;
         if out.faults.rejected() {
             faults += 1;
@@ -382,6 +449,9 @@ pub fn run_with(
         }
         if e_true.is_nan() || e_true.abs() > scenario.divergence_rad {
             diverged_at = Some(t);
+            break;
+        }
+        if flow.is_break() {
             break;
         }
         plant.advance(injector.drive(t, out.voltage + v_dist), dt);

@@ -6,12 +6,14 @@
 //! (`gains.c1`, `gains.K2`, `plant.v_s`, `controller.damping_scale`, ...);
 //! the same dotted paths work with [`Scenario::set`] (the CLI's `--set`).
 
+mod budget;
 mod build;
 mod load;
 mod reference;
 mod schema;
 mod signals;
 
+pub use budget::RunBudget;
 pub use reference::key_reference_markdown;
 pub use schema::*;
 

@@ -391,6 +391,9 @@ impl Scenario {
                 "must be >= controller.dt_secs / 10000",
             ));
         }
+        // the steps and sub-steps a run implies (a recording is checked when
+        // one is asked for: `Scenario::budget(.., true)`)
+        self.budget(None, false)?;
         for (i, pulse) in self.disturbances.voltage_pulses.iter().enumerate() {
             let f = format!("disturbances.voltage_pulses[{i}]");
             fin(pulse.start_secs, &f)?;

@@ -43,9 +43,27 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ),
 ];
 
-/// Longest simulated duration accepted (s): a scenario may not make a run
-/// record without bound. One hour is 1.8 million control steps.
+/// Longest simulated duration accepted (s). The duration alone does not bound
+/// a run (a short sample period makes many steps of it): the step budgets
+/// below do; see [`crate::Scenario::budget`].
 pub const MAX_DURATION_SECS: f64 = 3600.0;
+
+/// Most control steps one run may take, `duration / controller.dt_secs`
+/// (rounded, as the runner counts them): ten million, a few seconds of CPU
+/// without the plant. One hour at the default 2 ms period is 1.8 million.
+pub const MAX_CONTROL_STEPS: u64 = 10_000_000;
+
+/// Most plant sub-steps one run may take, control steps times
+/// `controller.dt_secs / plant.substep_secs` (rounded, at least one per step):
+/// four hundred million, about a minute of CPU. Stiff-bristle splits
+/// (`substep_splits`) come on top, at most a fixed factor more.
+pub const MAX_PLANT_SUBSTEPS: u64 = 400_000_000;
+
+/// Most values a recorded run may hold: control steps times the
+/// [`crate::Recording::COLUMNS`] (35 `f64` columns): 2^28 values, 2 GiB.
+/// A recording is allocated once, at its full size, before the run starts,
+/// so a run that passes this check never grows it.
+pub const MAX_RECORDED_VALUES: u64 = 1 << 28;
 
 /// A closed-loop scenario.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
