@@ -52,6 +52,12 @@ impl Scenario {
             Some(t) => (t, "t_end"),
             None => (self.duration_secs, "duration_secs"),
         };
+        if !(duration.is_finite() && duration > 0.0 && duration <= MAX_DURATION_SECS) {
+            return Err(SimError::Config {
+                field: what.to_string(),
+                message: format!("must be in (0, {MAX_DURATION_SECS}] s"),
+            });
+        }
         let dt = self.controller.dt_secs;
         let h = self.plant.substep_secs;
         let steps = count(duration / dt);
