@@ -38,93 +38,99 @@ pub fn draw_map(
     y: &GridAxis,
     grid: &[Vec<Option<f64>>],
 ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
-    let root = SVGBackend::new(path, (1000, 700)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (map, bar) = root.split_horizontally(880);
-    let (x0, x1) = (x.values[0], *x.values.last().unwrap_or(&x.values[0]));
-    let (y0, y1) = (y.values[0], *y.values.last().unwrap_or(&y.values[0]));
-    let dx = (x1 - x0) / (x.values.len() - 1) as f64;
-    let dy = (y1 - y0) / (y.values.len() - 1) as f64;
-    let mut chart = ChartBuilder::on(&map)
-        .caption(
-            format!(
-                "{}: spectral radius of the sampled loop ({})",
-                base.name, preset
-            ),
-            ("sans-serif", 20),
-        )
-        .margin(15)
-        .x_label_area_size(45)
-        .y_label_area_size(70)
-        .build_cartesian_2d(
-            (x0 - dx / 2.0)..(x1 + dx / 2.0),
-            (y0 - dy / 2.0)..(y1 + dy / 2.0),
-        )
-        .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc(x.key.as_str())
-        .y_desc(y.key.as_str())
-        .disable_mesh()
-        .draw()
-        .map_err(|e| e.to_string())?;
-    let color = radius_color;
-    for (row, yv) in grid.iter().zip(&y.values) {
-        for (cell, xv) in row.iter().zip(&x.values) {
-            let c = cell.map_or(RGBColor(200, 200, 200), color);
+    // drawn into memory, then written atomically with every write checked
+    // (plotters' own file target drops its write errors)
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1000, 700)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (map, bar) = root.split_horizontally(880);
+        let (x0, x1) = (x.values[0], *x.values.last().unwrap_or(&x.values[0]));
+        let (y0, y1) = (y.values[0], *y.values.last().unwrap_or(&y.values[0]));
+        let dx = (x1 - x0) / (x.values.len() - 1) as f64;
+        let dy = (y1 - y0) / (y.values.len() - 1) as f64;
+        let mut chart = ChartBuilder::on(&map)
+            .caption(
+                format!(
+                    "{}: spectral radius of the sampled loop ({})",
+                    base.name, preset
+                ),
+                ("sans-serif", 20),
+            )
+            .margin(15)
+            .x_label_area_size(45)
+            .y_label_area_size(70)
+            .build_cartesian_2d(
+                (x0 - dx / 2.0)..(x1 + dx / 2.0),
+                (y0 - dy / 2.0)..(y1 + dy / 2.0),
+            )
+            .map_err(|e| e.to_string())?;
+        chart
+            .configure_mesh()
+            .x_desc(x.key.as_str())
+            .y_desc(y.key.as_str())
+            .disable_mesh()
+            .draw()
+            .map_err(|e| e.to_string())?;
+        let color = radius_color;
+        for (row, yv) in grid.iter().zip(&y.values) {
+            for (cell, xv) in row.iter().zip(&x.values) {
+                let c = cell.map_or(RGBColor(200, 200, 200), color);
+                chart
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [
+                            (xv - dx / 2.0, yv - dy / 2.0),
+                            (xv + dx / 2.0, yv + dy / 2.0),
+                        ],
+                        c.filled(),
+                    )))
+                    .map_err(|e| e.to_string())?;
+            }
+        }
+        // the shipped gain sets
+        // (on a map of a paper scenario, only its own gain set: the other one
+        // differs in gains that are not on the axes)
+        for (name, shape) in [("paper-sim", 0), ("paper-experiment", 1)] {
+            let family = if base.name.starts_with("paper-sim") {
+                "paper-sim"
+            } else if base.name.starts_with("paper-experiment") {
+                "paper-experiment"
+            } else {
+                name
+            };
+            if family != name {
+                continue;
+            }
+            let Ok(s) = Scenario::load(name) else {
+                continue;
+            };
+            let (Some(px), Some(py)) = (value_of(&s, preset, &x.key), value_of(&s, preset, &y.key))
+            else {
+                continue;
+            };
+            let label = format!(" {name}");
+            let style = BLACK.filled();
+            if shape == 0 {
+                chart
+                    .draw_series(std::iter::once(Circle::new((px, py), 7, style)))
+                    .map_err(|e| e.to_string())?;
+            } else {
+                chart
+                    .draw_series(std::iter::once(TriangleMarker::new((px, py), 9, style)))
+                    .map_err(|e| e.to_string())?;
+            }
             chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [
-                        (xv - dx / 2.0, yv - dy / 2.0),
-                        (xv + dx / 2.0, yv + dy / 2.0),
-                    ],
-                    c.filled(),
+                .draw_series(std::iter::once(Text::new(
+                    label,
+                    (px, py),
+                    ("sans-serif", 15).into_font(),
                 )))
                 .map_err(|e| e.to_string())?;
         }
+        draw_color_bar(&bar)?;
+        root.present().map_err(|e| e.to_string())?;
     }
-    // the shipped gain sets
-    // (on a map of a paper scenario, only its own gain set: the other one
-    // differs in gains that are not on the axes)
-    for (name, shape) in [("paper-sim", 0), ("paper-experiment", 1)] {
-        let family = if base.name.starts_with("paper-sim") {
-            "paper-sim"
-        } else if base.name.starts_with("paper-experiment") {
-            "paper-experiment"
-        } else {
-            name
-        };
-        if family != name {
-            continue;
-        }
-        let Ok(s) = Scenario::load(name) else {
-            continue;
-        };
-        let (Some(px), Some(py)) = (value_of(&s, preset, &x.key), value_of(&s, preset, &y.key))
-        else {
-            continue;
-        };
-        let label = format!(" {name}");
-        let style = BLACK.filled();
-        if shape == 0 {
-            chart
-                .draw_series(std::iter::once(Circle::new((px, py), 7, style)))
-                .map_err(|e| e.to_string())?;
-        } else {
-            chart
-                .draw_series(std::iter::once(TriangleMarker::new((px, py), 9, style)))
-                .map_err(|e| e.to_string())?;
-        }
-        chart
-            .draw_series(std::iter::once(Text::new(
-                label,
-                (px, py),
-                ("sans-serif", 15).into_font(),
-            )))
-            .map_err(|e| e.to_string())?;
-    }
-    draw_color_bar(&bar)?;
-    root.present().map_err(|e| e.to_string())?;
+    bsmc_log::AtomicFile::write_all_to(path, svg.as_bytes())?;
     Ok(())
 }
 

@@ -1,19 +1,24 @@
 //! Command definitions and their execution.
 
-use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::PathBuf;
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use bsmc::interrupt::{self, Interrupted};
 use bsmc::{load_scenario, parse_presets, Preset};
-use bsmc_log::{BackgroundLogger, Compression, LogError, LogOptions, LogStart, PublishTime};
+use bsmc_log::{
+    AtomicFile, BackgroundLogger, Compression, LogError, LogOptions, LogStart, PublishTime,
+};
 use bsmc_sim::{log_sample, run_info};
-use bsmc_sim::{run, run_with, Metrics, Recording, RunOptions};
+use bsmc_sim::{run, run_until, Metrics, Recording, RunOptions};
 use clap::{Args, Parser, Subcommand};
 use rayon::prelude::*;
 
-/// `println!` that ends the process quietly when stdout is closed (for
-/// example piped into `head`) instead of panicking on the broken pipe.
+/// `println!` that checks the write: a closed stdout (a broken pipe, e.g.
+/// piped into `head`) ends the process quietly with status 0, as for other
+/// Unix tools; any other failure (a full disk, `/dev/full`) ends it with
+/// status 1 and the OS error on stderr.
 macro_rules! outln {
     ($($t:tt)*) => { write_out(format_args!("{}\n", format_args!($($t)*))) };
 }
@@ -25,8 +30,13 @@ macro_rules! out {
 
 fn write_out(args: std::fmt::Arguments<'_>) {
     let mut o = std::io::stdout().lock();
-    if o.write_fmt(args).and_then(|()| o.flush()).is_err() {
-        std::process::exit(0);
+    match o.write_fmt(args).and_then(|()| o.flush()) {
+        Ok(()) => {}
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        Err(e) => {
+            eprintln!("error: stdout: {e}");
+            std::process::exit(1);
+        }
     }
 }
 
@@ -52,6 +62,22 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Will these gains be stable at this sample period? Linearised-loop analysis, no simulation.
     Analyze(AnalyzeArgs),
+    /// Rewrite a killed MCAP log (no summary, no footer) as a complete file.
+    ///
+    /// A `bsmc run --mcap DIR/NAME` that was killed leaves its data in
+    /// `DIR/.NAME.partial`: `bsmc recover DIR/.NAME.partial DIR/NAME` writes
+    /// every intact message, channel, schema and metadata record to
+    /// `DIR/NAME` (plus a `bsmc.recovered` metadata record) and removes the
+    /// partial file.
+    Recover(RecoverArgs),
+}
+
+#[derive(Args, Debug)]
+struct RecoverArgs {
+    /// The killed log (e.g. `.NAME.partial`).
+    input: PathBuf,
+    /// Where to write the complete file.
+    output: PathBuf,
 }
 
 #[derive(Args, Debug)]
@@ -268,7 +294,22 @@ pub fn execute(cli: Cli) -> Result<(), BoxError> {
         Command::Compare(a) => cmd_compare(a),
         Command::Sweep(a) => cmd_sweep(a),
         Command::Analyze(a) => cmd_analyze(a),
+        Command::Recover(a) => {
+            let r = bsmc_log::recover(&a.input, &a.output)?;
+            outln!(
+                "{}: {} messages on {} channels, metadata [{}]{}",
+                a.output.display(),
+                r.messages,
+                r.channels,
+                r.metadata.join(", "),
+                r.tail.map_or_else(String::new, |t| format!(
+                    "; the input's tail was dropped ({t})"
+                ))
+            );
+            Ok(())
+        }
         Command::Reproduce(a) => {
+            interrupt::defer();
             let options = bsmc::reproduce::Options {
                 progress: bsmc::reproduce::Progress::auto(),
                 logs: !a.no_logs,
@@ -286,21 +327,21 @@ fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
         .preset
         .parse()
         .map_err(|e| format!("--preset {}: {e}", a.preset))?;
-    let (metrics, recording) = if a.mcap.is_some() || a.realtime {
-        run_instrumented(&a, &scenario, preset)?
-    } else {
-        let res = run(
-            &scenario,
-            preset,
-            RunOptions {
-                t_end: a.t_end,
-                record: a.csv.is_some(),
-            },
-        )?;
-        (res.metrics, res.recording)
-    };
+    if let (Some(csv), Some(mcap)) = (&a.csv, &a.mcap) {
+        if same_file(csv, mcap) {
+            return Err(format!(
+                "--csv {} and --mcap {} are the same file: give each output its own path",
+                csv.display(),
+                mcap.display()
+            )
+            .into());
+        }
+    }
+    // Ctrl-C / SIGTERM stop the loop at the next control step (see run_instrumented).
+    interrupt::defer();
+    let (metrics, recording) = run_instrumented(&a, &scenario, preset)?;
     if let (Some(path), Some(rec)) = (&a.csv, &recording) {
-        write_csv(path, rec).map_err(|e| format!("{}: {e}", path.display()))?;
+        write_csv(path, rec).map_err(|e| format!("--csv {}: {e}", path.display()))?;
     }
     if a.json {
         outln!("{}", serde_json::to_string(&metrics)?);
@@ -310,9 +351,25 @@ fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
     Ok(())
 }
 
-/// `run` with `--mcap` and/or `--realtime`: the loop through `run_with`, each
-/// instant logged (on the logger's writer thread) and, in real time, released
-/// at its wall-clock instant.
+/// Two paths name one file (the same path, or the same file through another
+/// spelling of its directory).
+fn same_file(a: &Path, b: &Path) -> bool {
+    fn resolved(p: &Path) -> Option<PathBuf> {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
+    }
+    a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
+}
+
+/// `run`: the loop through `run_until`, each instant recorded (for --csv),
+/// logged (with --mcap, on the logger's writer thread) and, in real time,
+/// released at its wall-clock instant. The loop stops at the first log
+/// failure, and at the next control step after an interrupt: the MCAP log
+/// is then finished (summary section, footer) with `interrupted = true` in
+/// its `bsmc.summary`, and the run returns [`Interrupted`].
 fn run_instrumented(
     a: &RunArgs,
     scenario: &bsmc_sim::Scenario,
@@ -351,31 +408,64 @@ fn run_instrumented(
                 } else {
                     PublishTime::LogTime
                 });
-            let mut log = BackgroundLogger::create(path, options)?;
-            log.write_run_info(&run_info(scenario, preset, opts)?)?;
+            let log_err = |e: LogError| format!("--mcap {}: {e}", path.display());
+            // LogError::Create names the path itself
+            let mut log =
+                BackgroundLogger::create(path, options).map_err(|e| format!("--mcap {e}"))?;
+            log.write_run_info(&run_info(scenario, preset, opts)?)
+                .map_err(log_err)?;
             let mut failed: Option<LogError> = None;
-            let m = run_with(scenario, preset, opts, |s| {
+            let m = run_until(scenario, preset, opts, |s| {
                 // pace first, so each step is queued at its wall-clock instant
                 pace(s);
-                if failed.is_none() {
-                    failed = log_sample(&mut log, scenario, s).err();
+                if let Err(e) = log_sample(&mut log, scenario, s) {
+                    failed = Some(e);
+                    return ControlFlow::Break(());
                 }
                 per_sample(s);
+                stop_if_interrupted()
             })?;
             if let Some(e) = failed {
-                return Err(format!("{}: {e}", path.display()).into());
+                // dropping the logger removes its temporary: the path keeps its old content
+                return Err(log_err(e).into());
             }
-            log.write_summary(&m)?;
-            log.close()
-                .map_err(|e| format!("{}: {e}", path.display()))?;
+            let mut entries = bsmc_log::summary_entries(&m).map_err(log_err)?;
+            entries.insert("interrupted".into(), interrupt::requested().to_string());
+            log.write_metadata(bsmc_log::METADATA_SUMMARY, entries)
+                .map_err(log_err)?;
+            log.close().map_err(log_err)?;
+            if interrupt::requested() {
+                return Err(Box::new(Interrupted(format!(
+                    "stopped after {} steps ({:.3} s); {} is complete up to there, \
+                     its bsmc.summary marked interrupted; nothing else written",
+                    m.steps,
+                    m.duration_secs,
+                    path.display()
+                ))));
+            }
             m
         }
-        None => run_with(scenario, preset, opts, |s| {
+        None => run_until(scenario, preset, opts, |s| {
             pace(s);
             per_sample(s);
+            stop_if_interrupted()
         })?,
     };
+    if interrupt::requested() {
+        return Err(Box::new(Interrupted(format!(
+            "stopped after {} steps ({:.3} s); nothing written",
+            metrics.steps, metrics.duration_secs
+        ))));
+    }
     Ok((metrics, recording))
+}
+
+fn stop_if_interrupted() -> ControlFlow<()> {
+    if interrupt::requested() {
+        ControlFlow::Break(())
+    } else {
+        ControlFlow::Continue(())
+    }
 }
 
 fn cmd_compare(a: CompareArgs) -> Result<(), BoxError> {
@@ -501,8 +591,9 @@ fn print_table(scenario: &str, rows: &[Metrics]) {
     }
 }
 
-fn write_csv(path: &std::path::Path, rec: &Recording) -> std::io::Result<()> {
-    let mut w = BufWriter::new(File::create(path)?);
+/// Writes the CSV atomically (a temporary renamed into place when complete).
+fn write_csv(path: &Path, rec: &Recording) -> std::io::Result<()> {
+    let mut w = BufWriter::new(AtomicFile::create(path)?);
     writeln!(w, "{}", Recording::COLUMNS.join(","))?;
     let cols: Vec<&[f64]> = Recording::COLUMNS
         .iter()
@@ -520,7 +611,9 @@ fn write_csv(path: &std::path::Path, rec: &Recording) -> std::io::Result<()> {
         }
         w.write_all(b"\n")?;
     }
-    w.flush()
+    w.into_inner()
+        .map_err(std::io::IntoInnerError::into_error)?
+        .commit()
 }
 
 fn cmd_analyze(a: AnalyzeArgs) -> Result<(), BoxError> {
@@ -544,7 +637,7 @@ fn cmd_analyze(a: AnalyzeArgs) -> Result<(), BoxError> {
             let y: GridAxis = a.grid[1].parse()?;
             let grid = radius_grid(&scenario, preset, &x, &y)?;
             draw_map(&a.out, &scenario, preset, &x, &y, &grid)
-                .map_err(|e| format!("{}: {e}", a.out.display()))?;
+                .map_err(|e| format!("--out {}: {e}", a.out.display()))?;
             let cells = grid.iter().flatten().count();
             let stable = grid
                 .iter()

@@ -23,11 +23,19 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
+    if let Err(e) = bsmc::interrupt::install() {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
     match cli::execute(args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            ExitCode::FAILURE
+            if e.is::<bsmc::interrupt::Interrupted>() {
+                ExitCode::from(bsmc::interrupt::EXIT_STATUS)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

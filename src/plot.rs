@@ -125,193 +125,200 @@ fn range_of(lines: &[Line<'_>], window: (f64, f64)) -> (f64, f64) {
 pub(crate) fn draw(path: &Path, fig: &Figure<'_>) -> Result<(), BoxError> {
     let panel_h: u32 = if fig.panels.len() > 2 { 170 } else { 230 };
     let height = 50 + panel_h * fig.panels.len() as u32;
-    let root = SVGBackend::new(path, (1100, height)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| e.to_string())?;
-    let (top, body) = root.split_vertically(40);
-    top.draw(&Text::new(
-        fig.title.clone(),
-        (12, 12),
-        ("sans-serif", 18).into_font(),
-    ))
-    .map_err(|e| e.to_string())?;
-    let (plots, legend) = body.split_horizontally(880);
-    let areas = plots.split_evenly((fig.panels.len(), 1));
-    let shared = if fig.shared_y {
-        let all: Vec<Line<'_>> = fig
-            .panels
-            .iter()
-            .flat_map(|p| {
-                p.lines.iter().map(|l| Line {
-                    label: String::new(),
-                    t: l.t,
-                    y: l.y.clone(),
-                    color: l.color,
+    // drawn into memory, then written atomically with every write checked
+    // (plotters' own file target drops its write errors)
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1100, height)).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| e.to_string())?;
+        let (top, body) = root.split_vertically(40);
+        top.draw(&Text::new(
+            fig.title.clone(),
+            (12, 12),
+            ("sans-serif", 18).into_font(),
+        ))
+        .map_err(|e| e.to_string())?;
+        let (plots, legend) = body.split_horizontally(880);
+        let areas = plots.split_evenly((fig.panels.len(), 1));
+        let shared = if fig.shared_y {
+            let all: Vec<Line<'_>> = fig
+                .panels
+                .iter()
+                .flat_map(|p| {
+                    p.lines.iter().map(|l| Line {
+                        label: String::new(),
+                        t: l.t,
+                        y: l.y.clone(),
+                        color: l.color,
+                    })
                 })
-            })
-            .collect();
-        Some(range_of(&all, fig.window))
-    } else {
-        None
-    };
-    let (w0, w1) = fig.window;
-    for (i, (panel, area)) in fig.panels.iter().zip(&areas).enumerate() {
-        let (y0, y1) = shared.unwrap_or_else(|| range_of(&panel.lines, fig.window));
-        let last = i + 1 == fig.panels.len();
-        let mut chart = ChartBuilder::on(area)
-            .caption(panel.title.as_str(), ("sans-serif", 14))
-            .margin_left(8)
-            .margin_right(12)
-            .margin_top(4)
-            .x_label_area_size(if last { 34 } else { 18 })
-            .y_label_area_size(78)
-            .build_cartesian_2d(w0..w1, y0..y1)
-            .map_err(|e| e.to_string())?;
-        let mut mesh = chart.configure_mesh();
-        mesh.y_desc(panel.ylabel.as_str())
-            .light_line_style(WHITE)
-            .bold_line_style(RGBColor(235, 235, 235))
-            .y_labels(5);
-        if last {
-            mesh.x_desc("t (s)");
-        }
-        mesh.draw().map_err(|e| e.to_string())?;
-        // events behind the data
-        for m in &fig.marks {
-            match m {
-                Mark::Pulse { t0, t1, .. } => {
-                    let (a, b) = (t0.max(w0), t1.min(w1));
-                    if a < b {
-                        chart
-                            .draw_series(std::iter::once(Rectangle::new(
-                                [(a, y0), (b, y1)],
-                                PULSE_FILL.mix(0.6).filled(),
-                            )))
-                            .map_err(|e| e.to_string())?;
-                    }
-                }
-                Mark::Mass { t, .. } => {
-                    if *t >= w0 && *t <= w1 {
-                        chart
-                            .draw_series(std::iter::once(DashedPathElement::new(
-                                vec![(*t, y0), (*t, y1)],
-                                6,
-                                4,
-                                MASS_LINE.stroke_width(1),
-                            )))
-                            .map_err(|e| e.to_string())?;
-                    }
-                }
-            }
-        }
-        if y0 < 0.0 && y1 > 0.0 {
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(w0, 0.0), (w1, 0.0)],
-                    RGBColor(170, 170, 170).stroke_width(1),
-                )))
+                .collect();
+            Some(range_of(&all, fig.window))
+        } else {
+            None
+        };
+        let (w0, w1) = fig.window;
+        for (i, (panel, area)) in fig.panels.iter().zip(&areas).enumerate() {
+            let (y0, y1) = shared.unwrap_or_else(|| range_of(&panel.lines, fig.window));
+            let last = i + 1 == fig.panels.len();
+            let mut chart = ChartBuilder::on(area)
+                .caption(panel.title.as_str(), ("sans-serif", 14))
+                .margin_left(8)
+                .margin_right(12)
+                .margin_top(4)
+                .x_label_area_size(if last { 34 } else { 18 })
+                .y_label_area_size(78)
+                .build_cartesian_2d(w0..w1, y0..y1)
                 .map_err(|e| e.to_string())?;
-        }
-        for h in &panel.hlines {
-            if h.y > y0 && h.y < y1 {
-                chart
-                    .draw_series(std::iter::once(DashedPathElement::new(
-                        vec![(w0, h.y), (w1, h.y)],
-                        3,
-                        3,
-                        BLACK.stroke_width(1),
-                    )))
-                    .map_err(|e| e.to_string())?;
-                chart
-                    .draw_series(std::iter::once(Text::new(
-                        h.label.clone(),
-                        (w0, h.y),
-                        ("sans-serif", 11).into_font(),
-                    )))
-                    .map_err(|e| e.to_string())?;
+            let mut mesh = chart.configure_mesh();
+            mesh.y_desc(panel.ylabel.as_str())
+                .light_line_style(WHITE)
+                .bold_line_style(RGBColor(235, 235, 235))
+                .y_labels(5);
+            if last {
+                mesh.x_desc("t (s)");
             }
-        }
-        for l in &panel.lines {
-            chart
-                .draw_series(LineSeries::new(
-                    decimate(l.t, &l.y, fig.window),
-                    l.color.stroke_width(1),
-                ))
-                .map_err(|e| e.to_string())?;
-        }
-        if i == 0 {
-            // event labels along the top edge of the first panel
+            mesh.draw().map_err(|e| e.to_string())?;
+            // events behind the data
             for m in &fig.marks {
-                let (t, label) = match m {
-                    Mark::Pulse { t0, label, .. } => (*t0, label),
-                    Mark::Mass { t, label } => (*t, label),
-                };
-                if t >= w0 && t <= w1 {
-                    let (x, y) = chart.backend_coord(&(t, y1));
-                    area.draw(&Text::new(
-                        label.clone(),
-                        (
-                            x + 3 - area.get_base_pixel().0,
-                            y + 2 - area.get_base_pixel().1,
-                        ),
-                        ("sans-serif", 11).into_font(),
+                match m {
+                    Mark::Pulse { t0, t1, .. } => {
+                        let (a, b) = (t0.max(w0), t1.min(w1));
+                        if a < b {
+                            chart
+                                .draw_series(std::iter::once(Rectangle::new(
+                                    [(a, y0), (b, y1)],
+                                    PULSE_FILL.mix(0.6).filled(),
+                                )))
+                                .map_err(|e| e.to_string())?;
+                        }
+                    }
+                    Mark::Mass { t, .. } => {
+                        if *t >= w0 && *t <= w1 {
+                            chart
+                                .draw_series(std::iter::once(DashedPathElement::new(
+                                    vec![(*t, y0), (*t, y1)],
+                                    6,
+                                    4,
+                                    MASS_LINE.stroke_width(1),
+                                )))
+                                .map_err(|e| e.to_string())?;
+                        }
+                    }
+                }
+            }
+            if y0 < 0.0 && y1 > 0.0 {
+                chart
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(w0, 0.0), (w1, 0.0)],
+                        RGBColor(170, 170, 170).stroke_width(1),
+                    )))
+                    .map_err(|e| e.to_string())?;
+            }
+            for h in &panel.hlines {
+                if h.y > y0 && h.y < y1 {
+                    chart
+                        .draw_series(std::iter::once(DashedPathElement::new(
+                            vec![(w0, h.y), (w1, h.y)],
+                            3,
+                            3,
+                            BLACK.stroke_width(1),
+                        )))
+                        .map_err(|e| e.to_string())?;
+                    chart
+                        .draw_series(std::iter::once(Text::new(
+                            h.label.clone(),
+                            (w0, h.y),
+                            ("sans-serif", 11).into_font(),
+                        )))
+                        .map_err(|e| e.to_string())?;
+                }
+            }
+            for l in &panel.lines {
+                chart
+                    .draw_series(LineSeries::new(
+                        decimate(l.t, &l.y, fig.window),
+                        l.color.stroke_width(1),
                     ))
                     .map_err(|e| e.to_string())?;
+            }
+            if i == 0 {
+                // event labels along the top edge of the first panel
+                for m in &fig.marks {
+                    let (t, label) = match m {
+                        Mark::Pulse { t0, label, .. } => (*t0, label),
+                        Mark::Mass { t, label } => (*t, label),
+                    };
+                    if t >= w0 && t <= w1 {
+                        let (x, y) = chart.backend_coord(&(t, y1));
+                        area.draw(&Text::new(
+                            label.clone(),
+                            (
+                                x + 3 - area.get_base_pixel().0,
+                                y + 2 - area.get_base_pixel().1,
+                            ),
+                            ("sans-serif", 11).into_font(),
+                        ))
+                        .map_err(|e| e.to_string())?;
+                    }
                 }
             }
         }
-    }
-    // the legend: one entry per distinct curve, then the event markers
-    let mut seen: Vec<(String, RGBColor)> = Vec::new();
-    for p in &fig.panels {
-        for l in &p.lines {
-            if !seen.iter().any(|(n, _)| n == &l.label) {
-                seen.push((l.label.clone(), l.color));
+        // the legend: one entry per distinct curve, then the event markers
+        let mut seen: Vec<(String, RGBColor)> = Vec::new();
+        for p in &fig.panels {
+            for l in &p.lines {
+                if !seen.iter().any(|(n, _)| n == &l.label) {
+                    seen.push((l.label.clone(), l.color));
+                }
             }
         }
+        let font = ("sans-serif", 13).into_font();
+        let mut y = 16;
+        for (name, color) in &seen {
+            legend
+                .draw(&PathElement::new(
+                    vec![(8, y + 7), (30, y + 7)],
+                    color.stroke_width(3),
+                ))
+                .map_err(|e| e.to_string())?;
+            legend
+                .draw(&Text::new(name.clone(), (36, y), font.clone()))
+                .map_err(|e| e.to_string())?;
+            y += 20;
+        }
+        let pulse = fig.marks.iter().any(|m| matches!(m, Mark::Pulse { .. }));
+        let mass = fig.marks.iter().any(|m| matches!(m, Mark::Mass { .. }));
+        if pulse {
+            y += 6;
+            legend
+                .draw(&Rectangle::new(
+                    [(8, y), (30, y + 14)],
+                    PULSE_FILL.mix(0.6).filled(),
+                ))
+                .map_err(|e| e.to_string())?;
+            legend
+                .draw(&Text::new("voltage pulse", (36, y), font.clone()))
+                .map_err(|e| e.to_string())?;
+            y += 20;
+        }
+        if mass {
+            legend
+                .draw(&DashedPathElement::new(
+                    vec![(19, y), (19, y + 14)],
+                    4,
+                    3,
+                    MASS_LINE.stroke_width(1),
+                ))
+                .map_err(|e| e.to_string())?;
+            legend
+                .draw(&Text::new("payload change", (36, y), font.clone()))
+                .map_err(|e| e.to_string())?;
+        }
+        root.present().map_err(|e| e.to_string())?;
     }
-    let font = ("sans-serif", 13).into_font();
-    let mut y = 16;
-    for (name, color) in &seen {
-        legend
-            .draw(&PathElement::new(
-                vec![(8, y + 7), (30, y + 7)],
-                color.stroke_width(3),
-            ))
-            .map_err(|e| e.to_string())?;
-        legend
-            .draw(&Text::new(name.clone(), (36, y), font.clone()))
-            .map_err(|e| e.to_string())?;
-        y += 20;
-    }
-    let pulse = fig.marks.iter().any(|m| matches!(m, Mark::Pulse { .. }));
-    let mass = fig.marks.iter().any(|m| matches!(m, Mark::Mass { .. }));
-    if pulse {
-        y += 6;
-        legend
-            .draw(&Rectangle::new(
-                [(8, y), (30, y + 14)],
-                PULSE_FILL.mix(0.6).filled(),
-            ))
-            .map_err(|e| e.to_string())?;
-        legend
-            .draw(&Text::new("voltage pulse", (36, y), font.clone()))
-            .map_err(|e| e.to_string())?;
-        y += 20;
-    }
-    if mass {
-        legend
-            .draw(&DashedPathElement::new(
-                vec![(19, y), (19, y + 14)],
-                4,
-                3,
-                MASS_LINE.stroke_width(1),
-            ))
-            .map_err(|e| e.to_string())?;
-        legend
-            .draw(&Text::new("payload change", (36, y), font.clone()))
-            .map_err(|e| e.to_string())?;
-    }
-    root.present().map_err(|e| e.to_string())?;
+    bsmc_log::AtomicFile::write_all_to(path, svg.as_bytes())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(())
 }
 

@@ -3,6 +3,7 @@
 
 use std::fmt::Write as _;
 use std::path::Path;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
 use bsmc_core::{linearize, spectral_radius, LinearizationOptions, Preset};
@@ -190,7 +191,7 @@ fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
     let res = if let (true, Some(logs)) = (j.study == "comparison", logs) {
         // every comparison run is also kept as an MCAP log (logs/<scenario>-<preset>.mcap)
         let path = logs.join(format!("{}-{}.mcap", j.scenario, j.preset.name()));
-        let mut log = Logger::create(&path, LogOptions::new())?;
+        let mut log = Logger::create(&path, LogOptions::new())?; // names the path
         let mut rec = Recording::default();
         let metrics = run_logged(&scenario, j.preset, opts, &mut log, |s| rec.push(s))
             .map_err(|e| format!("{}: {e}", path.display()))?;
@@ -232,7 +233,63 @@ type BoxError = Box<dyn std::error::Error + Send + Sync>;
 /// Runs everything and writes `out/REPORT.md`, `out/results.json`,
 /// `out/figures/*.svg` and (with [`Options::logs`]) `out/logs/*.mcap`.
 /// Returns a one-paragraph summary for the terminal.
+///
+/// While it runs, `out/INCOMPLETE` says so: it is written first (and an
+/// earlier REPORT.md and results.json removed, since figures/ and logs/ are
+/// about to be replaced), and removed last, after REPORT.md. A run that
+/// fails or is interrupted ([`crate::interrupt`]: the runs not started are
+/// skipped, those running finish) leaves INCOMPLETE saying what happened
+/// and no REPORT.md. Every file is written atomically (a temporary renamed
+/// into place), so none is half-written.
 pub fn reproduce(out: &Path, options: Options) -> Result<String, BoxError> {
+    std::fs::create_dir_all(out).map_err(|e| format!("{}: {e}", out.display()))?;
+    let marker = out.join(INCOMPLETE);
+    write(
+        &marker,
+        &format!(
+            "bsmc reproduce {} is writing this directory and has not finished: \
+             REPORT.md and results.json are written last, figures/ and logs/ may \
+             mix its files with an earlier run's.\n",
+            env!("CARGO_PKG_VERSION")
+        ),
+    )?;
+    for stale in ["REPORT.md", "results.json"] {
+        let p = out.join(stale);
+        match std::fs::remove_file(&p) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => return Err(format!("{}: {e}", p.display()).into()),
+        }
+    }
+    match reproduce_into(out, options) {
+        Ok(summary) => {
+            std::fs::remove_file(&marker).map_err(|e| format!("{}: {e}", marker.display()))?;
+            Ok(summary)
+        }
+        Err(e) => {
+            let what = if e.is::<crate::interrupt::Interrupted>() {
+                "was interrupted"
+            } else {
+                "failed"
+            };
+            // best effort: the error itself is what the caller reports
+            let _ = write(
+                &marker,
+                &format!(
+                    "bsmc reproduce {} {what}; this directory is incomplete \
+                     (no REPORT.md; figures/ and logs/ may mix its files with an earlier run's):\n{e}\n",
+                    env!("CARGO_PKG_VERSION")
+                ),
+            );
+            Err(e)
+        }
+    }
+}
+
+/// The marker of a directory `bsmc reproduce` has not finished.
+pub const INCOMPLETE: &str = "INCOMPLETE";
+
+fn reproduce_into(out: &Path, options: Options) -> Result<String, BoxError> {
     let started = Instant::now();
     let progress = options.progress;
     let figures = out.join("figures");
@@ -253,16 +310,34 @@ pub fn reproduce(out: &Path, options: Options) -> Result<String, BoxError> {
         ProgressStyle::with_template("{bar:40} {pos}/{len} runs {elapsed}")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    let finished = AtomicUsize::new(0);
     let done: Result<Vec<Done>, BoxError> = jobs
         .par_iter()
         .map(|j| {
+            // between runs: an interrupt skips every run not yet started
+            if crate::interrupt::requested() {
+                return Err(Box::new(crate::interrupt::Interrupted(format!(
+                    "after {} of {} runs; {} marked incomplete",
+                    finished.load(Ordering::SeqCst),
+                    jobs.len(),
+                    out.join(INCOMPLETE).display()
+                ))) as BoxError);
+            }
             let r = execute(j, options.logs.then_some(logs.as_path()));
+            finished.fetch_add(1, Ordering::SeqCst);
             bar.inc(1);
             r
         })
         .collect();
-    let done = done?;
     bar.finish_and_clear();
+    let done = done?;
+    if crate::interrupt::requested() {
+        return Err(Box::new(crate::interrupt::Interrupted(format!(
+            "after all {} runs, before the figures and the report; {} marked incomplete",
+            done.len(),
+            out.join(INCOMPLETE).display()
+        ))));
+    }
     let sim_secs = started.elapsed().as_secs_f64();
 
     // Figures of the five-preset comparison.
@@ -302,8 +377,10 @@ pub fn reproduce(out: &Path, options: Options) -> Result<String, BoxError> {
     ))
 }
 
+/// Writes `text` atomically (a temporary renamed into place when complete).
 fn write(path: &Path, text: &str) -> Result<(), BoxError> {
-    std::fs::write(path, text).map_err(|e| format!("{}: {e}", path.display()).into())
+    bsmc_log::AtomicFile::write_all_to(path, text.as_bytes())
+        .map_err(|e| format!("{}: {e}", path.display()).into())
 }
 
 pub(crate) fn preset_label(name: &str) -> &'static str {

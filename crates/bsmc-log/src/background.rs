@@ -3,8 +3,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{Seek, Write};
 use std::path::Path;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
@@ -18,7 +17,7 @@ use crate::logger::{log_time_ns, wall_clock_ns};
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, Record, ReferenceRecord,
 };
-use crate::{LogError, LogOptions, Logger, PublishTime, RunInfo};
+use crate::{AtomicFile, LogError, LogOptions, Logger, PublishTime, RunInfo};
 
 /// Commands queued per control step: room for about 4 s of a 2 ms loop
 /// (two commands per step) before [`BackgroundLogger::log`] blocks.
@@ -75,8 +74,10 @@ impl<W: Write + Seek + Send + 'static> fmt::Debug for BackgroundLogger<W> {
     }
 }
 
-impl BackgroundLogger<BufWriter<File>> {
-    /// Creates (truncates) the file at `path` and starts a writer thread for it.
+impl BackgroundLogger<AtomicFile> {
+    /// Starts a log that replaces the file at `path` when finished (see
+    /// [`Logger::create`]: a temporary renamed into place, a second writer
+    /// refused) and a writer thread for it.
     pub fn create(path: impl AsRef<Path>, options: LogOptions) -> Result<Self, LogError> {
         Logger::create(path, options)?.into_background()
     }

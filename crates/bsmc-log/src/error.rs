@@ -14,8 +14,17 @@ pub enum LogError {
         /// The cause.
         source: std::io::Error,
     },
-    /// The MCAP writer failed (I/O or encoding).
-    #[error("mcap: {0}")]
+    /// A file could not be read.
+    #[error("{path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// The MCAP writer failed (I/O or encoding). An I/O failure shows the
+    /// OS error text (e.g. `No space left on device (os error 28)`).
+    #[error("mcap: {}", mcap_text(.0))]
     Mcap(#[from] mcap::McapError),
     /// Flushing the underlying writer failed.
     #[error("i/o: {0}")]
@@ -40,4 +49,13 @@ pub enum LogError {
     /// The logger was used after an earlier write failed.
     #[error("the log is unusable after an earlier error")]
     Poisoned,
+}
+
+/// The MCAP error's text, with the OS error of an I/O failure (mcap's own
+/// message for it names no cause).
+fn mcap_text(e: &mcap::McapError) -> String {
+    match e {
+        mcap::McapError::Io(io) => format!("write failed: {io}"),
+        other => other.to_string(),
+    }
 }

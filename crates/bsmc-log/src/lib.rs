@@ -3,18 +3,21 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
+mod atomic;
 mod background;
 mod config;
 mod error;
 mod logger;
 mod options;
 mod records;
+mod recover;
 mod sink;
 
+pub use atomic::{partial_path, AtomicFile};
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
 pub use config::controller_config_json;
 pub use error::LogError;
-pub use logger::{Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
+pub use logger::{summary_entries, Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
 pub use options::{
     Compression, LogOptions, LogStart, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES,
     DEFAULT_FLUSH_INTERVAL,
@@ -24,6 +27,7 @@ pub use records::{
     topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord,
     FrictionRecord, Kind, MeasurementRecord, PlantRecord, Record, ReferenceRecord, TermsRecord,
 };
+pub use recover::{recover, Recovered, METADATA_RECOVERED};
 pub use sink::LogSink;
 
 /// This crate's version, written into every log's `bsmc.run` metadata.

@@ -2,8 +2,7 @@
 
 use std::collections::BTreeMap;
 use std::fmt;
-use std::fs::File;
-use std::io::{BufWriter, Seek, Write};
+use std::io::{Seek, Write};
 use std::path::Path;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -12,6 +11,7 @@ use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 use serde_json::Value;
 
+use crate::atomic::AtomicFile;
 use crate::options::{LogOptions, PublishTime, RunInfo};
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, Record, ReferenceRecord,
@@ -49,6 +49,8 @@ pub struct Logger<W: Write + Seek> {
     dirty: bool,
     /// `log_time` of the control instant 0, ns since the UNIX epoch.
     start_ns: u64,
+    /// Run on the writer once the file is finished (an [`AtomicFile`]'s rename).
+    on_finish: Option<fn(&mut W) -> std::io::Result<()>>,
 }
 
 impl<W: Write + Seek> fmt::Debug for Logger<W> {
@@ -64,17 +66,50 @@ impl<W: Write + Seek> fmt::Debug for Logger<W> {
     }
 }
 
-impl Logger<BufWriter<File>> {
-    /// Creates (truncates) the file at `path` and starts a log in it.
+impl Logger<AtomicFile> {
+    /// Starts a log that will replace the file at `path` when finished: it
+    /// is written to `.NAME.partial` beside it ([`crate::partial_path`]) and
+    /// renamed onto `path` by [`Logger::finish`]/[`Logger::close`] (or the
+    /// drop). Until then `path` keeps its old content; a failed write
+    /// removes the temporary and leaves `path` as it was; a second logger
+    /// (or any [`AtomicFile`]) for the same `path` fails while this one is
+    /// open; a killed process leaves its data in the temporary, crash-safe
+    /// up to the last flush (`bsmc recover` makes it a complete file; see
+    /// [`crate::recover`]). A `path` that is a device or a FIFO is written in
+    /// place.
     pub fn create(path: impl AsRef<Path>, options: LogOptions) -> Result<Self, LogError> {
         let path = path.as_ref();
         options.validate()?;
-        let file = File::create(path).map_err(|source| LogError::Create {
+        let file = AtomicFile::create(path).map_err(|source| LogError::Create {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::new(BufWriter::new(file), options)
+        let mut log = Self::new(file, options)?;
+        log.on_finish = Some(AtomicFile::commit);
+        Ok(log)
     }
+}
+
+/// The entries of a `bsmc.summary` record (see [`Logger::write_summary`]):
+/// the whole value as JSON under `metrics`, and each top-level field of an
+/// object under its own key. For a caller that adds entries of its own
+/// (`bsmc run` adds `interrupted`) before [`Logger::write_metadata`].
+pub fn summary_entries<S: Serialize + ?Sized>(
+    metrics: &S,
+) -> Result<BTreeMap<String, String>, LogError> {
+    let value = serde_json::to_value(metrics)?;
+    let mut entries = BTreeMap::new();
+    entries.insert("metrics".to_string(), serde_json::to_string(&value)?);
+    if let Value::Object(map) = &value {
+        for (k, v) in map {
+            let text = match v {
+                Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            entries.insert(k.clone(), text);
+        }
+    }
+    Ok(entries)
 }
 
 pub(crate) fn log_time_ns(t_secs: f64) -> Result<u64, LogError> {
@@ -123,6 +158,7 @@ impl<W: Write + Seek> Logger<W> {
             messages: 0,
             flushes: 0,
             dirty: true,
+            on_finish: None,
         })
     }
 
@@ -370,27 +406,23 @@ impl<W: Write + Seek> Logger<W> {
     /// record: the whole value as JSON under `metrics`, and each top-level
     /// field of an object under its own key.
     pub fn write_summary<S: Serialize + ?Sized>(&mut self, metrics: &S) -> Result<(), LogError> {
-        let value = serde_json::to_value(metrics)?;
-        let mut entries = BTreeMap::new();
-        entries.insert("metrics".to_string(), serde_json::to_string(&value)?);
-        if let Value::Object(map) = &value {
-            for (k, v) in map {
-                let text = match v {
-                    Value::String(s) => s.clone(),
-                    other => other.to_string(),
-                };
-                entries.insert(k.clone(), text);
-            }
-        }
+        let entries = summary_entries(metrics)?;
         self.write_metadata(crate::METADATA_SUMMARY, entries)
     }
 
     /// Finishes the file (summary section with schemas, channels,
     /// statistics and indexes; footer) and returns the writer.
+    /// For a logger from [`Logger::create`], this is when the file appears
+    /// at its path (renamed from its temporary); on error the temporary is
+    /// removed and the path keeps its old content.
     pub fn finish(mut self) -> Result<W, LogError> {
         let mut w = self.writer.take().ok_or(LogError::Poisoned)?;
         w.finish()?;
-        Ok(w.into_inner())
+        let mut inner = w.into_inner();
+        if let Some(commit) = self.on_finish.take() {
+            commit(&mut inner)?;
+        }
+        Ok(inner)
     }
 
     /// [`Logger::finish`], dropping the writer.
@@ -402,7 +434,12 @@ impl<W: Write + Seek> Logger<W> {
 impl<W: Write + Seek> Drop for Logger<W> {
     fn drop(&mut self) {
         if let Some(mut w) = self.writer.take() {
-            let _ = w.finish();
+            if w.finish().is_ok() {
+                let mut inner = w.into_inner();
+                if let Some(commit) = self.on_finish.take() {
+                    let _ = commit(&mut inner);
+                }
+            }
         }
     }
 }

@@ -33,7 +33,7 @@ pub use mcap_export::{
 };
 pub use plant::{LinkParams, Plant, PlantState, MAX_SPLIT};
 pub use runner::{
-    run, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,
+    run, run_until, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,
 };
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances,

@@ -20,7 +20,9 @@
 //! assert_eq!(n, 5 * metrics.steps); // five channels, one message per step each
 //! ```
 
-use crate::{run_with, Metrics, RunOptions, Sample, Scenario, SimError};
+use std::ops::ControlFlow;
+
+use crate::{run_until, Metrics, RunOptions, Sample, Scenario, SimError};
 use bsmc_core::Preset;
 use bsmc_log::{
     ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord, FrictionRecord, LogError,
@@ -157,12 +159,13 @@ pub enum ExportError {
     Log(#[from] LogError),
 }
 
-/// Runs one closed loop ([`run_with`]) and logs it: the run's metadata first,
+/// Runs one closed loop ([`crate::run_with`]) and logs it: the run's metadata first,
 /// every control instant on the five channels, the metrics last. `also` sees
 /// every sample after it is logged (to record or pace the run). The log is
 /// left open: finish it with its `finish` or `close`.
 ///
-/// Logging stops at the first log error, which is returned after the run.
+/// The run stops at the first log error (it does not go on to its end),
+/// which is returned.
 pub fn run_logged<L: LogSink + ?Sized>(
     scenario: &Scenario,
     preset: Preset,
@@ -172,13 +175,13 @@ pub fn run_logged<L: LogSink + ?Sized>(
 ) -> Result<Metrics, ExportError> {
     log.write_run_info(&run_info(scenario, preset, opts)?)?;
     let mut failed: Option<LogError> = None;
-    let metrics = run_with(scenario, preset, opts, |s| {
-        if failed.is_none() {
-            if let Err(e) = log_sample(log, scenario, s) {
-                failed = Some(e);
-            }
+    let metrics = run_until(scenario, preset, opts, |s| {
+        if let Err(e) = log_sample(log, scenario, s) {
+            failed = Some(e);
+            return ControlFlow::Break(());
         }
         also(s);
+        ControlFlow::Continue(())
     })?;
     if let Some(e) = failed {
         return Err(e.into());

@@ -1,6 +1,8 @@
 //! The sampled-data closed loop: controller step, zero-order hold of the
 //! voltage over `T`, plant sub-steps; per-instant records and metrics.
 
+use std::ops::ControlFlow;
+
 use bsmc_core::{BacksteppingSmc, Preset};
 use serde::Serialize;
 
@@ -235,6 +237,23 @@ pub fn run_with(
     opts: RunOptions,
     mut sink: impl FnMut(&Sample),
 ) -> Result<Metrics, SimError> {
+    run_until(scenario, preset, opts, |s| {
+        sink(s);
+        ControlFlow::Continue(())
+    })
+}
+
+/// [`run_with`] whose `sink` can stop the run: after a
+/// `ControlFlow::Break` the loop ends at that instant (it counts as run) and
+/// the metrics cover the instants run so far (`steps`, `duration_secs`), as
+/// for a run whose duration ended there. For an interrupt (Ctrl-C) or a
+/// failed output.
+pub fn run_until(
+    scenario: &Scenario,
+    preset: Preset,
+    opts: RunOptions,
+    mut sink: impl FnMut(&Sample) -> ControlFlow<()>,
+) -> Result<Metrics, SimError> {
     let duration = opts.t_end.unwrap_or(scenario.duration_secs);
     if !(duration.is_finite() && duration > 0.0 && duration <= crate::scenario::MAX_DURATION_SECS) {
         return Err(SimError::Config {
@@ -341,7 +360,7 @@ pub fn run_with(
             saturated: f64::from(u8::from(out.faults.saturated)),
             fault: f64::from(u8::from(out.faults.rejected())),
         };
-        sink(&sample);
+        let flow = sink(&sample);
         done = k + 1;
         if out.faults.rejected() {
             faults += 1;
@@ -382,6 +401,9 @@ pub fn run_with(
         }
         if e_true.is_nan() || e_true.abs() > scenario.divergence_rad {
             diverged_at = Some(t);
+            break;
+        }
+        if flow.is_break() {
             break;
         }
         plant.advance(injector.drive(t, out.voltage + v_dist), dt);

@@ -1,0 +1,221 @@
+//! Files that appear whole or not at all: written to a temporary file beside
+//! the destination and renamed into place when complete.
+
+use std::fmt;
+use std::fs::{File, OpenOptions};
+use std::io::{self, BufWriter, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+
+/// The temporary file an [`AtomicFile`] for `dest` writes: `.NAME.partial`
+/// in `dest`'s directory. Deterministic, so that a second writer to the same
+/// path finds it and fails, and so that the data of a killed writer is easy
+/// to find (`bsmc recover DIR/.NAME.partial DIR/NAME` for an MCAP log).
+pub fn partial_path(dest: &Path) -> PathBuf {
+    let name = dest
+        .file_name()
+        .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
+    dest.with_file_name(format!(".{name}.partial"))
+}
+
+/// A file written to [`partial_path`] and renamed onto its destination by
+/// [`AtomicFile::commit`]: readers of the destination see the old file or the
+/// complete new one, never a part.
+///
+/// - The temporary is created with `create_new`: while one writer has it, a
+///   second writer to the same destination fails (`AlreadyExists`, with a
+///   message naming the temporary and what to do if it is stale).
+/// - Dropped without `commit` (a failed write, an error, a panic), it removes
+///   its temporary: the destination is left as it was.
+/// - A destination that exists and is not a regular file (a device such as
+///   `/dev/full` or `/dev/null`, a FIFO) is written in place: there is
+///   nothing to rename over, and every write error still surfaces.
+pub struct AtomicFile {
+    file: Option<BufWriter<File>>,
+    dest: PathBuf,
+    /// `None`: written in place.
+    temp: Option<PathBuf>,
+}
+
+impl fmt::Debug for AtomicFile {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("AtomicFile")
+            .field("dest", &self.dest)
+            .field("temp", &self.temp)
+            .finish_non_exhaustive()
+    }
+}
+
+impl AtomicFile {
+    /// Starts writing `dest` (see the type's docs). The error is one line:
+    /// the OS error, or for a temporary in use what it is and how to clear it.
+    pub fn create(dest: impl AsRef<Path>) -> io::Result<Self> {
+        Self::create_at(dest.as_ref(), &partial_path(dest.as_ref()))
+    }
+
+    /// [`AtomicFile::create`] with the temporary at `temp` (which must be in
+    /// `dest`'s directory for the rename to be atomic).
+    pub fn create_at(dest: &Path, temp: &Path) -> io::Result<Self> {
+        let in_place = std::fs::metadata(dest).is_ok_and(|m| !m.is_file() && !m.is_dir());
+        if in_place {
+            let file = OpenOptions::new().write(true).truncate(true).open(dest)?;
+            return Ok(Self {
+                file: Some(BufWriter::new(file)),
+                dest: dest.to_path_buf(),
+                temp: None,
+            });
+        }
+        let file = OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(temp)
+            .map_err(|e| {
+                if e.kind() == io::ErrorKind::AlreadyExists {
+                    io::Error::new(
+                        e.kind(),
+                        format!(
+                            "{} exists: another process is writing this path, or one was killed \
+                             while writing it (an MCAP log: `bsmc recover {} {}` keeps its data; \
+                             otherwise remove it)",
+                            temp.display(),
+                            temp.display(),
+                            dest.display()
+                        ),
+                    )
+                } else {
+                    e
+                }
+            })?;
+        Ok(Self {
+            file: Some(BufWriter::new(file)),
+            dest: dest.to_path_buf(),
+            temp: Some(temp.to_path_buf()),
+        })
+    }
+
+    /// Writes `bytes` to `dest` atomically (create, write, commit).
+    pub fn write_all_to(dest: impl AsRef<Path>, bytes: &[u8]) -> io::Result<()> {
+        let mut f = Self::create(dest)?;
+        f.write_all(bytes)?;
+        f.commit()
+    }
+
+    /// The destination.
+    pub fn dest(&self) -> &Path {
+        &self.dest
+    }
+
+    /// The temporary being written (`None`: the destination is written in place).
+    pub fn temp(&self) -> Option<&Path> {
+        self.temp.as_deref()
+    }
+
+    fn file(&mut self) -> io::Result<&mut BufWriter<File>> {
+        self.file
+            .as_mut()
+            .ok_or_else(|| io::Error::other("the file was already committed"))
+    }
+
+    /// Flushes, syncs the data to disk and renames the temporary onto the
+    /// destination. On error the temporary is removed and the destination
+    /// left as it was.
+    pub fn commit(&mut self) -> io::Result<()> {
+        let file = self
+            .file
+            .take()
+            .ok_or_else(|| io::Error::other("the file was already committed"))?;
+        let file = file.into_inner().map_err(io::IntoInnerError::into_error)?;
+        let Some(temp) = self.temp.clone() else {
+            return Ok(());
+        };
+        let r = file
+            .sync_all()
+            .and_then(|()| std::fs::rename(&temp, &self.dest));
+        drop(file);
+        match r {
+            Ok(()) => {
+                self.temp = None;
+                Ok(())
+            }
+            Err(e) => {
+                let _ = std::fs::remove_file(&temp);
+                self.temp = None;
+                Err(e)
+            }
+        }
+    }
+}
+
+impl Write for AtomicFile {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.file()?.write(buf)
+    }
+    fn write_all(&mut self, buf: &[u8]) -> io::Result<()> {
+        self.file()?.write_all(buf)
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        self.file()?.flush()
+    }
+}
+
+impl Seek for AtomicFile {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        self.file()?.seek(pos)
+    }
+}
+
+impl Drop for AtomicFile {
+    fn drop(&mut self) {
+        if let (Some(file), Some(temp)) = (self.file.take(), self.temp.take()) {
+            drop(file);
+            let _ = std::fs::remove_file(temp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("bsmc-atomic-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).expect("dir");
+        d
+    }
+
+    #[test]
+    fn the_destination_changes_only_on_commit_and_a_second_writer_fails() {
+        let d = dir("commit");
+        let dest = d.join("out.txt");
+        std::fs::write(&dest, "old").expect("old");
+        let mut f = AtomicFile::create(&dest).expect("create");
+        f.write_all(b"new").expect("write");
+        assert_eq!(std::fs::read_to_string(&dest).expect("read"), "old");
+        let second = AtomicFile::create(&dest).expect_err("in use");
+        assert_eq!(second.kind(), io::ErrorKind::AlreadyExists);
+        assert!(second.to_string().contains(".out.txt.partial"), "{second}");
+        f.commit().expect("commit");
+        assert_eq!(std::fs::read_to_string(&dest).expect("read"), "new");
+        assert!(!partial_path(&dest).exists());
+    }
+
+    #[test]
+    fn dropping_without_commit_keeps_the_old_file_and_removes_the_temporary() {
+        let d = dir("drop");
+        let dest = d.join("out.txt");
+        std::fs::write(&dest, "old").expect("old");
+        {
+            let mut f = AtomicFile::create(&dest).expect("create");
+            f.write_all(b"half").expect("write");
+        }
+        assert_eq!(std::fs::read_to_string(&dest).expect("read"), "old");
+        assert!(!partial_path(&dest).exists());
+    }
+
+    #[test]
+    fn a_device_is_written_in_place_and_its_errors_surface() {
+        let e = AtomicFile::write_all_to("/dev/full", &[0u8; 100_000]).expect_err("full");
+        assert_eq!(e.raw_os_error(), Some(28), "{e}"); // ENOSPC
+        AtomicFile::write_all_to("/dev/null", b"x").expect("/dev/null");
+    }
+}

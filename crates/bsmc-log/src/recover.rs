@@ -1,0 +1,190 @@
+//! Rewriting a killed log (the chunks up to its last flush, no summary
+//! section, no footer) into a complete MCAP file.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use mcap::read::{ChunkFlattener, Options};
+use mcap::records::{MessageHeader, Metadata, Record};
+
+use crate::{partial_path, AtomicFile, LogError, VERSION};
+
+/// Name of the metadata record [`recover`] adds to the files it writes.
+pub const METADATA_RECOVERED: &str = "bsmc.recovered";
+
+/// What [`recover`] found and wrote.
+#[derive(Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub struct Recovered {
+    /// Messages copied (every complete one, in file order).
+    pub messages: u64,
+    /// Channels copied.
+    pub channels: usize,
+    /// Names of the metadata records copied, in file order.
+    pub metadata: Vec<String>,
+    /// Why reading stopped before a footer (the truncated tail), or `None`
+    /// when the input was a complete file.
+    pub tail: Option<String>,
+}
+
+/// Reads the MCAP file `input` as far as it is intact (every record up to
+/// the first truncated or corrupt one; chunks are checked against their CRC)
+/// and writes `output` as a complete file: the same header profile, schemas,
+/// channels (topics, encodings, metadata), messages in their order with
+/// their sequence numbers, log and publish times, and metadata records, plus
+/// a [`METADATA_RECOVERED`] record (`source`, `messages`, `tail`,
+/// `bsmc_log_version`); then a summary section and footer, so a seeking
+/// reader (e.g. the official Python reader's `make_reader(f).iter_messages()`)
+/// reads it.
+///
+/// `output` is written atomically (see [`AtomicFile`]). When `input` is
+/// `output`'s own temporary (`.NAME.partial`, what a killed
+/// [`crate::Logger::create`] leaves), it is removed once `output` is in
+/// place, so the path can be written again.
+pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
+    let read_err = |source| LogError::Read {
+        path: input.to_path_buf(),
+        source,
+    };
+    if std::fs::canonicalize(input).ok().is_some()
+        && std::fs::canonicalize(input).ok() == std::fs::canonicalize(output).ok()
+    {
+        return Err(LogError::BadOption {
+            option: "output",
+            message: format!(
+                "{} is the input: give another path for the recovered file",
+                output.display()
+            ),
+        });
+    }
+    let bytes = std::fs::read(input).map_err(read_err)?;
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(LogError::Read {
+            path: input.to_path_buf(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::InvalidData,
+                "not an MCAP file (no MCAP magic at its start)",
+            ),
+        });
+    }
+    let own_temp = partial_path(output) == input;
+    let create_err = |source| LogError::Create {
+        path: output.to_path_buf(),
+        source,
+    };
+    let file = if own_temp {
+        let name = output
+            .file_name()
+            .map_or_else(|| "output".into(), |n| n.to_string_lossy().into_owned());
+        AtomicFile::create_at(
+            output,
+            &output.with_file_name(format!(".{name}.recovering.partial")),
+        )
+    } else {
+        AtomicFile::create(output)
+    }
+    .map_err(create_err)?;
+
+    let mut profile = String::new();
+    let mut library = String::new();
+    let mut records = Vec::new();
+    let mut tail = Some("the file ends without a footer".to_string());
+    for r in ChunkFlattener::new_with_options(&bytes, Options::IgnoreEndMagic.into())
+        .map_err(LogError::from)?
+    {
+        match r {
+            Ok(Record::Header(h)) => {
+                profile = h.profile;
+                library = h.library;
+            }
+            Ok(Record::Footer(_)) => {
+                tail = None;
+                break;
+            }
+            Ok(rec) => records.push(rec),
+            Err(e) => {
+                tail = Some(format!("stopped at a truncated or corrupt record: {e}"));
+                break;
+            }
+        }
+    }
+
+    let mut w = mcap::WriteOptions::new()
+        .profile(profile)
+        .library(format!("{library}; recovered by bsmc-log {VERSION}"))
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_threads(0)
+        .create(file)?;
+    let mut schemas: HashMap<u16, u16> = HashMap::new();
+    let mut channels: HashMap<u16, u16> = HashMap::new();
+    let mut done = Recovered {
+        messages: 0,
+        channels: 0,
+        metadata: Vec::new(),
+        tail,
+    };
+    for rec in records {
+        match rec {
+            Record::Schema { header, data } => {
+                if let std::collections::hash_map::Entry::Vacant(e) = schemas.entry(header.id) {
+                    e.insert(w.add_schema(&header.name, &header.encoding, &data)?);
+                }
+            }
+            Record::Channel(c) => {
+                if channels.contains_key(&c.id) {
+                    continue;
+                }
+                let schema =
+                    match c.schema_id {
+                        0 => 0,
+                        id => *schemas.get(&id).ok_or(LogError::Mcap(
+                            mcap::McapError::UnknownSchema(c.topic.clone(), id),
+                        ))?,
+                    };
+                let metadata: BTreeMap<String, String> = c.metadata.into_iter().collect();
+                let id = w.add_channel(schema, &c.topic, &c.message_encoding, &metadata)?;
+                channels.insert(c.id, id);
+                done.channels += 1;
+            }
+            Record::Message { header, data } => {
+                let Some(&channel_id) = channels.get(&header.channel_id) else {
+                    continue;
+                };
+                w.write_to_known_channel(
+                    &MessageHeader {
+                        channel_id,
+                        ..header
+                    },
+                    &data,
+                )?;
+                done.messages += 1;
+            }
+            Record::Metadata(md) => {
+                done.metadata.push(md.name.clone());
+                w.write_metadata(&md)?;
+            }
+            _ => {}
+        }
+    }
+    let mut entries = BTreeMap::new();
+    entries.insert("source".to_string(), input.display().to_string());
+    entries.insert("messages".to_string(), done.messages.to_string());
+    entries.insert(
+        "tail".to_string(),
+        done.tail
+            .clone()
+            .unwrap_or_else(|| "none (complete)".into()),
+    );
+    entries.insert("bsmc_log_version".to_string(), VERSION.to_string());
+    w.write_metadata(&Metadata {
+        name: METADATA_RECOVERED.to_string(),
+        metadata: entries,
+    })?;
+    w.finish()?;
+    let mut file = w.into_inner();
+    file.commit().map_err(create_err)?;
+    if own_temp {
+        std::fs::remove_file(input).map_err(read_err)?;
+    }
+    Ok(done)
+}
