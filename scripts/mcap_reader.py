@@ -1,8 +1,11 @@
 """MCAP logs of `bsmc run` read with the official Python reader (the `mcap`
 package from PyPI): the file has the documented topics, one message per
 control step per channel, `jsonschema` schemas and the values of
-`bsmc run --csv`; and a `--realtime` run killed with SIGKILL keeps every
-message up to at most 0.5 s before the kill.
+`bsmc run --csv`; a `--realtime` run stopped with SIGINT is a complete file
+(summary section, footer) whose `bsmc.summary` says `interrupted`; and a
+`--realtime` run killed with SIGKILL leaves its data in `.NAME.partial`,
+which `bsmc recover` turns into a complete file that the reader's default
+(seeking) path reads, with every message up to at most 0.5 s before the kill.
 
 Run by scripts/test-mcap.sh:  python scripts/mcap_reader.py --bsmc target/release/bsmc --work DIR
 """
@@ -18,7 +21,7 @@ import sys
 import time
 import traceback
 
-from mcap.reader import NonSeekingReader, make_reader
+from mcap.reader import make_reader
 
 TOPICS = {
     "/bsmc/reference": "bsmc.Reference",
@@ -193,11 +196,55 @@ def check_reader(bsmc, work):
     print(f"  {steps} steps x 5 channels, {size} bytes (zstd); lz4 and none read back too")
 
 
-def check_kill(bsmc, work, seconds):
-    """SIGKILL a --realtime run; every message up to <= 0.5 s before the kill survives."""
-    log = os.path.join(work, "killed.mcap")
+def check_interrupt(bsmc, work, seconds=2.0):
+    """SIGINT to a --realtime --mcap run: a complete file, its summary marked interrupted."""
+    log = os.path.join(work, "interrupted.mcap")
     if os.path.exists(log):
         os.remove(log)
+    proc = subprocess.Popen(
+        [bsmc, "run", "-s", "paper-sim", "--t-end", "600", "--realtime", "--mcap", log],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )
+    time.sleep(seconds)
+    assert proc.poll() is None, "the run ended before the interrupt: " + proc.stderr.read().decode()
+    sent = time.monotonic()
+    os.kill(proc.pid, signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    stop_ms = (time.monotonic() - sent) * 1e3
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert b"interrupted" in err, err
+    assert not os.path.exists(os.path.join(work, ".interrupted.mcap.partial"))
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, "an interrupted run's file has its summary section"
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        marked = meta["bsmc.summary"]
+        assert marked["interrupted"] == "true", marked
+        steps = int(marked["steps"])
+        assert json.loads(marked["metrics"])["steps"] == steps
+        assert abs(steps * DT_NS / 1e9 - seconds) < 0.5, (steps, seconds)
+        counts = {t: 0 for t in TOPICS}
+        for schema, channel, message in reader.iter_messages():
+            assert message.sequence == counts[channel.topic]
+            counts[channel.topic] += 1
+        assert all(n == steps for n in counts.values()), (counts, steps)
+        assert summary.statistics.message_count == 5 * steps
+    print(f"  SIGINT after {seconds:.1f} s: stopped {stop_ms:.0f} ms later, exit 130, "
+          f"{steps} steps on every channel, bsmc.summary interrupted=true, summary and footer present")
+
+
+def check_kill(bsmc, work, seconds):
+    """SIGKILL a --realtime run; every message up to <= 0.5 s before the kill survives.
+
+    The killed run's data is in `.killed.mcap.partial` (the path itself is
+    written only when a log is complete); `bsmc recover` makes it a complete
+    `killed.mcap`, read through the official reader's default path."""
+    log = os.path.join(work, "killed.mcap")
+    partial = os.path.join(work, ".killed.mcap.partial")
+    for p in (log, partial):
+        if os.path.exists(p):
+            os.remove(p)
     proc = subprocess.Popen(
         [bsmc, "run", "-s", "paper-sim", "--t-end", "600", "--realtime", "--mcap", log],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
@@ -208,19 +255,26 @@ def check_kill(bsmc, work, seconds):
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert proc.returncode == -signal.SIGKILL, proc.returncode
+    assert not os.path.exists(log), "a killed run never writes the path itself"
+    assert os.path.exists(partial), "the killed run's data is in its partial file"
+    killed_size = os.path.getsize(partial)
+    tail = run([bsmc, "recover", partial, log]).strip()
+    assert not os.path.exists(partial), "recover consumes the partial file"
 
     per_topic = {t: [] for t in TOPICS}
     schemas = {}
-    tail_error = None
     with open(log, "rb") as f:
-        try:
-            for schema, channel, message in NonSeekingReader(f).iter_messages(log_time_order=False):
-                assert schema.encoding == "jsonschema"
-                schemas[channel.topic] = json.loads(schema.data)
-                per_topic[channel.topic].append(message)
-        except Exception as e:  # the truncated tail: an unfinished chunk or record
-            tail_error = f"{type(e).__name__}: {e}"
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None, "the recovered file has a summary section"
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            assert schema.encoding == "jsonschema"
+            schemas[channel.topic] = json.loads(schema.data)
+            per_topic[channel.topic].append(message)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert set(schemas) == set(TOPICS), sorted(schemas)
+    assert {"bsmc.run", "bsmc.config", "bsmc.recovered"} <= set(meta), set(meta)
+    assert int(meta["bsmc.recovered"]["messages"]) == sum(len(m) for m in per_topic.values())
 
     counts = {t: len(m) for t, m in per_topic.items()}
     assert max(counts.values()) - min(counts.values()) <= 1, counts
@@ -242,7 +296,8 @@ def check_kill(bsmc, work, seconds):
     loss_ns = kill_ns - last_publish
     assert 0 <= loss_ns <= MAX_LOSS_NS, f"lost the last {loss_ns / 1e6:.1f} ms before the kill"
     print(f"  killed after {seconds:.3f} s: {steps} steps intact on every channel, "
-          f"last message {loss_ns / 1e6:.1f} ms before the kill ({os.path.getsize(log)} bytes; tail: {tail_error})")
+          f"last message {loss_ns / 1e6:.1f} ms before the kill ({killed_size} bytes killed, "
+          f"{os.path.getsize(log)} recovered; {tail})")
 
 
 def main():
@@ -253,11 +308,12 @@ def main():
     ap.add_argument("--kill-runs", type=int, default=3)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
-    checks = [("official reader reads a CLI-written log", lambda: check_reader(args.bsmc, args.work))]
+    checks = [("official reader reads a CLI-written log", lambda: check_reader(args.bsmc, args.work)),
+              ("SIGINT of a --realtime --mcap run", lambda: check_interrupt(args.bsmc, args.work))]
     for i in range(args.kill_runs):
         # different kill phases relative to the chunk boundaries
         after = args.kill_after + 0.037 * i
-        checks.append((f"SIGKILL of a --realtime run after {after:.3f} s",
+        checks.append((f"SIGKILL of a --realtime run after {after:.3f} s, then bsmc recover",
                        lambda after=after: check_kill(args.bsmc, args.work, after)))
     passed = failed = 0
     for name, check in checks:

@@ -2,7 +2,9 @@
 # MCAP logs read by the official Python reader:
 # topics, one message per control step per channel, jsonschema schemas and
 # values against `bsmc run --csv`; then `bsmc run --realtime --mcap` killed
-# with SIGKILL must keep every message up to at most 0.5 s before the kill.
+# with SIGKILL must keep every message up to at most 0.5 s before the kill
+# (read after `bsmc recover`), and one stopped with SIGINT is a complete file
+# whose bsmc.summary is marked interrupted.
 # Needs only python3 (with venv) and pip: the reader is installed into a venv
 # under target/.
 set -euo pipefail
