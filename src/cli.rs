@@ -430,7 +430,11 @@ fn run_instrumented(
                 return Err(log_err(e).into());
             }
             let mut entries = bsmc_log::summary_entries(&m).map_err(log_err)?;
-            entries.insert("interrupted".into(), interrupt::requested().to_string());
+            if interrupt::requested() {
+                // only then: a finished run's file is what run_logged and
+                // Python's Run.to_mcap write
+                entries.insert("interrupted".into(), "true".into());
+            }
             log.write_metadata(bsmc_log::METADATA_SUMMARY, entries)
                 .map_err(log_err)?;
             log.close().map_err(log_err)?;

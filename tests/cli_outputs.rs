@@ -270,13 +270,13 @@ fn sigterm_to_a_simulated_mcap_run_finishes_the_file_marked_interrupted() {
 }
 
 #[test]
-fn a_finished_run_is_marked_not_interrupted() {
+fn a_finished_run_has_no_interrupted_mark() {
     let d = dir("finished");
     let p = d.join("run.mcap");
     let o = bsmc(&["run", "--t-end", "0.2", "--mcap", p.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
     let meta = metadata(&std::fs::read(&p).unwrap());
-    assert_eq!(meta["bsmc.summary"]["interrupted"], "false");
+    assert!(!meta["bsmc.summary"].contains_key("interrupted"));
     assert_eq!(meta["bsmc.summary"]["steps"], "100");
 }
 

@@ -207,8 +207,18 @@ class Run:
         any fixed value makes identical runs log identical messages. The start
         is recorded in ``bsmc.run`` as ``log_start_ns``.
 
+        The file is written to ``.NAME.partial`` beside ``path`` and renamed
+        onto ``path`` only when complete: until then, and after any failure,
+        ``path`` keeps its old content (the temporary is removed on failure).
+        While one writer holds the temporary, a second ``to_mcap`` (or
+        ``bsmc run --mcap``) to the same path fails; a temporary left by a
+        killed process is named in the error (``bsmc recover`` it or remove
+        it).
+
         Raises:
-            BsmcError: the run has no recording or no spec, or writing failed.
+            BsmcError: the run has no recording or no spec, or writing failed
+                (the message names the path and keeps the OS error), or
+                another writer holds ``path``'s temporary.
         """
         from bsmc._errors import BsmcError
 

@@ -121,3 +121,25 @@ def test_to_mcap_writes_what_the_cli_writes(tmp_path: Path, scenario: str, prese
     assert len(py_msgs) == len(cli_msgs)
     assert py_msgs == cli_msgs
     assert py_meta == cli_meta
+
+
+def test_a_failed_to_mcap_leaves_the_old_file_intact(tmp_path: Path) -> None:
+    """The file is written to .NAME.partial and renamed into place when
+    complete: a write that cannot proceed (here: another writer holds the
+    temporary) raises and leaves the old file as it was; a successful one
+    replaces it and leaves no temporary."""
+    run = bsmc.simulate("paper-sim", "bsdfc", t_end=0.2)
+    path = tmp_path / "run.mcap"
+    run.to_mcap(path, start_secs=0)
+    old = path.read_bytes()
+    busy = tmp_path / ".run.mcap.partial"
+    busy.write_bytes(b"another writer's data")
+    longer = bsmc.simulate("paper-sim", "bsdfc", t_end=0.4)
+    with pytest.raises(bsmc.BsmcError, match=r"\.run\.mcap\.partial exists"):
+        longer.to_mcap(path, start_secs=0)
+    assert path.read_bytes() == old
+    assert busy.read_bytes() == b"another writer's data"
+    busy.unlink()
+    longer.to_mcap(path, start_secs=0)
+    assert path.read_bytes() != old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
