@@ -212,6 +212,7 @@ mod tests {
         assert!(!partial_path(&dest).exists());
     }
 
+    #[cfg(target_os = "linux")]
     #[test]
     fn a_device_is_written_in_place_and_its_errors_surface() {
         let e = AtomicFile::write_all_to("/dev/full", &[0u8; 100_000]).expect_err("full");
