@@ -1,6 +1,7 @@
 """MCAP logs of `bsmc run` read with the official Python reader (the `mcap`
 package from PyPI): the file has the documented topics, one message per
-control step per channel, `jsonschema` schemas and the values of
+control step per channel, `jsonschema` schemas that every message of an
+encoder-dropout run validates against (the `jsonschema` package) and the values of
 `bsmc run --csv`; and a `--realtime` run killed with SIGKILL keeps every
 message up to at most 0.5 s before the kill.
 
@@ -18,6 +19,7 @@ import sys
 import time
 import traceback
 
+from jsonschema import Draft202012Validator
 from mcap.reader import NonSeekingReader, make_reader
 
 TOPICS = {
@@ -71,24 +73,10 @@ MAX_LOSS_NS = 500_000_000
 
 
 def conforms(schema, value, path):
-    """The message matches its JSON Schema (the subset the logs use)."""
-    kind = schema["type"]
-    if kind == "object":
-        assert isinstance(value, dict), f"{path}: not an object"
-        props = schema["properties"]
-        for key in schema.get("required", []):
-            assert key in value, f"{path}.{key}: required, missing"
-        if schema.get("additionalProperties") is False:
-            extra = set(value) - set(props)
-            assert not extra, f"{path}: not in the schema: {extra}"
-        for key, v in value.items():
-            conforms(props[key], v, f"{path}.{key}")
-    elif kind == "number":
-        assert v_is_number(value), f"{path}: {value!r} is not a number"
-    elif kind == "boolean":
-        assert isinstance(value, bool), f"{path}: {value!r} is not a boolean"
-    else:
-        raise AssertionError(f"{path}: unexpected schema type {kind}")
+    """The message validates against its channel's JSON Schema (a full
+    draft 2020-12 validator: the `jsonschema` package)."""
+    errors = sorted(Draft202012Validator(schema).iter_errors(value), key=str)
+    assert not errors, f"{path}: {errors[0].message} at {list(errors[0].absolute_path)}"
 
 
 def v_is_number(v):
@@ -193,6 +181,46 @@ def check_reader(bsmc, work):
     print(f"  {steps} steps x 5 channels, {size} bytes (zstd); lz4 and none read back too")
 
 
+DROPOUT = """name = "dropout"
+duration_secs = 3.0
+
+[[faults]]
+kind = "encoder-dropout"
+start_secs = 1.0
+end_secs = 1.5
+"""
+
+
+def check_dropout_schemas(bsmc, work):
+    """Every message of every channel of an encoder-dropout run (NaN readings,
+    written as null) validates against its channel's schema."""
+    scenario = os.path.join(work, "dropout.toml")
+    with open(scenario, "w") as f:
+        f.write(DROPOUT)
+    log = os.path.join(work, "dropout.mcap")
+    run([bsmc, "run", "-s", scenario, "--mcap", log])
+    validators = {}
+    counts = {t: 0 for t in TOPICS}
+    nulls = 0
+    with open(log, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            v = validators.get(channel.topic)
+            if v is None:
+                doc = json.loads(schema.data)
+                Draft202012Validator.check_schema(doc)
+                v = validators[channel.topic] = Draft202012Validator(doc)
+            msg = json.loads(message.data)
+            errors = list(v.iter_errors(msg))
+            assert not errors, f"{channel.topic} #{message.sequence}: {errors[0].message}"
+            counts[channel.topic] += 1
+            if channel.topic == "/bsmc/measurement" and msg["y"] is None:
+                nulls += 1
+    assert all(n == 1500 for n in counts.values()), counts
+    # the dropout's 0.5 s of NaN readings are in the log, as null
+    assert nulls == 250, nulls
+    print(f"  {sum(counts.values())} messages on {len(counts)} channels valid, {nulls} null readings")
+
+
 def check_kill(bsmc, work, seconds):
     """SIGKILL a --realtime run; every message up to <= 0.5 s before the kill survives."""
     log = os.path.join(work, "killed.mcap")
@@ -253,7 +281,9 @@ def main():
     ap.add_argument("--kill-runs", type=int, default=3)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
-    checks = [("official reader reads a CLI-written log", lambda: check_reader(args.bsmc, args.work))]
+    checks = [("official reader reads a CLI-written log", lambda: check_reader(args.bsmc, args.work)),
+              ("every message of a dropout run validates against its schema",
+               lambda: check_dropout_schemas(args.bsmc, args.work))]
     for i in range(args.kill_runs):
         # different kill phases relative to the chunk boundaries
         after = args.kill_after + 0.037 * i

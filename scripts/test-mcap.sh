@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # MCAP logs read by the official Python reader:
-# topics, one message per control step per channel, jsonschema schemas and
+# topics, one message per control step per channel, jsonschema schemas (every
+# message of a dropout run validated by the `jsonschema` package) and
 # values against `bsmc run --csv`; then `bsmc run --realtime --mcap` killed
 # with SIGKILL must keep every message up to at most 0.5 s before the kill.
 # Needs only python3 (with venv) and pip: the reader is installed into a venv
@@ -10,11 +11,12 @@ cd "$(dirname "$0")/.."
 
 VENV=target/mcap-venv
 MCAP_VERSION=1.6.0
+JSONSCHEMA_VERSION=4.26.0
 
 if [ ! -x "$VENV/bin/python" ]; then
   python3 -m venv "$VENV"
 fi
-"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "mcap==$MCAP_VERSION"
+"$VENV/bin/python" -m pip install --quiet --disable-pip-version-check "mcap==$MCAP_VERSION" "jsonschema==$JSONSCHEMA_VERSION"
 
 cargo build --release --bin bsmc
 "$VENV/bin/python" scripts/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test "$@"

@@ -6,6 +6,15 @@
 //! list gives the serde encoding and the JSON Schema, and each field's doc
 //! comment is also its schema `description`, so the schema cannot drift from
 //! what is written.
+//!
+//! Every `f64` field admits `null` (`"type": ["number", "null"]`): a NaN or
+//! infinite value is written as `null`, and the schema says so. Which fields
+//! can be null in practice: the measurement `y` (a dropout or a failed
+//! reading), the reference and the plant's truth (a diverging or broken
+//! plant); the [`ControlRecord`] and [`EstimatesRecord`] built from the
+//! core's step are always finite (a step with a non-finite intermediate is
+//! rejected and returns finite values), so `null` there means the caller set
+//! a non-finite value itself.
 
 use bsmc_core::{Estimates, Faults, Reference, StepOutput};
 use serde::Serialize;
@@ -23,9 +32,22 @@ pub trait FieldType {
     }
 }
 
+/// What the description of a number field adds: when it is `null`.
+pub const NULL_WHEN: &str = "null when the value is not finite (NaN or infinite).";
+
+/// The schema of a number that is written as `null` when not finite.
+fn nullable_number(description: &str) -> Value {
+    let description = if description.contains("null") {
+        description.to_string()
+    } else {
+        format!("{description} {NULL_WHEN}")
+    };
+    json!({ "type": ["number", "null"], "description": description })
+}
+
 impl FieldType for f64 {
     fn field_schema(description: &str) -> Value {
-        json!({ "type": "number", "description": description })
+        nullable_number(description)
     }
 }
 
@@ -38,7 +60,7 @@ impl FieldType for bool {
 impl FieldType for Option<f64> {
     const REQUIRED: bool = false;
     fn field_schema(description: &str) -> Value {
-        json!({ "type": "number", "description": description })
+        nullable_number(description)
     }
     fn skip(&self) -> bool {
         self.is_none()
@@ -504,11 +526,14 @@ mod tests {
             let p = props
                 .get(k)
                 .unwrap_or_else(|| panic!("{path}.{k} not in the schema"));
-            match p["type"].as_str() {
-                Some("object") => check(p, v, &format!("{path}.{k}")),
-                Some("number") => assert!(v.is_number(), "{path}.{k}"),
-                Some("boolean") => assert!(v.is_boolean(), "{path}.{k}"),
-                other => panic!("{path}.{k}: type {other:?}"),
+            if p["type"] == json!(["number", "null"]) {
+                assert!(v.is_number() || v.is_null(), "{path}.{k}");
+            } else {
+                match p["type"].as_str() {
+                    Some("object") => check(p, v, &format!("{path}.{k}")),
+                    Some("boolean") => assert!(v.is_boolean(), "{path}.{k}"),
+                    other => panic!("{path}.{k}: type {other:?}"),
+                }
             }
             assert!(
                 p["description"].as_str().is_some_and(|d| !d.is_empty()),
@@ -565,11 +590,11 @@ mod tests {
         let s = ControlRecord::json_schema();
         assert_eq!(
             s["properties"]["voltage"]["description"],
-            "Applied (saturated) drive voltage V (V)."
+            format!("Applied (saturated) drive voltage V (V). {NULL_WHEN}")
         );
         assert_eq!(
             s["properties"]["terms"]["properties"]["fwnn"]["description"],
-            "Channel-2 FWNN compensation (V)."
+            format!("Channel-2 FWNN compensation (V). {NULL_WHEN}")
         );
         assert_eq!(
             s["description"],
@@ -584,5 +609,28 @@ mod tests {
             serde_json::to_string(&m).expect("serialize"),
             r#"{"y":null}"#
         );
+    }
+
+    /// Every number field of every schema admits the `null` a non-finite
+    /// value is written as, and its description says when.
+    #[test]
+    fn every_number_admits_null_and_says_when() {
+        fn walk(schema: &Value, path: &str, n: &mut usize) {
+            for (k, p) in schema["properties"].as_object().expect("properties") {
+                if p["type"] == "object" {
+                    walk(p, &format!("{path}.{k}"), n);
+                } else if p["type"] != "boolean" {
+                    assert_eq!(p["type"], json!(["number", "null"]), "{path}.{k}");
+                    let d = p["description"].as_str().unwrap_or_default();
+                    assert!(d.contains("null"), "{path}.{k}: {d}");
+                    *n += 1;
+                }
+            }
+        }
+        let mut n = 0;
+        for kind in Kind::ALL {
+            walk(&kind.json_schema(), kind.topic(), &mut n);
+        }
+        assert!(n > 30, "{n} number fields");
     }
 }
