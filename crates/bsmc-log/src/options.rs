@@ -96,7 +96,8 @@ pub enum LogStart {
     WallClock,
     /// A fixed instant, in ns since the UNIX epoch. `UnixNs(0)` gives log
     /// times equal to the control instants (shown as 1970 by Foxglove); any
-    /// fixed value makes two identical runs log identical messages.
+    /// fixed value makes two identical runs write byte-identical files (the
+    /// summary section's schemas and channels are written in id order).
     UnixNs(u64),
 }
 

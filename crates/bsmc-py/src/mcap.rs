@@ -51,7 +51,11 @@ fn write_mcap(
         record: false,
     };
     let info = run_info(scenario, preset, opts)?;
-    let mut log = Logger::create(path, LogOptions::new().start(start)).map_err(log_err)?;
+    // chunks closed by size only (no timed flush): identical runs give identical files
+    let options = LogOptions::new()
+        .start(start)
+        .flush_interval(std::time::Duration::MAX);
+    let mut log = Logger::create(path, options).map_err(log_err)?;
     log.write_run_info(&info).map_err(log_err)?;
     for i in 0..n {
         let sample = sample_at!(col, i;
