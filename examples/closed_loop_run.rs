@@ -52,7 +52,7 @@ fn main() -> ExitCode {
     if let Some(m) = last {
         println!(
             "{runs} run(s), {per_run:?} per run; steps {}, rms error {:.3e} rad, sub-step splits {}",
-            m.steps, m.rms_error_rad, m.substep_splits
+            m.steps, m.rms_error_rad.unwrap_or(f64::NAN), m.substep_splits
         );
     }
     ExitCode::SUCCESS

@@ -158,8 +158,8 @@ struct RunArgs {
     mcap_compression: Codec,
     /// Where the --mcap log's clock starts: `now` (the run's wall-clock
     /// start, so Foxglove shows when it ran) or a UNIX time in seconds (`0`:
-    /// log time = simulated time; any fixed value: identical runs log
-    /// identical messages). Message log time = start + t.
+    /// log time = simulated time; any fixed value: identical runs write
+    /// byte-identical files). Message log time = start + t.
     #[arg(
         long,
         value_name = "now|SECS",
@@ -343,7 +343,7 @@ fn run_instrumented(
     let metrics = match &a.mcap {
         Some(path) => {
             let compression = Compression::from(a.mcap_compression);
-            let options = LogOptions::new()
+            let mut options = LogOptions::new()
                 .compression(compression)
                 .start(a.log_start)
                 .publish_time(if realtime {
@@ -351,6 +351,11 @@ fn run_instrumented(
                 } else {
                     PublishTime::LogTime
                 });
+            if !realtime {
+                // chunks closed by size only: the file depends on the run
+                // alone, not on how fast the writer thread got through it
+                options = options.flush_interval(std::time::Duration::MAX);
+            }
             let mut log = BackgroundLogger::create(path, options)?;
             log.write_run_info(&run_info(scenario, preset, opts)?)?;
             let mut failed: Option<LogError> = None;
@@ -426,9 +431,12 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
         })?;
         variants.push((v.clone(), s));
     }
-    let results: Result<Vec<(String, Metrics)>, _> = variants
+    // the first failing run stops the sweep (rayon starts no further run)
+    // and is named: index, scenario, preset, value
+    let results: Result<Vec<(String, Metrics)>, String> = variants
         .par_iter()
-        .map(|(v, s)| {
+        .enumerate()
+        .map(|(i, (v, s))| {
             run(
                 s,
                 preset,
@@ -438,6 +446,12 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
                 },
             )
             .map(|r| (v.clone(), r.metrics))
+            .map_err(|e| {
+                format!(
+                    "runs[{i}] (scenario {}, preset {preset}, {} = {v}): {e}",
+                    base.name, a.param
+                )
+            })
         })
         .collect();
     let results = results?;
@@ -460,11 +474,11 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
         );
         for (v, m) in &results {
             outln!(
-                "{:>14} {:>14.4e} {:>14.4e} {:>12.4} {:>9}",
+                "{:>14} {:>14} {:>14} {:>12} {:>9}",
                 v,
-                m.rms_error_rad,
-                m.max_error_rad,
-                m.voltage_chatter_volts,
+                window_cell(m, m.rms_error_rad, |x| format!("{x:.4e}")),
+                window_cell(m, m.max_error_rad, |x| format!("{x:.4e}")),
+                window_cell(m, m.voltage_chatter_volts, |x| format!("{x:.4}")),
                 m.diverged
             );
         }
@@ -489,15 +503,26 @@ fn print_table(scenario: &str, rows: &[Metrics]) {
             .friction_correlation
             .map_or("-".to_string(), |c| format!("{c:.3}"));
         outln!(
-            "{:<7} {:>13.4e} {:>13.4e} {:>11.4} {:>10.4} {:>11} {:>9}",
+            "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9}",
             m.preset,
-            m.rms_error_rad,
-            m.max_error_rad,
-            m.voltage_chatter_volts,
-            m.deadzone_error_rms_volts,
+            window_cell(m, m.rms_error_rad, |x| format!("{x:.4e}")),
+            window_cell(m, m.max_error_rad, |x| format!("{x:.4e}")),
+            window_cell(m, m.voltage_chatter_volts, |x| format!("{x:.4}")),
+            window_cell(m, m.deadzone_error_rms_volts, |x| format!("{x:.4}")),
             corr,
             m.diverged
         );
+    }
+}
+
+/// A window metric in a table: its value, or why it has none (`diverged`
+/// before the window, `empty` window, `-`).
+fn window_cell(m: &Metrics, x: Option<f64>, f: impl Fn(f64) -> String) -> String {
+    match (x, m.window) {
+        (Some(x), _) => f(x),
+        (None, bsmc_sim::MetricsWindow::DivergedBefore) => "diverged".into(),
+        (None, bsmc_sim::MetricsWindow::Empty) => "empty".into(),
+        (None, _) => "-".into(),
     }
 }
 

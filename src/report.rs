@@ -108,8 +108,8 @@ pub(crate) fn scenario_figures(
             title: format!(
                 "{}: RMS {:.2} {unit}, max {:.2} {unit}",
                 preset_label(&m.preset),
-                m.rms_error_rad * scale,
-                m.max_error_rad * scale
+                m.rms_error_rad.unwrap_or(f64::NAN) * scale,
+                m.max_error_rad.unwrap_or(f64::NAN) * scale
             ),
             ylabel: format!("e ({unit})"),
             lines: vec![Line {
@@ -347,7 +347,7 @@ pub(crate) fn scenario_figures(
             "BSDFC's deadzone compensation over [{} s, {} s]: top, the output `V_d` the controller wants from the \
              deadzone and the output `D(V)` the true deadzone gives for the voltage it sends; bottom, `D(V) - V_d` \
              on its own scale (RMS {:.3} V, column `D(V) - V_d RMS`). {regime} {events} Paper: Fig. 4(c).",
-            w.0, w.1, m.deadzone_error_rms_volts
+            w.0, w.1, m.deadzone_error_rms_volts.unwrap_or(f64::NAN)
         ),
     });
     Ok(out)
@@ -374,8 +374,13 @@ fn cmp<'a>(entries: &[&'a Entry], s: &str, p: &str) -> Option<&'a Metrics> {
         .map(|e| &e.metrics)
 }
 
+/// `x` rad in mrad, `-` when absent (NaN: a run not scored).
 fn mrad(x: f64) -> String {
-    format!("{:.4}", x * 1e3)
+    if x.is_nan() {
+        "-".into()
+    } else {
+        format!("{:.4}", x * 1e3)
+    }
 }
 
 fn paper(ok: usize, of: usize) -> &'static str {
@@ -400,7 +405,9 @@ fn readme(ok: bool) -> &'static str {
 /// the runs.
 pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
     let mut v = Vec::new();
-    let rms = |s: &str, p: &str| cmp(entries, s, p).map_or(f64::NAN, |m| m.rms_error_rad);
+    let rms = |s: &str, p: &str| {
+        cmp(entries, s, p).map_or(f64::NAN, |m| m.rms_error_rad.unwrap_or(f64::NAN))
+    };
     // "A better than B" in a list of scenarios (RMS error)
     let better = |a: &str, b: &str, scenarios: &[&str], factor: f64| {
         let mut ok = 0;
@@ -464,10 +471,10 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
         v.push(Verdict {
             source: "paper, Fig. 4(c)".into(),
             claim: "The controller output approaches the deadzone output: BSDFC's D(V) - V_d RMS is at most a third of the uncompensated BSC's (paper-sim).".into(),
-            verdict: paper(usize::from(a.deadzone_error_rms_volts * 3.0 <= b.deadzone_error_rms_volts), 1),
+            verdict: paper(usize::from(a.deadzone_error_rms_volts.unwrap_or(f64::NAN) * 3.0 <= b.deadzone_error_rms_volts.unwrap_or(f64::NAN)), 1),
             evidence: format!(
                 "BSDFC {:.3} V, BSC {:.3} V (without compensation `D(V) - V_d` is the deadzone itself, about d_r)",
-                a.deadzone_error_rms_volts, b.deadzone_error_rms_volts
+                a.deadzone_error_rms_volts.unwrap_or(f64::NAN), b.deadzone_error_rms_volts.unwrap_or(f64::NAN)
             ),
         });
     }
@@ -530,7 +537,9 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
         if let Some(b) = entries
             .iter()
             .filter(|e| e.study == "comparison" && e.metrics.scenario == s)
-            .min_by(|a, b| a.metrics.rms_error_rad.total_cmp(&b.metrics.rms_error_rad))
+            .filter_map(|e| e.metrics.ranked_rms_error_rad().map(|r| (r, e)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, e)| e)
         {
             best.push((s, b.metrics.preset.clone()));
         }
@@ -599,7 +608,7 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
         mass_peak(cmp(entries, s, "bdfc")),
         mass_peak(ungated("bsdfc")),
     );
-    let u_rms = ungated("bsdfc").map_or(f64::NAN, |m| m.rms_error_rad);
+    let u_rms = ungated("bsdfc").map_or(f64::NAN, |m| m.rms_error_rad.unwrap_or(f64::NAN));
     v.push(Verdict {
         source: "README".into(),
         claim: "What the deadzone gate costs: on the horizontal link the payload at 10 s throws BSDFC 34.5 mrad (BDFC 51.0) against 11.1 mrad with the ungated laws (RMS 3.07 against 0.63 mrad).".into(),
@@ -642,8 +651,8 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
         }) {
             let d = e.final_deadzone.unwrap_or([f64::NAN; 4]);
             conv_ok &= (d[0] - 1.0).abs() < 0.05 && (d[2] - 0.30).abs() < 0.015;
-            dz_lo = dz_lo.min(e.metrics.deadzone_error_rms_volts);
-            dz_hi = dz_hi.max(e.metrics.deadzone_error_rms_volts);
+            dz_lo = dz_lo.min(e.metrics.deadzone_error_rms_volts.unwrap_or(f64::NAN));
+            dz_hi = dz_hi.max(e.metrics.deadzone_error_rms_volts.unwrap_or(f64::NAN));
             conv.push(format!(
                 "{} mr {:.3}, dmr {:.3} V",
                 preset_label(p),
@@ -672,7 +681,7 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
                             && e.metrics.scenario == s
                             && e.metrics.preset == p
                     })
-                    .map_or(f64::NAN, |e| e.metrics.rms_error_rad)
+                    .map_or(f64::NAN, |e| e.metrics.rms_error_rad.unwrap_or(f64::NAN))
             };
             let (c, pr) = (f("corrected"), f("printed"));
             n += 1;
@@ -709,8 +718,8 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
     let unstable = !lit.is_empty() && lit.iter().all(|e| e.spectral_radius > 1.0);
     let (slo, shi) = lit.iter().fold((f64::INFINITY, 0.0f64), |(a, b), e| {
         (
-            a.min(e.metrics.saturation_fraction),
-            b.max(e.metrics.saturation_fraction),
+            a.min(e.metrics.saturation_fraction.unwrap_or(f64::NAN)),
+            b.max(e.metrics.saturation_fraction.unwrap_or(f64::NAN)),
         )
     });
     let def_ok = def.is_some_and(|e| e.spectral_radius < 1.0 && !e.metrics.diverged);
@@ -722,7 +731,7 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
                 && (slo * 100.0).round() >= 85.0
                 && (shi * 100.0).round() <= 87.0
                 && def_ok
-                && def.is_some_and(|e| (e.metrics.rms_error_rad * 1e3 - 0.008).abs() < 0.0015),
+                && def.is_some_and(|e| (e.metrics.rms_error_rad.unwrap_or(f64::NAN) * 1e3 - 0.008).abs() < 0.0015),
         ),
         evidence: format!(
             "d2 = 1: spectral radius {}, saturated {:.1}-{:.1} %; default: radius {}, BSDFC RMS {} mrad",
@@ -733,7 +742,7 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
             slo * 100.0,
             shi * 100.0,
             def.map_or("-".into(), |e| format!("{:.4}", e.spectral_radius)),
-            def.map_or("-".into(), |e| mrad(e.metrics.rms_error_rad))
+            def.map_or("-".into(), |e| mrad(e.metrics.rms_error_rad.unwrap_or(f64::NAN)))
         ),
     });
     // relative to the scenario's own v_s (the comparison run)
@@ -744,7 +753,8 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
             for e in entries.iter().filter(|e| {
                 e.study == "stribeck" && e.metrics.scenario == s && e.metrics.preset == p.name()
             }) {
-                spread = spread.max((e.metrics.rms_error_rad / base - 1.0).abs());
+                spread =
+                    spread.max((e.metrics.rms_error_rad.unwrap_or(f64::NAN) / base - 1.0).abs());
             }
         }
     }
@@ -771,7 +781,7 @@ instants in the window.
 | D(V) - V_d RMS | `sqrt( (1/N) sum_k (D(V(t_k)) - V_d(t_k))^2 )`: `D` the plant's true deadzone applied to the controller voltage (disturbance pulses not included), `V_d` the output the controller asked of the deadzone. Zero when the deadzone inverse is exact; about `d_r` = 0.30 V for the presets without deadzone compensation (BC, BSC), where `V = V_d` | V |
 | friction corr. | Pearson correlation of the true friction torque `F_f(t_k)` and the observer's estimate `F_f_hat(t_k)` over the window; `-` for the presets without friction compensation (BC, BSC, BSDC) | 1 |
 | friction NRMSE | `sqrt( sum_k (F_f_hat - F_f)^2 / sum_k F_f^2 )` over the window (in results.json and the friction captions) | 1 |
-| diverged | `yes` if `|q - y_d|` exceeded `divergence_rad` (0.5 rad) or became NaN at some instant; the run stops there | - |
+| diverged | `yes` if `|q - y_d|` exceeded `divergence_rad` (0.5 rad) or became NaN at some instant; the run stops there (`yes, before the window`: before the window started, so the window columns show `-`; a run with an empty window shows `-` too). Rankings (lowest RMS error) skip every diverged run | - |
 | peak error after an event (`event`, `t (s)`, per preset) | `max |q(t_k) - y_d(t_k)|` over `t_k` in `[t_event, t_event + 1 s)`, for each pulse start (`pulse-start`) and each payload change (`mass-change`) of the scenario | mrad |
 | final mr, ml, dmr, dml | the deadzone estimates `mr_hat`, `ml_hat`, `dmr_hat = (m_r d_r)_hat`, `dml_hat = (m_l d_l)_hat` at the last instant of the run (truth 1, 1, 0.30 V, -0.32 V) | 1, V |
 | spectral radius | largest eigenvalue modulus of the linearised sampled closed loop (`bsmc analyze`; below 1 = stable) | 1 |
@@ -822,7 +832,13 @@ pub(crate) fn markdown(
         let nums = presets
             .iter()
             .filter_map(|p| {
-                cmp(entries, s, p).map(|m| format!("{} {}", preset_label(p), mrad(m.rms_error_rad)))
+                cmp(entries, s, p).map(|m| {
+                    format!(
+                        "{} {}",
+                        preset_label(p),
+                        mrad(m.rms_error_rad.unwrap_or(f64::NAN))
+                    )
+                })
             })
             .collect::<Vec<_>>()
             .join(", ");
@@ -915,7 +931,9 @@ pub(crate) fn markdown(
         let best = entries
             .iter()
             .filter(|e| e.study == "comparison" && e.metrics.scenario == s)
-            .min_by(|a, b| a.metrics.rms_error_rad.total_cmp(&b.metrics.rms_error_rad));
+            .filter_map(|e| e.metrics.ranked_rms_error_rad().map(|r| (r, e)))
+            .min_by(|a, b| a.0.total_cmp(&b.0))
+            .map(|(_, e)| e);
         if let Some(b) = best {
             let _ = writeln!(
                 r,
@@ -964,7 +982,7 @@ pub(crate) fn markdown(
             e.metrics.scenario,
             preset_label(&e.metrics.preset),
             e.variant,
-            mrad(e.metrics.rms_error_rad),
+            mrad(e.metrics.rms_error_rad.unwrap_or(f64::NAN)),
             d[0],
             d[1],
             d[2],
@@ -992,7 +1010,7 @@ pub(crate) fn markdown(
                     r,
                     "| {} | {label} | {} | {} |",
                     preset_label(p),
-                    mrad(m.rms_error_rad),
+                    mrad(m.rms_error_rad.unwrap_or(f64::NAN)),
                     mrad(peak)
                 );
             }
@@ -1007,9 +1025,9 @@ pub(crate) fn markdown(
             e.variant,
             preset_label(&m.preset),
             e.spectral_radius,
-            mrad(m.rms_error_rad),
-            m.voltage_chatter_volts,
-            m.saturation_fraction * 100.0,
+            mrad(m.rms_error_rad.unwrap_or(f64::NAN)),
+            m.voltage_chatter_volts.unwrap_or(f64::NAN),
+            m.saturation_fraction.unwrap_or(f64::NAN) * 100.0,
             if m.diverged { "yes" } else { "no" }
         );
     }
@@ -1028,7 +1046,7 @@ pub(crate) fn markdown(
                     let _ = write!(
                         row,
                         " {}{} |",
-                        mrad(e.metrics.rms_error_rad),
+                        mrad(e.metrics.rms_error_rad.unwrap_or(f64::NAN)),
                         if e.metrics.diverged {
                             " (diverged)"
                         } else {

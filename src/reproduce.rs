@@ -316,6 +316,11 @@ pub(crate) fn preset_label(name: &str) -> &'static str {
     }
 }
 
+/// A window metric scaled, or `-` when the run has none (not scored).
+fn cell(x: Option<f64>, scale: f64, decimals: usize) -> String {
+    x.map_or("-".into(), |x| format!("{:.*}", decimals, x * scale))
+}
+
 /// The five-preset tracking table of one scenario as Markdown.
 pub fn comparison_table(entries: &[&Entry], scenario: &str) -> String {
     let mut t = String::from("| preset | RMS error (mrad) | max error (mrad) | voltage chatter (V) | D(V) - V_d RMS (V) | friction corr. | diverged |\n|---|---|---|---|---|---|---|\n");
@@ -326,15 +331,20 @@ pub fn comparison_table(entries: &[&Entry], scenario: &str) -> String {
         let m = &e.metrics;
         let _ = writeln!(
             t,
-            "| {} | {:.4} | {:.4} | {:.4} | {:.3} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} |",
             preset_label(&m.preset),
-            m.rms_error_rad * 1e3,
-            m.max_error_rad * 1e3,
-            m.voltage_chatter_volts,
-            m.deadzone_error_rms_volts,
+            cell(m.rms_error_rad, 1e3, 4),
+            cell(m.max_error_rad, 1e3, 4),
+            cell(m.voltage_chatter_volts, 1.0, 4),
+            cell(m.deadzone_error_rms_volts, 1.0, 3),
             m.friction_correlation
                 .map_or("-".into(), |c| format!("{c:.3}")),
-            if m.diverged { "yes" } else { "no" }
+            match (m.diverged, m.window) {
+                (true, bsmc_sim::MetricsWindow::DivergedBefore) => "yes, before the window",
+                (true, _) => "yes",
+                (false, bsmc_sim::MetricsWindow::Empty) => "no (empty window)",
+                (false, _) => "no",
+            }
         );
     }
     t

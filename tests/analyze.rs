@@ -76,9 +76,10 @@ fn analysis_agrees_with_simulation_on_a_grid_of_gain_sets() {
                 format!("{} {:?}", c.scenario, c.sets),
                 a.spectral_radius,
                 m.diverged,
-                m.saturation_fraction,
-                m.voltage_chatter_volts,
-                m.rms_error_rad,
+                // a run diverging before the window has none (NaN: fails `< x`)
+                m.saturation_fraction.unwrap_or(f64::NAN),
+                m.voltage_chatter_volts.unwrap_or(f64::NAN),
+                m.rms_error_rad.unwrap_or(f64::NAN),
                 m.final_theta2_norm,
             )
         })

@@ -31,7 +31,7 @@ fn every_shipped_scenario_and_preset_runs_without_divergence() {
         .par_iter()
         .filter_map(|(s, p)| {
             let m = metrics(&Scenario::load(s).unwrap(), *p);
-            (m.diverged || m.fault_steps > 0 || !m.rms_error_rad.is_finite())
+            (m.diverged || m.fault_steps > 0 || !m.rms_error_rad.is_some_and(f64::is_finite))
                 .then(|| format!("{s}/{p}: diverged {} faults {}", m.diverged, m.fault_steps))
         })
         .collect();
@@ -48,9 +48,9 @@ fn tracking_tables_match_fixture() {
             rows.push(serde_json::json!({
                 "scenario": s,
                 "preset": p.name(),
-                "rms_error_rad": m.rms_error_rad,
-                "max_error_rad": m.max_error_rad,
-                "voltage_chatter_volts": m.voltage_chatter_volts,
+                "rms_error_rad": m.rms_error_rad.unwrap(),
+                "max_error_rad": m.max_error_rad.unwrap(),
+                "voltage_chatter_volts": m.voltage_chatter_volts.unwrap(),
                 "diverged": m.diverged,
             }));
         }
@@ -72,9 +72,9 @@ fn tracking_tables_match_fixture() {
 fn deadzone_compensation_tracks_clearly_better_at_the_vertical_point() {
     for s in ["paper-sim-vertical", "paper-experiment-vertical"] {
         let scenario = Scenario::load(s).unwrap();
-        let bsc = metrics(&scenario, Preset::Bsc).rms_error_rad;
+        let bsc = metrics(&scenario, Preset::Bsc).rms_error_rad.unwrap();
         for p in [Preset::Bsdc, Preset::Bdfc, Preset::Bsdfc] {
-            let e = metrics(&scenario, p).rms_error_rad;
+            let e = metrics(&scenario, p).rms_error_rad.unwrap();
             assert!(e < bsc / 3.0, "{s}: {p} rms {e:e} vs BSC {bsc:e}");
         }
     }
@@ -93,7 +93,9 @@ fn printed_deadzone_laws_do_worse_than_corrected() {
             let rms = |law: &str| {
                 let mut sets: Vec<String> = offsets.iter().map(|o| o.to_string()).collect();
                 sets.push(format!("controller.deadzone_law={law}"));
-                metrics(&load_scenario(s, &sets).unwrap(), p).rms_error_rad
+                metrics(&load_scenario(s, &sets).unwrap(), p)
+                    .rms_error_rad
+                    .unwrap()
             };
             let (c, pr) = (rms("corrected"), rms("printed"));
             assert!(pr > c, "{s}/{p}: printed {pr:e} vs corrected {c:e}");
@@ -149,7 +151,7 @@ fn deadzone_outcome(scenario: &Scenario, p: Preset) -> (f64, f64, f64) {
     let x = last.unwrap();
     assert_eq!(scenario.metrics_start_secs, 2.0);
     assert_eq!(scenario.duration_secs, 20.0);
-    (x.mr, x.dmr, m.deadzone_error_rms_volts)
+    (x.mr, x.dmr, m.deadzone_error_rms_volts.unwrap())
 }
 
 #[test]
@@ -209,11 +211,15 @@ fn a_nominal_model_20_percent_off_still_tracks() {
         let e = metrics(&exact, p);
         eprintln!(
             "{p}: rms {:.4} mrad with the model 20 % off, {:.4} exact",
-            m.rms_error_rad * 1e3,
-            e.rms_error_rad * 1e3
+            m.rms_error_rad.unwrap() * 1e3,
+            e.rms_error_rad.unwrap() * 1e3
         );
         assert!(!m.diverged && m.fault_steps == 0, "{p}: {m:?}");
-        assert!(m.rms_error_rad < 1e-3, "{p}: {:e}", m.rms_error_rad);
+        assert!(
+            m.rms_error_rad.unwrap() < 1e-3,
+            "{p}: {:e}",
+            m.rms_error_rad.unwrap()
+        );
     }
 }
 
@@ -241,9 +247,9 @@ fn every_reference_kind_runs_and_tracks() {
             let m = metrics(&s, p);
             assert!(!m.diverged && m.fault_steps == 0, "{kind}/{p}: {m:?}");
             assert!(
-                m.max_error_rad < bound_rad,
+                m.max_error_rad.unwrap() < bound_rad,
                 "{kind}/{p}: max error {:e} rad",
-                m.max_error_rad
+                m.max_error_rad.unwrap()
             );
         }
     }
@@ -266,10 +272,10 @@ fn every_reference_kind_runs_and_tracks() {
         let m = metrics(&s, p);
         assert!(!m.diverged && m.fault_steps == 0, "csv/{p}: {m:?}");
         assert!(
-            m.max_error_rad < 1e-2 && m.rms_error_rad < 2e-3,
+            m.max_error_rad.unwrap() < 1e-2 && m.rms_error_rad.unwrap() < 2e-3,
             "csv/{p}: max {:e}, rms {:e} rad",
-            m.max_error_rad,
-            m.rms_error_rad
+            m.max_error_rad.unwrap(),
+            m.rms_error_rad.unwrap()
         );
     }
 }

@@ -74,6 +74,6 @@ fn my_joint_sets_every_plant_key_and_runs() {
         let m = bsmc_sim::run(&s, p, bsmc_sim::RunOptions::default())
             .unwrap()
             .metrics;
-        assert!(!m.diverged && m.rms_error_rad < 1e-3, "{p}: {m:?}");
+        assert!(!m.diverged && m.rms_error_rad.unwrap() < 1e-3, "{p}: {m:?}");
     }
 }

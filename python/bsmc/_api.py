@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from bsmc import _bsmc
+from bsmc._errors import ConfigError
 
 __all__ = [
     "Run",
@@ -54,7 +55,14 @@ class Run:
     per control instant for every column of ``bsmc.COLUMNS``.
 
     Attributes:
-        metrics: the same keys and values as ``bsmc run --json``.
+        metrics: the same keys and values as ``bsmc run --json``. A run
+            that is not scored says so: ``metrics["window"]`` is ``"full"``,
+            ``"cut-short"`` (diverged inside the metrics window),
+            ``"diverged-before"`` or ``"empty"``; in the last two the window
+            metrics (``rms_error_rad``, ``max_error_rad``,
+            ``voltage_chatter_volts``, ``rms_voltage_volts``,
+            ``deadzone_error_rms_volts``, ``saturation_fraction``) are
+            ``None``, never 0. Rank only runs with ``window == "full"``.
         spec: the :class:`RunSpec` the run was made from (``None`` for a
             ``Run`` built by hand).
         t, y, y_d, ...: float64 arrays of equal length, one entry per control
@@ -204,7 +212,7 @@ class Run:
         ``t``, in ns since the UNIX epoch. ``start_secs`` is that start as a
         UNIX time in seconds; ``None`` (the default) is the wall clock when
         the file is written, ``0`` makes the log time the simulated time, and
-        any fixed value makes identical runs log identical messages. The start
+        any fixed value makes identical runs write byte-identical files. The start
         is recorded in ``bsmc.run`` as ``log_start_ns``.
 
         Raises:
@@ -395,8 +403,14 @@ def sweep(
         one :class:`Run` per spec, in order.
 
     Raises:
-        ConfigError: a run's configuration is bad (the first such run, in
-            order, names its index ``runs[i]``).
+        ConfigError: a run's configuration is bad: the first such run, in
+            order, is named by its index, scenario and preset
+            (``runs[3] (scenario 'paper-sim', preset 'bsdfc'): ...``), and
+            the runs not yet started are cancelled (in process and with an
+            ``executor``: ``Future.cancel()``; a run already running on a
+            worker finishes there, its result discarded). Any other
+            exception a run raises on an executor propagates unchanged (from
+            Python 3.11 with a note naming ``runs[i]``).
         TypeError: a run that is neither a RunSpec nor a mapping.
     """
     specs = [_spec(r) for r in runs]
@@ -406,4 +420,19 @@ def sweep(
         )
         return [_run(r, s) for r, s in zip(results, specs)]
     futures = [executor.submit(_simulate_spec, s, record) for s in specs]
-    return [f.result() for f in futures]
+    out = []
+    for i, (f, s) in enumerate(zip(futures, specs)):
+        try:
+            out.append(f.result())
+        except BaseException as e:
+            # the first failing run (in order) stops the sweep: the runs not
+            # yet started are cancelled, and the error says which run it was
+            for g in futures[i + 1 :]:
+                g.cancel()
+            where = f"runs[{i}] (scenario {str(s.scenario)!r}, preset {s.preset!r})"
+            if isinstance(e, ConfigError):
+                raise ConfigError(f"{where}: {e}", e.key) from e
+            if hasattr(e, "add_note"):  # Python >= 3.11; the exception itself is kept
+                e.add_note(f"bsmc.sweep: raised by {where}")
+            raise
+    return out

@@ -84,8 +84,9 @@ impl From<SimError> for Error {
 /// A core error names the Rust field; Python users wrote the scenario key.
 impl From<bsmc_core::ConfigError> for Error {
     fn from(e: bsmc_core::ConfigError) -> Self {
-        use bsmc_sim::scenario_key;
-        Error::config(scenario_key(e.field()), e.renamed(scenario_key).to_string())
+        // the simulator's message: the scenario key, or for a derived value
+        // the keys it comes from (`bsmc_sim::derived_from`)
+        SimError::Controller(e).into()
     }
 }
 

@@ -46,6 +46,9 @@ fn columns_dict<'py>(py: Python<'py>, rec: &Recording) -> PyResult<Bound<'py, Py
 
 type RunTuple<'py> = (String, Option<Bound<'py, PyDict>>);
 
+/// One run of a sweep, before it becomes Python objects.
+type RunResult = Result<(Metrics, Option<Recording>), Error>;
+
 /// Private: one run. Returns the metrics as the JSON text `bsmc run --json`
 /// prints and, if `record`, a dict of numpy arrays (one per column).
 #[pyfunction]
@@ -162,15 +165,36 @@ pub(crate) fn _sweep<'py>(
                 override_pairs(overrides.as_ref())?,
             ));
         }
-        let results: Vec<Result<(Metrics, Option<Recording>), Error>> = py.detach(|| {
+        // the first failure stops the sweep: runs not yet started are skipped
+        // (`None`); the error names the lowest-index run that failed
+        let failed = std::sync::atomic::AtomicBool::new(false);
+        let results: Vec<Option<RunResult>> = py.detach(|| {
             specs
                 .par_iter()
-                .map(|(s, p, t, sets)| run_one(s, p, *t, sets, record))
+                .map(|(s, p, t, sets)| {
+                    if failed.load(std::sync::atomic::Ordering::Relaxed) {
+                        return None;
+                    }
+                    let r = run_one(s, p, *t, sets, record);
+                    if r.is_err() {
+                        failed.store(true, std::sync::atomic::Ordering::Relaxed);
+                    }
+                    Some(r)
+                })
                 .collect()
         });
         let mut out = Vec::with_capacity(results.len());
         for (i, r) in results.into_iter().enumerate() {
-            let (metrics, rec) = r.map_err(|e| e.context(&format!("runs[{i}]")).into_pyerr(py))?;
+            // `None` (skipped) only after a failure, which is reported
+            let Some(r) = r else { continue };
+            let (metrics, rec) = r.map_err(|e| {
+                let (s, p, ..) = &specs[i];
+                let at = format!(
+                    "runs[{i}] (scenario {:?}, preset {p:?})",
+                    s.display().to_string()
+                );
+                e.context(&at).into_pyerr(py)
+            })?;
             let json = metrics_json(&metrics).map_err(|e| e.into_pyerr(py))?;
             let cols = rec.as_ref().map(|r| columns_dict(py, r)).transpose()?;
             out.push((json, cols));

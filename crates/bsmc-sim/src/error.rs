@@ -18,7 +18,12 @@ pub enum SimError {
     /// The controller configuration built from the scenario fails
     /// [`bsmc_core`]'s validation; the message names the scenario key
     /// ([`scenario_key`]), [`SimError::key`] returns it.
-    #[error("invalid `{}`: {}", scenario_key(.0.field()), .0.renamed(scenario_key))]
+    ///
+    /// A value the scenario does not set itself but derives from several
+    /// keys (the nominal `b_hat` from `nominal.m` and `nominal.L`, the
+    /// friction observer's bounds from `nominal.sigma*`) is reported by those
+    /// keys ([`derived_from`]), never by its internal name.
+    #[error("{}", controller_message(.0))]
     Controller(#[from] bsmc_core::ConfigError),
     /// A value that fails validation.
     #[error("invalid `{field}`: {message}")]
@@ -67,11 +72,111 @@ impl SimError {
     /// one: what a binding attaches to its exception.
     pub fn key(&self) -> Option<&str> {
         match self {
-            SimError::Controller(e) => Some(scenario_key(e.field())),
+            SimError::Controller(e) => Some(
+                derived_from(e.field())
+                    .and_then(|(keys, _)| keys.first().copied())
+                    .unwrap_or_else(|| scenario_key(e.field())),
+            ),
             SimError::Config { field, .. } => Some(field),
             SimError::BadSet { key, .. } => Some(key),
             _ => None,
         }
+    }
+}
+
+/// The scenario keys a derived [`bsmc_core::ConfigError`] field is computed
+/// from, and what it is in their terms: `(keys, value)`. `None` for a field
+/// that is a scenario key of its own ([`scenario_key`]). A `nominal.*` key
+/// left unset takes the `plant.*` value, so the message names both.
+pub fn derived_from(core_field: &'static str) -> Option<(&'static [&'static str], &'static str)> {
+    match core_field {
+        "nominal.b_hat" => Some((
+            &["nominal.m", "nominal.L"],
+            "the nominal b_hat = 3 / (m L^2)",
+        )),
+        "nominal.b_u_hat" => Some((
+            &[
+                "nominal.n",
+                "nominal.k_t",
+                "nominal.R_m",
+                "nominal.m",
+                "nominal.L",
+            ],
+            "the nominal b_u_hat = 3 n k_t / (R_m m L^2)",
+        )),
+        "friction.sigma0_bounds" => Some((
+            &["nominal.sigma0"],
+            "the bounds of sigma0_hat (around sigma0)",
+        )),
+        "friction.sigma3_bounds" => Some((
+            &["nominal.sigma0", "nominal.sigma1"],
+            "the bounds of sigma3_hat (around sigma0 sigma1)",
+        )),
+        "friction.sigma4_bounds" => Some((
+            &["nominal.sigma1", "nominal.sigma2"],
+            "the bounds of sigma4_hat (around sigma1 + sigma2)",
+        )),
+        "friction.initial.sigma0" => Some((
+            &["initial.sigma0_factor", "nominal.sigma0"],
+            "the initial sigma0_hat = sigma0_factor sigma0",
+        )),
+        "friction.initial.sigma3" => Some((
+            &["initial.sigma3_factor", "nominal.sigma0", "nominal.sigma1"],
+            "the initial sigma3_hat = sigma3_factor sigma0 sigma1",
+        )),
+        "friction.initial.sigma4" => Some((
+            &["initial.sigma4_factor", "nominal.sigma1", "nominal.sigma2"],
+            "the initial sigma4_hat = sigma4_factor (sigma1 + sigma2)",
+        )),
+        "deadzone.bounds.mr" => Some((&["nominal.m_r"], "the bounds of mr_hat (around m_r)")),
+        "deadzone.bounds.ml" => Some((&["nominal.m_l"], "the bounds of ml_hat (around m_l)")),
+        "deadzone.bounds.dmr" => Some((
+            &["nominal.m_r", "nominal.d_r"],
+            "the bounds of dmr_hat (around m_r d_r)",
+        )),
+        "deadzone.bounds.dml" => Some((
+            &["nominal.m_l", "nominal.d_l"],
+            "the bounds of dml_hat (around m_l d_l)",
+        )),
+        "deadzone.initial.mr" => Some((
+            &["initial.mr_offset", "nominal.m_r"],
+            "the initial mr_hat = m_r + mr_offset",
+        )),
+        "deadzone.initial.ml" => Some((
+            &["initial.ml_offset", "nominal.m_l"],
+            "the initial ml_hat = m_l + ml_offset",
+        )),
+        "deadzone.initial.dmr" => Some((
+            &["initial.dmr_offset", "nominal.m_r", "nominal.d_r"],
+            "the initial dmr_hat = m_r d_r + dmr_offset",
+        )),
+        "deadzone.initial.dml" => Some((
+            &["initial.dml_offset", "nominal.m_l", "nominal.d_l"],
+            "the initial dml_hat = m_l d_l + dml_offset",
+        )),
+        _ => None,
+    }
+}
+
+/// The one-line message of [`SimError::Controller`]: the scenario key, or
+/// for a derived value the keys it comes from.
+fn controller_message(e: &bsmc_core::ConfigError) -> String {
+    match derived_from(e.field()) {
+        Some((keys, what)) => {
+            let keys: Vec<String> = keys
+                .iter()
+                .map(|k| match k.strip_prefix("nominal.") {
+                    Some(name) => format!("`{k}` (or `plant.{name}` when `{k}` is unset)"),
+                    None => format!("`{k}`"),
+                })
+                .collect();
+            format!("invalid {}: {}", keys.join(", "), e.renamed(|_| what))
+        }
+        None => format!(
+            "invalid `{}`: {}",
+            scenario_key(e.field()),
+            e.renamed(scenario_key)
+        ),
     }
 }
 

@@ -26,14 +26,15 @@ mod scenario;
 pub use analysis::{
     analyze_config, analyze_scenario, radius_grid, render, Analysis, Eigen, GridAxis, Margin,
 };
-pub use error::{scenario_key, SimError};
+pub use error::{derived_from, scenario_key, SimError};
 pub use faults::{FaultInjector, FaultKind, FaultSpec};
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
 };
 pub use plant::{LinkParams, Plant, PlantState, MAX_SPLIT};
 pub use runner::{
-    run, run_with, DisturbancePeak, Metrics, Recording, RunOptions, RunResult, Sample,
+    run, run_with, DisturbancePeak, Metrics, MetricsWindow, Recording, RunOptions, RunResult,
+    Sample,
 };
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances,

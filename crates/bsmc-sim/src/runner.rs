@@ -138,7 +138,30 @@ pub struct DisturbancePeak {
     pub peak_error_rad: f64,
 }
 
+/// What the metrics window `[metrics_start_secs, end]` of a run holds, and so
+/// whether its window metrics were scored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MetricsWindow {
+    /// The run covered the whole window: the window metrics are scored.
+    Full,
+    /// The run diverged inside the window: the window metrics cover
+    /// `[metrics_start_secs, diverged_at_secs]` only (and the run is never ranked).
+    CutShort,
+    /// The run diverged before the window started: no window metrics.
+    DivergedBefore,
+    /// The window holds no control instant (`metrics_start_secs` at or past
+    /// the end of the run): no window metrics.
+    Empty,
+}
+
 /// Summary metrics over `[metrics_start_secs, end]`.
+///
+/// The window metrics (`rms_error_rad`, `max_error_rad`,
+/// `voltage_chatter_volts`, `rms_voltage_volts`, `deadzone_error_rms_volts`,
+/// `saturation_fraction`, the friction fit) are `None` (`null` in JSON) when
+/// [`Metrics::window`] is [`MetricsWindow::DivergedBefore`] or
+/// [`MetricsWindow::Empty`]: such a run is not scored, never 0.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Metrics {
     /// Scenario name.
@@ -149,24 +172,30 @@ pub struct Metrics {
     pub duration_secs: f64,
     /// Control steps run.
     pub steps: u64,
-    /// RMS of the true tracking error `q - y_d` (rad; equals `y - y_d` with an ideal encoder).
-    pub rms_error_rad: f64,
-    /// Max of `|q - y_d|` (rad).
-    pub max_error_rad: f64,
+    /// What the metrics window holds (`"full"`, `"cut-short"`,
+    /// `"diverged-before"`, `"empty"`).
+    pub window: MetricsWindow,
+    /// Control instants in the metrics window.
+    pub window_steps: u64,
+    /// RMS of the true tracking error `q - y_d` (rad; equals `y - y_d` with
+    /// an ideal encoder); null when the window has no sample.
+    pub rms_error_rad: Option<f64>,
+    /// Max of `|q - y_d|` (rad); null when the window has no sample.
+    pub max_error_rad: Option<f64>,
     /// Peak error within 1 s after each disturbance event.
     pub disturbance_peaks: Vec<DisturbancePeak>,
-    /// Std of the per-sample voltage change (V).
-    pub voltage_chatter_volts: f64,
-    /// RMS voltage (V).
-    pub rms_voltage_volts: f64,
+    /// Std of the per-sample voltage change (V); null with fewer than 3 window samples.
+    pub voltage_chatter_volts: Option<f64>,
+    /// RMS voltage (V); null when the window has no sample.
+    pub rms_voltage_volts: Option<f64>,
     /// Pearson correlation of true and estimated friction (null without friction compensation).
     pub friction_correlation: Option<f64>,
     /// RMS(F_hat - F) / RMS(F) (null without friction compensation).
     pub friction_nrmse: Option<f64>,
-    /// RMS of `D(V) - V_d` (V).
-    pub deadzone_error_rms_volts: f64,
-    /// Fraction of samples at the voltage limit.
-    pub saturation_fraction: f64,
+    /// RMS of `D(V) - V_d` (V); null when the window has no sample.
+    pub deadzone_error_rms_volts: Option<f64>,
+    /// Fraction of window samples at the voltage limit; null when the window has no sample.
+    pub saturation_fraction: Option<f64>,
     /// Rejected (faulted) steps.
     pub fault_steps: u64,
     /// Steps at which the observer re-synchronised after rejected measurements.
@@ -179,6 +208,20 @@ pub struct Metrics {
     pub diverged_at_secs: Option<f64>,
     /// `||theta2||` at the end.
     pub final_theta2_norm: f64,
+}
+
+impl Metrics {
+    /// `true` if the run can be ranked by its window metrics: it covered
+    /// the whole window without diverging.
+    pub fn scored(&self) -> bool {
+        self.window == MetricsWindow::Full && !self.diverged
+    }
+
+    /// The RMS error of a [`Metrics::scored`] run (`None` otherwise): what
+    /// rankings compare.
+    pub fn ranked_rms_error_rad(&self) -> Option<f64> {
+        self.rms_error_rad.filter(|_| self.scored())
+    }
 }
 
 /// Options of one run.
@@ -387,8 +430,15 @@ pub fn run_with(
         plant.advance(injector.drive(t, out.voltage + v_dist), dt);
     }
 
-    let nw = n_win.max(1) as f64;
-    let rms = |s: f64| (s / nw).sqrt();
+    let window = match (n_win > 0, diverged_at.is_some()) {
+        (true, false) => MetricsWindow::Full,
+        (true, true) => MetricsWindow::CutShort,
+        (false, true) => MetricsWindow::DivergedBefore,
+        (false, false) => MetricsWindow::Empty,
+    };
+    let nw = n_win as f64;
+    let scored = n_win > 0;
+    let rms = |s: f64| scored.then(|| (s / nw).sqrt());
     let (friction_correlation, friction_nrmse) = if cfg.switches.friction_compensation && fm.n > 1.0
     {
         let cov = fm.sxy - fm.sx * fm.sy / fm.n;
@@ -408,26 +458,26 @@ pub fn run_with(
     } else {
         (None, None)
     };
-    let chatter_std = if chatter.n > 1.0 {
+    let chatter_std = (chatter.n > 1.0).then(|| {
         let mean = chatter.sx / chatter.n;
         ((chatter.sxx / chatter.n - mean * mean).max(0.0)).sqrt()
-    } else {
-        0.0
-    };
+    });
     Ok(Metrics {
         scenario: scenario.name.clone(),
         preset: preset.name().to_string(),
         duration_secs: done as f64 * dt,
         steps: done,
+        window,
+        window_steps: n_win,
         rms_error_rad: rms(sum_e2),
-        max_error_rad: max_e,
+        max_error_rad: scored.then_some(max_e),
         disturbance_peaks: peaks,
         voltage_chatter_volts: chatter_std,
         rms_voltage_volts: rms(sum_v2),
         friction_correlation,
         friction_nrmse,
         deadzone_error_rms_volts: rms(sum_dz2),
-        saturation_fraction: n_sat as f64 / nw,
+        saturation_fraction: scored.then(|| n_sat as f64 / nw),
         fault_steps: faults,
         resync_steps: resyncs,
         substep_splits: plant.splits(),

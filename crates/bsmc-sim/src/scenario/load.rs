@@ -42,6 +42,13 @@ fn set_in(root: &mut toml::Value, key: &str, value: &str) -> Result<(), SimError
         key: key.to_string(),
         message,
     };
+    // one key, one value: a line break would smuggle in more TOML (which
+    // was silently dropped), so it and any other control character are refused
+    if let Some(c) = key.chars().chain(value.chars()).find(|c| c.is_control()) {
+        return Err(bad(format!(
+            "contains the control character {c:?} (one KEY=VALUE per --set, on one line)"
+        )));
+    }
     let parsed: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {value}")) {
         Ok(mut t) => t
             .remove("v")
@@ -325,11 +332,14 @@ impl Scenario {
                     "plant.z_ba" => "z_ba_fraction",
                     other => other.strip_prefix("plant.").unwrap_or(other),
                 };
-                err(
-                    key,
-                    &e.to_string()
-                        .replace(e.field(), &format!("{section}.{key}")),
-                )
+                // z_ba = z_ba_fraction F_c / sigma0: name every key it comes from
+                let named = match e.field() {
+                    "plant.z_ba" => {
+                        format!("{section}.z_ba_fraction` * `{section}.F_c` / `{section}.sigma0")
+                    }
+                    _ => format!("{section}.{key}"),
+                };
+                err(key, &e.to_string().replace(e.field(), &named))
             })
     }
 
@@ -382,13 +392,13 @@ impl Scenario {
         if p.substep_secs > self.controller.dt_secs {
             return Err(err(
                 "plant.substep_secs",
-                "must not exceed controller.dt_secs",
+                "must not exceed `controller.dt_secs`",
             ));
         }
         if self.controller.dt_secs / p.substep_secs > 10_000.0 {
             return Err(err(
                 "plant.substep_secs",
-                "must be >= controller.dt_secs / 10000",
+                "must be >= `controller.dt_secs` / 10000",
             ));
         }
         for (i, pulse) in self.disturbances.voltage_pulses.iter().enumerate() {

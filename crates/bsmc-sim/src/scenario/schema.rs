@@ -60,7 +60,8 @@ pub struct Scenario {
     /// Operating point `q0` (rad): the plant starts at rest there and the
     /// reference oscillates around it.
     pub q0_rad: f64,
-    /// Start of the metrics window (s).
+    /// Start of the metrics window (s). A run that diverges before it, or
+    /// ends at or before it, is not scored: its window metrics are null.
     pub metrics_start_secs: f64,
     /// `|e|` beyond which a run counts as diverged and stops (rad).
     pub divergence_rad: f64,
