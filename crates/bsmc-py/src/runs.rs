@@ -146,8 +146,9 @@ pub(crate) fn _analyze(
 type SpecTuple<'py> = (PathBuf, String, Option<f64>, Option<Bound<'py, PyAny>>);
 
 /// Private: many runs in parallel (rayon) with the GIL released. Returns one
-/// `(metrics_json, columns_or_None)` per run, in order; the first failing run
-/// (in order) raises, naming its index.
+/// `(metrics_json, columns_or_None)` per run, in order. After a run fails no
+/// further run starts, and the lowest-index failing run raises, named
+/// `runs[i] (scenario ..., preset ...)`.
 #[pyfunction]
 #[pyo3(signature = (runs, record = false))]
 pub(crate) fn _sweep<'py>(
