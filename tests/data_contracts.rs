@@ -260,3 +260,29 @@ fn a_failing_sweep_value_names_the_run() {
     assert!(err.contains("\"-1\"") && err.contains("gains.c1"), "{err}");
     assert!(out.stdout.is_empty(), "no results printed");
 }
+
+/// What rankings compare (`Metrics::ranked_rms_error_rad`, used by the
+/// report's "lowest RMS" verdicts): a run not covering its whole window
+/// without diverging has none, so it can never be ranked best.
+#[test]
+fn rankings_never_see_an_unscored_run() {
+    use bsmc::{load_scenario, Preset};
+    use bsmc_sim::{run, RunOptions};
+    let metrics = |sets: &[&str], t_end: Option<f64>| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let s = load_scenario("paper-sim", &sets).unwrap();
+        let opts = RunOptions {
+            t_end,
+            record: false,
+        };
+        run(&s, Preset::Bsdfc, opts).unwrap().metrics
+    };
+    let early = metrics(&["divergence_rad=1e-9"], None);
+    assert_eq!(early.window, bsmc_sim::MetricsWindow::DivergedBefore);
+    assert_eq!(early.ranked_rms_error_rad(), None);
+    let empty = metrics(&[], Some(1.0));
+    assert_eq!(empty.window, bsmc_sim::MetricsWindow::Empty);
+    assert_eq!(empty.ranked_rms_error_rad(), None);
+    let full = metrics(&[], Some(3.0));
+    assert!(full.scored() && full.ranked_rms_error_rad() == full.rms_error_rad);
+}
