@@ -127,6 +127,9 @@ fn columns_dict(py: Python<'_>, rec: Recording) -> PyResult<Bound<'_, PyDict>> {
 
 type RunTuple<'py> = (String, Option<Bound<'py, PyDict>>);
 
+/// One run of a sweep, before it becomes Python objects.
+type RunResult = Result<(Metrics, Option<Recording>), Error>;
+
 /// Private: one run. Returns the metrics as the JSON text `bsmc run --json`
 /// prints and, if `record`, a dict of numpy arrays (one per column).
 #[pyfunction]
@@ -218,7 +221,7 @@ type SpecTuple<'py> = (PathBuf, String, Option<f64>, Option<Bound<'py, PyAny>>);
 /// Private: many runs in parallel (rayon) with the GIL released. Returns one
 /// `(metrics_json, columns_or_None)` per run, in order. Every run is loaded
 /// and checked against its budget first: the first bad run (in order) raises,
-/// naming its index, before any runs. A failure while running (a refused
+/// named `runs[i] (scenario ..., preset ...)`, before any runs. A failure while running (a refused
 /// allocation) cancels the other runs and raises, naming its index; Ctrl-C
 /// cancels them all and raises `KeyboardInterrupt`.
 #[pyfunction]
@@ -238,14 +241,21 @@ pub(crate) fn _sweep<'py>(
                 override_pairs(overrides.as_ref())?,
             ));
         }
+        let at = |i: usize| {
+            let (s, p, ..) = &specs[i];
+            format!(
+                "runs[{i}] (scenario {:?}, preset {p:?})",
+                s.display().to_string()
+            )
+        };
         let results = interruptible(py, |cancel| {
             let mut loaded = Vec::with_capacity(specs.len());
             for (i, (s, p, t, sets)) in specs.iter().enumerate() {
                 if cancel.load(Ordering::Relaxed) {
                     return Err(Error::Cancelled);
                 }
-                let (scenario, preset) = load_run(s, p, *t, sets, record)
-                    .map_err(|e| e.context(&format!("runs[{i}]")))?;
+                let (scenario, preset) =
+                    load_run(s, p, *t, sets, record).map_err(|e| e.context(&at(i)))?;
                 loaded.push((scenario, preset, *t));
             }
             let failed = AtomicBool::new(false);
@@ -268,7 +278,7 @@ pub(crate) fn _sweep<'py>(
                     Ok(v) => done.push(v),
                     Err(Error::Cancelled) => {}
                     Err(e) => {
-                        first_failure.get_or_insert_with(|| e.context(&format!("runs[{i}]")));
+                        first_failure.get_or_insert_with(|| e.context(&at(i)));
                     }
                 }
             }
