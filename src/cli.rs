@@ -184,8 +184,9 @@ struct RunArgs {
     mcap_compression: Codec,
     /// Where the --mcap log's clock starts: `now` (the run's wall-clock
     /// start, so Foxglove shows when it ran) or a UNIX time in seconds (`0`:
-    /// log time = simulated time; any fixed value: identical runs write
-    /// byte-identical files). Message log time = start + t.
+    /// log time = simulated time; any fixed value: identical simulated runs
+    /// write byte-identical files; with --realtime the timed flushes make
+    /// chunk boundaries differ). Message log time = start + t.
     #[arg(
         long,
         value_name = "now|SECS",
@@ -440,8 +441,10 @@ fn run_instrumented(
                 // dropping the logger removes its temporary: the path keeps its old content
                 return Err(log_err(e).into());
             }
+            // read once: the mark in the file and the exit status agree
+            let interrupted = interrupt::requested();
             let mut entries = bsmc_log::summary_entries(&m).map_err(log_err)?;
-            if interrupt::requested() {
+            if interrupted {
                 // only then: a finished run's file is what run_logged and
                 // Python's Run.to_mcap write
                 entries.insert("interrupted".into(), "true".into());
@@ -449,7 +452,7 @@ fn run_instrumented(
             log.write_metadata(bsmc_log::METADATA_SUMMARY, entries)
                 .map_err(log_err)?;
             log.close().map_err(log_err)?;
-            if interrupt::requested() {
+            if interrupted {
                 return Err(Box::new(Interrupted(format!(
                     "stopped after {} steps ({:.3} s); {} is complete up to there, \
                      its bsmc.summary marked interrupted; nothing else written",

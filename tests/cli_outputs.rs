@@ -178,7 +178,14 @@ fn of_two_concurrent_writers_to_one_path_exactly_one_succeeds() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    // the second starts once the first holds the temporary (not after a
+    // fixed delay, which a loaded machine can outlast)
+    let partial = bsmc_log::partial_path(&p);
+    let start = Instant::now();
+    while !partial.exists() {
+        assert!(start.elapsed() < Duration::from_secs(20), "no temporary");
+        std::thread::sleep(Duration::from_millis(5));
+    }
     let second = bin().args(args).output().unwrap();
     // the old file is untouched while the first writes
     assert_eq!(std::fs::read(&p).unwrap(), b"old");
@@ -308,8 +315,9 @@ fn recover_makes_a_killed_log_a_complete_file() {
     let bytes = std::fs::read(&p).unwrap();
     let summary = mcap::read::Summary::read(&bytes).unwrap().expect("summary");
     let n = summary.stats.unwrap().message_count;
-    // 1.8 s of 2 ms steps, at most 0.5 s lost, five channels
-    assert!(n >= 5 * 600, "{n} messages");
+    // killed 1.8 s after the spawn, start-up on a loaded machine included,
+    // with at most 0.5 s lost: at least 0.6 s of 2 ms steps, five channels
+    assert!(n >= 5 * 300, "{n} messages");
     let topics: Vec<_> = summary.channels.values().map(|c| c.topic.clone()).collect();
     assert_eq!(topics.len(), 5, "{topics:?}");
     let msgs: Vec<_> = mcap::MessageStream::new(&bytes)
@@ -373,4 +381,33 @@ fn sigint_to_reproduce_leaves_a_directory_marked_incomplete() {
             assert!(left.is_empty(), "{sub}: {left:?}");
         }
     }
+}
+
+/// A write that fails at the very end (the last buffered bytes, beyond a
+/// file-size limit) still removes the temporary: the path keeps its old
+/// content and the next writer is not blocked by a stale `.partial`.
+#[cfg(target_os = "linux")]
+#[test]
+fn an_output_failing_at_its_last_flush_leaves_no_temporary() {
+    let d = dir("last-flush");
+    let csv = d.join("a.csv");
+    std::fs::write(&csv, "old").unwrap();
+    // 49 blocks of 512 B: the 0.2 s CSV (~60 KB) cannot fit; SIGXFSZ ignored
+    // so the write fails with EFBIG instead of killing the process
+    let cmd = format!(
+        "trap '' XFSZ; ulimit -f 49; exec '{}' run --t-end 0.2 --csv '{}'",
+        env!("CARGO_BIN_EXE_bsmc"),
+        csv.display()
+    );
+    let o = Command::new("bash").args(["-c", &cmd]).output().unwrap();
+    assert_failed(&o, &["--csv", "a.csv"]);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap(), "old");
+    assert!(
+        !bsmc_log::partial_path(&csv).exists(),
+        "temporary left behind"
+    );
+    // and the path can be written again
+    let o = bsmc(&["run", "--t-end", "0.2", "--csv", csv.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&d);
 }

@@ -454,6 +454,8 @@ def sweep(
             where = f"runs[{i}] (scenario {str(s.scenario)!r}, preset {s.preset!r})"
             if isinstance(e, ConfigError):
                 raise ConfigError(f"{where}: {e}", e.key) from e
+            if isinstance(e, KeyboardInterrupt):
+                raise  # Ctrl-C while waiting is the caller's, not the run's
             if hasattr(e, "add_note"):  # Python >= 3.11; the exception itself is kept
                 e.add_note(f"bsmc.sweep: raised by {where}")
             raise

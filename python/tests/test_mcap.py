@@ -123,6 +123,24 @@ def test_to_mcap_writes_what_the_cli_writes(tmp_path: Path, scenario: str, prese
     assert py_meta == cli_meta
 
 
+def test_a_to_mcap_failing_midway_leaves_the_old_file_intact(tmp_path: Path) -> None:
+    """A write that fails part-way through (a NaN instant 100 steps in: not a
+    valid log time) raises, and the logger dropped unfinished publishes
+    nothing: the old file stays, and no temporary is left."""
+    run = bsmc.simulate("paper-sim", "bsdfc", t_end=0.2)
+    path = tmp_path / "run.mcap"
+    run.to_mcap(path, start_secs=0)
+    old = path.read_bytes()
+    cols = run.to_dict()
+    cols["t"] = cols["t"].copy()
+    cols["t"][100] = float("nan")
+    broken = bsmc.Run(run.metrics, cols, run.spec)
+    with pytest.raises(bsmc.BsmcError, match="not a valid log time"):
+        broken.to_mcap(path, start_secs=0)
+    assert path.read_bytes() == old
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+
+
 def test_a_failed_to_mcap_leaves_the_old_file_intact(tmp_path: Path) -> None:
     """The file is written to .NAME.partial and renamed into place when
     complete: a write that cannot proceed (here: another writer holds the

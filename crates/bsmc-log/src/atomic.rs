@@ -123,25 +123,22 @@ impl AtomicFile {
             .file
             .take()
             .ok_or_else(|| io::Error::other("the file was already committed"))?;
-        let file = file.into_inner().map_err(io::IntoInnerError::into_error)?;
-        let Some(temp) = self.temp.clone() else {
-            return Ok(());
-        };
+        let temp = self.temp.take();
+        // the last buffered bytes, then (for a temporary) sync and rename; the
+        // temporary is removed on any error, whichever step failed
         let r = file
-            .sync_all()
-            .and_then(|()| std::fs::rename(&temp, &self.dest));
-        drop(file);
-        match r {
-            Ok(()) => {
-                self.temp = None;
-                Ok(())
-            }
-            Err(e) => {
-                let _ = std::fs::remove_file(&temp);
-                self.temp = None;
-                Err(e)
-            }
+            .into_inner()
+            .map_err(io::IntoInnerError::into_error)
+            .and_then(|file| match &temp {
+                None => Ok(()),
+                Some(temp) => file
+                    .sync_all()
+                    .and_then(|()| std::fs::rename(temp, &self.dest)),
+            });
+        if let (Err(_), Some(temp)) = (&r, &temp) {
+            let _ = std::fs::remove_file(temp);
         }
+        r
     }
 }
 
@@ -165,8 +162,8 @@ impl Seek for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if let (Some(file), Some(temp)) = (self.file.take(), self.temp.take()) {
-            drop(file);
+        if let Some(temp) = self.temp.take() {
+            drop(self.file.take());
             let _ = std::fs::remove_file(temp);
         }
     }

@@ -44,6 +44,9 @@ enum Command {
     RunInfo(Box<RunInfo>),
     Summary(Value),
     Flush(SyncSender<Result<(), LogError>>),
+    /// Finish the file (from `finish`/`close`); a queue that closes without
+    /// it (the logger dropped) drops the logger unfinished.
+    Finish,
 }
 
 /// A [`Logger`] on a writer thread.
@@ -129,6 +132,8 @@ fn apply<W: Write + Seek>(log: &mut Logger<W>, cmd: Command) -> Result<(), LogEr
                 Ok(())
             }
         }
+        // handled by `serve`
+        Command::Finish => Ok(()),
     }
 }
 
@@ -141,9 +146,11 @@ fn serve<W: Write + Seek>(mut log: Logger<W>, rx: Receiver<Command>) -> Result<W
     loop {
         loop {
             match rx.try_recv() {
+                Ok(Command::Finish) => return log.finish(),
                 Ok(cmd) => apply(&mut log, cmd)?,
                 Err(TryRecvError::Empty) => break,
-                Err(TryRecvError::Disconnected) => return log.finish(),
+                // dropped without finish: see `Logger`'s `Drop`
+                Err(TryRecvError::Disconnected) => return Err(LogError::Poisoned),
             }
         }
         log.flush_if_due()?;
@@ -294,7 +301,10 @@ impl<W: Write + Seek + Send + 'static> BackgroundLogger<W> {
 
     /// Writes what is queued, finishes the file and returns the writer.
     pub fn finish(mut self) -> Result<W, LogError> {
-        self.tx = None;
+        if let Some(tx) = self.tx.take() {
+            // a worker that already stopped reports its error below
+            let _ = tx.send(Command::Finish);
+        }
         match self.worker.take().map(JoinHandle::join) {
             Some(Ok(r)) => r,
             _ => Err(LogError::Poisoned),

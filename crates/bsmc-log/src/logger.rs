@@ -431,15 +431,19 @@ impl<W: Write + Seek> Logger<W> {
     }
 }
 
+/// Dropped without [`Logger::finish`] or [`Logger::close`] (an error path, a
+/// panic): a logger writing any `Write + Seek` finishes its file; one from
+/// [`Logger::create`] publishes nothing: its temporary is removed and the
+/// path keeps its old content (only a killed process leaves the temporary,
+/// for `bsmc recover`).
 impl<W: Write + Seek> Drop for Logger<W> {
     fn drop(&mut self) {
         if let Some(mut w) = self.writer.take() {
-            if w.finish().is_ok() {
-                let mut inner = w.into_inner();
-                if let Some(commit) = self.on_finish.take() {
-                    let _ = commit(&mut inner);
-                }
+            if self.on_finish.is_some() {
+                // unfinished: dropping the writer's file removes the temporary
+                return;
             }
+            let _ = w.finish();
         }
     }
 }
@@ -628,5 +632,33 @@ mod tests {
             .expect("summary")
             .expect("present");
         assert_eq!(summary.stats.map(|s| s.message_count), Some(1));
+    }
+
+    #[test]
+    fn a_file_logger_dropped_unfinished_publishes_nothing() {
+        let dir = std::env::temp_dir().join(format!("bsmc-drop-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).expect("dir");
+        let path = dir.join("run.mcap");
+        std::fs::write(&path, b"the good old log").expect("old");
+        {
+            let mut log = Logger::create(&path, LogOptions::new()).expect("logger");
+            log.log(0.0, &plant(0.0)).expect("log");
+            // an error path: the logger goes out of scope unfinished
+        }
+        {
+            let mut log =
+                crate::BackgroundLogger::create(&path, LogOptions::new()).expect("background");
+            log.log(0.0, &plant(0.0)).expect("log");
+        }
+        assert_eq!(std::fs::read(&path).expect("read"), b"the good old log");
+        assert!(!crate::partial_path(&path).exists(), "temporary removed");
+        // finished, it replaces the old file
+        let mut log = crate::BackgroundLogger::create(&path, LogOptions::new()).expect("bg");
+        log.log(0.0, &plant(0.0)).expect("log");
+        log.close().expect("close");
+        let bytes = std::fs::read(&path).expect("read");
+        assert_eq!(mcap::MessageStream::new(&bytes).expect("stream").count(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -96,8 +96,11 @@ pub enum LogStart {
     WallClock,
     /// A fixed instant, in ns since the UNIX epoch. `UnixNs(0)` gives log
     /// times equal to the control instants (shown as 1970 by Foxglove); any
-    /// fixed value makes two identical runs write byte-identical files (the
-    /// summary section's schemas and channels are written in id order).
+    /// fixed value makes two identical runs write byte-identical files when
+    /// chunks are closed by size only ([`LogOptions::flush_interval`] of
+    /// `Duration::MAX`; a timed flush makes the chunk boundaries depend on
+    /// the wall clock). The summary section's schemas and channels are
+    /// written in id order.
     UnixNs(u64),
 }
 

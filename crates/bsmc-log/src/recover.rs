@@ -27,6 +27,15 @@ pub struct Recovered {
     pub tail: Option<String>,
 }
 
+/// `p` with its directory made canonical (the file itself need not exist).
+fn resolved(p: &Path) -> Option<std::path::PathBuf> {
+    let dir = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
+}
+
 /// Reads the MCAP file `input` as far as it is intact (every record up to
 /// the first truncated or corrupt one; chunks are checked against their CRC)
 /// and writes `output` as a complete file: the same header profile, schemas,
@@ -46,14 +55,12 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
         path: input.to_path_buf(),
         source,
     };
-    if std::fs::canonicalize(input).ok().is_some()
-        && std::fs::canonicalize(input).ok() == std::fs::canonicalize(output).ok()
-    {
-        return Err(LogError::BadOption {
-            option: "output",
-            message: format!(
-                "{} is the input: give another path for the recovered file",
-                output.display()
+    if resolved(input).is_some() && resolved(input) == resolved(output) {
+        return Err(LogError::Create {
+            path: output.to_path_buf(),
+            source: std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "is the input file: give another path for the recovered file",
             ),
         });
     }
@@ -67,7 +74,9 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             ),
         });
     }
-    let own_temp = partial_path(output) == input;
+    // however the two paths are spelled (`./x`, absolute, relative)
+    let own_temp = resolved(&partial_path(output)).is_some()
+        && resolved(&partial_path(output)) == resolved(input);
     let create_err = |source| LogError::Create {
         path: output.to_path_buf(),
         source,
