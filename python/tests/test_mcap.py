@@ -124,7 +124,7 @@ def test_to_mcap_writes_what_the_cli_writes(tmp_path: Path, scenario: str, prese
 
 
 def test_a_to_mcap_failing_midway_leaves_the_old_file_intact(tmp_path: Path) -> None:
-    """A write that fails part-way through (a NaN instant 100 steps in: not a
+    """A write that fails part-way through (a NaN instant 50 steps in: not a
     valid log time) raises, and the logger dropped unfinished publishes
     nothing: the old file stays, and no temporary is left."""
     run = bsmc.simulate("paper-sim", "bsdfc", t_end=0.2)
@@ -133,7 +133,7 @@ def test_a_to_mcap_failing_midway_leaves_the_old_file_intact(tmp_path: Path) -> 
     old = path.read_bytes()
     cols = run.to_dict()
     cols["t"] = cols["t"].copy()
-    cols["t"][100] = float("nan")
+    cols["t"][50] = float("nan")
     broken = bsmc.Run(run.metrics, cols, run.spec)
     with pytest.raises(bsmc.BsmcError, match="not a valid log time"):
         broken.to_mcap(path, start_secs=0)
