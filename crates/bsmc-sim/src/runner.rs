@@ -344,21 +344,15 @@ pub fn run_with_stop(
     opts: RunOptions,
     mut sink: impl FnMut(&Sample) -> ControlFlow<()>,
 ) -> Result<Metrics, SimError> {
+    // the duration's range and the step counts, checked once (Scenario::budget)
+    let steps = scenario.budget(opts.t_end, false)?.control_steps;
     let duration = opts.t_end.unwrap_or(scenario.duration_secs);
-    if !(duration.is_finite() && duration > 0.0 && duration <= crate::scenario::MAX_DURATION_SECS) {
-        return Err(SimError::Config {
-            field: "t_end".into(),
-            message: format!("must be in (0, {}] s", crate::scenario::MAX_DURATION_SECS),
-        });
-    }
-    scenario.budget(opts.t_end, false)?;
     let cfg = scenario.controller_config(preset)?;
     let mut ctl = BacksteppingSmc::new(cfg)?;
     let params = scenario.link_params();
     let dz = params.deadzone;
     let mut plant = Plant::new(params, scenario.q0_rad, scenario.plant.substep_secs);
     let dt = cfg.dt_secs;
-    let steps = (duration / dt).round() as u64;
     let dist = &scenario.disturbances;
     let mut events: Vec<(f64, &'static str)> = Vec::new();
     for p in &dist.voltage_pulses {
