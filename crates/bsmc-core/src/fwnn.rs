@@ -179,7 +179,7 @@ impl<T: Real, const P: usize, const M: usize> FwnnWeights<T, P, M> {
 
 /// The feed-forward sigmoid `varphi(x) = 1 / (1 + e^{-x})`.
 #[inline]
-fn sigmoid<T: Real>(x: T) -> T {
+pub(crate) fn sigmoid<T: Real>(x: T) -> T {
     T::one() / (T::one() + (-x).exp())
 }
 

@@ -25,6 +25,7 @@ pub mod paper;
 mod preset;
 mod scalar;
 mod sincos_f32;
+mod strict;
 
 pub use config::{
     BoundaryLayer, ControllerConfig, DampingScale, FaultOutput, FwnnChannel, Gains,
@@ -50,6 +51,11 @@ pub use observer::StateObserver;
 pub use output::{Estimates, Faults, Reference, StepOutput, Terms};
 pub use preset::{Preset, Switches, UnknownPreset};
 pub use scalar::Real;
+pub use strict::{
+    schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, Level, ObserverDiscretization,
+    Order, ReferenceN, StrictConfig, StrictGains, StrictNominal, StrictSmc, StrictState,
+    SupportedOrder, Up,
+};
 
 /// The paper's controller: `f64`, 7 fuzzy rules.
 pub type PaperController = BacksteppingSmc<f64, 7>;

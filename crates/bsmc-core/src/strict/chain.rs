@@ -1,0 +1,424 @@
+//! The recursion of virtual controls `lam_1 .. lam_(n-1)` on any [`Ad`]
+//! number, and the type-level recursion that nests the dual numbers.
+//!
+//! Step `j` (0-based, `lam[j]` is the paper's `lam_(j+1)`) on a number type
+//! `S` evaluates step `j - 1` on `Dual2<S>` at the lifted state
+//! `X + eps_F F(X) + eps_y e_y`, where `F` is the estimated dynamics of the
+//! extended state `X = (y, x_hat, y_d, y_d', .., theta, friction estimates)`:
+//!
+//! - `y' = x2_hat + F_1 + theta1^T xi1 - b_1 F_f,1_hat` (the estimated output rate),
+//! - `xk_hat' = x(k+1)_hat + k_k (y - x1_hat) + F_k + thetak^T xik - b_k F_f,k_hat` (the observer (21)),
+//! - `y_d^(k)' = y_d^(k+1)`,
+//! - `theta', sigma_hat'` = the updates applied in the previous sample,
+//! - `z_hat' = v - alpha sigma0 h(v) z_hat + l (y - x1_hat)`.
+//!
+//! The `eps_F` part of `lam[j - 1]` is `lam_j'` along `F` (its every partial
+//! times the matching rate), the `eps_y` part is `dlam_j/dy`.
+#![allow(clippy::indexing_slicing)]
+
+use core::marker::PhantomData;
+
+use crate::config::FwnnChannel;
+use crate::fwnn::{FuzzyWaveletNetwork, MembershipShape};
+use crate::scalar::{c, Real};
+
+use super::ad::{Ad, Dual2};
+use super::config::StrictConfig;
+
+/// The extended state on number type `S`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ext<S, const N: usize, const M: usize> {
+    pub y: S,
+    pub xh: [S; N],
+    /// `y_d`.
+    pub yd: S,
+    /// `y_d^(k+1)` at `[k]`.
+    pub ydd: [S; N],
+    /// FWNN rule weights per channel.
+    pub phi: [[S; M]; N],
+    /// FWNN feed-forward weights per channel.
+    pub wf: [[S; 2]; N],
+    /// `(sigma0, sigma3, sigma4, alpha, z)` per channel.
+    pub fr: [[S; 5]; N],
+}
+
+impl<S: Copy, const N: usize, const M: usize> Ext<S, N, M> {
+    fn map<R>(&self, mut f: impl FnMut(S) -> R) -> Ext<R, N, M> {
+        Ext {
+            y: f(self.y),
+            xh: self.xh.map(&mut f),
+            yd: f(self.yd),
+            ydd: self.ydd.map(&mut f),
+            phi: self.phi.map(|r| r.map(&mut f)),
+            wf: self.wf.map(|r| r.map(&mut f)),
+            fr: self.fr.map(|r| r.map(&mut f)),
+        }
+    }
+}
+
+/// The rates of the adaptive estimates (the previous sample's updates), the
+/// damping scales and the configuration: what the recursion reads.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Ctx<'a, T: Real, const N: usize, const M: usize> {
+    pub cfg: &'a StrictConfig<T, N, M>,
+    /// `d_i` per step (`[0]` unused).
+    pub damping: [T; N],
+    /// `theta'` rule part per channel.
+    pub phi_rate: [[T; M]; N],
+    /// `theta'` feed-forward part per channel.
+    pub wf_rate: [[T; 2]; N],
+    /// `(sigma0', sigma3', sigma4', alpha')` per channel.
+    pub fr_rate: [[T; 4]; N],
+    /// Friction compensation on.
+    pub friction_on: bool,
+}
+
+/// The parts of one channel's known terms: `F_i(x)`, `theta_i^T xi_i`,
+/// `b_i F_f,i_hat`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct ChannelTerms<S> {
+    pub nominal: S,
+    pub fwnn: S,
+    pub friction: S,
+}
+
+impl<S: Copy + core::ops::Add<Output = S> + core::ops::Sub<Output = S>> ChannelTerms<S> {
+    /// `F_i + theta_i^T xi_i - b_i F_f,i_hat`.
+    #[inline(always)]
+    pub fn total(&self) -> S {
+        self.nominal + self.fwnn - self.friction
+    }
+}
+
+/// `mu(x)` on `S`, as [`crate::Membership::value`].
+#[inline(always)]
+fn membership<T: Real, S: Ad<T>>(m: &crate::fwnn::Membership<T>, x: S) -> S {
+    let z = (x - S::cst(m.centre)) / S::cst(m.dilation);
+    match m.shape {
+        MembershipShape::Wavelet => {
+            let e = (-(z * z)).exp();
+            z.scale(m.frequency).sin_cos().1 * e
+        }
+        MembershipShape::Bell => S::cst(T::one()) / (S::cst(T::one()) + (z * z).exp()),
+    }
+}
+
+#[inline(always)]
+fn sigmoid<T: Real, S: Ad<T>>(x: S) -> S {
+    S::cst(T::one()) / (S::cst(T::one()) + (-x).exp())
+}
+
+/// `theta^T xi(x)` on `S`; channel 1 (`first_only`) on `x0` alone.
+#[inline(always)]
+fn fwnn_output<T: Real, S: Ad<T>, const M: usize>(
+    net: &FuzzyWaveletNetwork<T, 2, M>,
+    phi: &[S; M],
+    wf: &[S; 2],
+    x0: S,
+    x1: S,
+    first_only: bool,
+) -> S {
+    let mut out = S::cst(T::zero());
+    for (rule, w) in net.rules.iter().zip(phi.iter()) {
+        let mut psi = membership(&rule[0], x0);
+        if !first_only {
+            psi = psi * membership(&rule[1], x1);
+        }
+        out = out + *w * psi;
+    }
+    out = out + wf[0] * sigmoid(x0);
+    if !first_only {
+        out = out + wf[1] * sigmoid(x1);
+    }
+    out
+}
+
+/// `F_f_hat = sigma0 z - alpha sigma3 h(v) z + sigma4 v` and `h(v) = |v| / g(v)`.
+#[inline(always)]
+fn friction_force<T: Real, S: Ad<T>>(
+    st: &crate::friction::Stribeck<T>,
+    fr: &[S; 5],
+    v: S,
+) -> (S, S) {
+    let h = h_of(st, v);
+    let [s0, s3, s4, al, z] = *fr;
+    (s0 * z - al * s3 * h * z + s4 * v, h)
+}
+
+#[inline(always)]
+fn h_of<T: Real, S: Ad<T>>(st: &crate::friction::Stribeck<T>, v: S) -> S {
+    let r = v / S::cst(st.v_s);
+    let g = S::cst(st.f_c) + (-(r * r)).exp().scale(st.f_s - st.f_c);
+    v.abs() / g
+}
+
+/// The known terms of channels `0 .. upto` (the rest left zero).
+#[inline(always)]
+pub(crate) fn channel_terms<T: Real, S: Ad<T>, const N: usize, const M: usize>(
+    ctx: &Ctx<'_, T, N, M>,
+    x: &Ext<S, N, M>,
+    upto: usize,
+) -> [ChannelTerms<S>; N] {
+    let cfg = ctx.cfg;
+    let zero = S::cst(T::zero());
+    let mut out = [ChannelTerms {
+        nominal: zero,
+        fwnn: zero,
+        friction: zero,
+    }; N];
+    let x0 = x.xh[0];
+    let x0_rel = x0 - S::cst(cfg.nominal.q0_rad);
+    let x1 = x.xh.get(1).copied().unwrap_or(zero);
+    let gravity = cfg.nominal.gravity.iter().any(|g| *g != T::zero());
+    let cos_x0 = if gravity { x0.sin_cos().1 } else { zero };
+    for (i, (((o, fw), fr_cfg), ((phi, wf), fr))) in out
+        .iter_mut()
+        .zip(cfg.fwnn.iter())
+        .zip(cfg.friction.iter())
+        .zip(x.phi.iter().zip(x.wf.iter()).zip(x.fr.iter()))
+        .enumerate()
+        .take(upto)
+    {
+        let mut nominal = zero;
+        for (a, xj) in cfg.nominal.linear.row(i).iter().zip(x.xh.iter()).take(i + 1) {
+            if *a != T::zero() {
+                nominal = nominal + xj.scale(*a);
+            }
+        }
+        let g = cfg.nominal.gravity[i];
+        if g != T::zero() {
+            nominal = nominal + cos_x0.scale(g);
+        }
+        o.nominal = nominal;
+        if fwnn_on(fw) {
+            o.fwnn = fwnn_output(&fw.network, phi, wf, x0_rel, x1, i == 0);
+        }
+        if let (true, Some(f)) = (ctx.friction_on, fr_cfg) {
+            let v = x.xh[i].scale(f.velocity_scale);
+            o.friction = friction_force(&f.observer.stribeck, fr, v).0.scale(f.b_hat);
+        }
+    }
+    out
+}
+
+#[inline(always)]
+fn fwnn_on<T: Real, const M: usize>(f: &FwnnChannel<T, 2, M>) -> bool {
+    f.enabled
+}
+
+/// `X + eps_F F(X) + eps_y e_y`, with `F` evaluated for what `lam[0 ..
+/// upto - 1]` depends on (channels `0 .. upto`); the other rates are 0.
+#[inline(always)]
+fn lift<T: Real, S: Ad<T>, const N: usize, const M: usize>(
+    ctx: &Ctx<'_, T, N, M>,
+    x: &Ext<S, N, M>,
+    terms: &[ChannelTerms<S>; N],
+    upto: usize,
+) -> Ext<Dual2<S>, N, M> {
+    let cfg = ctx.cfg;
+    let zero = S::cst(T::zero());
+    let mut rate: Ext<S, N, M> = x.map(|_| zero);
+    let x1t = x.y - x.xh[0];
+    rate.y = x.xh.get(1).copied().unwrap_or(zero) + terms[0].total();
+    for (k, (r, t)) in rate.xh.iter_mut().zip(terms.iter()).enumerate().take(upto) {
+        let next = x.xh.get(k + 1).copied().unwrap_or(zero);
+        *r = next + x1t.scale(cfg.observer_gains[k]) + t.total();
+    }
+    rate.yd = x.ydd[0];
+    for k in 0..N {
+        rate.ydd[k] = x.ydd.get(k + 1).copied().unwrap_or(zero);
+    }
+    for k in 0..upto {
+        rate.phi[k] = ctx.phi_rate[k].map(S::cst);
+        rate.wf[k] = ctx.wf_rate[k].map(S::cst);
+        if let (true, Some(f)) = (ctx.friction_on, &cfg.friction[k]) {
+            let v = x.xh[k].scale(f.velocity_scale);
+            let h = h_of(&f.observer.stribeck, v);
+            let [s0, _, _, al, z] = x.fr[k];
+            let mut zdot = v - al * s0 * h * z;
+            if f.innovation_gain != T::zero() {
+                zdot = zdot + x1t.scale(f.innovation_gain);
+            }
+            let [r0, r3, r4, ra] = ctx.fr_rate[k];
+            rate.fr[k] = [S::cst(r0), S::cst(r3), S::cst(r4), S::cst(ra), zdot];
+        }
+    }
+    let mut out = Ext {
+        y: Dual2::new(x.y, rate.y, S::cst(T::one())),
+        xh: [Dual2::new(zero, zero, zero); N],
+        yd: Dual2::new(x.yd, rate.yd, zero),
+        ydd: [Dual2::new(zero, zero, zero); N],
+        phi: [[Dual2::new(zero, zero, zero); M]; N],
+        wf: [[Dual2::new(zero, zero, zero); 2]; N],
+        fr: [[Dual2::new(zero, zero, zero); 5]; N],
+    };
+    let pair = |v: S, a: S| Dual2::new(v, a, zero);
+    for k in 0..N {
+        out.xh[k] = pair(x.xh[k], rate.xh[k]);
+        out.ydd[k] = pair(x.ydd[k], rate.ydd[k]);
+        for l in 0..M {
+            out.phi[k][l] = pair(x.phi[k][l], rate.phi[k][l]);
+        }
+        for l in 0..2 {
+            out.wf[k][l] = pair(x.wf[k][l], rate.wf[k][l]);
+        }
+        for l in 0..5 {
+            out.fr[k][l] = pair(x.fr[k][l], rate.fr[k][l]);
+        }
+    }
+    out
+}
+
+/// `lam[0 ..= J]` and `w[0 ..= J]` on `S`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Chain<S, const N: usize> {
+    pub lam: [S; N],
+    pub w: [S; N],
+}
+
+/// One level of the recursion: step `J`.
+pub trait Level {
+    /// The 0-based step this level computes.
+    const J: usize;
+    #[doc(hidden)]
+    #[allow(private_interfaces)]
+    fn eval<T: Real, S: Ad<T>, const N: usize, const M: usize>(
+        ctx: &Ctx<'_, T, N, M>,
+        x: &Ext<S, N, M>,
+    ) -> Chain<S, N>;
+}
+
+/// Step 0: `lam_1 = -(c1 + 1/2) w1 - (F_1 + theta1^T xi1 - b_1 F_f,1) - rho1 tanh(rho1 w1/kappa1) + y_d'`.
+#[derive(Debug)]
+pub struct Base;
+
+/// Step `L::J + 1`, on top of `L`.
+#[derive(Debug)]
+pub struct Up<L>(PhantomData<L>);
+
+impl Level for Base {
+    const J: usize = 0;
+    #[allow(private_interfaces)]
+    #[inline(always)]
+    fn eval<T: Real, S: Ad<T>, const N: usize, const M: usize>(
+        ctx: &Ctx<'_, T, N, M>,
+        x: &Ext<S, N, M>,
+    ) -> Chain<S, N> {
+        let g = &ctx.cfg.gains;
+        let terms = channel_terms(ctx, x, 1);
+        let zero = S::cst(T::zero());
+        let mut out = Chain {
+            lam: [zero; N],
+            w: [zero; N],
+        };
+        let w1 = x.y - x.yd;
+        let t1 = w1.scale(g.rho[0] / g.kappa[0]).tanh();
+        out.lam[0] = -w1.scale(g.c[0] + c::<T>(0.5)) - terms[0].total() - t1.scale(g.rho[0]) + x.ydd[0];
+        out.w[0] = w1;
+        out
+    }
+}
+
+impl<L: Level> Level for Up<L> {
+    const J: usize = L::J + 1;
+    #[allow(private_interfaces)]
+    #[inline(always)]
+    fn eval<T: Real, S: Ad<T>, const N: usize, const M: usize>(
+        ctx: &Ctx<'_, T, N, M>,
+        x: &Ext<S, N, M>,
+    ) -> Chain<S, N> {
+        let j = Self::J;
+        let terms = channel_terms(ctx, x, j + 1);
+        let lifted = lift(ctx, x, &terms, j);
+        let lower = L::eval(ctx, &lifted);
+        let zero = S::cst(T::zero());
+        let mut out = Chain {
+            lam: [zero; N],
+            w: [zero; N],
+        };
+        for k in 0..j {
+            out.lam[k] = lower.lam[k].v;
+            out.w[k] = lower.w[k].v;
+        }
+        let prev = lower.lam[j - 1];
+        let g = &ctx.cfg.gains;
+        let x1t = x.y - x.xh[0];
+        let w = x.xh[j] - prev.v;
+        let omega = x1t.scale(ctx.cfg.observer_gains[j]) + terms[j].total() - prev.a;
+        let damping = prev.b * prev.b * w;
+        let t = w.scale(g.rho[j] / g.kappa[j]).tanh();
+        out.lam[j] = -w.scale(g.c[j]) - out.w[j - 1] - omega - damping.scale(ctx.damping[j])
+            - t.scale(g.rho[j]);
+        out.w[j] = w;
+        out
+    }
+}
+
+/// What the top of the recursion gives the law at `T`: `lam[0 .. n-1]`,
+/// `w[0 .. n]`, `dlam[k]/dy`, and `Omega_n` (without its channel terms:
+/// `lam_(n-1)'` along the estimated dynamics).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Top<T, const N: usize> {
+    pub lam: [T; N],
+    pub w: [T; N],
+    pub dlam_dy: [T; N],
+    /// `lam_(n-1)'` along `F`.
+    pub lam_last_rate: T,
+}
+
+/// Evaluates `lam[0 ..= L::J]` on `Dual2<T>` (so `L::J = n - 2`), giving
+/// each `lam`'s partial in `y` and the last one's rate along `F`.
+#[inline(always)]
+pub(crate) fn top<L: Level, T: Real, const N: usize, const M: usize>(
+    ctx: &Ctx<'_, T, N, M>,
+    x: &Ext<T, N, M>,
+) -> Top<T, N> {
+    let j = L::J + 1; // = n - 1: the channels lam[0 ..= n-2] depend on
+    let terms = channel_terms(ctx, x, j);
+    let lifted = lift(ctx, x, &terms, j);
+    let chain = L::eval(ctx, &lifted);
+    let mut out = Top {
+        lam: [T::zero(); N],
+        w: [T::zero(); N],
+        dlam_dy: [T::zero(); N],
+        lam_last_rate: chain.lam[L::J].a,
+    };
+    for k in 0..j {
+        out.lam[k] = chain.lam[k].v;
+        out.w[k] = chain.w[k].v;
+        out.dlam_dy[k] = chain.lam[k].b;
+    }
+    out
+}
+
+/// The recursion for order `N`: `Order<N>: SupportedOrder` for `N = 2 ..= 8`.
+pub trait SupportedOrder {
+    /// The level of step `n - 2`.
+    type Chain: Level;
+}
+
+/// The order `N` as a type.
+#[derive(Debug)]
+pub struct Order<const N: usize>;
+
+impl SupportedOrder for Order<2> {
+    type Chain = Base;
+}
+impl SupportedOrder for Order<3> {
+    type Chain = Up<Base>;
+}
+impl SupportedOrder for Order<4> {
+    type Chain = Up<Up<Base>>;
+}
+impl SupportedOrder for Order<5> {
+    type Chain = Up<Up<Up<Base>>>;
+}
+impl SupportedOrder for Order<6> {
+    type Chain = Up<Up<Up<Up<Base>>>>;
+}
+impl SupportedOrder for Order<7> {
+    type Chain = Up<Up<Up<Up<Up<Base>>>>>;
+}
+impl SupportedOrder for Order<8> {
+    type Chain = Up<Up<Up<Up<Up<Up<Base>>>>>>;
+}

@@ -1,0 +1,352 @@
+//! The configuration of the order-`n` controller (MODEL.md section 9).
+#![allow(clippy::indexing_slicing)]
+
+use nalgebra::{SMatrix, SVector};
+
+use crate::config::{
+    BoundaryLayer, DampingScale, FaultOutput, FwnnChannel, MeasurementGate, ObserverDrive,
+    SaturationFreeze,
+};
+use crate::deadzone::DeadzoneConfig;
+use crate::error::{check, ConfigError};
+use crate::friction::FrictionObserverConfig;
+use crate::fwnn::FuzzyWaveletNetwork;
+use crate::preset::Switches;
+use crate::scalar::{c, Real};
+
+/// `["<base>[0]", .., "<base>[7]"]`: field names of per-channel settings in errors.
+macro_rules! indexed {
+    ($base:literal) => {
+        [
+            concat!($base, "[0]"),
+            concat!($base, "[1]"),
+            concat!($base, "[2]"),
+            concat!($base, "[3]"),
+            concat!($base, "[4]"),
+            concat!($base, "[5]"),
+            concat!($base, "[6]"),
+            concat!($base, "[7]"),
+        ]
+    };
+}
+
+/// The name of entry `i` of an indexed field (entries past 7 share the last name).
+fn name(names: &'static [&'static str; 8], i: usize) -> &'static str {
+    names.get(i).copied().unwrap_or(names[7])
+}
+
+/// The gains of the order-`n` law, one entry per step (`[i]` is step `i + 1`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrictGains<T, const N: usize> {
+    /// `c_i > 0`: step 1 uses `c_1 + 1/2` (the observer-error term of (39));
+    /// `c_n` is the last step's gain of plain backstepping (presets without
+    /// sliding mode).
+    pub c: [T; N],
+    /// `gamma_i > 0` of the sliding surface `s = sum_(i<n) gamma_i w_i + w_n`
+    /// (the last entry is unused).
+    pub gamma: [T; N],
+    /// `rho_i >= 0` of the robust terms `rho_i tanh(rho_i w_i / kappa_i)`
+    /// (the last one acts on `s` with sliding mode).
+    pub rho: [T; N],
+    /// `kappa_i > 0`.
+    pub kappa: [T; N],
+    /// `K1 >= 0`, proportional sliding-mode gain.
+    pub big_k1: T,
+    /// `K2 >= 0`, switching gain (`K2 sat(s/phi)`).
+    pub big_k2: T,
+}
+
+/// How `Omega_i`, the computable part of `lam_(i-1)'`, is obtained.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Derivatives<T> {
+    /// The paper's partial derivatives, computed by forward-mode automatic
+    /// differentiation over the recursion (nested dual numbers).
+    Exact,
+    /// Command-filtered backstepping (Farrell, Polycarpou, Sharma & Dong,
+    /// IEEE TAC 54(6), 2009): each virtual control passes the filter
+    /// `p'' = omega_n^2 (lam^0 - p) - 2 zeta omega_n p'`, whose `p` and `p'`
+    /// replace `lam` and `lam'`; the tracking errors are compensated for
+    /// the filters' lag. Filters and compensation are discretised exactly.
+    CommandFiltered {
+        /// Natural frequency `omega_n` (rad/s).
+        omega_n: T,
+        /// Damping ratio `zeta` (1 = critically damped).
+        zeta: T,
+    },
+}
+
+impl<T: Real> Derivatives<T> {
+    /// Command filters with `omega_n T = 1` and `zeta = 1` (MODEL.md section 9).
+    pub fn command_filtered_default(dt: T) -> Self {
+        Derivatives::CommandFiltered {
+            omega_n: T::one() / dt,
+            zeta: T::one(),
+        }
+    }
+}
+
+/// How the observer (21) is discretised.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ObserverDiscretization {
+    /// Exact zero-order hold of its linear part (the chain, the linear part
+    /// of the nominal model and the gains), the other terms held over the
+    /// period. Default: the gains of a plant of order 3 or 4 are large
+    /// (1e5 to 1e8) and forward Euler would be unstable.
+    #[default]
+    ZeroOrderHold,
+    /// Forward Euler, as the `n = 2` controller of the paper's scenarios has
+    /// always run (its gains are small: `T k1 = 0.2`).
+    ForwardEuler,
+}
+
+/// The controller's nominal model of the plant in its coordinates (MODEL.md
+/// section 9): `x_i' = x_(i+1) + F_i(x) + ...`, `x_n' = b_u D(V) + F_n(x) + ...`
+/// with `F_i(x) = sum_(j <= i) a_ij x_j + g_i cos(x_1)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrictNominal<T, const N: usize> {
+    /// `b_u_hat > 0`: input gain of the last channel ((units of `x_n`)/s per V).
+    pub b_u_hat: T,
+    /// The known linear couplings `a_ij`; only the lower triangle (`j <= i`)
+    /// is allowed (strict feedback), checked by `validate()`.
+    pub linear: SMatrix<T, N, N>,
+    /// The known gravity coefficients `g_i` of `cos(x_1)` (0 = left to the FWNNs).
+    pub gravity: SVector<T, N>,
+    /// Operating point `q0` (rad): the FWNN position input is `x1_hat - q0`.
+    pub q0_rad: T,
+}
+
+/// A friction observer on one channel whose state is a mechanical velocity.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FrictionChannel<T> {
+    /// The observer (nominal Stribeck curve, initial estimates, bounds, rates, gate).
+    pub observer: FrictionObserverConfig<T>,
+    /// `b_i > 0`: the channel's gain on the friction torque, `x_i' = .. - b_i F_f,i`.
+    pub b_hat: T,
+    /// Physical velocity per unit of the channel's state, `v = scale x_i_hat`
+    /// (1 when the state is the velocity itself).
+    pub velocity_scale: T,
+    /// Correction of `z_hat` by the output innovation,
+    /// `z_hat' = v - alpha sigma0 h(v) z_hat + l (y - x1_hat)`; 0 is the
+    /// paper's observer.
+    pub innovation_gain: T,
+}
+
+/// The complete configuration of the order-`N` controller with `M` fuzzy rules.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrictConfig<T, const N: usize, const M: usize> {
+    /// Sample period `T` (s).
+    pub dt_secs: T,
+    /// Active parts of the law (the paper's presets).
+    pub switches: Switches,
+    /// Gains of the law.
+    pub gains: StrictGains<T, N>,
+    /// Observer gains `k_1 .. k_n` of (21).
+    pub observer_gains: SVector<T, N>,
+    /// Discretisation of the observer.
+    pub observer_discretization: ObserverDiscretization,
+    /// Exact or command-filtered derivatives of the virtual controls.
+    pub derivatives: Derivatives<T>,
+    /// Nonlinear-damping scales `d_i`: [`DampingScale::Rule`] applies the
+    /// MODEL.md section 8 rule at every step; `Fixed(d)` uses `d` at every step.
+    pub damping_scale: DampingScale<T>,
+    /// Boundary layer `phi` of `K2 sat(s/phi)`.
+    pub boundary_layer: BoundaryLayer<T>,
+    /// Output saturation `V_max` (V).
+    pub v_max_volts: T,
+    /// Nominal model.
+    pub nominal: StrictNominal<T, N>,
+    /// What drives the observer's last channel.
+    pub observer_drive: ObserverDrive,
+    /// Output on a rejected step.
+    pub fault_output: FaultOutput,
+    /// Innovation gate on the measurement.
+    pub gate: MeasurementGate<T>,
+    /// One FWNN per channel on the physical link states `(x1_hat - q0,
+    /// x2_hat)`. Channel 1 (`fwnn[0]`) uses the first input only (its
+    /// memberships `rules[l][0]` and the first sigmoid weight): `f_1`
+    /// depends on `x_1` alone in strict feedback.
+    pub fwnn: [FwnnChannel<T, 2, M>; N],
+    /// Adaptive deadzone inverse at the input.
+    pub deadzone: DeadzoneConfig<T>,
+    /// Friction observers, on the channels that carry a mechanical velocity.
+    pub friction: [Option<FrictionChannel<T>>; N],
+    /// Which adaptive laws hold while the voltage saturates.
+    pub saturation_freeze: SaturationFreeze,
+    /// Samples the observer must have run before the friction and deadzone
+    /// gates may open.
+    pub gate_settle_samples: u32,
+}
+
+static C: [&str; 8] = indexed!("gains.c");
+static GAMMA: [&str; 8] = indexed!("gains.gamma");
+static RHO: [&str; 8] = indexed!("gains.rho");
+static KAPPA: [&str; 8] = indexed!("gains.kappa");
+static K: [&str; 8] = indexed!("observer_gains");
+static FWNN_NET: [&str; 8] = indexed!("fwnn.network");
+static FWNN_RATE: [&str; 8] = indexed!("fwnn.rate");
+static FWNN_RADIUS: [&str; 8] = indexed!("fwnn.radius");
+static FR_B: [&str; 8] = indexed!("friction.b_hat");
+static FR_SCALE: [&str; 8] = indexed!("friction.velocity_scale");
+static FR_L: [&str; 8] = indexed!("friction.innovation_gain");
+static LINEAR: [&str; 8] = indexed!("nominal.linear");
+static GRAVITY: [&str; 8] = indexed!("nominal.gravity");
+
+impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
+    /// Checks every field; the error names the first offending one. The
+    /// discretised observer's Schur test needs the matrices of
+    /// [`crate::StrictSmc::new`] and is done there.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if N < 2 {
+            return Err(ConfigError::OutOfRange { field: "N" });
+        }
+        check::positive(self.dt_secs, "dt_secs")?;
+        let g = &self.gains;
+        for i in 0..N {
+            check::positive(g.c[i], name(&C, i))?;
+            if i + 1 < N {
+                check::positive(g.gamma[i], name(&GAMMA, i))?;
+            }
+            check::non_negative(g.rho[i], name(&RHO, i))?;
+            check::positive(g.kappa[i], name(&KAPPA, i))?;
+            check::positive(self.observer_gains[i], name(&K, i))?;
+            let f = &self.fwnn[i];
+            f.network.validate(name(&FWNN_NET, i))?;
+            check::non_negative(f.rate, name(&FWNN_RATE, i))?;
+            check::positive(f.radius, name(&FWNN_RADIUS, i))?;
+            if let Some(fr) = &self.friction[i] {
+                fr.observer.validate()?;
+                check::positive(fr.b_hat, name(&FR_B, i))?;
+                check::positive(fr.velocity_scale, name(&FR_SCALE, i))?;
+                check::finite(fr.innovation_gain, name(&FR_L, i))?;
+            }
+            for j in 0..N {
+                let a = self.nominal.linear[(i, j)];
+                check::finite(a, name(&LINEAR, i))?;
+                if j > i && a != T::zero() {
+                    // x_i' may depend on x_1 .. x_i only (strict feedback)
+                    return Err(ConfigError::OutOfRange {
+                        field: name(&LINEAR, i),
+                    });
+                }
+            }
+            check::finite(self.nominal.gravity[i], name(&GRAVITY, i))?;
+        }
+        check::non_negative(g.big_k1, "gains.big_k1")?;
+        check::non_negative(g.big_k2, "gains.big_k2")?;
+        if let Derivatives::CommandFiltered { omega_n, zeta } = self.derivatives {
+            check::positive(omega_n, "derivatives.omega_n")?;
+            check::positive(zeta, "derivatives.zeta")?;
+        }
+        if let DampingScale::Fixed(d) = self.damping_scale {
+            check::non_negative(d, "damping_scale")?;
+        }
+        if let BoundaryLayer::Width(w) = self.boundary_layer {
+            check::non_negative(w, "boundary_layer")?;
+        }
+        check::positive(self.v_max_volts, "v_max_volts")?;
+        check::non_negative(self.gate.innovation_limit_rad, "gate.innovation_limit_rad")?;
+        check::positive(self.nominal.b_u_hat, "nominal.b_u_hat")?;
+        check::finite(self.nominal.q0_rad, "nominal.q0_rad")?;
+        self.deadzone.validate()?;
+        Ok(())
+    }
+
+    /// The boundary-layer width `phi` in use (0 means `sgn`).
+    pub fn phi(&self) -> T {
+        match self.boundary_layer {
+            BoundaryLayer::Rule => c::<T>(4.0) * self.gains.big_k2 * self.dt_secs,
+            BoundaryLayer::Width(w) => w,
+        }
+    }
+
+    /// The fast gains of step `i` (0-based) other than its damping term:
+    /// `c_i + rho_i^2/kappa_i` for `i < n`; for the last step the sliding
+    /// mode's `K1 + rho_n^2/kappa_n + K2/phi + gamma_(n-1)` (whatever the
+    /// switches, as MODEL.md section 8's rule).
+    pub fn step_fast_gains(&self, i: usize) -> T {
+        let g = &self.gains;
+        let (rho, kappa) = (g.rho.get(i).copied(), g.kappa.get(i).copied());
+        let r = match (rho, kappa) {
+            (Some(r), Some(k)) => r * r / k,
+            _ => T::zero(),
+        };
+        if i + 1 == N {
+            let phi = self.phi();
+            let k2phi = if phi > T::zero() {
+                g.big_k2 / phi
+            } else {
+                T::zero()
+            };
+            let gam = g.gamma.get(N.wrapping_sub(2)).copied().unwrap_or(T::zero());
+            g.big_k1 + r + k2phi + gam
+        } else {
+            g.c.get(i).copied().unwrap_or(T::zero()) + r
+        }
+    }
+}
+
+impl<T: Real, const M: usize> crate::config::ControllerConfig<T, M> {
+    /// The same controller as an order-2 [`StrictConfig`]: the law of
+    /// [`crate::BacksteppingSmc`] is [`crate::StrictSmc`] with `N = 2`.
+    ///
+    /// Channel 1's one-input network becomes `fwnn[0]` (its second
+    /// membership column is a copy and is never evaluated); the friction
+    /// observer sits on channel 2 with `b_2 = b_hat`; the observer keeps
+    /// forward Euler; the damping scale is this configuration's `d2`.
+    pub fn to_strict(&self) -> StrictConfig<T, 2, M> {
+        let g = &self.gains;
+        let f1 = &self.fwnn1;
+        let mut rules1 = [[f1.network.rules[0][0]; 2]; M];
+        for (r, src) in rules1.iter_mut().zip(f1.network.rules.iter()) {
+            *r = [src[0], src[0]];
+        }
+        StrictConfig {
+            dt_secs: self.dt_secs,
+            switches: self.switches,
+            gains: StrictGains {
+                c: [g.c1, g.c2],
+                gamma: [g.gamma1, g.gamma1],
+                rho: [g.rho1, g.rho2],
+                kappa: [g.kappa1, g.kappa2],
+                big_k1: g.big_k1,
+                big_k2: g.big_k2,
+            },
+            observer_gains: SVector::<T, 2>::new(self.observer.k1, self.observer.k2),
+            observer_discretization: ObserverDiscretization::ForwardEuler,
+            derivatives: Derivatives::Exact,
+            damping_scale: DampingScale::Fixed(self.damping_scale()),
+            boundary_layer: self.boundary_layer,
+            v_max_volts: self.v_max_volts,
+            nominal: StrictNominal {
+                b_u_hat: self.nominal.b_u_hat,
+                linear: SMatrix::zeros(),
+                gravity: SVector::zeros(),
+                q0_rad: self.nominal.q0_rad,
+            },
+            observer_drive: self.observer_drive,
+            fault_output: self.fault_output,
+            gate: self.gate,
+            fwnn: [
+                FwnnChannel {
+                    enabled: f1.enabled,
+                    network: FuzzyWaveletNetwork { rules: rules1 },
+                    rate: f1.rate,
+                    radius: f1.radius,
+                },
+                self.fwnn2,
+            ],
+            deadzone: self.deadzone,
+            friction: [
+                None,
+                Some(FrictionChannel {
+                    observer: self.friction,
+                    b_hat: self.nominal.b_hat,
+                    velocity_scale: T::one(),
+                    innovation_gain: T::zero(),
+                }),
+            ],
+            saturation_freeze: self.saturation_freeze,
+            gate_settle_samples: self.gate_settle_samples,
+        }
+    }
+}

@@ -1,0 +1,856 @@
+//! The order-`n` controller: state, `new()`, `step()`.
+#![allow(clippy::indexing_slicing)]
+
+use nalgebra::{SMatrix, SVector, Vector2};
+
+use crate::config::{DampingScale, FaultOutput, ObserverDrive};
+use crate::deadzone::DeadzoneEstimate;
+use crate::error::ConfigError;
+use crate::friction::FrictionEstimate;
+use crate::fwnn::{FwnnWeights, Regressor};
+use crate::output::{Faults, StepOutput, Terms};
+use crate::scalar::{c, clamp, sat, sgn, Real};
+
+use super::ad::Dual2;
+use super::chain::{self, ChannelTerms, Ctx, Ext, Level, Order, SupportedOrder};
+use super::config::{Derivatives, ObserverDiscretization, StrictConfig};
+use super::zoh::{schur, zoh};
+
+/// The reference for an order-`N` plant: `y_d` and its first `N` derivatives.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ReferenceN<T, const N: usize> {
+    /// `y_d` (rad).
+    pub y_d: T,
+    /// `y_d^(k+1)` at `[k]`.
+    pub derivatives: [T; N],
+}
+
+impl<T: Real, const N: usize> ReferenceN<T, N> {
+    /// A constant set point.
+    pub fn constant(y_d: T) -> Self {
+        Self {
+            y_d,
+            derivatives: [T::zero(); N],
+        }
+    }
+}
+
+/// The estimator state of the order-`N` controller. `Copy`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrictState<T: Real, const N: usize, const M: usize> {
+    /// Observer state `x_hat` (the controller's coordinates).
+    pub x_hat: SVector<T, N>,
+    /// FWNN weights per channel (channel 1 uses `wf[0]` only).
+    pub theta: [FwnnWeights<T, 2, M>; N],
+    /// Deadzone estimates.
+    pub deadzone: DeadzoneEstimate<T>,
+    /// Friction estimates and `z_hat` per channel (used where a friction
+    /// observer is configured).
+    pub friction: [FrictionEstimate<T>; N],
+    /// Command filters `(p, p')` of `lam_1 .. lam_(n-1)` (command-filtered mode).
+    pub filter: [[T; 2]; N],
+    /// Compensation states `xi_1 .. xi_(n-1)` of the filtered errors (`xi_n = 0`).
+    pub compensation: SVector<T, N>,
+    /// The FWNN updates applied in the previous sample, per second.
+    pub theta_rate: [FwnnWeights<T, 2, M>; N],
+    /// The friction-estimate updates applied in the previous sample, per
+    /// second (`z` unused).
+    pub friction_rate: [FrictionEstimate<T>; N],
+    /// The last applied voltage (V).
+    pub last_voltage: T,
+    /// `false` until the first accepted step sets `x1_hat = y(0)`.
+    pub initialized: bool,
+    /// Samples since the observer was last set to the measurement.
+    pub observer_age: u32,
+    /// The command filters have been set to their inputs (the first
+    /// accepted step does it, so that they start without a transient).
+    pub filters_set: bool,
+}
+
+impl<T: Real, const N: usize, const M: usize> StrictState<T, N, M> {
+    /// Every number finite.
+    pub fn is_finite(&self) -> bool {
+        let fr = |f: &FrictionEstimate<T>| {
+            [f.sigma0, f.sigma3, f.sigma4, f.alpha, f.z]
+                .iter()
+                .all(|x| x.is_finite())
+        };
+        let d = &self.deadzone;
+        self.x_hat.iter().all(|x| x.is_finite())
+            && self.theta.iter().all(FwnnWeights::is_finite)
+            && self.theta_rate.iter().all(FwnnWeights::is_finite)
+            && self.friction.iter().all(fr)
+            && self.friction_rate.iter().all(fr)
+            && self.filter.iter().flatten().all(|x| x.is_finite())
+            && self.compensation.iter().all(|x| x.is_finite())
+            && [d.mr, d.ml, d.dmr, d.dml, self.last_voltage]
+                .iter()
+                .all(|x| x.is_finite())
+    }
+}
+
+/// Discrete matrices fixed at construction.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Discrete<T: Real, const N: usize> {
+    /// Observer `Phi`, `Gamma` (zero-order hold of its linear part).
+    obs_phi: SMatrix<T, N, N>,
+    obs_gamma: SMatrix<T, N, N>,
+    /// Command filter `Phi_f` and `Gamma_f B` (a column).
+    filt_phi: SMatrix<T, 2, 2>,
+    filt_gamma: Vector2<T>,
+    /// Compensation `Phi_xi`, `Gamma_xi`.
+    comp_phi: SMatrix<T, N, N>,
+    comp_gamma: SMatrix<T, N, N>,
+}
+
+/// The adaptive output-feedback backstepping sliding-mode controller for a
+/// strict-feedback plant of order `N` (MODEL.md section 9) with `M` fuzzy
+/// rules. `step()` does not allocate, has no panicking path and always
+/// returns a finite voltage in `[-V_max, V_max]`.
+#[derive(Clone, Debug)]
+pub struct StrictSmc<T: Real, const N: usize, const M: usize> {
+    cfg: StrictConfig<T, N, M>,
+    damping: [T; N],
+    phi: T,
+    disc: Discrete<T, N>,
+    state: StrictState<T, N, M>,
+    rejections: u32,
+    last_w: [T; N],
+}
+
+/// The law at one sample: output and what the updates need.
+struct Law<T: Real, const N: usize, const M: usize> {
+    finite: bool,
+    out: StepOutput<T>,
+    x1t: T,
+    a_d: T,
+    terms: [ChannelTerms<T>; N],
+    xi: [Regressor<T, 2, M>; N],
+    /// `h(v_i)` and `v_i` per friction channel.
+    h_v: [(T, T); N],
+    /// Adaptation driver per channel.
+    driver: [T; N],
+    /// `lam_i^0` (command-filtered mode: the filters' inputs).
+    lam0: [T; N],
+    w: [T; N],
+    /// Filter states used (set on the first step).
+    filter: [[T; 2]; N],
+}
+
+impl<T: Real, const N: usize, const M: usize> StrictSmc<T, N, M>
+where
+    Order<N>: SupportedOrder,
+{
+    /// Validates `cfg` (including the Schur test of the discretised
+    /// observer) and creates the controller with the initial estimates.
+    pub fn new(cfg: StrictConfig<T, N, M>) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        let disc = Self::discretize(&cfg)?;
+        let mut ctl = Self {
+            damping: [T::zero(); N],
+            phi: cfg.phi(),
+            disc,
+            state: Self::initial_state(&cfg),
+            rejections: 0,
+            last_w: [T::zero(); N],
+            cfg,
+        };
+        ctl.damping = ctl.damping_scales_from_config();
+        Ok(ctl)
+    }
+
+    fn discretize(cfg: &StrictConfig<T, N, M>) -> Result<Discrete<T, N>, ConfigError> {
+        let dt = cfg.dt_secs;
+        let k = &cfg.observer_gains;
+        // observer: A_o = chain + linear part of F - K e1^T
+        let mut a = cfg.nominal.linear;
+        for i in 0..N {
+            if let Some(e) = a.get_mut((i, i + 1)) {
+                *e += T::one();
+            }
+            if let Some(e) = a.get_mut((i, 0)) {
+                *e -= k[i];
+            }
+        }
+        let unstable = Err(ConfigError::ObserverUnstableAtSamplePeriod);
+        let (obs_phi, obs_gamma) = match cfg.observer_discretization {
+            ObserverDiscretization::ZeroOrderHold => match zoh(&a, dt) {
+                Some(p) => p,
+                None => return unstable,
+            },
+            ObserverDiscretization::ForwardEuler => {
+                (SMatrix::identity() + a * dt, SMatrix::identity() * dt)
+            }
+        };
+        if !schur(&obs_phi).1 {
+            return unstable;
+        }
+        let (omega, zeta) = match cfg.derivatives {
+            Derivatives::CommandFiltered { omega_n, zeta } => (omega_n, zeta),
+            Derivatives::Exact => (T::one() / dt, T::one()),
+        };
+        let af = SMatrix::<T, 2, 2>::new(
+            T::zero(),
+            T::one(),
+            -omega * omega,
+            -c::<T>(2.0) * zeta * omega,
+        );
+        let bad = Err(ConfigError::OutOfRange {
+            field: "derivatives.omega_n",
+        });
+        let (filt_phi, g) = match zoh(&af, dt) {
+            Some(p) => p,
+            None => return bad,
+        };
+        let filt_gamma = g * Vector2::new(T::zero(), omega * omega);
+        // compensation: xi_i' = -c_i' xi_i + xi_(i+1) + (p_i - lam_i^0), i < n - 1
+        let mut ac = SMatrix::<T, N, N>::zeros();
+        for i in 0..N {
+            let ci = if i == 0 {
+                cfg.gains.c[0] + c(0.5)
+            } else {
+                cfg.gains.c[i]
+            };
+            if let Some(e) = ac.get_mut((i, i)) {
+                *e = -ci;
+            }
+            if i + 2 < N {
+                if let Some(e) = ac.get_mut((i, i + 1)) {
+                    *e = T::one();
+                }
+            }
+        }
+        let (comp_phi, comp_gamma) = match zoh(&ac, dt) {
+            Some(p) => p,
+            None => {
+                return Err(ConfigError::OutOfRange {
+                    field: "gains.c",
+                })
+            }
+        };
+        Ok(Discrete {
+            obs_phi,
+            obs_gamma,
+            filt_phi,
+            filt_gamma,
+            comp_phi,
+            comp_gamma,
+        })
+    }
+
+    fn initial_state(cfg: &StrictConfig<T, N, M>) -> StrictState<T, N, M> {
+        let zero_fr = FrictionEstimate {
+            sigma0: T::zero(),
+            sigma3: T::zero(),
+            sigma4: T::zero(),
+            alpha: T::zero(),
+            z: T::zero(),
+        };
+        let mut friction = [zero_fr; N];
+        for (f, c) in friction.iter_mut().zip(cfg.friction.iter()) {
+            if let Some(c) = c {
+                *f = c.observer.initial;
+            }
+        }
+        StrictState {
+            x_hat: SVector::zeros(),
+            theta: [FwnnWeights::zeros(); N],
+            deadzone: cfg.deadzone.initial,
+            friction,
+            filter: [[T::zero(); 2]; N],
+            compensation: SVector::zeros(),
+            theta_rate: [FwnnWeights::zeros(); N],
+            friction_rate: [zero_fr; N],
+            last_voltage: T::zero(),
+            initialized: false,
+            observer_age: 0,
+            filters_set: false,
+        }
+    }
+
+    /// The damping scales `d_i` the configuration gives (`[0]` is 0): with
+    /// [`DampingScale::Rule`] MODEL.md section 8's rule at each step `i >=
+    /// 2`, `d_i = min(1, (0.8/T - F_i) / (dlam_(i-1)/dy)^2)` at the operating
+    /// point (`F_i` = [`StrictConfig::step_fast_gains`]), evaluated step by
+    /// step because `dlam_(i-1)/dy` contains `d_(i-1)`. In command-filtered
+    /// mode `dlam_(i-1)/dy` is not available beyond step 1, so `d_i = 0` for
+    /// `i >= 3`.
+    fn damping_scales_from_config(&self) -> [T; N] {
+        let mut d = [T::zero(); N];
+        let filtered = matches!(self.cfg.derivatives, Derivatives::CommandFiltered { .. });
+        for j in 1..N {
+            if filtered && j >= 2 {
+                break;
+            }
+            d[j] = match self.cfg.damping_scale {
+                DampingScale::Fixed(v) => v,
+                DampingScale::Rule | DampingScale::PerPresetRule => {
+                    let dy = self.dlam_dy_at_operating_point(&d, j - 1);
+                    let fast = self.cfg.step_fast_gains(j);
+                    clamp(
+                        (c::<T>(0.8) / self.cfg.dt_secs - fast) / (dy * dy),
+                        T::zero(),
+                        T::one(),
+                    )
+                }
+            };
+        }
+        d
+    }
+
+    /// `dlam[k]/dy` at the operating point (`y = x1_hat = y_d = q0`, all
+    /// else 0, initial estimates) with damping scales `d`.
+    fn dlam_dy_at_operating_point(&self, d: &[T; N], k: usize) -> T {
+        let q0 = self.cfg.nominal.q0_rad;
+        let mut st = self.state;
+        st.x_hat = SVector::zeros();
+        st.x_hat[0] = q0;
+        let r = ReferenceN::constant(q0);
+        let ctx = self.ctx(&st, *d);
+        let x = self.ext(q0, &r, &st);
+        let top = chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x);
+        top.dlam_dy.get(k).copied().unwrap_or(T::zero())
+    }
+
+    /// The damping scales `d_i` in use (`[i]` is step `i + 1`; `[0]` is 0).
+    pub fn damping_scales(&self) -> [T; N] {
+        self.damping
+    }
+
+    /// The boundary-layer width `phi` in use.
+    pub fn boundary_layer(&self) -> T {
+        self.phi
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &StrictConfig<T, N, M> {
+        &self.cfg
+    }
+
+    /// The estimator state.
+    pub fn state(&self) -> &StrictState<T, N, M> {
+        &self.state
+    }
+
+    /// The error surfaces `w_1 .. w_n` of the last accepted step.
+    pub fn errors(&self) -> [T; N] {
+        self.last_w
+    }
+
+    /// Back to the initial estimates.
+    pub fn reset(&mut self) {
+        self.state = Self::initial_state(&self.cfg);
+        self.rejections = 0;
+        self.last_w = [T::zero(); N];
+    }
+
+    /// Replaces the estimator state; projected into its bounds; a
+    /// non-finite state is refused.
+    pub fn set_state(&mut self, mut state: StrictState<T, N, M>) -> Result<(), ConfigError> {
+        if !state.is_finite() {
+            return Err(ConfigError::NonFinite { field: "state" });
+        }
+        self.cfg.deadzone.bounds.project(&mut state.deadzone);
+        for (f, c) in state.friction.iter_mut().zip(self.cfg.friction.iter()) {
+            if let Some(c) = c {
+                c.observer.project(f);
+            }
+        }
+        for (th, fw) in state.theta.iter_mut().zip(self.cfg.fwnn.iter()) {
+            th.project(fw.radius);
+        }
+        state.last_voltage = clamp(
+            state.last_voltage,
+            -self.cfg.v_max_volts,
+            self.cfg.v_max_volts,
+        );
+        self.state = state;
+        Ok(())
+    }
+
+    fn ctx(&self, st: &StrictState<T, N, M>, damping: [T; N]) -> Ctx<'_, T, N, M> {
+        Ctx {
+            cfg: &self.cfg,
+            damping,
+            phi_rate: st.theta_rate.map(|t| {
+                let mut a = [T::zero(); M];
+                a.iter_mut().zip(t.phi.iter()).for_each(|(o, x)| *o = *x);
+                a
+            }),
+            wf_rate: st.theta_rate.map(|t| [t.wf[0], t.wf[1]]),
+            fr_rate: st
+                .friction_rate
+                .map(|f| [f.sigma0, f.sigma3, f.sigma4, f.alpha]),
+            friction_on: self.cfg.switches.friction_compensation,
+        }
+    }
+
+    fn ext(&self, y: T, r: &ReferenceN<T, N>, st: &StrictState<T, N, M>) -> Ext<T, N, M> {
+        let mut xh = [T::zero(); N];
+        xh.iter_mut().zip(st.x_hat.iter()).for_each(|(o, x)| *o = *x);
+        Ext {
+            y,
+            xh,
+            yd: r.y_d,
+            ydd: r.derivatives,
+            phi: st.theta.map(|t| {
+                let mut a = [T::zero(); M];
+                a.iter_mut().zip(t.phi.iter()).for_each(|(o, x)| *o = *x);
+                a
+            }),
+            wf: st.theta.map(|t| [t.wf[0], t.wf[1]]),
+            fr: st
+                .friction
+                .map(|f| [f.sigma0, f.sigma3, f.sigma4, f.alpha, f.z]),
+        }
+    }
+
+    fn rejected(&self, faults: Faults) -> StepOutput<T> {
+        let v = match self.cfg.fault_output {
+            FaultOutput::HoldLast => self.state.last_voltage,
+            FaultOutput::Zero => T::zero(),
+        };
+        let v = if v.is_finite() {
+            clamp(v, -self.cfg.v_max_volts, self.cfg.v_max_volts)
+        } else {
+            T::zero()
+        };
+        let z = T::zero();
+        StepOutput {
+            voltage: v,
+            v_desired: v,
+            v_unsaturated: v,
+            terms: Terms::zero(),
+            w1: z,
+            w2: z,
+            s: z,
+            friction_hat: z,
+            faults,
+        }
+    }
+
+    /// One control step: measurement `y` (rad) and the reference with its
+    /// first `N` derivatives. Returns the voltage to hold over the next
+    /// period. A non-finite input, or finite inputs that produce a
+    /// non-finite intermediate, leave the state unchanged and return the
+    /// [`FaultOutput`] voltage with the fault flagged.
+    pub fn step(&mut self, y: T, reference: ReferenceN<T, N>) -> StepOutput<T> {
+        if !(y.is_finite()
+            && reference.y_d.is_finite()
+            && reference.derivatives.iter().all(|x| x.is_finite()))
+        {
+            return self.rejected(Faults {
+                non_finite_input: true,
+                ..Faults::default()
+            });
+        }
+        let mut next = self.state;
+        if !next.initialized {
+            next.x_hat = SVector::zeros();
+            next.x_hat[0] = y;
+            next.initialized = true;
+            next.observer_age = 0;
+        }
+        let gate = self.cfg.gate;
+        let mut resync = false;
+        if gate.innovation_limit_rad > T::zero()
+            && (y - next.x_hat[0]).abs() > gate.innovation_limit_rad
+        {
+            if self.rejections < gate.max_rejections {
+                self.rejections = self.rejections.saturating_add(1);
+                return self.rejected(Faults {
+                    measurement_rejected: true,
+                    ..Faults::default()
+                });
+            }
+            next.x_hat[0] = y;
+            next.observer_age = 0;
+            resync = true;
+        }
+        let law = self.evaluate(y, &reference, &next);
+        if law.finite {
+            self.update(&law, y, &mut next);
+        }
+        let mut out = law.out;
+        if !(law.finite && next.is_finite()) {
+            return self.rejected(Faults {
+                numerical: true,
+                ..Faults::default()
+            });
+        }
+        self.rejections = 0;
+        out.faults.observer_resync = resync;
+        self.state = next;
+        self.last_w = law.w;
+        out
+    }
+
+    /// The virtual controls, errors and `Omega_n` at this sample.
+    #[inline]
+    fn evaluate(&self, y: T, r: &ReferenceN<T, N>, st: &StrictState<T, N, M>) -> Law<T, N, M> {
+        let cfg = &self.cfg;
+        let g = &cfg.gains;
+        let sw = cfg.switches;
+        let half = c::<T>(0.5);
+        let b_u = cfg.nominal.b_u_hat;
+        let ctx = self.ctx(st, self.damping);
+        let x = self.ext(y, r, st);
+        let x1t = y - st.x_hat[0];
+        let x1_rel = st.x_hat[0] - cfg.nominal.q0_rad;
+        let x2h = st.x_hat[1];
+
+        // Each channel's known terms at T, with the regressors the updates need.
+        let mut terms = chain::channel_terms(&ctx, &x, N);
+        let mut xi = [Regressor {
+            psi: SVector::zeros(),
+            varphi: SVector::zeros(),
+        }; N];
+        let mut h_v = [(T::zero(), T::zero()); N];
+        for (i, ((t, xi_i), h)) in terms
+            .iter_mut()
+            .zip(xi.iter_mut())
+            .zip(h_v.iter_mut())
+            .enumerate()
+        {
+            let fw = &cfg.fwnn[i];
+            if i == 0 {
+                if fw.enabled {
+                    let mut r = fw.network.regressor(&Vector2::new(x1_rel, T::zero()));
+                    // channel 1: the first input's memberships alone
+                    for (p, rule) in r.psi.iter_mut().zip(fw.network.rules.iter()) {
+                        *p = rule[0].value(x1_rel);
+                    }
+                    r.varphi[1] = T::zero();
+                    *xi_i = r;
+                }
+            } else {
+                *xi_i = fw.network.regressor(&Vector2::new(x1_rel, x2h));
+                t.fwnn = if fw.enabled {
+                    st.theta[i].output(xi_i)
+                } else {
+                    T::zero()
+                };
+            }
+            if let (true, Some(f)) = (sw.friction_compensation, &cfg.friction[i]) {
+                let v = st.x_hat[i] * f.velocity_scale;
+                let hv = f.observer.stribeck.h(v);
+                *h = (hv, v);
+                t.friction = f.b_hat * st.friction[i].force_with_h(hv, v);
+            }
+        }
+
+        let mut w = [T::zero(); N];
+        let mut dy = [T::zero(); N];
+        let mut lam0 = [T::zero(); N];
+        let mut filter = st.filter;
+        let filtered = matches!(cfg.derivatives, Derivatives::CommandFiltered { .. });
+        // e: the errors the law and the adaptation use (compensated when filtered)
+        let mut e = [T::zero(); N];
+        let omega_n;
+        if !filtered {
+            let top = chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x);
+            w = top.w;
+            w[N - 1] = st.x_hat[N - 1] - top.lam[N - 2];
+            dy = top.dlam_dy;
+            omega_n = cfg.observer_gains[N - 1] * x1t + terms[N - 1].nominal
+                + terms[N - 1].fwnn
+                - terms[N - 1].friction
+                - top.lam_last_rate;
+            e = w;
+        } else {
+            // lam_1 and its y-partial (one dual level), then the filtered chain
+            let base = self.lam1_dual(&ctx, &x);
+            lam0[0] = base.v;
+            dy[0] = base.b;
+            w[0] = y - r.y_d;
+            if !st.filters_set {
+                filter[0] = [lam0[0], T::zero()];
+            }
+            e[0] = w[0] - st.compensation[0];
+            for j in 1..N - 1 {
+                w[j] = st.x_hat[j] - filter[j - 1][0];
+                e[j] = w[j] - st.compensation[j];
+                let omega = cfg.observer_gains[j] * x1t + terms[j].total() - filter[j - 1][1];
+                let damping = if j == 1 {
+                    self.damping[1] * dy[0] * dy[0] * w[j]
+                } else {
+                    T::zero()
+                };
+                let t = (g.rho[j] * w[j] / g.kappa[j]).tanh();
+                lam0[j] = -g.c[j] * w[j] - e[j - 1] - omega - damping - g.rho[j] * t;
+                if !st.filters_set {
+                    filter[j] = [lam0[j], T::zero()];
+                }
+            }
+            w[N - 1] = st.x_hat[N - 1] - filter[N - 2][0];
+            e[N - 1] = w[N - 1];
+            omega_n = cfg.observer_gains[N - 1] * x1t + terms[N - 1].total() - filter[N - 2][1];
+        }
+
+        // The last step (45): damping and the cross term, then sliding mode or
+        // plain backstepping.
+        let last = N - 1;
+        let d_last = if filtered && last >= 2 {
+            T::zero()
+        } else {
+            self.damping[last]
+        };
+        let damping = d_last * dy[last - 1] * dy[last - 1] * w[last];
+        let (a_sliding, a_rest, s) = if sw.sliding_mode {
+            let mut s = T::zero();
+            for (k, ek) in e.iter().enumerate().take(last) {
+                s += g.gamma[k] * *ek;
+            }
+            let s = s + e[last];
+            let switching = if self.phi > T::zero() {
+                sat(s / self.phi)
+            } else {
+                sgn(s)
+            };
+            // sum gamma_k e_k' (its known part), e_k' = e_(k+1) - c_k e_k - e_(k-1) - d_k (..)^2 w_k - rho_k tanh_k
+            let mut known = T::zero();
+            for k in 0..last {
+                let tk = (g.rho[k] * w[k] / g.kappa[k]).tanh();
+                let ek_dot = if k == 0 {
+                    e[1] - (g.c[0] + half) * e[0] - g.rho[0] * tk
+                } else {
+                    let dk = if filtered && k >= 2 {
+                        T::zero()
+                    } else {
+                        self.damping[k]
+                    };
+                    e[k + 1] - g.c[k] * e[k] - e[k - 1] - dk * dy[k - 1] * dy[k - 1] * w[k]
+                        - g.rho[k] * tk
+                };
+                known += g.gamma[k] * ek_dot;
+            }
+            let a_sm = -known
+                - g.rho[last] * (g.rho[last] * s / g.kappa[last]).tanh()
+                - g.big_k1 * s
+                - g.big_k2 * switching;
+            (a_sm, -e[last - 1] - damping, s)
+        } else {
+            (
+                T::zero(),
+                -e[last - 1]
+                    - damping
+                    - g.c[last] * w[last]
+                    - g.rho[last] * (g.rho[last] * w[last] / g.kappa[last]).tanh(),
+                e[last],
+            )
+        };
+        let a_d = -omega_n + a_sliding + a_rest;
+        let v_d = a_d / b_u;
+        let v = if sw.deadzone_compensation {
+            st.deadzone.inverse(v_d)
+        } else {
+            v_d
+        };
+        let v_max = cfg.v_max_volts;
+        let v_sat = clamp(v, -v_max, v_max);
+        let saturated = v_sat != v;
+
+        let mut driver = [T::zero(); N];
+        for (k, d) in driver.iter_mut().enumerate() {
+            *d = if k == last {
+                s
+            } else if sw.sliding_mode {
+                g.gamma[k] * s + e[k]
+            } else {
+                e[k]
+            };
+        }
+        let tl = &terms[last];
+        let friction_hat = cfg
+            .friction
+            .iter()
+            .zip(terms.iter())
+            .rev()
+            .find_map(|(f, t)| f.as_ref().map(|f| t.friction / f.b_hat))
+            .unwrap_or(T::zero());
+        let out = StepOutput {
+            voltage: v_sat,
+            v_desired: v_d,
+            v_unsaturated: v,
+            terms: Terms {
+                sliding_mode: a_sliding / b_u,
+                fwnn: -tl.fwnn / b_u,
+                friction: tl.friction / b_u,
+                deadzone: v - v_d,
+                backstepping: (a_d - a_sliding + tl.fwnn - tl.friction) / b_u,
+            },
+            w1: w[0],
+            w2: w[last],
+            s,
+            friction_hat,
+            faults: Faults {
+                saturated,
+                ..Faults::default()
+            },
+        };
+        Law {
+            finite: v.is_finite() && a_d.is_finite() && s.is_finite(),
+            out,
+            x1t,
+            a_d,
+            terms,
+            xi,
+            h_v,
+            driver,
+            lam0,
+            w,
+            filter,
+        }
+    }
+
+    /// `lam_1` on a dual number seeded along `y`.
+    fn lam1_dual(&self, ctx: &Ctx<'_, T, N, M>, x: &Ext<T, N, M>) -> Dual2<T> {
+        let z = T::zero();
+        let d = |v: T| Dual2::new(v, z, z);
+        let xd = Ext {
+            y: Dual2::new(x.y, z, T::one()),
+            xh: x.xh.map(d),
+            yd: d(x.yd),
+            ydd: x.ydd.map(d),
+            phi: x.phi.map(|r| r.map(d)),
+            wf: x.wf.map(|r| r.map(d)),
+            fr: x.fr.map(|r| r.map(d)),
+        };
+        chain::Base::eval(ctx, &xd).lam[0]
+    }
+
+    /// The updates of one sample, in order: FWNN weights, friction
+    /// observers (`z_hat`, then the gated laws), deadzone laws, state
+    /// observer, command filters and compensation, bookkeeping.
+    #[inline]
+    fn update(&self, law: &Law<T, N, M>, y: T, st: &mut StrictState<T, N, M>) {
+        let cfg = &self.cfg;
+        let sw = cfg.switches;
+        let dt = cfg.dt_secs;
+        let b_u = cfg.nominal.b_u_hat;
+        let out = &law.out;
+        let v_sat = out.voltage;
+        let x1t = law.x1t;
+        let saturated = out.faults.saturated;
+        let applied = if sw.deadzone_compensation {
+            st.deadzone.model(v_sat)
+        } else {
+            v_sat
+        };
+        let drive = match cfg.observer_drive {
+            ObserverDrive::AppliedAcceleration => b_u * applied,
+            ObserverDrive::DesiredAcceleration => law.a_d,
+        };
+        let hold_fwnn_friction = saturated && cfg.saturation_freeze.freezes_fwnn_and_friction();
+        let hold_deadzone = saturated && cfg.saturation_freeze.freezes_deadzone();
+        let settled = st.observer_age >= cfg.gate_settle_samples;
+        let inv_dt = T::one() / dt;
+        // 1. FWNN weights
+        for (i, ((th, rate), fw)) in st
+            .theta
+            .iter_mut()
+            .zip(st.theta_rate.iter_mut())
+            .zip(cfg.fwnn.iter())
+            .enumerate()
+        {
+            let before = *th;
+            if fw.enabled && !hold_fwnn_friction {
+                th.add_scaled(&law.xi[i], dt * fw.rate * law.driver[i]);
+                th.project(fw.radius);
+            }
+            rate.phi = (th.phi - before.phi) * inv_dt;
+            rate.wf = (th.wf - before.wf) * inv_dt;
+        }
+        // 2. friction observers: z_hat with this instant's estimates, then the laws
+        for (i, ((f, rate), fc)) in st
+            .friction
+            .iter_mut()
+            .zip(st.friction_rate.iter_mut())
+            .zip(cfg.friction.iter())
+            .enumerate()
+        {
+            let Some(fc) = fc else { continue };
+            if !sw.friction_compensation {
+                continue;
+            }
+            let (h, v) = law.h_v[i];
+            let before = *f;
+            let mut z = *f;
+            let v_z = if fc.innovation_gain != T::zero() {
+                v + fc.innovation_gain * x1t
+            } else {
+                v
+            };
+            z.advance_z_with_h(h, v_z, dt);
+            if settled && !hold_fwnn_friction && x1t.abs() < fc.observer.gate_rad {
+                fc.observer.adapt_with_h(f, h, v, law.driver[i], dt);
+            }
+            f.z = z.z;
+            *rate = FrictionEstimate {
+                sigma0: (f.sigma0 - before.sigma0) * inv_dt,
+                sigma3: (f.sigma3 - before.sigma3) * inv_dt,
+                sigma4: (f.sigma4 - before.sigma4) * inv_dt,
+                alpha: (f.alpha - before.alpha) * inv_dt,
+                z: T::zero(),
+            };
+        }
+        // 3. deadzone
+        let deadzone_gate_open = match cfg.deadzone.gate_rad {
+            Some(gate) => settled && x1t.abs() < gate,
+            None => true,
+        };
+        if sw.deadzone_compensation && !hold_deadzone && deadzone_gate_open {
+            cfg.deadzone.adapt(
+                &mut st.deadzone,
+                out.v_desired >= T::zero(),
+                v_sat,
+                law.driver[N - 1],
+                dt,
+            );
+        }
+        // 4. state observer
+        match cfg.observer_discretization {
+            ObserverDiscretization::ForwardEuler => {
+                let mut xdot = [T::zero(); N];
+                for (k, (d, t)) in xdot.iter_mut().zip(law.terms.iter()).enumerate() {
+                    let next = if k + 1 < N { st.x_hat[k + 1] } else { drive };
+                    *d = next + cfg.observer_gains[k] * x1t + t.nominal + t.fwnn - t.friction;
+                }
+                for (x, d) in st.x_hat.iter_mut().zip(xdot.iter()) {
+                    *x += dt * *d;
+                }
+            }
+            ObserverDiscretization::ZeroOrderHold => {
+                // u = K y + e_n drive + (F - linear part) + theta xi - b F_f, held
+                let mut u = SVector::<T, N>::zeros();
+                let gravity_cos = crate::scalar::sin_cos(st.x_hat[0]).1;
+                for (k, (uk, t)) in u.iter_mut().zip(law.terms.iter()).enumerate() {
+                    *uk = cfg.observer_gains[k] * y
+                        + cfg.nominal.gravity[k] * gravity_cos
+                        + t.fwnn
+                        - t.friction;
+                }
+                u[N - 1] += drive;
+                st.x_hat = self.disc.obs_phi * st.x_hat + self.disc.obs_gamma * u;
+            }
+        }
+        // 5. command filters and compensation
+        if let Derivatives::CommandFiltered { .. } = cfg.derivatives {
+            let mut du = SVector::<T, N>::zeros();
+            for j in 0..N - 1 {
+                let f = law.filter[j];
+                du[j] = f[0] - law.lam0[j];
+                let p = self.disc.filt_phi * Vector2::new(f[0], f[1])
+                    + self.disc.filt_gamma * law.lam0[j];
+                st.filter[j] = [p[0], p[1]];
+            }
+            st.compensation = self.disc.comp_phi * st.compensation + self.disc.comp_gamma * du;
+            st.compensation[N - 1] = T::zero();
+            st.filters_set = true;
+        }
+        // 6. bookkeeping
+        st.observer_age = st.observer_age.saturating_add(1);
+        st.last_voltage = v_sat;
+    }
+}
+

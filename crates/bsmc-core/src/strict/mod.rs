@@ -1,0 +1,26 @@
+//! The order-`n` controller (MODEL.md section 9): the paper's law for any
+//! strict-feedback plant of order `N >= 2`, with exact (automatic
+//! differentiation) or command-filtered derivatives of the virtual controls.
+//!
+//! Indexing: every array here has length `N` and every index is below `N`
+//! by construction (`Order<N>: SupportedOrder` holds for `2 <= N <= 8`
+//! only, so `N - 1` and `N - 2` are valid); the panicking-index lint is
+//! allowed in these modules for that reason.
+
+mod ad;
+mod chain;
+mod config;
+mod law;
+mod zoh;
+
+pub use ad::{Ad, Dual2};
+pub use chain::{Base, Level, Order, SupportedOrder, Up};
+pub use config::{
+    Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains,
+    StrictNominal,
+};
+pub use law::{ReferenceN, StrictSmc, StrictState};
+pub use zoh::{schur, zoh};
+
+#[cfg(test)]
+mod tests;
