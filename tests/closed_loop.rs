@@ -7,7 +7,10 @@
 //!
 //! The five-preset tracking tables of `paper-sim` and `paper-sim-vertical`
 //! are a fixture, `tests/fixtures/tracking.json`; a change in any number is
-//! a visible diff. Regenerate it after an intended change with
+//! a visible diff. It was blessed from the hand-written `n = 2` law and
+//! holds bit for bit through the order-`n` implementation (`StrictSmc` at
+//! `N = 2`, exact mode), which evaluates `Omega_2` in the same operations
+//! and order. Regenerate it after an intended change with
 //!
 //! ```sh
 //! BSMC_BLESS=1 cargo test --release --test closed_loop

@@ -23,9 +23,9 @@ fn blocked_reference(s: &Scenario, t: f64) -> Reference<f64> {
 }
 
 fn adaptive_part_equal(a: &ControllerState<f64, 7>, b: &ControllerState<f64, 7>) -> bool {
-    let (fa, fb) = (&a.friction, &b.friction);
-    a.theta1 == b.theta1
-        && a.theta2 == b.theta2
+    let (fa, fb) = (&a.friction[1], &b.friction[1]);
+    a.theta[0] == b.theta[0]
+        && a.theta[1] == b.theta[1]
         && a.deadzone == b.deadzone
         && fa.sigma0 == fb.sigma0
         && fa.sigma3 == fb.sigma3
@@ -70,7 +70,9 @@ fn blocked_run(preset: Preset, freeze: SaturationFreeze) -> Outcome {
                 if !adaptive_part_equal(&before, ctl.state()) {
                     moved += 1;
                 }
-                if before.theta2 != ctl.state().theta2 || before.theta1 != ctl.state().theta1 {
+                if before.theta[1] != ctl.state().theta[1]
+                    || before.theta[0] != ctl.state().theta[0]
+                {
                     fwnn_moved += 1;
                 }
             }

@@ -31,7 +31,7 @@ pub use config::{
     BoundaryLayer, ControllerConfig, DampingScale, FaultOutput, FwnnChannel, Gains,
     MeasurementGate, NominalPlant, ObserverDrive, ObserverGains, SaturationFreeze,
 };
-pub use controller::{BacksteppingSmc, ControllerState, VirtualControl};
+pub use controller::{BacksteppingSmc, ControllerState};
 pub use deadzone::{
     deadzone, Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneEstimate, DeadzoneLaw,
     DeadzoneRates,
@@ -47,7 +47,6 @@ pub use linear::{
     analyze, eigenvalues, largest_stable, linearize, spectral_radius, Knob, LinearizationOptions,
     LoopAnalysis, Verdict, LOOP_DIM,
 };
-pub use observer::StateObserver;
 pub use output::{Estimates, Faults, Reference, StepOutput, Terms};
 pub use preset::{Preset, Switches, UnknownPreset};
 pub use scalar::Real;

@@ -347,19 +347,19 @@ mod tests {
                 let mut ctl = BacksteppingSmc::new(cfg).unwrap();
                 let mut st = *ctl.state();
                 st.initialized = true;
-                st.observer.x1_hat = x[2];
-                st.observer.x2_hat = x[3];
+                st.x_hat[0] = x[2];
+                st.x_hat[1] = x[3];
                 // theta along xi0 with xi0^T theta = x[4]
-                st.theta2 = crate::fwnn::FwnnWeights::zeros();
-                st.theta2.add_scaled(&xi0, x[4] / xi0.norm_squared());
+                st.theta[1] = crate::fwnn::FwnnWeights::zeros();
+                st.theta[1].add_scaled(&xi0, x[4] / xi0.norm_squared());
                 ctl.set_state(st).unwrap();
                 let out = ctl.step(x[0], Reference::default());
                 let u = b_u * out.voltage;
                 let q = x[0] + dt * x[1] + 0.5 * dt * dt * u;
                 let v = x[1] + dt * u;
                 let n = ctl.state();
-                let th = n.theta2.output(&xi0);
-                [q, v, n.observer.x1_hat, n.observer.x2_hat, th]
+                let th = n.theta[1].output(&xi0);
+                [q, v, n.x_hat[0], n.x_hat[1], th]
             };
             for j in 0..5 {
                 let h = 1e-9;

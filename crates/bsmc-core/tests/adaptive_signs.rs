@@ -124,7 +124,7 @@ fn run<F: FnMut(&BacksteppingSmc<f64, 7>) -> f64>(
     let mut ctl = BacksteppingSmc::new(cfg).unwrap();
     if let Some(th) = theta2 {
         let mut st = *ctl.state();
-        st.theta2 = th;
+        st.theta[1] = th;
         ctl.set_state(st).unwrap();
     }
     let start = probe(&ctl);
@@ -297,7 +297,7 @@ fn fwnn_law_moves_toward_truth() {
     let mut p = plant(&cfg, None);
     p.target = Some((star, net));
     let dist = move |c: &BacksteppingSmc<f64, 7>| {
-        let th = c.state().theta2;
+        let th = c.state().theta[1];
         ((th.phi - star.phi).norm_squared() + (th.wf - star.wf).norm_squared()).sqrt()
     };
     let (s, e) = run(cfg, p, None, 10.0, (0.005, 1.2566), dist);

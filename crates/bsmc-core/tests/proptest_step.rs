@@ -46,15 +46,15 @@ fn check_invariants<T: Real + Into<f64>>(ctl: &BacksteppingSmc<T, 7>) -> Result<
     let cfg = ctl.config();
     let st = ctl.state();
     let f = |x: T| -> f64 { x.into() };
-    prop_assert!(f(st.theta2.norm()) <= f(cfg.fwnn2.radius) * (1.0 + 1e-6));
-    prop_assert!(f(st.theta1.norm()) <= f(cfg.fwnn1.radius) * (1.0 + 1e-6));
+    prop_assert!(f(st.theta[1].norm()) <= f(cfg.fwnn2.radius) * (1.0 + 1e-6));
+    prop_assert!(f(st.theta[0].norm()) <= f(cfg.fwnn1.radius) * (1.0 + 1e-6));
     prop_assert!(
         cfg.deadzone.bounds.contains(&st.deadzone),
         "deadzone {:?}",
         st.deadzone
     );
     prop_assert!(
-        cfg.friction.contains(&st.friction),
+        cfg.friction.contains(&st.friction[1]),
         "friction {:?}",
         st.friction
     );

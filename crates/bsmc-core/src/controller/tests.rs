@@ -74,68 +74,6 @@ fn default_damping_scale_is_one_value_per_gain_set() {
     }
 }
 
-/// A BSDFC controller with the channel-1 FWNN on, `theta1` on the
-/// surface of its ball, pointing along `xi1`, so that the update
-/// (`eta xi1 (gamma1 s + w1)`, outward for the state below) is removed by
-/// the projection. `radius` is the projection radius.
-fn channel1_on_its_ball(radius: f64) -> (BacksteppingSmc<f64, 7>, Reference<f64>, f64) {
-    let mut cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
-    cfg.fwnn1.enabled = true;
-    cfg.fwnn1.network = FuzzyWaveletNetwork::matched([5e-3]);
-    cfg.fwnn1.radius = radius;
-    let mut ctl = BacksteppingSmc::new(cfg).unwrap();
-    let y = 1e-3;
-    let xi = cfg.fwnn1.network.regressor(&Vector1::new(y));
-    let mut th = FwnnWeights::<f64, 1, 7>::zeros();
-    th.add_scaled(&xi, 1.0);
-    let n = th.norm();
-    th.phi *= 1e-3 / n;
-    th.wf *= 1e-3 / n; // norm 1e-3, along xi1
-    let mut st = *ctl.state();
-    st.initialized = true;
-    st.observer.x1_hat = y;
-    st.observer.x2_hat = 0.0;
-    st.theta1 = th;
-    ctl.set_state(st).unwrap();
-    (ctl, Reference::constant(0.0), y)
-}
-
-#[test]
-fn omega2_uses_the_projected_channel1_update() {
-    // On the ball (radius 1e-3) the outward update is projected away;
-    // with radius 1 the same state is inside and the update applies.
-    let (mut on_ball, r, y) = channel1_on_its_ball(1e-3);
-    let (mut inside, _, _) = channel1_on_its_ball(1.0);
-    let dt = on_ball.config().dt_secs;
-    let b_u = on_ball.config().nominal.b_u_hat;
-    let net = on_ball.config().fwnn1.network;
-    let xi = net.regressor(&Vector1::new(y));
-    let before = on_ball.state().theta1;
-    assert!((before.norm() - 1e-3).abs() < 1e-15);
-    let a = on_ball.step(y, r);
-    let b = inside.step(y, r);
-    assert!(
-        !a.faults.saturated && !b.faults.saturated,
-        "{} {}",
-        a.v_unsaturated,
-        b.v_unsaturated
-    );
-    // -dlam1/dtheta1 theta1' from the update each controller applied
-    let applied = |after: &FwnnWeights<f64, 1, 7>| (after.output(&xi) - before.output(&xi)) / dt;
-    let rate_on_ball = applied(&on_ball.state().theta1);
-    let rate_inside = applied(&inside.state().theta1);
-    assert!(rate_inside > 1e-3, "the update is outward: {rate_inside}");
-    assert!(rate_on_ball.abs() < 1e-6 * rate_inside, "{rate_on_ball}");
-    // theta1 enters nothing else differently: a_d = -Omega2 + ..., so the
-    // voltages differ by exactly the difference of the applied rates
-    let expected = -(rate_on_ball - rate_inside) / b_u;
-    let got = a.v_desired - b.v_desired;
-    assert!(
-        (got - expected).abs() <= 1e-6 * expected.abs(),
-        "V_d difference {got} vs {expected} from the applied updates"
-    );
-}
-
 #[test]
 fn gates_stay_shut_right_after_a_resync() {
     // Re-homed encoder: measurement and reference jump by 0.3 rad; after
@@ -175,7 +113,7 @@ fn gates_stay_shut_right_after_a_resync() {
             let after = ctl.state();
             let f = |e: &FrictionEstimate<f64>| (e.sigma0, e.sigma3, e.sigma4, e.alpha);
             changes.push((
-                f(&before.friction) != f(&after.friction),
+                f(&before.friction[1]) != f(&after.friction[1]),
                 before.deadzone != after.deadzone,
             ));
             k += 1;
@@ -193,54 +131,6 @@ fn gates_stay_shut_right_after_a_resync() {
     let (changes, i) = run(0);
     assert!(changes[i].0 && changes[i].1, "{:?}", changes[i]);
     assert!(changes[i + 1].0 && changes[i + 1].1, "{:?}", changes[i + 1]);
-}
-
-#[test]
-fn dlam1_dy_matches_central_difference() {
-    for cfg in [
-        ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc),
-        ControllerConfig::paper_experiment(Preset::Bsc),
-    ] {
-        let ctl = BacksteppingSmc::new(cfg).unwrap();
-        for k in -200..=200 {
-            let w1 = k as f64 * 1e-3;
-            let h = 1e-7;
-            let fd = (ctl.virtual_control(w1 + h, 0.3, 0.0, 0.0).lam1
-                - ctl.virtual_control(w1 - h, 0.3, 0.0, 0.0).lam1)
-                / (2.0 * h);
-            let a = ctl.virtual_control(w1, 0.3, 0.0, 0.0).d_dy;
-            assert!((fd - a).abs() <= 1e-7 * a.abs(), "w1={w1}: {fd} vs {a}");
-        }
-    }
-}
-
-#[test]
-fn dlam1_dx1hat_matches_central_difference() {
-    // lam1 depends on x1_hat through theta1^T xi1(x1_hat - q0).
-    let mut cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
-    cfg.fwnn1.enabled = true;
-    cfg.fwnn1.network = FuzzyWaveletNetwork::matched([5e-3]);
-    let ctl = BacksteppingSmc::new(cfg).unwrap();
-    let mut th = FwnnWeights::<f64, 1, 7>::zeros();
-    for (k, p) in th.phi.iter_mut().enumerate() {
-        *p = 0.5 * k as f64 - 1.0;
-    }
-    th.wf[0] = 2.0;
-    let net = &ctl.config().fwnn1.network;
-    let lam = |x1h: f64| {
-        let xi = net.regressor(&Vector1::new(x1h));
-        ctl.virtual_control(1e-3, 0.0, th.output(&xi), 0.0).lam1
-    };
-    for k in -50..=50 {
-        let x = k as f64 * 1.5e-4;
-        let (_, grad) = net.regressor_with_gradient(&Vector1::new(x));
-        let a = ctl
-            .virtual_control(1e-3, 0.0, 0.0, th.output_gradient(&grad).x)
-            .d_dx1_hat;
-        let h = 1e-8;
-        let fd = (lam(x + h) - lam(x - h)) / (2.0 * h);
-        assert!((fd - a).abs() <= 1e-5 * (1.0 + a.abs()), "{fd} vs {a}");
-    }
 }
 
 #[test]

@@ -37,6 +37,10 @@ pub trait Ad<T: Real>:
     fn sin_cos(self) -> (Self, Self);
     /// `tanh self`.
     fn tanh(self) -> Self;
+    /// `u(self)` for a univariate `u` with a known derivative: on a dual
+    /// number the tangents are multiplied by `u'(value)` (one product per
+    /// tangent instead of the chain rule through `u`'s operations).
+    fn apply<U: Univariate<T>>(self, u: &U) -> Self;
     /// `|self|`, differentiated as `sgn(re) self` (the derivative at 0 is
     /// taken as that of `+x`).
     #[inline]
@@ -49,7 +53,19 @@ pub trait Ad<T: Real>:
     }
 }
 
+/// A function of one variable with its derivative, evaluable on any [`Ad`] number.
+pub trait Univariate<T: Real> {
+    /// `u(x)`.
+    fn value<S: Ad<T>>(&self, x: S) -> S;
+    /// `u'(x)`.
+    fn derivative<S: Ad<T>>(&self, x: S) -> S;
+}
+
 impl<T: Real> Ad<T> for T {
+    #[inline(always)]
+    fn apply<U: Univariate<T>>(self, u: &U) -> Self {
+        u.value(self)
+    }
     #[inline(always)]
     fn cst(x: T) -> Self {
         x
@@ -159,6 +175,15 @@ impl<S: Copy + Sub<Output = S> + Mul<Output = S> + Div<Output = S>> Div for Dual
 }
 
 impl<T: Real, S: Ad<T>> Ad<T> for Dual2<S> {
+    #[inline(always)]
+    fn apply<U: Univariate<T>>(self, u: &U) -> Self {
+        let d = u.derivative(self.v);
+        Dual2 {
+            v: self.v.apply(u),
+            a: d * self.a,
+            b: d * self.b,
+        }
+    }
     #[inline(always)]
     fn cst(x: T) -> Self {
         let z = S::cst(T::zero());

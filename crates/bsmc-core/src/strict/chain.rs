@@ -22,7 +22,7 @@ use crate::config::FwnnChannel;
 use crate::fwnn::{FuzzyWaveletNetwork, MembershipShape};
 use crate::scalar::{c, Real};
 
-use super::ad::{Ad, Dual2};
+use super::ad::{Ad, Dual2, Univariate};
 use super::config::StrictConfig;
 
 /// The extended state on number type `S`.
@@ -180,7 +180,14 @@ pub(crate) fn channel_terms<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         .take(upto)
     {
         let mut nominal = zero;
-        for (a, xj) in cfg.nominal.linear.row(i).iter().zip(x.xh.iter()).take(i + 1) {
+        for (a, xj) in cfg
+            .nominal
+            .linear
+            .row(i)
+            .iter()
+            .zip(x.xh.iter())
+            .take(i + 1)
+        {
             if *a != T::zero() {
                 nominal = nominal + xj.scale(*a);
             }
@@ -292,6 +299,29 @@ pub trait Level {
 #[derive(Debug)]
 pub struct Base;
 
+/// `u(w1) = -(c1 + 1/2) w1 - rho1 tanh(rho1 w1 / kappa1)`, the part of
+/// `lam_1` in `w1`, with `u'(w1) = -(c1 + 1/2) - (rho1^2/kappa1) sech^2(rho1 w1/kappa1)`
+/// (MODEL.md section 5's `dlam1/dy`, written in the same operations).
+struct Step1<T> {
+    /// `c1 + 1/2`.
+    c: T,
+    rho: T,
+    kappa: T,
+}
+
+impl<T: Real> Univariate<T> for Step1<T> {
+    #[inline(always)]
+    fn value<S: Ad<T>>(&self, w1: S) -> S {
+        let t = (w1.scale(self.rho) / S::cst(self.kappa)).tanh();
+        -w1.scale(self.c) - t.scale(self.rho)
+    }
+    #[inline(always)]
+    fn derivative<S: Ad<T>>(&self, w1: S) -> S {
+        let t = (w1.scale(self.rho) / S::cst(self.kappa)).tanh();
+        S::cst(-self.c) - (S::cst(T::one()) - t * t).scale(self.rho * self.rho / self.kappa)
+    }
+}
+
 /// Step `L::J + 1`, on top of `L`.
 #[derive(Debug)]
 pub struct Up<L>(PhantomData<L>);
@@ -312,8 +342,12 @@ impl Level for Base {
             w: [zero; N],
         };
         let w1 = x.y - x.yd;
-        let t1 = w1.scale(g.rho[0] / g.kappa[0]).tanh();
-        out.lam[0] = -w1.scale(g.c[0] + c::<T>(0.5)) - terms[0].total() - t1.scale(g.rho[0]) + x.ydd[0];
+        let u = Step1 {
+            c: g.c[0] + c::<T>(0.5),
+            rho: g.rho[0],
+            kappa: g.kappa[0],
+        };
+        out.lam[0] = w1.apply(&u) - terms[0].total() + x.ydd[0];
         out.w[0] = w1;
         out
     }
@@ -346,8 +380,11 @@ impl<L: Level> Level for Up<L> {
         let w = x.xh[j] - prev.v;
         let omega = x1t.scale(ctx.cfg.observer_gains[j]) + terms[j].total() - prev.a;
         let damping = prev.b * prev.b * w;
-        let t = w.scale(g.rho[j] / g.kappa[j]).tanh();
-        out.lam[j] = -w.scale(g.c[j]) - out.w[j - 1] - omega - damping.scale(ctx.damping[j])
+        let t = (w.scale(g.rho[j]) / S::cst(g.kappa[j])).tanh();
+        out.lam[j] = -w.scale(g.c[j])
+            - out.w[j - 1]
+            - omega
+            - damping.scale(ctx.damping[j])
             - t.scale(g.rho[j]);
         out.w[j] = w;
         out
@@ -355,14 +392,15 @@ impl<L: Level> Level for Up<L> {
 }
 
 /// What the top of the recursion gives the law at `T`: `lam[0 .. n-1]`,
-/// `w[0 .. n]`, `dlam[k]/dy`, and `Omega_n` (without its channel terms:
-/// `lam_(n-1)'` along the estimated dynamics).
+/// `w[0 .. n]`, `dlam[k]/dy`, and `lam_(n-1)'` along the estimated
+/// dynamics without its `y_d^(n)` term (`Omega_n = k_n x1t + F_n + ... -
+/// lam_last_rate - y_d^(n)`).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Top<T, const N: usize> {
     pub lam: [T; N],
     pub w: [T; N],
     pub dlam_dy: [T; N],
-    /// `lam_(n-1)'` along `F`.
+    /// `lam_(n-1)'` along `F`, less `y_d^(n)`.
     pub lam_last_rate: T,
 }
 
@@ -375,7 +413,11 @@ pub(crate) fn top<L: Level, T: Real, const N: usize, const M: usize>(
 ) -> Top<T, N> {
     let j = L::J + 1; // = n - 1: the channels lam[0 ..= n-2] depend on
     let terms = channel_terms(ctx, x, j);
-    let lifted = lift(ctx, x, &terms, j);
+    let mut lifted = lift(ctx, x, &terms, j);
+    // y_d^(n) enters lam_(n-1)' once, with coefficient 1 (as the rate of
+    // y_d^(n-1)); it is left out here and subtracted by the caller, which
+    // for n = 2 is the order of MODEL.md section 5's Omega2 to the bit.
+    lifted.ydd[N - 2].a = T::zero();
     let chain = L::eval(ctx, &lifted);
     let mut out = Top {
         lam: [T::zero(); N],

@@ -222,11 +222,7 @@ where
         }
         let (comp_phi, comp_gamma) = match zoh(&ac, dt) {
             Some(p) => p,
-            None => {
-                return Err(ConfigError::OutOfRange {
-                    field: "gains.c",
-                })
-            }
+            None => return Err(ConfigError::OutOfRange { field: "gains.c" }),
         };
         Ok(Discrete {
             obs_phi,
@@ -387,7 +383,9 @@ where
 
     fn ext(&self, y: T, r: &ReferenceN<T, N>, st: &StrictState<T, N, M>) -> Ext<T, N, M> {
         let mut xh = [T::zero(); N];
-        xh.iter_mut().zip(st.x_hat.iter()).for_each(|(o, x)| *o = *x);
+        xh.iter_mut()
+            .zip(st.x_hat.iter())
+            .for_each(|(o, x)| *o = *x);
         Ext {
             y,
             xh,
@@ -552,10 +550,10 @@ where
             w = top.w;
             w[N - 1] = st.x_hat[N - 1] - top.lam[N - 2];
             dy = top.dlam_dy;
-            omega_n = cfg.observer_gains[N - 1] * x1t + terms[N - 1].nominal
-                + terms[N - 1].fwnn
+            omega_n = cfg.observer_gains[N - 1] * x1t + terms[N - 1].nominal + terms[N - 1].fwnn
                 - terms[N - 1].friction
-                - top.lam_last_rate;
+                - top.lam_last_rate
+                - r.derivatives[N - 1];
             e = w;
         } else {
             // lam_1 and its y-partial (one dual level), then the filtered chain
@@ -619,7 +617,10 @@ where
                     } else {
                         self.damping[k]
                     };
-                    e[k + 1] - g.c[k] * e[k] - e[k - 1] - dk * dy[k - 1] * dy[k - 1] * w[k]
+                    e[k + 1]
+                        - g.c[k] * e[k]
+                        - e[k - 1]
+                        - dk * dy[k - 1] * dy[k - 1] * w[k]
                         - g.rho[k] * tk
                 };
                 known += g.gamma[k] * ek_dot;
@@ -825,9 +826,7 @@ where
                 let mut u = SVector::<T, N>::zeros();
                 let gravity_cos = crate::scalar::sin_cos(st.x_hat[0]).1;
                 for (k, (uk, t)) in u.iter_mut().zip(law.terms.iter()).enumerate() {
-                    *uk = cfg.observer_gains[k] * y
-                        + cfg.nominal.gravity[k] * gravity_cos
-                        + t.fwnn
+                    *uk = cfg.observer_gains[k] * y + cfg.nominal.gravity[k] * gravity_cos + t.fwnn
                         - t.friction;
                 }
                 u[N - 1] += drive;
@@ -853,4 +852,3 @@ where
         st.last_voltage = v_sat;
     }
 }
-

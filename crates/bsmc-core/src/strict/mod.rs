@@ -16,8 +16,7 @@ mod zoh;
 pub use ad::{Ad, Dual2};
 pub use chain::{Base, Level, Order, SupportedOrder, Up};
 pub use config::{
-    Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains,
-    StrictNominal,
+    Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains, StrictNominal,
 };
 pub use law::{ReferenceN, StrictSmc, StrictState};
 pub use zoh::{schur, zoh};

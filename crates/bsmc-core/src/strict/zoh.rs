@@ -87,6 +87,7 @@ pub fn schur<T: Real, const D: usize>(phi: &SMatrix<T, D, D>) -> (T, bool) {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
     use nalgebra::Matrix2;
