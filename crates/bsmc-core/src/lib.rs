@@ -50,10 +50,12 @@ pub use linear::{
 pub use output::{Estimates, Faults, Reference, StepOutput, Terms};
 pub use preset::{Preset, Switches, UnknownPreset};
 pub use scalar::Real;
+#[cfg(feature = "std")]
+pub use strict::{analyze_strict, StrictLoopAnalysis};
 pub use strict::{
-    schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, Level, ObserverDiscretization,
-    Order, ReferenceN, StrictConfig, StrictGains, StrictNominal, StrictSmc, StrictState,
-    SupportedOrder, Up,
+    observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, Level,
+    ObserverDiscretization, Order, ReferenceN, StrictConfig, StrictGains, StrictNominal, StrictSmc,
+    StrictState, SupportedOrder, Univariate, Up,
 };
 
 /// The paper's controller: `f64`, 7 fuzzy rules.

@@ -8,17 +8,23 @@
 //! allowed in these modules for that reason.
 
 mod ad;
+#[cfg(feature = "std")]
+mod analysis;
 mod chain;
 mod config;
 mod law;
+mod placement;
 mod zoh;
 
-pub use ad::{Ad, Dual2};
+pub use ad::{Ad, Dual2, Univariate};
+#[cfg(feature = "std")]
+pub use analysis::{analyze_strict, StrictLoopAnalysis};
 pub use chain::{Base, Level, Order, SupportedOrder, Up};
 pub use config::{
     Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains, StrictNominal,
 };
 pub use law::{ReferenceN, StrictSmc, StrictState};
+pub use placement::observer_gains_for;
 pub use zoh::{schur, zoh};
 
 #[cfg(test)]

@@ -8,6 +8,7 @@
 )]
 
 use super::*;
+use super::{analyze_strict, observer_gains_for};
 use crate::{Deadzone, Preset};
 
 use super::chain::{channel_terms, Ctx, Ext, Level};
@@ -298,4 +299,208 @@ fn exact_derivatives_match_finite_differences() {
     // estimated dynamics are Omega_2 .. Omega_n less the channel terms.
     // Measured (fourth-order differences, h = 1e-6): 7e-10, 3e-9, 1e-7.
     eprintln!("worst relative FD errors, n = 3, 4, 5: {w2:e} {w3:e} {w4:e}");
+}
+
+/// [`test_config`] made to run in closed loop: observer poles at `-p`
+/// placed on the nominal model, the damping rule, the given preset.
+pub(crate) fn loop_config<const N: usize>(
+    derivatives: Derivatives<f64>,
+    preset: Preset,
+) -> StrictConfig<f64, N, 7> {
+    let mut cfg = test_config::<N>(derivatives);
+    cfg.observer_gains = observer_gains_for(&cfg.nominal.linear, 50.0).unwrap();
+    cfg.damping_scale = DampingScale::Rule;
+    cfg.switches = preset.switches();
+    // one network, on the last channel, at a modest rate; room for the
+    // start-up transient (the link starts at rest below its load)
+    for (i, f) in cfg.fwnn.iter_mut().enumerate() {
+        f.enabled = i == N - 1;
+        f.rate = 5.0;
+    }
+    cfg.v_max_volts = 1e4;
+    cfg
+}
+
+#[test]
+fn the_loop_is_stable_by_the_analysis_on_test_plants_of_orders_3_and_4() {
+    let cf = Derivatives::command_filtered_default(1e-3);
+    for preset in [Preset::Bsc, Preset::Bc] {
+        for (n, a) in [
+            (
+                3,
+                analyze_strict(&loop_config::<3>(Derivatives::Exact, preset)).unwrap(),
+            ),
+            (
+                4,
+                analyze_strict(&loop_config::<4>(Derivatives::Exact, preset)).unwrap(),
+            ),
+            (3, analyze_strict(&loop_config::<3>(cf, preset)).unwrap()),
+            (4, analyze_strict(&loop_config::<4>(cf, preset)).unwrap()),
+        ] {
+            assert!(a.spectral_radius < 1.0, "{preset} n = {n}: {a:?}");
+            // the per-step damping rule switches the term off beyond step 2
+            assert!(a.damping_scales[1] > 0.1, "{a:?}");
+            for d in &a.damping_scales[2..] {
+                assert!(*d < 1e-4, "{a:?}");
+            }
+        }
+    }
+    // the same plant with a fast observer (poles at -150) is unstable with
+    // four command filters at omega_n T = 1: the analysis sees it
+    let mut c = loop_config::<4>(cf, Preset::Bsc);
+    c.observer_gains = observer_gains_for(&c.nominal.linear, 150.0).unwrap();
+    assert!(analyze_strict(&c).unwrap().spectral_radius > 1.0);
+}
+
+/// `y_d = q0 + A sin(w t)` and its first `N` derivatives.
+fn sine<const N: usize>(t: f64) -> ReferenceN<f64, N> {
+    let (a, w) = (0.05, 2.0);
+    ReferenceN {
+        y_d: 0.1 + a * (w * t).sin(),
+        derivatives: core::array::from_fn(|k| {
+            let k = k as f64 + 1.0;
+            a * w.powf(k) * (w * t + k * core::f64::consts::FRAC_PI_2).sin()
+        }),
+    }
+}
+
+/// The exactly known test plant: the controller's nominal model with the
+/// paper's deadzone at the input and an unknown constant `bias` on the
+/// last channel, RK4 with 10 sub-steps per period.
+struct TestPlant<const N: usize> {
+    x: SVector<f64, N>,
+    cfg: StrictConfig<f64, N, 7>,
+    bias: f64,
+}
+
+impl<const N: usize> TestPlant<N> {
+    fn new(cfg: StrictConfig<f64, N, 7>, bias: f64) -> Self {
+        let mut x = SVector::zeros();
+        x[0] = 0.1;
+        Self { x, cfg, bias }
+    }
+    fn f(&self, x: &SVector<f64, N>, d: f64) -> SVector<f64, N> {
+        let n = &self.cfg.nominal;
+        let mut dx = n.linear * x + n.gravity * x[0].cos();
+        for i in 0..N - 1 {
+            dx[i] += x[i + 1];
+        }
+        dx[N - 1] += n.b_u_hat * d + self.bias;
+        dx
+    }
+    fn advance(&mut self, v: f64) {
+        let d = Deadzone::<f64>::paper().output(v);
+        let h = self.cfg.dt_secs / 10.0;
+        for _ in 0..10 {
+            let x = self.x;
+            let k1 = self.f(&x, d);
+            let k2 = self.f(&(x + k1 * (h / 2.0)), d);
+            let k3 = self.f(&(x + k2 * (h / 2.0)), d);
+            let k4 = self.f(&(x + k3 * h), d);
+            self.x = x + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
+        }
+    }
+}
+
+/// Runs `steps` periods; returns the measurements, the voltages and the controller.
+fn closed_loop<const N: usize>(
+    cfg: StrictConfig<f64, N, 7>,
+    bias: f64,
+    steps: usize,
+) -> (Vec<f64>, Vec<f64>, StrictSmc<f64, N, 7>)
+where
+    Order<N>: SupportedOrder,
+{
+    let mut ctl = StrictSmc::new(cfg).unwrap();
+    let mut plant = TestPlant::new(cfg, bias);
+    let (mut ys, mut vs) = (Vec::new(), Vec::new());
+    for k in 0..steps {
+        let y = plant.x[0];
+        let out = ctl.step(y, sine::<N>(k as f64 * cfg.dt_secs));
+        assert!(!out.faults.rejected(), "step {k}: {out:?}");
+        ys.push(y);
+        vs.push(out.voltage);
+        plant.advance(out.voltage);
+    }
+    (ys, vs, ctl)
+}
+
+fn rms_error<const N: usize>(ys: &[f64], dt: f64, from: usize) -> f64 {
+    let e: Vec<f64> = ys
+        .iter()
+        .enumerate()
+        .skip(from)
+        .map(|(k, y)| y - sine::<N>(k as f64 * dt).y_d)
+        .collect();
+    (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
+}
+
+#[test]
+fn both_modes_track_on_test_plants_of_orders_3_and_4() {
+    let cf = Derivatives::command_filtered_default(1e-3);
+    let mut report = Vec::new();
+    for (name, d) in [("exact", Derivatives::Exact), ("filtered", cf)] {
+        let (y3, _, _) = closed_loop(loop_config::<3>(d, Preset::Bsdc), 0.0, 5000);
+        let (y4, _, _) = closed_loop(loop_config::<4>(d, Preset::Bsdc), 0.0, 5000);
+        let (e3, e4) = (
+            rms_error::<3>(&y3, 1e-3, 2000),
+            rms_error::<4>(&y4, 1e-3, 2000),
+        );
+        report.push(format!("{name}: n = 3 {e3:.3e} rad, n = 4 {e4:.3e} rad"));
+        // a 50 mrad sine with slow test gains (c_i = 4): exact within 10 %,
+        // the filters' lag costs about ten times more
+        let bound = if name == "exact" { 5e-3 } else { 5e-2 };
+        assert!(e3 < bound && e4 < bound, "{report:?}");
+    }
+    eprintln!("{report:?}");
+}
+
+#[test]
+fn adaptive_estimates_move_toward_the_truth_at_order_3() {
+    // deadzone: one estimate at a time starts off the truth
+    let truth = Deadzone::<f64>::paper().as_estimate();
+    for which in ["mr", "dmr", "ml", "dml"] {
+        let mut cfg = loop_config::<3>(Derivatives::Exact, Preset::Bsdc);
+        cfg.deadzone.rates.eta_mr = 10.0;
+        cfg.deadzone.rates.eta_ml = 10.0;
+        cfg.deadzone.rates.eta_dr = 30.0;
+        cfg.deadzone.rates.eta_dl = 30.0;
+        let init = &mut cfg.deadzone.initial;
+        let (get, off): (fn(&crate::DeadzoneEstimate<f64>) -> f64, f64) = match which {
+            "mr" => (|d| d.mr, 0.2),
+            "ml" => (|d| d.ml, 0.2),
+            "dmr" => (|d| d.dmr, 0.2),
+            _ => (|d| d.dml, -0.2),
+        };
+        match which {
+            "mr" => init.mr += off,
+            "ml" => init.ml += off,
+            "dmr" => init.dmr += off,
+            _ => init.dml += off,
+        }
+        // the sign of the law: over the first 3 s the estimate moves from
+        // its start toward the truth (and ends closer to it)
+        let (_, _, ctl) = closed_loop(cfg, 0.0, 3000);
+        let (est, tr) = (get(&ctl.state().deadzone), get(&truth));
+        let start = tr + off;
+        eprintln!("{which}: {est} (truth {tr}, start {start})");
+        assert!(
+            (est - start) * (tr - start) > 0.0 && (est - tr).abs() < 0.95 * off.abs(),
+            "{which}: {est} (truth {tr}, start {start})"
+        );
+    }
+    // FWNN: an unknown constant acceleration on the last channel is learnt
+    // by channel 3's network (its output moves from 0 toward the bias)
+    let bias = 20.0;
+    let cfg = loop_config::<3>(Derivatives::Exact, Preset::Bsc);
+    let (_, _, ctl) = closed_loop(cfg, bias, 10_000);
+    let st = ctl.state();
+    let x = nalgebra::Vector2::new(st.x_hat[0] - cfg.nominal.q0_rad, st.x_hat[1]);
+    let learnt = st.theta[2].output(&cfg.fwnn[2].network.regressor(&x));
+    eprintln!("FWNN learnt {learnt} of {bias}");
+    // moved from 0 toward the bias, and closer to it than the start
+    assert!(
+        learnt > 0.0 && (learnt - bias).abs() < bias,
+        "learnt {learnt} of {bias}"
+    );
 }
