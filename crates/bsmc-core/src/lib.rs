@@ -12,6 +12,10 @@
     clippy::todo
 )]
 
+// The test plants in tests/common are shared with the unit tests, which name the crate.
+#[cfg(test)]
+extern crate self as bsmc_core;
+
 mod config;
 mod controller;
 mod deadzone;

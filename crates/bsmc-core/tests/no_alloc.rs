@@ -93,3 +93,74 @@ fn step_never_allocates() {
         }
     }
 }
+
+#[path = "common/order_n.rs"]
+mod order_n;
+
+/// Orders 3 and 4, exact and command-filtered, f64 and f32: no allocation
+/// over ordinary, non-finite and absurd inputs.
+fn order_n_never_allocates<const N: usize>()
+where
+    bsmc_core::Order<N>: bsmc_core::SupportedOrder,
+{
+    use bsmc_core::{Derivatives, ReferenceN, StrictSmc};
+    let inputs = [
+        f64::NAN,
+        f64::INFINITY,
+        -1e300,
+        1e300,
+        f64::MIN_POSITIVE / 2.0,
+        0.2,
+    ];
+    for p in Preset::ALL {
+        for exact in [true, false] {
+            let d64 = if exact {
+                Derivatives::Exact
+            } else {
+                Derivatives::command_filtered_default(order_n::DT)
+            };
+            let d32 = if exact {
+                Derivatives::Exact
+            } else {
+                Derivatives::command_filtered_default(order_n::DT as f32)
+            };
+            let mut ctl = StrictSmc::new(order_n::closed_loop::<f64, N>(d64, p)).unwrap();
+            let mut ctl32 = StrictSmc::new(order_n::closed_loop::<f32, N>(d32, p)).unwrap();
+            let before = allocations();
+            let mut sink = 0.0;
+            for k in 0..3000 {
+                let t = k as f64 * order_n::DT;
+                let y = if k % 97 == 0 {
+                    inputs[k % inputs.len()]
+                } else {
+                    0.1 + 0.04 * (2.0 * t).sin()
+                };
+                let r = ReferenceN {
+                    y_d: 0.1 + 0.05 * (2.0 * t).sin(),
+                    derivatives: core::array::from_fn(|i| 0.1 * (i as f64 + t).cos()),
+                };
+                sink += ctl.step(y, r).voltage;
+                let r32 = ReferenceN {
+                    y_d: r.y_d as f32,
+                    derivatives: r.derivatives.map(|x| x as f32),
+                };
+                sink += f64::from(ctl32.step(y as f32, r32).voltage);
+                if k == 1500 {
+                    ctl.reset();
+                }
+            }
+            assert_eq!(
+                allocations() - before,
+                0,
+                "n = {N} {p} exact {exact}: step allocated"
+            );
+            assert!(sink.is_finite());
+        }
+    }
+}
+
+#[test]
+fn order_3_and_4_steps_never_allocate() {
+    order_n_never_allocates::<3>();
+    order_n_never_allocates::<4>();
+}

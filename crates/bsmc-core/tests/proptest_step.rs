@@ -122,3 +122,100 @@ proptest! {
         }
     }
 }
+
+#[path = "common/order_n.rs"]
+mod order_n;
+
+/// The invariants of an order-`n` controller's state.
+fn check_order_n<const N: usize>(ctl: &bsmc_core::StrictSmc<f64, N, 7>) -> Result<(), TestCaseError>
+where
+    bsmc_core::Order<N>: bsmc_core::SupportedOrder,
+{
+    let cfg = ctl.config();
+    let st = ctl.state();
+    for (th, fw) in st.theta.iter().zip(cfg.fwnn.iter()) {
+        prop_assert!(th.norm() <= fw.radius * (1.0 + 1e-6));
+    }
+    prop_assert!(
+        cfg.deadzone.bounds.contains(&st.deadzone),
+        "deadzone {:?}",
+        st.deadzone
+    );
+    for (f, c) in st.friction.iter().zip(cfg.friction.iter()) {
+        if let Some(c) = c {
+            prop_assert!(c.observer.contains(f), "friction {:?}", f);
+        }
+    }
+    prop_assert!(st.last_voltage.abs() <= cfg.v_max_volts);
+    Ok(())
+}
+
+fn order_n_case<const N: usize>(
+    p: usize,
+    exact: bool,
+    warmup: usize,
+    steps: &[(f64, f64, f64, f64)],
+) -> Result<(), TestCaseError>
+where
+    bsmc_core::Order<N>: bsmc_core::SupportedOrder,
+{
+    use bsmc_core::{Derivatives, ReferenceN, StrictSmc};
+    let d = if exact {
+        Derivatives::Exact
+    } else {
+        Derivatives::command_filtered_default(order_n::DT)
+    };
+    let mut cfg = order_n::closed_loop::<f64, N>(d, preset(p));
+    cfg.v_max_volts = 24.0;
+    let mut ctl = StrictSmc::new(cfg).unwrap();
+    for k in 0..warmup {
+        let t = k as f64 * order_n::DT;
+        ctl.step(
+            0.1 + 0.03 * (3.0 * t).cos(),
+            ReferenceN::constant(0.1 + 0.05 * (1.3 * t).sin()),
+        );
+    }
+    for &(y, yd, a, b) in steps {
+        let before = *ctl.state();
+        let r = ReferenceN {
+            y_d: yd,
+            derivatives: core::array::from_fn(|i| if i % 2 == 0 { a } else { b }),
+        };
+        let out = ctl.step(y, r);
+        prop_assert!(
+            out.voltage.is_finite() && out.voltage.abs() <= 24.0,
+            "voltage {}",
+            out.voltage
+        );
+        let finite = y.is_finite() && yd.is_finite() && a.is_finite() && b.is_finite();
+        if !finite {
+            prop_assert!(out.faults.non_finite_input);
+        }
+        if out.faults.rejected() {
+            prop_assert_eq!(*ctl.state(), before);
+        }
+        check_order_n(&ctl)?;
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(100_000) / 20, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// Orders 3 and 4 in both derivative modes: finite, saturated output
+    /// for any input, every estimate inside its set.
+    #[test]
+    fn order_3_and_4_steps_are_safe_for_any_input(
+        p in 0usize..5,
+        exact in any::<bool>(),
+        four in any::<bool>(),
+        warmup in 0usize..40,
+        steps in proptest::collection::vec((adversarial(), adversarial(), adversarial(), adversarial()), 8),
+    ) {
+        if four {
+            order_n_case::<4>(p, exact, warmup, &steps)?;
+        } else {
+            order_n_case::<3>(p, exact, warmup, &steps)?;
+        }
+    }
+}

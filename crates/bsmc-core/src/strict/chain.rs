@@ -42,20 +42,6 @@ pub(crate) struct Ext<S, const N: usize, const M: usize> {
     pub fr: [[S; 5]; N],
 }
 
-impl<S: Copy, const N: usize, const M: usize> Ext<S, N, M> {
-    fn map<R>(&self, mut f: impl FnMut(S) -> R) -> Ext<R, N, M> {
-        Ext {
-            y: f(self.y),
-            xh: self.xh.map(&mut f),
-            yd: f(self.yd),
-            ydd: self.ydd.map(&mut f),
-            phi: self.phi.map(|r| r.map(&mut f)),
-            wf: self.wf.map(|r| r.map(&mut f)),
-            fr: self.fr.map(|r| r.map(&mut f)),
-        }
-    }
-}
-
 /// The rates of the adaptive estimates (the previous sample's updates), the
 /// damping scales and the configuration: what the recursion reads.
 #[derive(Clone, Copy, Debug)]
@@ -224,53 +210,51 @@ fn lift<T: Real, S: Ad<T>, const N: usize, const M: usize>(
 ) -> Ext<Dual2<S>, N, M> {
     let cfg = ctx.cfg;
     let zero = S::cst(T::zero());
-    let mut rate: Ext<S, N, M> = x.map(|_| zero);
+    let z2 = Dual2::new(zero, zero, zero);
     let x1t = x.y - x.xh[0];
-    rate.y = x.xh.get(1).copied().unwrap_or(zero) + terms[0].total();
-    for (k, (r, t)) in rate.xh.iter_mut().zip(terms.iter()).enumerate().take(upto) {
+    let pair = |v: S, a: S| Dual2::new(v, a, zero);
+    let mut out = Ext {
+        y: Dual2::new(
+            x.y,
+            x.xh.get(1).copied().unwrap_or(zero) + terms[0].total(),
+            S::cst(T::one()),
+        ),
+        xh: x.xh.map(|v| pair(v, zero)),
+        yd: pair(x.yd, x.ydd[0]),
+        ydd: [z2; N],
+        phi: [[z2; M]; N],
+        wf: [[z2; 2]; N],
+        fr: [[z2; 5]; N],
+    };
+    for (k, (o, t)) in out.xh.iter_mut().zip(terms.iter()).enumerate().take(upto) {
         let next = x.xh.get(k + 1).copied().unwrap_or(zero);
-        *r = next + x1t.scale(cfg.observer_gains[k]) + t.total();
+        o.a = next + x1t.scale(cfg.observer_gains[k]) + t.total();
     }
-    rate.yd = x.ydd[0];
-    for k in 0..N {
-        rate.ydd[k] = x.ydd.get(k + 1).copied().unwrap_or(zero);
+    for (k, o) in out.ydd.iter_mut().enumerate() {
+        *o = pair(x.ydd[k], x.ydd.get(k + 1).copied().unwrap_or(zero));
     }
+    // only channels 0 .. upto enter lam[0 .. upto - 1]
     for k in 0..upto {
-        rate.phi[k] = ctx.phi_rate[k].map(S::cst);
-        rate.wf[k] = ctx.wf_rate[k].map(S::cst);
+        for l in 0..M {
+            out.phi[k][l] = pair(x.phi[k][l], S::cst(ctx.phi_rate[k][l]));
+        }
+        for l in 0..2 {
+            out.wf[k][l] = pair(x.wf[k][l], S::cst(ctx.wf_rate[k][l]));
+        }
+        let [r0, r3, r4, ra] = ctx.fr_rate[k];
+        let mut zdot = zero;
         if let (true, Some(f)) = (ctx.friction_on, &cfg.friction[k]) {
             let v = x.xh[k].scale(f.velocity_scale);
             let h = h_of(&f.observer.stribeck, v);
             let [s0, _, _, al, z] = x.fr[k];
-            let mut zdot = v - al * s0 * h * z;
+            zdot = v - al * s0 * h * z;
             if f.innovation_gain != T::zero() {
                 zdot = zdot + x1t.scale(f.innovation_gain);
             }
-            let [r0, r3, r4, ra] = ctx.fr_rate[k];
-            rate.fr[k] = [S::cst(r0), S::cst(r3), S::cst(r4), S::cst(ra), zdot];
         }
-    }
-    let mut out = Ext {
-        y: Dual2::new(x.y, rate.y, S::cst(T::one())),
-        xh: [Dual2::new(zero, zero, zero); N],
-        yd: Dual2::new(x.yd, rate.yd, zero),
-        ydd: [Dual2::new(zero, zero, zero); N],
-        phi: [[Dual2::new(zero, zero, zero); M]; N],
-        wf: [[Dual2::new(zero, zero, zero); 2]; N],
-        fr: [[Dual2::new(zero, zero, zero); 5]; N],
-    };
-    let pair = |v: S, a: S| Dual2::new(v, a, zero);
-    for k in 0..N {
-        out.xh[k] = pair(x.xh[k], rate.xh[k]);
-        out.ydd[k] = pair(x.ydd[k], rate.ydd[k]);
-        for l in 0..M {
-            out.phi[k][l] = pair(x.phi[k][l], rate.phi[k][l]);
-        }
-        for l in 0..2 {
-            out.wf[k][l] = pair(x.wf[k][l], rate.wf[k][l]);
-        }
-        for l in 0..5 {
-            out.fr[k][l] = pair(x.fr[k][l], rate.fr[k][l]);
+        let rates = [S::cst(r0), S::cst(r3), S::cst(r4), S::cst(ra), zdot];
+        for ((o, v), r) in out.fr[k].iter_mut().zip(x.fr[k].iter()).zip(rates.iter()) {
+            *o = pair(*v, *r);
         }
     }
     out
@@ -302,11 +286,11 @@ pub struct Base;
 /// `u(w1) = -(c1 + 1/2) w1 - rho1 tanh(rho1 w1 / kappa1)`, the part of
 /// `lam_1` in `w1`, with `u'(w1) = -(c1 + 1/2) - (rho1^2/kappa1) sech^2(rho1 w1/kappa1)`
 /// (MODEL.md section 5's `dlam1/dy`, written in the same operations).
-struct Step1<T> {
+pub(crate) struct Step1<T> {
     /// `c1 + 1/2`.
-    c: T,
-    rho: T,
-    kappa: T,
+    pub c: T,
+    pub rho: T,
+    pub kappa: T,
 }
 
 impl<T: Real> Univariate<T> for Step1<T> {
@@ -410,10 +394,10 @@ pub(crate) struct Top<T, const N: usize> {
 pub(crate) fn top<L: Level, T: Real, const N: usize, const M: usize>(
     ctx: &Ctx<'_, T, N, M>,
     x: &Ext<T, N, M>,
+    terms: &[ChannelTerms<T>; N],
 ) -> Top<T, N> {
     let j = L::J + 1; // = n - 1: the channels lam[0 ..= n-2] depend on
-    let terms = channel_terms(ctx, x, j);
-    let mut lifted = lift(ctx, x, &terms, j);
+    let mut lifted = lift(ctx, x, terms, j);
     // y_d^(n) enters lam_(n-1)' once, with coefficient 1 (as the rate of
     // y_d^(n-1)); it is left out here and subtracted by the caller, which
     // for n = 2 is the order of MODEL.md section 5's Omega2 to the bit.

@@ -11,8 +11,8 @@ use crate::fwnn::{FwnnWeights, Regressor};
 use crate::output::{Faults, StepOutput, Terms};
 use crate::scalar::{c, clamp, sat, sgn, Real};
 
-use super::ad::Dual2;
-use super::chain::{self, ChannelTerms, Ctx, Ext, Level, Order, SupportedOrder};
+use super::ad::Univariate;
+use super::chain::{self, ChannelTerms, Ctx, Ext, Order, SupportedOrder};
 use super::config::{Derivatives, ObserverDiscretization, StrictConfig};
 use super::zoh::{schur, zoh};
 
@@ -304,7 +304,8 @@ where
         let r = ReferenceN::constant(q0);
         let ctx = self.ctx(&st, *d);
         let x = self.ext(q0, &r, &st);
-        let top = chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x);
+        let terms = chain::channel_terms(&ctx, &x, N);
+        let top = chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x, &terms);
         top.dlam_dy.get(k).copied().unwrap_or(T::zero())
     }
 
@@ -491,14 +492,42 @@ where
         let sw = cfg.switches;
         let half = c::<T>(0.5);
         let b_u = cfg.nominal.b_u_hat;
-        let ctx = self.ctx(st, self.damping);
-        let x = self.ext(y, r, st);
         let x1t = y - st.x_hat[0];
         let x1_rel = st.x_hat[0] - cfg.nominal.q0_rad;
         let x2h = st.x_hat[1];
 
         // Each channel's known terms at T, with the regressors the updates need.
-        let mut terms = chain::channel_terms(&ctx, &x, N);
+        let zero = T::zero();
+        let mut terms = [ChannelTerms {
+            nominal: zero,
+            fwnn: zero,
+            friction: zero,
+        }; N];
+        let gravity = cfg.nominal.gravity.iter().any(|g| *g != zero);
+        let cos_x1 = if gravity {
+            crate::scalar::sin_cos(st.x_hat[0]).1
+        } else {
+            zero
+        };
+        for (i, t) in terms.iter_mut().enumerate() {
+            let mut nominal = zero;
+            for (a, xj) in cfg
+                .nominal
+                .linear
+                .row(i)
+                .iter()
+                .zip(st.x_hat.iter())
+                .take(i + 1)
+            {
+                if *a != zero {
+                    nominal += *a * *xj;
+                }
+            }
+            if cfg.nominal.gravity[i] != zero {
+                nominal += cfg.nominal.gravity[i] * cos_x1;
+            }
+            t.nominal = nominal;
+        }
         let mut xi = [Regressor {
             psi: SVector::zeros(),
             varphi: SVector::zeros(),
@@ -519,6 +548,7 @@ where
                         *p = rule[0].value(x1_rel);
                     }
                     r.varphi[1] = T::zero();
+                    t.fwnn = st.theta[0].output(&r);
                     *xi_i = r;
                 }
             } else {
@@ -546,7 +576,9 @@ where
         let mut e = [T::zero(); N];
         let omega_n;
         if !filtered {
-            let top = chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x);
+            let ctx = self.ctx(st, self.damping);
+            let x = self.ext(y, r, st);
+            let top = chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x, &terms);
             w = top.w;
             w[N - 1] = st.x_hat[N - 1] - top.lam[N - 2];
             dy = top.dlam_dy;
@@ -557,10 +589,14 @@ where
             e = w;
         } else {
             // lam_1 and its y-partial (one dual level), then the filtered chain
-            let base = self.lam1_dual(&ctx, &x);
-            lam0[0] = base.v;
-            dy[0] = base.b;
             w[0] = y - r.y_d;
+            let u = chain::Step1 {
+                c: g.c[0] + half,
+                rho: g.rho[0],
+                kappa: g.kappa[0],
+            };
+            lam0[0] = u.value(w[0]) - terms[0].total() + r.derivatives[0];
+            dy[0] = u.derivative(w[0]);
             if !st.filters_set {
                 filter[0] = [lam0[0], T::zero()];
             }
@@ -702,22 +738,6 @@ where
             w,
             filter,
         }
-    }
-
-    /// `lam_1` on a dual number seeded along `y`.
-    fn lam1_dual(&self, ctx: &Ctx<'_, T, N, M>, x: &Ext<T, N, M>) -> Dual2<T> {
-        let z = T::zero();
-        let d = |v: T| Dual2::new(v, z, z);
-        let xd = Ext {
-            y: Dual2::new(x.y, z, T::one()),
-            xh: x.xh.map(d),
-            yd: d(x.yd),
-            ydd: x.ydd.map(d),
-            phi: x.phi.map(|r| r.map(d)),
-            wf: x.wf.map(|r| r.map(d)),
-            fr: x.fr.map(|r| r.map(d)),
-        };
-        chain::Base::eval(ctx, &xd).lam[0]
     }
 
     /// The updates of one sample, in order: FWNN weights, friction

@@ -12,12 +12,10 @@ use super::{analyze_strict, observer_gains_for};
 use crate::{Deadzone, Preset};
 
 use super::chain::{channel_terms, Ctx, Ext, Level};
-use crate::config::{BoundaryLayer, DampingScale, FaultOutput, FwnnChannel, MeasurementGate};
-use crate::config::{ObserverDrive, SaturationFreeze};
-use crate::deadzone::{DeadzoneBounds, DeadzoneConfig, DeadzoneLaw, DeadzoneRates};
-use crate::friction::{ElastoPlastic, FrictionObserverConfig, FrictionRates};
-use crate::fwnn::FuzzyWaveletNetwork;
-use nalgebra::{SMatrix, SVector};
+use nalgebra::SVector;
+
+#[path = "../../tests/common/order_n.rs"]
+mod order_n;
 
 /// A small deterministic generator (xorshift64*), uniform in `[lo, hi)`.
 pub(crate) struct Rng(u64);
@@ -28,96 +26,6 @@ impl Rng {
         self.0 ^= self.0 >> 27;
         let u = (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 11) as f64 / (1u64 << 53) as f64;
         lo + (hi - lo) * u
-    }
-}
-
-/// A test configuration of order `N`: a chain with linear couplings and
-/// gravity, an FWNN on every channel from 2 on, friction on channel 2, on
-/// channel `N` too when `N >= 4`. Gains are moderate so that finite
-/// differences are accurate.
-pub(crate) fn test_config<const N: usize>(
-    derivatives: Derivatives<f64>,
-) -> StrictConfig<f64, N, 7> {
-    let mut linear = SMatrix::<f64, N, N>::zeros();
-    let mut gravity = SVector::<f64, N>::zeros();
-    let mut friction = [None; N];
-    let fr = FrictionChannel {
-        observer: FrictionObserverConfig::nominal(
-            &ElastoPlastic::paper(),
-            FrictionRates {
-                eta_0: 3e3,
-                eta_3: 3e4,
-                eta_4: 3e1,
-                eta_alpha: 3.0,
-            },
-        ),
-        b_hat: 2.0,
-        velocity_scale: 1.0,
-        innovation_gain: 0.0,
-    };
-    friction[1] = Some(fr);
-    if N >= 4 {
-        friction[N - 1] = Some(FrictionChannel {
-            velocity_scale: 0.5,
-            innovation_gain: 3.0,
-            ..fr
-        });
-    }
-    for i in 1..N {
-        linear[(i, i - 1)] = -3.0 * i as f64;
-        linear[(i, i)] = -0.5;
-        gravity[i] = if i == 1 { -2.0 } else { 0.0 };
-    }
-    let fwnn = |enabled| FwnnChannel {
-        enabled,
-        network: FuzzyWaveletNetwork::matched([0.3, 0.5]),
-        rate: 50.0,
-        radius: 100.0,
-    };
-    let mut fw = [fwnn(true); N];
-    fw[0] = fwnn(false);
-    StrictConfig {
-        dt_secs: 1e-3,
-        switches: Preset::Bsdfc.switches(),
-        gains: StrictGains {
-            c: [4.0; N],
-            gamma: [2.0; N],
-            rho: [0.3; N],
-            kappa: [0.2; N],
-            big_k1: 5.0,
-            big_k2: 0.1,
-        },
-        observer_gains: SVector::from_fn(|i, _| 30.0 * (i + 1) as f64),
-        observer_discretization: ObserverDiscretization::ZeroOrderHold,
-        derivatives,
-        damping_scale: DampingScale::Fixed(0.4),
-        boundary_layer: BoundaryLayer::Rule,
-        v_max_volts: 24.0,
-        nominal: StrictNominal {
-            b_u_hat: 50.0,
-            linear,
-            gravity,
-            q0_rad: 0.1,
-        },
-        observer_drive: ObserverDrive::AppliedAcceleration,
-        fault_output: FaultOutput::HoldLast,
-        gate: MeasurementGate::default_gate(),
-        fwnn: fw,
-        deadzone: DeadzoneConfig {
-            initial: Deadzone::paper().as_estimate(),
-            bounds: DeadzoneBounds::default_bounds(),
-            rates: DeadzoneRates {
-                eta_mr: 1.0,
-                eta_ml: 1.0,
-                eta_dr: 3.0,
-                eta_dl: 3.0,
-            },
-            law: DeadzoneLaw::Corrected,
-            gate_rad: Some(1e-3),
-        },
-        friction,
-        saturation_freeze: SaturationFreeze::AllLaws,
-        gate_settle_samples: 10,
     }
 }
 
@@ -198,7 +106,7 @@ fn axpy<const N: usize>(x: &Ext<f64, N, 7>, h: f64, d: &Ext<f64, N, 7>) -> Ext<f
 /// the nested duals equal central differences of the recursion's values,
 /// at `cases` random states; returns the worst relative error.
 fn derivatives_match_finite_differences<L: Level, const N: usize>(cases: usize) -> f64 {
-    let cfg = test_config::<N>(Derivatives::Exact);
+    let cfg = order_n::all_parts::<f64, N>(Derivatives::Exact);
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ N as u64);
     let mut worst: f64 = 0.0;
     for _ in 0..cases {
@@ -301,24 +209,9 @@ fn exact_derivatives_match_finite_differences() {
     eprintln!("worst relative FD errors, n = 3, 4, 5: {w2:e} {w3:e} {w4:e}");
 }
 
-/// [`test_config`] made to run in closed loop: observer poles at `-p`
-/// placed on the nominal model, the damping rule, the given preset.
-pub(crate) fn loop_config<const N: usize>(
-    derivatives: Derivatives<f64>,
-    preset: Preset,
-) -> StrictConfig<f64, N, 7> {
-    let mut cfg = test_config::<N>(derivatives);
-    cfg.observer_gains = observer_gains_for(&cfg.nominal.linear, 50.0).unwrap();
-    cfg.damping_scale = DampingScale::Rule;
-    cfg.switches = preset.switches();
-    // one network, on the last channel, at a modest rate; room for the
-    // start-up transient (the link starts at rest below its load)
-    for (i, f) in cfg.fwnn.iter_mut().enumerate() {
-        f.enabled = i == N - 1;
-        f.rate = 5.0;
-    }
-    cfg.v_max_volts = 1e4;
-    cfg
+/// The closed-loop test configuration of order `N` (`tests/common/order_n.rs`).
+fn loop_config<const N: usize>(d: Derivatives<f64>, preset: Preset) -> StrictConfig<f64, N, 7> {
+    order_n::closed_loop::<f64, N>(d, preset)
 }
 
 #[test]
@@ -502,5 +395,62 @@ fn adaptive_estimates_move_toward_the_truth_at_order_3() {
     assert!(
         learnt > 0.0 && (learnt - bias).abs() < bias,
         "learnt {learnt} of {bias}"
+    );
+}
+
+/// On the measurement sequence recorded from the exact mode's closed loop,
+/// the command-filtered controller's voltage against the exact one's, for
+/// filter frequencies `omega_n T` in `wts`: relative RMS difference after
+/// the first second. The filtered controller runs open loop on the
+/// recording: its observer integrates its own voltage, corrected by the
+/// recorded `y`, so the difference is the two laws' whole disagreement
+/// (the filters' lag and what it does to the observer), not the lag alone.
+fn filtered_vs_exact<const N: usize>(wts: &[f64]) -> Vec<f64>
+where
+    Order<N>: SupportedOrder,
+{
+    let (ys, v_exact, _) =
+        closed_loop(loop_config::<N>(Derivatives::Exact, Preset::Bsc), 0.0, 5000);
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    wts.iter()
+        .map(|wt| {
+            let cf = Derivatives::CommandFiltered {
+                omega_n: wt / order_n::DT,
+                zeta: 1.0,
+            };
+            let mut ctl = StrictSmc::new(loop_config::<N>(cf, Preset::Bsc)).unwrap();
+            let diff: Vec<f64> = ys
+                .iter()
+                .zip(&v_exact)
+                .enumerate()
+                .map(|(k, (y, ve))| ctl.step(*y, sine::<N>(k as f64 * order_n::DT)).voltage - ve)
+                .skip(1000)
+                .collect();
+            rms(&diff) / rms(&v_exact[1000..])
+        })
+        .collect()
+}
+
+#[test]
+fn command_filtered_output_against_exact_over_filter_frequencies() {
+    let wts = [0.0625, 0.125, 0.25, 0.5, 1.0];
+    let d3 = filtered_vs_exact::<3>(&wts);
+    let d4 = filtered_vs_exact::<4>(&wts);
+    eprintln!("omega_n T {wts:?}\n  n = 3: {d3:.4?}\n  n = 4: {d4:.4?}");
+    // Measured (omega_n T = 1/16 .. 1): n = 3 2.05, 2.04, 2.04, 2.03, 2.01,
+    // falling as the filters get faster; n = 4 113, 162, 198, 210, 181.
+    // The filtered voltage is not close to the exact one on a recording:
+    // at n = 3 it differs by twice the exact voltage's RMS at every
+    // frequency; at n = 4 by two orders of magnitude, largest near
+    // omega_n T = 1/2. (In closed loop both track: RMS 6.8 and 23.8 mrad
+    // against 1.7 and 3.8 for the exact mode.)
+    for w in d3.windows(2) {
+        assert!(w[1] <= w[0], "n = 3 falls with omega_n: {d3:?}");
+    }
+    assert!(d3.iter().all(|d| (1.8..2.3).contains(d)), "{d3:?}");
+    assert!(d4.iter().all(|d| (80.0..300.0).contains(d)), "{d4:?}");
+    assert!(
+        d4[3] > d4[0] && d4[3] > d4[4],
+        "n = 4 peaks near omega_n T = 1/2: {d4:?}"
     );
 }
