@@ -20,7 +20,7 @@ load=$(cut -d' ' -f1-3 /proc/loadavg)
 mkdir -p "$out"
 
 CRITERION_ARGS=(--warm-up-time 1 --measurement-time 3)
-BENCHES=(controller_step fwnn_regressor friction_observer plant_period closed_loop)
+BENCHES=(controller_step order_n_step fwnn_regressor friction_observer plant_period closed_loop)
 
 if [ "$only" = all ] || [ "$only" = criterion ]; then
   echo "== criterion benches =="

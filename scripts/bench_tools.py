@@ -196,7 +196,10 @@ def m4_parse(path):
                 e["max_instr"] = e["max_ticks"] * ipt
                 result.setdefault("extremes", {})[p] = e
             elif head == "stack":
-                result["stack_bytes"] = int(kv["bytes"])
+                if kv.get("preset", "bsdfc") == "bsdfc":
+                    result["stack_bytes"] = int(kv["bytes"])
+                else:
+                    result.setdefault("stack_by_case", {})[kv["preset"]] = int(kv["bytes"])
             elif head == "done":
                 result["done"] = True
             elif head.startswith("error") or head.startswith("panic"):
@@ -329,6 +332,53 @@ def loop_overhead(cg):
     return sum(c for c, f in prof if "run_steps" in f)
 
 
+
+ORDER_N_CASES = ["n2-exact", "n2-filtered", "n3-exact", "n3-filtered", "n4-exact", "n4-filtered"]
+
+
+def order_n_section(w, crit, cg, m4, m4d):
+    """The order-n controller (StrictSmc): every measurement of one step, and how it grows with n."""
+    if not any(f"order_n_step/f64/{c}" in crit for c in ORDER_N_CASES) and not (m4 and "n2-exact" in m4["steps"]):
+        return
+    w("## Order n (`StrictSmc`, issue 14)")
+    w("")
+    w(
+        "One step of the order-n controller on the configurations of `benches/common/order_n_configs.rs`: "
+        "`n2` is the paper's BSDFC controller as an order-2 configuration (exact mode: the same law as "
+        "`BacksteppingSmc`), `n3` the motor-link-like test plant (FWNN on channel 3, friction on channel 2), "
+        "`n4` the flexible-joint-like one (FWNNs on channels 2 and 4, friction on channel 4), all BSDFC, "
+        "fed the shared trajectory with its first n derivatives. Exact: the virtual controls' derivatives "
+        "by nested dual numbers (depth n - 1); filtered: command filters at omega_n T = 1."
+    )
+    w("")
+    w("| case | host f64 median | host f32 median | x86-64 instructions f64 | x86-64 instructions f32 | Cortex-M4F instructions f32 | Cortex-M4F f64 (software double) | M4F stack f32 (bytes) |")
+    w("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |")
+    on = cg.get("order_n", {}) if cg else {}
+    for c in ORDER_N_CASES:
+        a, b = crit.get(f"order_n_step/f64/{c}"), crit.get(f"order_n_step/f32/{c}")
+        ca, cb = on.get(f"{c}/f64"), on.get(f"{c}/f32")
+        ma = m4["steps"].get(c) if m4 else None
+        md = m4d["steps"].get(c) if m4d else None
+        st = (m4 or {}).get("stack_by_case", {}).get(c)
+        t = lambda x: fmt_time(x["median_ns"]) if x else "-"
+        n1 = lambda x, k: f"{x[k]:,.1f}" if x else "-"
+        n0 = lambda x, k: f"{x[k]:,.0f}" if x else "-"
+        cols = [t(a), t(b), n1(ca, "per_step"), n1(cb, "per_step"), n1(ma, "instr_per_step"), n0(md, "instr_per_step"), str(st) if st is not None else "-"]
+        w(f"| {c} | " + " | ".join(cols) + " |")
+    w("")
+    if m4 and all(c in m4["steps"] for c in ORDER_N_CASES):
+        g = lambda c: m4["steps"][c]["instr_per_step"]
+        w(
+            "Growth with n (Cortex-M4F f32 instructions): exact "
+            f"n3/n2 = {g('n3-exact') / g('n2-exact'):.2f}, n4/n3 = {g('n4-exact') / g('n3-exact'):.2f}; "
+            f"command-filtered n3/n2 = {g('n3-filtered') / g('n2-filtered'):.2f}, n4/n3 = {g('n4-filtered') / g('n3-filtered'):.2f}. "
+            "The exact mode evaluates step 1 on numbers of 3^(n-1) reals (each nesting level carries a value "
+            "and two tangents), so its cost grows about geometrically with n; the filtered mode adds one "
+            "second-order filter and one compensation state per step, so it grows about linearly. The plants "
+            "differ too (n4 runs two FWNNs, n2 and n3 one), so the ratios mix both effects."
+        )
+        w("")
+
 def report(d):
     meta = load(os.path.join(d, "meta.json"), {})
     cg = load(os.path.join(d, "callgrind.json"), {})
@@ -373,6 +423,12 @@ def report(d):
     if elf32 is not None:
         n = len(elf32["soft_double_symbols"])
         w(f"| Cortex-M4F f32 build: no software double precision (`__aeabi_d*`) | {n} soft-double symbols in the binary | {'**met**' if n == 0 else '**missed**'} |")
+    o4 = crit.get("order_n_step/f64/n4-filtered")
+    if o4:
+        w(f"| host command-filtered n = 4 step (f64), median <= 1 us | {fmt_time(o4['median_ns'])} | {verdict(o4['median_ns'], 1000.0)} |")
+    if m4 and "n4-filtered" in m4["steps"]:
+        s = m4["steps"]["n4-filtered"]
+        w(f"| Cortex-M4F command-filtered n = 4 step (f32) <= 8,000 instructions | {s['instr_per_step']:,.1f} instructions | {verdict(s['instr_per_step'], 8000.0)} |")
     cl = crit.get("closed_loop/paper-sim/bsdfc")
     if cl:
         w(f"| 20 s `paper-sim` closed loop (BSDFC) <= 20 ms | {fmt_time(cl['median_ns'])} ({20e9 / cl['median_ns']:,.0f}x real time) | {verdict(cl['median_ns'], 20e6)} |")
@@ -387,6 +443,7 @@ def report(d):
     w("| --- | --- | --- | --- |")
     what = {
         "controller_step": "one `BacksteppingSmc::step`, paper simulation gains",
+        "order_n_step": "one `StrictSmc::step` of order n (see Order n below)",
         "fwnn_regressor": "channel-2 FWNN, 7 rules x 2 inputs",
         "friction_observer": "friction observer of one step",
         "plant_period": "one 2 ms plant period (20 RK4 sub-steps)",
@@ -418,6 +475,8 @@ def report(d):
         w("")
         w(f"86 runs, figures and 40 MCAP logs: {rt['wall_secs']:.2f} s wall clock, {rt['user_secs']:.2f} s user + {rt['sys_secs']:.2f} s system CPU: {busy:.2f} of the {cores} cores busy on average, so it is bound by the cores (rayon), not by I/O, when that figure is near {cores}.")
         w("")
+
+    order_n_section(w, crit, cg, m4, m4d)
 
     # callgrind
     if cg:

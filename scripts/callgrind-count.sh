@@ -3,7 +3,8 @@
 # valgrind/callgrind counts the instructions retired inside `run_steps` of
 # examples/step_count.rs (`--toggle-collect`) for N1 and N2 steps from a
 # fresh controller; per step = (I(N2) - I(N1)) / (N2 - N1), so process
-# start-up, set-up and the first N1 steps cancel. Every preset, f64 and f32;
+# start-up, set-up and the first N1 steps cancel. Every preset, f64 and f32,
+# and the order-n cases (n = 2, 3, 4, exact and command-filtered);
 # a second N1 run checks that the count repeats to the instruction; a
 # per-function profile of BSDFC (difference of the two runs' self costs);
 # and where the instructions of one 20 s paper-sim closed loop go
@@ -47,6 +48,18 @@ for scalar in f64 f32; do
   done
 done
 
+# the order-n controller (StrictSmc) on benches/common/order_n_configs.rs
+order_n=()
+for scalar in f64 f32; do
+  for case in n2-exact n2-filtered n3-exact n3-filtered n4-exact n4-filtered; do
+    i1=$(count "$case" "$scalar" "$N1")
+    i2=$(count "$case" "$scalar" "$N2")
+    per=$(python3 -c "print(($i2 - $i1) / ($N2 - $N1))")
+    printf '%-12s %-4s %12d %12d %10.1f\n' "$case" "$scalar" "$i1" "$i2" "$per"
+    order_n+=("\"$case/$scalar\": {\"i1\": $i1, \"i2\": $i2, \"per_step\": $per}")
+  done
+done
+
 # determinism: the same run again
 again=$(count bsdfc f64 "$N1")
 first=$(python3 scripts/bench_tools.py cg-total "$out/callgrind/bsdfc-f64-$N1.out")
@@ -75,6 +88,9 @@ echo "closed loop (one 20 s paper-sim run, whole program): $loop"
   echo "  \"n1\": $N1, \"n2\": $N2, \"deterministic\": $det,"
   echo "  \"runs\": {"
   (IFS=,; echo "    ${runs[*]}")
+  echo "  },"
+  echo "  \"order_n\": {"
+  (IFS=,; echo "    ${order_n[*]}")
   echo "  },"
   echo "  \"profiles\": {\"bsdfc/f64\": $prof64, \"bsdfc/f32\": $prof32},"
   echo "  \"closed_loop\": $loop"

@@ -67,7 +67,7 @@ if cmp -s "$out/m4-f32.txt" "$out/m4-f32.again.txt"; then det=true; else det=fal
 run "$f64_elf" "$out/m4-f64.txt"
 python3 scripts/bench_tools.py m4-parse "$out/m4-f32.txt" >"$out/m4-f32.json"
 python3 scripts/bench_tools.py m4-parse "$out/m4-f64.txt" >"$out/m4-f64.json"
-python3 scripts/bench_tools.py elf "$f32_elf" "$OBJDUMP" "$NM" 'run_steps' >"$out/m4-f32-elf.json"
+python3 scripts/bench_tools.py elf "$f32_elf" "$OBJDUMP" "$NM" 'run_steps(?!_n)' >"$out/m4-f32-elf.json"
 read -r text data bss < <("$SIZE" -A -d "$f32_elf" 2>/dev/null | awk '
   $1 ~ /^\.(text|rodata|vector_table)$/ {t += $2} $1 == ".data" {d += $2} $1 == ".bss" {b += $2}
   END {print t + 0, d + 0, b + 0}')

@@ -12,7 +12,7 @@
 //! conversion of each literal folds at compile time), so the harness's
 //! setup pulls in no `libm` routine and no software double arithmetic.
 
-use bsmc_core::{Real, Reference};
+use bsmc_core::{Real, Reference, ReferenceN};
 
 /// Amplitude of the reference (rad).
 const AMPLITUDE_RAD: f64 = 0.005;
@@ -64,5 +64,34 @@ impl<T: Real> Trajectory<T> {
         self.sin = s * cs + c * ss;
         self.cos = c * cs - s * ss;
         (y, r)
+    }
+
+    /// [`Self::next_sample`] for an order-`N` controller: the reference with
+    /// its first `N` derivatives (`a w^k sin(w t + k pi/2)`), the same `y`.
+    #[inline(always)]
+    #[allow(dead_code)] // used by the order-n measurements, not by every includer
+    pub fn next_sample_n<const N: usize>(&mut self) -> (T, ReferenceN<T, N>) {
+        let a: T = nalgebra::convert(AMPLITUDE_RAD);
+        let w: T = nalgebra::convert(OMEGA_RAD_S);
+        let (s, c) = (self.sin, self.cos);
+        let mut derivatives = [T::zero(); N];
+        let mut amp = a;
+        for (k, d) in derivatives.iter_mut().enumerate() {
+            amp *= w;
+            *d = match (k + 1) % 4 {
+                1 => amp * c,
+                2 => -(amp * s),
+                3 => -(amp * c),
+                _ => amp * s,
+            };
+        }
+        let (y, r) = self.next_sample();
+        (
+            y,
+            ReferenceN {
+                y_d: r.y_d,
+                derivatives,
+            },
+        )
     }
 }

@@ -21,13 +21,19 @@
 
 use core::hint::black_box;
 
-use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, Real};
+use bsmc_core::{
+    BacksteppingSmc, ControllerConfig, Order, Preset, Real, StrictConfig, StrictSmc, SupportedOrder,
+};
 use cortex_m::peripheral::{syst::SystClkSource, SYST};
 use cortex_m_semihosting::{debug, hprintln};
 
 #[path = "../../../benches/common/trajectory.rs"]
 mod trajectory;
 pub use trajectory::Trajectory;
+#[path = "../../../benches/common/order_n_configs.rs"]
+mod configs;
+#[path = "../../../crates/bsmc-core/tests/common/order_n.rs"]
+mod order_n;
 
 /// Steps of the shorter run.
 pub const N1: u32 = 500;
@@ -191,6 +197,99 @@ fn stack_bytes<T: Real>(preset: Preset) -> u32 {
     sp - lowest
 }
 
+/// `n` order-`n` controller steps on the shared trajectory.
+#[inline(never)]
+pub fn run_steps_n<T: Real, const N: usize>(
+    ctl: &mut StrictSmc<T, N, 7>,
+    traj: &mut Trajectory<T>,
+    n: u32,
+) -> T
+where
+    Order<N>: SupportedOrder,
+{
+    let mut acc = T::zero();
+    for _ in 0..n {
+        let (y, r) = traj.next_sample_n::<N>();
+        acc += ctl.step(y, r).voltage;
+    }
+    acc
+}
+
+fn strict<T: Real, const N: usize>(cfg: StrictConfig<T, N, 7>) -> StrictSmc<T, N, 7>
+where
+    Order<N>: SupportedOrder,
+{
+    match StrictSmc::new(cfg) {
+        Ok(c) => c,
+        Err(_) => {
+            hprintln!("error=order-n config rejected");
+            exit(false)
+        }
+    }
+}
+
+/// Ticks of `N1` and `N2` order-`n` steps (each from a fresh controller),
+/// printed as a `steps` line named `case`, and the stack one step uses.
+fn measure_case<T: Real, const N: usize>(clock: &mut Clock, case: &str, cfg: StrictConfig<T, N, 7>)
+where
+    Order<N>: SupportedOrder,
+{
+    let mut ticks = [0u32; 2];
+    // fewer steps than the presets' N1, N2: an exact n = 4 step in software
+    // double precision takes ~0.5 M instructions, and SysTick wraps at 2^24 ticks
+    let (n1, n2) = (N1 / 5, N2 / 5);
+    for (t, n) in ticks.iter_mut().zip([n1, n2]) {
+        let mut ctl = strict(cfg);
+        let mut traj = Trajectory::<T>::new();
+        *t = clock.ticks(|| run_steps_n(&mut ctl, &mut traj, n));
+    }
+    hprintln!(
+        "steps preset={} n1={} ticks1={} n2={} ticks2={}",
+        case,
+        n1,
+        ticks[0],
+        n2,
+        ticks[1]
+    );
+    let mut ctl = strict(cfg);
+    let mut traj = Trajectory::<T>::new();
+    run_steps_n(&mut ctl, &mut traj, 10);
+    let bytes = painted_stack(|| {
+        black_box(run_steps_n(&mut ctl, &mut traj, 1));
+    });
+    hprintln!("stack preset={} bytes={}", case, bytes);
+}
+
+/// Bytes of stack `f` uses below the caller's stack pointer (64 KiB painted).
+fn painted_stack(f: impl FnOnce()) -> u32 {
+    const PAINT: u32 = 0xA5A5_A5A5;
+    const DEPTH: u32 = 64 * 1024;
+    let sp = cortex_m::register::msp::read();
+    let top = sp - 64;
+    let bottom = top - DEPTH;
+    #[allow(unsafe_code)]
+    // SAFETY: the 64 KiB below the stack pointer are free stack (the stack
+    // of this 4 MiB RAM grows down from its end; nothing else lives there).
+    unsafe {
+        let mut a = bottom;
+        while a < top {
+            (a as *mut u32).write_volatile(PAINT);
+            a += 4;
+        }
+    }
+    f();
+    #[allow(unsafe_code)]
+    // SAFETY: as above; reads of the painted region only.
+    let lowest = unsafe {
+        let mut a = bottom;
+        while a < top && (a as *const u32).read_volatile() == PAINT {
+            a += 4;
+        }
+        a
+    };
+    sp - lowest
+}
+
 /// Runs every measurement for scalar `T` and prints it.
 pub fn measure<T: Real>(scalar: &str, syst: SYST) {
     let mut clock = Clock::new(syst);
@@ -237,5 +336,23 @@ pub fn measure<T: Real>(scalar: &str, syst: SYST) {
         "stack preset=bsdfc bytes={}",
         stack_bytes::<T>(Preset::Bsdfc)
     );
+    // the order-n controller, n = 2, 3, 4, exact and command-filtered
+    for filtered in [false, true] {
+        measure_case::<T, 2>(
+            &mut clock,
+            configs::CASES[usize::from(filtered)],
+            configs::n2::<T>(filtered),
+        );
+        measure_case::<T, 3>(
+            &mut clock,
+            configs::CASES[2 + usize::from(filtered)],
+            configs::n3::<T>(filtered),
+        );
+        measure_case::<T, 4>(
+            &mut clock,
+            configs::CASES[4 + usize::from(filtered)],
+            configs::n4::<T>(filtered),
+        );
+    }
     hprintln!("done");
 }

@@ -27,6 +27,11 @@ pub trait Ad<T: Real>:
 {
     /// A constant (all tangents zero).
     fn cst(x: T) -> Self;
+    /// A quantity at `v` moving at the constant rate `rate` along the
+    /// estimated dynamics: `v` with tangent `rate` along `F` at every
+    /// nesting level (and 0 along `y`). An adaptive estimate, whose rate is
+    /// the previous sample's update.
+    fn with_rate(v: T, rate: T) -> Self;
     /// The innermost real value (for branches: `|x|`, `upsilon`).
     fn re(&self) -> T;
     /// `self * k` for a real `k`.
@@ -39,8 +44,9 @@ pub trait Ad<T: Real>:
     fn tanh(self) -> Self;
     /// `u(self)` for a univariate `u` with a known derivative: on a dual
     /// number the tangents are multiplied by `u'(value)` (one product per
-    /// tangent instead of the chain rule through `u`'s operations).
-    fn apply<U: Univariate<T>>(self, u: &U) -> Self;
+    /// tangent instead of the chain rule through `u`'s operations). Also
+    /// returns the real value of `u`'s auxiliary output.
+    fn apply<U: Univariate<T>>(self, u: &U) -> (Self, T);
     /// `|self|`, differentiated as `sgn(re) self` (the derivative at 0 is
     /// taken as that of `+x`).
     #[inline]
@@ -55,16 +61,20 @@ pub trait Ad<T: Real>:
 
 /// A function of one variable with its derivative, evaluable on any [`Ad`] number.
 pub trait Univariate<T: Real> {
-    /// `u(x)`.
-    fn value<S: Ad<T>>(&self, x: S) -> S;
-    /// `u'(x)`.
-    fn derivative<S: Ad<T>>(&self, x: S) -> S;
+    /// `(u(x), u'(x), aux(x))`: the value, the derivative, and an
+    /// intermediate the caller wants to reuse (only its real value is kept).
+    fn value_and_derivative<S: Ad<T>>(&self, x: S) -> (S, S, S);
 }
 
 impl<T: Real> Ad<T> for T {
     #[inline(always)]
-    fn apply<U: Univariate<T>>(self, u: &U) -> Self {
-        u.value(self)
+    fn with_rate(v: T, _rate: T) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn apply<U: Univariate<T>>(self, u: &U) -> (Self, T) {
+        let (v, _, aux) = u.value_and_derivative(self);
+        (v, aux)
     }
     #[inline(always)]
     fn cst(x: T) -> Self {
@@ -176,13 +186,26 @@ impl<S: Copy + Sub<Output = S> + Mul<Output = S> + Div<Output = S>> Div for Dual
 
 impl<T: Real, S: Ad<T>> Ad<T> for Dual2<S> {
     #[inline(always)]
-    fn apply<U: Univariate<T>>(self, u: &U) -> Self {
-        let d = u.derivative(self.v);
+    fn with_rate(v: T, rate: T) -> Self {
         Dual2 {
-            v: self.v.apply(u),
-            a: d * self.a,
-            b: d * self.b,
+            v: S::with_rate(v, rate),
+            a: S::cst(rate),
+            b: S::cst(T::zero()),
         }
+    }
+    #[inline(always)]
+    fn apply<U: Univariate<T>>(self, u: &U) -> (Self, T) {
+        // the value on S by S's own operations (for S = T the same
+        // operations as u alone), the tangents through u'
+        let (v, d, aux) = u.value_and_derivative(self.v);
+        (
+            Dual2 {
+                v,
+                a: d * self.a,
+                b: d * self.b,
+            },
+            aux.re(),
+        )
     }
     #[inline(always)]
     fn cst(x: T) -> Self {

@@ -25,21 +25,20 @@ use crate::scalar::{c, Real};
 use super::ad::{Ad, Dual2, Univariate};
 use super::config::StrictConfig;
 
-/// The extended state on number type `S`.
+/// The part of the extended state whose rate depends on the state, on
+/// number type `S`. The FWNN weights and the friction parameters move at
+/// constant rates (the previous sample's updates) and are read from
+/// [`Ctx`] and lifted where they are used ([`Ad::with_rate`]).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Ext<S, const N: usize, const M: usize> {
+pub(crate) struct Ext<S, const N: usize> {
     pub y: S,
     pub xh: [S; N],
     /// `y_d`.
     pub yd: S,
     /// `y_d^(k+1)` at `[k]`.
     pub ydd: [S; N],
-    /// FWNN rule weights per channel.
-    pub phi: [[S; M]; N],
-    /// FWNN feed-forward weights per channel.
-    pub wf: [[S; 2]; N],
-    /// `(sigma0, sigma3, sigma4, alpha, z)` per channel.
-    pub fr: [[S; 5]; N],
+    /// `z_hat` per channel.
+    pub z: [S; N],
 }
 
 /// The rates of the adaptive estimates (the previous sample's updates), the
@@ -49,14 +48,19 @@ pub(crate) struct Ctx<'a, T: Real, const N: usize, const M: usize> {
     pub cfg: &'a StrictConfig<T, N, M>,
     /// `d_i` per step (`[0]` unused).
     pub damping: [T; N],
-    /// `theta'` rule part per channel.
-    pub phi_rate: [[T; M]; N],
-    /// `theta'` feed-forward part per channel.
-    pub wf_rate: [[T; 2]; N],
-    /// `(sigma0', sigma3', sigma4', alpha')` per channel.
-    pub fr_rate: [[T; 4]; N],
+    /// FWNN weights per channel at this sample.
+    pub theta: &'a [crate::fwnn::FwnnWeights<T, 2, M>; N],
+    /// `theta'` per channel.
+    pub theta_rate: &'a [crate::fwnn::FwnnWeights<T, 2, M>; N],
+    /// Friction estimates per channel at this sample (`z` is in [`Ext`]).
+    pub friction: &'a [crate::friction::FrictionEstimate<T>; N],
+    /// `(sigma0', sigma3', sigma4', alpha')` per channel (`z` unused).
+    pub friction_rate: &'a [crate::friction::FrictionEstimate<T>; N],
     /// Friction compensation on.
     pub friction_on: bool,
+    /// Channel `i` has known terms (`F_i`, an FWNN or friction): when not,
+    /// its terms are 0 and are not evaluated.
+    pub active: [bool; N],
 }
 
 /// The parts of one channel's known terms: `F_i(x)`, `theta_i^T xi_i`,
@@ -98,23 +102,23 @@ fn sigmoid<T: Real, S: Ad<T>>(x: S) -> S {
 #[inline(always)]
 fn fwnn_output<T: Real, S: Ad<T>, const M: usize>(
     net: &FuzzyWaveletNetwork<T, 2, M>,
-    phi: &[S; M],
-    wf: &[S; 2],
+    theta: &crate::fwnn::FwnnWeights<T, 2, M>,
+    rate: &crate::fwnn::FwnnWeights<T, 2, M>,
     x0: S,
     x1: S,
     first_only: bool,
 ) -> S {
     let mut out = S::cst(T::zero());
-    for (rule, w) in net.rules.iter().zip(phi.iter()) {
+    for ((rule, w), r) in net.rules.iter().zip(theta.phi.iter()).zip(rate.phi.iter()) {
         let mut psi = membership(&rule[0], x0);
         if !first_only {
             psi = psi * membership(&rule[1], x1);
         }
-        out = out + *w * psi;
+        out = out + S::with_rate(*w, *r) * psi;
     }
-    out = out + wf[0] * sigmoid(x0);
+    out = out + S::with_rate(theta.wf[0], rate.wf[0]) * sigmoid(x0);
     if !first_only {
-        out = out + wf[1] * sigmoid(x1);
+        out = out + S::with_rate(theta.wf[1], rate.wf[1]) * sigmoid(x1);
     }
     out
 }
@@ -123,12 +127,19 @@ fn fwnn_output<T: Real, S: Ad<T>, const M: usize>(
 #[inline(always)]
 fn friction_force<T: Real, S: Ad<T>>(
     st: &crate::friction::Stribeck<T>,
-    fr: &[S; 5],
+    e: &crate::friction::FrictionEstimate<T>,
+    r: &crate::friction::FrictionEstimate<T>,
+    z: S,
     v: S,
-) -> (S, S) {
+) -> S {
     let h = h_of(st, v);
-    let [s0, s3, s4, al, z] = *fr;
-    (s0 * z - al * s3 * h * z + s4 * v, h)
+    let (s0, s3, s4, al) = (
+        S::with_rate(e.sigma0, r.sigma0),
+        S::with_rate(e.sigma3, r.sigma3),
+        S::with_rate(e.sigma4, r.sigma4),
+        S::with_rate(e.alpha, r.alpha),
+    );
+    s0 * z - al * s3 * h * z + s4 * v
 }
 
 #[inline(always)]
@@ -142,7 +153,7 @@ fn h_of<T: Real, S: Ad<T>>(st: &crate::friction::Stribeck<T>, v: S) -> S {
 #[inline(always)]
 pub(crate) fn channel_terms<T: Real, S: Ad<T>, const N: usize, const M: usize>(
     ctx: &Ctx<'_, T, N, M>,
-    x: &Ext<S, N, M>,
+    x: &Ext<S, N>,
     upto: usize,
 ) -> [ChannelTerms<S>; N] {
     let cfg = ctx.cfg;
@@ -155,16 +166,23 @@ pub(crate) fn channel_terms<T: Real, S: Ad<T>, const N: usize, const M: usize>(
     let x0 = x.xh[0];
     let x0_rel = x0 - S::cst(cfg.nominal.q0_rad);
     let x1 = x.xh.get(1).copied().unwrap_or(zero);
-    let gravity = cfg.nominal.gravity.iter().any(|g| *g != T::zero());
+    let gravity = cfg
+        .nominal
+        .gravity
+        .iter()
+        .take(upto)
+        .any(|g| *g != T::zero());
     let cos_x0 = if gravity { x0.sin_cos().1 } else { zero };
-    for (i, (((o, fw), fr_cfg), ((phi, wf), fr))) in out
+    for (i, ((o, fw), fr_cfg)) in out
         .iter_mut()
         .zip(cfg.fwnn.iter())
         .zip(cfg.friction.iter())
-        .zip(x.phi.iter().zip(x.wf.iter()).zip(x.fr.iter()))
         .enumerate()
         .take(upto)
     {
+        if !ctx.active[i] {
+            continue;
+        }
         let mut nominal = zero;
         for (a, xj) in cfg
             .nominal
@@ -184,11 +202,13 @@ pub(crate) fn channel_terms<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         }
         o.nominal = nominal;
         if fwnn_on(fw) {
-            o.fwnn = fwnn_output(&fw.network, phi, wf, x0_rel, x1, i == 0);
+            let (th, rate) = (&ctx.theta[i], &ctx.theta_rate[i]);
+            o.fwnn = fwnn_output(&fw.network, th, rate, x0_rel, x1, i == 0);
         }
         if let (true, Some(f)) = (ctx.friction_on, fr_cfg) {
             let v = x.xh[i].scale(f.velocity_scale);
-            o.friction = friction_force(&f.observer.stribeck, fr, v).0.scale(f.b_hat);
+            let (e, r) = (&ctx.friction[i], &ctx.friction_rate[i]);
+            o.friction = friction_force(&f.observer.stribeck, e, r, x.z[i], v).scale(f.b_hat);
         }
     }
     out
@@ -204,13 +224,12 @@ fn fwnn_on<T: Real, const M: usize>(f: &FwnnChannel<T, 2, M>) -> bool {
 #[inline(always)]
 fn lift<T: Real, S: Ad<T>, const N: usize, const M: usize>(
     ctx: &Ctx<'_, T, N, M>,
-    x: &Ext<S, N, M>,
+    x: &Ext<S, N>,
     terms: &[ChannelTerms<S>; N],
     upto: usize,
-) -> Ext<Dual2<S>, N, M> {
+) -> Ext<Dual2<S>, N> {
     let cfg = ctx.cfg;
     let zero = S::cst(T::zero());
-    let z2 = Dual2::new(zero, zero, zero);
     let x1t = x.y - x.xh[0];
     let pair = |v: S, a: S| Dual2::new(v, a, zero);
     let mut out = Ext {
@@ -221,40 +240,32 @@ fn lift<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         ),
         xh: x.xh.map(|v| pair(v, zero)),
         yd: pair(x.yd, x.ydd[0]),
-        ydd: [z2; N],
-        phi: [[z2; M]; N],
-        wf: [[z2; 2]; N],
-        fr: [[z2; 5]; N],
+        ydd: x.ydd.map(|v| pair(v, zero)),
+        z: x.z.map(|v| pair(v, zero)),
     };
     for (k, (o, t)) in out.xh.iter_mut().zip(terms.iter()).enumerate().take(upto) {
         let next = x.xh.get(k + 1).copied().unwrap_or(zero);
         o.a = next + x1t.scale(cfg.observer_gains[k]) + t.total();
     }
-    for (k, o) in out.ydd.iter_mut().enumerate() {
-        *o = pair(x.ydd[k], x.ydd.get(k + 1).copied().unwrap_or(zero));
+    for k in 0..N - 1 {
+        out.ydd[k].a = x.ydd[k + 1];
     }
-    // only channels 0 .. upto enter lam[0 .. upto - 1]
+    // z_hat of the channels 0 .. upto the lower levels read
     for k in 0..upto {
-        for l in 0..M {
-            out.phi[k][l] = pair(x.phi[k][l], S::cst(ctx.phi_rate[k][l]));
-        }
-        for l in 0..2 {
-            out.wf[k][l] = pair(x.wf[k][l], S::cst(ctx.wf_rate[k][l]));
-        }
-        let [r0, r3, r4, ra] = ctx.fr_rate[k];
-        let mut zdot = zero;
         if let (true, Some(f)) = (ctx.friction_on, &cfg.friction[k]) {
             let v = x.xh[k].scale(f.velocity_scale);
             let h = h_of(&f.observer.stribeck, v);
-            let [s0, _, _, al, z] = x.fr[k];
-            zdot = v - al * s0 * h * z;
+            let e = &ctx.friction[k];
+            let r = &ctx.friction_rate[k];
+            let (s0, al) = (
+                S::with_rate(e.sigma0, r.sigma0),
+                S::with_rate(e.alpha, r.alpha),
+            );
+            let mut zdot = v - al * s0 * h * x.z[k];
             if f.innovation_gain != T::zero() {
                 zdot = zdot + x1t.scale(f.innovation_gain);
             }
-        }
-        let rates = [S::cst(r0), S::cst(r3), S::cst(r4), S::cst(ra), zdot];
-        for ((o, v), r) in out.fr[k].iter_mut().zip(x.fr[k].iter()).zip(rates.iter()) {
-            *o = pair(*v, *r);
+            out.z[k].a = zdot;
         }
     }
     out
@@ -262,9 +273,11 @@ fn lift<T: Real, S: Ad<T>, const N: usize, const M: usize>(
 
 /// `lam[0 ..= J]` and `w[0 ..= J]` on `S`.
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Chain<S, const N: usize> {
+pub(crate) struct Chain<S, T, const N: usize> {
     pub lam: [S; N],
     pub w: [S; N],
+    /// `tanh(rho1 w1 / kappa1)` (real value).
+    pub tanh1: T,
 }
 
 /// One level of the recursion: step `J`.
@@ -275,8 +288,8 @@ pub trait Level {
     #[allow(private_interfaces)]
     fn eval<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         ctx: &Ctx<'_, T, N, M>,
-        x: &Ext<S, N, M>,
-    ) -> Chain<S, N>;
+        x: &Ext<S, N>,
+    ) -> Chain<S, T, N>;
 }
 
 /// Step 0: `lam_1 = -(c1 + 1/2) w1 - (F_1 + theta1^T xi1 - b_1 F_f,1) - rho1 tanh(rho1 w1/kappa1) + y_d'`.
@@ -295,14 +308,13 @@ pub(crate) struct Step1<T> {
 
 impl<T: Real> Univariate<T> for Step1<T> {
     #[inline(always)]
-    fn value<S: Ad<T>>(&self, w1: S) -> S {
+    fn value_and_derivative<S: Ad<T>>(&self, w1: S) -> (S, S, S) {
         let t = (w1.scale(self.rho) / S::cst(self.kappa)).tanh();
-        -w1.scale(self.c) - t.scale(self.rho)
-    }
-    #[inline(always)]
-    fn derivative<S: Ad<T>>(&self, w1: S) -> S {
-        let t = (w1.scale(self.rho) / S::cst(self.kappa)).tanh();
-        S::cst(-self.c) - (S::cst(T::one()) - t * t).scale(self.rho * self.rho / self.kappa)
+        (
+            -w1.scale(self.c) - t.scale(self.rho),
+            S::cst(-self.c) - (S::cst(T::one()) - t * t).scale(self.rho * self.rho / self.kappa),
+            t,
+        )
     }
 }
 
@@ -316,22 +328,24 @@ impl Level for Base {
     #[inline(always)]
     fn eval<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         ctx: &Ctx<'_, T, N, M>,
-        x: &Ext<S, N, M>,
-    ) -> Chain<S, N> {
+        x: &Ext<S, N>,
+    ) -> Chain<S, T, N> {
         let g = &ctx.cfg.gains;
         let terms = channel_terms(ctx, x, 1);
         let zero = S::cst(T::zero());
-        let mut out = Chain {
-            lam: [zero; N],
-            w: [zero; N],
-        };
         let w1 = x.y - x.yd;
         let u = Step1 {
             c: g.c[0] + c::<T>(0.5),
             rho: g.rho[0],
             kappa: g.kappa[0],
         };
-        out.lam[0] = w1.apply(&u) - terms[0].total() + x.ydd[0];
+        let (part, tanh1) = w1.apply(&u);
+        let mut out = Chain {
+            lam: [zero; N],
+            w: [zero; N],
+            tanh1,
+        };
+        out.lam[0] = part - terms[0].total() + x.ydd[0];
         out.w[0] = w1;
         out
     }
@@ -343,8 +357,8 @@ impl<L: Level> Level for Up<L> {
     #[inline(always)]
     fn eval<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         ctx: &Ctx<'_, T, N, M>,
-        x: &Ext<S, N, M>,
-    ) -> Chain<S, N> {
+        x: &Ext<S, N>,
+    ) -> Chain<S, T, N> {
         let j = Self::J;
         let terms = channel_terms(ctx, x, j + 1);
         let lifted = lift(ctx, x, &terms, j);
@@ -353,6 +367,7 @@ impl<L: Level> Level for Up<L> {
         let mut out = Chain {
             lam: [zero; N],
             w: [zero; N],
+            tanh1: lower.tanh1,
         };
         for k in 0..j {
             out.lam[k] = lower.lam[k].v;
@@ -386,6 +401,8 @@ pub(crate) struct Top<T, const N: usize> {
     pub dlam_dy: [T; N],
     /// `lam_(n-1)'` along `F`, less `y_d^(n)`.
     pub lam_last_rate: T,
+    /// `tanh(rho1 w1 / kappa1)`.
+    pub tanh1: T,
 }
 
 /// Evaluates `lam[0 ..= L::J]` on `Dual2<T>` (so `L::J = n - 2`), giving
@@ -393,7 +410,7 @@ pub(crate) struct Top<T, const N: usize> {
 #[inline(always)]
 pub(crate) fn top<L: Level, T: Real, const N: usize, const M: usize>(
     ctx: &Ctx<'_, T, N, M>,
-    x: &Ext<T, N, M>,
+    x: &Ext<T, N>,
     terms: &[ChannelTerms<T>; N],
 ) -> Top<T, N> {
     let j = L::J + 1; // = n - 1: the channels lam[0 ..= n-2] depend on
@@ -408,6 +425,7 @@ pub(crate) fn top<L: Level, T: Real, const N: usize, const M: usize>(
         w: [T::zero(); N],
         dlam_dy: [T::zero(); N],
         lam_last_rate: chain.lam[L::J].a,
+        tanh1: chain.tanh1,
     };
     for k in 0..j {
         out.lam[k] = chain.lam[k].v;

@@ -68,7 +68,9 @@ pub struct StrictState<T: Real, const N: usize, const M: usize> {
 }
 
 impl<T: Real, const N: usize, const M: usize> StrictState<T, N, M> {
-    /// Every number finite.
+    /// Every number finite. The previous sample's rates are not checked:
+    /// they are differences of two finite estimates inside their bounded
+    /// sets, divided by `T`.
     pub fn is_finite(&self) -> bool {
         let fr = |f: &FrictionEstimate<T>| {
             [f.sigma0, f.sigma3, f.sigma4, f.alpha, f.z]
@@ -78,11 +80,40 @@ impl<T: Real, const N: usize, const M: usize> StrictState<T, N, M> {
         let d = &self.deadzone;
         self.x_hat.iter().all(|x| x.is_finite())
             && self.theta.iter().all(FwnnWeights::is_finite)
-            && self.theta_rate.iter().all(FwnnWeights::is_finite)
             && self.friction.iter().all(fr)
-            && self.friction_rate.iter().all(fr)
             && self.filter.iter().flatten().all(|x| x.is_finite())
             && self.compensation.iter().all(|x| x.is_finite())
+            && [d.mr, d.ml, d.dmr, d.dml, self.last_voltage]
+                .iter()
+                .all(|x| x.is_finite())
+    }
+
+    /// [`Self::is_finite`] for what a step of `cfg` can change: the
+    /// FWNNs that are on, the configured friction channels, the filters
+    /// and compensation only in command-filtered mode (a state that
+    /// [`StrictSmc::set_state`] accepted is finite everywhere else).
+    fn is_finite_after_step(&self, cfg: &StrictConfig<T, N, M>) -> bool {
+        let fr = |f: &FrictionEstimate<T>| {
+            [f.sigma0, f.sigma3, f.sigma4, f.alpha, f.z]
+                .iter()
+                .all(|x| x.is_finite())
+        };
+        let d = &self.deadzone;
+        let filtered = matches!(cfg.derivatives, Derivatives::CommandFiltered { .. });
+        self.x_hat.iter().all(|x| x.is_finite())
+            && self
+                .theta
+                .iter()
+                .zip(cfg.fwnn.iter())
+                .all(|(t, f)| !f.enabled || t.is_finite())
+            && self
+                .friction
+                .iter()
+                .zip(cfg.friction.iter())
+                .all(|(e, c)| c.is_none() || fr(e))
+            && (!filtered
+                || (self.filter.iter().flatten().all(|x| x.is_finite())
+                    && self.compensation.iter().all(|x| x.is_finite())))
             && [d.mr, d.ml, d.dmr, d.dml, self.last_voltage]
                 .iter()
                 .all(|x| x.is_finite())
@@ -116,6 +147,11 @@ pub struct StrictSmc<T: Real, const N: usize, const M: usize> {
     state: StrictState<T, N, M>,
     rejections: u32,
     last_w: [T; N],
+    /// Some `F_i` is not identically 0 (a linear coupling or gravity).
+    nominal_active: bool,
+    /// Channel `i` has known terms (`F_i`, an FWNN on, or friction with the
+    /// friction switch on).
+    active: [bool; N],
 }
 
 /// The law at one sample: output and what the updates need.
@@ -153,6 +189,14 @@ where
             state: Self::initial_state(&cfg),
             rejections: 0,
             last_w: [T::zero(); N],
+            nominal_active: cfg.nominal.linear.iter().any(|a| *a != T::zero())
+                || cfg.nominal.gravity.iter().any(|g| *g != T::zero()),
+            active: core::array::from_fn(|i| {
+                cfg.nominal.linear.row(i).iter().any(|a| *a != T::zero())
+                    || cfg.nominal.gravity[i] != T::zero()
+                    || cfg.fwnn[i].enabled
+                    || (cfg.friction[i].is_some() && cfg.switches.friction_compensation)
+            }),
             cfg,
         };
         ctl.damping = ctl.damping_scales_from_config();
@@ -365,43 +409,32 @@ where
         Ok(())
     }
 
-    fn ctx(&self, st: &StrictState<T, N, M>, damping: [T; N]) -> Ctx<'_, T, N, M> {
+    fn ctx<'a>(&'a self, st: &'a StrictState<T, N, M>, damping: [T; N]) -> Ctx<'a, T, N, M> {
         Ctx {
             cfg: &self.cfg,
             damping,
-            phi_rate: st.theta_rate.map(|t| {
-                let mut a = [T::zero(); M];
-                a.iter_mut().zip(t.phi.iter()).for_each(|(o, x)| *o = *x);
-                a
-            }),
-            wf_rate: st.theta_rate.map(|t| [t.wf[0], t.wf[1]]),
-            fr_rate: st
-                .friction_rate
-                .map(|f| [f.sigma0, f.sigma3, f.sigma4, f.alpha]),
+            theta: &st.theta,
+            theta_rate: &st.theta_rate,
+            friction: &st.friction,
+            friction_rate: &st.friction_rate,
             friction_on: self.cfg.switches.friction_compensation,
+            active: self.active,
         }
     }
 
-    fn ext(&self, y: T, r: &ReferenceN<T, N>, st: &StrictState<T, N, M>) -> Ext<T, N, M> {
-        let mut xh = [T::zero(); N];
-        xh.iter_mut()
-            .zip(st.x_hat.iter())
-            .for_each(|(o, x)| *o = *x);
-        Ext {
+    /// The state-dependent part of the extended state at `T`.
+    fn ext(&self, y: T, r: &ReferenceN<T, N>, st: &StrictState<T, N, M>) -> Ext<T, N> {
+        let mut x = Ext {
             y,
-            xh,
+            xh: [T::zero(); N],
             yd: r.y_d,
             ydd: r.derivatives,
-            phi: st.theta.map(|t| {
-                let mut a = [T::zero(); M];
-                a.iter_mut().zip(t.phi.iter()).for_each(|(o, x)| *o = *x);
-                a
-            }),
-            wf: st.theta.map(|t| [t.wf[0], t.wf[1]]),
-            fr: st
-                .friction
-                .map(|f| [f.sigma0, f.sigma3, f.sigma4, f.alpha, f.z]),
-        }
+            z: st.friction.map(|f| f.z),
+        };
+        x.xh.iter_mut()
+            .zip(st.x_hat.iter())
+            .for_each(|(o, v)| *o = *v);
+        x
     }
 
     fn rejected(&self, faults: Faults) -> StepOutput<T> {
@@ -443,35 +476,40 @@ where
                 ..Faults::default()
             });
         }
-        let mut next = self.state;
-        if !next.initialized {
-            next.x_hat = SVector::zeros();
-            next.x_hat[0] = y;
-            next.initialized = true;
-            next.observer_age = 0;
+        // The step works on the state in place; `backup` restores it when the
+        // step is rejected (one copy of the state per step).
+        let backup = self.state;
+        let st = &mut self.state;
+        if !st.initialized {
+            st.x_hat = SVector::zeros();
+            st.x_hat[0] = y;
+            st.initialized = true;
+            st.observer_age = 0;
         }
         let gate = self.cfg.gate;
         let mut resync = false;
         if gate.innovation_limit_rad > T::zero()
-            && (y - next.x_hat[0]).abs() > gate.innovation_limit_rad
+            && (y - st.x_hat[0]).abs() > gate.innovation_limit_rad
         {
             if self.rejections < gate.max_rejections {
                 self.rejections = self.rejections.saturating_add(1);
+                self.state = backup;
                 return self.rejected(Faults {
                     measurement_rejected: true,
                     ..Faults::default()
                 });
             }
-            next.x_hat[0] = y;
-            next.observer_age = 0;
+            st.x_hat[0] = y;
+            st.observer_age = 0;
             resync = true;
         }
-        let law = self.evaluate(y, &reference, &next);
+        let law = self.evaluate(y, &reference, &self.state);
         if law.finite {
-            self.update(&law, y, &mut next);
+            Self::update(&self.cfg, &self.disc, &law, y, &mut self.state);
         }
         let mut out = law.out;
-        if !(law.finite && next.is_finite()) {
+        if !(law.finite && self.state.is_finite_after_step(&self.cfg)) {
+            self.state = backup;
             return self.rejected(Faults {
                 numerical: true,
                 ..Faults::default()
@@ -479,7 +517,6 @@ where
         }
         self.rejections = 0;
         out.faults.observer_resync = resync;
-        self.state = next;
         self.last_w = law.w;
         out
     }
@@ -509,24 +546,26 @@ where
         } else {
             zero
         };
-        for (i, t) in terms.iter_mut().enumerate() {
-            let mut nominal = zero;
-            for (a, xj) in cfg
-                .nominal
-                .linear
-                .row(i)
-                .iter()
-                .zip(st.x_hat.iter())
-                .take(i + 1)
-            {
-                if *a != zero {
-                    nominal += *a * *xj;
+        if self.nominal_active {
+            for (i, t) in terms.iter_mut().enumerate() {
+                let mut nominal = zero;
+                for (a, xj) in cfg
+                    .nominal
+                    .linear
+                    .row(i)
+                    .iter()
+                    .zip(st.x_hat.iter())
+                    .take(i + 1)
+                {
+                    if *a != zero {
+                        nominal += *a * *xj;
+                    }
                 }
+                if cfg.nominal.gravity[i] != zero {
+                    nominal += cfg.nominal.gravity[i] * cos_x1;
+                }
+                t.nominal = nominal;
             }
-            if cfg.nominal.gravity[i] != zero {
-                nominal += cfg.nominal.gravity[i] * cos_x1;
-            }
-            t.nominal = nominal;
         }
         let mut xi = [Regressor {
             psi: SVector::zeros(),
@@ -575,10 +614,10 @@ where
         // e: the errors the law and the adaptation use (compensated when filtered)
         let mut e = [T::zero(); N];
         let omega_n;
+        let tanh1;
         if !filtered {
-            let ctx = self.ctx(st, self.damping);
-            let x = self.ext(y, r, st);
-            let top = chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x, &terms);
+            let top = self.exact_chain(y, r, st, &terms);
+            tanh1 = top.tanh1;
             w = top.w;
             w[N - 1] = st.x_hat[N - 1] - top.lam[N - 2];
             dy = top.dlam_dy;
@@ -595,8 +634,10 @@ where
                 rho: g.rho[0],
                 kappa: g.kappa[0],
             };
-            lam0[0] = u.value(w[0]) - terms[0].total() + r.derivatives[0];
-            dy[0] = u.derivative(w[0]);
+            let (value, slope, t1) = u.value_and_derivative(w[0]);
+            lam0[0] = value - terms[0].total() + r.derivatives[0];
+            dy[0] = slope;
+            tanh1 = t1;
             if !st.filters_set {
                 filter[0] = [lam0[0], T::zero()];
             }
@@ -644,7 +685,11 @@ where
             // sum gamma_k e_k' (its known part), e_k' = e_(k+1) - c_k e_k - e_(k-1) - d_k (..)^2 w_k - rho_k tanh_k
             let mut known = T::zero();
             for k in 0..last {
-                let tk = (g.rho[k] * w[k] / g.kappa[k]).tanh();
+                let tk = if k == 0 {
+                    tanh1
+                } else {
+                    (g.rho[k] * w[k] / g.kappa[k]).tanh()
+                };
                 let ek_dot = if k == 0 {
                     e[1] - (g.c[0] + half) * e[0] - g.rho[0] * tk
                 } else {
@@ -740,12 +785,32 @@ where
         }
     }
 
+    /// The exact recursion at this sample (its own function: its nested dual
+    /// numbers take the stack only when the exact mode runs).
+    #[inline(never)]
+    fn exact_chain(
+        &self,
+        y: T,
+        r: &ReferenceN<T, N>,
+        st: &StrictState<T, N, M>,
+        terms: &[ChannelTerms<T>; N],
+    ) -> chain::Top<T, N> {
+        let ctx = self.ctx(st, self.damping);
+        let x = self.ext(y, r, st);
+        chain::top::<<Order<N> as SupportedOrder>::Chain, T, N, M>(&ctx, &x, terms)
+    }
+
     /// The updates of one sample, in order: FWNN weights, friction
     /// observers (`z_hat`, then the gated laws), deadzone laws, state
     /// observer, command filters and compensation, bookkeeping.
     #[inline]
-    fn update(&self, law: &Law<T, N, M>, y: T, st: &mut StrictState<T, N, M>) {
-        let cfg = &self.cfg;
+    fn update(
+        cfg: &StrictConfig<T, N, M>,
+        disc: &Discrete<T, N>,
+        law: &Law<T, N, M>,
+        y: T,
+        st: &mut StrictState<T, N, M>,
+    ) {
         let sw = cfg.switches;
         let dt = cfg.dt_secs;
         let b_u = cfg.nominal.b_u_hat;
@@ -774,8 +839,11 @@ where
             .zip(cfg.fwnn.iter())
             .enumerate()
         {
+            if !fw.enabled {
+                continue;
+            }
             let before = *th;
-            if fw.enabled && !hold_fwnn_friction {
+            if !hold_fwnn_friction {
                 th.add_scaled(&law.xi[i], dt * fw.rate * law.driver[i]);
                 th.project(fw.radius);
             }
@@ -850,7 +918,7 @@ where
                         - t.friction;
                 }
                 u[N - 1] += drive;
-                st.x_hat = self.disc.obs_phi * st.x_hat + self.disc.obs_gamma * u;
+                st.x_hat = disc.obs_phi * st.x_hat + disc.obs_gamma * u;
             }
         }
         // 5. command filters and compensation
@@ -859,11 +927,10 @@ where
             for j in 0..N - 1 {
                 let f = law.filter[j];
                 du[j] = f[0] - law.lam0[j];
-                let p = self.disc.filt_phi * Vector2::new(f[0], f[1])
-                    + self.disc.filt_gamma * law.lam0[j];
+                let p = disc.filt_phi * Vector2::new(f[0], f[1]) + disc.filt_gamma * law.lam0[j];
                 st.filter[j] = [p[0], p[1]];
             }
-            st.compensation = self.disc.comp_phi * st.compensation + self.disc.comp_gamma * du;
+            st.compensation = disc.comp_phi * st.compensation + disc.comp_gamma * du;
             st.compensation[N - 1] = T::zero();
             st.filters_set = true;
         }

@@ -29,30 +29,101 @@ impl Rng {
     }
 }
 
-fn random_ext<const N: usize>(rng: &mut Rng) -> Ext<f64, N, 7> {
+fn random_ext<const N: usize>(rng: &mut Rng) -> Ext<f64, N> {
     let mut u = |lo, hi| rng.uniform(lo, hi);
     Ext {
         y: u(-0.3, 0.5),
         xh: core::array::from_fn(|_| u(-0.5, 0.5)),
         yd: u(-0.3, 0.5),
         ydd: core::array::from_fn(|_| u(-1.0, 1.0)),
-        phi: core::array::from_fn(|_| core::array::from_fn(|_| u(-1.0, 1.0))),
-        wf: core::array::from_fn(|_| [u(-1.0, 1.0), u(-1.0, 1.0)]),
-        fr: core::array::from_fn(|_| {
-            [
-                u(2e3, 4e3),
-                u(50.0, 100.0),
-                u(0.5, 1.5),
-                u(0.3, 1.0),
-                u(-1e-4, 1e-4),
-            ]
-        }),
+        z: core::array::from_fn(|_| u(-1e-4, 1e-4)),
     }
 }
 
-/// The estimated dynamics of the extended state, written out here from
-/// MODEL.md section 9 independently of the law's own `lift`.
-fn field<const N: usize>(ctx: &Ctx<'_, f64, N, 7>, x: &Ext<f64, N, 7>) -> Ext<f64, N, 7> {
+/// The estimates of [`Ctx`] and their rates, random.
+#[derive(Clone, Copy)]
+struct Estimates<const N: usize> {
+    theta: [crate::FwnnWeights<f64, 2, 7>; N],
+    theta_rate: [crate::FwnnWeights<f64, 2, 7>; N],
+    friction: [crate::FrictionEstimate<f64>; N],
+    friction_rate: [crate::FrictionEstimate<f64>; N],
+    damping: [f64; N],
+}
+
+impl<const N: usize> Estimates<N> {
+    fn random(rng: &mut Rng) -> Self {
+        let mut weights = |scale: f64| -> [crate::FwnnWeights<f64, 2, 7>; N] {
+            core::array::from_fn(|_| {
+                let mut t = crate::FwnnWeights::<f64, 2, 7>::zeros();
+                t.phi
+                    .iter_mut()
+                    .for_each(|p| *p = rng.uniform(-scale, scale));
+                t.wf.iter_mut()
+                    .for_each(|p| *p = rng.uniform(-scale, scale));
+                t
+            })
+        };
+        let theta = weights(1.0);
+        let theta_rate = weights(5.0);
+        let friction = core::array::from_fn(|_| crate::FrictionEstimate {
+            sigma0: rng.uniform(2e3, 4e3),
+            sigma3: rng.uniform(50.0, 100.0),
+            sigma4: rng.uniform(0.5, 1.5),
+            alpha: rng.uniform(0.3, 1.0),
+            z: 0.0,
+        });
+        let friction_rate = core::array::from_fn(|_| crate::FrictionEstimate {
+            sigma0: rng.uniform(-1e4, 1e4),
+            sigma3: rng.uniform(-1e3, 1e3),
+            sigma4: rng.uniform(-1.0, 1.0),
+            alpha: rng.uniform(-1.0, 1.0),
+            z: 0.0,
+        });
+        let damping = core::array::from_fn(|i| if i == 0 { 0.0 } else { rng.uniform(0.0, 1.0) });
+        Self {
+            theta,
+            theta_rate,
+            friction,
+            friction_rate,
+            damping,
+        }
+    }
+
+    /// The estimates moved by `h` along their rates.
+    fn moved(&self, h: f64) -> Self {
+        let mut o = Self { ..*self };
+        for (t, r) in o.theta.iter_mut().zip(self.theta_rate.iter()) {
+            t.phi += r.phi * h;
+            t.wf += r.wf * h;
+        }
+        for (f, r) in o.friction.iter_mut().zip(self.friction_rate.iter()) {
+            f.sigma0 += h * r.sigma0;
+            f.sigma3 += h * r.sigma3;
+            f.sigma4 += h * r.sigma4;
+            f.alpha += h * r.alpha;
+        }
+        o
+    }
+
+    fn ctx<'a>(&'a self, cfg: &'a StrictConfig<f64, N, 7>) -> Ctx<'a, f64, N, 7> {
+        Ctx {
+            cfg,
+            damping: self.damping,
+            theta: &self.theta,
+            theta_rate: &self.theta_rate,
+            friction: &self.friction,
+            friction_rate: &self.friction_rate,
+            friction_on: true,
+            active: [true; N],
+        }
+    }
+}
+
+
+/// The estimated dynamics of the state-dependent part of the extended
+/// state, written out here from MODEL.md section 9 independently of the
+/// law's own `lift` (the estimates move at their rates: [`Estimates::moved`]).
+fn field<const N: usize>(ctx: &Ctx<'_, f64, N, 7>, x: &Ext<f64, N>) -> Ext<f64, N> {
     let cfg = ctx.cfg;
     let t = channel_terms(ctx, x, N);
     let x1t = x.y - x.xh[0];
@@ -66,38 +137,27 @@ fn field<const N: usize>(ctx: &Ctx<'_, f64, N, 7>, x: &Ext<f64, N, 7>) -> Ext<f6
     for k in 0..N {
         r.ydd[k] = if k + 1 < N { x.ydd[k + 1] } else { 0.0 };
     }
-    r.phi = ctx.phi_rate;
-    r.wf = ctx.wf_rate;
     for k in 0..N {
-        let [s0, s3, s4, al] = ctx.fr_rate[k];
-        let mut zdot = 0.0;
+        r.z[k] = 0.0;
         if let Some(f) = &cfg.friction[k] {
             let v = f.velocity_scale * x.xh[k];
             let st = &f.observer.stribeck;
             let g = st.f_c + (st.f_s - st.f_c) * (-(v / st.v_s).powi(2)).exp();
-            zdot = v - x.fr[k][3] * x.fr[k][0] * v.abs() / g * x.fr[k][4] + f.innovation_gain * x1t;
+            let e = &ctx.friction[k];
+            r.z[k] = v - e.alpha * e.sigma0 * v.abs() / g * x.z[k] + f.innovation_gain * x1t;
         }
-        r.fr[k] = [s0, s3, s4, al, zdot];
     }
     r
 }
 
-fn axpy<const N: usize>(x: &Ext<f64, N, 7>, h: f64, d: &Ext<f64, N, 7>) -> Ext<f64, N, 7> {
+fn axpy<const N: usize>(x: &Ext<f64, N>, h: f64, d: &Ext<f64, N>) -> Ext<f64, N> {
     let mut o = *x;
     o.y += h * d.y;
     o.yd += h * d.yd;
     for k in 0..N {
         o.xh[k] += h * d.xh[k];
         o.ydd[k] += h * d.ydd[k];
-        for l in 0..7 {
-            o.phi[k][l] += h * d.phi[k][l];
-        }
-        for l in 0..2 {
-            o.wf[k][l] += h * d.wf[k][l];
-        }
-        for l in 0..5 {
-            o.fr[k][l] += h * d.fr[k][l];
-        }
+        o.z[k] += h * d.z[k];
     }
     o
 }
@@ -110,48 +170,23 @@ fn derivatives_match_finite_differences<L: Level, const N: usize>(cases: usize) 
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ N as u64);
     let mut worst: f64 = 0.0;
     for _ in 0..cases {
-        let ctx = Ctx {
-            cfg: &cfg,
-            damping: core::array::from_fn(|i| if i == 0 { 0.0 } else { rng.uniform(0.0, 1.0) }),
-            phi_rate: core::array::from_fn(|_| core::array::from_fn(|_| rng.uniform(-5.0, 5.0))),
-            wf_rate: core::array::from_fn(|_| [rng.uniform(-5.0, 5.0), rng.uniform(-5.0, 5.0)]),
-            fr_rate: core::array::from_fn(|_| {
-                [
-                    rng.uniform(-1e4, 1e4),
-                    rng.uniform(-1e3, 1e3),
-                    rng.uniform(-1.0, 1.0),
-                    rng.uniform(-1.0, 1.0),
-                ]
-            }),
-            friction_on: true,
-        };
+        let est = Estimates::<N>::random(&mut rng);
+        let ctx = est.ctx(&cfg);
         let x = random_ext::<N>(&mut rng);
         let f = field(&ctx, &x);
-        let zero = Dual2::new(0.0, 0.0, 0.0);
-        let mut xd: Ext<Dual2<f64>, N, 7> = Ext {
+        let mut xd: Ext<Dual2<f64>, N> = Ext {
             y: Dual2::new(x.y, f.y, 1.0),
-            xh: [zero; N],
+            xh: [Dual2::new(0.0, 0.0, 0.0); N],
             yd: Dual2::new(x.yd, f.yd, 0.0),
-            ydd: [zero; N],
-            phi: [[zero; 7]; N],
-            wf: [[zero; 2]; N],
-            fr: [[zero; 5]; N],
+            ydd: [Dual2::new(0.0, 0.0, 0.0); N],
+            z: [Dual2::new(0.0, 0.0, 0.0); N],
         };
         for k in 0..N {
             xd.xh[k] = Dual2::new(x.xh[k], f.xh[k], 0.0);
             xd.ydd[k] = Dual2::new(x.ydd[k], f.ydd[k], 0.0);
-            for l in 0..7 {
-                xd.phi[k][l] = Dual2::new(x.phi[k][l], f.phi[k][l], 0.0);
-            }
-            for l in 0..2 {
-                xd.wf[k][l] = Dual2::new(x.wf[k][l], f.wf[k][l], 0.0);
-            }
-            for l in 0..5 {
-                xd.fr[k][l] = Dual2::new(x.fr[k][l], f.fr[k][l], 0.0);
-            }
+            xd.z[k] = Dual2::new(x.z[k], f.z[k], 0.0);
         }
         let ad = L::eval(&ctx, &xd);
-        let val = |x: &Ext<f64, N, 7>| L::eval(&ctx, x).lam;
         // fourth-order central differences (f(-2h) - 8 f(-h) + 8 f(h) - f(2h)) / 12h
         let h = 1e-6;
         let d4 = |g: &dyn Fn(f64) -> [f64; N]| {
@@ -160,11 +195,15 @@ fn derivatives_match_finite_differences<L: Level, const N: usize>(cases: usize) 
                 (a[k] - 8.0 * b[k] + 8.0 * c[k] - d[k]) / (12.0 * h)
             })
         };
-        let fd_rates = d4(&|t| val(&axpy(&x, t, &f)));
+        // along F: the state part and the estimates, moved together
+        let fd_rates = d4(&|t| {
+            let moved = est.moved(t);
+            L::eval(&moved.ctx(&cfg), &axpy(&x, t, &f)).lam
+        });
         let fd_ys = d4(&|t| {
             let mut e = x;
             e.y += t;
-            val(&e)
+            L::eval(&ctx, &e).lam
         });
         for k in 0..=L::J {
             let (fd_rate, fd_y) = (fd_rates[k], fd_ys[k]);
