@@ -192,9 +192,10 @@ static LINEAR: [&str; 8] = indexed!("nominal.linear");
 static GRAVITY: [&str; 8] = indexed!("nominal.gravity");
 
 impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
-    /// Checks every field; the error names the first offending one. The
-    /// discretised observer's Schur test needs the matrices of
-    /// [`crate::StrictSmc::new`] and is done there.
+    /// Checks every field, and that the discretised observer is Schur
+    /// ([`ConfigError::ObserverUnstableAtSamplePeriod`]) and the command
+    /// filter and compensation can be discretised; the error names the
+    /// first offending field.
     pub fn validate(&self) -> Result<(), ConfigError> {
         if N < 2 {
             return Err(ConfigError::OutOfRange { field: "N" });
@@ -248,7 +249,7 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
         check::positive(self.nominal.b_u_hat, "nominal.b_u_hat")?;
         check::finite(self.nominal.q0_rad, "nominal.q0_rad")?;
         self.deadzone.validate()?;
-        Ok(())
+        super::law::discretize(self).map(|_| ())
     }
 
     /// The boundary-layer width `phi` in use (0 means `sgn`).

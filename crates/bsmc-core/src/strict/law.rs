@@ -122,7 +122,7 @@ impl<T: Real, const N: usize, const M: usize> StrictState<T, N, M> {
 
 /// Discrete matrices fixed at construction.
 #[derive(Clone, Copy, Debug, PartialEq)]
-struct Discrete<T: Real, const N: usize> {
+pub(crate) struct Discrete<T: Real, const N: usize> {
     /// Observer `Phi`, `Gamma` (zero-order hold of its linear part).
     obs_phi: SMatrix<T, N, N>,
     obs_gamma: SMatrix<T, N, N>,
@@ -173,6 +173,86 @@ struct Law<T: Real, const N: usize, const M: usize> {
     filter: [[T; 2]; N],
 }
 
+/// The discrete matrices of a configuration: the observer's (zero-order
+/// hold or forward Euler, checked Schur), the command filter's and the
+/// compensation's.
+pub(crate) fn discretize<T: Real, const N: usize, const M: usize>(
+    cfg: &StrictConfig<T, N, M>,
+) -> Result<Discrete<T, N>, ConfigError> {
+    let dt = cfg.dt_secs;
+    let k = &cfg.observer_gains;
+    // observer: A_o = chain + linear part of F - K e1^T
+    let mut a = cfg.nominal.linear;
+    for i in 0..N {
+        if let Some(e) = a.get_mut((i, i + 1)) {
+            *e += T::one();
+        }
+        if let Some(e) = a.get_mut((i, 0)) {
+            *e -= k[i];
+        }
+    }
+    let unstable = Err(ConfigError::ObserverUnstableAtSamplePeriod);
+    let (obs_phi, obs_gamma) = match cfg.observer_discretization {
+        ObserverDiscretization::ZeroOrderHold => match zoh(&a, dt) {
+            Some(p) => p,
+            None => return unstable,
+        },
+        ObserverDiscretization::ForwardEuler => {
+            (SMatrix::identity() + a * dt, SMatrix::identity() * dt)
+        }
+    };
+    if !schur(&obs_phi).1 {
+        return unstable;
+    }
+    let (omega, zeta) = match cfg.derivatives {
+        Derivatives::CommandFiltered { omega_n, zeta } => (omega_n, zeta),
+        Derivatives::Exact => (T::one() / dt, T::one()),
+    };
+    let af = SMatrix::<T, 2, 2>::new(
+        T::zero(),
+        T::one(),
+        -omega * omega,
+        -c::<T>(2.0) * zeta * omega,
+    );
+    let bad = Err(ConfigError::OutOfRange {
+        field: "derivatives.omega_n",
+    });
+    let (filt_phi, g) = match zoh(&af, dt) {
+        Some(p) => p,
+        None => return bad,
+    };
+    let filt_gamma = g * Vector2::new(T::zero(), omega * omega);
+    // compensation: xi_i' = -c_i' xi_i + xi_(i+1) + (p_i - lam_i^0), i < n - 1
+    let mut ac = SMatrix::<T, N, N>::zeros();
+    for i in 0..N {
+        let ci = if i == 0 {
+            cfg.gains.c[0] + c(0.5)
+        } else {
+            cfg.gains.c[i]
+        };
+        if let Some(e) = ac.get_mut((i, i)) {
+            *e = -ci;
+        }
+        if i + 2 < N {
+            if let Some(e) = ac.get_mut((i, i + 1)) {
+                *e = T::one();
+            }
+        }
+    }
+    let (comp_phi, comp_gamma) = match zoh(&ac, dt) {
+        Some(p) => p,
+        None => return Err(ConfigError::OutOfRange { field: "gains.c" }),
+    };
+    Ok(Discrete {
+        obs_phi,
+        obs_gamma,
+        filt_phi,
+        filt_gamma,
+        comp_phi,
+        comp_gamma,
+    })
+}
+
 impl<T: Real, const N: usize, const M: usize> StrictSmc<T, N, M>
 where
     Order<N>: SupportedOrder,
@@ -181,7 +261,7 @@ where
     /// observer) and creates the controller with the initial estimates.
     pub fn new(cfg: StrictConfig<T, N, M>) -> Result<Self, ConfigError> {
         cfg.validate()?;
-        let disc = Self::discretize(&cfg)?;
+        let disc = discretize(&cfg)?;
         let mut ctl = Self {
             damping: [T::zero(); N],
             phi: cfg.phi(),
@@ -201,81 +281,6 @@ where
         };
         ctl.damping = ctl.damping_scales_from_config();
         Ok(ctl)
-    }
-
-    fn discretize(cfg: &StrictConfig<T, N, M>) -> Result<Discrete<T, N>, ConfigError> {
-        let dt = cfg.dt_secs;
-        let k = &cfg.observer_gains;
-        // observer: A_o = chain + linear part of F - K e1^T
-        let mut a = cfg.nominal.linear;
-        for i in 0..N {
-            if let Some(e) = a.get_mut((i, i + 1)) {
-                *e += T::one();
-            }
-            if let Some(e) = a.get_mut((i, 0)) {
-                *e -= k[i];
-            }
-        }
-        let unstable = Err(ConfigError::ObserverUnstableAtSamplePeriod);
-        let (obs_phi, obs_gamma) = match cfg.observer_discretization {
-            ObserverDiscretization::ZeroOrderHold => match zoh(&a, dt) {
-                Some(p) => p,
-                None => return unstable,
-            },
-            ObserverDiscretization::ForwardEuler => {
-                (SMatrix::identity() + a * dt, SMatrix::identity() * dt)
-            }
-        };
-        if !schur(&obs_phi).1 {
-            return unstable;
-        }
-        let (omega, zeta) = match cfg.derivatives {
-            Derivatives::CommandFiltered { omega_n, zeta } => (omega_n, zeta),
-            Derivatives::Exact => (T::one() / dt, T::one()),
-        };
-        let af = SMatrix::<T, 2, 2>::new(
-            T::zero(),
-            T::one(),
-            -omega * omega,
-            -c::<T>(2.0) * zeta * omega,
-        );
-        let bad = Err(ConfigError::OutOfRange {
-            field: "derivatives.omega_n",
-        });
-        let (filt_phi, g) = match zoh(&af, dt) {
-            Some(p) => p,
-            None => return bad,
-        };
-        let filt_gamma = g * Vector2::new(T::zero(), omega * omega);
-        // compensation: xi_i' = -c_i' xi_i + xi_(i+1) + (p_i - lam_i^0), i < n - 1
-        let mut ac = SMatrix::<T, N, N>::zeros();
-        for i in 0..N {
-            let ci = if i == 0 {
-                cfg.gains.c[0] + c(0.5)
-            } else {
-                cfg.gains.c[i]
-            };
-            if let Some(e) = ac.get_mut((i, i)) {
-                *e = -ci;
-            }
-            if i + 2 < N {
-                if let Some(e) = ac.get_mut((i, i + 1)) {
-                    *e = T::one();
-                }
-            }
-        }
-        let (comp_phi, comp_gamma) = match zoh(&ac, dt) {
-            Some(p) => p,
-            None => return Err(ConfigError::OutOfRange { field: "gains.c" }),
-        };
-        Ok(Discrete {
-            obs_phi,
-            obs_gamma,
-            filt_phi,
-            filt_gamma,
-            comp_phi,
-            comp_gamma,
-        })
     }
 
     fn initial_state(cfg: &StrictConfig<T, N, M>) -> StrictState<T, N, M> {

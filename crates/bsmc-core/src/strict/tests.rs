@@ -119,7 +119,6 @@ impl<const N: usize> Estimates<N> {
     }
 }
 
-
 /// The estimated dynamics of the state-dependent part of the extended
 /// state, written out here from MODEL.md section 9 independently of the
 /// law's own `lift` (the estimates move at their rates: [`Estimates::moved`]).
@@ -491,5 +490,33 @@ fn command_filtered_output_against_exact_over_filter_frequencies() {
     assert!(
         d4[3] > d4[0] && d4[3] > d4[4],
         "n = 4 peaks near omega_n T = 1/2: {d4:?}"
+    );
+}
+
+#[test]
+fn validate_refuses_an_observer_that_is_not_schur_at_the_sample_period() {
+    // poles at -50 are fine with the exact zero-order hold; forward Euler of
+    // poles at -5000 (T = 1 ms: 1 - 5 = -4 per sample) is not
+    let mut cfg = loop_config::<3>(Derivatives::Exact, Preset::Bsc);
+    assert_eq!(cfg.validate(), Ok(()));
+    cfg.observer_gains = observer_gains_for(&cfg.nominal.linear, 5000.0).unwrap();
+    assert_eq!(
+        cfg.validate(),
+        Ok(()),
+        "exact ZOH of a Hurwitz observer is Schur"
+    );
+    cfg.observer_discretization = ObserverDiscretization::ForwardEuler;
+    assert_eq!(
+        cfg.validate(),
+        Err(crate::ConfigError::ObserverUnstableAtSamplePeriod)
+    );
+    assert!(StrictSmc::new(cfg).is_err());
+    // and gains that make the continuous observer unstable (Routh: k1 k2 < k3)
+    let mut cfg = loop_config::<3>(Derivatives::Exact, Preset::Bsc);
+    cfg.observer_gains[1] = 1.0;
+    cfg.observer_gains[2] = 1e9;
+    assert_eq!(
+        cfg.validate(),
+        Err(crate::ConfigError::ObserverUnstableAtSamplePeriod)
     );
 }

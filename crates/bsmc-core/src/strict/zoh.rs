@@ -67,10 +67,11 @@ pub fn schur<T: Real, const D: usize>(phi: &SMatrix<T, D, D>) -> (T, bool) {
     let mut m = T::one();
     let mut best = norm1(&p);
     for _ in 0..48 {
-        let n = norm1(&p);
-        if !n.is_finite() {
-            return (best, false);
+        // (checked entry by entry: `max` would step over a NaN from inf - inf)
+        if !p.iter().all(|x| x.is_finite()) {
+            return (best.max(T::one()), false);
         }
+        let n = norm1(&p);
         let est = if n > T::zero() {
             nalgebra::ComplexField::powf(n, T::one() / m)
         } else {
@@ -117,6 +118,9 @@ mod tests {
 
     #[test]
     fn schur_rejects_an_unstable_matrix() {
+        // a power overflows (inf - inf = NaN in the next product): not Schur
+        let big = Matrix2::new(0.7, -470.0, 9e-4, 0.84);
+        assert!(!schur(&big).1, "{:?}", schur(&big));
         let (rho, stable) = schur(&Matrix2::new(0.5, 10.0, 0.0, 1.01));
         assert!(!stable && rho > 1.0 && rho < 1.02, "{rho}");
         let (rho, stable) = schur(&Matrix2::new(0.9, 100.0, 0.0, 0.95));
