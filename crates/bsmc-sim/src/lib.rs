@@ -18,6 +18,7 @@
 mod analysis;
 mod error;
 mod faults;
+mod higher_order;
 mod mcap_export;
 mod plant;
 mod runner;
@@ -28,6 +29,7 @@ pub use analysis::{
 };
 pub use error::{derived_from, scenario_key, SimError};
 pub use faults::{FaultInjector, FaultKind, FaultSpec};
+pub use higher_order::{FlexibleJoint, FlexibleJointState, JointParams, MotorLink, MotorLinkState};
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
 };
