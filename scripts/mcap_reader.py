@@ -279,9 +279,12 @@ def check_kill(bsmc, work, seconds):
     )
     time.sleep(seconds)
     assert proc.poll() is None, "the run ended before the kill: " + proc.stderr.read().decode()
-    kill_ns = time.time_ns()
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
+    # read the clock once the process is gone: taken before the kill, the
+    # child could still publish a message in between (CI saw one 0.2 ms
+    # "after" the kill); the loss below then includes the wait, ~1 ms
+    kill_ns = time.time_ns()
     assert proc.returncode == -signal.SIGKILL, proc.returncode
     assert not os.path.exists(log), "a killed run never writes the path itself"
     assert os.path.exists(partial), "the killed run's data is in its partial file"

@@ -61,6 +61,7 @@ where
     b[N - 1] = c.nominal.b_u_hat;
     let g_p = gamma_p * b;
 
+    let rejected = core::cell::Cell::new(false);
     let period = |x: &[f64]| -> Vec<f64> {
         let mut ctl = base.clone();
         let mut st = *ctl.state();
@@ -76,8 +77,14 @@ where
             }
         }
         // set_state projects and checks finiteness only: nothing to project here
-        let _ = ctl.set_state(st);
-        let u = ctl.step(xp[0], ReferenceN::constant(0.0)).v_unsaturated;
+        if ctl.set_state(st).is_err() {
+            rejected.set(true);
+        }
+        let out = ctl.step(xp[0], ReferenceN::constant(0.0));
+        if out.faults.rejected() {
+            rejected.set(true);
+        }
+        let u = out.v_unsaturated;
         let xp_next = phi_p * xp + g_p * u;
         let n = ctl.state();
         let mut out = vec![0.0; dim];
@@ -105,6 +112,13 @@ where
         for i in 0..dim {
             jac[(i, k)] = (fp[i] - fm[i]) / (2.0 * h);
         }
+    }
+    if rejected.get() {
+        // a rejected step holds the voltage: it would enter the Jacobian as
+        // a loop that is not the law's
+        return Err(ConfigError::NonFinite {
+            field: "analysis: a perturbed step was rejected",
+        });
     }
     let radius = jac
         .complex_eigenvalues()

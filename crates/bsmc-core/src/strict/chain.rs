@@ -280,8 +280,14 @@ pub(crate) struct Chain<S, T, const N: usize> {
     pub tanh1: T,
 }
 
-/// One level of the recursion: step `J`.
-pub trait Level {
+mod sealed {
+    pub trait Sealed {}
+    impl Sealed for super::Base {}
+    impl<L: super::Level> Sealed for super::Up<L> {}
+}
+
+/// One level of the recursion: step `J` (sealed: [`Base`] and [`Up`] only).
+pub trait Level: sealed::Sealed {
     /// The 0-based step this level computes.
     const J: usize;
     #[doc(hidden)]

@@ -147,7 +147,11 @@ pub struct StrictConfig<T, const N: usize, const M: usize> {
     /// Exact or command-filtered derivatives of the virtual controls.
     pub derivatives: Derivatives<T>,
     /// Nonlinear-damping scales `d_i`: [`DampingScale::Rule`] applies the
-    /// MODEL.md section 8 rule at every step; `Fixed(d)` uses `d` at every step.
+    /// MODEL.md section 8 rule at every step; `Fixed(d)` uses `d` at every
+    /// step. Beyond step 2, `(dlam_(i-1)/dy)^2` is of the order of the
+    /// squared observer gains, so a fixed `d` near 1 makes an order-3 or
+    /// higher loop unstable at any practical sample period (the rule gives
+    /// `d_i ~ 1e-5` and less there; `analyze_strict` shows the radius).
     pub damping_scale: DampingScale<T>,
     /// Boundary layer `phi` of `K2 sat(s/phi)`.
     pub boundary_layer: BoundaryLayer<T>,
@@ -197,7 +201,7 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
     /// filter and compensation can be discretised; the error names the
     /// first offending field.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if N < 2 {
+        if !(2..=8).contains(&N) {
             return Err(ConfigError::OutOfRange { field: "N" });
         }
         check::positive(self.dt_secs, "dt_secs")?;
@@ -209,7 +213,9 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
             }
             check::non_negative(g.rho[i], name(&RHO, i))?;
             check::positive(g.kappa[i], name(&KAPPA, i))?;
-            check::positive(self.observer_gains[i], name(&K, i))?;
+            // any finite gain: with a nominal model a Hurwitz observer can
+            // have a negative k_i; the Schur test below is the criterion
+            check::finite(self.observer_gains[i], name(&K, i))?;
             let f = &self.fwnn[i];
             f.network.validate(name(&FWNN_NET, i))?;
             check::non_negative(f.rate, name(&FWNN_RATE, i))?;

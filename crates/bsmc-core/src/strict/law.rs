@@ -68,9 +68,9 @@ pub struct StrictState<T: Real, const N: usize, const M: usize> {
 }
 
 impl<T: Real, const N: usize, const M: usize> StrictState<T, N, M> {
-    /// Every number finite. The previous sample's rates are not checked:
-    /// they are differences of two finite estimates inside their bounded
-    /// sets, divided by `T`.
+    /// Every estimate finite (the previous sample's rates are checked by
+    /// [`StrictSmc::set_state`]; a step computes them as differences of two
+    /// finite estimates inside their bounded sets, divided by `T`).
     pub fn is_finite(&self) -> bool {
         let fr = |f: &FrictionEstimate<T>| {
             [f.sigma0, f.sigma3, f.sigma4, f.alpha, f.z]
@@ -393,7 +393,13 @@ where
     /// Replaces the estimator state; projected into its bounds; a
     /// non-finite state is refused.
     pub fn set_state(&mut self, mut state: StrictState<T, N, M>) -> Result<(), ConfigError> {
-        if !state.is_finite() {
+        let rates_finite = state.theta_rate.iter().all(FwnnWeights::is_finite)
+            && state.friction_rate.iter().all(|f| {
+                [f.sigma0, f.sigma3, f.sigma4, f.alpha]
+                    .iter()
+                    .all(|x| x.is_finite())
+            });
+        if !(state.is_finite() && rates_finite) {
             return Err(ConfigError::NonFinite { field: "state" });
         }
         self.cfg.deadzone.bounds.project(&mut state.deadzone);
@@ -471,6 +477,13 @@ where
     /// period. A non-finite input, or finite inputs that produce a
     /// non-finite intermediate, leave the state unchanged and return the
     /// [`FaultOutput`] voltage with the fault flagged.
+    ///
+    /// In the output, `w1` is `w_1`, `w2` the last step's error `w_n`, and
+    /// `s` the sliding surface; `terms.fwnn` and `terms.friction` are the
+    /// last channel's compensation (the lower channels' enter through the
+    /// recursion and count as `backstepping`); `friction_hat` is the
+    /// estimate of the highest channel that has a friction observer.
+    /// [`StrictSmc::errors`] gives every `w_i`.
     pub fn step(&mut self, y: T, reference: ReferenceN<T, N>) -> StepOutput<T> {
         if !(y.is_finite()
             && reference.y_d.is_finite()
@@ -596,12 +609,10 @@ where
                     *xi_i = r;
                 }
             } else {
-                *xi_i = fw.network.regressor(&Vector2::new(x1_rel, x2h));
-                t.fwnn = if fw.enabled {
-                    st.theta[i].output(xi_i)
-                } else {
-                    T::zero()
-                };
+                if fw.enabled {
+                    *xi_i = fw.network.regressor(&Vector2::new(x1_rel, x2h));
+                    t.fwnn = st.theta[i].output(xi_i);
+                }
             }
             if let (true, Some(f)) = (sw.friction_compensation, &cfg.friction[i]) {
                 let v = st.x_hat[i] * f.velocity_scale;
@@ -776,7 +787,11 @@ where
             },
         };
         Law {
-            finite: v.is_finite() && a_d.is_finite() && s.is_finite(),
+            // the drivers too: a projection would turn a NaN update into a bound
+            finite: v.is_finite()
+                && a_d.is_finite()
+                && s.is_finite()
+                && driver.iter().all(|d| d.is_finite()),
             out,
             x1t,
             a_d,

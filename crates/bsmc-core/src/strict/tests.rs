@@ -378,10 +378,14 @@ fn both_modes_track_on_test_plants_of_orders_3_and_4() {
             rms_error::<4>(&y4, 1e-3, 2000),
         );
         report.push(format!("{name}: n = 3 {e3:.3e} rad, n = 4 {e4:.3e} rad"));
-        // a 50 mrad sine with slow test gains (c_i = 4): exact within 10 %,
-        // the filters' lag costs about ten times more
-        let bound = if name == "exact" { 5e-3 } else { 5e-2 };
-        assert!(e3 < bound && e4 < bound, "{report:?}");
+        // a 50 mrad sine with slow test gains (c_i = 4)
+        // measured: exact 1.7 / 3.8 mrad, filtered 6.8 / 23.8 mrad (n = 3 / 4)
+        let (b3, b4) = if name == "exact" {
+            (2.5e-3, 5e-3)
+        } else {
+            (1e-2, 3.5e-2)
+        };
+        assert!(e3 < b3 && e4 < b4, "{report:?}");
     }
     eprintln!("{report:?}");
 }
@@ -519,4 +523,53 @@ fn validate_refuses_an_observer_that_is_not_schur_at_the_sample_period() {
         cfg.validate(),
         Err(crate::ConfigError::ObserverUnstableAtSamplePeriod)
     );
+}
+
+/// Orders 5 and 6 (nothing in the design stops at 4): both modes run on the
+/// test chain, every output finite and within `V_max`, and the analysis of
+/// the exact mode is finite. (A large stack: unoptimised builds keep the
+/// nested duals, 3^(n-1) reals each, on it.)
+#[test]
+fn orders_5_and_6_step_safely_in_both_modes() {
+    with_big_stack(|| {
+        fn run<const N: usize>()
+        where
+            Order<N>: SupportedOrder,
+        {
+            for d in [
+                Derivatives::Exact,
+                Derivatives::command_filtered_default(order_n::DT),
+            ] {
+                let cfg = loop_config::<N>(d, Preset::Bsdfc);
+                let mut ctl = StrictSmc::new(cfg).unwrap();
+                for k in 0..500 {
+                    let out = ctl.step(
+                        0.1 + 1e-3 * (k as f64 * 0.01).sin(),
+                        sine::<N>(k as f64 * order_n::DT),
+                    );
+                    assert!(
+                        out.voltage.is_finite() && out.voltage.abs() <= cfg.v_max_volts,
+                        "n = {N} step {k}: {out:?}"
+                    );
+                }
+                assert!(analyze_strict(&cfg).unwrap().spectral_radius.is_finite());
+            }
+        }
+        run::<5>();
+        run::<6>();
+    });
+}
+
+#[test]
+fn set_state_refuses_non_finite_rates() {
+    let mut ctl = StrictSmc::new(loop_config::<3>(Derivatives::Exact, Preset::Bsdfc)).unwrap();
+    let mut st = *ctl.state();
+    st.theta_rate[2].phi[0] = f64::NAN;
+    assert_eq!(
+        ctl.set_state(st),
+        Err(crate::ConfigError::NonFinite { field: "state" })
+    );
+    let mut st = *ctl.state();
+    st.friction_rate[1].sigma0 = f64::INFINITY;
+    assert!(ctl.set_state(st).is_err());
 }
