@@ -473,8 +473,82 @@ where
         .collect()
 }
 
+/// As [`filtered_vs_exact`], with the filtered controller's observer and
+/// estimates set to the exact controller's at every step (its command
+/// filters and compensation keep their own): the difference is then the
+/// derivative approximation alone.
+fn filtered_vs_exact_synchronised<const N: usize>(wts: &[f64]) -> Vec<f64>
+where
+    Order<N>: SupportedOrder,
+{
+    let cfg = loop_config::<N>(Derivatives::Exact, Preset::Bsc);
+    let mut exact = StrictSmc::new(cfg).unwrap();
+    let mut plant = TestPlant::new(cfg, 0.0);
+    let mut ys = Vec::new();
+    let mut states = Vec::new();
+    let mut v_exact = Vec::new();
+    for k in 0..5000 {
+        let y = plant.x[0];
+        states.push(*exact.state());
+        let out = exact.step(y, sine::<N>(k as f64 * order_n::DT));
+        ys.push(y);
+        v_exact.push(out.voltage);
+        plant.advance(out.voltage);
+    }
+    let rms = |v: &[f64]| (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt();
+    wts.iter()
+        .map(|wt| {
+            let cf = Derivatives::CommandFiltered {
+                omega_n: wt / order_n::DT,
+                zeta: 1.0,
+            };
+            let mut ctl = StrictSmc::new(loop_config::<N>(cf, Preset::Bsc)).unwrap();
+            let diff: Vec<f64> = ys
+                .iter()
+                .zip(&v_exact)
+                .zip(&states)
+                .enumerate()
+                .map(|(k, ((y, ve), st))| {
+                    let mut own = *ctl.state();
+                    own.x_hat = st.x_hat;
+                    own.theta = st.theta;
+                    own.deadzone = st.deadzone;
+                    own.friction = st.friction;
+                    own.initialized = st.initialized;
+                    own.observer_age = st.observer_age;
+                    ctl.set_state(own).unwrap();
+                    ctl.step(*y, sine::<N>(k as f64 * order_n::DT)).voltage - ve
+                })
+                .skip(1000)
+                .collect();
+            rms(&diff) / rms(&v_exact[1000..])
+        })
+        .collect()
+}
+
 #[test]
 fn command_filtered_output_against_exact_over_filter_frequencies() {
+    let wts_sync = [0.0625, 0.125, 0.25, 0.5, 1.0];
+    let s3 = filtered_vs_exact_synchronised::<3>(&wts_sync);
+    let s4 = filtered_vs_exact_synchronised::<4>(&wts_sync);
+    eprintln!("synchronised, omega_n T {wts_sync:?}\n  n = 3: {s3:.4?}\n  n = 4: {s4:.4?}");
+    // Measured, synchronised: n = 3 0.343 .. 0.346, n = 4 9.29 .. 9.32 of
+    // the exact voltage's RMS, flat over omega_n T = 1/16 .. 1: the laws
+    // differ by something other than the filters' lag. It is the exact
+    // mode's damping beyond step 2: the rule makes d_i tiny (1e-5, 1e-12),
+    // but d_i (dlam_(i-1)/dy)^2 = 0.8/T - F_i at the operating point, a gain
+    // of several hundred 1/s, which the filtered law has no counterpart for
+    // (its errors carry no (dlam/dy) delta term, MODEL.md 9.8). With the
+    // damping off in both, the difference is 0.7 .. 1.8 and depends on
+    // omega_n, and the exact n = 4 loop diverges.
+    for d in [&s3, &s4] {
+        let (lo, hi) = d
+            .iter()
+            .fold((f64::MAX, 0.0f64), |(l, h), x| (l.min(*x), h.max(*x)));
+        assert!(hi / lo < 1.02, "flat in omega_n: {d:?}");
+    }
+    assert!(s3.iter().all(|d| (0.3..0.4).contains(d)), "{s3:?}");
+    assert!(s4.iter().all(|d| (8.0..11.0).contains(d)), "{s4:?}");
     let wts = [0.0625, 0.125, 0.25, 0.5, 1.0];
     let d3 = filtered_vs_exact::<3>(&wts);
     let d4 = filtered_vs_exact::<4>(&wts);
