@@ -166,6 +166,16 @@ pub enum BoundaryLayer<T> {
     Width(T),
 }
 
+impl<T: Real> BoundaryLayer<T> {
+    /// The width for switching gain `K2` at sample period `dt`.
+    pub(crate) fn width(self, big_k2: T, dt: T) -> T {
+        match self {
+            BoundaryLayer::Rule => c::<T>(4.0) * big_k2 * dt,
+            BoundaryLayer::Width(w) => w,
+        }
+    }
+}
+
 /// What drives the observer's `x2_hat` channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum ObserverDrive {
@@ -447,10 +457,7 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
 
     /// The boundary-layer width `phi` in use (0 means `sgn`).
     pub fn phi(&self) -> T {
-        match self.boundary_layer {
-            BoundaryLayer::Rule => c::<T>(4.0) * self.gains.big_k2 * self.dt_secs,
-            BoundaryLayer::Width(w) => w,
-        }
+        self.boundary_layer.width(self.gains.big_k2, self.dt_secs)
     }
 
     /// `c1 + 1/2 + rho1^2/kappa1`: `-dlam1/dy` at `w1 = 0`.

@@ -161,40 +161,14 @@ fn step_extremes<T: Real>(preset: Preset, n: u32) -> (u32, u32, u32) {
     (lo, hi, at)
 }
 
-/// Bytes of stack one step uses below its caller's stack pointer (stack
-/// painting: fill 16 KiB below SP with a pattern, run a step, find the
-/// lowest overwritten word).
+/// Bytes of stack one step uses below its caller's stack pointer.
 fn stack_bytes<T: Real>(preset: Preset) -> u32 {
-    const PAINT: u32 = 0xA5A5_A5A5;
-    const DEPTH: u32 = 16 * 1024;
     let mut ctl = controller::<T>(preset);
     let mut traj = Trajectory::<T>::new();
     run_steps(&mut ctl, &mut traj, 10);
-    let sp = cortex_m::register::msp::read();
-    // Leave 64 bytes for this frame's own spills.
-    let top = sp - 64;
-    let bottom = top - DEPTH;
-    #[allow(unsafe_code)]
-    // SAFETY: the 16 KiB below the stack pointer are free stack (the stack
-    // of this 4 MiB RAM grows down from its end; nothing else lives there).
-    unsafe {
-        let mut a = bottom;
-        while a < top {
-            (a as *mut u32).write_volatile(PAINT);
-            a += 4;
-        }
-    }
-    black_box(run_steps(&mut ctl, &mut traj, 1));
-    #[allow(unsafe_code)]
-    // SAFETY: as above; reads of the painted region only.
-    let lowest = unsafe {
-        let mut a = bottom;
-        while a < top && (a as *const u32).read_volatile() == PAINT {
-            a += 4;
-        }
-        a
-    };
-    sp - lowest
+    painted_stack(|| {
+        black_box(run_steps(&mut ctl, &mut traj, 1));
+    })
 }
 
 /// `n` order-`n` controller steps on the shared trajectory.
@@ -260,7 +234,9 @@ where
     hprintln!("stack preset={} bytes={}", case, bytes);
 }
 
-/// Bytes of stack `f` uses below the caller's stack pointer (64 KiB painted).
+/// Bytes of stack `f` uses below the caller's stack pointer (stack
+/// painting: fill 64 KiB below SP with a pattern, run `f`, find the lowest
+/// overwritten word).
 fn painted_stack(f: impl FnOnce()) -> u32 {
     const PAINT: u32 = 0xA5A5_A5A5;
     const DEPTH: u32 = 64 * 1024;

@@ -183,24 +183,7 @@ pub(crate) fn channel_terms<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         if !ctx.active[i] {
             continue;
         }
-        let mut nominal = zero;
-        for (a, xj) in cfg
-            .nominal
-            .linear
-            .row(i)
-            .iter()
-            .zip(x.xh.iter())
-            .take(i + 1)
-        {
-            if *a != T::zero() {
-                nominal = nominal + xj.scale(*a);
-            }
-        }
-        let g = cfg.nominal.gravity[i];
-        if g != T::zero() {
-            nominal = nominal + cos_x0.scale(g);
-        }
-        o.nominal = nominal;
+        o.nominal = nominal_term(cfg, &x.xh, i, cos_x0);
         if fwnn_on(fw) {
             let (th, rate) = (&ctx.theta[i], &ctx.theta_rate[i]);
             o.fwnn = fwnn_output(&fw.network, th, rate, x0_rel, x1, i == 0);
@@ -212,6 +195,28 @@ pub(crate) fn channel_terms<T: Real, S: Ad<T>, const N: usize, const M: usize>(
         }
     }
     out
+}
+
+/// `F_i(x) = sum_(j <= i) a_ij x_j + g_i cos(x_1)` on `S` (`cos_x1` given),
+/// skipping the zero coefficients.
+#[inline(always)]
+pub(crate) fn nominal_term<T: Real, S: Ad<T>, const N: usize, const M: usize>(
+    cfg: &StrictConfig<T, N, M>,
+    xh: &[S; N],
+    i: usize,
+    cos_x1: S,
+) -> S {
+    let mut nominal = S::cst(T::zero());
+    for (a, xj) in cfg.nominal.linear.row(i).iter().zip(xh.iter()).take(i + 1) {
+        if *a != T::zero() {
+            nominal = nominal + xj.scale(*a);
+        }
+    }
+    let g = cfg.nominal.gravity[i];
+    if g != T::zero() {
+        nominal = nominal + cos_x1.scale(g);
+    }
+    nominal
 }
 
 #[inline(always)]

@@ -12,7 +12,7 @@ use crate::error::{check, ConfigError};
 use crate::friction::FrictionObserverConfig;
 use crate::fwnn::FuzzyWaveletNetwork;
 use crate::preset::Switches;
-use crate::scalar::{c, Real};
+use crate::scalar::Real;
 
 /// `["<base>[0]", .., "<base>[7]"]`: field names of per-channel settings in errors.
 macro_rules! indexed {
@@ -260,10 +260,7 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
 
     /// The boundary-layer width `phi` in use (0 means `sgn`).
     pub fn phi(&self) -> T {
-        match self.boundary_layer {
-            BoundaryLayer::Rule => c::<T>(4.0) * self.gains.big_k2 * self.dt_secs,
-            BoundaryLayer::Width(w) => w,
-        }
+        self.boundary_layer.width(self.gains.big_k2, self.dt_secs)
     }
 
     /// The fast gains of step `i` (0-based) other than its damping term:

@@ -565,24 +565,12 @@ where
             zero
         };
         if self.nominal_active {
+            let mut xh = [zero; N];
+            xh.iter_mut()
+                .zip(st.x_hat.iter())
+                .for_each(|(o, v)| *o = *v);
             for (i, t) in terms.iter_mut().enumerate() {
-                let mut nominal = zero;
-                for (a, xj) in cfg
-                    .nominal
-                    .linear
-                    .row(i)
-                    .iter()
-                    .zip(st.x_hat.iter())
-                    .take(i + 1)
-                {
-                    if *a != zero {
-                        nominal += *a * *xj;
-                    }
-                }
-                if cfg.nominal.gravity[i] != zero {
-                    nominal += cfg.nominal.gravity[i] * cos_x1;
-                }
-                t.nominal = nominal;
+                t.nominal = chain::nominal_term(cfg, &xh, i, cos_x1);
             }
         }
         let mut xi = [Regressor {
