@@ -176,6 +176,25 @@ impl<T: Real> BoundaryLayer<T> {
     }
 }
 
+/// The checks of the fields the `n = 2` and order-`n` configurations share:
+/// a fixed damping scale and a fixed boundary layer are `>= 0`, `V_max > 0`,
+/// the innovation limit `>= 0`.
+pub(crate) fn check_shared<T: Real>(
+    damping: DampingScale<T>,
+    boundary: BoundaryLayer<T>,
+    v_max_volts: T,
+    gate: &MeasurementGate<T>,
+) -> Result<(), ConfigError> {
+    if let DampingScale::Fixed(d) = damping {
+        check::non_negative(d, "damping_scale")?;
+    }
+    if let BoundaryLayer::Width(w) = boundary {
+        check::non_negative(w, "boundary_layer")?;
+    }
+    check::positive(v_max_volts, "v_max_volts")?;
+    check::non_negative(gate.innovation_limit_rad, "gate.innovation_limit_rad")
+}
+
 /// What drives the observer's `x2_hat` channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum ObserverDrive {
@@ -433,14 +452,12 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
         check::positive(self.dt_secs, "dt_secs")?;
         self.gains.validate()?;
         validate_observer_gains(self.observer.k1, self.observer.k2, self.dt_secs)?;
-        if let DampingScale::Fixed(d) = self.damping_scale {
-            check::non_negative(d, "damping_scale")?;
-        }
-        if let BoundaryLayer::Width(w) = self.boundary_layer {
-            check::non_negative(w, "boundary_layer")?;
-        }
-        check::positive(self.v_max_volts, "v_max_volts")?;
-        check::non_negative(self.gate.innovation_limit_rad, "gate.innovation_limit_rad")?;
+        check_shared(
+            self.damping_scale,
+            self.boundary_layer,
+            self.v_max_volts,
+            &self.gate,
+        )?;
         check::positive(self.nominal.b_hat, "nominal.b_hat")?;
         check::positive(self.nominal.b_u_hat, "nominal.b_u_hat")?;
         check::finite(self.nominal.q0_rad, "nominal.q0_rad")?;

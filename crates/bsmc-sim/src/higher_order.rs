@@ -141,6 +141,20 @@ fn rk4_period<const D: usize>(
     }
 }
 
+/// One period from `x` under a held input: the new state and the number of
+/// sub-steps split (both plants' `advance`).
+fn hold<const D: usize>(
+    mut x: SVector<f64, D>,
+    f: impl Fn(&SVector<f64, D>) -> SVector<f64, D>,
+    rate: impl Fn(&SVector<f64, D>) -> f64,
+    period: f64,
+    substep: f64,
+) -> (SVector<f64, D>, u64) {
+    let mut splits = 0;
+    rk4_period(&mut x, f, rate, period, substep, &mut splits);
+    (x, splits)
+}
+
 /// The motor-link state.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct MotorLinkState {
@@ -254,10 +268,8 @@ impl MotorLink {
     /// Holds `voltage` (V) for `period_secs`.
     pub fn advance(&mut self, voltage: f64, period_secs: f64) {
         let u = self.params.deadzone.output(voltage);
-        let mut x = self.state.to_vector();
-        let mut splits = self.splits;
-        rk4_period(
-            &mut x,
+        let (state, splits) = hold(
+            self.state.to_vector(),
             |x| {
                 self.derivatives(&MotorLinkState::from_vector(x), u)
                     .to_vector()
@@ -265,10 +277,9 @@ impl MotorLink {
             |x| self.params.bristle_rate(x[1]),
             period_secs,
             self.substep_secs,
-            &mut splits,
         );
-        self.splits = splits;
-        self.state = MotorLinkState::from_vector(&x);
+        self.splits += splits;
+        self.state = MotorLinkState::from_vector(&state);
         self.time_secs += period_secs;
     }
 }
@@ -399,10 +410,8 @@ impl FlexibleJoint {
     /// Holds `voltage` (V) for `period_secs`.
     pub fn advance(&mut self, voltage: f64, period_secs: f64) {
         let u = self.params.deadzone.output(voltage);
-        let mut x = self.state.to_vector();
-        let mut splits = self.splits;
-        rk4_period(
-            &mut x,
+        let (state, splits) = hold(
+            self.state.to_vector(),
             |x| {
                 self.derivatives(&FlexibleJointState::from_vector(x), u)
                     .to_vector()
@@ -410,10 +419,9 @@ impl FlexibleJoint {
             |x| self.params.bristle_rate(x[3]),
             period_secs,
             self.substep_secs,
-            &mut splits,
         );
-        self.splits = splits;
-        self.state = FlexibleJointState::from_vector(&x);
+        self.splits += splits;
+        self.state = FlexibleJointState::from_vector(&state);
         self.time_secs += period_secs;
     }
 }

@@ -244,14 +244,12 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
             check::positive(omega_n, "derivatives.omega_n")?;
             check::positive(zeta, "derivatives.zeta")?;
         }
-        if let DampingScale::Fixed(d) = self.damping_scale {
-            check::non_negative(d, "damping_scale")?;
-        }
-        if let BoundaryLayer::Width(w) = self.boundary_layer {
-            check::non_negative(w, "boundary_layer")?;
-        }
-        check::positive(self.v_max_volts, "v_max_volts")?;
-        check::non_negative(self.gate.innovation_limit_rad, "gate.innovation_limit_rad")?;
+        crate::config::check_shared(
+            self.damping_scale,
+            self.boundary_layer,
+            self.v_max_volts,
+            &self.gate,
+        )?;
         check::positive(self.nominal.b_u_hat, "nominal.b_u_hat")?;
         check::finite(self.nominal.q0_rad, "nominal.q0_rad")?;
         self.deadzone.validate()?;
