@@ -46,6 +46,13 @@ pub struct Analysis {
     pub preset: String,
     /// Sample period (s).
     pub dt_secs: f64,
+    /// Order `n` of the plant (2 for the paper's link).
+    pub order: usize,
+    /// How the virtual controls' derivatives are obtained: `"exact"` (always
+    /// for `n = 2`) or `"command-filtered"`.
+    pub derivatives: &'static str,
+    /// The damping scales `d_1 .. d_n` in use (`d_1 = 0`: step 1 has none).
+    pub damping_scales: Vec<f64>,
     /// Spectral radius of the linearised sampled loop.
     pub spectral_radius: f64,
     /// `stable`, `marginal` or `unstable` (marginal: within 1e-3 of 1).
@@ -149,6 +156,9 @@ pub fn analyze_config(scenario: &str, preset: Preset, cfg: &ControllerConfig<f64
         scenario: scenario.to_string(),
         preset: preset.name().to_string(),
         dt_secs: cfg.dt_secs,
+        order: 2,
+        derivatives: "exact",
+        damping_scales: vec![0.0, cfg.damping_scale()],
         spectral_radius: a.radius,
         verdict,
         eigenvalues: a
@@ -187,13 +197,173 @@ fn margin(knob: &'static str, current: f64, largest: Option<f64>) -> Margin {
     }
 }
 
-/// Analyses a scenario (with `--set` overrides already applied).
+/// Analyses a scenario (with `--set` overrides already applied): the
+/// paper's link with [`analyze_config`], an order-`n` plant with
+/// [`analyze_order_n`].
 pub fn analyze_scenario(s: &Scenario, preset: Preset) -> Result<Analysis, SimError> {
-    Ok(analyze_config(
-        &s.name,
-        preset,
-        &s.controller_config(preset)?,
-    ))
+    match s.order() {
+        3 => analyze_order_n::<3>(s, preset),
+        4 => analyze_order_n::<4>(s, preset),
+        _ => Ok(analyze_config(
+            &s.name,
+            preset,
+            &s.controller_config(preset)?,
+        )),
+    }
+}
+
+/// The order-`n` analysis of MODEL.md section 9 for an order-`N` scenario
+/// ([`bsmc_core::analyze_strict`]: a central-difference Jacobian of one
+/// sampled period on the nominal linear model), with the damping scale of
+/// every step, the radius the literal `d_i = 1` gives, and the margins of
+/// the sample period and the observer poles (bounded searches, each
+/// configuration re-placed and re-discretised).
+pub fn analyze_order_n<const N: usize>(s: &Scenario, preset: Preset) -> Result<Analysis, SimError>
+where
+    bsmc_core::Order<N>: bsmc_core::SupportedOrder,
+{
+    let cfg = s.strict_config::<N>(preset)?;
+    let a = bsmc_core::analyze_strict(&cfg)?;
+    let mut literal = cfg;
+    literal.damping_scale = DampingScale::Fixed(1.0);
+    let l = bsmc_core::analyze_strict(&literal)?;
+    let mut rule = cfg;
+    rule.damping_scale = DampingScale::Rule;
+    let d_rule = bsmc_core::StrictSmc::new(rule)?.damping_scales()[1];
+    let radius_with = |key: &str, v: f64| -> Option<f64> {
+        let mut t = s.clone();
+        let value = v.to_string();
+        // the plant's sub-step must not exceed the period being tried
+        let substep = s.plant.substep_secs.min(v).to_string();
+        let mut pairs = vec![(key, value.as_str())];
+        if key == "controller.dt_secs" {
+            pairs.insert(0, ("plant.substep_secs", substep.as_str()));
+        }
+        t.set_all(&pairs).ok()?;
+        let c = t.strict_config::<N>(preset).ok()?;
+        Some(bsmc_core::analyze_strict(&c).ok()?.spectral_radius)
+    };
+    let margins = vec![
+        margin(
+            "sample_period_secs",
+            cfg.dt_secs,
+            search_largest_stable(cfg.dt_secs, 1e3, |v| radius_with("controller.dt_secs", v)),
+        ),
+        margin(
+            "observer_pole_rad_s",
+            s.order_n.observer_pole_rad_s,
+            search_largest_stable(s.order_n.observer_pole_rad_s, 1e3, |v| {
+                radius_with("order_n.observer_pole_rad_s", v)
+            }),
+        ),
+    ];
+    let first = margins
+        .iter()
+        .filter_map(|m| m.ratio.map(|r| (m.knob, r)))
+        .min_by(|a, b| a.1.total_cmp(&b.1))
+        .map(|(k, _)| k);
+    let verdict_of = |r: f64| {
+        if r < 1.0 - 1e-3 {
+            Verdict::Stable
+        } else if r > 1.0 + 1e-3 || r.is_nan() {
+            Verdict::Unstable
+        } else {
+            Verdict::Marginal
+        }
+    };
+    let radius = a.spectral_radius;
+    let verdict = verdict_of(radius);
+    let eigenvalues: Vec<Eigen> = a
+        .eigenvalues
+        .iter()
+        .map(|&(re, im)| eigen(re, im))
+        .collect();
+    let fastest = eigenvalues
+        .iter()
+        .copied()
+        .min_by(|x, y| x.re.total_cmp(&y.re))
+        .unwrap_or(eigen(0.0, 0.0));
+    let tc = (radius < 1.0).then(|| -cfg.dt_secs / radius.ln());
+    let mode = s.order_n.derivatives.name();
+    let summary = match verdict {
+        Verdict::Stable => format!(
+            "STABLE at T = {:.3} ms ({mode}, n = {N}): spectral radius {radius:.4}, slowest mode decays in {:.3} s{}",
+            cfg.dt_secs * 1e3,
+            tc.unwrap_or(f64::NAN),
+            first
+                .map(|k| format!("; {k} breaks it first"))
+                .unwrap_or_default()
+        ),
+        Verdict::Marginal => format!(
+            "MARGINAL at T = {:.3} ms ({mode}, n = {N}): spectral radius {radius:.4} (within 1e-3 of 1)",
+            cfg.dt_secs * 1e3
+        ),
+        Verdict::Unstable => format!(
+            "UNSTABLE at T = {:.3} ms ({mode}, n = {N}): spectral radius {radius:.4}, fastest eigenvalue {:.3}",
+            cfg.dt_secs * 1e3,
+            fastest.re
+        ),
+    };
+    Ok(Analysis {
+        scenario: s.name.clone(),
+        preset: preset.name().to_string(),
+        dt_secs: cfg.dt_secs,
+        order: N,
+        derivatives: mode,
+        damping_scales: a.damping_scales.clone(),
+        spectral_radius: radius,
+        verdict: verdict_name(verdict),
+        eigenvalues,
+        slowest_time_constant_secs: tc,
+        fastest_eigenvalue: fastest,
+        damping_scale: a.damping_scales.get(1).copied().unwrap_or(0.0),
+        damping_scale_rule: d_rule,
+        literal_damping_radius: l.spectral_radius,
+        literal_damping_verdict: verdict_name(verdict_of(l.spectral_radius)),
+        boundary_layer: match cfg.boundary_layer {
+            bsmc_core::BoundaryLayer::Rule => 4.0 * cfg.gains.big_k2 * cfg.dt_secs,
+            bsmc_core::BoundaryLayer::Width(w) => w,
+        },
+        margins,
+        first_to_break: first,
+        summary,
+    })
+}
+
+/// The largest value `>= current` (up to `current * factor`) at which
+/// `radius(v) < 1`, by growing `v` by 1.25x until the loop is unstable and
+/// bisecting: `None` if it is unstable at `current` already.
+fn search_largest_stable(
+    current: f64,
+    factor: f64,
+    radius: impl Fn(f64) -> Option<f64>,
+) -> Option<f64> {
+    let stable = |v: f64| radius(v).is_some_and(|r| r < 1.0);
+    if !(current > 0.0 && stable(current)) {
+        return None;
+    }
+    let hi = current * factor;
+    let (mut ok, mut bad) = (current, None);
+    let mut v = current;
+    while v < hi {
+        v = (v * 1.25).min(hi);
+        if stable(v) {
+            ok = v;
+        } else {
+            bad = Some(v);
+            break;
+        }
+    }
+    let mut bad = bad?;
+    for _ in 0..30 {
+        let mid = 0.5 * (ok + bad);
+        if stable(mid) {
+            ok = mid;
+        } else {
+            bad = mid;
+        }
+    }
+    Some(ok)
 }
 
 /// Human-readable report.
@@ -205,6 +375,19 @@ pub fn render(a: &Analysis) -> String {
         a.preset,
         a.dt_secs * 1e3
     );
+    if a.order > 2 {
+        let d: Vec<String> = a
+            .damping_scales
+            .iter()
+            .map(|d| format!("{d:.3e}"))
+            .collect();
+        out += &format!(
+            "order n = {}, derivatives {}, damping scales d_1..d_n {}\n",
+            a.order,
+            a.derivatives,
+            d.join(", ")
+        );
+    }
     out += &format!(
         "spectral radius      {:.6} ({})\n",
         a.spectral_radius, a.verdict

@@ -238,6 +238,22 @@ impl MotorLink {
         self.splits
     }
 
+    /// Puts the plant at rest at `q` with the armature current holding the
+    /// link against gravity, `i = G(q) / (n k_t)` (no bristle deflection).
+    pub fn set_static_equilibrium(&mut self, q: f64) {
+        self.state = MotorLinkState {
+            q,
+            v: 0.0,
+            i: self.params.gravity_torque(q) / self.link_torque_constant(),
+            z: 0.0,
+        };
+    }
+
+    /// The friction torque `F_f` at the current state (Nm).
+    pub fn friction_torque(&self) -> f64 {
+        self.params.friction(self.state.z, self.state.v).1
+    }
+
     /// The torque per ampere at the link, `n k_t` (Nm/A).
     pub fn link_torque_constant(&self) -> f64 {
         self.params.gear_ratio * self.params.torque_constant_nm_per_a
@@ -377,6 +393,23 @@ impl FlexibleJoint {
     }
 
     /// The elastic mode's angular frequency without gravity and friction,
+    /// Puts the plant at rest at link angle `q` with the spring holding the
+    /// link against gravity, `q2 = q + G(q) / k` (no bristle deflection).
+    pub fn set_static_equilibrium(&mut self, q: f64) {
+        self.state = FlexibleJointState {
+            q1: q,
+            v1: 0.0,
+            q2: q + self.params.gravity_torque(q) / self.stiffness_nm_per_rad,
+            v2: 0.0,
+            z: 0.0,
+        };
+    }
+
+    /// The friction torque `F_f` on the drive at the current state (Nm).
+    pub fn friction_torque(&self) -> f64 {
+        self.params.friction(self.state.z, self.state.v2).1
+    }
+
     /// `sqrt(k (1/J + 1/J_m))` (rad/s).
     pub fn elastic_mode_rad_s(&self) -> f64 {
         let j = self.params.link_inertia_kg_m2();

@@ -22,10 +22,12 @@ mod higher_order;
 mod mcap_export;
 mod plant;
 mod runner;
+mod runner_n;
 mod scenario;
 
 pub use analysis::{
-    analyze_config, analyze_scenario, radius_grid, render, Analysis, Eigen, GridAxis, Margin,
+    analyze_config, analyze_order_n, analyze_scenario, radius_grid, render, Analysis, Eigen,
+    GridAxis, Margin,
 };
 pub use error::{derived_from, scenario_key, SimError};
 pub use faults::{FaultInjector, FaultKind, FaultSpec};
@@ -39,9 +41,10 @@ pub use runner::{
     RunOptions, RunResult, Sample,
 };
 pub use scenario::{
-    key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec, Disturbances,
-    Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec, InitialSpec, Law, MassChange,
-    NominalSpec, OffWord, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr,
-    RuleWord, RunBudget, Scenario, VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS,
-    MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES, SHIPPED,
+    key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec,
+    DerivativeMode, Disturbances, Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec,
+    InitialSpec, Law, MassChange, NominalSpec, OffWord, OrderNSpec, PlantKind, PlantSpec,
+    ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord, RunBudget, Scenario,
+    VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS, MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES,
+    SHIPPED,
 };

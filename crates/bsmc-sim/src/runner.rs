@@ -8,7 +8,7 @@ use serde::Serialize;
 
 use crate::error::SimError;
 use crate::plant::Plant;
-use crate::scenario::Scenario;
+use crate::scenario::{PlantKind, Scenario};
 
 macro_rules! columns {
     ($( $(#[doc = $doc:expr])* $name:ident ),* $(,)?) => {
@@ -347,6 +347,15 @@ pub fn run_with_stop(
     // the duration's range and the step counts, checked once (Scenario::budget)
     let steps = scenario.budget(opts.t_end, false)?.control_steps;
     let duration = opts.t_end.unwrap_or(scenario.duration_secs);
+    match scenario.plant.kind {
+        PlantKind::Link => {}
+        PlantKind::MotorLink => {
+            return crate::runner_n::run_motor_link(scenario, preset, steps, duration, sink)
+        }
+        PlantKind::FlexibleJoint => {
+            return crate::runner_n::run_flexible_joint(scenario, preset, steps, duration, sink)
+        }
+    }
     let cfg = scenario.controller_config(preset)?;
     let mut ctl = BacksteppingSmc::new(cfg)?;
     let params = scenario.link_params();
@@ -354,37 +363,8 @@ pub fn run_with_stop(
     let mut plant = Plant::new(params, scenario.q0_rad, scenario.plant.substep_secs);
     let dt = cfg.dt_secs;
     let dist = &scenario.disturbances;
-    let mut events: Vec<(f64, &'static str)> = Vec::new();
-    for p in &dist.voltage_pulses {
-        // the 1 s window after a pulse's start covers its end (pulses are shorter)
-        events.push((p.start_secs, "pulse-start"));
-    }
-    for m in &dist.mass_changes {
-        events.push((m.time_secs, "mass-change"));
-    }
-    events.retain(|(t, _)| *t < duration);
-    events.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let mut peaks: Vec<DisturbancePeak> = events
-        .iter()
-        .map(|(t, k)| DisturbancePeak {
-            time_secs: *t,
-            kind: k,
-            peak_error_rad: 0.0,
-        })
-        .collect();
-
-    let mut sum_e2 = 0.0;
-    let mut max_e: f64 = 0.0;
-    let mut n_win = 0u64;
-    let mut sum_v2 = 0.0;
-    let mut sum_dz2 = 0.0;
-    let mut n_sat = 0u64;
-    let mut faults = 0u64;
-    let mut resyncs = 0u64;
+    let mut tally = Tally::new(scenario, duration);
     let mut injector = crate::faults::FaultInjector::new(&scenario.faults, params, dt);
-    let mut fm = Moments::default();
-    let mut chatter = Moments::default();
-    let mut last_v: Option<f64> = None;
     let mut diverged_at = None;
     let mut done = 0u64;
 
@@ -447,43 +427,7 @@ pub fn run_with_stop(
         };
         let flow = sink(&sample);
         done = k + 1;
-        if out.faults.rejected() {
-            faults += 1;
-        }
-        if out.faults.observer_resync {
-            resyncs += 1;
-        }
-        for p in peaks.iter_mut() {
-            if t >= p.time_secs && t < p.time_secs + 1.0 {
-                p.peak_error_rad = p.peak_error_rad.max(e_true.abs());
-            }
-        }
-        if t >= scenario.metrics_start_secs {
-            n_win += 1;
-            sum_e2 += e_true * e_true;
-            max_e = max_e.max(e_true.abs());
-            sum_v2 += out.voltage * out.voltage;
-            let de = d_v - out.v_desired;
-            sum_dz2 += de * de;
-            if out.faults.saturated {
-                n_sat += 1;
-            }
-            let (x, yh) = (sample.friction, sample.friction_hat);
-            fm.n += 1.0;
-            fm.sx += x;
-            fm.sy += yh;
-            fm.sxx += x * x;
-            fm.syy += yh * yh;
-            fm.sxy += x * yh;
-            fm.sdd += (yh - x) * (yh - x);
-            if let Some(lv) = last_v {
-                let d = out.voltage - lv;
-                chatter.n += 1.0;
-                chatter.sx += d;
-                chatter.sxx += d * d;
-            }
-            last_v = Some(out.voltage);
-        }
+        tally.observe(&sample, e_true, &out.faults);
         if e_true.is_nan() || e_true.abs() > scenario.divergence_rad {
             diverged_at = Some(t);
             break;
@@ -493,60 +437,190 @@ pub fn run_with_stop(
         }
         plant.advance(injector.drive(t, out.voltage + v_dist), dt);
     }
+    Ok(tally.finish(
+        Finish {
+            scenario,
+            preset,
+            steps: done,
+            dt,
+            friction_compensation: cfg.switches.friction_compensation,
+            diverged_at,
+            substep_splits: plant.splits(),
+        },
+        ctl.estimates().theta2_norm,
+    ))
+}
 
-    let window = match (n_win > 0, diverged_at.is_some()) {
-        (true, false) => MetricsWindow::Full,
-        (true, true) => MetricsWindow::CutShort,
-        (false, true) => MetricsWindow::DivergedBefore,
-        (false, false) => MetricsWindow::Empty,
-    };
-    let nw = n_win as f64;
-    let scored = n_win > 0;
-    let rms = |s: f64| scored.then(|| (s / nw).sqrt());
-    let (friction_correlation, friction_nrmse) = if cfg.switches.friction_compensation && fm.n > 1.0
-    {
-        let cov = fm.sxy - fm.sx * fm.sy / fm.n;
-        let vx = fm.sxx - fm.sx * fm.sx / fm.n;
-        let vy = fm.syy - fm.sy * fm.sy / fm.n;
-        let corr = if vx > 0.0 && vy > 0.0 {
-            Some(cov / (vx * vy).sqrt())
-        } else {
-            None
+/// The metrics of a run, accumulated one control instant at a time (every
+/// plant's runner shares them).
+pub(crate) struct Tally {
+    metrics_start_secs: f64,
+    peaks: Vec<DisturbancePeak>,
+    sum_e2: f64,
+    max_e: f64,
+    n_win: u64,
+    sum_v2: f64,
+    sum_dz2: f64,
+    n_sat: u64,
+    faults: u64,
+    resyncs: u64,
+    fm: Moments,
+    chatter: Moments,
+    last_v: Option<f64>,
+}
+
+/// What [`Tally::finish`] needs besides the tally.
+pub(crate) struct Finish<'a> {
+    pub scenario: &'a Scenario,
+    pub preset: Preset,
+    pub steps: u64,
+    pub dt: f64,
+    pub friction_compensation: bool,
+    pub diverged_at: Option<f64>,
+    pub substep_splits: u64,
+}
+
+impl Tally {
+    /// An empty tally with one peak per disturbance event before `duration`.
+    pub(crate) fn new(scenario: &Scenario, duration: f64) -> Self {
+        let dist = &scenario.disturbances;
+        let mut events: Vec<(f64, &'static str)> = Vec::new();
+        for p in &dist.voltage_pulses {
+            // the 1 s window after a pulse's start covers its end (pulses are shorter)
+            events.push((p.start_secs, "pulse-start"));
+        }
+        for m in &dist.mass_changes {
+            events.push((m.time_secs, "mass-change"));
+        }
+        events.retain(|(t, _)| *t < duration);
+        events.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let peaks = events
+            .iter()
+            .map(|(t, k)| DisturbancePeak {
+                time_secs: *t,
+                kind: k,
+                peak_error_rad: 0.0,
+            })
+            .collect();
+        Self {
+            metrics_start_secs: scenario.metrics_start_secs,
+            peaks,
+            sum_e2: 0.0,
+            max_e: 0.0,
+            n_win: 0,
+            sum_v2: 0.0,
+            sum_dz2: 0.0,
+            n_sat: 0,
+            faults: 0,
+            resyncs: 0,
+            fm: Moments::default(),
+            chatter: Moments::default(),
+            last_v: None,
+        }
+    }
+
+    /// One control instant: its sample, the true error `q - y_d` and the
+    /// step's fault flags.
+    pub(crate) fn observe(&mut self, sample: &Sample, e_true: f64, faults: &bsmc_core::Faults) {
+        let t = sample.t;
+        if faults.rejected() {
+            self.faults += 1;
+        }
+        if faults.observer_resync {
+            self.resyncs += 1;
+        }
+        for p in self.peaks.iter_mut() {
+            if t >= p.time_secs && t < p.time_secs + 1.0 {
+                p.peak_error_rad = p.peak_error_rad.max(e_true.abs());
+            }
+        }
+        if t >= self.metrics_start_secs {
+            self.n_win += 1;
+            self.sum_e2 += e_true * e_true;
+            self.max_e = self.max_e.max(e_true.abs());
+            self.sum_v2 += sample.voltage * sample.voltage;
+            let de = sample.d_v - sample.v_d;
+            self.sum_dz2 += de * de;
+            if faults.saturated {
+                self.n_sat += 1;
+            }
+            let (x, yh) = (sample.friction, sample.friction_hat);
+            let fm = &mut self.fm;
+            fm.n += 1.0;
+            fm.sx += x;
+            fm.sy += yh;
+            fm.sxx += x * x;
+            fm.syy += yh * yh;
+            fm.sxy += x * yh;
+            fm.sdd += (yh - x) * (yh - x);
+            if let Some(lv) = self.last_v {
+                let d = sample.voltage - lv;
+                self.chatter.n += 1.0;
+                self.chatter.sx += d;
+                self.chatter.sxx += d * d;
+            }
+            self.last_v = Some(sample.voltage);
+        }
+    }
+
+    /// The run's metrics; `final_theta_norm` is the FWNN weight norm at the end.
+    pub(crate) fn finish(self, f: Finish<'_>, final_theta_norm: f64) -> Metrics {
+        let n_win = self.n_win;
+        let window = match (n_win > 0, f.diverged_at.is_some()) {
+            (true, false) => MetricsWindow::Full,
+            (true, true) => MetricsWindow::CutShort,
+            (false, true) => MetricsWindow::DivergedBefore,
+            (false, false) => MetricsWindow::Empty,
         };
-        let nrmse = if fm.sxx > 0.0 {
-            Some((fm.sdd / fm.sxx).sqrt())
+        let nw = n_win as f64;
+        let scored = n_win > 0;
+        let rms = |s: f64| scored.then(|| (s / nw).sqrt());
+        let fm = &self.fm;
+        let (friction_correlation, friction_nrmse) = if f.friction_compensation && fm.n > 1.0 {
+            let cov = fm.sxy - fm.sx * fm.sy / fm.n;
+            let vx = fm.sxx - fm.sx * fm.sx / fm.n;
+            let vy = fm.syy - fm.sy * fm.sy / fm.n;
+            let corr = if vx > 0.0 && vy > 0.0 {
+                Some(cov / (vx * vy).sqrt())
+            } else {
+                None
+            };
+            let nrmse = if fm.sxx > 0.0 {
+                Some((fm.sdd / fm.sxx).sqrt())
+            } else {
+                None
+            };
+            (corr, nrmse)
         } else {
-            None
+            (None, None)
         };
-        (corr, nrmse)
-    } else {
-        (None, None)
-    };
-    let chatter_std = (chatter.n > 1.0).then(|| {
-        let mean = chatter.sx / chatter.n;
-        ((chatter.sxx / chatter.n - mean * mean).max(0.0)).sqrt()
-    });
-    Ok(Metrics {
-        scenario: scenario.name.clone(),
-        preset: preset.name().to_string(),
-        duration_secs: done as f64 * dt,
-        steps: done,
-        window,
-        window_steps: n_win,
-        rms_error_rad: rms(sum_e2),
-        max_error_rad: scored.then_some(max_e),
-        disturbance_peaks: peaks,
-        voltage_chatter_volts: chatter_std,
-        rms_voltage_volts: rms(sum_v2),
-        friction_correlation,
-        friction_nrmse,
-        deadzone_error_rms_volts: rms(sum_dz2),
-        saturation_fraction: scored.then(|| n_sat as f64 / nw),
-        fault_steps: faults,
-        resync_steps: resyncs,
-        substep_splits: plant.splits(),
-        diverged: diverged_at.is_some(),
-        diverged_at_secs: diverged_at,
-        final_theta2_norm: ctl.estimates().theta2_norm,
-    })
+        let chatter = &self.chatter;
+        let chatter_std = (chatter.n > 1.0).then(|| {
+            let mean = chatter.sx / chatter.n;
+            ((chatter.sxx / chatter.n - mean * mean).max(0.0)).sqrt()
+        });
+        Metrics {
+            scenario: f.scenario.name.clone(),
+            preset: f.preset.name().to_string(),
+            duration_secs: f.steps as f64 * f.dt,
+            steps: f.steps,
+            window,
+            window_steps: n_win,
+            rms_error_rad: rms(self.sum_e2),
+            max_error_rad: scored.then_some(self.max_e),
+            disturbance_peaks: self.peaks,
+            voltage_chatter_volts: chatter_std,
+            rms_voltage_volts: rms(self.sum_v2),
+            friction_correlation,
+            friction_nrmse,
+            deadzone_error_rms_volts: rms(self.sum_dz2),
+            saturation_fraction: scored.then(|| self.n_sat as f64 / nw),
+            fault_steps: self.faults,
+            resync_steps: self.resyncs,
+            substep_splits: f.substep_splits,
+            diverged: f.diverged_at.is_some(),
+            diverged_at_secs: f.diverged_at,
+            final_theta2_norm: final_theta_norm,
+        }
+    }
 }

@@ -9,6 +9,7 @@
 mod budget;
 mod build;
 mod load;
+mod order_n;
 mod reference;
 mod schema;
 mod signals;

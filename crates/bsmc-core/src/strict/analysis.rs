@@ -23,6 +23,8 @@ pub struct StrictLoopAnalysis {
     pub dimension: usize,
     /// The damping scales in use, `[i]` for step `i + 1`.
     pub damping_scales: Vec<f64>,
+    /// The eigenvalues `(re, im)` of the period map, by decreasing modulus.
+    pub eigenvalues: Vec<(f64, f64)>,
 }
 
 /// Linearises one control period of `cfg` on its own nominal linear model
@@ -120,13 +122,17 @@ where
             field: "analysis: a perturbed step was rejected",
         });
     }
-    let radius = jac
+    let mut eigenvalues: Vec<(f64, f64)> = jac
         .complex_eigenvalues()
         .iter()
-        .fold(0.0f64, |m, e| m.max(e.norm()));
+        .map(|e| (e.re, e.im))
+        .collect();
+    eigenvalues.sort_by(|a, b| b.0.hypot(b.1).total_cmp(&a.0.hypot(a.1)));
+    let radius = eigenvalues.first().map_or(0.0, |e| e.0.hypot(e.1));
     Ok(StrictLoopAnalysis {
         spectral_radius: radius,
         dimension: dim,
         damping_scales: base.damping_scales().to_vec(),
+        eigenvalues,
     })
 }

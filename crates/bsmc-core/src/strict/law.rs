@@ -35,6 +35,27 @@ impl<T: Real, const N: usize> ReferenceN<T, N> {
     }
 }
 
+/// The observer's first state: the nominal model at rest through the
+/// first measurement, `x1 = y`, `x_(i+1) = -F_i(x_1 .. x_i)` for `i < n`
+/// (every `x_i' = 0` but the last, which the input holds). A plant that
+/// starts at rest starts with an observer error only where the nominal model
+/// is wrong. With no nominal model (`F = 0`, the paper's `n = 2`) this is
+/// `(y, 0, .., 0)`. The FWNNs and friction estimates are left out: they
+/// start at their configured values, not at a rest they have not learned.
+fn rest_state<T: Real, const N: usize, const M: usize>(
+    cfg: &StrictConfig<T, N, M>,
+    y: T,
+) -> SVector<T, N> {
+    let mut x = [T::zero(); N];
+    x[0] = y;
+    let cos_x1 = y.cos();
+    for i in 0..N - 1 {
+        let f = chain::nominal_term(cfg, &x, i, cos_x1);
+        x[i + 1] = -f;
+    }
+    SVector::from_fn(|i, _| x[i])
+}
+
 /// The estimator state of the order-`N` controller. `Copy`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StrictState<T: Real, const N: usize, const M: usize> {
@@ -343,13 +364,12 @@ where
         d
     }
 
-    /// `dlam[k]/dy` at the operating point (`y = x1_hat = y_d = q0`, all
-    /// else 0, initial estimates) with damping scales `d`.
+    /// `dlam[k]/dy` at the operating point (`y = x1_hat = y_d = q0`, the
+    /// observer at the nominal rest state there, initial estimates) with damping scales `d`.
     fn dlam_dy_at_operating_point(&self, d: &[T; N], k: usize) -> T {
         let q0 = self.cfg.nominal.q0_rad;
         let mut st = self.state;
-        st.x_hat = SVector::zeros();
-        st.x_hat[0] = q0;
+        st.x_hat = rest_state(&self.cfg, q0);
         let r = ReferenceN::constant(q0);
         let ctx = self.ctx(&st, *d);
         let x = self.ext(q0, &r, &st);
@@ -499,8 +519,7 @@ where
         let backup = self.state;
         let st = &mut self.state;
         if !st.initialized {
-            st.x_hat = SVector::zeros();
-            st.x_hat[0] = y;
+            st.x_hat = rest_state(&self.cfg, y);
             st.initialized = true;
             st.observer_age = 0;
         }

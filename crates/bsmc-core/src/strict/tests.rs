@@ -305,9 +305,15 @@ struct TestPlant<const N: usize> {
 }
 
 impl<const N: usize> TestPlant<N> {
+    /// At rest at `x1 = 0.1` (every `x_i' = 0` but the last), where the
+    /// controller's observer starts too (`rest_state`).
     fn new(cfg: StrictConfig<f64, N, 7>, bias: f64) -> Self {
-        let mut x = SVector::zeros();
+        let mut x = SVector::<f64, N>::zeros();
         x[0] = 0.1;
+        let n = &cfg.nominal;
+        for i in 0..N - 1 {
+            x[i + 1] = -((n.linear.row(i) * x)[0] + n.gravity[i] * x[0].cos());
+        }
         Self { x, cfg, bias }
     }
     fn f(&self, x: &SVector<f64, N>, d: f64) -> SVector<f64, N> {
@@ -553,17 +559,19 @@ fn command_filtered_output_against_exact_over_filter_frequencies() {
     let d3 = filtered_vs_exact::<3>(&wts);
     let d4 = filtered_vs_exact::<4>(&wts);
     eprintln!("omega_n T {wts:?}\n  n = 3: {d3:.4?}\n  n = 4: {d4:.4?}");
-    // Measured (omega_n T = 1/16 .. 1): n = 3 2.05, 2.04, 2.04, 2.03, 2.01,
-    // falling as the filters get faster; n = 4 113, 162, 198, 210, 181.
+    // Measured (omega_n T = 1/16 .. 1; the plant and the observer start at
+    // rest): n = 3 1.760, 1.753, 1.757, 1.757, 1.738, smallest with the
+    // fastest filters; n = 4 114, 162, 199, 211, 182.
     // The filtered voltage is not close to the exact one on a recording:
-    // at n = 3 it differs by twice the exact voltage's RMS at every
+    // at n = 3 it differs by 1.7x the exact voltage's RMS at every
     // frequency; at n = 4 by two orders of magnitude, largest near
     // omega_n T = 1/2. (In closed loop both track: RMS 6.8 and 23.8 mrad
     // against 1.7 and 3.8 for the exact mode.)
-    for w in d3.windows(2) {
-        assert!(w[1] <= w[0], "n = 3 falls with omega_n: {d3:?}");
-    }
-    assert!(d3.iter().all(|d| (1.8..2.3).contains(d)), "{d3:?}");
+    assert!(
+        d3[..4].iter().all(|d| *d > d3[4]),
+        "n = 3 is smallest with the fastest filters: {d3:?}"
+    );
+    assert!(d3.iter().all(|d| (1.6..2.0).contains(d)), "{d3:?}");
     assert!(d4.iter().all(|d| (80.0..300.0).contains(d)), "{d4:?}");
     assert!(
         d4[3] > d4[0] && d4[3] > d4[4],

@@ -46,6 +46,9 @@ impl Scenario {
             (&mut p.F_s, n.F_s),
             (&mut p.v_s, n.v_s),
             (&mut p.z_ba_fraction, n.z_ba_fraction),
+            (&mut p.L_m, n.L_m),
+            (&mut p.k_s, n.k_s),
+            (&mut p.J_m, n.J_m),
         ];
         for (field, value) in pairs {
             if let Some(v) = value {
@@ -58,7 +61,29 @@ impl Scenario {
     /// The controller configuration for `preset`: nominal model from the
     /// plant's initial parameters (or `[nominal]`), estimates offset by
     /// [`InitialSpec`].
+    ///
+    /// For an order-`n` plant (`plant.kind` other than `"link"`) this is an
+    /// error naming `plant.kind`: its controller is [`Self::strict_config`].
     pub fn controller_config(&self, preset: Preset) -> Result<ControllerConfig<f64, 7>, SimError> {
+        if self.plant.kind != PlantKind::Link {
+            return Err(SimError::Config {
+                field: "plant.kind".into(),
+                message: format!(
+                    "`{}` is a plant of order {}: it takes the order-n controller of `[order_n]`, not the paper's n = 2 one",
+                    self.plant.kind.name(),
+                    self.plant.kind.order()
+                ),
+            });
+        }
+        let c = self.link_config(preset);
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// The `n = 2` configuration without validation: the controller of the
+    /// paper's link, and the parts of it (deadzone, friction observer, gates,
+    /// rules) that the order-`n` configuration shares.
+    pub(super) fn link_config(&self, preset: Preset) -> ControllerConfig<f64, 7> {
         let mut c = ControllerConfig::<f64, 7>::paper_simulation(preset);
         let g = &self.gains;
         c.gains = bsmc_core::Gains {
@@ -161,8 +186,7 @@ impl Scenario {
         dz.dmr += i.dmr_offset;
         dz.dml += i.dml_offset;
         c.deadzone.initial = dz;
-        c.validate()?;
-        Ok(c)
+        c
     }
 
     /// The reference at time `t`.

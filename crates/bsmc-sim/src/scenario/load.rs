@@ -109,7 +109,13 @@ fn set_in(root: &mut toml::Value, key: &str, value: &str) -> Result<(), SimError
             .get_mut(*part)
             .ok_or_else(|| bad("unknown key".into()))?;
         if i + 1 == parts.len() {
-            if entry.is_table() || entry.is_array() {
+            // a list is set whole (`order_n.c=[25,25,25]`); a table, or a
+            // list of tables, by its fields
+            let list_of_values = entry
+                .as_array()
+                .is_some_and(|a| a.iter().all(|v| !v.is_table()))
+                && parsed.is_array();
+            if entry.is_table() || (entry.is_array() && !list_of_values) {
                 return Err(bad(
                     "not a single value (set its fields, e.g. `gains.c1`)".into()
                 ));
@@ -119,7 +125,28 @@ fn set_in(root: &mut toml::Value, key: &str, value: &str) -> Result<(), SimError
                 (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
                 (_, p) => p,
             };
-            break;
+            // and in a list of floats (whether the list holds floats is the
+            // schema's to say: try the integers as they are first)
+            if root.clone().try_into::<Scenario>().is_err() {
+                let mut floats = root.clone();
+                if let Some(toml::Value::Array(items)) =
+                    parts.iter().try_fold(&mut floats, |v, p| v.get_mut(*p))
+                {
+                    for item in items.iter_mut() {
+                        if let toml::Value::Integer(n) = *item {
+                            *item = toml::Value::Float(n as f64);
+                        }
+                    }
+                }
+                if floats.clone().try_into::<Scenario>().is_ok() {
+                    *root = floats;
+                }
+            }
+            return root
+                .clone()
+                .try_into::<Scenario>()
+                .map(|_| ())
+                .map_err(|e: toml::de::Error| bad(e.message().replace('\n', " ")));
         }
         cur = entry;
     }
@@ -310,6 +337,9 @@ impl Scenario {
             (p.n, "n"),
             (p.k_t, "k_t"),
             (p.R_m, "R_m"),
+            (p.L_m, "L_m"),
+            (p.k_s, "k_s"),
+            (p.J_m, "J_m"),
         ] {
             pos(x, f)?;
         }
@@ -436,7 +466,20 @@ impl Scenario {
                 return Err(err(&f, "the link mass would not be positive"));
             }
         }
-        let _ = self.controller_config(Preset::Bsdfc)?;
+        let o = &self.order_n;
+        pos(o.filter_omega_n_t, "order_n.filter_omega_n_t")?;
+        pos(o.filter_zeta, "order_n.filter_zeta")?;
+        pos(o.observer_pole_rad_s, "order_n.observer_pole_rad_s")?;
+        nonneg(o.eta_theta, "order_n.eta_theta")?;
+        fin(
+            o.friction_innovation_gain,
+            "order_n.friction_innovation_gain",
+        )?;
+        if self.plant.kind == PlantKind::Link {
+            let _ = self.controller_config(Preset::Bsdfc)?;
+        } else {
+            self.check_order_n()?;
+        }
         Ok(())
     }
 }

@@ -41,6 +41,38 @@ pub const SHIPPED: &[(&str, &str)] = &[
         "paper-experiment-vertical-disturbed",
         include_str!("../../../../scenarios/paper-experiment-vertical-disturbed.toml"),
     ),
+    (
+        "motor-link",
+        include_str!("../../../../scenarios/motor-link.toml"),
+    ),
+    (
+        "motor-link-disturbed",
+        include_str!("../../../../scenarios/motor-link-disturbed.toml"),
+    ),
+    (
+        "motor-link-vertical",
+        include_str!("../../../../scenarios/motor-link-vertical.toml"),
+    ),
+    (
+        "motor-link-vertical-disturbed",
+        include_str!("../../../../scenarios/motor-link-vertical-disturbed.toml"),
+    ),
+    (
+        "flexible-joint",
+        include_str!("../../../../scenarios/flexible-joint.toml"),
+    ),
+    (
+        "flexible-joint-disturbed",
+        include_str!("../../../../scenarios/flexible-joint-disturbed.toml"),
+    ),
+    (
+        "flexible-joint-vertical",
+        include_str!("../../../../scenarios/flexible-joint-vertical.toml"),
+    ),
+    (
+        "flexible-joint-vertical-disturbed",
+        include_str!("../../../../scenarios/flexible-joint-vertical-disturbed.toml"),
+    ),
 ];
 
 /// Longest simulated duration accepted (s). The duration alone does not bound
@@ -102,6 +134,9 @@ pub struct Scenario {
     pub disturbances: Disturbances,
     /// Injected faults, one `[[faults]]` table each (see [`FaultSpec`](crate::FaultSpec)).
     pub faults: Vec<FaultSpec>,
+    /// The order-`n` law for `plant.kind = "motor-link"` or
+    /// `"flexible-joint"` (MODEL.md section 9); unused for the paper's link.
+    pub order_n: OrderNSpec,
 }
 
 /// The reference `y_d(t)` around the operating point `q0`. The default, a
@@ -196,6 +231,11 @@ pub struct ReferenceSegment {
 #[serde(deny_unknown_fields, default)]
 #[allow(non_snake_case)]
 pub struct PlantSpec {
+    /// Which plant: `"link"` (the paper's, order 2, default),
+    /// `"motor-link"` (with the armature's inductance, order 3) or
+    /// `"flexible-joint"` (an elastic joint, order 4): MODEL.md section 9.
+    /// The last two take the controller of `[order_n]`.
+    pub kind: PlantKind,
     /// `m` (kg).
     pub m: f64,
     /// `L` (m).
@@ -238,6 +278,122 @@ pub struct PlantSpec {
     pub encoder_resolution_rad: f64,
     /// RK4 sub-step (s).
     pub substep_secs: f64,
+    /// Armature inductance `L_m` (H) of `"motor-link"`.
+    pub L_m: f64,
+    /// Spring stiffness `k` (Nm/rad) of `"flexible-joint"`.
+    pub k_s: f64,
+    /// Drive inertia `J_m` (kg m^2, link side) of `"flexible-joint"`.
+    pub J_m: f64,
+}
+
+/// Plant selector.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum PlantKind {
+    /// The paper's Scorbot link, order 2 (MODEL.md section 1).
+    #[default]
+    Link,
+    /// The link driven through its armature (`L_m i' = D(V) - R_m i - n k_t q'`), order 3.
+    MotorLink,
+    /// Spong's elastic joint (drive, spring, link; friction on the drive), order 4.
+    FlexibleJoint,
+}
+
+impl PlantKind {
+    /// The order `n` of the plant in strict-feedback form.
+    pub fn order(self) -> usize {
+        match self {
+            PlantKind::Link => 2,
+            PlantKind::MotorLink => 3,
+            PlantKind::FlexibleJoint => 4,
+        }
+    }
+
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            PlantKind::Link => "link",
+            PlantKind::MotorLink => "motor-link",
+            PlantKind::FlexibleJoint => "flexible-joint",
+        }
+    }
+}
+
+/// How the order-`n` law gets the virtual controls' derivatives (MODEL.md 9.6, 9.8).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum DerivativeMode {
+    /// The paper's partial derivatives, by forward-mode automatic differentiation.
+    #[default]
+    Exact,
+    /// Command-filtered backstepping (Farrell et al. 2009).
+    CommandFiltered,
+}
+
+impl DerivativeMode {
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            DerivativeMode::Exact => "exact",
+            DerivativeMode::CommandFiltered => "command-filtered",
+        }
+    }
+}
+
+/// The order-`n` controller (MODEL.md section 9) of the `"motor-link"` and
+/// `"flexible-joint"` plants. Every list has one entry per step `1 .. n`.
+/// The other sections apply as for the link: `[gains]` gives `K1` and `K2`
+/// (its `c1`, `c2`, `gamma1`, `rho*`, `kappa*`, `k1`, `k2` are the link's
+/// and unused here), `[adaptation]` the deadzone and friction rates and
+/// `M_theta` (its `eta_theta` is the link's: see `eta_theta` here),
+/// `[controller]` the period, saturation, gates, damping and boundary-layer
+/// rules. The nominal model `F_i` and the observer's placement come from the
+/// plant's constants (or `[nominal]`): docs/MODEL.md section 9.13.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct OrderNSpec {
+    /// `"exact"` (default) or `"command-filtered"`.
+    pub derivatives: DerivativeMode,
+    /// Command filters' natural frequency times the period, `omega_n T`.
+    pub filter_omega_n_t: f64,
+    /// Command filters' damping ratio `zeta`.
+    pub filter_zeta: f64,
+    /// `c_1 .. c_n`.
+    pub c: Vec<f64>,
+    /// `gamma_1 .. gamma_n` of the sliding surface (the last is unused).
+    pub gamma: Vec<f64>,
+    /// `rho_1 .. rho_n`.
+    pub rho: Vec<f64>,
+    /// `kappa_1 .. kappa_n`.
+    pub kappa: Vec<f64>,
+    /// Every observer pole at `-p` (rad/s), placed on the nominal linear model.
+    pub observer_pole_rad_s: f64,
+    /// The channels (1-based) that carry an FWNN; channel 1 takes its
+    /// position input only.
+    pub fwnn_channels: Vec<u32>,
+    /// FWNN adaptation rate `eta_theta` of every channel.
+    pub eta_theta: f64,
+    /// Correction gain of the friction observer's `z_hat` by the output
+    /// innovation (1/s per rad; 0 = the paper's observer).
+    pub friction_innovation_gain: f64,
+}
+
+impl Default for OrderNSpec {
+    fn default() -> Self {
+        Self {
+            derivatives: DerivativeMode::Exact,
+            filter_omega_n_t: 1.0,
+            filter_zeta: 1.0,
+            c: Vec::new(),
+            gamma: Vec::new(),
+            rho: Vec::new(),
+            kappa: Vec::new(),
+            observer_pole_rad_s: 300.0,
+            fwnn_channels: Vec::new(),
+            eta_theta: 10.0,
+            friction_innovation_gain: 0.0,
+        }
+    }
 }
 
 /// Friction model selector.
@@ -546,6 +702,15 @@ pub struct NominalSpec {
     /// Nominal breakaway deflection as a fraction of `F_c / sigma0`; unset = `plant.z_ba_fraction`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub z_ba_fraction: Option<f64>,
+    /// Nominal armature inductance (H); unset = `plant.L_m`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub L_m: Option<f64>,
+    /// Nominal spring stiffness (Nm/rad); unset = `plant.k_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub k_s: Option<f64>,
+    /// Nominal drive inertia (kg m^2); unset = `plant.J_m`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub J_m: Option<f64>,
 }
 
 /// Disturbance lists.
@@ -599,6 +764,7 @@ impl Default for Scenario {
             initial: InitialSpec::default(),
             disturbances: Disturbances::default(),
             faults: Vec::new(),
+            order_n: OrderNSpec::default(),
         }
     }
 }
@@ -648,6 +814,10 @@ impl Default for PlantSpec {
             friction_model: FrictionModel::ElastoPlastic,
             encoder_resolution_rad: 0.0,
             substep_secs: 1e-4,
+            kind: PlantKind::Link,
+            L_m: crate::MotorLink::INDUCTANCE_H,
+            k_s: crate::FlexibleJoint::STIFFNESS_NM_PER_RAD,
+            J_m: crate::FlexibleJoint::DRIVE_INERTIA_KG_M2,
         }
     }
 }

@@ -1,0 +1,208 @@
+//! The sampled-data closed loop of the order-`n` plants (`motor-link`,
+//! `flexible-joint`) with the order-`n` controller: the same records and
+//! metrics as the link's loop ([`crate::runner`]), the columns carrying the
+//! link's states and the estimates of the friction channel.
+//!
+//! Both plants start at rest at `q0` with the drive holding the link against
+//! gravity (its static equilibrium), and the controller's observer starts at
+//! the nominal model's rest state through the first measurement, so that a
+//! run starts without a transient when the model is right.
+
+use std::ops::ControlFlow;
+
+use bsmc_core::{Preset, StrictSmc};
+
+use crate::error::SimError;
+use crate::higher_order::{FlexibleJoint, MotorLink};
+use crate::runner::{Finish, Metrics, Sample, Tally};
+use crate::scenario::Scenario;
+
+/// What the loop needs of an order-`n` plant.
+trait OrderNPlant {
+    /// `(q, q', z)` of the link (and the bristles of the friction channel).
+    fn link(&self) -> (f64, f64, f64);
+    fn friction_torque(&self) -> f64;
+    fn set_mass_kg(&mut self, kg: f64);
+    fn mass_kg(&self) -> f64;
+    fn advance(&mut self, voltage: f64, period_secs: f64);
+    fn splits(&self) -> u64;
+}
+
+impl OrderNPlant for MotorLink {
+    fn link(&self) -> (f64, f64, f64) {
+        let s = self.state();
+        (s.q, s.v, s.z)
+    }
+    fn friction_torque(&self) -> f64 {
+        MotorLink::friction_torque(self)
+    }
+    fn set_mass_kg(&mut self, kg: f64) {
+        self.params.mass_kg = kg;
+    }
+    fn mass_kg(&self) -> f64 {
+        self.params.mass_kg
+    }
+    fn advance(&mut self, voltage: f64, period_secs: f64) {
+        MotorLink::advance(self, voltage, period_secs);
+    }
+    fn splits(&self) -> u64 {
+        MotorLink::splits(self)
+    }
+}
+
+impl OrderNPlant for FlexibleJoint {
+    fn link(&self) -> (f64, f64, f64) {
+        let s = self.state();
+        (s.q1, s.v1, s.z)
+    }
+    fn friction_torque(&self) -> f64 {
+        FlexibleJoint::friction_torque(self)
+    }
+    fn set_mass_kg(&mut self, kg: f64) {
+        self.params.mass_kg = kg;
+    }
+    fn mass_kg(&self) -> f64 {
+        self.params.mass_kg
+    }
+    fn advance(&mut self, voltage: f64, period_secs: f64) {
+        FlexibleJoint::advance(self, voltage, period_secs);
+    }
+    fn splits(&self) -> u64 {
+        FlexibleJoint::splits(self)
+    }
+}
+
+/// The motor-link loop (order 3).
+pub(crate) fn run_motor_link(
+    scenario: &Scenario,
+    preset: Preset,
+    steps: u64,
+    duration: f64,
+    sink: impl FnMut(&Sample) -> ControlFlow<()>,
+) -> Result<Metrics, SimError> {
+    let p = &scenario.plant;
+    let mut plant = MotorLink::new(scenario.joint_params(), scenario.q0_rad, p.substep_secs);
+    plant.inductance_h = p.L_m;
+    plant.set_static_equilibrium(scenario.q0_rad);
+    run_n::<3, _>(scenario, preset, steps, duration, plant, sink)
+}
+
+/// The flexible-joint loop (order 4).
+pub(crate) fn run_flexible_joint(
+    scenario: &Scenario,
+    preset: Preset,
+    steps: u64,
+    duration: f64,
+    sink: impl FnMut(&Sample) -> ControlFlow<()>,
+) -> Result<Metrics, SimError> {
+    let p = &scenario.plant;
+    let mut plant = FlexibleJoint::new(scenario.joint_params(), scenario.q0_rad, p.substep_secs);
+    plant.stiffness_nm_per_rad = p.k_s;
+    plant.drive_inertia_kg_m2 = p.J_m;
+    plant.set_static_equilibrium(scenario.q0_rad);
+    run_n::<4, _>(scenario, preset, steps, duration, plant, sink)
+}
+
+fn run_n<const N: usize, P: OrderNPlant>(
+    scenario: &Scenario,
+    preset: Preset,
+    steps: u64,
+    duration: f64,
+    mut plant: P,
+    mut sink: impl FnMut(&Sample) -> ControlFlow<()>,
+) -> Result<Metrics, SimError>
+where
+    bsmc_core::Order<N>: bsmc_core::SupportedOrder,
+{
+    let cfg = scenario.strict_config::<N>(preset)?;
+    let mut ctl = StrictSmc::new(cfg)?;
+    // the channel whose friction estimates the columns carry (the last one configured)
+    let fc = cfg.friction.iter().rposition(Option::is_some).unwrap_or(1);
+    let dz = scenario.link_params().deadzone;
+    let resolution = scenario.plant.encoder_resolution_rad;
+    let dt = cfg.dt_secs;
+    let dist = &scenario.disturbances;
+    let mut tally = Tally::new(scenario, duration);
+    let mut diverged_at = None;
+    let mut done = 0u64;
+    for k in 0..steps {
+        let t = k as f64 * dt;
+        let mass = dist.mass_at(scenario.plant.m, t);
+        if mass != plant.mass_kg() {
+            plant.set_mass_kg(mass);
+        }
+        let (q, v, z) = plant.link();
+        let y = if resolution > 0.0 {
+            (q / resolution).round() * resolution
+        } else {
+            q
+        };
+        let r = scenario.reference_n::<N>(t);
+        let out = ctl.step(y, r);
+        let st = ctl.state();
+        let v_dist = dist.voltage_at(t);
+        let e_true = q - r.y_d;
+        let fr = &st.friction[fc];
+        let sample = Sample {
+            t,
+            y,
+            y_d: r.y_d,
+            e: y - r.y_d,
+            q,
+            v,
+            z,
+            voltage: out.voltage,
+            v_d: out.v_desired,
+            v_unsat: out.v_unsaturated,
+            d_v: dz.output(out.voltage),
+            v_dist,
+            friction: plant.friction_torque(),
+            friction_hat: out.friction_hat,
+            x1_hat: st.x_hat[0],
+            x2_hat: st.x_hat[1],
+            w2: out.w2,
+            s: out.s,
+            theta2_norm: st.theta[1].norm(),
+            mr: st.deadzone.mr,
+            ml: st.deadzone.ml,
+            dmr: st.deadzone.dmr,
+            dml: st.deadzone.dml,
+            sigma0: fr.sigma0,
+            sigma3: fr.sigma3,
+            sigma4: fr.sigma4,
+            alpha: fr.alpha,
+            z_hat: fr.z,
+            term_backstepping: out.terms.backstepping,
+            term_sliding_mode: out.terms.sliding_mode,
+            term_fwnn: out.terms.fwnn,
+            term_friction: out.terms.friction,
+            term_deadzone: out.terms.deadzone,
+            saturated: f64::from(u8::from(out.faults.saturated)),
+            fault: f64::from(u8::from(out.faults.rejected())),
+        };
+        let flow = sink(&sample);
+        done = k + 1;
+        tally.observe(&sample, e_true, &out.faults);
+        if e_true.is_nan() || e_true.abs() > scenario.divergence_rad {
+            diverged_at = Some(t);
+            break;
+        }
+        if flow.is_break() {
+            break;
+        }
+        plant.advance(out.voltage + v_dist, dt);
+    }
+    let theta_norm = ctl.state().theta[1].norm();
+    Ok(tally.finish(
+        Finish {
+            scenario,
+            preset,
+            steps: done,
+            dt,
+            friction_compensation: cfg.switches.friction_compensation,
+            diverged_at,
+            substep_splits: plant.splits(),
+        },
+        theta_norm,
+    ))
+}
