@@ -473,7 +473,12 @@ def report(d):
         busy = (rt["user_secs"] + rt["sys_secs"]) / rt["wall_secs"] if rt["wall_secs"] > 0 else 0.0
         w("### `bsmc reproduce`")
         w("")
-        w(f"86 runs, figures and 40 MCAP logs: {rt['wall_secs']:.2f} s wall clock, {rt['user_secs']:.2f} s user + {rt['sys_secs']:.2f} s system CPU: {busy:.2f} of the {cores} cores busy on average, so it is bound by the cores (rayon), not by I/O, when that figure is near {cores}.")
+        res = load(os.path.join(d, "reproduce", "results.json")) or {}
+        entries = res.get("entries", [])
+        order_n = sum(1 for e in entries if e.get("study") == "order-n")
+        logs_dir = os.path.join(d, "reproduce", "logs")
+        logs = len(os.listdir(logs_dir)) if os.path.isdir(logs_dir) else 0
+        w(f"{len(entries)} runs ({len(entries) - order_n} of the paper's link, {order_n} of the order-n plants, issue 15), figures and {logs} MCAP logs: {rt['wall_secs']:.2f} s wall clock (the issue's bound: under 20 s), {rt['user_secs']:.2f} s user + {rt['sys_secs']:.2f} s system CPU: {busy:.2f} of the {cores} cores busy on average, so it is bound by the cores (rayon), not by I/O, when that figure is near {cores}.")
         w("")
 
     order_n_section(w, crit, cg, m4, m4d)

@@ -632,11 +632,10 @@ fn window_cell(m: &Metrics, x: Option<f64>, f: impl Fn(f64) -> String) -> String
 /// Writes the CSV atomically (a temporary renamed into place when complete).
 fn write_csv(path: &Path, rec: &Recording) -> std::io::Result<()> {
     let mut w = BufWriter::new(AtomicFile::create(path)?);
-    writeln!(w, "{}", Recording::COLUMNS.join(","))?;
-    let cols: Vec<&[f64]> = Recording::COLUMNS
-        .iter()
-        .filter_map(|c| rec.column(c))
-        .collect();
+    // every column the run recorded: the order-n plants add theirs at the end
+    let names = rec.column_names();
+    writeln!(w, "{}", names.join(","))?;
+    let cols: Vec<&[f64]> = names.iter().filter_map(|c| rec.column(c)).collect();
     for i in 0..rec.t.len() {
         let mut first = true;
         for c in &cols {

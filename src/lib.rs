@@ -12,6 +12,7 @@ pub mod analyze;
 pub mod interrupt;
 mod plot;
 mod report;
+mod report_n;
 pub mod reproduce;
 
 use bsmc_sim::{Scenario, SimError};

@@ -805,7 +805,7 @@ pub(crate) fn markdown(
     let _ = writeln!(r, "Contents: [Columns](#columns), [Verdicts](#verdicts), [Against the paper](#against-the-paper), \
         [Five-controller comparison](#five-controller-comparison), [Printed vs corrected deadzone laws](#printed-vs-corrected-deadzone-laws), \
         [Discretisation](#literal-vs-default-discretisation-experiment-gains-paper-experiment), [Stribeck](#stribeck-velocity-sensitivity-rms-error-mrad), \
-        [Figures](#figures).\n");
+        [Figures](#figures), [Order n](#order-n-motor-link-and-flexible-joint).\n");
     let _ = writeln!(r, "## Columns\n\n{COLUMNS}");
 
     let _ = writeln!(r, "## Verdicts\n\nEach claim with the criterion it is judged by, and the verdict computed from this run's data. \

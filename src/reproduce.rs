@@ -82,7 +82,7 @@ pub struct Entry {
 struct Job {
     study: &'static str,
     variant: String,
-    scenario: &'static str,
+    scenario: String,
     overrides: Vec<String>,
     preset: Preset,
     record: bool,
@@ -91,7 +91,7 @@ struct Job {
 fn job(
     study: &'static str,
     variant: &str,
-    scenario: &'static str,
+    scenario: &str,
     overrides: &[&str],
     preset: Preset,
     record: bool,
@@ -99,7 +99,7 @@ fn job(
     Job {
         study,
         variant: variant.to_string(),
-        scenario,
+        scenario: scenario.to_string(),
         overrides: overrides.iter().map(|s| s.to_string()).collect(),
         preset,
         record,
@@ -164,6 +164,18 @@ fn jobs() -> Vec<Job> {
             false,
         ));
     }
+    // The order-n plants: every scenario, preset and derivative mode.
+    for (plant, _) in crate::report_n::PLANTS {
+        for s in crate::report_n::scenarios(plant) {
+            for mode in crate::report_n::MODES {
+                for p in Preset::ALL {
+                    let o = format!("order_n.derivatives={mode}");
+                    let rec = crate::report_n::records(&s, p);
+                    v.push(job("order-n", mode, &s, &[&o], p, rec));
+                }
+            }
+        }
+    }
     // Stribeck-velocity sensitivity (plant and nominal).
     for vs in ["1e-3", "1e-2", "1e-1"] {
         for s in ["paper-sim", "paper-sim-vertical"] {
@@ -178,12 +190,12 @@ fn jobs() -> Vec<Job> {
 
 struct Done {
     entry: Entry,
-    scenario: &'static str,
+    scenario: String,
     recording: Option<Recording>,
 }
 
 fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
-    let scenario = load_scenario(j.scenario, &j.overrides)?;
+    let scenario = load_scenario(&j.scenario, &j.overrides)?;
     let opts = RunOptions {
         t_end: None,
         record: j.record,
@@ -204,8 +216,12 @@ fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
     } else {
         run(&scenario, j.preset, opts)?
     };
-    let cfg = scenario.controller_config(j.preset)?;
-    let radius = spectral_radius(&linearize(&cfg, &LinearizationOptions::default()));
+    let radius = if scenario.order() > 2 {
+        bsmc_sim::analyze_scenario(&scenario, j.preset)?.spectral_radius
+    } else {
+        let cfg = scenario.controller_config(j.preset)?;
+        spectral_radius(&linearize(&cfg, &LinearizationOptions::default()))
+    };
     let final_deadzone = res
         .recording
         .as_ref()
@@ -219,8 +235,8 @@ fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
             final_deadzone,
             spectral_radius: radius,
         },
-        scenario: j.scenario,
-        recording: if j.study == "comparison" {
+        scenario: j.scenario.clone(),
+        recording: if j.study == "comparison" || j.study == "order-n" {
             res.recording
         } else {
             None
@@ -352,15 +368,53 @@ fn reproduce_into(out: &Path, options: Options) -> Result<String, BoxError> {
         figure_files.extend(crate::report::scenario_figures(&figures, &scenario, &runs)?);
     }
 
+    // The order-n section: figures, the step cost per mode (timed after
+    // every run, on an otherwise idle loop), its verdicts.
+    let order_n_runs: Vec<(&Metrics, &str, &Recording)> = done
+        .iter()
+        .filter(|d| d.entry.study == "order-n")
+        .filter_map(|d| {
+            d.recording
+                .as_ref()
+                .map(|r| (&d.entry.metrics, d.entry.variant.as_str(), r))
+        })
+        .collect();
+    let order_n_figures = crate::report_n::figures(&figures, &order_n_runs)?;
+    let mut costs = Vec::new();
+    for (plant, _) in crate::report_n::PLANTS {
+        for mode in crate::report_n::MODES {
+            let name = format!("{plant}-vertical");
+            let o = format!("order_n.derivatives={mode}");
+            let s = load_scenario(&name, &[o])?;
+            let rec = order_n_runs
+                .iter()
+                .find(|(m, md, _)| m.scenario == name && *md == mode && m.preset == "bsdfc")
+                .map(|(_, _, r)| *r)
+                .ok_or_else(|| format!("{name} {mode}: no BSDFC recording to time"))?;
+            costs.push(crate::report_n::StepCost {
+                plant,
+                mode,
+                ns: crate::report_n::step_cost_ns(&s, Preset::Bsdfc, rec)?,
+            });
+        }
+    }
+
     let entries: Vec<&Entry> = done.iter().map(|d| &d.entry).collect();
+    let mut verdicts = crate::report::verdicts(&entries);
+    verdicts.extend(crate::report_n::verdicts(&entries));
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "version": env!("CARGO_PKG_VERSION"),
         "entries": entries,
-        "verdicts": crate::report::verdicts(&entries),
+        "verdicts": verdicts,
     }))?;
     write(&out.join("results.json"), &json)?;
-    let verdicts = crate::report::verdicts(&entries);
-    let report = crate::report::markdown(&entries, &verdicts, sim_secs, &figure_files, out);
+    let mut report = crate::report::markdown(&entries, &verdicts, sim_secs, &figure_files, out);
+    report.push_str(&crate::report_n::markdown(
+        &entries,
+        &costs,
+        &order_n_figures,
+        out,
+    ));
     write(&out.join("REPORT.md"), &report)?;
     Ok(format!(
         "{} runs in {:.1} s; report: {}, data: {}, figures: {}, logs: {}",

@@ -59,6 +59,14 @@ fn field_of(column: &str) -> Option<(&'static str, Vec<&'static str>)> {
         "sigma4" => (topics::ESTIMATES, &["friction", "sigma4"]),
         "alpha" => (topics::ESTIMATES, &["friction", "alpha"]),
         "z_hat" => (topics::ESTIMATES, &["friction", "z"]),
+        // the order-n plants' own columns
+        "x3_hat" => (topics::ESTIMATES, &["x3_hat"]),
+        "x4_hat" => (topics::ESTIMATES, &["x4_hat"]),
+        "w3" => (topics::CONTROL, &["w3"]),
+        "w4" => (topics::CONTROL, &["w4"]),
+        "current" => (topics::PLANT, &["current"]),
+        "q_drive" => (topics::PLANT, &["q_drive"]),
+        "v_drive" => (topics::PLANT, &["v_drive"]),
         _ => return None,
     };
     Some((topic, path.to_vec()))
@@ -201,6 +209,75 @@ fn metadata(bytes: &[u8]) -> BTreeMap<String, BTreeMap<String, String>> {
         .collect()
 }
 
+/// Every recorded column (but `t`) equals its field in every message of its topic.
+fn assert_every_column(by_topic: &BTreeMap<&str, Vec<&Decoded>>, rec: &Recording) {
+    for col in rec.column_names() {
+        if col == "t" {
+            continue;
+        }
+        let (topic, path) =
+            field_of(col).unwrap_or_else(|| panic!("column `{col}` has no MCAP field"));
+        let values = rec.column(col).unwrap();
+        for (k, m) in by_topic[topic].iter().enumerate() {
+            let mut v = &m.exact;
+            for p in &path {
+                v = match v {
+                    Exact::Obj(o) => &o[*p],
+                    other => panic!("{col}: {other:?} is not an object"),
+                };
+            }
+            let want = if path[0] == "faults" {
+                Exact::Bool(values[k] != 0.0)
+            } else {
+                as_json(values[k])
+            };
+            assert_eq!(*v, want, "{col} at step {k} ({topic}.{})", path.join("."));
+        }
+    }
+}
+
+#[test]
+fn an_order_n_run_logs_every_recorded_column_and_its_configuration() {
+    // the flexible joint (n = 4) with its payload change: the plant, the
+    // observer's link states and the drive-side friction estimates
+    let (bytes, rec, metrics) = logged_run(
+        "flexible-joint-vertical-disturbed",
+        0.5,
+        LogOptions::new(),
+        false,
+    );
+    assert_eq!(rec.t.len(), 1000);
+    assert_eq!(metrics.steps, 1000);
+    let msgs = decode(&bytes);
+    assert_eq!(msgs.len(), 5 * 1000);
+    let mut by_topic: BTreeMap<&str, Vec<&Decoded>> = BTreeMap::new();
+    for m in &msgs {
+        let topic = TOPICS.iter().find(|t| **t == m.topic).unwrap();
+        by_topic.entry(topic).or_default().push(m);
+    }
+    assert_eq!(
+        rec.extra_names,
+        ["x3_hat", "x4_hat", "w3", "w4", "q_drive", "v_drive"]
+    );
+    assert_every_column(&by_topic, &rec);
+    // the paper's link records none of them, and its messages carry none
+    assert!(by_topic[topics::PLANT][0].value.get("q_drive").is_some());
+    let (bytes2, rec2, _) = logged_run("paper-sim", 0.1, LogOptions::new(), false);
+    assert!(rec2.extra_names.is_empty());
+    let plain = decode(&bytes2);
+    assert!(plain.iter().all(|m| ["w3", "x3_hat", "q_drive", "current"]
+        .iter()
+        .all(|k| m.value.get(k).is_none())));
+    // the bsmc.config record holds the order-4 configuration it ran
+    let meta = metadata(&bytes);
+    let cfg: Value = serde_json::from_str(&meta["bsmc.config"]["controller"]).unwrap();
+    assert_eq!(cfg["order"], 4);
+    assert_eq!(cfg["derivatives"], "exact");
+    assert_eq!(cfg["gains"]["c"].as_array().unwrap().len(), 4);
+    assert!(cfg["friction"][3]["velocity_scale"].as_f64().unwrap() > 0.0);
+    assert!(cfg["friction"][1].is_null());
+}
+
 #[test]
 fn every_message_of_every_channel_in_order_equals_the_recorded_columns() {
     // disturbed: the voltage pulse at 5 s exercises v_dist
@@ -270,29 +347,7 @@ fn every_message_of_every_channel_in_order_equals_the_recorded_columns() {
     assert!(by_topic.values().all(|v| v.len() == steps));
 
     // values: every recorded column, exactly
-    for col in Recording::COLUMNS {
-        if *col == "t" {
-            continue;
-        }
-        let (topic, path) =
-            field_of(col).unwrap_or_else(|| panic!("column `{col}` has no MCAP field"));
-        let values = rec.column(col).unwrap();
-        for (k, m) in by_topic[topic].iter().enumerate() {
-            let mut v = &m.exact;
-            for p in &path {
-                v = match v {
-                    Exact::Obj(o) => &o[*p],
-                    other => panic!("{col}: {other:?} is not an object"),
-                };
-            }
-            let want = if path[0] == "faults" {
-                Exact::Bool(values[k] != 0.0)
-            } else {
-                as_json(values[k])
-            };
-            assert_eq!(*v, want, "{col} at step {k} ({topic}.{})", path.join("."));
-        }
-    }
+    assert_every_column(&by_topic, &rec);
     // and the fields the recording does not have
     let r = Scenario::load("paper-sim-disturbed")
         .unwrap()

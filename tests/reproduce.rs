@@ -122,7 +122,30 @@ fn the_report_defines_its_columns_judges_every_claim_and_captions_every_figure()
             figures += 1;
         }
     }
-    assert_eq!(figures, 32);
+    // 32 of the paper scenarios, 2 of the order-n plants
+    assert_eq!(figures, 34);
+    // the order-n section: both plants, both modes, every preset, the step
+    // cost per mode, and a verdict per plant and mode on the paper's claim
+    let order_n = &report[report
+        .find("## Order n: motor-link and flexible-joint")
+        .unwrap()..];
+    for plant in ["motor-link (n = 3", "flexible-joint (n = 4"] {
+        assert!(order_n.contains(&format!("### {plant}")), "{plant}");
+    }
+    for mode in ["exact", "command-filtered"] {
+        assert_eq!(
+            order_n.matches(&format!("| BSDFC | {mode} |")).count(),
+            2,
+            "{mode}"
+        );
+    }
+    assert!(order_n.contains("### Step cost per derivative mode"));
+    assert_eq!(
+        report
+            .matches("**Claim** (paper's claim at order n")
+            .count(),
+        4
+    );
     // the deadzone figure of the horizontal link explains why its curves coincide
     let dz = lines
         .iter()

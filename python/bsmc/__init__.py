@@ -38,6 +38,7 @@ Example::
 
 from bsmc._bsmc import (
     COLUMNS,
+    ORDER_N_COLUMNS,
     STEP_FIELDS,
     Controller,
     Plant,
@@ -61,6 +62,7 @@ from bsmc._api import (
 __all__ = [
     "__version__",
     "COLUMNS",
+    "ORDER_N_COLUMNS",
     "STEP_FIELDS",
     "BsmcError",
     "ConfigError",

@@ -52,7 +52,8 @@ FloatArray = NDArray[np.float64]
 
 class Run:
     """One closed-loop run: the metrics and, when recorded, one numpy array
-    per control instant for every column of ``bsmc.COLUMNS``.
+    per control instant for every column of ``bsmc.COLUMNS`` (and, for the
+    order-n plants, of their own ``bsmc.ORDER_N_COLUMNS``).
 
     Attributes:
         metrics: the same keys and values as ``bsmc run --json``. A run
@@ -144,6 +145,23 @@ class Run:
     saturated: FloatArray
     #: 1 if the step was rejected (fault).
     fault: FloatArray
+    # The order-n plants' own columns (``bsmc.ORDER_N_COLUMNS``), present
+    # only in their runs: ``motor-link`` records x3_hat, w3 and current;
+    # ``flexible-joint`` x3_hat, x4_hat, w3, w4, q_drive and v_drive.
+    #: Observer state 3, in the controller's coordinates (docs/MODEL.md 9.13).
+    x3_hat: FloatArray
+    #: Observer state 4 (flexible-joint).
+    x4_hat: FloatArray
+    #: Error surface w3 = x3_hat - lam2.
+    w3: FloatArray
+    #: Error surface w4 = x4_hat - lam3 (flexible-joint).
+    w4: FloatArray
+    #: True armature current (A, motor-link).
+    current: FloatArray
+    #: True drive angle q2 (rad, flexible-joint).
+    q_drive: FloatArray
+    #: True drive velocity q2' (rad/s, flexible-joint).
+    v_drive: FloatArray
 
     def __init__(
         self,
@@ -162,6 +180,11 @@ class Run:
                     raise ValueError(f"columns: missing {name!r}")
                 setattr(self, name, np.asarray(columns[name], dtype=np.float64))
                 names.append(name)
+            # an order-n run's own columns, when it has them, in its order
+            for name in columns:
+                if name in _bsmc.ORDER_N_COLUMNS:
+                    setattr(self, name, np.asarray(columns[name], dtype=np.float64))
+                    names.append(name)
             self._columns = tuple(names)
 
     if not TYPE_CHECKING:
@@ -172,6 +195,12 @@ class Run:
                 raise AttributeError(
                     f"this Run has no column {name!r}: it was made without a "
                     "recording (sweep(..., record=False))"
+                )
+            if name in _bsmc.ORDER_N_COLUMNS:
+                raise AttributeError(
+                    f"this Run has no column {name!r}: only the order-n plants "
+                    "record it (motor-link: x3_hat, w3, current; flexible-joint: "
+                    "x3_hat, x4_hat, w3, w4, q_drive, v_drive)"
                 )
             raise AttributeError(f"'Run' object has no attribute {name!r}")
 

@@ -16,6 +16,7 @@ _Columns = Dict[str, NDArray[np.float64]]
 __all__ = [
     "COLUMNS",
     "Controller",
+    "ORDER_N_COLUMNS",
     "Plant",
     "STEP_FIELDS",
     "StepOutput",
@@ -33,6 +34,7 @@ __all__ = [
 
 __version__: str
 COLUMNS: Tuple[str, ...]
+ORDER_N_COLUMNS: Tuple[str, ...]
 STEP_FIELDS: Tuple[str, ...]
 
 def scenarios() -> List[str]: ...

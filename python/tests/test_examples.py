@@ -28,3 +28,10 @@ def test_reproduce_figures(examples_dir: Path, tmp_path: Path) -> None:
     run(examples_dir / "reproduce_figures.py", "--t-end", "3", "--out", str(tmp_path))
     pngs = sorted(p.name for p in tmp_path.glob("*.png"))
     assert pngs == ["friction.png", "tracking_error.png"], pngs
+
+
+def test_flexible_joint(examples_dir: Path, tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    out = run(examples_dir / "flexible_joint.py", "--t-end", "2.5", "--out", str(tmp_path))
+    assert "exact: RMS error" in out and "command-filtered: RMS error" in out
+    assert (tmp_path / "flexible_joint.png").is_file()

@@ -103,6 +103,8 @@ def read_all(path: Path) -> Tuple[List[Tuple[str, int, int, bytes]], Dict[str, D
 @pytest.mark.parametrize("scenario,preset,t_end", [
     ("paper-sim-disturbed", "bsdfc", 6.0),
     ("paper-experiment", "bc", 1.0),
+    ("flexible-joint-disturbed", "bsdfc", 1.0),
+    ("motor-link-vertical", "bdfc", 1.0),
 ])
 def test_to_mcap_writes_what_the_cli_writes(tmp_path: Path, scenario: str, preset: str,
                                             t_end: float) -> None:

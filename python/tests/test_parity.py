@@ -22,6 +22,9 @@ CASES = [
     ("paper-sim", "bsdfc", 4.0, {"gains.c1": 30.0, "plant.friction_model": "lugre",
                                  "controller.damping_scale": 1}),
     ("paper-sim-vertical-disturbed", "bsdfc", 16.0, {"plant.encoder_resolution_rad": 1e-5}),
+    # the order-n plants, in both derivative modes
+    ("motor-link-disturbed", "bsdfc", 5.5, {}),
+    ("flexible-joint-vertical", "bsdc", 2.0, {"order_n.derivatives": "command-filtered"}),
 ]
 
 
@@ -197,6 +200,8 @@ def test_vertical_controller_takes_the_scenarios_operating_point() -> None:
         ("paper-sim", "bsdfc", {}),
         ("paper-experiment", "bsdfc", {"controller.damping_scale": 1.0}),
         ("paper-experiment-vertical", "bsc", {"gains.c1": 40.0, "adaptation.eta_theta": 900.0}),
+        ("flexible-joint", "bsc", {}),
+        ("motor-link", "bsdfc", {"order_n.derivatives": "command-filtered"}),
     ],
 )
 def test_analyze_equals_cli(bsmc_cli: Any, scenario: str, preset: str, overrides: dict) -> None:

@@ -1,7 +1,8 @@
 //! The controller configuration as JSON, for the `bsmc.config` metadata record.
 
 use bsmc_core::{
-    BoundaryLayer, ControllerConfig, DampingScale, FuzzyWaveletNetwork, FwnnChannel, Real,
+    BoundaryLayer, ControllerConfig, DampingScale, DeadzoneConfig, Derivatives,
+    FrictionObserverConfig, FuzzyWaveletNetwork, FwnnChannel, Real, StrictConfig,
 };
 use serde_json::{json, Value};
 
@@ -43,6 +44,47 @@ fn channel<T: Real + Into<f64>, const P: usize, const M: usize>(c: &FwnnChannel<
         "rate": f(c.rate),
         "radius": f(c.radius),
         "rules": network(&c.network),
+    })
+}
+
+fn deadzone<T: Real + Into<f64>>(dz: &DeadzoneConfig<T>) -> Value {
+    json!({
+        "initial": {
+            "mr": f(dz.initial.mr), "ml": f(dz.initial.ml),
+            "dmr": f(dz.initial.dmr), "dml": f(dz.initial.dml),
+        },
+        "bounds": {
+            "mr": pair(dz.bounds.mr), "ml": pair(dz.bounds.ml),
+            "dmr": pair(dz.bounds.dmr), "dml": pair(dz.bounds.dml),
+        },
+        "rates": {
+            "eta_mr": f(dz.rates.eta_mr), "eta_ml": f(dz.rates.eta_ml),
+            "eta_dr": f(dz.rates.eta_dr), "eta_dl": f(dz.rates.eta_dl),
+        },
+        "law": format!("{:?}", dz.law),
+        "gate_rad": dz.gate_rad.map_or(json!("off"), f),
+    })
+}
+
+fn friction_observer<T: Real + Into<f64>>(fr: &FrictionObserverConfig<T>) -> Value {
+    json!({
+        "stribeck": {
+            "f_c": f(fr.stribeck.f_c), "f_s": f(fr.stribeck.f_s), "v_s": f(fr.stribeck.v_s),
+        },
+        "initial": {
+            "sigma0": f(fr.initial.sigma0), "sigma3": f(fr.initial.sigma3),
+            "sigma4": f(fr.initial.sigma4), "alpha": f(fr.initial.alpha),
+            "z": f(fr.initial.z),
+        },
+        "sigma0_bounds": pair(fr.sigma0_bounds),
+        "sigma3_bounds": pair(fr.sigma3_bounds),
+        "sigma4_bounds": pair(fr.sigma4_bounds),
+        "alpha_bounds": pair(fr.alpha_bounds),
+        "rates": {
+            "eta_0": f(fr.rates.eta_0), "eta_3": f(fr.rates.eta_3),
+            "eta_4": f(fr.rates.eta_4), "eta_alpha": f(fr.rates.eta_alpha),
+        },
+        "gate_rad": f(fr.gate_rad),
     })
 }
 
@@ -93,43 +135,78 @@ pub fn controller_config_json<T: Real + Into<f64>, const M: usize>(
         "fault_output": format!("{:?}", c.fault_output),
         "fwnn1": channel(&c.fwnn1),
         "fwnn2": channel(&c.fwnn2),
-        "deadzone": {
-            "initial": {
-                "mr": f(dz.initial.mr), "ml": f(dz.initial.ml),
-                "dmr": f(dz.initial.dmr), "dml": f(dz.initial.dml),
-            },
-            "bounds": {
-                "mr": pair(dz.bounds.mr), "ml": pair(dz.bounds.ml),
-                "dmr": pair(dz.bounds.dmr), "dml": pair(dz.bounds.dml),
-            },
-            "rates": {
-                "eta_mr": f(dz.rates.eta_mr), "eta_ml": f(dz.rates.eta_ml),
-                "eta_dr": f(dz.rates.eta_dr), "eta_dl": f(dz.rates.eta_dl),
-            },
-            "law": format!("{:?}", dz.law),
-            "gate_rad": dz.gate_rad.map_or(json!("off"), f),
-        },
+        "deadzone": deadzone(dz),
         "saturation_freeze": format!("{:?}", c.saturation_freeze),
         "gate_settle_samples": c.gate_settle_samples,
-        "friction": {
-            "stribeck": {
-                "f_c": f(fr.stribeck.f_c), "f_s": f(fr.stribeck.f_s), "v_s": f(fr.stribeck.v_s),
-            },
-            "initial": {
-                "sigma0": f(fr.initial.sigma0), "sigma3": f(fr.initial.sigma3),
-                "sigma4": f(fr.initial.sigma4), "alpha": f(fr.initial.alpha),
-                "z": f(fr.initial.z),
-            },
-            "sigma0_bounds": pair(fr.sigma0_bounds),
-            "sigma3_bounds": pair(fr.sigma3_bounds),
-            "sigma4_bounds": pair(fr.sigma4_bounds),
-            "alpha_bounds": pair(fr.alpha_bounds),
-            "rates": {
-                "eta_0": f(fr.rates.eta_0), "eta_3": f(fr.rates.eta_3),
-                "eta_4": f(fr.rates.eta_4), "eta_alpha": f(fr.rates.eta_alpha),
-            },
-            "gate_rad": f(fr.gate_rad),
+        "friction": friction_observer(fr),
+    })
+}
+
+/// Every field of an order-`n` [`StrictConfig`] as a JSON object (field
+/// names as in the struct, SI units; matrices as lists of rows, per-step
+/// arrays indexed by step `1 .. n` from 0).
+///
+/// This is what [`RunInfo::strict_config`](crate::RunInfo::strict_config)
+/// stores in the `bsmc.config` metadata record under `controller`.
+pub fn strict_config_json<T: Real + Into<f64>, const N: usize, const M: usize>(
+    c: &StrictConfig<T, N, M>,
+) -> Value {
+    let list = |v: &[T]| Value::Array(v.iter().map(|x| f(*x)).collect());
+    let g = &c.gains;
+    let n = &c.nominal;
+    json!({
+        "order": N,
+        "dt_secs": f(c.dt_secs),
+        "rules": M,
+        "switches": {
+            "sliding_mode": c.switches.sliding_mode,
+            "deadzone_compensation": c.switches.deadzone_compensation,
+            "friction_compensation": c.switches.friction_compensation,
         },
+        "gains": {
+            "c": list(&g.c), "gamma": list(&g.gamma),
+            "rho": list(&g.rho), "kappa": list(&g.kappa),
+            "big_k1": f(g.big_k1), "big_k2": f(g.big_k2),
+        },
+        "observer_gains": list(c.observer_gains.as_slice()),
+        "observer_discretization": format!("{:?}", c.observer_discretization),
+        "derivatives": match c.derivatives {
+            Derivatives::Exact => json!("exact"),
+            Derivatives::CommandFiltered { omega_n, zeta } => json!({
+                "command_filtered": { "omega_n": f(omega_n), "zeta": f(zeta) }
+            }),
+        },
+        "damping_scale": match c.damping_scale {
+            DampingScale::Rule => json!("rule"),
+            DampingScale::PerPresetRule => json!("per-preset-rule"),
+            DampingScale::Fixed(d) => f(d),
+        },
+        "boundary_layer": match c.boundary_layer {
+            BoundaryLayer::Rule => json!("rule"),
+            BoundaryLayer::Width(w) => f(w),
+        },
+        "v_max_volts": f(c.v_max_volts),
+        "nominal": {
+            "b_u_hat": f(n.b_u_hat),
+            "linear": Value::Array((0..N).map(|i| list(&(0..N).map(|j| n.linear[(i, j)]).collect::<Vec<T>>())).collect()),
+            "gravity": list(n.gravity.as_slice()),
+            "q0_rad": f(n.q0_rad),
+        },
+        "observer_drive": format!("{:?}", c.observer_drive),
+        "fault_output": format!("{:?}", c.fault_output),
+        "fwnn": Value::Array(c.fwnn.iter().map(channel).collect()),
+        "deadzone": deadzone(&c.deadzone),
+        "friction": Value::Array(c.friction.iter().map(|ch| match ch {
+            None => Value::Null,
+            Some(ch) => json!({
+                "observer": friction_observer(&ch.observer),
+                "b_hat": f(ch.b_hat),
+                "velocity_scale": f(ch.velocity_scale),
+                "innovation_gain": f(ch.innovation_gain),
+            }),
+        }).collect()),
+        "saturation_freeze": format!("{:?}", c.saturation_freeze),
+        "gate_settle_samples": c.gate_settle_samples,
     })
 }
 

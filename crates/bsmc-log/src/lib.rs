@@ -15,7 +15,7 @@ mod sink;
 
 pub use atomic::{partial_path, AtomicFile};
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
-pub use config::controller_config_json;
+pub use config::{controller_config_json, strict_config_json};
 pub use error::LogError;
 pub use logger::{summary_entries, Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
 pub use options::{

@@ -315,6 +315,17 @@ impl RunInfo {
         self
     }
 
+    /// Records an order-`n` controller configuration (as
+    /// [`strict_config_json`](crate::strict_config_json) and `Debug`).
+    pub fn strict_config<T: Real + Into<f64>, const N: usize, const M: usize>(
+        mut self,
+        cfg: &bsmc_core::StrictConfig<T, N, M>,
+    ) -> Self {
+        self.controller = Some(crate::config::strict_config_json(cfg));
+        self.controller_debug = Some(format!("{cfg:?}"));
+        self
+    }
+
     /// Records the scenario definition (any JSON).
     pub fn scenario_definition(mut self, definition: Value) -> Self {
         self.scenario_definition = Some(definition);

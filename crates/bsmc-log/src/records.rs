@@ -355,8 +355,12 @@ record! {
         w1: f64,
         /// Second error surface w2 = x2_hat - lam1 (rad/s).
         w2: f64,
-        /// Sliding surface s = gamma1 w1 + w2.
+        /// Sliding surface s = gamma1 w1 + w2 (order n: gamma1 w1 + .. + gamma_(n-1) w_(n-1) + w_n).
         s: f64,
+        /// Error surface w3 = x3_hat - lam2 of an order-n controller (n >= 3; absent otherwise).
+        w3: Option<f64>,
+        /// Error surface w4 = x4_hat - lam3 of an order-n controller (n >= 4; absent otherwise).
+        w4: Option<f64>,
         /// Estimated friction torque F_f_hat (Nm).
         friction_hat: f64,
         /// Fault flags.
@@ -401,6 +405,10 @@ record! {
         x1_hat: f64,
         /// Observer velocity x2_hat (rad/s).
         x2_hat: f64,
+        /// Observer state x3_hat of an order-n controller, in its coordinates (n >= 3; absent otherwise).
+        x3_hat: Option<f64>,
+        /// Observer state x4_hat of an order-n controller, in its coordinates (n >= 4; absent otherwise).
+        x4_hat: Option<f64>,
         /// Norm of the channel-1 FWNN weights ||theta1|| (absent when the source does not record it).
         theta1_norm: Option<f64>,
         /// Norm of the channel-2 FWNN weights ||theta2||.
@@ -427,6 +435,12 @@ record! {
         d_v: f64,
         /// Disturbance voltage added at the drive (V).
         v_dist: f64,
+        /// True armature current i (A) of a plant with armature dynamics (absent otherwise).
+        current: Option<f64>,
+        /// True drive angle q2 (rad) of an elastic joint (absent otherwise).
+        q_drive: Option<f64>,
+        /// True drive velocity q2' (rad/s) of an elastic joint (absent otherwise).
+        v_drive: Option<f64>,
     }
 }
 
@@ -482,6 +496,8 @@ impl ControlRecord {
             w1: o.w1.into(),
             w2: o.w2.into(),
             s: o.s.into(),
+            w3: None,
+            w4: None,
             friction_hat: o.friction_hat.into(),
             faults: FaultsRecord::from(&o.faults),
         }
@@ -494,6 +510,8 @@ impl EstimatesRecord {
         Self {
             x1_hat: e.x1_hat.into(),
             x2_hat: e.x2_hat.into(),
+            x3_hat: None,
+            x4_hat: None,
             theta1_norm: Some(e.theta1_norm.into()),
             theta2_norm: e.theta2_norm.into(),
             deadzone: DeadzoneRecord {

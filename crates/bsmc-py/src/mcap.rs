@@ -5,7 +5,7 @@ use std::collections::HashMap;
 use std::path::PathBuf;
 
 use bsmc_core::Preset;
-use bsmc_sim::{Recording, RunOptions, Sample, Scenario};
+use bsmc_sim::{Extra, Recording, RunOptions, Sample, Scenario};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -17,8 +17,8 @@ use crate::errors::{guard, no_panic, Error};
 /// lists every field, so a column added to the simulator fails to compile
 /// here until the bindings map it.
 macro_rules! sample_at {
-    ($col:expr, $i:expr; $($name:ident),* $(,)?) => {
-        Sample { $( $name: $col(stringify!($name), $i), )* }
+    ($col:expr, $i:expr, $extra:expr; $($name:ident),* $(,)?) => {
+        Sample { $( $name: $col(stringify!($name), $i), )* extra: $extra }
     };
 }
 
@@ -57,8 +57,17 @@ fn write_mcap(
         .flush_interval(std::time::Duration::MAX);
     let mut log = Logger::create(path, options).map_err(log_err)?;
     log.write_run_info(&info).map_err(log_err)?;
+    // the order-n columns of the scenario's plant (none for the link)
+    let names = bsmc_sim::order_n_columns(scenario.plant.kind);
     for i in 0..n {
-        let sample = sample_at!(col, i;
+        let mut extra = Extra {
+            names,
+            ..Extra::default()
+        };
+        for (v, name) in extra.values.iter_mut().zip(names) {
+            *v = col(name, i);
+        }
+        let sample = sample_at!(col, i, extra;
             t, y, y_d, e, q, v, z, voltage, v_d, v_unsat, d_v, v_dist, friction, friction_hat,
             x1_hat, x2_hat, w2, s, theta2_norm, mr, ml, dmr, dml, sigma0, sigma3, sigma4, alpha,
             z_hat, term_backstepping, term_sliding_mode, term_fwnn, term_friction, term_deadzone,
@@ -113,10 +122,23 @@ pub(crate) fn _write_mcap(
         }
         let metrics: serde_json::Value = serde_json::from_str(&metrics_json)
             .map_err(|e| PyValueError::new_err(format!("metrics: {e}")))?;
+        let s = py
+            .detach(|| no_panic(|| load_scenario(&scenario, &sets)))
+            .map_err(|e| e.into_pyerr(py))?;
+        // an order-n run's own columns (required: the log records them)
+        for name in bsmc_sim::order_n_columns(s.plant.kind) {
+            let obj = columns
+                .get_item(name)?
+                .ok_or_else(|| PyValueError::new_err(format!("columns: missing {name:?}")))?;
+            let v = real_vector(py, name, &obj)?;
+            if *n.get_or_insert(v.len()) != v.len() {
+                return Err(PyValueError::new_err("columns: not all of the same length"));
+            }
+            cols.insert(*name, v);
+        }
         py.detach(|| {
             no_panic(|| {
                 let preset = parse_preset(&preset, "preset")?;
-                let s = load_scenario(&scenario, &sets)?;
                 write_mcap(&path, &cols, &metrics, &s, preset, t_end, start)
             })
         })

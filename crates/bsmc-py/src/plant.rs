@@ -117,6 +117,18 @@ impl PyPlant {
             let sets = override_pairs(overrides)?;
             let built = no_panic(|| {
                 let s = load_scenario_at(&scenario, q0_rad, &sets)?;
+                if s.order() > 2 {
+                    // never the link in the order-n plant's place
+                    return Err(Error::Config {
+                        key: Some("plant.kind".into()),
+                        message: format!(
+                            "bsmc.Plant steps the paper's link (order 2); `{}` (order {}) runs \
+                             through bsmc.simulate, bsmc.compare and bsmc.analyze",
+                            s.plant.kind.name(),
+                            s.order()
+                        ),
+                    });
+                }
                 let base = s.link_params();
                 let dt = s.controller.dt_secs;
                 let mut p = PlantInner {

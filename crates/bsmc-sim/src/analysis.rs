@@ -416,9 +416,17 @@ pub fn render(a: &Analysis) -> String {
         "positive: the fast mode does not alternate"
     };
     out += &format!("fastest eigenvalue   {:.4} ({what})\n", fast.re);
+    let literal = if a.literal_damping_radius < 1e6 {
+        format!("{:.4}", a.literal_damping_radius)
+    } else {
+        format!("{:.3e}", a.literal_damping_radius)
+    };
     out += &format!(
-        "damping scale d2     {:.4} in use, {:.4} by the rule; literal d2 = 1 gives radius {:.4} ({})\n",
-        a.damping_scale, a.damping_scale_rule, a.literal_damping_radius, a.literal_damping_verdict
+        "damping scale d2     {:.4} in use, {:.4} by the rule; literal {} = 1 gives radius {literal} ({})\n",
+        a.damping_scale,
+        a.damping_scale_rule,
+        if a.order > 2 { "d_i" } else { "d2" },
+        a.literal_damping_verdict
     );
     out += &format!("boundary layer phi   {:.4}\n", a.boundary_layer);
     for m in &a.margins {

@@ -37,8 +37,8 @@ pub use mcap_export::{
 };
 pub use plant::{LinkParams, Plant, PlantState, MAX_SPLIT};
 pub use runner::{
-    run, run_until, run_with, run_with_stop, DisturbancePeak, Metrics, MetricsWindow, Recording,
-    RunOptions, RunResult, Sample,
+    order_n_columns, run, run_until, run_with, run_with_stop, DisturbancePeak, Extra, Metrics,
+    MetricsWindow, Recording, RunOptions, RunResult, Sample, MAX_EXTRA_COLUMNS,
 };
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec,

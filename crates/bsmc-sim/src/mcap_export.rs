@@ -51,6 +51,8 @@ pub struct StepRecords {
 pub fn records_from_sample(scenario: &Scenario, s: &Sample) -> StepRecords {
     let r = scenario.reference_at(s.t);
     let rejected = s.fault != 0.0;
+    // the order-n columns: present exactly where the plant records them
+    let x = |name: &str| s.extra.get(name);
     let finite_inputs = [s.y, s.y_d, r.y_d_dot, r.y_d_ddot]
         .iter()
         .all(|x| x.is_finite());
@@ -75,6 +77,8 @@ pub fn records_from_sample(scenario: &Scenario, s: &Sample) -> StepRecords {
             w1: s.e,
             w2: s.w2,
             s: s.s,
+            w3: x("w3"),
+            w4: x("w4"),
             friction_hat: s.friction_hat,
             faults: FaultsRecord {
                 non_finite_input: rejected && !finite_inputs,
@@ -86,6 +90,8 @@ pub fn records_from_sample(scenario: &Scenario, s: &Sample) -> StepRecords {
         estimates: EstimatesRecord {
             x1_hat: s.x1_hat,
             x2_hat: s.x2_hat,
+            x3_hat: x("x3_hat"),
+            x4_hat: x("x4_hat"),
             theta1_norm: None,
             theta2_norm: s.theta2_norm,
             deadzone: DeadzoneRecord {
@@ -109,6 +115,9 @@ pub fn records_from_sample(scenario: &Scenario, s: &Sample) -> StepRecords {
             friction: s.friction,
             d_v: s.d_v,
             v_dist: s.v_dist,
+            current: x("current"),
+            q_drive: x("q_drive"),
+            v_drive: x("v_drive"),
         },
     }
 }
@@ -131,14 +140,19 @@ pub fn run_info(
     preset: Preset,
     opts: RunOptions,
 ) -> Result<RunInfo, SimError> {
-    let cfg = scenario.controller_config(preset)?;
     let definition = serde_json::to_value(scenario).map_err(|e| SimError::Serialize {
         what: "the scenario",
         message: e.to_string(),
     })?;
-    Ok(RunInfo::new(scenario.name.clone(), preset.name())
-        .application(concat!("bsmc ", env!("CARGO_PKG_VERSION")))
-        .controller_config(&cfg)
+    let info = RunInfo::new(scenario.name.clone(), preset.name())
+        .application(concat!("bsmc ", env!("CARGO_PKG_VERSION")));
+    // the configuration the run's controller is built from, of its order
+    let info = match scenario.order() {
+        3 => info.strict_config(&scenario.strict_config::<3>(preset)?),
+        4 => info.strict_config(&scenario.strict_config::<4>(preset)?),
+        _ => info.controller_config(&scenario.controller_config(preset)?),
+    };
+    Ok(info
         .scenario_definition(definition)
         .with("description", scenario.description.clone())
         .with(

@@ -16,34 +16,85 @@ macro_rules! columns {
         #[derive(Clone, Copy, Debug, PartialEq, Default, Serialize)]
         pub struct Sample {
             $( $(#[doc = $doc])* pub $name: f64, )*
+            /// The order-`n` plants' columns ([`order_n_columns`]); none for the link.
+            #[serde(skip)]
+            pub extra: Extra,
         }
 
         /// A run's record: one vector per [`Sample`] field, one entry per control instant.
         #[derive(Clone, Debug, PartialEq, Default)]
         pub struct Recording {
             $( $(#[doc = $doc])* pub $name: Vec<f64>, )*
+            /// The names of the order-`n` columns this run recorded
+            /// ([`order_n_columns`]; empty for the paper's link).
+            pub extra_names: &'static [&'static str],
+            /// Their values, one vector per name.
+            pub extra: Vec<Vec<f64>>,
         }
 
         impl Recording {
-            /// Column names, in order.
+            /// Column names every run records, in order (an order-`n` run
+            /// adds [`Recording::extra_names`]: see [`Recording::column_names`]).
             pub const COLUMNS: &'static [&'static str] = &[$(stringify!($name)),*];
 
             /// Appends one instant.
             pub fn push(&mut self, s: &Sample) {
                 $( self.$name.push(s.$name); )*
+                if !s.extra.names.is_empty() {
+                    if self.extra_names != s.extra.names {
+                        self.extra_names = s.extra.names;
+                        self.extra = vec![Vec::new(); s.extra.names.len()];
+                    }
+                    for (col, v) in self.extra.iter_mut().zip(s.extra.values) {
+                        col.push(v);
+                    }
+                }
             }
 
             /// A column by name.
             pub fn column(&self, name: &str) -> Option<&[f64]> {
                 match name {
                     $( stringify!($name) => Some(&self.$name), )*
-                    _ => None,
+                    _ => self
+                        .extra_names
+                        .iter()
+                        .position(|n| *n == name)
+                        .and_then(|i| self.extra.get(i))
+                        .map(Vec::as_slice),
                 }
+            }
+
+            /// Every column this run recorded: [`Recording::COLUMNS`], then
+            /// the order-`n` ones.
+            pub fn column_names(&self) -> Vec<&'static str> {
+                Self::COLUMNS
+                    .iter()
+                    .chain(self.extra_names)
+                    .copied()
+                    .collect()
+            }
+
+            /// Reserves room for `n` instants of the order-`n` columns `names`
+            /// (failing like [`Recording::try_with_capacity`]).
+            pub fn try_reserve_extra(&mut self, names: &'static [&'static str], n: u64) -> Result<(), SimError> {
+                let bytes = n.saturating_mul(8 * names.len() as u64);
+                let oom = |message: String| SimError::OutOfMemory {
+                    what: format!("the order-n columns of {n} control steps"),
+                    bytes,
+                    message,
+                };
+                let n = usize::try_from(n).map_err(|e| oom(e.to_string()))?;
+                self.extra_names = names;
+                self.extra = vec![Vec::new(); names.len()];
+                for c in &mut self.extra {
+                    c.try_reserve_exact(n).map_err(|e| oom(e.to_string()))?;
+                }
+                Ok(())
             }
 
             /// Reserves room for `n` instants.
             pub fn with_capacity(n: usize) -> Self {
-                Self { $( $name: Vec::with_capacity(n), )* }
+                Self { $( $name: Vec::with_capacity(n), )* ..Self::default() }
             }
 
             /// Reserves room for exactly `n` instants, failing with
@@ -62,9 +113,11 @@ macro_rules! columns {
                 Ok(r)
             }
 
-            /// The columns, moved out, in [`Recording::COLUMNS`] order.
+            /// The columns, moved out, in [`Recording::column_names`] order.
             pub fn into_columns(self) -> Vec<(&'static str, Vec<f64>)> {
-                vec![$( (stringify!($name), self.$name), )*]
+                let mut v = vec![$( (stringify!($name), self.$name), )*];
+                v.extend(self.extra_names.iter().copied().zip(self.extra));
+                v
             }
         }
 
@@ -148,6 +201,47 @@ columns! {
     saturated,
     /// 1 if the step was rejected (fault).
     fault,
+}
+
+/// Most order-`n` columns a plant records.
+pub const MAX_EXTRA_COLUMNS: usize = 6;
+
+/// The columns an order-`n` plant records beyond [`Recording::COLUMNS`]
+/// (where the link's columns take the link's states: `q`, `v` the link,
+/// `x1_hat`, `x2_hat`, `w2`, `s` the first steps, `z`, `friction` and the
+/// friction estimates those of the friction channel, `theta2_norm` channel
+/// 2's FWNN):
+/// - `x3_hat`, `x4_hat`: the observer's states 3 and 4, in the controller's
+///   coordinates (docs/MODEL.md 9.13: motor-link `x3 = (n k_t / J) i`;
+///   flexible-joint `x3 = (k/J) q2`, `x4 = (k/J) q2'`);
+/// - `w3`, `w4`: the error surfaces `w_i = x_i_hat - lam_(i-1)`;
+/// - `current`: the true armature current `i` (A, motor-link);
+/// - `q_drive`, `v_drive`: the true drive angle `q2` and velocity `q2'`
+///   (rad, rad/s, flexible-joint).
+pub fn order_n_columns(kind: PlantKind) -> &'static [&'static str] {
+    match kind {
+        PlantKind::Link => &[],
+        PlantKind::MotorLink => &["x3_hat", "w3", "current"],
+        PlantKind::FlexibleJoint => &["x3_hat", "x4_hat", "w3", "w4", "q_drive", "v_drive"],
+    }
+}
+
+/// The order-`n` columns of one instant: their names ([`order_n_columns`])
+/// and values, in that order (the rest of `values` unused).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct Extra {
+    /// Column names (empty for the paper's link).
+    pub names: &'static [&'static str],
+    /// Values, `values[i]` for `names[i]`.
+    pub values: [f64; MAX_EXTRA_COLUMNS],
+}
+
+impl Extra {
+    /// The value of column `name`, if this instant has it.
+    pub fn get(&self, name: &str) -> Option<f64> {
+        let i = self.names.iter().position(|n| *n == name)?;
+        self.values.get(i).copied()
+    }
 }
 
 /// The peak error after one disturbance event.
@@ -296,7 +390,12 @@ pub fn run_until(
 ) -> Result<(RunResult, bool), SimError> {
     let mut rec = if opts.record {
         let b = scenario.budget(opts.t_end, true)?;
-        Some(Recording::try_with_capacity(b.control_steps)?)
+        let mut r = Recording::try_with_capacity(b.control_steps)?;
+        let extra = order_n_columns(scenario.plant.kind);
+        if !extra.is_empty() {
+            r.try_reserve_extra(extra, b.control_steps)?;
+        }
+        Some(r)
     } else {
         None
     };
@@ -424,6 +523,7 @@ pub fn run_with_stop(
             term_deadzone: out.terms.deadzone,
             saturated: f64::from(u8::from(out.faults.saturated)),
             fault: f64::from(u8::from(out.faults.rejected())),
+            extra: Extra::default(),
         };
         let flow = sink(&sample);
         done = k + 1;

@@ -14,8 +14,9 @@ use bsmc_core::{Preset, StrictSmc};
 
 use crate::error::SimError;
 use crate::higher_order::{FlexibleJoint, MotorLink};
-use crate::runner::{Finish, Metrics, Sample, Tally};
-use crate::scenario::Scenario;
+use crate::runner::{order_n_columns, Extra, Finish, Metrics, Sample, Tally, MAX_EXTRA_COLUMNS};
+use crate::scenario::{PlantKind, Scenario};
+use nalgebra::SVector;
 
 /// What the loop needs of an order-`n` plant.
 trait OrderNPlant {
@@ -26,6 +27,13 @@ trait OrderNPlant {
     fn mass_kg(&self) -> f64;
     fn advance(&mut self, voltage: f64, period_secs: f64);
     fn splits(&self) -> u64;
+    /// The order-`n` columns ([`order_n_columns`]) from the observer state
+    /// and the error surfaces.
+    fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra;
+}
+
+fn at<const N: usize>(v: &[f64; N], i: usize) -> f64 {
+    v.get(i).copied().unwrap_or(f64::NAN)
 }
 
 impl OrderNPlant for MotorLink {
@@ -48,6 +56,17 @@ impl OrderNPlant for MotorLink {
     fn splits(&self) -> u64 {
         MotorLink::splits(self)
     }
+    fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra {
+        let x = x_hat.as_slice();
+        let mut values = [f64::NAN; MAX_EXTRA_COLUMNS];
+        values[0] = x.get(2).copied().unwrap_or(f64::NAN);
+        values[1] = at(w, 2);
+        values[2] = self.state().i;
+        Extra {
+            names: order_n_columns(PlantKind::MotorLink),
+            values,
+        }
+    }
 }
 
 impl OrderNPlant for FlexibleJoint {
@@ -69,6 +88,22 @@ impl OrderNPlant for FlexibleJoint {
     }
     fn splits(&self) -> u64 {
         FlexibleJoint::splits(self)
+    }
+    fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra {
+        let x = x_hat.as_slice();
+        let s = self.state();
+        let values = [
+            x.get(2).copied().unwrap_or(f64::NAN),
+            x.get(3).copied().unwrap_or(f64::NAN),
+            at(w, 2),
+            at(w, 3),
+            s.q2,
+            s.v2,
+        ];
+        Extra {
+            names: order_n_columns(PlantKind::FlexibleJoint),
+            values,
+        }
     }
 }
 
@@ -179,6 +214,7 @@ where
             term_deadzone: out.terms.deadzone,
             saturated: f64::from(u8::from(out.faults.saturated)),
             fault: f64::from(u8::from(out.faults.rejected())),
+            extra: plant.extra(&st.x_hat, &ctl.errors()),
         };
         let flow = sink(&sample);
         done = k + 1;
