@@ -375,7 +375,7 @@ fn cmp<'a>(entries: &[&'a Entry], s: &str, p: &str) -> Option<&'a Metrics> {
 }
 
 /// `x` rad in mrad, `-` when absent (NaN: a run not scored).
-fn mrad(x: f64) -> String {
+pub(crate) fn mrad(x: f64) -> String {
     if x.is_nan() {
         "-".into()
     } else {

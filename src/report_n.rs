@@ -57,9 +57,9 @@ fn find<'a>(
         .map(|e| &e.metrics)
 }
 
+/// An optional error in mrad ([`crate::report::mrad`]; `-` when absent).
 fn mrad(x: Option<f64>) -> String {
-    x.filter(|x| x.is_finite())
-        .map_or("-".into(), |x| format!("{:.4}", x * 1e3))
+    crate::report::mrad(x.unwrap_or(f64::NAN))
 }
 
 /// The controller's own cost per step: a fresh controller fed the recorded

@@ -2,7 +2,7 @@
 
 use bsmc_core::{
     BoundaryLayer, ControllerConfig, DampingScale, DeadzoneConfig, Derivatives,
-    FrictionObserverConfig, FuzzyWaveletNetwork, FwnnChannel, Real, StrictConfig,
+    FrictionObserverConfig, FuzzyWaveletNetwork, FwnnChannel, Real, StrictConfig, Switches,
 };
 use serde_json::{json, Value};
 
@@ -45,6 +45,29 @@ fn channel<T: Real + Into<f64>, const P: usize, const M: usize>(c: &FwnnChannel<
         "radius": f(c.radius),
         "rules": network(&c.network),
     })
+}
+
+fn switches(s: &Switches) -> Value {
+    json!({
+        "sliding_mode": s.sliding_mode,
+        "deadzone_compensation": s.deadzone_compensation,
+        "friction_compensation": s.friction_compensation,
+    })
+}
+
+fn damping<T: Into<f64>>(d: DampingScale<T>) -> Value {
+    match d {
+        DampingScale::Rule => json!("rule"),
+        DampingScale::PerPresetRule => json!("per-preset-rule"),
+        DampingScale::Fixed(d) => f(d),
+    }
+}
+
+fn boundary_layer<T: Into<f64>>(b: BoundaryLayer<T>) -> Value {
+    match b {
+        BoundaryLayer::Rule => json!("rule"),
+        BoundaryLayer::Width(w) => f(w),
+    }
 }
 
 fn deadzone<T: Real + Into<f64>>(dz: &DeadzoneConfig<T>) -> Value {
@@ -102,11 +125,7 @@ pub fn controller_config_json<T: Real + Into<f64>, const M: usize>(
     json!({
         "dt_secs": f(c.dt_secs),
         "rules": M,
-        "switches": {
-            "sliding_mode": c.switches.sliding_mode,
-            "deadzone_compensation": c.switches.deadzone_compensation,
-            "friction_compensation": c.switches.friction_compensation,
-        },
+        "switches": switches(&c.switches),
         "gains": {
             "c1": f(g.c1), "c2": f(g.c2), "gamma1": f(g.gamma1),
             "big_k1": f(g.big_k1), "big_k2": f(g.big_k2),
@@ -114,16 +133,9 @@ pub fn controller_config_json<T: Real + Into<f64>, const M: usize>(
             "rho2": f(g.rho2), "kappa2": f(g.kappa2),
             "k1": f(c.observer.k1), "k2": f(c.observer.k2),
         },
-        "damping_scale": match c.damping_scale {
-            DampingScale::Rule => json!("rule"),
-            DampingScale::PerPresetRule => json!("per-preset-rule"),
-            DampingScale::Fixed(d) => f(d),
-        },
+        "damping_scale": damping(c.damping_scale),
         "damping_scale_value": f(c.damping_scale()),
-        "boundary_layer": match c.boundary_layer {
-            BoundaryLayer::Rule => json!("rule"),
-            BoundaryLayer::Width(w) => f(w),
-        },
+        "boundary_layer": boundary_layer(c.boundary_layer),
         "phi": f(c.phi()),
         "v_max_volts": f(c.v_max_volts),
         "nominal": {
@@ -158,11 +170,7 @@ pub fn strict_config_json<T: Real + Into<f64>, const N: usize, const M: usize>(
         "order": N,
         "dt_secs": f(c.dt_secs),
         "rules": M,
-        "switches": {
-            "sliding_mode": c.switches.sliding_mode,
-            "deadzone_compensation": c.switches.deadzone_compensation,
-            "friction_compensation": c.switches.friction_compensation,
-        },
+        "switches": switches(&c.switches),
         "gains": {
             "c": list(&g.c), "gamma": list(&g.gamma),
             "rho": list(&g.rho), "kappa": list(&g.kappa),
@@ -176,15 +184,8 @@ pub fn strict_config_json<T: Real + Into<f64>, const N: usize, const M: usize>(
                 "command_filtered": { "omega_n": f(omega_n), "zeta": f(zeta) }
             }),
         },
-        "damping_scale": match c.damping_scale {
-            DampingScale::Rule => json!("rule"),
-            DampingScale::PerPresetRule => json!("per-preset-rule"),
-            DampingScale::Fixed(d) => f(d),
-        },
-        "boundary_layer": match c.boundary_layer {
-            BoundaryLayer::Rule => json!("rule"),
-            BoundaryLayer::Width(w) => f(w),
-        },
+        "damping_scale": damping(c.damping_scale),
+        "boundary_layer": boundary_layer(c.boundary_layer),
         "v_max_volts": f(c.v_max_volts),
         "nominal": {
             "b_u_hat": f(n.b_u_hat),

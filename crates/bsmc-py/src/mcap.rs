@@ -108,9 +108,16 @@ pub(crate) fn _write_mcap(
                 )))
             }
         };
+        let s = py
+            .detach(|| no_panic(|| load_scenario(&scenario, &sets)))
+            .map_err(|e| e.into_pyerr(py))?;
         let mut cols = HashMap::new();
         let mut n = None;
-        for name in Recording::COLUMNS {
+        // every shared column, and an order-n run's own (the log records them)
+        for name in Recording::COLUMNS
+            .iter()
+            .chain(bsmc_sim::order_n_columns(s.plant.kind))
+        {
             let obj = columns
                 .get_item(name)?
                 .ok_or_else(|| PyValueError::new_err(format!("columns: missing {name:?}")))?;
@@ -122,20 +129,6 @@ pub(crate) fn _write_mcap(
         }
         let metrics: serde_json::Value = serde_json::from_str(&metrics_json)
             .map_err(|e| PyValueError::new_err(format!("metrics: {e}")))?;
-        let s = py
-            .detach(|| no_panic(|| load_scenario(&scenario, &sets)))
-            .map_err(|e| e.into_pyerr(py))?;
-        // an order-n run's own columns (required: the log records them)
-        for name in bsmc_sim::order_n_columns(s.plant.kind) {
-            let obj = columns
-                .get_item(name)?
-                .ok_or_else(|| PyValueError::new_err(format!("columns: missing {name:?}")))?;
-            let v = real_vector(py, name, &obj)?;
-            if *n.get_or_insert(v.len()) != v.len() {
-                return Err(PyValueError::new_err("columns: not all of the same length"));
-            }
-            cols.insert(*name, v);
-        }
         py.detach(|| {
             no_panic(|| {
                 let preset = parse_preset(&preset, "preset")?;

@@ -203,6 +203,30 @@ columns! {
     fault,
 }
 
+impl Sample {
+    /// The columns a controller step gives, whatever the plant: the
+    /// voltages, the terms, `w2`, `s`, `F_f_hat` and the fault flags (the
+    /// others 0, for the caller to fill).
+    pub(crate) fn from_output(out: &bsmc_core::StepOutput<f64>) -> Self {
+        Self {
+            voltage: out.voltage,
+            v_d: out.v_desired,
+            v_unsat: out.v_unsaturated,
+            friction_hat: out.friction_hat,
+            w2: out.w2,
+            s: out.s,
+            term_backstepping: out.terms.backstepping,
+            term_sliding_mode: out.terms.sliding_mode,
+            term_fwnn: out.terms.fwnn,
+            term_friction: out.terms.friction,
+            term_deadzone: out.terms.deadzone,
+            saturated: f64::from(u8::from(out.faults.saturated)),
+            fault: f64::from(u8::from(out.faults.rejected())),
+            ..Self::default()
+        }
+    }
+}
+
 /// Most order-`n` columns a plant records.
 pub const MAX_EXTRA_COLUMNS: usize = 6;
 
@@ -495,17 +519,11 @@ pub fn run_with_stop(
             q: st.q,
             v: st.v,
             z: st.z,
-            voltage: out.voltage,
-            v_d: out.v_desired,
-            v_unsat: out.v_unsaturated,
             d_v,
             v_dist,
             friction: plant.friction_torque(),
-            friction_hat: out.friction_hat,
             x1_hat: est.x1_hat,
             x2_hat: est.x2_hat,
-            w2: out.w2,
-            s: out.s,
             theta2_norm: est.theta2_norm,
             mr: est.deadzone.mr,
             ml: est.deadzone.ml,
@@ -516,14 +534,7 @@ pub fn run_with_stop(
             sigma4: est.friction.sigma4,
             alpha: est.friction.alpha,
             z_hat: est.friction.z,
-            term_backstepping: out.terms.backstepping,
-            term_sliding_mode: out.terms.sliding_mode,
-            term_fwnn: out.terms.fwnn,
-            term_friction: out.terms.friction,
-            term_deadzone: out.terms.deadzone,
-            saturated: f64::from(u8::from(out.faults.saturated)),
-            fault: f64::from(u8::from(out.faults.rejected())),
-            extra: Extra::default(),
+            ..Sample::from_output(&out)
         };
         let flow = sink(&sample);
         done = k + 1;

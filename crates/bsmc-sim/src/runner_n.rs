@@ -32,6 +32,28 @@ trait OrderNPlant {
     fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra;
 }
 
+/// The trait's methods both plants implement the same way (their own
+/// inherent methods, the link mass in their parameters).
+macro_rules! delegate_plant {
+    ($plant:ident) => {
+        fn friction_torque(&self) -> f64 {
+            $plant::friction_torque(self)
+        }
+        fn set_mass_kg(&mut self, kg: f64) {
+            self.params.mass_kg = kg;
+        }
+        fn mass_kg(&self) -> f64 {
+            self.params.mass_kg
+        }
+        fn advance(&mut self, voltage: f64, period_secs: f64) {
+            $plant::advance(self, voltage, period_secs);
+        }
+        fn splits(&self) -> u64 {
+            $plant::splits(self)
+        }
+    };
+}
+
 fn at<const N: usize>(v: &[f64; N], i: usize) -> f64 {
     v.get(i).copied().unwrap_or(f64::NAN)
 }
@@ -41,21 +63,7 @@ impl OrderNPlant for MotorLink {
         let s = self.state();
         (s.q, s.v, s.z)
     }
-    fn friction_torque(&self) -> f64 {
-        MotorLink::friction_torque(self)
-    }
-    fn set_mass_kg(&mut self, kg: f64) {
-        self.params.mass_kg = kg;
-    }
-    fn mass_kg(&self) -> f64 {
-        self.params.mass_kg
-    }
-    fn advance(&mut self, voltage: f64, period_secs: f64) {
-        MotorLink::advance(self, voltage, period_secs);
-    }
-    fn splits(&self) -> u64 {
-        MotorLink::splits(self)
-    }
+    delegate_plant!(MotorLink);
     fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra {
         let x = x_hat.as_slice();
         let mut values = [f64::NAN; MAX_EXTRA_COLUMNS];
@@ -74,21 +82,7 @@ impl OrderNPlant for FlexibleJoint {
         let s = self.state();
         (s.q1, s.v1, s.z)
     }
-    fn friction_torque(&self) -> f64 {
-        FlexibleJoint::friction_torque(self)
-    }
-    fn set_mass_kg(&mut self, kg: f64) {
-        self.params.mass_kg = kg;
-    }
-    fn mass_kg(&self) -> f64 {
-        self.params.mass_kg
-    }
-    fn advance(&mut self, voltage: f64, period_secs: f64) {
-        FlexibleJoint::advance(self, voltage, period_secs);
-    }
-    fn splits(&self) -> u64 {
-        FlexibleJoint::splits(self)
-    }
+    delegate_plant!(FlexibleJoint);
     fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra {
         let x = x_hat.as_slice();
         let s = self.state();
@@ -186,17 +180,11 @@ where
             q,
             v,
             z,
-            voltage: out.voltage,
-            v_d: out.v_desired,
-            v_unsat: out.v_unsaturated,
             d_v: dz.output(out.voltage),
             v_dist,
             friction: plant.friction_torque(),
-            friction_hat: out.friction_hat,
             x1_hat: st.x_hat[0],
             x2_hat: st.x_hat[1],
-            w2: out.w2,
-            s: out.s,
             theta2_norm: st.theta[1].norm(),
             mr: st.deadzone.mr,
             ml: st.deadzone.ml,
@@ -207,14 +195,8 @@ where
             sigma4: fr.sigma4,
             alpha: fr.alpha,
             z_hat: fr.z,
-            term_backstepping: out.terms.backstepping,
-            term_sliding_mode: out.terms.sliding_mode,
-            term_fwnn: out.terms.fwnn,
-            term_friction: out.terms.friction,
-            term_deadzone: out.terms.deadzone,
-            saturated: f64::from(u8::from(out.faults.saturated)),
-            fault: f64::from(u8::from(out.faults.rejected())),
             extra: plant.extra(&st.x_hat, &ctl.errors()),
+            ..Sample::from_output(&out)
         };
         let flow = sink(&sample);
         done = k + 1;
