@@ -111,7 +111,8 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
     for (plant, label) in PLANTS {
         let s = format!("{plant}-vertical");
         for mode in MODES {
-            let rms = |p: &str| find(entries, &s, mode, p).and_then(|m| m.rms_error_rad);
+            // a run that diverged is never ranked (its partial RMS does not count)
+            let rms = |p: &str| find(entries, &s, mode, p).and_then(|m| m.ranked_rms_error_rad());
             let bsc = rms("bsc").unwrap_or(f64::NAN);
             let mut ok = 0;
             let mut ev = Vec::new();

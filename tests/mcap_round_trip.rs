@@ -67,6 +67,8 @@ fn field_of(column: &str) -> Option<(&'static str, Vec<&'static str>)> {
         "current" => (topics::PLANT, &["current"]),
         "q_drive" => (topics::PLANT, &["q_drive"]),
         "v_drive" => (topics::PLANT, &["v_drive"]),
+        "theta3_norm" => (topics::ESTIMATES, &["theta3_norm"]),
+        "theta4_norm" => (topics::ESTIMATES, &["theta4_norm"]),
         _ => return None,
     };
     Some((topic, path.to_vec()))
@@ -257,7 +259,15 @@ fn an_order_n_run_logs_every_recorded_column_and_its_configuration() {
     }
     assert_eq!(
         rec.extra_names,
-        ["x3_hat", "x4_hat", "w3", "w4", "q_drive", "v_drive"]
+        [
+            "x3_hat",
+            "x4_hat",
+            "w3",
+            "w4",
+            "q_drive",
+            "v_drive",
+            "theta4_norm"
+        ]
     );
     assert_every_column(&by_topic, &rec);
     // the paper's link records none of them, and its messages carry none

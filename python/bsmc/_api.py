@@ -146,8 +146,9 @@ class Run:
     #: 1 if the step was rejected (fault).
     fault: FloatArray
     # The order-n plants' own columns (``bsmc.ORDER_N_COLUMNS``), present
-    # only in their runs: ``motor-link`` records x3_hat, w3 and current;
-    # ``flexible-joint`` x3_hat, x4_hat, w3, w4, q_drive and v_drive.
+    # only in their runs: ``motor-link`` records x3_hat, w3, current and
+    # theta3_norm; ``flexible-joint`` x3_hat, x4_hat, w3, w4, q_drive,
+    # v_drive and theta4_norm.
     #: Observer state 3, in the controller's coordinates (docs/MODEL.md 9.13).
     x3_hat: FloatArray
     #: Observer state 4 (flexible-joint).
@@ -162,6 +163,10 @@ class Run:
     q_drive: FloatArray
     #: True drive velocity q2' (rad/s, flexible-joint).
     v_drive: FloatArray
+    #: Norm of the channel-3 FWNN weights (motor-link).
+    theta3_norm: FloatArray
+    #: Norm of the channel-4 FWNN weights (flexible-joint).
+    theta4_norm: FloatArray
 
     def __init__(
         self,
@@ -199,8 +204,8 @@ class Run:
             if name in _bsmc.ORDER_N_COLUMNS:
                 raise AttributeError(
                     f"this Run has no column {name!r}: only the order-n plants "
-                    "record it (motor-link: x3_hat, w3, current; flexible-joint: "
-                    "x3_hat, x4_hat, w3, w4, q_drive, v_drive)"
+                    "record it (motor-link: x3_hat, w3, current, theta3_norm; "
+                    "flexible-joint: x3_hat, x4_hat, w3, w4, q_drive, v_drive, theta4_norm)"
                 )
             raise AttributeError(f"'Run' object has no attribute {name!r}")
 

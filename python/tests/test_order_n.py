@@ -59,13 +59,15 @@ def test_a_flexible_joint_run_from_numpy() -> None:
     assert np.all(np.abs(run.q - np.pi / 2) < 0.006)
     # the run carries the plant's own columns: the drive angle, the observer's
     # higher states, the error surfaces; the spring holds the link (gravity ~0)
-    assert run.columns[-6:] == ("x3_hat", "x4_hat", "w3", "w4", "q_drive", "v_drive")
+    assert run.columns[-7:] == ("x3_hat", "x4_hat", "w3", "w4", "q_drive", "v_drive",
+                                "theta4_norm")
+    assert run.theta4_norm[-1] > 0.0  # the drive channel's FWNN has learnt
     assert np.all(np.abs(run.q_drive - run.q)[late] < 1e-3)
     # x3 = (k/J) q2 in the controller's coordinates (docs/MODEL.md 9.13)
     k_over_j = 100.0 / (3.59 * 0.41 ** 2 / 3.0)
     assert np.max(np.abs(run.x3_hat / k_over_j - run.q_drive)[late]) < 1e-3
     m = bsmc.simulate("motor-link", "bsc", t_end=0.5)
-    assert m.columns[-3:] == ("x3_hat", "w3", "current")
+    assert m.columns[-4:] == ("x3_hat", "w3", "current", "theta3_norm")
     # the current holds the link against gravity: G / (n k_t) ~ 12.1 A
     assert abs(float(np.mean(m.current)) - 14.43 / (65.5 * 0.0182)) < 0.5
     with pytest.raises(AttributeError, match="only the order-n plants"):

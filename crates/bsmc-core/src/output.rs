@@ -109,9 +109,11 @@ pub struct StepOutput<T> {
     pub terms: Terms<T>,
     /// Tracking error `w1 = y - y_d` (rad).
     pub w1: T,
-    /// Second error surface `w2 = x2_hat - lam1` (rad/s).
+    /// Second error surface `w2 = x2_hat - lam1` (rad/s), at every order
+    /// (an order-`n` controller's others: `StrictSmc::errors`).
     pub w2: T,
-    /// Sliding surface `s = gamma1 w1 + w2` (equals `w2` without sliding mode).
+    /// Sliding surface `s = gamma1 w1 + w2` (equals `w2` without sliding
+    /// mode); at order `n`, `s = gamma_1 w_1 + .. + gamma_(n-1) w_(n-1) + w_n`.
     pub s: T,
     /// Friction estimate `F_f_hat` used in this step (Nm).
     pub friction_hat: T,

@@ -413,6 +413,10 @@ record! {
         theta1_norm: Option<f64>,
         /// Norm of the channel-2 FWNN weights ||theta2||.
         theta2_norm: f64,
+        /// Norm of the channel-3 FWNN weights ||theta3|| of an order-3 controller (absent otherwise).
+        theta3_norm: Option<f64>,
+        /// Norm of the channel-4 FWNN weights ||theta4|| of an order-4 controller (absent otherwise).
+        theta4_norm: Option<f64>,
         /// Deadzone estimates.
         deadzone: DeadzoneRecord,
         /// Friction-observer estimates.
@@ -514,6 +518,8 @@ impl EstimatesRecord {
             x4_hat: None,
             theta1_norm: Some(e.theta1_norm.into()),
             theta2_norm: e.theta2_norm.into(),
+            theta3_norm: None,
+            theta4_norm: None,
             deadzone: DeadzoneRecord {
                 mr: e.deadzone.mr.into(),
                 ml: e.deadzone.ml.into(),

@@ -500,6 +500,11 @@ pub fn radius_grid(
                     let mut s = base.clone();
                     s.set(&x.key, &xv.to_string()).ok()?;
                     s.set(&y.key, &yv.to_string()).ok()?;
+                    if s.order() > 2 {
+                        // the order-n analysis (its radius; None where a
+                        // perturbed step is rejected or the config is invalid)
+                        return analyze_scenario(&s, preset).ok().map(|a| a.spectral_radius);
+                    }
                     Some(analyze(&s.controller_config(preset).ok()?, &opts).radius)
                 })
                 .collect()

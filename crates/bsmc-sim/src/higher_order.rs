@@ -392,7 +392,6 @@ impl FlexibleJoint {
         self.splits
     }
 
-    /// The elastic mode's angular frequency without gravity and friction,
     /// Puts the plant at rest at link angle `q` with the spring holding the
     /// link against gravity, `q2 = q + G(q) / k` (no bristle deflection).
     pub fn set_static_equilibrium(&mut self, q: f64) {
@@ -410,6 +409,7 @@ impl FlexibleJoint {
         self.params.friction(self.state.z, self.state.v2).1
     }
 
+    /// The elastic mode's angular frequency without gravity and friction,
     /// `sqrt(k (1/J + 1/J_m))` (rad/s).
     pub fn elastic_mode_rad_s(&self) -> f64 {
         let j = self.params.link_inertia_kg_m2();

@@ -94,6 +94,8 @@ pub fn records_from_sample(scenario: &Scenario, s: &Sample) -> StepRecords {
             x4_hat: x("x4_hat"),
             theta1_norm: None,
             theta2_norm: s.theta2_norm,
+            theta3_norm: x("theta3_norm"),
+            theta4_norm: x("theta4_norm"),
             deadzone: DeadzoneRecord {
                 mr: s.mr,
                 ml: s.ml,

@@ -228,7 +228,7 @@ impl Sample {
 }
 
 /// Most order-`n` columns a plant records.
-pub const MAX_EXTRA_COLUMNS: usize = 6;
+pub const MAX_EXTRA_COLUMNS: usize = 7;
 
 /// The columns an order-`n` plant records beyond [`Recording::COLUMNS`]
 /// (where the link's columns take the link's states: `q`, `v` the link,
@@ -241,12 +241,22 @@ pub const MAX_EXTRA_COLUMNS: usize = 6;
 /// - `w3`, `w4`: the error surfaces `w_i = x_i_hat - lam_(i-1)`;
 /// - `current`: the true armature current `i` (A, motor-link);
 /// - `q_drive`, `v_drive`: the true drive angle `q2` and velocity `q2'`
-///   (rad, rad/s, flexible-joint).
+///   (rad, rad/s, flexible-joint);
+/// - `theta3_norm`, `theta4_norm`: the weight norm of the last channel's
+///   FWNN, the one the shipped scenarios enable (`theta2_norm` is channel 2's).
 pub fn order_n_columns(kind: PlantKind) -> &'static [&'static str] {
     match kind {
         PlantKind::Link => &[],
-        PlantKind::MotorLink => &["x3_hat", "w3", "current"],
-        PlantKind::FlexibleJoint => &["x3_hat", "x4_hat", "w3", "w4", "q_drive", "v_drive"],
+        PlantKind::MotorLink => &["x3_hat", "w3", "current", "theta3_norm"],
+        PlantKind::FlexibleJoint => &[
+            "x3_hat",
+            "x4_hat",
+            "w3",
+            "w4",
+            "q_drive",
+            "v_drive",
+            "theta4_norm",
+        ],
     }
 }
 

@@ -29,7 +29,12 @@ trait OrderNPlant {
     fn splits(&self) -> u64;
     /// The order-`n` columns ([`order_n_columns`]) from the observer state
     /// and the error surfaces.
-    fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra;
+    fn extra<const N: usize>(
+        &self,
+        x_hat: &SVector<f64, N>,
+        w: &[f64; N],
+        theta_last: f64,
+    ) -> Extra;
 }
 
 /// The trait's methods both plants implement the same way (their own
@@ -64,12 +69,18 @@ impl OrderNPlant for MotorLink {
         (s.q, s.v, s.z)
     }
     delegate_plant!(MotorLink);
-    fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra {
+    fn extra<const N: usize>(
+        &self,
+        x_hat: &SVector<f64, N>,
+        w: &[f64; N],
+        theta_last: f64,
+    ) -> Extra {
         let x = x_hat.as_slice();
         let mut values = [f64::NAN; MAX_EXTRA_COLUMNS];
         values[0] = x.get(2).copied().unwrap_or(f64::NAN);
         values[1] = at(w, 2);
         values[2] = self.state().i;
+        values[3] = theta_last;
         Extra {
             names: order_n_columns(PlantKind::MotorLink),
             values,
@@ -83,7 +94,12 @@ impl OrderNPlant for FlexibleJoint {
         (s.q1, s.v1, s.z)
     }
     delegate_plant!(FlexibleJoint);
-    fn extra<const N: usize>(&self, x_hat: &SVector<f64, N>, w: &[f64; N]) -> Extra {
+    fn extra<const N: usize>(
+        &self,
+        x_hat: &SVector<f64, N>,
+        w: &[f64; N],
+        theta_last: f64,
+    ) -> Extra {
         let x = x_hat.as_slice();
         let s = self.state();
         let values = [
@@ -93,6 +109,7 @@ impl OrderNPlant for FlexibleJoint {
             at(w, 3),
             s.q2,
             s.v2,
+            theta_last,
         ];
         Extra {
             names: order_n_columns(PlantKind::FlexibleJoint),
@@ -195,7 +212,7 @@ where
             sigma4: fr.sigma4,
             alpha: fr.alpha,
             z_hat: fr.z,
-            extra: plant.extra(&st.x_hat, &ctl.errors()),
+            extra: plant.extra(&st.x_hat, &ctl.errors(), st.theta[N - 1].norm()),
             ..Sample::from_output(&out)
         };
         let flow = sink(&sample);

@@ -12,7 +12,7 @@
 //!   limit cycle, diverges, or (BC and BSC at `q0 = pi/2`) tracks at least
 //!   3x worse than the exact mode (the scenarios and the README say so);
 //! - at `q0 = pi/2`, the deadzone-compensating presets track better than
-//!   BSC in exact mode by at least 2x (measured: 2.9x to 6.6x).
+//!   BSC in exact mode by at least 2x (measured: 2.9x to 6.3x).
 
 use std::collections::HashMap;
 

@@ -785,7 +785,8 @@ where
                 backstepping: (a_d - a_sliding + tl.fwnn - tl.friction) / b_u,
             },
             w1: w[0],
-            w2: w[last],
+            // the second surface at every order (`errors()` has them all)
+            w2: w[1],
             s,
             friction_hat,
             faults: Faults {

@@ -62,10 +62,13 @@ impl Scenario {
         let h = self.plant.substep_secs;
         let steps = count(duration / dt);
         let per_step = count(dt / h).max(1);
+        // the shared columns, and an order-n plant's own
+        let columns =
+            crate::Recording::COLUMNS.len() + crate::order_n_columns(self.plant.kind).len();
         let b = RunBudget {
             control_steps: steps,
             plant_substeps: steps.saturating_mul(per_step),
-            recorded_values: steps.saturating_mul(crate::Recording::COLUMNS.len() as u64),
+            recorded_values: steps.saturating_mul(columns as u64),
         };
         let over = |field: &str, message: String| SimError::Config {
             field: field.to_string(),
@@ -100,7 +103,7 @@ impl Scenario {
                      = {} values ({}), over the limit of {MAX_RECORDED_VALUES} values ({}) per recorded run \
                      (raise controller.dt_secs, shorten {what}, or run without recording)",
                     b.control_steps,
-                    crate::Recording::COLUMNS.len(),
+                    columns,
                     b.recorded_values,
                     gib(b.recorded_bytes()),
                     gib(MAX_RECORDED_VALUES * 8)

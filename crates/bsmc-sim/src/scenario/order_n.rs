@@ -145,6 +145,12 @@ impl Scenario {
                     field: format!("order_n.fwnn_channels[{i}]"),
                     message: format!("must be a channel 1 ..= {N}, got {ch}"),
                 })?;
+            if slot.enabled {
+                return Err(SimError::Config {
+                    field: format!("order_n.fwnn_channels[{i}]"),
+                    message: format!("channel {ch} is listed twice"),
+                });
+            }
             slot.enabled = true;
         }
         let mut friction = [None; N];

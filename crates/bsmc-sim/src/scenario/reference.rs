@@ -203,7 +203,11 @@ fn type_of(p: &Value, defs: &Map<String, Value>) -> String {
         Some("integer") => "integer (>= 0)".into(),
         Some("boolean") => "`true` \\| `false`".into(),
         Some("string") => "string".into(),
-        Some("array") => "array of tables".into(),
+        Some("array") => match d.pointer("/items/type").and_then(Value::as_str) {
+            Some("number") => "array of numbers".into(),
+            Some("integer") => "array of integers (>= 0)".into(),
+            _ => "array of tables".into(),
+        },
         Some(other) => other.to_string(),
         None => "value".into(),
     }

@@ -347,7 +347,7 @@ impl DerivativeMode {
 /// and unused here), `[adaptation]` the deadzone and friction rates and
 /// `M_theta` (its `eta_theta` is the link's: see `eta_theta` here),
 /// `[controller]` the period, saturation, gates, damping and boundary-layer
-/// rules. The nominal model `F_i` and the observer's placement come from the
+/// rules (its `fwnn1_enabled` is the link's: see `fwnn_channels` here). The nominal model `F_i` and the observer's placement come from the
 /// plant's constants (or `[nominal]`): docs/MODEL.md section 9.13.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
