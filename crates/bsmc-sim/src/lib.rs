@@ -1,7 +1,10 @@
 //! Simulator of the Scorbot link of Han & Lee (2013) for `bsmc-core`:
 //! the plant (deadzone on the voltage, elasto-plastic friction, gravity),
 //! the sampled-data loop (zero-order hold, RK4 sub-steps), scenarios as TOML
-//! files, and closed-loop runs with metrics.
+//! files, and closed-loop runs with metrics. Two plants of higher order
+//! built from the same link, `motor-link` (n = 3) and `flexible-joint`
+//! (n = 4), run the order-`n` controller through the same loop and metrics
+//! (`plant.kind` and `[order_n]` in a scenario; docs/MODEL.md 9.13).
 //!
 //! ```
 //! use bsmc_sim::{run, RunOptions, Scenario};
