@@ -148,6 +148,22 @@ pub enum Verdict {
 /// At T = 2 ms a radius of 0.999 is a continuous-time pole at about -0.5 1/s.
 pub const MARGIN: f64 = 1e-3;
 
+impl Verdict {
+    /// The verdict for a spectral radius (stable below `1 - MARGIN`,
+    /// unstable above `1 + MARGIN`, marginal between; a NaN radius is
+    /// marginal: neither comparison holds).
+    pub fn of_radius<T: Real>(radius: T) -> Self {
+        let m: T = c(MARGIN);
+        if radius < T::one() - m {
+            Verdict::Stable
+        } else if radius > T::one() + m {
+            Verdict::Unstable
+        } else {
+            Verdict::Marginal
+        }
+    }
+}
+
 /// The spectrum of the linearised loop.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct LoopAnalysis<T> {
@@ -162,14 +178,7 @@ pub struct LoopAnalysis<T> {
 impl<T: Real> LoopAnalysis<T> {
     /// The verdict for this radius.
     pub fn verdict(&self) -> Verdict {
-        let m: T = c(MARGIN);
-        if self.radius < T::one() - m {
-            Verdict::Stable
-        } else if self.radius > T::one() + m {
-            Verdict::Unstable
-        } else {
-            Verdict::Marginal
-        }
+        Verdict::of_radius(self.radius)
     }
 
     /// The eigenvalue with the most negative real part (the fast mode the

@@ -262,13 +262,12 @@ where
         .filter_map(|m| m.ratio.map(|r| (m.knob, r)))
         .min_by(|a, b| a.1.total_cmp(&b.1))
         .map(|(k, _)| k);
+    // a NaN radius (a broken Jacobian) is no stable loop
     let verdict_of = |r: f64| {
-        if r < 1.0 - 1e-3 {
-            Verdict::Stable
-        } else if r > 1.0 + 1e-3 || r.is_nan() {
+        if r.is_nan() {
             Verdict::Unstable
         } else {
-            Verdict::Marginal
+            Verdict::of_radius(r)
         }
     };
     let radius = a.spectral_radius;

@@ -498,7 +498,6 @@ pub fn run_with_stop(
     let dist = &scenario.disturbances;
     let mut tally = Tally::new(scenario, duration);
     let mut injector = crate::faults::FaultInjector::new(&scenario.faults, params, dt);
-    let mut diverged_at = None;
     let mut done = 0u64;
 
     for k in 0..steps {
@@ -548,9 +547,7 @@ pub fn run_with_stop(
         };
         let flow = sink(&sample);
         done = k + 1;
-        tally.observe(&sample, e_true, &out.faults);
-        if e_true.is_nan() || e_true.abs() > scenario.divergence_rad {
-            diverged_at = Some(t);
+        if tally.observe(&sample, e_true, &out.faults) {
             break;
         }
         if flow.is_break() {
@@ -565,7 +562,6 @@ pub fn run_with_stop(
             steps: done,
             dt,
             friction_compensation: cfg.switches.friction_compensation,
-            diverged_at,
             substep_splits: plant.splits(),
         },
         ctl.estimates().theta2_norm,
@@ -576,6 +572,8 @@ pub fn run_with_stop(
 /// plant's runner shares them).
 pub(crate) struct Tally {
     metrics_start_secs: f64,
+    divergence_rad: f64,
+    diverged_at: Option<f64>,
     peaks: Vec<DisturbancePeak>,
     sum_e2: f64,
     max_e: f64,
@@ -597,7 +595,6 @@ pub(crate) struct Finish<'a> {
     pub steps: u64,
     pub dt: f64,
     pub friction_compensation: bool,
-    pub diverged_at: Option<f64>,
     pub substep_splits: u64,
 }
 
@@ -625,6 +622,8 @@ impl Tally {
             .collect();
         Self {
             metrics_start_secs: scenario.metrics_start_secs,
+            divergence_rad: scenario.divergence_rad,
+            diverged_at: None,
             peaks,
             sum_e2: 0.0,
             max_e: 0.0,
@@ -641,8 +640,14 @@ impl Tally {
     }
 
     /// One control instant: its sample, the true error `q - y_d` and the
-    /// step's fault flags.
-    pub(crate) fn observe(&mut self, sample: &Sample, e_true: f64, faults: &bsmc_core::Faults) {
+    /// step's fault flags. Returns `true` if the run diverged there (`|e|`
+    /// beyond `divergence_rad`, or NaN): the loop stops.
+    pub(crate) fn observe(
+        &mut self,
+        sample: &Sample,
+        e_true: f64,
+        faults: &bsmc_core::Faults,
+    ) -> bool {
         let t = sample.t;
         if faults.rejected() {
             self.faults += 1;
@@ -682,12 +687,18 @@ impl Tally {
             }
             self.last_v = Some(sample.voltage);
         }
+        // metrics and divergence use the true error: a faulty encoder must not hide it
+        let diverged = e_true.is_nan() || e_true.abs() > self.divergence_rad;
+        if diverged {
+            self.diverged_at = Some(t);
+        }
+        diverged
     }
 
     /// The run's metrics; `final_theta_norm` is the FWNN weight norm at the end.
     pub(crate) fn finish(self, f: Finish<'_>, final_theta_norm: f64) -> Metrics {
         let n_win = self.n_win;
-        let window = match (n_win > 0, f.diverged_at.is_some()) {
+        let window = match (n_win > 0, self.diverged_at.is_some()) {
             (true, false) => MetricsWindow::Full,
             (true, true) => MetricsWindow::CutShort,
             (false, true) => MetricsWindow::DivergedBefore,
@@ -739,8 +750,8 @@ impl Tally {
             fault_steps: self.faults,
             resync_steps: self.resyncs,
             substep_splits: f.substep_splits,
-            diverged: f.diverged_at.is_some(),
-            diverged_at_secs: f.diverged_at,
+            diverged: self.diverged_at.is_some(),
+            diverged_at_secs: self.diverged_at,
             final_theta2_norm: final_theta_norm,
         }
     }

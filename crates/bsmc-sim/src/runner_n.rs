@@ -169,7 +169,6 @@ where
     let dt = cfg.dt_secs;
     let dist = &scenario.disturbances;
     let mut tally = Tally::new(scenario, duration);
-    let mut diverged_at = None;
     let mut done = 0u64;
     for k in 0..steps {
         let t = k as f64 * dt;
@@ -217,9 +216,7 @@ where
         };
         let flow = sink(&sample);
         done = k + 1;
-        tally.observe(&sample, e_true, &out.faults);
-        if e_true.is_nan() || e_true.abs() > scenario.divergence_rad {
-            diverged_at = Some(t);
+        if tally.observe(&sample, e_true, &out.faults) {
             break;
         }
         if flow.is_break() {
@@ -235,7 +232,6 @@ where
             steps: done,
             dt,
             friction_compensation: cfg.switches.friction_compensation,
-            diverged_at,
             substep_splits: plant.splits(),
         },
         theta_norm,
