@@ -17,9 +17,11 @@ rustup target add thumbv7em-none-eabihf >/dev/null
 step "cargo fmt --check"
 cargo fmt --all -- --check
 
-step "cargo clippy (default features, and bsmc-core without std)"
+step "cargo clippy (default features, bsmc-core without std, the Python extension)"
 cargo clippy --all-targets -- -D warnings
 cargo clippy -p bsmc-core --no-default-features -- -D warnings
+# bsmc-py is not a default member (maturin builds it); lint it here too
+cargo clippy -p bsmc-py --all-targets -- -D warnings
 
 step "API docs: no rustdoc warnings, every public item documented once"
 python3 scripts/check-docs.py

@@ -1,6 +1,6 @@
 """The order-n plants (`motor-link`, n = 3; `flexible-joint`, n = 4) from
-Python: analysis, runs, the derivative mode as an override, and clear errors
-where the n = 2 stepping API does not apply."""
+Python: analysis, runs, the derivative mode as an override, and stepping
+Controller and Plant by hand."""
 
 from __future__ import annotations
 
@@ -74,10 +74,52 @@ def test_a_flexible_joint_run_from_numpy() -> None:
         bsmc.simulate("paper-sim", "bsc", t_end=0.1).q_drive
 
 
-def test_the_n2_stepping_api_refuses_an_order_n_plant() -> None:
-    with pytest.raises(bsmc.ConfigError) as e:
-        bsmc.Plant("flexible-joint")
-    assert e.value.key == "plant.kind"
-    with pytest.raises(bsmc.ConfigError) as e:
-        bsmc.Controller("bsdfc", "motor-link")
-    assert e.value.key == "plant.kind"
+def test_controller_and_plant_step_the_order_n_plants_by_hand() -> None:
+    """The stepping API at order n (the bit-for-bit equality with simulate is
+    in test_parity.py): the order, the reference's derivatives, the plant's
+    whole state, the estimates of every channel, and clear errors."""
+    plant = bsmc.Plant("flexible-joint-vertical")
+    ctl = bsmc.Controller("bsdfc", "flexible-joint-vertical")
+    assert plant.order == ctl.order == 4
+    assert bsmc.Controller().order == bsmc.Plant().order == 2
+    ref = plant.reference_at(0.3)
+    assert len(ref) == 5
+    # y_d^(k) = a w^k sin(w t + k pi/2) about q0 = pi/2 (5 mrad, 0.2 Hz)
+    w = 1.2566
+    for k, d in enumerate(ref):
+        want = (np.pi / 2 if k == 0 else 0.0) + 0.005 * w**k * np.sin(w * 0.3 + k * np.pi / 2)
+        assert d == pytest.approx(want, abs=1e-15)
+    assert list(plant.full_state) == ["q1", "v1", "q2", "v2", "z"]
+    full = plant.full_state
+    assert plant.state == (full["q1"], full["v1"], full["z"])
+    # at rest in the static equilibrium: the spring holds the link, q2 ~ q1
+    assert full["v1"] == full["v2"] == 0.0 and abs(full["q2"] - full["q1"]) < 1e-3
+    for key in ("stiffness_nm_per_rad", "drive_inertia_kg_m2", "elastic_mode_rad_s"):
+        assert plant.params[key] > 0.0
+    assert list(bsmc.Plant("motor-link").full_state) == ["q", "v", "i", "z"]
+    assert bsmc.Plant("motor-link").params["inductance_h"] == pytest.approx(2e-3)
+    est = ctl.estimates
+    assert [k for k in est if k.endswith("_hat")][:4] == ["x1_hat", "x2_hat", "x3_hat",
+                                                         "x4_hat"]
+    assert "theta4_norm" in est
+    for _ in range(200):
+        out = ctl.step(plant.measure(), *plant.reference_at(plant.time_secs))
+        plant.step(out.voltage)
+    assert abs(out.w1) < 1e-3 and not out.saturated
+    assert ctl.estimates["theta4_norm"] > 0.0  # the drive channel's FWNN learns
+    # step_many takes the higher derivatives as a sequence of arrays
+    ts = np.arange(50) * ctl.dt_secs
+    refs = np.array([plant.reference_at(t) for t in ts])
+    many = bsmc.Controller("bsdfc", "flexible-joint-vertical").step_many(
+        refs[:, 0], refs[:, 0], refs[:, 1], refs[:, 2], [refs[:, 3], refs[:, 4]])
+    one = bsmc.Controller("bsdfc", "flexible-joint-vertical")
+    assert np.array_equal(many["voltage"], [one.step(r[0], *r).voltage for r in refs])
+    # more derivatives than the order: a clear ValueError, the state untouched
+    with pytest.raises(ValueError, match="order-2 plant takes y_d and at most 2"):
+        bsmc.Controller().step(0.0, 0.0, 0.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="order-3 plant takes y_d and at most 3"):
+        bsmc.Controller("bsc", "motor-link").step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="order-4 plant"):
+        one.step_many([0.0], [0.0], y_d_higher=[[0.0], [0.0], [0.0]])
+    with pytest.raises(ValueError, match="length"):
+        one.step_many([0.0, 0.0], [0.0, 0.0], y_d_higher=[[0.0]])

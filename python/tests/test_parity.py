@@ -4,7 +4,7 @@ hand from Python reproduces `simulate` exactly."""
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 import pytest
@@ -59,26 +59,38 @@ def test_metrics_equal_cli(bsmc_cli: Callable[..., Any], scenario: str, preset: 
 
 
 def hand_loop(scenario: str, preset: str, t_end: float,
-              q0_rad: Optional[float] = None) -> dict:
+              q0_rad: Optional[float] = None,
+              columns: Sequence[str] = bsmc.COLUMNS) -> dict:
     """The closed loop of `simulate`, written in Python with Controller and Plant
-    built from the same scenario (at its own operating point unless `q0_rad`)."""
+    built from the same scenario (at its own operating point unless `q0_rad`),
+    for a plant of any order: the reference carries as many derivatives as
+    the controller takes. Records the estimates and plant states that are
+    among `columns` by their column names."""
     plant = bsmc.Plant(scenario, q0_rad=q0_rad)
     ctl = bsmc.Controller(preset, scenario, q0_rad=q0_rad)
     assert ctl.q0_rad == plant.q0_rad and ctl.dt_secs == plant.dt_secs
+    assert ctl.order == plant.order == len(plant.reference_at(0.0)) - 1
+    estimates = [k for k in ctl.estimates if k in columns]
+    # the plant's own states by their column names (the link's are q, v, z)
+    state_columns = {"i": "current", "q2": "q_drive", "v2": "v_drive"}
+    states = [k for k in plant.full_state if state_columns.get(k) in columns]
     rows: dict = {k: [] for k in ("t", "y", "y_d", "voltage", "q", "v", "z", "friction",
-                                 "friction_hat", "s", "w2", "v_dist", "x1_hat", "mr")}
+                                 "friction_hat", "s", "w2", "v_dist",
+                                 *estimates, *(state_columns[k] for k in states))}
     for _ in range(round(t_end / plant.dt_secs)):
         t = plant.time_secs
         y = plant.measure()
-        y_d, y_d_dot, y_d_ddot = plant.reference_at(t)
-        out = ctl.step(y, y_d, y_d_dot, y_d_ddot)
+        ref = plant.reference_at(t)
+        out = ctl.step(y, *ref)
         q, v, z = plant.state
         est = ctl.estimates
-        for k, x in (("t", t), ("y", y), ("y_d", y_d), ("voltage", out.voltage), ("q", q),
+        full = plant.full_state
+        for k, x in (("t", t), ("y", y), ("y_d", ref[0]), ("voltage", out.voltage), ("q", q),
                      ("v", v), ("z", z), ("friction", plant.friction_torque_nm),
                      ("friction_hat", out.friction_hat), ("s", out.s), ("w2", out.w2),
-                     ("v_dist", plant.disturbance_at(t)), ("x1_hat", est["x1_hat"]),
-                     ("mr", est["mr"])):
+                     ("v_dist", plant.disturbance_at(t)),
+                     *((k, est[k]) for k in estimates),
+                     *((state_columns[k], full[k]) for k in states)):
             rows[k].append(x)
         plant.step(out.voltage)
     return rows
@@ -147,6 +159,10 @@ def test_hand_stepping_with_faults_reproduces_simulate(faulty: str,
     ("paper-sim-vertical", "bdfc", 3.0, None),     # q0_rad = pi/2, from the scenario
     ("paper-experiment", "bc", 2.0, None),
     ("paper-sim", "bsdfc", 3.0, 0.4),              # q0_rad given to both, = overrides
+    # the order-n plants: a pulse (at 5 s), the payload change (at 10 s), pi/2
+    ("motor-link-disturbed", "bsdfc", 10.2, None),
+    ("flexible-joint-disturbed", "bsdc", 5.2, None),
+    ("flexible-joint-vertical", "bsdfc", 2.0, None),
 ])
 def test_hand_stepping_reproduces_simulate(scenario: str, preset: str, t_end: float,
                                            q0_rad: Optional[float]) -> None:
@@ -155,7 +171,7 @@ def test_hand_stepping_reproduces_simulate(scenario: str, preset: str, t_end: fl
     overrides = None if q0_rad is None else {"q0_rad": q0_rad}
     run = bsmc.simulate(scenario, preset, t_end=t_end, overrides=overrides)
     assert not run.metrics["diverged"]
-    rows = hand_loop(scenario, preset, t_end, q0_rad)
+    rows = hand_loop(scenario, preset, t_end, q0_rad, run.columns)
     for name, values in rows.items():
         col = getattr(run, name)
         assert len(values) == len(col), name

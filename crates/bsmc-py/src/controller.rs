@@ -3,22 +3,157 @@
 
 use std::path::PathBuf;
 
-use bsmc_core::{BacksteppingSmc, Preset, Reference};
+use bsmc_core::{
+    BacksteppingSmc, Order, Preset, ReferenceN, StepOutput, StrictSmc, SupportedOrder,
+};
+use bsmc_sim::Scenario;
 use numpy::PyArray1;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 
 use std::sync::{Mutex, MutexGuard};
 
 use pyo3::sync::MutexExt;
 
 use crate::convert::{load_scenario_at, numpy_ready, override_pairs, parse_preset, real_vector};
-use crate::errors::{guard, no_panic, warn_renamed};
+use crate::errors::{guard, no_panic, warn_renamed, Error};
 use crate::step_output::{PyStepOutput, STEP_FIELDS};
 
 /// The paper's controller: `f64`, 7 fuzzy rules.
 pub(crate) type Controller = BacksteppingSmc<f64, 7>;
+
+/// The controller of a scenario's plant, at its order: the paper's link
+/// (`n = 2`, the order-`n` law [`BacksteppingSmc`] wraps, configured through
+/// its `n = 2` configuration and validation), `motor-link` (3) or
+/// `flexible-joint` (4).
+#[derive(Debug)]
+pub(crate) enum Ctl {
+    Link(Box<StrictSmc<f64, 2, 7>>),
+    MotorLink(Box<StrictSmc<f64, 3, 7>>),
+    FlexibleJoint(Box<StrictSmc<f64, 4, 7>>),
+}
+
+/// `$body` with `$c` bound to the controller of whichever order.
+macro_rules! each_order {
+    ($ctl:expr, $c:ident => $body:expr) => {
+        match $ctl {
+            Ctl::Link($c) => $body,
+            Ctl::MotorLink($c) => $body,
+            Ctl::FlexibleJoint($c) => $body,
+        }
+    };
+}
+
+impl Ctl {
+    /// The controller `bsmc.simulate` builds for `preset` of `s`.
+    fn for_scenario(s: &Scenario, preset: Preset) -> Result<Self, Error> {
+        Ok(match s.order() {
+            3 => Self::MotorLink(Box::new(StrictSmc::new(s.strict_config::<3>(preset)?)?)),
+            4 => Self::FlexibleJoint(Box::new(StrictSmc::new(s.strict_config::<4>(preset)?)?)),
+            _ => Self::Link(Box::new(
+                Controller::new(s.controller_config(preset)?)?
+                    .as_strict()
+                    .clone(),
+            )),
+        })
+    }
+
+    fn order(&self) -> usize {
+        each_order!(self, c => order_of(c))
+    }
+
+    /// One step with `derivatives[k] = y_d^(k+1)`, the missing ones 0 (and
+    /// any beyond the order ignored: the caller checks the count).
+    fn step(&mut self, y: f64, y_d: f64, derivatives: &[f64]) -> StepOutput<f64> {
+        each_order!(self, c => step_n(c, y, y_d, derivatives))
+    }
+
+    fn reset(&mut self) {
+        each_order!(self, c => c.reset())
+    }
+
+    /// `(name, value)` of every estimate `Controller.estimates` returns.
+    fn estimates(&self) -> Vec<(String, f64)> {
+        each_order!(self, c => estimates_n(c))
+    }
+
+    /// `(T, V_max, q0)`.
+    fn constants(&self) -> (f64, f64, f64) {
+        each_order!(self, c => {
+            let cfg = c.config();
+            (cfg.dt_secs, cfg.v_max_volts, cfg.nominal.q0_rad)
+        })
+    }
+}
+
+fn order_of<const N: usize>(_: &StrictSmc<f64, N, 7>) -> usize {
+    N
+}
+
+fn step_n<const N: usize>(
+    c: &mut StrictSmc<f64, N, 7>,
+    y: f64,
+    y_d: f64,
+    given: &[f64],
+) -> StepOutput<f64>
+where
+    Order<N>: SupportedOrder,
+{
+    let mut derivatives = [0.0; N];
+    for (d, g) in derivatives.iter_mut().zip(given) {
+        *d = *g;
+    }
+    c.step(y, ReferenceN { y_d, derivatives })
+}
+
+/// The error of a step given more derivatives of `y_d` than `order`.
+fn too_many_derivatives(order: usize, given: usize) -> PyErr {
+    PyValueError::new_err(format!(
+        "the controller of an order-{order} plant takes y_d and at most {order} of its \
+         derivatives, got {given}"
+    ))
+}
+
+/// The estimates by the names of the run columns: `x1_hat .. xn_hat`,
+/// `theta1_norm .. thetan_norm`, the deadzone's, and the friction estimates
+/// of the highest channel that has a friction observer (channel 2 when none
+/// has), as the runner records them.
+fn estimates_n<const N: usize>(c: &StrictSmc<f64, N, 7>) -> Vec<(String, f64)>
+where
+    Order<N>: SupportedOrder,
+{
+    let st = c.state();
+    let fc = c
+        .config()
+        .friction
+        .iter()
+        .rposition(Option::is_some)
+        .unwrap_or(1);
+    let mut out: Vec<(String, f64)> = Vec::with_capacity(2 * N + 9);
+    for i in 0..N {
+        out.push((format!("x{}_hat", i + 1), st.x_hat[i]));
+    }
+    for i in 0..N {
+        out.push((format!("theta{}_norm", i + 1), st.theta[i].norm()));
+    }
+    let dz = &st.deadzone;
+    let f = &st.friction[fc];
+    for (k, v) in [
+        ("mr", dz.mr),
+        ("ml", dz.ml),
+        ("dmr", dz.dmr),
+        ("dml", dz.dml),
+        ("sigma0", f.sigma0),
+        ("sigma3", f.sigma3),
+        ("sigma4", f.sigma4),
+        ("alpha", f.alpha),
+        ("z_hat", f.z),
+    ] {
+        out.push((k.to_string(), v));
+    }
+    out
+}
 
 /// The adaptive output-feedback backstepping sliding-mode controller of
 /// Han & Lee (2013), one instance per control loop.
@@ -55,14 +190,14 @@ pub(crate) type Controller = BacksteppingSmc<f64, 7>;
 #[pyclass(name = "Controller", module = "bsmc", frozen)]
 #[derive(Debug)]
 pub(crate) struct PyController {
-    inner: Mutex<Controller>,
+    inner: Mutex<Ctl>,
     preset: Preset,
     scenario: String,
 }
 
 impl PyController {
     /// The controller, locked; waits (without the GIL) for another thread's call.
-    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Controller> {
+    fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Ctl> {
         // a panic while locked is already reported as BsmcError; the state
         // a step leaves is whole, so the lock stays usable
         self.inner
@@ -143,8 +278,7 @@ impl PyController {
             let built = no_panic(|| {
                 let preset = parse_preset(&preset, "preset")?;
                 let s = load_scenario_at(&scenario, q0_rad, &sets)?;
-                let cfg = s.controller_config(preset)?;
-                let inner = Controller::new(cfg)?;
+                let inner = Ctl::for_scenario(&s, preset)?;
                 Ok(Self {
                     inner: Mutex::new(inner),
                     preset,
@@ -161,14 +295,22 @@ impl PyController {
     ///     y: measured angle (rad).
     ///     y_d, y_d_dot, y_d_ddot: reference angle (rad), velocity (rad/s)
     ///         and acceleration (rad/s^2) at this sample (the `y_d` column of
-    ///         a run; `Plant.reference_at(t)` returns all three).
+    ///         a run; `Plant.reference_at(t)` returns them).
+    ///     *higher: the reference's further derivatives y_d^(3) (rad/s^3)
+    ///         and y_d^(4) (rad/s^4), which the controller of an order-n
+    ///         plant (`order` 3 or 4) takes up to its order; the missing ones
+    ///         are 0. `ctl.step(y, *plant.reference_at(t))` passes exactly
+    ///         what the plant's controller takes.
     ///
     /// Returns:
     ///     StepOutput; hold its `voltage` for one period `dt_secs`. A NaN or
     ///     infinite input does not raise: the step is rejected (the state is
     ///     left unchanged, `non_finite_input` is set and the last voltage is
     ///     returned) so that a control loop keeps running.
-    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0))]
+    ///
+    /// Raises:
+    ///     ValueError: more derivatives than the controller's `order`.
+    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0, *higher))]
     fn step(
         &self,
         py: Python<'_>,
@@ -176,29 +318,39 @@ impl PyController {
         y_d: f64,
         y_d_dot: f64,
         y_d_ddot: f64,
+        higher: &Bound<'_, PyTuple>,
     ) -> PyResult<PyStepOutput> {
-        let r = Reference {
-            y_d,
-            y_d_dot,
-            y_d_ddot,
-        };
+        let mut derivatives = [y_d_dot, y_d_ddot, 0.0, 0.0];
+        let given = 2 + higher.len();
+        if given > derivatives.len() {
+            return Err(too_many_derivatives(self.lock(py).order(), given));
+        }
+        for (d, h) in derivatives[2..].iter_mut().zip(higher.iter()) {
+            *d = h.extract()?;
+        }
         let mut ctl = self.lock(py);
-        guard(|| Ok(PyStepOutput::from(ctl.step(y, r))))
+        if given > ctl.order() {
+            return Err(too_many_derivatives(ctl.order(), given));
+        }
+        guard(|| Ok(PyStepOutput::from(ctl.step(y, y_d, &derivatives[..given]))))
     }
 
     /// Steps through whole arrays at once (open loop: for replaying logged
     /// measurements; a closed loop needs `step` or `bsmc.simulate`).
     ///
     /// Args: 1-D array-likes of equal length, as the arguments of `step`
-    /// (`y_d_dot`, `y_d_ddot` default to zeros).
+    /// (`y_d_dot`, `y_d_ddot` default to zeros); `y_d_higher`, a sequence
+    /// of such arrays, the further derivatives (`y_d^(3)`, `y_d^(4)`) an
+    /// order-n controller takes.
     ///
     /// Returns:
     ///     dict of 1-D numpy arrays, one per `StepOutput` field (flags as bool).
     ///
     /// Raises:
-    ///     TypeError: not arrays of real numbers. ValueError: not 1-D or of
-    ///     different lengths.
-    #[pyo3(signature = (y, y_d, y_d_dot = None, y_d_ddot = None))]
+    ///     TypeError: not arrays of real numbers. ValueError: not 1-D, of
+    ///     different lengths, or more derivatives than the controller's
+    ///     `order`.
+    #[pyo3(signature = (y, y_d, y_d_dot = None, y_d_ddot = None, y_d_higher = None))]
     fn step_many<'py>(
         &self,
         py: Python<'py>,
@@ -206,6 +358,7 @@ impl PyController {
         y_d: &Bound<'py, PyAny>,
         y_d_dot: Option<&Bound<'py, PyAny>>,
         y_d_ddot: Option<&Bound<'py, PyAny>>,
+        y_d_higher: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let y = real_vector(py, "y", y)?;
         let n = y.len();
@@ -218,11 +371,23 @@ impl PyController {
         let y_d = real_vector(py, "y_d", y_d)?;
         let y_d_dot = opt("y_d_dot", y_d_dot)?;
         let y_d_ddot = opt("y_d_ddot", y_d_ddot)?;
-        for (name, v) in [
+        let mut higher: Vec<Vec<f64>> = Vec::new();
+        if let Some(h) = y_d_higher.filter(|h| !h.is_none()) {
+            for (k, a) in h.try_iter()?.enumerate() {
+                higher.push(real_vector(py, &format!("y_d_higher[{k}]"), &a?)?);
+            }
+        }
+        let order = self.lock(py).order();
+        if 2 + higher.len() > order {
+            return Err(too_many_derivatives(order, 2 + higher.len()));
+        }
+        let mut columns = vec![
             ("y_d", &y_d),
             ("y_d_dot", &y_d_dot),
             ("y_d_ddot", &y_d_ddot),
-        ] {
+        ];
+        columns.extend(higher.iter().map(|h| ("y_d_higher", h)));
+        for (name, v) in columns {
             if v.len() != n {
                 return Err(PyValueError::new_err(format!(
                     "{name} has length {}, y has length {n}",
@@ -231,19 +396,21 @@ impl PyController {
             }
         }
         let mut guard_ = self.lock(py);
-        let ctl: &mut Controller = &mut guard_;
+        let ctl: &mut Ctl = &mut guard_;
         let cols = py.detach(|| {
             no_panic(|| {
                 let mut cols: Vec<Vec<f64>> = (0..STEP_FIELDS.len())
                     .map(|_| Vec::with_capacity(n))
                     .collect();
+                let mut derivatives = [0.0; 4];
+                let given = 2 + higher.len();
                 for i in 0..n {
-                    let r = Reference {
-                        y_d: y_d[i],
-                        y_d_dot: y_d_dot[i],
-                        y_d_ddot: y_d_ddot[i],
-                    };
-                    let out = PyStepOutput::from(ctl.step(y[i], r));
+                    derivatives[0] = y_d_dot[i];
+                    derivatives[1] = y_d_ddot[i];
+                    for (d, h) in derivatives[2..].iter_mut().zip(&higher) {
+                        *d = h[i];
+                    }
+                    let out = PyStepOutput::from(ctl.step(y[i], y_d[i], &derivatives[..given]));
                     for (c, v) in cols.iter_mut().zip(out.values()) {
                         c.push(v);
                     }
@@ -274,31 +441,26 @@ impl PyController {
         self.lock(py).reset();
     }
 
-    /// The current estimates: observer states, FWNN weight norms, deadzone
-    /// and friction parameter estimates (names as in `bsmc.COLUMNS`, plus
-    /// `theta1_norm`).
+    /// The current estimates: observer states `x1_hat .. xn_hat`, FWNN
+    /// weight norms `theta1_norm .. thetan_norm`, deadzone and friction
+    /// parameter estimates (names as in `bsmc.COLUMNS` and
+    /// `bsmc.ORDER_N_COLUMNS`; the friction estimates are the highest
+    /// channel's that has a friction observer, as a run records them).
     #[getter]
     fn estimates<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let e = self.lock(py).estimates();
         let d = PyDict::new(py);
-        for (k, v) in [
-            ("x1_hat", e.x1_hat),
-            ("x2_hat", e.x2_hat),
-            ("theta1_norm", e.theta1_norm),
-            ("theta2_norm", e.theta2_norm),
-            ("mr", e.deadzone.mr),
-            ("ml", e.deadzone.ml),
-            ("dmr", e.deadzone.dmr),
-            ("dml", e.deadzone.dml),
-            ("sigma0", e.friction.sigma0),
-            ("sigma3", e.friction.sigma3),
-            ("sigma4", e.friction.sigma4),
-            ("alpha", e.friction.alpha),
-            ("z_hat", e.friction.z),
-        ] {
+        for (k, v) in e {
             d.set_item(k, v)?;
         }
         Ok(d)
+    }
+
+    /// The order n of the plant the controller is for: 2 for the paper's
+    /// link, 3 for `motor-link`, 4 for `flexible-joint`.
+    #[getter]
+    fn order(&self, py: Python<'_>) -> usize {
+        self.lock(py).order()
     }
 
     /// The preset name ("bsdfc", ...).
@@ -316,19 +478,19 @@ impl PyController {
     /// Sample period T (s): call `step` once per period.
     #[getter]
     fn dt_secs(&self, py: Python<'_>) -> f64 {
-        self.lock(py).config().dt_secs
+        self.lock(py).constants().0
     }
 
     /// Voltage limit V_max (V).
     #[getter]
     fn v_max_volts(&self, py: Python<'_>) -> f64 {
-        self.lock(py).config().v_max_volts
+        self.lock(py).constants().1
     }
 
     /// Operating point q0 (rad): the scenario's `q0_rad` unless replaced.
     #[getter]
     fn q0_rad(&self, py: Python<'_>) -> f64 {
-        self.lock(py).config().nominal.q0_rad
+        self.lock(py).constants().2
     }
 
     /// Deprecated name of `dt_secs`.

@@ -3,10 +3,10 @@
 
 use std::path::PathBuf;
 
-use bsmc_sim::{FaultInjector, LinkParams, Plant, Scenario};
+use bsmc_sim::{FaultInjector, FlexibleJoint, LinkParams, MotorLink, Plant, Scenario};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 
 use std::sync::{Mutex, MutexGuard};
 
@@ -16,7 +16,11 @@ use crate::convert::{load_scenario_at, override_pairs};
 use crate::errors::{guard, no_panic, warn_renamed, Error};
 
 /// The simulated Scorbot link of a scenario (deadzone on the voltage,
-/// elasto-plastic friction, gravity), stepped one control period at a time.
+/// elasto-plastic friction, gravity), stepped one control period at a time;
+/// or the scenario's order-n plant built from it (`motor-link`, order 3:
+/// the drive's armature current; `flexible-joint`, order 4: an elastic
+/// joint between the drive and the link), started as `bsmc.simulate` starts
+/// it, at rest in its static equilibrium at `q0_rad`.
 ///
 /// `step(voltage)` holds the voltage for one period `dt_secs` (zero-order
 /// hold, RK4 sub-steps) and returns the measured angle. The scenario's disturbances
@@ -25,7 +29,9 @@ use crate::errors::{guard, no_panic, warn_renamed, Error};
 /// scenario's mass at t (a payload change takes effect at the first instant
 /// at or after its time), the voltage pulses active at t are added to the
 /// voltage that `step` holds from t, and `[[faults]]` act on the reading
-/// (`measure()`), the drive and the friction as in the runner.
+/// (`measure()`), the drive and the friction as in the runner (order-n
+/// scenarios take no faults). A loop of `Controller.step` and `Plant.step`
+/// with the same scenario and preset reproduces `bsmc.simulate` to the bit.
 ///
 /// Args:
 ///     scenario: a shipped scenario name or a path to a scenario TOML file.
@@ -53,12 +59,110 @@ pub(crate) struct PyPlant {
 /// The state behind a `Plant`'s lock.
 #[derive(Debug)]
 pub(crate) struct PlantInner {
-    plant: Plant,
-    base: LinkParams,
-    injector: FaultInjector,
+    body: Body,
     scenario: Scenario,
     k: u64,
     dt: f64,
+}
+
+/// The simulated plant of a scenario, of its order.
+#[derive(Clone, Debug)]
+// one per Python object: the variants' sizes do not matter
+#[allow(clippy::large_enum_variant)]
+enum Body {
+    Link {
+        plant: Plant,
+        injector: FaultInjector,
+    },
+    MotorLink(MotorLink),
+    FlexibleJoint(FlexibleJoint),
+}
+
+impl Body {
+    /// The plant as `bsmc.simulate` starts it.
+    fn new(s: &Scenario, dt: f64) -> Self {
+        match s.order() {
+            3 => Self::MotorLink(s.motor_link()),
+            4 => Self::FlexibleJoint(s.flexible_joint()),
+            _ => {
+                let base = s.link_params();
+                Self::Link {
+                    plant: Plant::new(base, s.q0_rad, s.plant.substep_secs),
+                    injector: FaultInjector::new(&s.faults, base, dt),
+                }
+            }
+        }
+    }
+
+    /// `(q, q', z)` of the link.
+    fn link(&self) -> (f64, f64, f64) {
+        match self {
+            Self::Link { plant, .. } => {
+                let s = plant.state();
+                (s.q, s.v, s.z)
+            }
+            Self::MotorLink(p) => {
+                let s = p.state();
+                (s.q, s.v, s.z)
+            }
+            Self::FlexibleJoint(p) => {
+                let s = p.state();
+                (s.q1, s.v1, s.z)
+            }
+        }
+    }
+
+    /// The whole state by name.
+    fn full_state(&self) -> Vec<(&'static str, f64)> {
+        match self {
+            Self::Link { plant, .. } => {
+                let s = plant.state();
+                vec![("q", s.q), ("v", s.v), ("z", s.z)]
+            }
+            Self::MotorLink(p) => {
+                let s = p.state();
+                vec![("q", s.q), ("v", s.v), ("i", s.i), ("z", s.z)]
+            }
+            Self::FlexibleJoint(p) => {
+                let s = p.state();
+                vec![
+                    ("q1", s.q1),
+                    ("v1", s.v1),
+                    ("q2", s.q2),
+                    ("v2", s.v2),
+                    ("z", s.z),
+                ]
+            }
+        }
+    }
+
+    fn mass_kg(&self) -> f64 {
+        match self {
+            Self::Link { plant, .. } => plant.mass_kg(),
+            Self::MotorLink(p) => p.params.mass_kg,
+            Self::FlexibleJoint(p) => p.params.mass_kg,
+        }
+    }
+
+    fn set_mass_kg(&mut self, kg: f64) {
+        match self {
+            Self::Link { plant, .. } => plant.set_mass_kg(kg),
+            Self::MotorLink(p) => p.params.mass_kg = kg,
+            Self::FlexibleJoint(p) => p.params.mass_kg = kg,
+        }
+    }
+
+    fn friction_torque(&self) -> f64 {
+        match self {
+            Self::Link { plant, .. } => plant.friction_torque(),
+            Self::MotorLink(p) => p.friction_torque(),
+            Self::FlexibleJoint(p) => p.friction_torque(),
+        }
+    }
+
+    fn finite(&self) -> bool {
+        self.full_state().iter().all(|(_, v)| v.is_finite())
+    }
 }
 
 impl PyPlant {
@@ -74,12 +178,12 @@ impl PyPlant {
 impl PlantInner {
     fn measure(&mut self) -> f64 {
         let t = self.time();
-        self.injector.reading(t, self.plant.measure())
-    }
-
-    fn state(&self) -> (f64, f64, f64) {
-        let s = self.plant.state();
-        (s.q, s.v, s.z)
+        match &mut self.body {
+            Body::Link {
+                plant, injector, ..
+            } => injector.reading(t, plant.measure()),
+            other => self.scenario.encoder_reading(other.link().0),
+        }
     }
 
     fn time(&self) -> f64 {
@@ -92,11 +196,16 @@ impl PlantInner {
     fn enter_instant(&mut self) {
         let t = self.time();
         let mass = self.scenario.disturbances.mass_at(self.scenario.plant.m, t);
-        if mass != self.plant.mass_kg() {
-            self.plant.set_mass_kg(mass);
+        if mass != self.body.mass_kg() {
+            self.body.set_mass_kg(mass);
         }
-        if self.injector.changes_plant() {
-            self.plant.params = self.injector.plant_params(t);
+        if let Body::Link {
+            plant, injector, ..
+        } = &mut self.body
+        {
+            if injector.changes_plant() {
+                plant.params = injector.plant_params(t);
+            }
         }
     }
 }
@@ -117,24 +226,9 @@ impl PyPlant {
             let sets = override_pairs(overrides)?;
             let built = no_panic(|| {
                 let s = load_scenario_at(&scenario, q0_rad, &sets)?;
-                if s.order() > 2 {
-                    // never the link in the order-n plant's place
-                    return Err(Error::Config {
-                        key: Some("plant.kind".into()),
-                        message: format!(
-                            "bsmc.Plant steps the paper's link (order 2); `{}` (order {}) runs \
-                             through bsmc.simulate, bsmc.compare and bsmc.analyze",
-                            s.plant.kind.name(),
-                            s.order()
-                        ),
-                    });
-                }
-                let base = s.link_params();
                 let dt = s.controller.dt_secs;
                 let mut p = PlantInner {
-                    plant: Plant::new(base, s.q0_rad, s.plant.substep_secs),
-                    base,
-                    injector: FaultInjector::new(&s.faults, base, dt),
+                    body: Body::new(&s, dt),
                     dt,
                     scenario: s,
                     k: 0,
@@ -165,14 +259,17 @@ impl PyPlant {
         }
         guard(|| {
             let t = this.time();
-            let drive = this
-                .injector
-                .drive(t, voltage + this.scenario.disturbances.voltage_at(t));
-            let before = this.plant.clone();
-            this.plant.advance(drive, this.dt);
-            let s = this.plant.state();
-            if !(s.q.is_finite() && s.v.is_finite() && s.z.is_finite()) {
-                this.plant = before;
+            let applied = voltage + this.scenario.disturbances.voltage_at(t);
+            let before = this.body.clone();
+            match &mut this.body {
+                Body::Link {
+                    plant, injector, ..
+                } => plant.advance(injector.drive(t, applied), this.dt),
+                Body::MotorLink(p) => p.advance(applied, this.dt),
+                Body::FlexibleJoint(p) => p.advance(applied, this.dt),
+            }
+            if !this.body.finite() {
+                this.body = before;
                 return Err(Error::Runtime(format!(
                     "the plant state became non-finite at t = {t} s with {voltage} V; the step was undone"
                 ))
@@ -193,12 +290,29 @@ impl PyPlant {
     }
 
     /// The reference of the scenario at time `t` (s): (y_d, y_d_dot,
-    /// y_d_ddot) in rad, rad/s, rad/s^2, computed as `bsmc.simulate` computes
-    /// it; the arguments `Controller.step` takes after `y`.
-    fn reference_at(&self, py: Python<'_>, t: f64) -> (f64, f64, f64) {
+    /// y_d_ddot) in rad, rad/s, rad/s^2 for the link, followed by y_d^(3)
+    /// (rad/s^3) for `motor-link` and y_d^(4) (rad/s^4) for
+    /// `flexible-joint` (y_d and `order` derivatives), computed as
+    /// `bsmc.simulate` computes it; the arguments `Controller.step` takes
+    /// after `y`.
+    fn reference_at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
         let this = self.lock(py);
-        let r = this.scenario.reference_at(t);
-        (r.y_d, r.y_d_dot, r.y_d_ddot)
+        let s = &this.scenario;
+        let values: Vec<f64> = match s.order() {
+            3 => {
+                let r = s.reference_n::<3>(t);
+                std::iter::once(r.y_d).chain(r.derivatives).collect()
+            }
+            4 => {
+                let r = s.reference_n::<4>(t);
+                std::iter::once(r.y_d).chain(r.derivatives).collect()
+            }
+            _ => {
+                let r = s.reference_at(t);
+                vec![r.y_d, r.y_d_dot, r.y_d_ddot]
+            }
+        };
+        PyTuple::new(py, values)
     }
 
     /// The disturbance voltage the scenario adds at time `t` (s) (V).
@@ -211,18 +325,37 @@ impl PyPlant {
     fn reset(&self, py: Python<'_>) {
         let mut locked = self.lock(py);
         let this = &mut *locked;
-        let s = &this.scenario;
-        this.plant = Plant::new(this.base, s.q0_rad, s.plant.substep_secs);
-        this.injector = FaultInjector::new(&s.faults, this.base, this.dt);
+        this.body = Body::new(&this.scenario, this.dt);
         this.k = 0;
         this.enter_instant();
     }
 
-    /// The true state (q, v, z): angle (rad), velocity (rad/s), bristle
-    /// deflection (rad).
+    /// The link's true state (q, v, z): angle (rad), velocity (rad/s),
+    /// bristle deflection (rad) of its friction (the drive's, on
+    /// `flexible-joint`). `full_state` has the rest of an order-n plant's.
     #[getter]
     fn state(&self, py: Python<'_>) -> (f64, f64, f64) {
-        self.lock(py).state()
+        self.lock(py).body.link()
+    }
+
+    /// The plant's whole true state by name: `q`, `v`, `z` for the link;
+    /// `q`, `v`, `i` (armature current, A), `z` for `motor-link`; `q1`,
+    /// `v1` (link), `q2`, `v2` (drive, rad and rad/s), `z` for
+    /// `flexible-joint`.
+    #[getter]
+    fn full_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        for (k, v) in self.lock(py).body.full_state() {
+            d.set_item(k, v)?;
+        }
+        Ok(d)
+    }
+
+    /// The order n of the plant: 2 (the link), 3 (`motor-link`) or 4
+    /// (`flexible-joint`).
+    #[getter]
+    fn order(&self, py: Python<'_>) -> usize {
+        self.lock(py).scenario.order()
     }
 
     /// Simulated time (s): k dt after k steps.
@@ -243,14 +376,14 @@ impl PyPlant {
     #[getter]
     fn friction_torque_nm(&self, py: Python<'_>) -> f64 {
         let this = self.lock(py);
-        this.plant.friction_torque()
+        this.body.friction_torque()
     }
 
     /// The current link mass (kg), payload changes included.
     #[getter]
     fn mass_kg(&self, py: Python<'_>) -> f64 {
         let this = self.lock(py);
-        this.plant.mass_kg()
+        this.body.mass_kg()
     }
 
     /// Control period T (s) that `step` holds the voltage for.
@@ -311,7 +444,31 @@ impl PyPlant {
     /// The physical parameters (SI units) as a dict.
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let p = self.lock(py).plant.params;
+        let this = self.lock(py);
+        // an order-n plant's link, drive, deadzone and friction are the
+        // scenario's link constants (at the current mass)
+        let (p, extra): (LinkParams, Vec<(&str, f64)>) = match &this.body {
+            Body::Link { plant, .. } => (plant.params, Vec::new()),
+            Body::MotorLink(m) => (
+                LinkParams {
+                    mass_kg: m.params.mass_kg,
+                    ..this.scenario.link_params()
+                },
+                vec![("inductance_h", m.inductance_h)],
+            ),
+            Body::FlexibleJoint(f) => (
+                LinkParams {
+                    mass_kg: f.params.mass_kg,
+                    ..this.scenario.link_params()
+                },
+                vec![
+                    ("stiffness_nm_per_rad", f.stiffness_nm_per_rad),
+                    ("drive_inertia_kg_m2", f.drive_inertia_kg_m2),
+                    ("elastic_mode_rad_s", f.elastic_mode_rad_s()),
+                ],
+            ),
+        };
+        drop(this);
         let f = &p.friction;
         let d = PyDict::new(py);
         for (k, v) in [
@@ -337,6 +494,9 @@ impl PyPlant {
         ] {
             d.set_item(k, v)?;
         }
+        for (k, v) in extra {
+            d.set_item(k, v)?;
+        }
         d.set_item("gravity_enabled", p.gravity_enabled)?;
         Ok(d)
     }
@@ -347,7 +507,7 @@ impl PyPlant {
             "Plant(scenario={:?}, time_secs={:?}, state={:?})",
             this.scenario.name,
             this.time(),
-            this.state()
+            this.body.link()
         )
     }
 }

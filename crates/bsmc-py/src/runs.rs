@@ -80,7 +80,7 @@ fn run_loaded(
     t_end: Option<f64>,
     record: bool,
     stop: &(dyn Fn() -> bool + Sync),
-) -> Result<(Metrics, Option<Recording>), Error> {
+) -> RunResult {
     no_panic(|| {
         if stop() {
             return Err(Error::Cancelled);
@@ -260,7 +260,7 @@ pub(crate) fn _sweep<'py>(
             }
             let failed = AtomicBool::new(false);
             let stop = || cancel.load(Ordering::Relaxed) || failed.load(Ordering::Relaxed);
-            let results: Vec<Result<(Metrics, Option<Recording>), Error>> = loaded
+            let results: Vec<RunResult> = loaded
                 .par_iter()
                 .map(|(s, p, t)| {
                     let r = run_loaded(s, *p, *t, record, &stop);

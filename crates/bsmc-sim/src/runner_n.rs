@@ -126,10 +126,7 @@ pub(crate) fn run_motor_link(
     duration: f64,
     sink: impl FnMut(&Sample) -> ControlFlow<()>,
 ) -> Result<Metrics, SimError> {
-    let p = &scenario.plant;
-    let mut plant = MotorLink::new(scenario.joint_params(), scenario.q0_rad, p.substep_secs);
-    plant.inductance_h = p.L_m;
-    plant.set_static_equilibrium(scenario.q0_rad);
+    let plant = scenario.motor_link();
     run_n::<3, _>(scenario, preset, steps, duration, plant, sink)
 }
 
@@ -141,11 +138,7 @@ pub(crate) fn run_flexible_joint(
     duration: f64,
     sink: impl FnMut(&Sample) -> ControlFlow<()>,
 ) -> Result<Metrics, SimError> {
-    let p = &scenario.plant;
-    let mut plant = FlexibleJoint::new(scenario.joint_params(), scenario.q0_rad, p.substep_secs);
-    plant.stiffness_nm_per_rad = p.k_s;
-    plant.drive_inertia_kg_m2 = p.J_m;
-    plant.set_static_equilibrium(scenario.q0_rad);
+    let plant = scenario.flexible_joint();
     run_n::<4, _>(scenario, preset, steps, duration, plant, sink)
 }
 
@@ -165,7 +158,6 @@ where
     // the channel whose friction estimates the columns carry (the last one configured)
     let fc = cfg.friction.iter().rposition(Option::is_some).unwrap_or(1);
     let dz = scenario.link_params().deadzone;
-    let resolution = scenario.plant.encoder_resolution_rad;
     let dt = cfg.dt_secs;
     let dist = &scenario.disturbances;
     let mut tally = Tally::new(scenario, duration);
@@ -177,11 +169,7 @@ where
             plant.set_mass_kg(mass);
         }
         let (q, v, z) = plant.link();
-        let y = if resolution > 0.0 {
-            (q / resolution).round() * resolution
-        } else {
-            q
-        };
+        let y = scenario.encoder_reading(q);
         let r = scenario.reference_n::<N>(t);
         let out = ctl.step(y, r);
         let st = ctl.state();

@@ -19,7 +19,7 @@ use nalgebra::{SMatrix, SVector};
 
 use super::*;
 use crate::error::SimError;
-use crate::higher_order::JointParams;
+use crate::higher_order::{FlexibleJoint, JointParams, MotorLink};
 
 /// The known part of an order-`n` plant in the controller's coordinates.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -100,6 +100,41 @@ impl Scenario {
             gravity_enabled: l.gravity_enabled,
             deadzone: l.deadzone,
             friction: Some(l.friction),
+        }
+    }
+
+    /// The `motor-link` plant of the scenario as [`crate::run`] starts it:
+    /// at rest at `q0` with the drive current holding the link against
+    /// gravity (its static equilibrium), `[plant]`'s `L_m` and sub-step.
+    pub fn motor_link(&self) -> MotorLink {
+        let p = &self.plant;
+        let mut plant = MotorLink::new(self.joint_params(), self.q0_rad, p.substep_secs);
+        plant.inductance_h = p.L_m;
+        plant.set_static_equilibrium(self.q0_rad);
+        plant
+    }
+
+    /// The `flexible-joint` plant of the scenario as [`crate::run`] starts
+    /// it: at rest at `q0` with the spring and the drive holding the link
+    /// against gravity, `[plant]`'s `k_s`, `J_m` and sub-step.
+    pub fn flexible_joint(&self) -> FlexibleJoint {
+        let p = &self.plant;
+        let mut plant = FlexibleJoint::new(self.joint_params(), self.q0_rad, p.substep_secs);
+        plant.stiffness_nm_per_rad = p.k_s;
+        plant.drive_inertia_kg_m2 = p.J_m;
+        plant.set_static_equilibrium(self.q0_rad);
+        plant
+    }
+
+    /// What the encoder of an order-`n` plant reads at the link angle `q`
+    /// (rad): `q` rounded to `[plant] encoder_resolution_rad` (unquantised
+    /// when it is 0), as [`crate::Plant::measure`] reads the link's.
+    pub fn encoder_reading(&self, q: f64) -> f64 {
+        let resolution = self.plant.encoder_resolution_rad;
+        if resolution > 0.0 {
+            (q / resolution).round() * resolution
+        } else {
+            q
         }
     }
 
