@@ -7,7 +7,16 @@
 //! `simulate+background-log/zstd` (a `BackgroundLogger`, as `bsmc run --mcap`
 //! uses: what logging adds to the loop's wall-clock time when a second core
 //! is free). `(simulate+log - simulate) / simulate` is the cost of logging
-//! relative to the simulation. Run: `cargo bench --bench logging`.
+//! relative to the simulation. Each in the default protobuf encoding, and
+//! `.../json` in the JSON one.
+//!
+//! `log_step/enqueue` is what the control thread pays per step with a
+//! `BackgroundLogger`: queuing one step's five records (the four controller
+//! records as one command, the plant's as another), timed in batches the
+//! queue holds without waiting for the writer (which is flushed between
+//! batches, untimed). `log_step/inline-protobuf` is the same step logged by
+//! a `Logger` on the caller's thread (encoding included, compression not:
+//! `Compression::None`). Run: `cargo bench --bench logging`.
 //!
 //! The Sample -> record mapping is the simulator's own
 //! (`bsmc_sim::mcap_export`), as `bsmc run --mcap` uses.
@@ -16,7 +25,9 @@ use std::hint::black_box;
 use std::io::Cursor;
 
 use bsmc_core::Preset;
-use bsmc_log::{BackgroundLogger, Compression, LogOptions, LogSink, Logger};
+use bsmc_log::{
+    BackgroundLogger, Compression, Encoding, LogOptions, LogSink, Logger, QUEUE_CAPACITY,
+};
 use bsmc_sim::{run_with, RunOptions, Sample, Scenario};
 use criterion::{criterion_group, criterion_main, Criterion};
 
@@ -41,12 +52,20 @@ fn bench(c: &mut Criterion) {
             })
         })
     });
-    for comp in Compression::ALL {
-        g.bench_function(format!("simulate+log/{comp}"), |b| {
+    let cases = Compression::ALL
+        .map(|c| (c, Encoding::Protobuf, format!("simulate+log/{c}")))
+        .into_iter()
+        .chain([(
+            Compression::Zstd,
+            Encoding::Json,
+            "simulate+log/zstd/json".to_string(),
+        )]);
+    for (comp, encoding, name) in cases {
+        g.bench_function(name, |b| {
             b.iter(|| {
                 let mut log = Logger::new(
                     Cursor::new(Vec::with_capacity(16 << 20)),
-                    LogOptions::new().compression(comp),
+                    LogOptions::new().compression(comp).encoding(encoding),
                 )
                 .expect("logger");
                 let m = run_with(&scenario, Preset::Bsdfc, opts, |s| {
@@ -58,18 +77,94 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    g.bench_function("simulate+background-log/zstd", |b| {
-        b.iter(|| {
-            let mut log =
-                BackgroundLogger::new(Cursor::new(Vec::with_capacity(16 << 20)), LogOptions::new())
-                    .expect("logger");
-            let m = run_with(&scenario, Preset::Bsdfc, opts, |s| {
-                log_sample(&mut log, &scenario, s)
+    for (encoding, name) in [
+        (Encoding::Protobuf, "simulate+background-log/zstd"),
+        (Encoding::Json, "simulate+background-log/zstd/json"),
+    ] {
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                let mut log = BackgroundLogger::new(
+                    Cursor::new(Vec::with_capacity(16 << 20)),
+                    LogOptions::new().encoding(encoding),
+                )
+                .expect("logger");
+                let m = run_with(&scenario, Preset::Bsdfc, opts, |s| {
+                    log_sample(&mut log, &scenario, s)
+                })
+                .expect("run");
+                log.write_summary(&m).expect("summary");
+                black_box(log.finish().expect("finish").into_inner().len())
             })
-            .expect("run");
-            log.write_summary(&m).expect("summary");
-            black_box(log.finish().expect("finish").into_inner().len())
-        })
+        });
+    }
+    g.finish();
+
+    // one step's records, as the simulator's samples give them
+    let mut records = Vec::new();
+    run_with(&scenario, Preset::Bsdfc, opts, |s| {
+        records.push(bsmc_sim::records_from_sample(&scenario, s));
+    })
+    .expect("run");
+    let step = |log: &mut dyn FnMut(f64, &bsmc_sim::StepRecords), k: usize| {
+        let r = &records[k % records.len()];
+        log(k as f64 * 0.002, r);
+    };
+    let mut g = c.benchmark_group("log_step");
+    g.bench_function("enqueue", |b| {
+        let mut log =
+            BackgroundLogger::new(Cursor::new(Vec::with_capacity(64 << 20)), LogOptions::new())
+                .expect("logger");
+        let mut k = 0usize;
+        b.iter_custom(|iters| {
+            let mut total = std::time::Duration::ZERO;
+            let mut left = iters;
+            // two commands a step: a batch never fills the queue
+            let batch = (QUEUE_CAPACITY / 2 - 8) as u64;
+            while left > 0 {
+                let n = left.min(batch);
+                let start = std::time::Instant::now();
+                for _ in 0..n {
+                    step(
+                        &mut |t, r| {
+                            log.log_step_records(
+                                t,
+                                r.reference,
+                                r.measurement,
+                                r.control,
+                                r.estimates,
+                            )
+                            .expect("queued");
+                            log.log(t, &r.plant).expect("queued");
+                        },
+                        k,
+                    );
+                    k += 1;
+                }
+                total += start.elapsed();
+                log.flush().expect("flush");
+                left -= n;
+            }
+            total
+        });
+    });
+    g.bench_function("inline-protobuf", |b| {
+        let mut log = Logger::new(
+            Cursor::new(Vec::with_capacity(64 << 20)),
+            LogOptions::new().compression(Compression::None),
+        )
+        .expect("logger");
+        let mut k = 0usize;
+        b.iter(|| {
+            step(
+                &mut |t, r| {
+                    log.log_step_records(t, r.reference, r.measurement, r.control, r.estimates)
+                        .expect("logged");
+                    log.log(t, &r.plant).expect("logged");
+                },
+                k,
+            );
+            k += 1;
+        });
     });
     g.finish();
 }

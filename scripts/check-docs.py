@@ -13,7 +13,9 @@ import sys
 CRATES = ["bsmc-core", "bsmc-sim", "bsmc-log"]
 root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 env = dict(os.environ, RUSTDOCFLAGS="-D warnings")
-cmd = ["cargo", "doc", "--no-deps", "--quiet"] + [a for c in CRATES for a in ("-p", c)]
+# bsmc-log's optional `live` feature documented too (as docs.rs does: all-features)
+cmd = (["cargo", "doc", "--no-deps", "--quiet", "--features", "bsmc-log/live"]
+       + [a for c in CRATES for a in ("-p", c)])
 if subprocess.run(cmd, cwd=root, env=env).returncode != 0:
     sys.exit("check-docs: FAILED: cargo doc reported warnings (see above)")
 bad = []

@@ -1,8 +1,10 @@
 """MCAP logs of `bsmc run` read with the official Python reader (the `mcap`
-package from PyPI): the file has the documented topics, one message per
-control step per channel, `jsonschema` schemas that every message of an
-encoder-dropout run validates against (the `jsonschema` package) and the values of
-`bsmc run --csv`; a `--realtime` run stopped with SIGINT is a complete file
+package from PyPI, with `mcap-protobuf-support`'s decoder): in both
+encodings (protobuf, the default, and `--log-encoding json`) the file has
+the documented topics and schemas, one message per control step per channel,
+and the values of `bsmc run --csv`; every message of an encoder-dropout run
+decodes (protobuf: its NaN readings as NaN) or validates against its JSON
+Schema (the `jsonschema` package; NaN as null); a `--realtime` run stopped with SIGINT is a complete file
 (summary section, footer) whose `bsmc.summary` says `interrupted`; and a
 `--realtime` run killed with SIGKILL leaves its data in `.NAME.partial`,
 which `bsmc recover` turns into a complete file that the reader's default
@@ -22,8 +24,27 @@ import sys
 import time
 import traceback
 
+from google.protobuf import descriptor_pb2
 from jsonschema import Draft202012Validator
-from mcap.reader import make_reader
+from mcap.reader import make_reader as _make_reader
+from mcap_protobuf.decoder import DecoderFactory
+
+
+def make_reader(f):
+    """The official reader, decoding protobuf channels."""
+    return _make_reader(f, decoder_factories=[DecoderFactory()])
+
+
+def decode(schema, channel, message):
+    """A message as a dict-like value: JSON parsed, protobuf decoded (fields
+    read with `get`)."""
+    if channel.message_encoding == "json":
+        return json.loads(message.data)
+    assert channel.message_encoding == "protobuf", channel.message_encoding
+    return DECODER.decoder_for(channel.message_encoding, schema)(message.data)
+
+
+DECODER = DecoderFactory()
 
 TOPICS = {
     "/bsmc/reference": "bsmc.Reference",
@@ -88,7 +109,7 @@ def v_is_number(v):
 
 def get(msg, path):
     for p in path:
-        msg = msg[p]
+        msg = msg[p] if isinstance(msg, dict) else getattr(msg, p)
     return msg
 
 
@@ -99,13 +120,13 @@ def run(cmd, **kw):
     return out.stdout
 
 
-def check_reader(bsmc, work):
+def check_reader(bsmc, work, encoding):
     """A CLI-written file, read by the official reader."""
-    log = os.path.join(work, "run.mcap")
+    log = os.path.join(work, f"run-{encoding}.mcap")
     table = os.path.join(work, "run.csv")
     stdout = run(
         [bsmc, "run", "-s", "paper-sim-disturbed", "-p", "bsdfc", "--t-end", "6",
-         "--mcap", log, "--csv", table, "--json"]
+         "--mcap", log, "--csv", table, "--json", "--log-encoding", encoding]
     )
     metrics = json.loads(stdout)
     with open(table, newline="") as f:
@@ -122,12 +143,20 @@ def check_reader(bsmc, work):
         schemas = {}
         for topic, c in channels.items():
             s = summary.schemas[c.schema_id]
-            assert s.encoding == "jsonschema", s.encoding
             assert s.name == TOPICS[topic], (topic, s.name)
-            assert c.message_encoding == "json", c.message_encoding
-            doc = json.loads(s.data)
-            assert doc["type"] == "object" and doc["title"] == s.name
-            schemas[topic] = doc
+            assert c.message_encoding == encoding, c.message_encoding
+            if encoding == "json":
+                assert s.encoding == "jsonschema", s.encoding
+                doc = json.loads(s.data)
+                assert doc["type"] == "object" and doc["title"] == s.name
+                schemas[topic] = doc
+            else:
+                assert s.encoding == "protobuf", s.encoding
+                fds = descriptor_pb2.FileDescriptorSet.FromString(s.data)
+                f0 = fds.file[0]
+                assert f"{f0.package}.{f0.message_type[0].name}" == s.name, s.name
+                # every field's doc comment travels in the schema
+                assert all(loc.leading_comments.strip() for loc in f0.source_code_info.location)
         counts = summary.statistics.channel_message_counts
         assert all(counts[c.id] == steps for c in channels.values()), counts
 
@@ -136,9 +165,11 @@ def check_reader(bsmc, work):
         # the log's clock starts at the run's wall-clock start (Foxglove shows when it ran)
         assert abs(start / 1e9 - time.time()) < 600, start
         per_topic = {t: [] for t in TOPICS}
+        values = {t: [] for t in TOPICS}
         for schema, channel, message in reader.iter_messages(log_time_order=False):
-            assert schema is not None and schema.encoding == "jsonschema"
+            assert schema is not None
             per_topic[channel.topic].append(message)
+            values[channel.topic].append(decode(schema, channel, message))
         for topic, msgs in per_topic.items():
             assert len(msgs) == steps, f"{topic}: {len(msgs)} messages for {steps} steps"
             for k, m in enumerate(msgs):
@@ -146,11 +177,12 @@ def check_reader(bsmc, work):
                 t = float(rows[k]["t"])
                 assert m.log_time - start == round(t * 1e9), (topic, k, m.log_time, t)
                 assert m.publish_time == m.log_time
-                if k % 97 == 0 or k == steps - 1:
-                    conforms(schemas[topic], json.loads(m.data), topic)
+                if encoding == "json" and (k % 97 == 0 or k == steps - 1):
+                    conforms(schemas[topic], values[topic][k], topic)
 
-        # spot checks: every column at a handful of steps, exactly (shortest round-trip text both sides)
-        spots = [0, 1, 2, 137, 1499, 2500, 2501, steps - 1]
+        # every column at every step, exactly (the CSV's shortest round-trip text
+        # parses to the same double)
+        spots = range(steps)
         for column in rows[0]:
             if column == "t":
                 continue
@@ -158,11 +190,11 @@ def check_reader(bsmc, work):
             topic, path = FIELDS[column]
             for k in spots:
                 want = float(rows[k][column])
-                got = get(json.loads(per_topic[topic][k].data), path)
+                got = get(values[topic][k], path)
                 if path[0] == "faults":
                     assert got == (want != 0.0), (column, k, got, want)
                 elif math.isnan(want):
-                    assert got is None, (column, k, got)
+                    assert got is None if encoding == "json" else math.isnan(got), (column, k, got)
                 else:
                     assert got == want, f"{column} at step {k}: {got!r} != {want!r}"
 
@@ -173,6 +205,7 @@ def check_reader(bsmc, work):
         assert json.loads(meta["bsmc.config"]["controller"])["dt_secs"] == 0.002
         assert json.loads(meta["bsmc.config"]["scenario"])["name"] == "paper-sim-disturbed"
         assert json.loads(meta["bsmc.summary"]["metrics"]) == metrics
+        assert meta["bsmc.run"]["encoding"] == encoding
 
     for codec in ("lz4", "none"):
         other = os.path.join(work, f"run-{codec}.mcap")
@@ -181,7 +214,8 @@ def check_reader(bsmc, work):
             n = sum(1 for _ in make_reader(f).iter_messages())
         assert n == 5 * 500, (codec, n)
     size = os.path.getsize(log)
-    print(f"  {steps} steps x 5 channels, {size} bytes (zstd); lz4 and none read back too")
+    print(f"  {encoding}: {steps} steps x 5 channels, every CSV column equal at every step, "
+          f"{size} bytes (zstd); lz4 and none read back too")
 
 
 DROPOUT = """name = "dropout"
@@ -194,14 +228,33 @@ end_secs = 1.5
 """
 
 
-def check_dropout_schemas(bsmc, work):
-    """Every message of every channel of an encoder-dropout run (NaN readings,
-    written as null) validates against its channel's schema."""
+def check_dropout_protobuf(bsmc, work):
+    """Every message of an encoder-dropout run decodes; the NaN readings are NaN doubles."""
     scenario = os.path.join(work, "dropout.toml")
     with open(scenario, "w") as f:
         f.write(DROPOUT)
     log = os.path.join(work, "dropout.mcap")
     run([bsmc, "run", "-s", scenario, "--mcap", log])
+    counts = {t: 0 for t in TOPICS}
+    nans = 0
+    with open(log, "rb") as f:
+        for _s, channel, _m, msg in make_reader(f).iter_decoded_messages(log_time_order=False):
+            counts[channel.topic] += 1
+            if channel.topic == "/bsmc/measurement" and math.isnan(msg.y):
+                nans += 1
+    assert all(n == 1500 for n in counts.values()), counts
+    assert nans == 250, nans
+    print(f"  {sum(counts.values())} messages decoded, {nans} NaN readings")
+
+
+def check_dropout_schemas(bsmc, work):
+    """Every message of every channel of an encoder-dropout run in JSON (NaN
+    readings, written as null) validates against its channel's schema."""
+    scenario = os.path.join(work, "dropout.toml")
+    with open(scenario, "w") as f:
+        f.write(DROPOUT)
+    log = os.path.join(work, "dropout-json.mcap")
+    run([bsmc, "run", "-s", scenario, "--mcap", log, "--log-encoding", "json"])
     validators = {}
     counts = {t: 0 for t in TOPICS}
     nulls = 0
@@ -298,10 +351,11 @@ def check_kill(bsmc, work, seconds):
         reader = make_reader(f)
         summary = reader.get_summary()
         assert summary is not None, "the recovered file has a summary section"
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            assert schema.encoding == "jsonschema"
-            schemas[channel.topic] = json.loads(schema.data)
-            per_topic[channel.topic].append(message)
+        for schema, channel, message, decoded in reader.iter_decoded_messages(
+                log_time_order=False):
+            assert schema.encoding == "protobuf"
+            schemas[channel.topic] = schema.name
+            per_topic[channel.topic].append((message, decoded))
         meta = {m.name: m.metadata for m in reader.iter_metadata()}
     assert set(schemas) == set(TOPICS), sorted(schemas)
     assert {"bsmc.run", "bsmc.config", "bsmc.recovered"} <= set(meta), set(meta)
@@ -310,12 +364,13 @@ def check_kill(bsmc, work, seconds):
     counts = {t: len(m) for t, m in per_topic.items()}
     assert max(counts.values()) - min(counts.values()) <= 1, counts
     last_publish = 0
-    for topic, msgs in per_topic.items():
-        for k, m in enumerate(msgs):
+    for topic, pairs in per_topic.items():
+        msgs = [m for m, _ in pairs]
+        for k, (m, decoded) in enumerate(pairs):
             # contiguous from the first step, at the control instants, intact
             assert m.sequence == k, (topic, k, m.sequence)
             assert m.log_time - msgs[0].log_time == k * DT_NS, (topic, k, m.log_time)
-            conforms(schemas[topic], json.loads(m.data), topic)
+            assert decoded.DESCRIPTOR.full_name == TOPICS[topic]
         last_publish = max(last_publish, msgs[-1].publish_time)
         first = msgs[0].publish_time
         # --realtime: the wall clock advanced with the log time
@@ -339,9 +394,14 @@ def main():
     ap.add_argument("--kill-runs", type=int, default=3)
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
-    checks = [("official reader reads a CLI-written log", lambda: check_reader(args.bsmc, args.work)),
+    checks = [("official reader reads a CLI-written log (protobuf)",
+               lambda: check_reader(args.bsmc, args.work, "protobuf")),
+              ("official reader reads a CLI-written log (--log-encoding json)",
+               lambda: check_reader(args.bsmc, args.work, "json")),
               ("SIGINT of a --realtime --mcap run", lambda: check_interrupt(args.bsmc, args.work)),
-              ("every message of a dropout run validates against its schema",
+              ("every message of a dropout run decodes (protobuf)",
+               lambda: check_dropout_protobuf(args.bsmc, args.work)),
+              ("every message of a dropout run validates against its schema (json)",
                lambda: check_dropout_schemas(args.bsmc, args.work))]
     for i in range(args.kill_runs):
         # different kill phases relative to the chunk boundaries

@@ -8,7 +8,8 @@ use std::time::{Duration, Instant};
 use bsmc::interrupt::{self, Interrupted};
 use bsmc::{load_scenario, parse_presets, Preset};
 use bsmc_log::{
-    AtomicFile, BackgroundLogger, Compression, LogError, LogOptions, LogStart, PublishTime,
+    AtomicFile, BackgroundLogger, Compression, Encoding, LiveServer, LogError, LogOptions,
+    LogStart, PublishTime,
 };
 use bsmc_sim::{log_sample, run_info};
 use bsmc_sim::{run, run_with_stop, Metrics, Recording, RunOptions};
@@ -141,6 +142,25 @@ impl From<Codec> for Compression {
     }
 }
 
+/// `--log-encoding`.
+#[derive(clap::ValueEnum, Clone, Copy, Debug)]
+enum LogEncoding {
+    /// Protobuf messages, FileDescriptorSet schemas (the default: compact,
+    /// decoded natively by Foxglove and the official MCAP readers).
+    Protobuf,
+    /// JSON messages, JSON Schemas (for plain text tools).
+    Json,
+}
+
+impl From<LogEncoding> for Encoding {
+    fn from(e: LogEncoding) -> Self {
+        match e {
+            LogEncoding::Protobuf => Encoding::Protobuf,
+            LogEncoding::Json => Encoding::Json,
+        }
+    }
+}
+
 #[derive(Args, Debug, Clone)]
 struct ScenarioArgs {
     /// Shipped scenario name (see `bsmc scenarios`) or path to a TOML file.
@@ -168,9 +188,10 @@ struct RunArgs {
     /// Print the metrics as one JSON object.
     #[arg(long)]
     json: bool,
-    /// Write the run as an MCAP log (JSON + jsonschema channels `/bsmc/reference`,
-    /// `/bsmc/measurement`, `/bsmc/control`, `/bsmc/estimates`, `/bsmc/plant`;
-    /// crash-safe: chunks <= 64 KiB, a flush at least every 0.5 s).
+    /// Write the run as an MCAP log (channels `/bsmc/reference`,
+    /// `/bsmc/measurement`, `/bsmc/control`, `/bsmc/estimates`, `/bsmc/plant`,
+    /// protobuf by default; crash-safe: chunks <= 64 KiB, a flush at least
+    /// every 0.5 s).
     #[arg(long, value_name = "FILE")]
     mcap: Option<PathBuf>,
     /// Chunk compression of the --mcap log.
@@ -182,19 +203,41 @@ struct RunArgs {
         requires = "mcap"
     )]
     mcap_compression: Codec,
-    /// Where the --mcap log's clock starts: `now` (the run's wall-clock
-    /// start, so Foxglove shows when it ran) or a UNIX time in seconds (`0`:
-    /// log time = simulated time; any fixed value: identical simulated runs
-    /// write byte-identical files; with --realtime the timed flushes make
-    /// chunk boundaries differ). Message log time = start + t.
+    /// Message encoding of the --mcap log: `protobuf` (FileDescriptorSet
+    /// schemas) or `json` (JSON Schemas; a non-finite value is `null`).
+    #[arg(
+        long,
+        value_name = "ENCODING",
+        value_enum,
+        default_value = "protobuf",
+        requires = "mcap"
+    )]
+    log_encoding: LogEncoding,
+    /// Where the clock of the --mcap log and the --live messages starts:
+    /// `now` (the run's wall-clock start, so Foxglove shows when it ran) or
+    /// a UNIX time in seconds (`0`: log time = simulated time; any fixed
+    /// value: identical simulated runs write byte-identical files; with
+    /// --realtime the timed flushes make chunk boundaries differ). Message
+    /// log time = start + t.
     #[arg(
         long,
         value_name = "now|SECS",
         default_value = "now",
-        value_parser = parse_log_start,
-        requires = "mcap"
+        value_parser = parse_log_start
     )]
     log_start: LogStart,
+    /// Serve the run live to Foxglove over its WebSocket protocol on ADDR
+    /// (default 127.0.0.1:8765; in Foxglove: Open connection -> Foxglove
+    /// WebSocket -> ws://ADDR): the --mcap log's channels and protobuf
+    /// messages, while the run lasts. Needs --realtime.
+    #[arg(
+        long,
+        value_name = "ADDR",
+        num_args = 0..=1,
+        default_missing_value = "127.0.0.1:8765",
+        requires = "realtime"
+    )]
+    live: Option<std::net::SocketAddr>,
     /// Pace the loop to wall-clock time (one control period per period, as a
     /// live controller runs); with --mcap, each message's publish time is the
     /// wall clock.
@@ -388,6 +431,29 @@ fn run_instrumented(
         None => None,
     };
     let realtime = a.realtime;
+    let mut live = match a.live {
+        Some(addr) => {
+            let server =
+                LiveServer::start(addr, a.log_start).map_err(|e| format!("--live {addr}: {e}"))?;
+            eprintln!(
+                "live: serving on ws://{} (Foxglove: Open connection -> Foxglove WebSocket)",
+                server.local_addr()
+            );
+            Some(server)
+        }
+        None => None,
+    };
+    let mut live_failed: Option<LogError> = None;
+    // the instant to the live view (a failure stops the run, as a log's does)
+    let mut serve = |s: &bsmc_sim::Sample| -> ControlFlow<()> {
+        if let Some(l) = live.as_mut() {
+            if let Err(e) = log_sample(l, scenario, s) {
+                live_failed = Some(e);
+                return ControlFlow::Break(());
+            }
+        }
+        ControlFlow::Continue(())
+    };
     let start = Instant::now();
     let mut per_sample = |s: &bsmc_sim::Sample| {
         if let Some(r) = recording.as_mut() {
@@ -408,6 +474,7 @@ fn run_instrumented(
         Some(path) => {
             let compression = Compression::from(a.mcap_compression);
             let mut options = LogOptions::new()
+                .encoding(a.log_encoding.into())
                 .compression(compression)
                 .start(a.log_start)
                 .publish_time(if realtime {
@@ -430,6 +497,7 @@ fn run_instrumented(
             let m = run_with_stop(scenario, preset, opts, |s| {
                 // pace first, so each step is queued at its wall-clock instant
                 pace(s);
+                serve(s)?;
                 if let Err(e) = log_sample(&mut log, scenario, s) {
                     failed = Some(e);
                     return ControlFlow::Break(());
@@ -465,10 +533,18 @@ fn run_instrumented(
         }
         None => run_with_stop(scenario, preset, opts, |s| {
             pace(s);
+            serve(s)?;
             per_sample(s);
             stop_if_interrupted()
         })?,
     };
+    if let Some(e) = live_failed {
+        return Err(format!("--live: {e}").into());
+    }
+    // the run is over: close the clients' connections
+    if let Some(l) = live.take() {
+        l.stop();
+    }
     if interrupt::requested() {
         return Err(Box::new(Interrupted(format!(
             "stopped after {} steps ({:.3} s); nothing written",

@@ -330,7 +330,8 @@ fn recover_makes_a_killed_log_a_complete_file() {
         let next = seq.entry(m.channel.topic.clone()).or_insert(0);
         assert_eq!(m.sequence, *next, "in order, none missing");
         *next += 1;
-        serde_json::from_slice::<serde_json::Value>(&m.data).unwrap();
+        bsmc_log::AnyRecord::decode(&m.channel.topic, &m.channel.message_encoding, &m.data)
+            .unwrap();
     }
     let meta = metadata(&bytes);
     assert!(meta.contains_key("bsmc.run") && meta.contains_key("bsmc.config"));

@@ -231,16 +231,26 @@ class Run:
         return {name: self.column(name) for name in self._columns}
 
     def to_mcap(
-        self, path: Union[str, "os.PathLike[str]"], *, start_secs: Optional[float] = None
+        self,
+        path: Union[str, "os.PathLike[str]"],
+        *,
+        start_secs: Optional[float] = None,
+        encoding: str = "protobuf",
     ) -> None:
         """Writes the run as an MCAP file, the same records and metadata as
-        ``bsmc run --mcap`` writes (the ``bsmc-log`` format: one JSON channel
-        per record kind, ``/bsmc/reference``, ``/bsmc/measurement``,
-        ``/bsmc/control``, ``/bsmc/estimates``, ``/bsmc/plant``, with
-        jsonschema schemas, and the ``bsmc.run``, ``bsmc.config`` and
-        ``bsmc.summary`` metadata records); Foxglove opens it, the ``mcap``
-        package reads it. The recording has no ``theta1_norm``, so that
-        field is absent; the reference derivatives come from the scenario.
+        ``bsmc run --mcap`` writes (the ``bsmc-log`` format: one channel per
+        record kind, ``/bsmc/reference``, ``/bsmc/measurement``,
+        ``/bsmc/control``, ``/bsmc/estimates``, ``/bsmc/plant``, and the
+        ``bsmc.run``, ``bsmc.config`` and ``bsmc.summary`` metadata
+        records); Foxglove opens it, the ``mcap`` package reads it (with
+        ``mcap-protobuf-support``'s decoder for the default encoding). The
+        recording has no ``theta1_norm``, so that field is absent; the
+        reference derivatives come from the scenario.
+
+        ``encoding`` is ``"protobuf"`` (the default: protobuf messages with
+        ``FileDescriptorSet`` schemas) or ``"json"`` (JSON messages with JSON
+        Schemas, a non-finite value written as ``null``), as
+        ``bsmc run --log-encoding``.
 
         Each message's log time is the log's start plus the control instant
         ``t``, in ns since the UNIX epoch. ``start_secs`` is that start as a
@@ -278,6 +288,7 @@ class Run:
             spec.t_end,
             spec.overrides,
             start_secs,
+            encoding,
         )
 
     def __len__(self) -> int:

@@ -219,5 +219,6 @@ def _write_mcap(
     t_end: Optional[float] = None,
     overrides: _Overrides = None,
     start_secs: Optional[float] = None,
+    encoding: str = "protobuf",
 ) -> None: ...
 def _test_panic(parallel: bool = False) -> None: ...

@@ -35,3 +35,14 @@ def test_flexible_joint(examples_dir: Path, tmp_path: Path) -> None:
     out = run(examples_dir / "flexible_joint.py", "--t-end", "2.5", "--out", str(tmp_path))
     assert "exact: RMS error" in out and "command-filtered: RMS error" in out
     assert (tmp_path / "flexible_joint.png").is_file()
+
+
+def test_foxglove_layout(examples_dir: Path, tmp_path: Path) -> None:
+    pytest.importorskip("matplotlib")
+    pytest.importorskip("mcap_protobuf")
+    layout = Path(os.environ.get("BSMC_SOURCES", examples_dir.parent)).parent / "docs" / \
+        "foxglove" / "bsmc-layout.json"
+    out = run(examples_dir / "foxglove_layout.py", "--t-end", "2", "--layout", str(layout),
+              "--out", str(tmp_path / "layout.svg"))
+    assert "8 panels, 24 series" in out
+    assert (tmp_path / "layout.svg").stat().st_size > 10_000

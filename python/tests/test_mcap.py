@@ -18,47 +18,121 @@ TOPICS = {"/bsmc/reference", "/bsmc/measurement", "/bsmc/control", "/bsmc/estima
           "/bsmc/plant"}
 
 
-def test_to_mcap_round_trip(tmp_path: Path) -> None:
+def read_decoded(path: Path) -> Tuple[Any, Dict[str, List[Tuple[int, Any]]],
+                                      Dict[str, Dict[str, str]]]:
+    """The summary, every message by topic as (log time, decoded message) in
+    file order, and the metadata, read with the official `mcap` reader: a
+    protobuf message through `mcap-protobuf-support`'s decoder (a generated
+    message object), a JSON one with `json.loads` (a dict)."""
     reader_mod = pytest.importorskip("mcap.reader")
-    run = bsmc.simulate("paper-sim-disturbed", "bsdfc", t_end=6.0,
-                        overrides={"gains.c1": 30.0})
-    path = tmp_path / "run.mcap"
-    run.to_mcap(path)
+    decoder = pytest.importorskip("mcap_protobuf.decoder")
+    by_topic: Dict[str, List[Tuple[int, Any]]] = {}
+    factory = decoder.DecoderFactory()
     with open(path, "rb") as f:
         reader = reader_mod.make_reader(f)
         summary = reader.get_summary()
-        assert summary is not None
-        topics = {c.topic for c in summary.channels.values()}
-        assert topics == TOPICS
-        for c in summary.channels.values():
-            assert c.message_encoding == "json"
-            assert summary.schemas[c.schema_id].encoding == "jsonschema"
-        n = run.metrics["steps"]
-        assert summary.statistics.message_count == 5 * n
-        control, reference, plant = [], [], []
-        for _schema, channel, message in reader.iter_messages():
-            if channel.topic == "/bsmc/control":
-                control.append((message.log_time, json.loads(message.data)))
-            elif channel.topic == "/bsmc/reference":
-                reference.append(json.loads(message.data))
-            elif channel.topic == "/bsmc/plant":
-                plant.append(json.loads(message.data))
-        meta = {m.name: m.metadata for m in reader.iter_metadata()}
-        start = int(meta["bsmc.run"]["log_start_ns"])
-        # the log's clock starts at the wall-clock time of the write
-        assert abs(start / 1e9 - time.time()) < 600
-        assert [t - start for t, _ in control] == [round(t * 1e9) for t in run.t]
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            if channel.message_encoding == "json":
+                decoded = json.loads(message.data)
+            else:
+                decoded = factory.decoder_for(channel.message_encoding, schema)(message.data)
+            by_topic.setdefault(channel.topic, []).append((message.log_time, decoded))
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
         assert reader.get_header().profile == "bsmc.v1"
-        assert np.array_equal([m["voltage"] for _, m in control], run.voltage)
-        assert np.array_equal([m["terms"]["fwnn"] for _, m in control], run.term_fwnn)
-        assert np.array_equal([m["v_dist"] for m in plant], run.v_dist)
-        p = bsmc.Plant("paper-sim-disturbed")
-        assert [m["y_d_dot"] for m in reference[:50]] == [p.reference_at(t)[1] for t in run.t[:50]]
-        meta = {m.name: m.metadata for m in reader.iter_metadata()}
-        assert {"bsmc.run", "bsmc.config", "bsmc.summary"} <= set(meta)
-        assert meta["bsmc.run"]["scenario"] == "paper-sim-disturbed"
-        assert meta["bsmc.run"]["preset"] == "bsdfc"
-        assert json.loads(meta["bsmc.summary"]["metrics"]) == run.metrics
+    return summary, by_topic, meta
+
+
+def field(message: Any, path: str) -> Any:
+    """A (dotted) field of a decoded message, protobuf object or JSON dict."""
+    for p in path.split("."):
+        message = message[p] if isinstance(message, dict) else getattr(message, p)
+    return message
+
+
+def has(message: Any, name: str) -> bool:
+    return name in message if isinstance(message, dict) else message.HasField(name)
+
+
+# Where each run column is in the log (as tests/mcap_round_trip.rs has it).
+FIELDS = {
+    "y": ("/bsmc/measurement", "y"), "y_d": ("/bsmc/reference", "y_d"),
+    "e": ("/bsmc/control", "w1"), "voltage": ("/bsmc/control", "voltage"),
+    "v_d": ("/bsmc/control", "v_desired"), "v_unsat": ("/bsmc/control", "v_unsaturated"),
+    "w2": ("/bsmc/control", "w2"), "s": ("/bsmc/control", "s"),
+    "friction_hat": ("/bsmc/control", "friction_hat"),
+    "term_fwnn": ("/bsmc/control", "terms.fwnn"),
+    "term_deadzone": ("/bsmc/control", "terms.deadzone"),
+    "saturated": ("/bsmc/control", "faults.saturated"),
+    "x1_hat": ("/bsmc/estimates", "x1_hat"), "x2_hat": ("/bsmc/estimates", "x2_hat"),
+    "theta2_norm": ("/bsmc/estimates", "theta2_norm"),
+    "mr": ("/bsmc/estimates", "deadzone.mr"), "sigma0": ("/bsmc/estimates", "friction.sigma0"),
+    "z_hat": ("/bsmc/estimates", "friction.z"),
+    "q": ("/bsmc/plant", "q"), "v": ("/bsmc/plant", "v"), "z": ("/bsmc/plant", "z"),
+    "friction": ("/bsmc/plant", "friction"), "d_v": ("/bsmc/plant", "d_v"),
+    "v_dist": ("/bsmc/plant", "v_dist"),
+}
+
+
+@pytest.mark.parametrize("encoding", ["protobuf", "json"])
+def test_to_mcap_round_trip(tmp_path: Path, encoding: str) -> None:
+    run = bsmc.simulate("paper-sim-disturbed", "bsdfc", t_end=6.0,
+                        overrides={"gains.c1": 30.0})
+    path = tmp_path / "run.mcap"
+    if encoding == "protobuf":
+        run.to_mcap(path)  # the default
+    else:
+        run.to_mcap(path, encoding="json")
+    summary, by_topic, meta = read_decoded(path)
+    assert summary is not None
+    assert {c.topic for c in summary.channels.values()} == TOPICS
+    for c in summary.channels.values():
+        schema = summary.schemas[c.schema_id]
+        assert c.message_encoding == encoding
+        assert schema.encoding == ("protobuf" if encoding == "protobuf" else "jsonschema")
+        assert schema.name == "bsmc." + c.topic.split("/")[-1].capitalize()
+    n = run.metrics["steps"]
+    assert summary.statistics.message_count == 5 * n
+    assert set(by_topic) == TOPICS and all(len(v) == n for v in by_topic.values())
+    start = int(meta["bsmc.run"]["log_start_ns"])
+    assert meta["bsmc.run"]["encoding"] == encoding
+    # the log's clock starts at the wall-clock time of the write
+    assert abs(start / 1e9 - time.time()) < 600
+    for msgs in by_topic.values():
+        assert [t - start for t, _ in msgs] == [round(t * 1e9) for t in run.t]
+    # every message, in order, equals the run's columns, exactly
+    for column, (topic, path_) in FIELDS.items():
+        got = [field(m, path_) for _, m in by_topic[topic]]
+        want = getattr(run, column)
+        if column == "saturated":
+            want = want.astype(bool)
+        assert np.array_equal(np.asarray(got, dtype=float), want.astype(float)), column
+    p = bsmc.Plant("paper-sim-disturbed")
+    reference = [m for _, m in by_topic["/bsmc/reference"]]
+    assert [field(m, "y_d_dot") for m in reference[:50]] == \
+        [p.reference_at(t)[1] for t in run.t[:50]]
+    # the recording has no theta1_norm: absent (a proto3 optional, or no key)
+    assert not has(by_topic["/bsmc/estimates"][0][1], "theta1_norm")
+    assert {"bsmc.run", "bsmc.config", "bsmc.summary"} <= set(meta)
+    assert meta["bsmc.run"]["scenario"] == "paper-sim-disturbed"
+    assert meta["bsmc.run"]["preset"] == "bsdfc"
+    assert json.loads(meta["bsmc.summary"]["metrics"]) == run.metrics
+    with pytest.raises(ValueError, match="encoding"):
+        run.to_mcap(tmp_path / "bad.mcap", encoding="xml")
+
+
+def test_non_finite_values_survive_the_protobuf_log(tmp_path: Path) -> None:
+    """A dropped-out encoder sample (NaN) is a NaN double in protobuf."""
+    run = bsmc.simulate("paper-sim", "bsdfc", t_end=0.2)
+    cols = run.to_dict()
+    cols["y"] = cols["y"].copy()
+    cols["y"][10] = float("nan")
+    cols["q"] = cols["q"].copy()
+    cols["q"][11] = float("inf")
+    bsmc.Run(run.metrics, cols, run.spec).to_mcap(tmp_path / "nan.mcap")
+    _summary, by_topic, _meta = read_decoded(tmp_path / "nan.mcap")
+    assert np.isnan(by_topic["/bsmc/measurement"][10][1].y)
+    assert by_topic["/bsmc/plant"][11][1].q == float("inf")
+    assert by_topic["/bsmc/measurement"][9][1].y == run.y[9]
 
 
 def test_to_mcap_needs_a_recording(tmp_path: Path) -> None:

@@ -32,6 +32,15 @@ pub enum LogError {
     /// A record or metadata value could not be encoded as JSON.
     #[error("json: {0}")]
     Json(#[from] serde_json::Error),
+    /// The live server could not start or serve.
+    #[error("live view: {0}")]
+    Live(String),
+    /// A protobuf message could not be decoded as its channel's record.
+    #[error("protobuf: {0}")]
+    Decode(#[from] prost::DecodeError),
+    /// A channel that is not one of bsmc's (unknown topic or encoding).
+    #[error("not a bsmc channel: {0}")]
+    UnknownChannel(String),
     /// A record's time cannot be a log time (negative, not finite or past year 2554).
     #[error("time {t_secs} s is not a valid log time (finite, >= 0, < 1.8e10 s)")]
     BadTime {

@@ -7,6 +7,8 @@ mod atomic;
 mod background;
 mod config;
 mod error;
+#[cfg(feature = "live")]
+mod live;
 mod logger;
 mod options;
 mod records;
@@ -19,23 +21,22 @@ pub use config::{controller_config_json, strict_config_json};
 pub use error::LogError;
 pub use logger::{summary_entries, Logger, METADATA_CONFIG, METADATA_RUN, METADATA_SUMMARY};
 pub use options::{
-    Compression, LogOptions, LogStart, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES,
+    Compression, Encoding, LogOptions, LogStart, PublishTime, RunInfo, DEFAULT_CHUNK_SIZE_BYTES,
     DEFAULT_FLUSH_INTERVAL,
 };
 
+#[cfg(feature = "live")]
+pub use live::LiveServer;
 pub use records::{
-    topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord,
-    FrictionRecord, Kind, MeasurementRecord, PlantRecord, Record, ReferenceRecord, TermsRecord,
+    topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord, FieldType,
+    FrictionRecord, Kind, MeasurementRecord, PlantRecord, ProtoMessage, Record, ReferenceRecord,
+    TermsRecord, PROTO_PACKAGE,
 };
 pub use recover::{recover, Recovered, METADATA_RECOVERED};
-pub use sink::LogSink;
+pub use sink::{LogSink, Tee};
 
 /// This crate's version, written into every log's `bsmc.run` metadata.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
 /// The MCAP header's profile: names bsmc's record schemas and their version
 /// (bumped when a record's fields change incompatibly).
 pub const PROFILE: &str = "bsmc.v1";
-/// The schema encoding of every channel.
-pub const SCHEMA_ENCODING: &str = "jsonschema";
-/// The message encoding of every channel.
-pub const MESSAGE_ENCODING: &str = "json";

@@ -16,7 +16,7 @@ use crate::options::{LogOptions, PublishTime, RunInfo};
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, Record, ReferenceRecord,
 };
-use crate::{LogError, MESSAGE_ENCODING, SCHEMA_ENCODING, VERSION};
+use crate::{Encoding, LogError, VERSION};
 
 /// Name of the metadata record with the scenario, preset and versions.
 pub const METADATA_RUN: &str = "bsmc.run";
@@ -244,20 +244,26 @@ impl<W: Write + Seek> Logger<W> {
     }
 
     fn register(&mut self, kind: Kind) -> Result<u16, LogError> {
-        let schema = serde_json::to_vec(&kind.json_schema())?;
+        let encoding = self.options.encoding;
+        let schema = match encoding {
+            Encoding::Protobuf => prost::Message::encode_to_vec(&kind.protobuf_schema()),
+            Encoding::Json => serde_json::to_vec(&kind.json_schema())?,
+        };
+        let (schema_encoding, message_encoding) =
+            (encoding.schema_encoding(), encoding.message_encoding());
         let (name, topic) = (kind.schema_name(), kind.topic());
         let schema_bytes = RECORD_PREFIX
             + 2
             + string_len(name)
-            + string_len(SCHEMA_ENCODING)
+            + string_len(schema_encoding)
             + 4
             + schema.len() as u64;
         let channel_bytes =
-            RECORD_PREFIX + 2 + 2 + string_len(topic) + string_len(MESSAGE_ENCODING) + 4;
+            RECORD_PREFIX + 2 + 2 + string_len(topic) + string_len(message_encoding) + 4;
         self.reserve(schema_bytes + channel_bytes)?;
         let id = self.with_writer(|w| {
-            let schema_id = w.add_schema(name, SCHEMA_ENCODING, &schema)?;
-            Ok(w.add_channel(schema_id, topic, MESSAGE_ENCODING, &BTreeMap::new())?)
+            let schema_id = w.add_schema(name, schema_encoding, &schema)?;
+            Ok(w.add_channel(schema_id, topic, message_encoding, &BTreeMap::new())?)
         })?;
         self.chunk_bytes += schema_bytes + channel_bytes;
         self.channels[kind.index()] = Some(id);
@@ -307,8 +313,10 @@ impl<W: Write + Seek> Logger<W> {
             Some(id) => id,
             None => self.register(R::KIND)?,
         };
-        self.buf.clear();
-        serde_json::to_writer(&mut self.buf, record)?;
+        // the buffer grows once, to the largest record
+        (*record)
+            .into()
+            .encode(self.options.encoding, &mut self.buf)?;
         self.reserve(RECORD_PREFIX + MESSAGE_HEADER + self.buf.len() as u64)?;
         let header = MessageHeader {
             channel_id,
@@ -378,6 +386,10 @@ impl<W: Write + Seek> Logger<W> {
         run.insert(
             "compression".to_string(),
             self.options.compression.name().to_string(),
+        );
+        run.insert(
+            "encoding".to_string(),
+            self.options.encoding.name().to_string(),
         );
         if let Some(dt) = info.controller.as_ref().and_then(|c| c.get("dt_secs")) {
             run.insert("dt_secs".to_string(), dt.to_string());
@@ -510,29 +522,32 @@ mod tests {
     #[test]
     fn chunks_stay_within_the_bound() {
         let limit = 4096;
-        let mut log = Logger::new(
-            Cursor::new(Vec::new()),
-            LogOptions::new()
-                .compression(Compression::None)
-                .chunk_size_bytes(limit),
-        )
-        .expect("logger");
-        for k in 0..2000 {
-            log.log(k as f64 * 0.002, &plant(0.1)).expect("log");
-        }
-        let bytes = log.finish().expect("finish").into_inner();
-        let mut sizes = Vec::new();
-        for rec in mcap::read::LinearReader::new(&bytes).expect("reader") {
-            if let mcap::records::Record::Chunk { header, .. } = rec.expect("record") {
-                sizes.push(header.uncompressed_size);
+        for encoding in Encoding::ALL {
+            let mut log = Logger::new(
+                Cursor::new(Vec::new()),
+                LogOptions::new()
+                    .encoding(encoding)
+                    .compression(Compression::None)
+                    .chunk_size_bytes(limit),
+            )
+            .expect("logger");
+            for k in 0..2000 {
+                log.log(k as f64 * 0.002, &plant(0.1)).expect("log");
             }
+            let bytes = log.finish().expect("finish").into_inner();
+            let mut sizes = Vec::new();
+            for rec in mcap::read::LinearReader::new(&bytes).expect("reader") {
+                if let mcap::records::Record::Chunk { header, .. } = rec.expect("record") {
+                    sizes.push(header.uncompressed_size);
+                }
+            }
+            assert!(sizes.len() > 10, "{encoding}: {} chunks", sizes.len());
+            assert!(sizes.iter().all(|&s| s <= limit), "{sizes:?}");
+            let small = sizes.iter().filter(|&&s| s <= limit / 2).count();
+            assert!(small <= 1, "chunks are filled: {sizes:?}");
+            let n = mcap::MessageStream::new(&bytes).expect("stream").count();
+            assert_eq!(n, 2000);
         }
-        assert!(sizes.len() > 20, "{} chunks", sizes.len());
-        assert!(sizes.iter().all(|&s| s <= limit), "{sizes:?}");
-        let small = sizes.iter().filter(|&&s| s <= limit / 2).count();
-        assert!(small <= 1, "chunks are filled: {sizes:?}");
-        let n = mcap::MessageStream::new(&bytes).expect("stream").count();
-        assert_eq!(n, 2000);
     }
 
     #[test]

@@ -74,6 +74,66 @@ impl FromStr for Compression {
     }
 }
 
+/// How the messages, and their channels' schemas, are encoded.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
+pub enum Encoding {
+    /// Protobuf messages with `FileDescriptorSet` schemas (default): compact
+    /// (about a quarter of the JSON bytes), fast to write, and decoded
+    /// natively by Foxglove and the official MCAP readers (Python: `mcap`
+    /// with `mcap-protobuf-support`).
+    #[default]
+    Protobuf,
+    /// JSON messages with JSON Schemas: for reading a log with plain text
+    /// tools; a non-finite number is written as `null`.
+    Json,
+}
+
+impl Encoding {
+    /// Every setting.
+    pub const ALL: [Encoding; 2] = [Encoding::Protobuf, Encoding::Json];
+
+    /// `protobuf` or `json`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Encoding::Protobuf => "protobuf",
+            Encoding::Json => "json",
+        }
+    }
+
+    /// The MCAP schema encoding: `protobuf` or `jsonschema`.
+    pub fn schema_encoding(self) -> &'static str {
+        match self {
+            Encoding::Protobuf => "protobuf",
+            Encoding::Json => "jsonschema",
+        }
+    }
+
+    /// The MCAP message encoding: `protobuf` or `json`.
+    pub fn message_encoding(self) -> &'static str {
+        self.name()
+    }
+}
+
+impl fmt::Display for Encoding {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Encoding {
+    type Err = LogError;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "protobuf" => Ok(Encoding::Protobuf),
+            "json" => Ok(Encoding::Json),
+            _ => Err(LogError::BadOption {
+                option: "encoding",
+                message: format!("`{s}`: expected protobuf or json"),
+            }),
+        }
+    }
+}
+
 /// What goes into each message's `publish_time`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
 pub enum PublishTime {
@@ -148,6 +208,7 @@ impl FromStr for LogStart {
 /// ```
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct LogOptions {
+    pub(crate) encoding: Encoding,
     pub(crate) compression: Compression,
     pub(crate) compression_level: Option<u32>,
     pub(crate) chunk_size_bytes: u64,
@@ -159,6 +220,7 @@ pub struct LogOptions {
 impl Default for LogOptions {
     fn default() -> Self {
         Self {
+            encoding: Encoding::Protobuf,
             compression: Compression::Zstd,
             compression_level: None,
             chunk_size_bytes: DEFAULT_CHUNK_SIZE_BYTES,
@@ -170,9 +232,20 @@ impl Default for LogOptions {
 }
 
 impl LogOptions {
-    /// The defaults: zstd, 64 KiB chunks, a flush at least every 0.5 s.
+    /// The defaults: protobuf, zstd, 64 KiB chunks, a flush at least every 0.5 s.
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Message encoding (default [`Encoding::Protobuf`]).
+    pub fn encoding(mut self, encoding: Encoding) -> Self {
+        self.encoding = encoding;
+        self
+    }
+
+    /// The encoding setting.
+    pub fn get_encoding(&self) -> Encoding {
+        self.encoding
     }
 
     /// Chunk compression (default [`Compression::Zstd`]).

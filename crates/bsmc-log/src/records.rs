@@ -3,12 +3,21 @@
 //! the control-instant time and its sequence number the step index.
 //!
 //! Each struct is declared once, through the `record!` macro: the same field
-//! list gives the serde encoding and the JSON Schema, and each field's doc
-//! comment is also its schema `description`, so the schema cannot drift from
-//! what is written.
+//! list gives both encodings and both schemas, so no schema can drift from
+//! what is written:
+//! - **protobuf** (the default, [`Encoding::Protobuf`](crate::Encoding)):
+//!   the struct is a [`prost::Message`], its fields numbered 1, 2, .. in
+//!   declaration order (a field is only ever added at the end), `f64` as
+//!   `double`, `bool` as `bool`, `Option<f64>` as proto3 `optional double`
+//!   (absent when `None`), a nested record as a message. The schema is a
+//!   `google.protobuf.FileDescriptorSet` (package `bsmc`, message
+//!   `bsmc.Control`, ...) whose source info carries each doc comment.
+//!   A double holds NaN and infinities as they are.
+//! - **JSON** ([`Encoding::Json`](crate::Encoding)): serde, with a JSON
+//!   Schema whose `description`s are the doc comments.
 //!
-//! Every `f64` field admits `null` (`"type": ["number", "null"]`): a NaN or
-//! infinite value is written as `null`, and the schema says so. Which fields
+//! In JSON, every `f64` field admits `null` (`"type": ["number", "null"]`):
+//! a NaN or infinite value is written as `null`, and the schema says so. Which fields
 //! can be null in practice: the measurement `y` (a dropout or a failed
 //! reading), the reference and the plant's truth (a diverging or broken
 //! plant); the [`ControlRecord`] and [`EstimatesRecord`] built from the
@@ -17,8 +26,31 @@
 //! a non-finite value itself.
 
 use bsmc_core::{Estimates, Faults, Reference, StepOutput};
+use prost::bytes::{Buf, BufMut};
+use prost::encoding::{self as pe, DecodeContext, WireType};
+use prost::DecodeError;
+use prost_types::field_descriptor_proto::{Label, Type};
+use prost_types::source_code_info::Location;
+use prost_types::{
+    DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet,
+    OneofDescriptorProto, SourceCodeInfo,
+};
 use serde::Serialize;
 use serde_json::{json, Map, Value};
+
+/// The protobuf package of every record message.
+pub const PROTO_PACKAGE: &str = "bsmc";
+
+/// One message of a channel's protobuf schema, with its documentation.
+#[derive(Debug)]
+pub struct ProtoMessage {
+    /// The message's descriptor.
+    pub descriptor: DescriptorProto,
+    /// The message's doc comment.
+    pub doc: String,
+    /// Each field's doc comment, in field order.
+    pub field_docs: Vec<String>,
+}
 
 /// A field type the schema generator knows.
 pub trait FieldType {
@@ -29,6 +61,37 @@ pub trait FieldType {
     /// `true` when the value is left out of the message (only absent options).
     fn skip(&self) -> bool {
         false
+    }
+    /// Protobuf: writes the field as number `tag`. A proto3 default (`+0.0`,
+    /// `false`) is left out, as proto3 does (its reader gives the default
+    /// back; `-0.0` is written, so the sign survives); an absent option too.
+    fn proto_encode(&self, tag: u32, buf: &mut impl BufMut);
+    /// The bytes [`FieldType::proto_encode`] writes.
+    fn proto_len(&self, tag: u32) -> usize;
+    /// Protobuf: reads one occurrence of the field into `self`.
+    fn proto_merge(
+        &mut self,
+        wire_type: WireType,
+        buf: &mut impl Buf,
+        ctx: DecodeContext,
+    ) -> Result<(), DecodeError>;
+    /// The field's descriptor (number `number`); a nested message adds its
+    /// own description to `messages` (once).
+    fn proto_field(
+        name: &str,
+        number: i32,
+        messages: &mut Vec<ProtoMessage>,
+    ) -> FieldDescriptorProto;
+}
+
+fn scalar_field(name: &str, number: i32, ty: Type) -> FieldDescriptorProto {
+    FieldDescriptorProto {
+        name: Some(name.to_string()),
+        number: Some(number),
+        label: Some(Label::Optional as i32),
+        r#type: Some(ty as i32),
+        json_name: Some(name.to_string()),
+        ..Default::default()
     }
 }
 
@@ -49,14 +112,61 @@ impl FieldType for f64 {
     fn field_schema(description: &str) -> Value {
         nullable_number(description)
     }
+    fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
+        if self.to_bits() != 0 {
+            pe::double::encode(tag, self, buf);
+        }
+    }
+    fn proto_len(&self, tag: u32) -> usize {
+        if self.to_bits() != 0 {
+            pe::double::encoded_len(tag, self)
+        } else {
+            0
+        }
+    }
+    fn proto_merge(
+        &mut self,
+        wire_type: WireType,
+        buf: &mut impl Buf,
+        ctx: DecodeContext,
+    ) -> Result<(), DecodeError> {
+        pe::double::merge(wire_type, self, buf, ctx)
+    }
+    fn proto_field(name: &str, number: i32, _: &mut Vec<ProtoMessage>) -> FieldDescriptorProto {
+        scalar_field(name, number, Type::Double)
+    }
 }
 
 impl FieldType for bool {
     fn field_schema(description: &str) -> Value {
         json!({ "type": "boolean", "description": description })
     }
+    fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
+        if *self {
+            pe::bool::encode(tag, self, buf);
+        }
+    }
+    fn proto_len(&self, tag: u32) -> usize {
+        if *self {
+            pe::bool::encoded_len(tag, self)
+        } else {
+            0
+        }
+    }
+    fn proto_merge(
+        &mut self,
+        wire_type: WireType,
+        buf: &mut impl Buf,
+        ctx: DecodeContext,
+    ) -> Result<(), DecodeError> {
+        pe::bool::merge(wire_type, self, buf, ctx)
+    }
+    fn proto_field(name: &str, number: i32, _: &mut Vec<ProtoMessage>) -> FieldDescriptorProto {
+        scalar_field(name, number, Type::Bool)
+    }
 }
 
+/// A proto3 `optional double`: present (even `+0.0`) exactly when `Some`.
 impl FieldType for Option<f64> {
     const REQUIRED: bool = false;
     fn field_schema(description: &str) -> Value {
@@ -64,6 +174,88 @@ impl FieldType for Option<f64> {
     }
     fn skip(&self) -> bool {
         self.is_none()
+    }
+    fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
+        if let Some(v) = self {
+            pe::double::encode(tag, v, buf);
+        }
+    }
+    fn proto_len(&self, tag: u32) -> usize {
+        self.as_ref().map_or(0, |v| pe::double::encoded_len(tag, v))
+    }
+    fn proto_merge(
+        &mut self,
+        wire_type: WireType,
+        buf: &mut impl Buf,
+        ctx: DecodeContext,
+    ) -> Result<(), DecodeError> {
+        pe::double::merge(wire_type, self.get_or_insert(0.0), buf, ctx)
+    }
+    fn proto_field(name: &str, number: i32, _: &mut Vec<ProtoMessage>) -> FieldDescriptorProto {
+        FieldDescriptorProto {
+            proto3_optional: Some(true),
+            ..scalar_field(name, number, Type::Double)
+        }
+    }
+}
+
+/// The protobuf message name of a record struct: `ControlRecord` -> `Control`.
+fn message_name(rust_name: &str) -> &str {
+    rust_name.strip_suffix("Record").unwrap_or(rust_name)
+}
+
+/// A message's descriptor from its fields; an optional field gets its
+/// synthetic oneof (`_name`), as protoc gives a proto3 `optional`.
+fn message_descriptor(name: &str, mut fields: Vec<FieldDescriptorProto>) -> DescriptorProto {
+    let mut oneofs = Vec::new();
+    for f in &mut fields {
+        if f.proto3_optional == Some(true) {
+            f.oneof_index = Some(oneofs.len() as i32);
+            oneofs.push(OneofDescriptorProto {
+                name: Some(format!("_{}", f.name())),
+                ..Default::default()
+            });
+        }
+    }
+    DescriptorProto {
+        name: Some(name.to_string()),
+        field: fields,
+        oneof_decl: oneofs,
+        ..Default::default()
+    }
+}
+
+/// The `FileDescriptorSet` of a channel: one file `bsmc/<name>.proto` in
+/// package [`PROTO_PACKAGE`] with `messages` (the channel's own first), each
+/// message's and field's doc comment in its source info.
+fn file_descriptor_set(file: &str, messages: Vec<ProtoMessage>) -> FileDescriptorSet {
+    let mut locations = Vec::new();
+    let mut message_type = Vec::new();
+    for (i, m) in messages.into_iter().enumerate() {
+        // paths: 4 = FileDescriptorProto.message_type, 2 = DescriptorProto.field
+        let comment = |path: Vec<i32>, text: &str| Location {
+            path,
+            span: vec![0, 0, 0],
+            leading_comments: Some(format!(" {text}\n")),
+            ..Default::default()
+        };
+        locations.push(comment(vec![4, i as i32], &m.doc));
+        for (j, d) in m.field_docs.iter().enumerate() {
+            locations.push(comment(vec![4, i as i32, 2, j as i32], d));
+        }
+        message_type.push(m.descriptor);
+    }
+    FileDescriptorSet {
+        file: vec![FileDescriptorProto {
+            name: Some(format!("{PROTO_PACKAGE}/{file}.proto")),
+            package: Some(PROTO_PACKAGE.to_string()),
+            message_type,
+            source_code_info: Some(SourceCodeInfo {
+                location: locations,
+            }),
+            syntax: Some("proto3".to_string()),
+            ..Default::default()
+        }],
     }
 }
 
@@ -112,6 +304,34 @@ macro_rules! record {
         }
 
         impl FieldType for $name {
+            fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
+                pe::message::encode(tag, self, buf);
+            }
+            fn proto_len(&self, tag: u32) -> usize {
+                pe::message::encoded_len(tag, self)
+            }
+            fn proto_merge(
+                &mut self,
+                wire_type: WireType,
+                buf: &mut impl Buf,
+                ctx: DecodeContext,
+            ) -> Result<(), DecodeError> {
+                pe::message::merge(wire_type, self, buf, ctx)
+            }
+            fn proto_field(
+                field: &str,
+                number: i32,
+                messages: &mut Vec<ProtoMessage>,
+            ) -> FieldDescriptorProto {
+                Self::proto_messages(messages);
+                FieldDescriptorProto {
+                    type_name: Some(format!(
+                        ".{PROTO_PACKAGE}.{}",
+                        message_name(stringify!($name))
+                    )),
+                    ..scalar_field(field, number, Type::Message)
+                }
+            }
             fn field_schema(description_text: &str) -> Value {
                 object_schema(
                     stringify!($name),
@@ -131,6 +351,72 @@ macro_rules! record {
             /// The doc comment of this type, used as its schema description.
             pub fn doc() -> String {
                 description(concat!($($sdoc, "\n"),*))
+            }
+
+            /// This message's protobuf description, and those of the
+            /// messages it nests (each once), appended to `messages`.
+            pub fn proto_messages(messages: &mut Vec<ProtoMessage>) {
+                let name = message_name(stringify!($name));
+                if messages.iter().any(|m| m.descriptor.name() == name) {
+                    return;
+                }
+                let at = messages.len();
+                messages.push(ProtoMessage {
+                    descriptor: DescriptorProto::default(),
+                    doc: Self::doc(),
+                    field_docs: vec![$(description(concat!($($fdoc, "\n"),+))),*],
+                });
+                let mut number = 0;
+                let fields = vec![$({
+                    number += 1;
+                    <$ty as FieldType>::proto_field(stringify!($field), number, messages)
+                }),*];
+                messages[at].descriptor = message_descriptor(name, fields);
+            }
+        }
+
+        /// The protobuf encoding: fields numbered from 1 in declaration order.
+        impl prost::Message for $name {
+            fn encode_raw(&self, buf: &mut impl BufMut) {
+                let mut tag = 0u32;
+                $(
+                    tag += 1;
+                    FieldType::proto_encode(&self.$field, tag, buf);
+                )*
+                let _ = tag;
+            }
+
+            fn merge_field(
+                &mut self,
+                tag: u32,
+                wire_type: WireType,
+                buf: &mut impl Buf,
+                ctx: DecodeContext,
+            ) -> Result<(), DecodeError> {
+                let mut number = 0u32;
+                $(
+                    number += 1;
+                    if tag == number {
+                        return FieldType::proto_merge(&mut self.$field, wire_type, buf, ctx);
+                    }
+                )*
+                let _ = number;
+                pe::skip_field(wire_type, tag, buf, ctx)
+            }
+
+            fn encoded_len(&self) -> usize {
+                let mut tag = 0u32;
+                let mut len = 0;
+                $(
+                    tag += 1;
+                    len += FieldType::proto_len(&self.$field, tag);
+                )*
+                let _ = tag;
+                len
+            }
+
+            fn clear(&mut self) {
+                *self = Self::default();
             }
         }
     };
@@ -166,6 +452,11 @@ impl Kind {
         self as usize
     }
 
+    /// The kind whose channel has `topic`.
+    pub fn from_topic(topic: &str) -> Option<Kind> {
+        Kind::ALL.into_iter().find(|k| k.topic() == topic)
+    }
+
     /// The channel's topic.
     pub fn topic(self) -> &'static str {
         match self {
@@ -185,6 +476,17 @@ impl Kind {
             Kind::Control => ControlRecord::SCHEMA_NAME,
             Kind::Estimates => EstimatesRecord::SCHEMA_NAME,
             Kind::Plant => PlantRecord::SCHEMA_NAME,
+        }
+    }
+
+    /// The channel's protobuf schema (see [`Record::protobuf_schema`]).
+    pub fn protobuf_schema(self) -> FileDescriptorSet {
+        match self {
+            Kind::Reference => ReferenceRecord::protobuf_schema(),
+            Kind::Measurement => MeasurementRecord::protobuf_schema(),
+            Kind::Control => ControlRecord::protobuf_schema(),
+            Kind::Estimates => EstimatesRecord::protobuf_schema(),
+            Kind::Plant => PlantRecord::protobuf_schema(),
         }
     }
 
@@ -216,6 +518,81 @@ pub enum AnyRecord {
 }
 
 impl AnyRecord {
+    /// Decodes a message of a bsmc log: `data` as the record of the channel
+    /// `topic` in its `message_encoding` (`protobuf`; a `json` message is
+    /// read with any JSON parser, so it is refused here).
+    ///
+    /// ```
+    /// use bsmc_log::{AnyRecord, Kind, MeasurementRecord};
+    /// let bytes = prost::Message::encode_to_vec(&MeasurementRecord { y: f64::NAN });
+    /// let AnyRecord::Measurement(m) = AnyRecord::decode("/bsmc/measurement", "protobuf", &bytes)?
+    /// else { unreachable!() };
+    /// assert!(m.y.is_nan());
+    /// # Ok::<(), bsmc_log::LogError>(())
+    /// ```
+    pub fn decode(
+        topic: &str,
+        message_encoding: &str,
+        data: &[u8],
+    ) -> Result<Self, crate::LogError> {
+        use prost::Message;
+        let kind = Kind::from_topic(topic)
+            .ok_or_else(|| crate::LogError::UnknownChannel(format!("topic `{topic}`")))?;
+        if message_encoding != crate::Encoding::Protobuf.message_encoding() {
+            return Err(crate::LogError::UnknownChannel(format!(
+                "`{topic}` in encoding `{message_encoding}` (decode takes protobuf)"
+            )));
+        }
+        Ok(match kind {
+            Kind::Reference => ReferenceRecord::decode(data)?.into(),
+            Kind::Measurement => MeasurementRecord::decode(data)?.into(),
+            Kind::Control => ControlRecord::decode(data)?.into(),
+            Kind::Estimates => EstimatesRecord::decode(data)?.into(),
+            Kind::Plant => PlantRecord::decode(data)?.into(),
+        })
+    }
+
+    /// The record as the JSON its channel carries in the JSON encoding
+    /// (non-finite numbers as `null`, absent options left out).
+    pub fn to_json(&self) -> Value {
+        let v = match self {
+            AnyRecord::Reference(r) => serde_json::to_value(r),
+            AnyRecord::Measurement(r) => serde_json::to_value(r),
+            AnyRecord::Control(r) => serde_json::to_value(r),
+            AnyRecord::Estimates(r) => serde_json::to_value(r),
+            AnyRecord::Plant(r) => serde_json::to_value(r),
+        };
+        // plain structs of numbers and flags always serialize
+        v.unwrap_or(Value::Null)
+    }
+
+    /// Encodes the record as `encoding` into `buf` (cleared first).
+    pub fn encode(
+        &self,
+        encoding: crate::Encoding,
+        buf: &mut Vec<u8>,
+    ) -> Result<(), crate::LogError> {
+        fn one<R: Record>(
+            r: &R,
+            e: crate::Encoding,
+            buf: &mut Vec<u8>,
+        ) -> Result<(), crate::LogError> {
+            match e {
+                crate::Encoding::Protobuf => prost::Message::encode_raw(r, buf),
+                crate::Encoding::Json => serde_json::to_writer(&mut *buf, r)?,
+            }
+            Ok(())
+        }
+        buf.clear();
+        match self {
+            AnyRecord::Reference(r) => one(r, encoding, buf),
+            AnyRecord::Measurement(r) => one(r, encoding, buf),
+            AnyRecord::Control(r) => one(r, encoding, buf),
+            AnyRecord::Estimates(r) => one(r, encoding, buf),
+            AnyRecord::Plant(r) => one(r, encoding, buf),
+        }
+    }
+
     /// Its kind (channel).
     pub fn kind(&self) -> Kind {
         match self {
@@ -261,13 +638,19 @@ pub mod topics {
 }
 
 /// A record with its own channel.
-pub trait Record: Serialize + FieldType + Copy + Into<AnyRecord> {
+pub trait Record:
+    Serialize + FieldType + prost::Message + Default + Copy + Into<AnyRecord>
+{
     /// Which kind (channel) it is.
     const KIND: Kind;
-    /// The schema's name (`bsmc.Control`, ...).
+    /// The schema's name (`bsmc.Control`, ...): the JSON Schema's title and
+    /// the protobuf message's full name.
     const SCHEMA_NAME: &'static str;
     /// The full JSON Schema document of the channel.
     fn json_schema() -> Value;
+    /// The channel's protobuf schema: the file `bsmc/<kind>.proto` with the
+    /// message [`Record::SCHEMA_NAME`] and the messages it nests.
+    fn protobuf_schema() -> FileDescriptorSet;
 }
 
 macro_rules! top_level {
@@ -285,6 +668,12 @@ macro_rules! top_level {
                     m.insert("title".into(), $schema.into());
                 }
                 v
+            }
+            fn protobuf_schema() -> FileDescriptorSet {
+                let mut messages = Vec::new();
+                $name::proto_messages(&mut messages);
+                let file = message_name(stringify!($name)).to_ascii_lowercase();
+                file_descriptor_set(&file, messages)
             }
         }
     };

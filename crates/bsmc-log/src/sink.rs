@@ -70,3 +70,38 @@ impl<W: Write + Seek + Send + 'static> LogSink for BackgroundLogger<W> {
         BackgroundLogger::write_summary(self, metrics)
     }
 }
+
+/// Two sinks as one: every record and metadata call goes to both, `.0`
+/// first (e.g. a [`BackgroundLogger`] writing the file and a
+/// `LiveServer` (feature `live`) serving the same records to Foxglove).
+/// The first error stops the call.
+#[derive(Debug)]
+pub struct Tee<A, B>(pub A, pub B);
+
+impl<A: LogSink, B: LogSink> LogSink for Tee<A, B> {
+    fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
+        self.0.log_any(t_secs, record)?;
+        self.1.log_any(t_secs, record)
+    }
+    fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        self.0
+            .log_step_records(t_secs, reference, measurement, control, estimates)?;
+        self.1
+            .log_step_records(t_secs, reference, measurement, control, estimates)
+    }
+    fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
+        self.0.write_run_info(info)?;
+        self.1.write_run_info(info)
+    }
+    fn write_summary_value(&mut self, metrics: &Value) -> Result<(), LogError> {
+        self.0.write_summary_value(metrics)?;
+        self.1.write_summary_value(metrics)
+    }
+}

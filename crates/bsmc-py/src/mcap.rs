@@ -33,9 +33,9 @@ fn write_mcap(
     scenario: &Scenario,
     preset: Preset,
     t_end: Option<f64>,
-    start: bsmc_log::LogStart,
+    options: bsmc_log::LogOptions,
 ) -> Result<(), Error> {
-    use bsmc_log::{LogOptions, LogSink, Logger};
+    use bsmc_log::{LogSink, Logger};
     use bsmc_sim::{log_sample, run_info};
 
     let log_err = |e: bsmc_log::LogError| Error::Runtime(format!("to_mcap: {e}"));
@@ -52,9 +52,7 @@ fn write_mcap(
     };
     let info = run_info(scenario, preset, opts)?;
     // chunks closed by size only (no timed flush): identical runs give identical files
-    let options = LogOptions::new()
-        .start(start)
-        .flush_interval(std::time::Duration::MAX);
+    let options = options.flush_interval(std::time::Duration::MAX);
     let mut log = Logger::create(path, options).map_err(log_err)?;
     log.write_run_info(&info).map_err(log_err)?;
     // the order-n columns of the scenario's plant (none for the link)
@@ -82,7 +80,10 @@ fn write_mcap(
 /// Private: `Run.to_mcap`. Writes `columns` (a recorded run of `preset` on
 /// `scenario` with `overrides`) and `metrics_json` to `path`, GIL released.
 #[pyfunction]
-#[pyo3(signature = (path, columns, metrics_json, scenario, preset, t_end = None, overrides = None, start_secs = None))]
+#[pyo3(
+    signature = (path, columns, metrics_json, scenario, preset, t_end = None, overrides = None, start_secs = None, encoding = "protobuf".to_string()),
+    text_signature = "(path, columns, metrics_json, scenario, preset, t_end=None, overrides=None, start_secs=None, encoding='protobuf')"
+)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn _write_mcap(
     py: Python<'_>,
@@ -94,9 +95,13 @@ pub(crate) fn _write_mcap(
     t_end: Option<f64>,
     overrides: Option<&Bound<'_, PyAny>>,
     start_secs: Option<f64>,
+    encoding: String,
 ) -> PyResult<()> {
     guard(|| {
         let sets = override_pairs(overrides)?;
+        let encoding: bsmc_log::Encoding = encoding
+            .parse()
+            .map_err(|e: bsmc_log::LogError| PyValueError::new_err(format!("encoding: {e}")))?;
         let start = match start_secs {
             None => bsmc_log::LogStart::WallClock,
             Some(secs) if secs.is_finite() && (0.0..1.8e10).contains(&secs) => {
@@ -132,7 +137,8 @@ pub(crate) fn _write_mcap(
         py.detach(|| {
             no_panic(|| {
                 let preset = parse_preset(&preset, "preset")?;
-                write_mcap(&path, &cols, &metrics, &s, preset, t_end, start)
+                let options = bsmc_log::LogOptions::new().encoding(encoding).start(start);
+                write_mcap(&path, &cols, &metrics, &s, preset, t_end, options)
             })
         })
         .map_err(|e| e.into_pyerr(py))

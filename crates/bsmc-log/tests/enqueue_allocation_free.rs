@@ -1,0 +1,134 @@
+//! The control thread's side of the [`BackgroundLogger`] allocates nothing
+//! in steady state: queuing a step's records (the four controller records as
+//! one command, and the plant's) only copies them into the queue's slots,
+//! which were allocated when the logger was created. The writer thread's
+//! allocations (encoding, compression) are not the control thread's and are
+//! not counted.
+
+// A global allocator is an `unsafe impl`: the one unsafe block of the test
+// suite, forwarding to the system allocator.
+#![allow(unsafe_code)]
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::io::Cursor;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use bsmc_log::{
+    BackgroundLogger, ControlRecord, EstimatesRecord, LogOptions, MeasurementRecord, PlantRecord,
+    PublishTime, ReferenceRecord, QUEUE_CAPACITY,
+};
+
+/// Counts the allocations of the threads that switched counting on.
+struct Counting;
+
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+fn count() {
+    if COUNTING.with(Cell::get) {
+        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    }
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn step(log: &mut BackgroundLogger<Cursor<Vec<u8>>>, k: usize) {
+    let t = k as f64 * 0.002;
+    log.log_step_records(
+        t,
+        ReferenceRecord {
+            y_d: t.sin(),
+            ..Default::default()
+        },
+        MeasurementRecord { y: t.cos() },
+        ControlRecord {
+            voltage: t,
+            w3: Some(t),
+            ..Default::default()
+        },
+        EstimatesRecord {
+            x1_hat: t,
+            theta1_norm: Some(1.0),
+            ..Default::default()
+        },
+    )
+    .expect("queued");
+    log.log(
+        t,
+        &PlantRecord {
+            q: t,
+            ..Default::default()
+        },
+    )
+    .expect("queued");
+}
+
+#[test]
+fn queuing_a_step_allocates_nothing_on_the_control_thread() {
+    for publish in [PublishTime::LogTime, PublishTime::WallClock] {
+        let mut log = BackgroundLogger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new().publish_time(publish),
+        )
+        .expect("logger");
+        // warm up: the first records register the channels (on the writer thread)
+        for k in 0..100 {
+            step(&mut log, k);
+        }
+        log.flush().expect("flush");
+        // two commands a step: fewer than the queue holds, so the loop never
+        // waits for the writer (a blocked sender may allocate to park)
+        let steps = QUEUE_CAPACITY / 2 - 10;
+        ALLOCATIONS.store(0, Ordering::Relaxed);
+        COUNTING.with(|c| c.set(true));
+        for k in 100..100 + steps {
+            step(&mut log, k);
+        }
+        COUNTING.with(|c| c.set(false));
+        let allocations = ALLOCATIONS.load(Ordering::Relaxed);
+        assert_eq!(
+            allocations, 0,
+            "{publish:?}: {allocations} allocations in {steps} steps"
+        );
+        let bytes = log.finish().expect("finish").into_inner();
+        let messages = mcap::MessageStream::new(&bytes)
+            .expect("stream")
+            .filter(Result::is_ok)
+            .count();
+        assert_eq!(messages, 5 * (100 + steps), "every record was written");
+    }
+}
+
+#[test]
+fn the_counter_sees_an_allocation() {
+    // the test above could not fail if counting did not work
+    ALLOCATIONS.store(0, Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
+    let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(8));
+    COUNTING.with(|c| c.set(false));
+    drop(v);
+    assert!(ALLOCATIONS.load(Ordering::Relaxed) >= 1);
+}

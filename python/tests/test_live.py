@@ -1,0 +1,118 @@
+"""`bsmc run --realtime --live`: a Foxglove WebSocket client (subprotocol
+`foxglove.sdk.v1`, the Foxglove WebSocket protocol with inline schemas, spoken
+here with the `websockets` package) subscribes to `/bsmc/control`, receives
+its protobuf messages while the run lasts, decodes them with the advertised
+schema, and finds the run's CSV values, every step to the last; the server
+closes the connection when the run ends."""
+
+from __future__ import annotations
+
+import asyncio
+import base64
+import csv
+import json
+import os
+import socket
+import struct
+import subprocess
+from pathlib import Path
+from typing import Any, Dict, List, Tuple
+
+import pytest
+
+websockets = pytest.importorskip("websockets")
+descriptor_pb2 = pytest.importorskip("google.protobuf.descriptor_pb2")
+from google.protobuf import descriptor_pool, message_factory  # noqa: E402
+
+DT = 0.002
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def message_class(channel: Dict[str, Any]) -> Any:
+    """The protobuf class of an advertised channel (its schema is a base64
+    FileDescriptorSet)."""
+    assert channel["encoding"] == "protobuf" and channel["schemaEncoding"] == "protobuf"
+    fds = descriptor_pb2.FileDescriptorSet.FromString(base64.b64decode(channel["schema"]))
+    pool = descriptor_pool.DescriptorPool()
+    for f in fds.file:
+        pool.Add(f)
+    return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
+
+
+async def watch(url: str, topic: str) -> Tuple[List[str], List[Tuple[int, Any]]]:
+    """Connects (retrying while the server starts), subscribes to `topic` and
+    collects (timestamp, message) until the server closes the connection."""
+    for _ in range(250):
+        try:
+            ws = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"])
+            break
+        except OSError:
+            await asyncio.sleep(0.02)
+    else:
+        raise AssertionError(f"no server at {url}")
+    topics: List[str] = []
+    got: List[Tuple[int, Any]] = []
+    cls = None
+    async with ws:
+        try:
+            async for frame in ws:
+                if isinstance(frame, str):
+                    op = json.loads(frame)
+                    if op["op"] == "advertise":
+                        for ch in op["channels"]:
+                            topics.append(ch["topic"])
+                            if ch["topic"] == topic:
+                                cls = message_class(ch)
+                                await ws.send(json.dumps({
+                                    "op": "subscribe",
+                                    "subscriptions": [{"id": 7, "channelId": ch["id"]}],
+                                }))
+                elif frame[0] == 0x01:  # message data
+                    sub, ts = struct.unpack_from("<IQ", frame, 1)
+                    assert sub == 7 and cls is not None
+                    got.append((ts, cls.FromString(bytes(frame[13:]))))
+        except websockets.ConnectionClosed:
+            pass
+    return topics, got
+
+
+def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> None:
+    exe = os.environ.get("BSMC_BIN")
+    if not exe:
+        pytest.skip("BSMC_BIN is not set")
+    port = free_port()
+    table = tmp_path / "run.csv"
+    proc = subprocess.Popen(
+        [exe, "run", "-s", "paper-sim", "-p", "bsdfc", "--t-end", "2", "--realtime",
+         "--live", f"127.0.0.1:{port}", "--log-start", "0", "--csv", str(table)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        topics, got = asyncio.run(
+            asyncio.wait_for(watch(f"ws://127.0.0.1:{port}", "/bsmc/control"), 30))
+    finally:
+        out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err.decode()
+    assert f"ws://127.0.0.1:{port}".encode() in err
+    assert sorted(topics) == sorted(["/bsmc/reference", "/bsmc/measurement", "/bsmc/control",
+                                     "/bsmc/estimates", "/bsmc/plant"])
+    # connected within the run's first second: most of its 1000 steps arrive
+    assert len(got) > 400, len(got)
+    with open(table, newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 1000
+    steps = []
+    for ts, m in got:
+        # --log-start 0: the timestamp is the control instant
+        k = round(ts / 1e9 / DT)
+        assert ts == round(float(rows[k]["t"]) * 1e9)
+        assert m.voltage == float(rows[k]["voltage"]), k
+        assert m.w1 == float(rows[k]["e"]), k
+        assert m.terms.fwnn == float(rows[k]["term_fwnn"]), k
+        steps.append(k)
+    # in order and without gaps from the first received to the end of the run
+    assert steps == list(range(steps[0], 1000))
