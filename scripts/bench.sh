@@ -34,8 +34,20 @@ if [ "$only" = all ] || [ "$only" = criterion ]; then
   CRITERION_HOME="$PWD/$out/criterion" cargo bench --bench logging -- "${CRITERION_ARGS[@]}" 2>&1 |
     tee "$out/logging.log" | grep -E '^[a-z_0-9]+/|time:' || true
   [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "logging bench failed, see $out/logging.log" >&2; exit 1; }
-  echo "== bsmc reproduce: wall clock against CPU time =="
   cargo build --release --bin bsmc
+  echo "== log size: a 20 s paper-sim run, protobuf and JSON, zstd =="
+  for enc in protobuf json; do
+    for codec in zstd none; do
+      "${CARGO_TARGET_DIR:-target}/release/bsmc" run -s paper-sim --log-start 0 --log-encoding "$enc" \
+        --mcap-compression "$codec" --mcap "$out/log-$enc-$codec.mcap" >/dev/null
+    done
+  done
+  # the bound of a lossless coding of the same bytes: the whole uncompressed file through zstd -19
+  z19=null
+  command -v zstd >/dev/null && z19=$(zstd -q -19 -c "$out/log-protobuf-none.mcap" | wc -c)
+  python3 -c "import json, os; s = {e + '-' + c: os.path.getsize('$out/log-' + e + '-' + c + '.mcap') for e in ('protobuf', 'json') for c in ('zstd', 'none')}; s['protobuf-none-zstd19'] = $z19; json.dump(s, open('$out/log-size.json', 'w'))"
+  cat "$out/log-size.json"; echo
+  echo "== bsmc reproduce: wall clock against CPU time =="
   rm -rf "$out/reproduce"
   /usr/bin/time -f '{"wall_secs": %e, "user_secs": %U, "sys_secs": %S}' -o "$out/reproduce-time.json" \
     "${CARGO_TARGET_DIR:-target}/release/bsmc" reproduce --out "$out/reproduce" >/dev/null

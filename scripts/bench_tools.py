@@ -449,6 +449,7 @@ def report(d):
         "plant_period": "one 2 ms plant period (20 RK4 sub-steps)",
         "closed_loop": "20 s paper-sim run (10,000 steps, 200,000 sub-steps)",
         "closed_loop_20s": "20 s paper-sim run with/without MCAP logging (see below)",
+        "log_step": "one step's five records logged (see below)",
     }
     for k in sorted(crit, key=lambda s: (list(what).index(s.split("/")[0]) if s.split("/")[0] in what else 99, s)):
         c = crit[k]
@@ -466,6 +467,27 @@ def report(d):
             m = crit[k]["median_ns"]
             extra = "" if k.endswith("/simulate") else f"{(m - base['median_ns']) / base['median_ns']:.2f}x"
             w(f"| `{k}` | {fmt_time(m)} | {extra} |")
+        w("")
+        w("Each in the default protobuf encoding; `/json` in the JSON one (`--log-encoding json`). Chunks of 256 KiB (the default, four times the 64 KiB of the JSON logs before: the MCAP writer pays per chunk). The logger encodes 50,000 messages; most of its time is the MCAP writer's and zstd's (compare `simulate+log/none`).")
+        w("")
+        enq = crit.get("log_step/enqueue")
+        inline = crit.get("log_step/inline-protobuf")
+        if enq:
+            w(f"**What the control thread pays per step** (`log_step/enqueue`): queuing one step's five records into a `BackgroundLogger` takes a median of **{fmt_time(enq['median_ns'])}** (95 % CI [{fmt_time(enq['lo_ns'])}, {fmt_time(enq['hi_ns'])}]); the issue's bound is 1 us. It allocates nothing in steady state (`crates/bsmc-log/tests/enqueue_allocation_free.rs`, a counting global allocator over 2038 steps, with and without wall-clock publish times)."
+              + (f" Logged on the loop's own thread by a `Logger` (protobuf encoding and the MCAP writer, no compression) the same step takes {fmt_time(inline['median_ns'])} (`log_step/inline-protobuf`)." if inline else ""))
+            w("")
+    size = load(os.path.join(d, "log-size.json"))
+    if size:
+        pb, js = size["protobuf-zstd"], size["json-zstd"]
+        pbn, jsn = size["protobuf-none"], size["json-none"]
+        z19 = size.get("protobuf-none-zstd19")
+        w("### Log size (`scripts/bench.sh`: `bsmc run -s paper-sim --mcap`, 20 s)")
+        w("")
+        w(f"zstd (the default): **{pb / 1e6:.2f} MB** in protobuf (the default) against {js / 1e6:.2f} MB in JSON: **{pb / js:.2f}x**; uncompressed {pbn / 1e6:.2f} MB against {jsn / 1e6:.2f} MB ({pbn / jsn:.2f}x). "
+          "The issue asked for at most 0.5x compressed, and a lossless encoding of these messages does not give it: both files carry the same full-precision doubles, about 36 a step, whose low mantissa bytes do not compress, "
+          "and the same 0.8 MB of MCAP message indexes (16 bytes a message, 50,000 messages, outside the compressed chunks)"
+          + (f"; the whole uncompressed protobuf file through `zstd -19` is still {z19 / 1e6:.2f} MB ({z19 / js:.2f}x)" if z19 else "")
+          + ". Before this encoding (64 KiB chunks of JSON) the same log was 3.7 MB. Protobuf's gain is in the writer's time (above) and the uncompressed size.")
         w("")
     rt = load(os.path.join(d, "reproduce-time.json"))
     if rt:

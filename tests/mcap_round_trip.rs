@@ -480,21 +480,21 @@ fn every_compression_round_trips_and_the_default_log_is_half_the_json_one() {
             false,
         );
         assert_eq!(rec.t.len(), 10_000);
-        // every chunk names the codec and stays within 64 KiB uncompressed
+        // every chunk names the codec and stays within 256 KiB uncompressed
         let mut chunks = 0;
         for r in mcap::read::LinearReader::new(&bytes).unwrap() {
             if let mcap::records::Record::Chunk { header, .. } = r.unwrap() {
                 let name = if c == Compression::None { "" } else { c.name() };
                 assert_eq!(header.compression, name);
                 assert!(
-                    header.uncompressed_size <= 64 * 1024,
+                    header.uncompressed_size <= 256 * 1024,
                     "{}",
                     header.uncompressed_size
                 );
                 chunks += 1;
             }
         }
-        assert!(chunks > 50, "{chunks} chunks");
+        assert!(chunks > 15, "{chunks} chunks");
         let msgs = decode(&bytes);
         assert_eq!(msgs.len(), 5 * 10_000);
         match &reference {

@@ -142,7 +142,7 @@ impl<W: Write + Seek> Logger<W> {
             // The logger closes chunks itself (before the record that would overflow).
             .chunk_size(None)
             .compression_level(options.get_compression_level());
-        // One thread: a zstd worker pool per 64 KiB chunk would cost more than it saves.
+        // One thread: a zstd worker pool per 256 KiB chunk would cost more than it saves.
         mcap_options = mcap_options.compression_threads(0);
         let writer = mcap_options.create(writer)?;
         let start_ns = options.start.resolve();
@@ -219,7 +219,11 @@ impl<W: Write + Seek> Logger<W> {
     /// Flushes if something was written and the flush interval has passed
     /// since the last flush.
     pub fn flush_if_due(&mut self) -> Result<(), LogError> {
-        if self.dirty && self.last_flush.elapsed() >= self.options.flush_interval {
+        // no clock read when flushes are by size only (a simulated run)
+        if self.dirty
+            && self.options.flush_interval != Duration::MAX
+            && self.last_flush.elapsed() >= self.options.flush_interval
+        {
             self.flush()
         } else {
             Ok(())
