@@ -33,6 +33,36 @@ use criterion::{criterion_group, criterion_main, Criterion};
 
 const T_END: f64 = 20.0;
 
+/// A `Write + Seek` that keeps nothing but its length: the per-step benches
+/// log millions of steps, which a `Vec` would have to hold.
+#[derive(Default)]
+struct Discard {
+    pos: u64,
+    len: u64,
+}
+
+impl std::io::Write for Discard {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.pos += b.len() as u64;
+        self.len = self.len.max(self.pos);
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+impl std::io::Seek for Discard {
+    fn seek(&mut self, to: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.pos = match to {
+            std::io::SeekFrom::Start(p) => p,
+            std::io::SeekFrom::End(d) => self.len.saturating_add_signed(d),
+            std::io::SeekFrom::Current(d) => self.pos.saturating_add_signed(d),
+        };
+        Ok(self.pos)
+    }
+}
+
 fn log_sample<L: LogSink>(log: &mut L, scenario: &Scenario, s: &Sample) {
     bsmc_sim::log_sample(log, scenario, s).expect("log");
 }
@@ -111,9 +141,7 @@ fn bench(c: &mut Criterion) {
     };
     let mut g = c.benchmark_group("log_step");
     g.bench_function("enqueue", |b| {
-        let mut log =
-            BackgroundLogger::new(Cursor::new(Vec::with_capacity(64 << 20)), LogOptions::new())
-                .expect("logger");
+        let mut log = BackgroundLogger::new(Discard::default(), LogOptions::new()).expect("logger");
         let mut k = 0usize;
         b.iter_custom(|iters| {
             let mut total = std::time::Duration::ZERO;
@@ -149,7 +177,7 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("inline-protobuf", |b| {
         let mut log = Logger::new(
-            Cursor::new(Vec::with_capacity(64 << 20)),
+            Discard::default(),
             LogOptions::new().compression(Compression::None),
         )
         .expect("logger");

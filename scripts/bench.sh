@@ -43,7 +43,7 @@ if [ "$only" = all ] || [ "$only" = criterion ]; then
     done
   done
   # the bound of a lossless coding of the same bytes: the whole uncompressed file through zstd -19
-  z19=null
+  z19=None
   command -v zstd >/dev/null && z19=$(zstd -q -19 -c "$out/log-protobuf-none.mcap" | wc -c)
   python3 -c "import json, os; s = {e + '-' + c: os.path.getsize('$out/log-' + e + '-' + c + '.mcap') for e in ('protobuf', 'json') for c in ('zstd', 'none')}; s['protobuf-none-zstd19'] = $z19; json.dump(s, open('$out/log-size.json', 'w'))"
   cat "$out/log-size.json"; echo

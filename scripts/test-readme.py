@@ -28,6 +28,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 SKIP = {
     "./scripts/test.sh": "the suite running this test",
     "pip install ./python": "run by scripts/test-python.sh (wheel built from ./python, installed)",
+    "bsmc run --scenario paper-sim-disturbed --t-end 6 --realtime --live --mcap run.mcap":
+        "binds port 8765 for 6 s of real time; --live is tested by python/tests/test_live.py",
 }
 EXPECT = {"bsmc": (2, "Commands:")}
 

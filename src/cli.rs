@@ -190,9 +190,9 @@ struct RunArgs {
     json: bool,
     /// Write the run as an MCAP log (channels `/bsmc/reference`,
     /// `/bsmc/measurement`, `/bsmc/control`, `/bsmc/estimates`, `/bsmc/plant`,
-    /// protobuf by default; crash-safe: chunks <= 256 KiB, a flush at least
-    /// every 0.5 s).
-    #[arg(long, value_name = "FILE")]
+    /// protobuf by default; crash-safe: chunks <= 256 KiB and, with
+    /// --realtime, a flush at least every 0.5 s).
+    #[arg(long, value_name = "FILE", group = "sink")]
     mcap: Option<PathBuf>,
     /// Chunk compression of the --mcap log.
     #[arg(
@@ -223,7 +223,8 @@ struct RunArgs {
         long,
         value_name = "now|SECS",
         default_value = "now",
-        value_parser = parse_log_start
+        value_parser = parse_log_start,
+        requires = "sink"
     )]
     log_start: LogStart,
     /// Serve the run live to Foxglove over its WebSocket protocol on ADDR
@@ -235,7 +236,8 @@ struct RunArgs {
         value_name = "ADDR",
         num_args = 0..=1,
         default_missing_value = "127.0.0.1:8765",
-        requires = "realtime"
+        requires = "realtime",
+        group = "sink"
     )]
     live: Option<std::net::SocketAddr>,
     /// Pace the loop to wall-clock time (one control period per period, as a
@@ -431,10 +433,12 @@ fn run_instrumented(
         None => None,
     };
     let realtime = a.realtime;
+    // one clock for the file and the live view
+    let log_start = LogStart::UnixNs(a.log_start.resolve());
     let mut live = match a.live {
         Some(addr) => {
             let server =
-                LiveServer::start(addr, a.log_start).map_err(|e| format!("--live {addr}: {e}"))?;
+                LiveServer::start(addr, log_start).map_err(|e| format!("--live {addr}: {e}"))?;
             eprintln!(
                 "live: serving on ws://{} (Foxglove: Open connection -> Foxglove WebSocket)",
                 server.local_addr()
@@ -476,7 +480,7 @@ fn run_instrumented(
             let mut options = LogOptions::new()
                 .encoding(a.log_encoding.into())
                 .compression(compression)
-                .start(a.log_start)
+                .start(log_start)
                 .publish_time(if realtime {
                     PublishTime::WallClock
                 } else {
@@ -508,6 +512,10 @@ fn run_instrumented(
             if let Some(e) = failed {
                 // dropping the logger removes its temporary: the path keeps its old content
                 return Err(log_err(e).into());
+            }
+            if let Some(e) = live_failed.take() {
+                // as a log failure: no file
+                return Err(format!("--live: {e}").into());
             }
             // read once: the mark in the file and the exit status agree
             let interrupted = interrupt::requested();

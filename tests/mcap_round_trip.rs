@@ -2,7 +2,8 @@
 //! message of every channel, in order, with its schema, and values equal to
 //! the run's recorded columns, in both encodings (protobuf, the default, and
 //! JSON); every compression round-trips, and the default log of a 20 s run
-//! is at most half the size of the JSON one.
+//! is smaller than the JSON one (0.93x: the 0.5x is out of reach of
+//! a lossless encoding, BENCHMARKS.md "Log size").
 
 use std::collections::BTreeMap;
 use std::io::Cursor;
@@ -469,7 +470,7 @@ fn every_message_equals_the_recorded_columns(encoding: Encoding) {
 }
 
 #[test]
-fn every_compression_round_trips_and_the_default_log_is_half_the_json_one() {
+fn every_compression_round_trips_and_the_default_log_is_smaller_than_the_json_one() {
     let mut sizes = Vec::new();
     let mut reference: Option<Vec<Decoded>> = None;
     for c in Compression::ALL {
@@ -528,10 +529,10 @@ fn every_compression_round_trips_and_the_default_log_is_half_the_json_one() {
     let zstd = sizes[2].1 as f64;
     assert!(none / zstd >= 1.5, "zstd {zstd} vs none {none}");
     // The default log (protobuf, zstd) against the JSON one (zstd), measured
-    // 3.33 MB against 3.69 MB (0.90x). Both carry the same full-precision
+    // 3.31 MB against 3.58 MB (0.93x). Both carry the same full-precision
     // doubles, which no lossless coding of these messages gets much below
     // ~2 MB (zstd -19 of the whole uncompressed file: 2.08 MB; each column
-    // alone: 7.5 bytes a value), and the same 0.8 MB of MCAP message
+    // alone: 7.5 bytes a value, measured once), and the same 0.8 MB of MCAP message
     // indexes: BENCHMARKS.md, "Log size".
     assert!(
         zstd <= 0.95 * json.len() as f64,

@@ -1,5 +1,5 @@
-//! A logger that keeps JSON encoding, compression, file I/O and the flush
-//! timer off the control loop's thread.
+//! A logger that keeps encoding, compression, file I/O and the flush timer
+//! off the control loop's thread.
 
 use std::collections::BTreeMap;
 use std::fmt;

@@ -39,6 +39,8 @@ pub struct LiveServer {
     channels: Vec<Arc<RawChannel>>,
     addr: SocketAddr,
     start_ns: u64,
+    /// The latest time broadcast to the clients.
+    clock_ns: u64,
     buf: Vec<u8>,
     // keeps the channels' context (not the SDK's global one) alive
     _context: Arc<Context>,
@@ -97,6 +99,7 @@ impl LiveServer {
             channels,
             addr,
             start_ns: start.resolve(),
+            clock_ns: 0,
             buf: Vec::with_capacity(1024),
             _context: context,
         })
@@ -131,7 +134,8 @@ impl LiveServer {
         }
         if let Some(h) = &self.handle {
             // the clients' clock follows the loop (the Time capability)
-            if record.kind() == Kind::Reference {
+            if log_time > self.clock_ns {
+                self.clock_ns = log_time;
                 h.broadcast_time(log_time);
             }
         }

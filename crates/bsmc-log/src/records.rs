@@ -523,7 +523,7 @@ impl AnyRecord {
     /// read with any JSON parser, so it is refused here).
     ///
     /// ```
-    /// use bsmc_log::{AnyRecord, Kind, MeasurementRecord};
+    /// use bsmc_log::{AnyRecord, MeasurementRecord};
     /// let bytes = prost::Message::encode_to_vec(&MeasurementRecord { y: f64::NAN });
     /// let AnyRecord::Measurement(m) = AnyRecord::decode("/bsmc/measurement", "protobuf", &bytes)?
     /// else { unreachable!() };
@@ -540,7 +540,8 @@ impl AnyRecord {
             .ok_or_else(|| crate::LogError::UnknownChannel(format!("topic `{topic}`")))?;
         if message_encoding != crate::Encoding::Protobuf.message_encoding() {
             return Err(crate::LogError::UnknownChannel(format!(
-                "`{topic}` in encoding `{message_encoding}` (decode takes protobuf)"
+                "`{topic}` in encoding `{message_encoding}`: decode reads protobuf \
+                 messages (a json one is read with any JSON parser)"
             )));
         }
         Ok(match kind {
@@ -967,6 +968,147 @@ mod tests {
         assert_eq!(R::KIND.schema_name(), R::SCHEMA_NAME);
         let msg = serde_json::to_value(R::default()).expect("serialize");
         check(&schema, &msg, R::KIND.topic());
+    }
+
+    /// Every protobuf field number, pinned: a field is only ever added at
+    /// the end of its record (README, "Topics"), so reordering or removing
+    /// one fails here.
+    #[test]
+    fn protobuf_field_numbers_are_stable() {
+        let want: [(&str, &[&str]); 9] = [
+            ("Reference", &["y_d", "y_d_dot", "y_d_ddot"]),
+            ("Measurement", &["y"]),
+            (
+                "Control",
+                &[
+                    "voltage",
+                    "v_desired",
+                    "v_unsaturated",
+                    "terms",
+                    "w1",
+                    "w2",
+                    "s",
+                    "w3",
+                    "w4",
+                    "friction_hat",
+                    "faults",
+                ],
+            ),
+            (
+                "Terms",
+                &[
+                    "backstepping",
+                    "sliding_mode",
+                    "fwnn",
+                    "friction",
+                    "deadzone",
+                ],
+            ),
+            (
+                "Faults",
+                &["non_finite_input", "numerical", "saturated", "rejected"],
+            ),
+            (
+                "Estimates",
+                &[
+                    "x1_hat",
+                    "x2_hat",
+                    "x3_hat",
+                    "x4_hat",
+                    "theta1_norm",
+                    "theta2_norm",
+                    "theta3_norm",
+                    "theta4_norm",
+                    "deadzone",
+                    "friction",
+                ],
+            ),
+            ("Deadzone", &["mr", "ml", "dmr", "dml"]),
+            ("Friction", &["sigma0", "sigma3", "sigma4", "alpha", "z"]),
+            (
+                "Plant",
+                &[
+                    "q", "v", "z", "friction", "d_v", "v_dist", "current", "q_drive", "v_drive",
+                ],
+            ),
+        ];
+        let mut messages = Vec::new();
+        for kind in Kind::ALL {
+            messages.extend(kind.protobuf_schema().file[0].message_type.clone());
+        }
+        for (name, fields) in want {
+            let m = messages
+                .iter()
+                .find(|m| m.name() == name)
+                .unwrap_or_else(|| panic!("{name}"));
+            let got: Vec<(String, i32)> = m
+                .field
+                .iter()
+                .map(|f| (f.name().to_string(), f.number()))
+                .collect();
+            let want: Vec<(String, i32)> = fields
+                .iter()
+                .zip(1..)
+                .map(|(f, n)| (f.to_string(), n))
+                .collect();
+            assert_eq!(got, want, "{name}");
+        }
+        // the optional ones are proto3 optional, each with its synthetic oneof
+        let control = messages.iter().find(|m| m.name() == "Control").unwrap();
+        let w3 = control.field.iter().find(|f| f.name() == "w3").unwrap();
+        assert_eq!(w3.proto3_optional, Some(true));
+        assert_eq!(control.oneof_decl[w3.oneof_index() as usize].name(), "_w3");
+        assert_eq!(
+            control
+                .field
+                .iter()
+                .find(|f| f.name() == "terms")
+                .unwrap()
+                .type_name(),
+            ".bsmc.Terms"
+        );
+    }
+
+    /// The wire encoding's edge cases: `-0.0` is written (only `+0.0` is a
+    /// proto3 default), an optional `Some(0.0)` is present, NaN and
+    /// infinities survive, and a field a newer writer added is skipped.
+    #[test]
+    fn protobuf_round_trips_signs_presence_and_unknown_fields() {
+        use prost::Message;
+        let r = ControlRecord {
+            voltage: -0.0,
+            v_desired: f64::NAN,
+            v_unsaturated: f64::NEG_INFINITY,
+            w3: Some(0.0),
+            w4: None,
+            terms: TermsRecord {
+                fwnn: 1.5,
+                ..Default::default()
+            },
+            faults: FaultsRecord {
+                saturated: true,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        let bytes = r.encode_to_vec();
+        assert_eq!(bytes.len(), r.encoded_len());
+        let back = ControlRecord::decode(bytes.as_slice()).expect("decode");
+        assert!(back.voltage == 0.0 && back.voltage.is_sign_negative());
+        assert!(back.v_desired.is_nan());
+        assert_eq!(back.v_unsaturated, f64::NEG_INFINITY);
+        assert_eq!((back.w3, back.w4), (Some(0.0), None));
+        assert_eq!(back.terms.fwnn, 1.5);
+        assert!(back.faults.saturated && !back.faults.numerical);
+        // +0.0 and false are left out: a default record is empty
+        assert!(ControlRecord::default().encode_to_vec().len() < 6);
+        assert!(MeasurementRecord { y: 0.0 }.encode_to_vec().is_empty());
+        // field 99 (double) and field 98 (bytes) from a newer writer: skipped
+        let mut newer = bytes.clone();
+        pe::double::encode(99, &7.0, &mut newer);
+        pe::bytes::encode(98, &vec![1u8, 2, 3], &mut newer);
+        let back2 = ControlRecord::decode(newer.as_slice()).expect("decode");
+        assert_eq!(back2.encode_to_vec(), bytes);
     }
 
     #[test]
