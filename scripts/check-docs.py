@@ -28,7 +28,10 @@ for crate in CRATES:
     if twice:
         bad.append(f"{crate}: listed more than once: {', '.join(twice)}")
     index = open(os.path.join(root, "target", "doc", name, "index.html"), encoding="utf-8").read()
-    if 'id="reexports"' in index:
+    # the one re-export allowed: a dependency whose types the public API uses
+    # (bsmc_core::nalgebra), which has no module of ours to be documented at
+    reexports = re.findall(r'id="reexport\.([\w:]+)"', index)
+    if 'id="reexports"' in index and set(reexports) - {"nalgebra"}:
         bad.append(f"{crate}: the crate root lists re-exports (each is also documented at its module)")
         twice = ["re-exports"]
     if not twice:

@@ -265,3 +265,100 @@ fn fault_entries_are_validated() {
         assert!(e.contains(key), "{e}");
     }
 }
+
+/// The estimates at the end of a run.
+fn estimates_at_end(v: &[Sample]) -> [f64; 6] {
+    let x = v.last().unwrap();
+    [x.mr, x.ml, x.dmr, x.dml, x.alpha, x.sigma0]
+}
+
+#[test]
+fn a_drive_that_reports_what_it_applied_keeps_the_estimates_uncorrupted() {
+    // The horizontal link through a drive that clips at 9 V for 0.1 s (the
+    // controller's V_max is 24 V): unreported, the missing torque is learnt
+    // as deadzone and friction error (the test above); reported through
+    // `step_with` (`controller.report_applied`), the observer is corrected
+    // to the applied voltage and the laws hold while the drive clips.
+    let fault =
+        "[[faults]]\nkind = \"actuator-limit\"\nstart_secs = 5.0\nend_secs = 5.1\nvalue = 9.0\n";
+    let base = baseline("horizontal");
+    let (_, blind) = simulate(&scenario("horizontal", fault));
+    let (m, told) = simulate(&scenario(
+        "horizontal",
+        &format!("[controller]\nreport_applied = true\n{fault}"),
+    ));
+    assert!(!m.diverged);
+    let clipped = told.iter().filter(|x| x.t >= 5.0 && x.t < 5.1).count();
+    assert!(clipped > 0);
+    let (e0, e_blind, e_told) = (
+        estimates_at_end(&base),
+        estimates_at_end(&blind),
+        estimates_at_end(&told),
+    );
+    let names = ["mr", "ml", "dmr", "dml", "alpha", "sigma0"];
+    let off = |e: &[f64; 6]| -> Vec<f64> {
+        e.iter()
+            .zip(e0.iter())
+            .map(|(a, b)| (a - b).abs() / b.abs().max(1e-3))
+            .collect()
+    };
+    let (d_blind, d_told) = (off(&e_blind), off(&e_told));
+    for (i, n) in names.iter().enumerate() {
+        eprintln!(
+            "{n}: fault-free {:.4}, unreported {:.4} ({:.1} %), reported {:.4} ({:.2} %)",
+            e0[i],
+            e_blind[i],
+            100.0 * d_blind[i],
+            e_told[i],
+            100.0 * d_told[i]
+        );
+    }
+    let (r0, r_blind, r_told) = (
+        rms(&base, 9.0, 20.0),
+        rms(&blind, 9.0, 20.0),
+        rms(&told, 9.0, 20.0),
+    );
+    eprintln!("rms [9, 20]: fault-free {r0:.3e}, unreported {r_blind:.3e}, reported {r_told:.3e}");
+    // While the drive clips, the reported run's laws hold: from the step
+    // after the first clipped period (when the report first differs) to the
+    // end of the fault, no estimate changes by a bit; the unreported run's
+    // drift (alpha_hat 0.92 -> 0.88 within the fault).
+    let during = |v: &[Sample]| -> Vec<[f64; 6]> {
+        v.iter()
+            .filter(|x| x.t > 5.001 && x.t < 5.1 - 1e-9)
+            .map(|x| [x.mr, x.ml, x.dmr, x.dml, x.alpha, x.sigma0])
+            .collect()
+    };
+    let held = during(&told);
+    assert!(
+        held.len() > 40 && held.iter().all(|e| *e == held[0]),
+        "held"
+    );
+    let drifted = during(&blind);
+    assert!(
+        drifted.iter().any(|e| *e != drifted[0]),
+        "unreported drifts"
+    );
+    // At the end: the deadzone and sigma0 estimates within 1 % of the
+    // fault-free run's, against 4-14 % off unreported; each estimate that
+    // moved at all is at least twice as close reported. alpha_hat still
+    // comes down (0.92 -> 0.67, against 0.30 unreported): it adapts during
+    // the 33 mrad sag's recovery after the fault, a real transient that the
+    // report does not remove (the same sag from a push would do the same).
+    for i in [0, 2, 5] {
+        assert!(d_told[i] < 0.01, "{}: {:.3} %", names[i], 100.0 * d_told[i]);
+        assert!(
+            d_blind[i] > 0.03,
+            "{}: unreported {:.3} %",
+            names[i],
+            100.0 * d_blind[i]
+        );
+    }
+    for i in [0, 2, 4, 5] {
+        assert!(2.0 * d_told[i] < d_blind[i], "{}", names[i]);
+    }
+    // and it tracks better afterwards (measured 2.7x the fault-free RMS
+    // against 8x unreported)
+    assert!(r_told < 0.5 * r_blind, "{r_told:e} vs {r_blind:e}");
+    in_bounds(&told);
+}

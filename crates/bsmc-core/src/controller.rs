@@ -6,7 +6,7 @@
 
 use crate::config::ControllerConfig;
 use crate::error::ConfigError;
-use crate::output::{Estimates, Reference, StepOutput};
+use crate::output::{Estimates, Reference, StepInput, StepOutput};
 use crate::scalar::Real;
 use crate::strict::{ReferenceN, StrictSmc, StrictState};
 
@@ -97,12 +97,26 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
     /// finite input resumes normally.
     #[inline]
     pub fn step(&mut self, y: T, reference: Reference<T>) -> StepOutput<T> {
-        self.inner.step(
+        self.step_with(y, reference, StepInput::default())
+    }
+
+    /// [`BacksteppingSmc::step`] told what the drive actually applied over
+    /// the last period ([`StepInput::applied_volts`]): see
+    /// [`StrictSmc::step_with`].
+    #[inline]
+    pub fn step_with(
+        &mut self,
+        y: T,
+        reference: Reference<T>,
+        input: StepInput<T>,
+    ) -> StepOutput<T> {
+        self.inner.step_with(
             y,
             ReferenceN {
                 y_d: reference.y_d,
                 derivatives: [reference.y_d_dot, reference.y_d_ddot],
             },
+            input,
         )
     }
 }

@@ -51,9 +51,14 @@ pub use linear::{
     analyze, eigenvalues, largest_stable, linearize, spectral_radius, Knob, LinearizationOptions,
     LoopAnalysis, Verdict, LOOP_DIM,
 };
-pub use output::{Estimates, Faults, Reference, StepOutput, Terms};
+pub use output::{Estimates, Faults, Reference, StepInput, StepOutput, Terms};
 pub use preset::{Preset, Switches, UnknownPreset};
 pub use scalar::Real;
+
+/// The `nalgebra` this crate's public types use (`SVector`, `SMatrix` in
+/// [`StrictState`], [`StrictNominal`], the FWNN weights): name them through
+/// `bsmc_core::nalgebra` and the versions always match.
+pub use nalgebra;
 #[cfg(feature = "std")]
 pub use strict::{analyze_strict, StrictLoopAnalysis};
 pub use strict::{

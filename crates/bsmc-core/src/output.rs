@@ -51,6 +51,40 @@ pub struct Faults {
     /// The observer was re-synchronised to the measurement after
     /// `max_rejections` consecutive rejections (the step itself ran normally).
     pub observer_resync: bool,
+    /// The drive reported (through [`StepInput::applied_volts`]) a voltage
+    /// other than the one returned last: the observer was corrected to it
+    /// and the adaptive laws held this step.
+    pub drive_mismatch: bool,
+}
+
+/// What a step may be told beyond the measurement and the reference
+/// ([`StrictSmc::step_with`](crate::StrictSmc::step_with),
+/// [`BacksteppingSmc::step_with`](crate::BacksteppingSmc::step_with)).
+/// `Default` is "nothing more": the plain `step`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepInput<T> {
+    /// The voltage the drive actually applied over the last period (V),
+    /// when it can report it: a drive that clips at a lower limit than
+    /// `V_max`, adds its own feed-forward or applies the command a period
+    /// late. `None`: the controller's own last output was applied.
+    pub applied_volts: Option<T>,
+}
+
+impl<T> Default for StepInput<T> {
+    fn default() -> Self {
+        Self {
+            applied_volts: None,
+        }
+    }
+}
+
+impl<T> StepInput<T> {
+    /// The drive applied `volts` over the last period.
+    pub fn applied(volts: T) -> Self {
+        Self {
+            applied_volts: Some(volts),
+        }
+    }
 }
 
 impl<T: Real> Reference<T> {

@@ -3,7 +3,7 @@
 
 use std::ops::ControlFlow;
 
-use bsmc_core::{BacksteppingSmc, Preset};
+use bsmc_core::{BacksteppingSmc, Preset, StepInput};
 use serde::Serialize;
 
 use crate::error::SimError;
@@ -499,6 +499,8 @@ pub fn run_with_stop(
     let mut tally = Tally::new(scenario, duration);
     let mut injector = crate::faults::FaultInjector::new(&scenario.faults, params, dt);
     let mut done = 0u64;
+    // what the drive applied over the last period, when it reports it
+    let mut applied: Option<f64> = None;
 
     for k in 0..steps {
         let t = k as f64 * dt;
@@ -512,7 +514,13 @@ pub fn run_with_stop(
         }
         let y = injector.reading(t, plant.measure());
         let r = scenario.reference_at(t);
-        let out = ctl.step(y, r);
+        let out = ctl.step_with(
+            y,
+            r,
+            StepInput {
+                applied_volts: applied,
+            },
+        );
         let st = plant.state();
         let est = ctl.estimates();
         let v_dist = dist.voltage_at(t);
@@ -554,6 +562,9 @@ pub fn run_with_stop(
             break;
         }
         plant.advance(injector.drive(t, out.voltage + v_dist), dt);
+        if scenario.controller.report_applied {
+            applied = Some(injector.drive(t, out.voltage));
+        }
     }
     Ok(tally.finish(
         Finish {

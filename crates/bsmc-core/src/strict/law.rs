@@ -8,7 +8,7 @@ use crate::deadzone::DeadzoneEstimate;
 use crate::error::ConfigError;
 use crate::friction::FrictionEstimate;
 use crate::fwnn::{FwnnWeights, Regressor};
-use crate::output::{Faults, StepOutput, Terms};
+use crate::output::{Faults, StepInput, StepOutput, Terms};
 use crate::scalar::{c, clamp, sat, sgn, Real};
 
 use super::ad::Univariate;
@@ -79,6 +79,12 @@ pub struct StrictState<T: Real, const N: usize, const M: usize> {
     pub friction_rate: [FrictionEstimate<T>; N],
     /// The last applied voltage (V).
     pub last_voltage: T,
+    /// The input the state observer integrated over the last period
+    /// (`b_u_hat D_hat(V)`, or `a_d` with
+    /// [`ObserverDrive::DesiredAcceleration`]): what
+    /// [`StrictSmc::step_with`] corrects when the drive reports that it
+    /// applied another voltage.
+    pub last_drive: T,
     /// `false` until the first accepted step sets `x1_hat = y(0)`.
     pub initialized: bool,
     /// Samples since the observer was last set to the measurement.
@@ -104,7 +110,7 @@ impl<T: Real, const N: usize, const M: usize> StrictState<T, N, M> {
             && self.friction.iter().all(fr)
             && self.filter.iter().flatten().all(|x| x.is_finite())
             && self.compensation.iter().all(|x| x.is_finite())
-            && [d.mr, d.ml, d.dmr, d.dml, self.last_voltage]
+            && [d.mr, d.ml, d.dmr, d.dml, self.last_voltage, self.last_drive]
                 .iter()
                 .all(|x| x.is_finite())
     }
@@ -135,7 +141,7 @@ impl<T: Real, const N: usize, const M: usize> StrictState<T, N, M> {
             && (!filtered
                 || (self.filter.iter().flatten().all(|x| x.is_finite())
                     && self.compensation.iter().all(|x| x.is_finite())))
-            && [d.mr, d.ml, d.dmr, d.dml, self.last_voltage]
+            && [d.mr, d.ml, d.dmr, d.dml, self.last_voltage, self.last_drive]
                 .iter()
                 .all(|x| x.is_finite())
     }
@@ -328,6 +334,7 @@ where
             theta_rate: [FwnnWeights::zeros(); N],
             friction_rate: [zero_fr; N],
             last_voltage: T::zero(),
+            last_drive: T::zero(),
             initialized: false,
             observer_age: 0,
             filters_set: false,
@@ -505,9 +512,31 @@ where
     /// estimate of the highest channel that has a friction observer.
     /// [`StrictSmc::errors`] gives every `w_i`.
     pub fn step(&mut self, y: T, reference: ReferenceN<T, N>) -> StepOutput<T> {
+        self.step_with(y, reference, StepInput::default())
+    }
+
+    /// [`StrictSmc::step`] with what the caller knows beyond the measurement
+    /// ([`StepInput`]): the voltage the drive actually applied over the last
+    /// period. When it differs from the voltage this controller returned
+    /// (a drive that clips at its own limit, adds its own feed-forward, or
+    /// applies the command late), the state observer's last prediction is
+    /// corrected to the applied voltage (the observer is linear in its
+    /// input, so the correction is exact), and the adaptive laws hold this
+    /// step, as they do while the controller's own output saturates
+    /// ([`SaturationFreeze`](crate::SaturationFreeze)): a torque the
+    /// controller did not command would otherwise be learnt as deadzone,
+    /// friction or FWNN error. [`Faults::drive_mismatch`] says so. With
+    /// `applied_volts: None` this is [`StrictSmc::step`], to the bit.
+    pub fn step_with(
+        &mut self,
+        y: T,
+        reference: ReferenceN<T, N>,
+        input: StepInput<T>,
+    ) -> StepOutput<T> {
         if !(y.is_finite()
             && reference.y_d.is_finite()
-            && reference.derivatives.iter().all(|x| x.is_finite()))
+            && reference.derivatives.iter().all(|x| x.is_finite())
+            && input.applied_volts.is_none_or(|v| v.is_finite()))
         {
             return self.rejected(Faults {
                 non_finite_input: true,
@@ -517,6 +546,7 @@ where
         // The step works on the state in place; `backup` restores it when the
         // step is rejected (one copy of the state per step).
         let backup = self.state;
+        let mismatch = self.correct_for_applied(input.applied_volts);
         let st = &mut self.state;
         if !st.initialized {
             st.x_hat = rest_state(&self.cfg, y);
@@ -542,9 +572,10 @@ where
         }
         let law = self.evaluate(y, &reference, &self.state);
         if law.finite {
-            Self::update(&self.cfg, &self.disc, &law, y, &mut self.state);
+            Self::update(&self.cfg, &self.disc, &law, y, mismatch, &mut self.state);
         }
         let mut out = law.out;
+        out.faults.drive_mismatch = mismatch;
         if !(law.finite && self.state.is_finite_after_step(&self.cfg)) {
             self.state = backup;
             return self.rejected(Faults {
@@ -556,6 +587,46 @@ where
         out.faults.observer_resync = resync;
         self.last_w = law.w;
         out
+    }
+
+    /// Corrects the observer's prediction of the last period to the voltage
+    /// the drive reports it applied, and says whether that differs from the
+    /// one returned (by more than 1e-9 of `V_max`).
+    fn correct_for_applied(&mut self, applied: Option<T>) -> bool {
+        let Some(applied) = applied else {
+            return false;
+        };
+        let st = &mut self.state;
+        if !st.initialized {
+            return false;
+        }
+        let cfg = &self.cfg;
+        if (applied - st.last_voltage).abs() <= c::<T>(1e-9) * cfg.v_max_volts {
+            return false;
+        }
+        let d = if cfg.switches.deadzone_compensation {
+            st.deadzone.model(applied)
+        } else {
+            applied
+        };
+        let delta = cfg.nominal.b_u_hat * d - st.last_drive;
+        match cfg.observer_discretization {
+            // x_n += T drive
+            ObserverDiscretization::ForwardEuler => st.x_hat[N - 1] += cfg.dt_secs * delta,
+            // x += Gamma e_n drive
+            ObserverDiscretization::ZeroOrderHold => {
+                for (x, g) in st
+                    .x_hat
+                    .iter_mut()
+                    .zip(self.disc.obs_gamma.column(N - 1).iter())
+                {
+                    *x += *g * delta;
+                }
+            }
+        }
+        st.last_drive += delta;
+        st.last_voltage = applied;
+        true
     }
 
     /// The virtual controls, errors and `Omega_n` at this sample.
@@ -837,6 +908,7 @@ where
         disc: &Discrete<T, N>,
         law: &Law<T, N, M>,
         y: T,
+        mismatch: bool,
         st: &mut StrictState<T, N, M>,
     ) {
         let sw = cfg.switches;
@@ -845,7 +917,8 @@ where
         let out = &law.out;
         let v_sat = out.voltage;
         let x1t = law.x1t;
-        let saturated = out.faults.saturated;
+        // the drive did not apply what was commanded: hold the laws as when saturated
+        let saturated = out.faults.saturated || mismatch;
         let applied = if sw.deadzone_compensation {
             st.deadzone.model(v_sat)
         } else {
@@ -965,5 +1038,6 @@ where
         // 6. bookkeeping
         st.observer_age = st.observer_age.saturating_add(1);
         st.last_voltage = v_sat;
+        st.last_drive = drive;
     }
 }

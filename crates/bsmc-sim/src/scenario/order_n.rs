@@ -277,6 +277,13 @@ impl Scenario {
         if !self.faults.is_empty() {
             return Err(unsupported("faults", "fault injection"));
         }
+        if self.controller.report_applied {
+            // without faults the drive applies the command: nothing to report
+            return Err(unsupported(
+                "controller.report_applied",
+                "reporting the applied voltage",
+            ));
+        }
         for preset in Preset::ALL {
             match self.order() {
                 3 => drop(self.strict_config::<3>(preset)?),

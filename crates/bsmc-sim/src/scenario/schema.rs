@@ -538,6 +538,14 @@ pub struct ControllerSpec {
     pub innovation_limit_rad: f64,
     /// Consecutive gate rejections before the observer re-synchronises.
     pub max_rejections: u32,
+    /// The drive reports the voltage it applied over each period to the
+    /// controller (`step_with`: the observer is corrected to it and the
+    /// adaptive laws hold while it differs from the command). The report is
+    /// the command through the drive's own limit (an `actuator-limit`
+    /// fault), without the disturbance voltage, which stays unknown. Default
+    /// `false`: the controller assumes its own output was applied. Link
+    /// only.
+    pub report_applied: bool,
 }
 
 /// Observer drive selector.
@@ -859,6 +867,7 @@ impl Default for ControllerSpec {
             gate_settle_samples: 10,
             innovation_limit_rad: 0.2,
             max_rejections: 25,
+            report_applied: false,
         }
     }
 }
