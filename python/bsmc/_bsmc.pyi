@@ -72,6 +72,8 @@ class StepOutput:
     @property
     def numerical(self) -> bool: ...
     @property
+    def drive_mismatch(self) -> bool: ...
+    @property
     def rejected(self) -> bool: ...
     def to_dict(self) -> Dict[str, Union[float, bool]]: ...
 
@@ -95,6 +97,7 @@ class Controller:
         y_d_dot: float = 0.0,
         y_d_ddot: float = 0.0,
         *higher: float,
+        applied_volts: Optional[float] = None,
     ) -> StepOutput: ...
     def step_many(
         self,

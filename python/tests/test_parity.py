@@ -4,6 +4,7 @@ hand from Python reproduces `simulate` exactly."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
@@ -234,3 +235,47 @@ def test_analyze_literal_experiment_is_unstable() -> None:
     assert abs(a["fastest_eigenvalue"]["re"] + 7.0) < 0.5
     with pytest.raises(bsmc.ConfigError):
         bsmc.analyze("paper-sim", overrides={"gains.c9": 1.0})
+
+
+CLIPPING_TOML = """
+name = "clipping-drive"
+duration_secs = 6.0
+[controller]
+report_applied = true
+[[faults]]
+kind = "actuator-limit"
+start_secs = 5.0
+end_secs = 5.1
+value = 9.0
+"""
+
+
+def test_reporting_the_applied_voltage_by_hand_is_what_simulate_does(tmp_path: Path) -> None:
+    """`Controller.step(..., applied_volts=)` with the drive's clipped voltage
+    (the scenario's 9 V limit from 5 s to 5.1 s) is the runner's
+    `controller.report_applied`, to the bit; the laws hold while it clips."""
+    scenario = tmp_path / "clipping.toml"
+    scenario.write_text(CLIPPING_TOML)
+    run = bsmc.simulate(str(scenario), "bsdfc")
+    plant = bsmc.Plant(str(scenario))
+    ctl = bsmc.Controller("bsdfc", str(scenario))
+    applied: Optional[float] = None
+    voltages, alphas, mismatches = [], [], 0
+    for _ in range(len(run.t)):
+        t = plant.time_secs
+        out = ctl.step(plant.measure(), *plant.reference_at(t), applied_volts=applied)
+        mismatches += out.drive_mismatch
+        voltages.append(out.voltage)
+        alphas.append(ctl.estimates["alpha"])
+        # what this drive applies over the period: the command through its limit
+        applied = min(max(out.voltage, -9.0), 9.0) if 5.0 <= t < 5.1 else out.voltage
+        plant.step(out.voltage)
+    assert np.array_equal(voltages, run.voltage)
+    assert np.array_equal(alphas, run.alpha)
+    assert mismatches > 40  # every clipped period but the first is reported
+    during = (run.t > 5.003) & (run.t < 5.1)
+    assert np.all(run.alpha[during] == run.alpha[during][0]), "held while clipping"
+    # unreported, the same fault moves alpha while the drive clips
+    blind = bsmc.simulate(str(scenario), "bsdfc",
+                          overrides={"controller.report_applied": False})
+    assert np.any(blind.alpha[during] != blind.alpha[during][0])

@@ -4,7 +4,7 @@
 use std::path::PathBuf;
 
 use bsmc_core::{
-    BacksteppingSmc, Order, Preset, ReferenceN, StepOutput, StrictSmc, SupportedOrder,
+    BacksteppingSmc, Order, Preset, ReferenceN, StepInput, StepOutput, StrictSmc, SupportedOrder,
 };
 use bsmc_sim::Scenario;
 use numpy::PyArray1;
@@ -18,7 +18,7 @@ use pyo3::sync::MutexExt;
 
 use crate::convert::{load_scenario_at, numpy_ready, override_pairs, parse_preset, real_vector};
 use crate::errors::{guard, no_panic, warn_renamed, Error};
-use crate::step_output::{PyStepOutput, STEP_FIELDS};
+use crate::step_output::{is_flag, PyStepOutput, STEP_FIELDS};
 
 /// The paper's controller: `f64`, 7 fuzzy rules.
 pub(crate) type Controller = BacksteppingSmc<f64, 7>;
@@ -65,8 +65,14 @@ impl Ctl {
 
     /// One step with `derivatives[k] = y_d^(k+1)`, the missing ones 0 (and
     /// any beyond the order ignored: the caller checks the count).
-    fn step(&mut self, y: f64, y_d: f64, derivatives: &[f64]) -> StepOutput<f64> {
-        each_order!(self, c => step_n(c, y, y_d, derivatives))
+    fn step(
+        &mut self,
+        y: f64,
+        y_d: f64,
+        derivatives: &[f64],
+        input: StepInput<f64>,
+    ) -> StepOutput<f64> {
+        each_order!(self, c => step_n(c, y, y_d, derivatives, input))
     }
 
     fn reset(&mut self) {
@@ -96,6 +102,7 @@ fn step_n<const N: usize>(
     y: f64,
     y_d: f64,
     given: &[f64],
+    input: StepInput<f64>,
 ) -> StepOutput<f64>
 where
     Order<N>: SupportedOrder,
@@ -104,7 +111,7 @@ where
     for (d, g) in derivatives.iter_mut().zip(given) {
         *d = *g;
     }
-    c.step(y, ReferenceN { y_d, derivatives })
+    c.step_with(y, ReferenceN { y_d, derivatives }, input)
 }
 
 /// The error of a step given more derivatives of `y_d` than `order`.
@@ -303,6 +310,14 @@ impl PyController {
     ///         what the plant's controller takes.
     ///
     /// Returns:
+    ///     applied_volts: the voltage the drive actually applied over the
+    ///         last period (V), if it reports it (a drive that clips below
+    ///         `v_max_volts`, adds its own feed-forward or applies the command
+    ///         late): the observer is corrected to it and, when it differs
+    ///         from the voltage returned last, the adaptive laws hold this
+    ///         step (`drive_mismatch`). None: the last output was applied.
+    ///
+    /// Returns:
     ///     StepOutput; hold its `voltage` for one period `dt_secs`. A NaN or
     ///     infinite input does not raise: the step is rejected (the state is
     ///     left unchanged, `non_finite_input` is set and the last voltage is
@@ -310,7 +325,8 @@ impl PyController {
     ///
     /// Raises:
     ///     ValueError: more derivatives than the controller's `order`.
-    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0, *higher))]
+    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0, *higher, applied_volts = None))]
+    #[allow(clippy::too_many_arguments)]
     fn step(
         &self,
         py: Python<'_>,
@@ -319,6 +335,7 @@ impl PyController {
         y_d_dot: f64,
         y_d_ddot: f64,
         higher: &Bound<'_, PyTuple>,
+        applied_volts: Option<f64>,
     ) -> PyResult<PyStepOutput> {
         let mut derivatives = [y_d_dot, y_d_ddot, 0.0, 0.0];
         let given = 2 + higher.len();
@@ -332,7 +349,15 @@ impl PyController {
         if given > ctl.order() {
             return Err(too_many_derivatives(ctl.order(), given));
         }
-        guard(|| Ok(PyStepOutput::from(ctl.step(y, y_d, &derivatives[..given]))))
+        let input = StepInput { applied_volts };
+        guard(|| {
+            Ok(PyStepOutput::from(ctl.step(
+                y,
+                y_d,
+                &derivatives[..given],
+                input,
+            )))
+        })
     }
 
     /// Steps through whole arrays at once (open loop: for replaying logged
@@ -410,7 +435,12 @@ impl PyController {
                     for (d, h) in derivatives[2..].iter_mut().zip(&higher) {
                         *d = h[i];
                     }
-                    let out = PyStepOutput::from(ctl.step(y[i], y_d[i], &derivatives[..given]));
+                    let out = PyStepOutput::from(ctl.step(
+                        y[i],
+                        y_d[i],
+                        &derivatives[..given],
+                        StepInput::default(),
+                    ));
                     for (c, v) in cols.iter_mut().zip(out.values()) {
                         c.push(v);
                     }
@@ -424,10 +454,7 @@ impl PyController {
         let d = PyDict::new(py);
         for (name, col) in STEP_FIELDS.iter().zip(cols) {
             let arr = PyArray1::from_vec(py, col);
-            if matches!(
-                *name,
-                "saturated" | "non_finite_input" | "numerical" | "rejected"
-            ) {
+            if is_flag(name) {
                 d.set_item(name, arr.call_method1("astype", ("bool",))?)?;
             } else {
                 d.set_item(name, arr)?;

@@ -44,9 +44,13 @@ pub(crate) struct PyStepOutput {
     non_finite_input: bool,
     /// Finite inputs gave a non-finite intermediate: the step was rejected.
     numerical: bool,
+    /// The drive reported (`step(..., applied_volts=...)`) another voltage
+    /// than the one returned last: the observer was corrected to it and the
+    /// adaptive laws held this step.
+    drive_mismatch: bool,
 }
 
-pub(crate) const STEP_FIELDS: [&str; 16] = [
+pub(crate) const STEP_FIELDS: [&str; 17] = [
     "voltage",
     "v_desired",
     "v_unsaturated",
@@ -63,7 +67,16 @@ pub(crate) const STEP_FIELDS: [&str; 16] = [
     "non_finite_input",
     "numerical",
     "rejected",
+    "drive_mismatch",
 ];
+
+/// The fields of [`STEP_FIELDS`] that are flags (bool in Python).
+pub(crate) fn is_flag(name: &str) -> bool {
+    matches!(
+        name,
+        "saturated" | "non_finite_input" | "numerical" | "rejected" | "drive_mismatch"
+    )
+}
 
 impl From<StepOutput<f64>> for PyStepOutput {
     #[inline]
@@ -84,12 +97,13 @@ impl From<StepOutput<f64>> for PyStepOutput {
             saturated: o.faults.saturated,
             non_finite_input: o.faults.non_finite_input,
             numerical: o.faults.numerical,
+            drive_mismatch: o.faults.drive_mismatch,
         }
     }
 }
 
 impl PyStepOutput {
-    pub(crate) fn values(&self) -> [f64; 16] {
+    pub(crate) fn values(&self) -> [f64; 17] {
         let b = |x: bool| f64::from(u8::from(x));
         [
             self.voltage,
@@ -108,6 +122,7 @@ impl PyStepOutput {
             b(self.non_finite_input),
             b(self.numerical),
             b(self.non_finite_input || self.numerical),
+            b(self.drive_mismatch),
         ]
     }
 }
@@ -126,10 +141,7 @@ impl PyStepOutput {
     fn to_dict<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for (name, value) in STEP_FIELDS.iter().zip(self.values()) {
-            if matches!(
-                *name,
-                "saturated" | "non_finite_input" | "numerical" | "rejected"
-            ) {
+            if is_flag(name) {
                 d.set_item(name, value != 0.0)?;
             } else {
                 d.set_item(name, value)?;
