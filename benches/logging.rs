@@ -67,6 +67,16 @@ fn log_sample<L: LogSink>(log: &mut L, scenario: &Scenario, s: &Sample) {
     bsmc_sim::log_sample(log, scenario, s).expect("log");
 }
 
+/// The 20 s run, every step logged, and its summary.
+fn logged_run<L: LogSink>(log: &mut L, scenario: &Scenario, opts: RunOptions) {
+    let m = run_with(scenario, Preset::Bsdfc, opts, |s| {
+        log_sample(log, scenario, s)
+    })
+    .expect("run");
+    log.write_summary_value(&serde_json::to_value(&m).expect("metrics"))
+        .expect("summary");
+}
+
 fn bench(c: &mut Criterion) {
     let scenario = Scenario::load("paper-sim").expect("shipped scenario");
     let opts = RunOptions {
@@ -98,11 +108,7 @@ fn bench(c: &mut Criterion) {
                     LogOptions::new().compression(comp).encoding(encoding),
                 )
                 .expect("logger");
-                let m = run_with(&scenario, Preset::Bsdfc, opts, |s| {
-                    log_sample(&mut log, &scenario, s)
-                })
-                .expect("run");
-                log.write_summary(&m).expect("summary");
+                logged_run(&mut log, &scenario, opts);
                 black_box(log.finish().expect("finish").into_inner().len())
             })
         });
@@ -118,11 +124,7 @@ fn bench(c: &mut Criterion) {
                     LogOptions::new().encoding(encoding),
                 )
                 .expect("logger");
-                let m = run_with(&scenario, Preset::Bsdfc, opts, |s| {
-                    log_sample(&mut log, &scenario, s)
-                })
-                .expect("run");
-                log.write_summary(&m).expect("summary");
+                logged_run(&mut log, &scenario, opts);
                 black_box(log.finish().expect("finish").into_inner().len())
             })
         });

@@ -108,62 +108,51 @@ fn nullable_number(description: &str) -> Value {
     json!({ "type": ["number", "null"], "description": description })
 }
 
+/// The protobuf methods of a proto3 scalar: prost's `$codec`, the field
+/// left out when `$present` (of the value `$v`) is false.
+macro_rules! proto_scalar {
+    ($codec:ident, $ty:expr, |$v:ident| $present:expr) => {
+        fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
+            let $v = self;
+            if $present {
+                pe::$codec::encode(tag, self, buf);
+            }
+        }
+        fn proto_len(&self, tag: u32) -> usize {
+            let $v = self;
+            if $present {
+                pe::$codec::encoded_len(tag, self)
+            } else {
+                0
+            }
+        }
+        fn proto_merge(
+            &mut self,
+            wire_type: WireType,
+            buf: &mut impl Buf,
+            ctx: DecodeContext,
+        ) -> Result<(), DecodeError> {
+            pe::$codec::merge(wire_type, self, buf, ctx)
+        }
+        fn proto_field(name: &str, number: i32, _: &mut Vec<ProtoMessage>) -> FieldDescriptorProto {
+            scalar_field(name, number, $ty)
+        }
+    };
+}
+
 impl FieldType for f64 {
     fn field_schema(description: &str) -> Value {
         nullable_number(description)
     }
-    fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
-        if self.to_bits() != 0 {
-            pe::double::encode(tag, self, buf);
-        }
-    }
-    fn proto_len(&self, tag: u32) -> usize {
-        if self.to_bits() != 0 {
-            pe::double::encoded_len(tag, self)
-        } else {
-            0
-        }
-    }
-    fn proto_merge(
-        &mut self,
-        wire_type: WireType,
-        buf: &mut impl Buf,
-        ctx: DecodeContext,
-    ) -> Result<(), DecodeError> {
-        pe::double::merge(wire_type, self, buf, ctx)
-    }
-    fn proto_field(name: &str, number: i32, _: &mut Vec<ProtoMessage>) -> FieldDescriptorProto {
-        scalar_field(name, number, Type::Double)
-    }
+    // `+0.0` is the proto3 default; `-0.0` is written, so its sign survives
+    proto_scalar!(double, Type::Double, |v| v.to_bits() != 0);
 }
 
 impl FieldType for bool {
     fn field_schema(description: &str) -> Value {
         json!({ "type": "boolean", "description": description })
     }
-    fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
-        if *self {
-            pe::bool::encode(tag, self, buf);
-        }
-    }
-    fn proto_len(&self, tag: u32) -> usize {
-        if *self {
-            pe::bool::encoded_len(tag, self)
-        } else {
-            0
-        }
-    }
-    fn proto_merge(
-        &mut self,
-        wire_type: WireType,
-        buf: &mut impl Buf,
-        ctx: DecodeContext,
-    ) -> Result<(), DecodeError> {
-        pe::bool::merge(wire_type, self, buf, ctx)
-    }
-    fn proto_field(name: &str, number: i32, _: &mut Vec<ProtoMessage>) -> FieldDescriptorProto {
-        scalar_field(name, number, Type::Bool)
-    }
+    proto_scalar!(bool, Type::Bool, |v| *v);
 }
 
 /// A proto3 `optional double`: present (even `+0.0`) exactly when `Some`.
