@@ -222,3 +222,40 @@ def test_compare_matches_cli(bsmc_cli: Callable[..., Any]) -> None:
     got = bsmc.compare("paper-sim-disturbed", ["bsdfc", "bc"], t_end=6.0, overrides=over)
     assert got == bsmc_cli("compare", "--scenario", "paper-sim-disturbed",
                            "--presets", "bsdfc,bc", "--t-end", "6", *sets(over))
+
+
+@pytest.mark.parametrize("scenario,preset", [
+    ("paper-sim-disturbed", "bsdfc"),
+    ("motor-link", "bsdc"),
+])
+def test_a_pickled_or_exported_controller_continues_bit_identically(scenario: str,
+                                                                     preset: str) -> None:
+    """Warm start: the estimator state carried across a "restart" (pickle, or
+    export_state/import_state into a Controller built the same way)."""
+    plant = bsmc.Plant(scenario)
+    ctl = bsmc.Controller(preset, scenario, overrides={"gains.c1": 30.0})
+    for _ in range(1500):
+        out = ctl.step(plant.measure(), *plant.reference_at(plant.time_secs))
+        plant.step(out.voltage)
+    copy = pickle.loads(pickle.dumps(ctl))
+    assert isinstance(copy, bsmc.Controller) and copy.order == ctl.order
+    fresh = bsmc.Controller(preset, scenario, overrides={"gains.c1": 30.0})
+    fresh.import_state(ctl.export_state())
+    assert np.array_equal(copy.export_state(), ctl.export_state())
+    for _ in range(1500):
+        ref = plant.reference_at(plant.time_secs)
+        y = plant.measure()
+        a, b, c = ctl.step(y, *ref), copy.step(y, *ref), fresh.step(y, *ref)
+        assert a.to_dict() == b.to_dict() == c.to_dict()
+        plant.step(a.voltage)
+    assert ctl.estimates == copy.estimates == fresh.estimates
+    # a cold controller is not the same: the state is what carried it
+    cold = bsmc.Controller(preset, scenario, overrides={"gains.c1": 30.0})
+    assert cold.step(plant.measure(), *plant.reference_at(plant.time_secs)).voltage != \
+        ctl.step(plant.measure(), *plant.reference_at(plant.time_secs)).voltage
+    with pytest.raises(ValueError, match="values"):
+        fresh.import_state(ctl.export_state()[:-1])
+    bad = ctl.export_state()
+    bad[0] = float("nan")
+    with pytest.raises(ValueError, match="state"):
+        fresh.import_state(bad)

@@ -63,6 +63,21 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
         self.inner.state()
     }
 
+    /// The number of values [`BacksteppingSmc::export`] writes.
+    pub const EXPORT_LEN: usize = StrictSmc::<T, 2, M>::EXPORT_LEN;
+
+    /// The estimator state as a flat array (see [`StrictSmc::export`]).
+    pub fn export(&self, out: &mut [T]) -> Result<usize, ConfigError> {
+        self.inner.export(out)
+    }
+
+    /// Restores what [`BacksteppingSmc::export`] wrote into a controller of
+    /// the same configuration: it then continues bit-identically (see
+    /// [`StrictSmc::import`]).
+    pub fn import(&mut self, values: &[T]) -> Result<(), ConfigError> {
+        self.inner.import(values)
+    }
+
     /// The order-`n` controller this wraps.
     pub fn as_strict(&self) -> &StrictSmc<T, 2, M> {
         &self.inner

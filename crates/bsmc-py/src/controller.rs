@@ -84,6 +84,16 @@ impl Ctl {
         each_order!(self, c => estimates_n(c))
     }
 
+    /// The estimator state as a flat array (`StrictSmc::export`).
+    fn export(&self) -> Vec<f64> {
+        each_order!(self, c => export_n(c))
+    }
+
+    /// Restores what [`Ctl::export`] gave (`StrictSmc::import`).
+    fn import(&mut self, values: &[f64]) -> Result<(), bsmc_core::ConfigError> {
+        each_order!(self, c => c.import(values))
+    }
+
     /// `(T, V_max, q0)`.
     fn constants(&self) -> (f64, f64, f64) {
         each_order!(self, c => {
@@ -95,6 +105,17 @@ impl Ctl {
 
 fn order_of<const N: usize>(_: &StrictSmc<f64, N, 7>) -> usize {
     N
+}
+
+fn export_n<const N: usize>(c: &StrictSmc<f64, N, 7>) -> Vec<f64>
+where
+    Order<N>: SupportedOrder,
+{
+    let mut v = vec![0.0; StrictSmc::<f64, N, 7>::EXPORT_LEN];
+    // the buffer has the length export needs
+    let n = c.export(&mut v).unwrap_or(0);
+    v.truncate(n);
+    v
 }
 
 fn step_n<const N: usize>(
@@ -200,6 +221,9 @@ pub(crate) struct PyController {
     inner: Mutex<Ctl>,
     preset: Preset,
     scenario: String,
+    /// What built it, for pickling: the scenario argument, `q0_rad` and the
+    /// override pairs.
+    built_from: (PathBuf, Option<f64>, Vec<(String, String)>),
 }
 
 impl PyController {
@@ -290,6 +314,7 @@ impl PyController {
                     inner: Mutex::new(inner),
                     preset,
                     scenario: s.name,
+                    built_from: (scenario.clone(), q0_rad, sets.clone()),
                 })
             })?;
             Ok(built)
@@ -488,6 +513,68 @@ impl PyController {
     #[getter]
     fn order(&self, py: Python<'_>) -> usize {
         self.lock(py).order()
+    }
+
+    /// The whole estimator state as a 1-D float64 array: observer states,
+    /// FWNN weights and their last updates, deadzone and friction estimates,
+    /// filters, counters (`StrictSmc::export` in Rust, which documents the
+    /// order). `import_state` on a Controller built with the same arguments
+    /// continues bit-identically; so does a pickled Controller.
+    fn export_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        numpy_ready(py)?;
+        let v = self.lock(py).export();
+        Ok(PyArray1::from_vec(py, v))
+    }
+
+    /// Restores an `export_state()` array (a warm start after a restart).
+    ///
+    /// Raises:
+    ///     ValueError: not of the length `export_state` gives for this
+    ///         controller, or a non-finite value (the state is left as it was).
+    fn import_state(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let v = real_vector(py, "state", state)?;
+        let mut ctl = self.lock(py);
+        let want = ctl.export().len();
+        if v.len() != want {
+            return Err(PyValueError::new_err(format!(
+                "state has {} values, this controller's has {want}",
+                v.len()
+            )));
+        }
+        ctl.import(&v)
+            .map_err(|e| PyValueError::new_err(format!("state: {e}")))
+    }
+
+    /// Pickling: the constructor's arguments ...
+    fn __getnewargs_ex__<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
+        let (scenario, q0_rad, sets) = &self.built_from;
+        let args = PyTuple::new(
+            py,
+            [
+                self.preset.name().into_pyobject(py)?.into_any(),
+                scenario.clone().into_pyobject(py)?.into_any(),
+            ],
+        )?;
+        let kwargs = PyDict::new(py);
+        kwargs.set_item("q0_rad", *q0_rad)?;
+        let overrides = PyDict::new(py);
+        for (k, v) in sets {
+            overrides.set_item(k, v)?;
+        }
+        kwargs.set_item("overrides", overrides)?;
+        Ok((args, kwargs))
+    }
+
+    /// ... and the estimator state (`export_state`).
+    fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        self.export_state(py)
+    }
+
+    fn __setstate__(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.import_state(py, state)
     }
 
     /// The preset name ("bsdfc", ...).

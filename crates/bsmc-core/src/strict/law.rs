@@ -410,6 +410,133 @@ where
         self.last_w
     }
 
+    /// The number of values [`StrictSmc::export`] writes: the whole
+    /// estimator state of an order-`N` controller with `M` rules.
+    pub const EXPORT_LEN: usize = N // x_hat
+        + 2 * N * (M + 2) // theta, theta_rate (phi, then wf, per channel)
+        + 4 // deadzone
+        + 2 * 5 * N // friction, friction_rate (sigma0, sigma3, sigma4, alpha, z)
+        + 2 * N // filter
+        + N // compensation
+        + 2 // last_voltage, last_drive
+        + 3 // initialized, observer_age, filters_set
+        + 1 // consecutive gate rejections
+        + N; // the last step's errors w
+
+    /// Writes the estimator state as a flat array of `T`, for those who log
+    /// or persist it themselves (a warm start after a restart): `x_hat`,
+    /// the FWNN weights per channel (`phi` then `w_f`) and their last
+    /// updates, the deadzone estimates, the friction estimates and their
+    /// last updates, the command filters and compensation, the last voltage
+    /// and observer input, the flags and counters (as 0/1 and whole
+    /// numbers), the gate's rejection count and the last errors:
+    /// [`StrictSmc::EXPORT_LEN`] values. [`StrictSmc::import`] on a
+    /// controller of the same configuration continues bit-identically.
+    /// Returns the count written, or an error if `out` is shorter.
+    pub fn export(&self, out: &mut [T]) -> Result<usize, ConfigError> {
+        if out.len() < Self::EXPORT_LEN {
+            return Err(ConfigError::OutOfRange {
+                field: "export: output length",
+            });
+        }
+        let st = &self.state;
+        let mut k = 0usize;
+        let mut put = |x: T| {
+            if let Some(o) = out.get_mut(k) {
+                *o = x;
+            }
+            k += 1;
+        };
+        let flag = |b: bool| if b { T::one() } else { T::zero() };
+        // counters beyond 2^24 are exact in f32 no more; they only matter
+        // below the gate's settle count
+        let count = |n: u32| c::<T>(f64::from(n.min(1 << 24)));
+        st.x_hat.iter().for_each(|x| put(*x));
+        for w in st.theta.iter().chain(st.theta_rate.iter()) {
+            w.phi.iter().chain(w.wf.iter()).for_each(|x| put(*x));
+        }
+        let d = &st.deadzone;
+        [d.mr, d.ml, d.dmr, d.dml].into_iter().for_each(&mut put);
+        for f in st.friction.iter().chain(st.friction_rate.iter()) {
+            [f.sigma0, f.sigma3, f.sigma4, f.alpha, f.z]
+                .into_iter()
+                .for_each(&mut put);
+        }
+        st.filter.iter().flatten().for_each(|x| put(*x));
+        st.compensation.iter().for_each(|x| put(*x));
+        put(st.last_voltage);
+        put(st.last_drive);
+        put(flag(st.initialized));
+        put(count(st.observer_age));
+        put(flag(st.filters_set));
+        put(count(self.rejections));
+        self.last_w.iter().for_each(|x| put(*x));
+        Ok(k)
+    }
+
+    /// Restores what [`StrictSmc::export`] wrote (the configuration is not
+    /// in it: restore into a controller built from the same configuration).
+    /// The state goes through [`StrictSmc::set_state`]: a non-finite value
+    /// is refused, estimates are projected into their bounds. A slice of
+    /// another length is refused and the controller left as it was.
+    pub fn import(&mut self, values: &[T]) -> Result<(), ConfigError> {
+        if values.len() != Self::EXPORT_LEN {
+            return Err(ConfigError::OutOfRange {
+                field: "import: input length",
+            });
+        }
+        let mut it = values.iter().copied();
+        let mut next = || it.next().unwrap_or_else(T::zero);
+        let mut st = self.state;
+        st.x_hat.iter_mut().for_each(|x| *x = next());
+        for w in st.theta.iter_mut().chain(st.theta_rate.iter_mut()) {
+            w.phi
+                .iter_mut()
+                .chain(w.wf.iter_mut())
+                .for_each(|x| *x = next());
+        }
+        let d = &mut st.deadzone;
+        for x in [&mut d.mr, &mut d.ml, &mut d.dmr, &mut d.dml] {
+            *x = next();
+        }
+        for f in st.friction.iter_mut().chain(st.friction_rate.iter_mut()) {
+            for x in [
+                &mut f.sigma0,
+                &mut f.sigma3,
+                &mut f.sigma4,
+                &mut f.alpha,
+                &mut f.z,
+            ] {
+                *x = next();
+            }
+        }
+        st.filter.iter_mut().flatten().for_each(|x| *x = next());
+        st.compensation.iter_mut().for_each(|x| *x = next());
+        st.last_voltage = next();
+        st.last_drive = next();
+        let count = |x: T| -> u32 {
+            let v: f64 = x.to_subset().unwrap_or(0.0);
+            if v.is_finite() && v > 0.0 {
+                v.min(f64::from(u32::MAX)) as u32
+            } else {
+                0
+            }
+        };
+        st.initialized = next() != T::zero();
+        st.observer_age = count(next());
+        st.filters_set = next() != T::zero();
+        let rejections = count(next());
+        let mut last_w = [T::zero(); N];
+        last_w.iter_mut().for_each(|x| *x = next());
+        if !last_w.iter().all(|x| x.is_finite()) {
+            return Err(ConfigError::NonFinite { field: "import: w" });
+        }
+        self.set_state(st)?;
+        self.rejections = rejections;
+        self.last_w = last_w;
+        Ok(())
+    }
+
     /// Back to the initial estimates.
     pub fn reset(&mut self) {
         self.state = Self::initial_state(&self.cfg);
