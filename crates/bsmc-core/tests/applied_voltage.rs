@@ -4,25 +4,15 @@
 //! exact input difference, holds the adaptive laws and says so; a
 //! non-finite report is rejected like a non-finite measurement.
 
-use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, Reference, StepInput};
+use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, StepInput};
 
 fn controller() -> BacksteppingSmc<f64, 7> {
     BacksteppingSmc::new(ControllerConfig::paper_simulation(Preset::Bsdfc)).expect("config")
 }
 
-fn reference(k: usize) -> Reference<f64> {
-    let t = k as f64 * 0.002;
-    Reference {
-        y_d: 0.005 * (1.2566 * t).sin(),
-        y_d_dot: 0.005 * 1.2566 * (1.2566 * t).cos(),
-        y_d_ddot: -0.005 * 1.2566 * 1.2566 * (1.2566 * t).sin(),
-    }
-}
-
-/// A lagging measurement of the reference, as a plant would give.
-fn y(k: usize) -> f64 {
-    reference(k.saturating_sub(2)).y_d + 1e-4 * (k as f64 * 0.37).sin()
-}
+#[path = "common/sine.rs"]
+mod sine;
+use sine::{reference, y};
 
 #[test]
 fn reporting_the_own_output_is_the_plain_step() {

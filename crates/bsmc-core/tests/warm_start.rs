@@ -8,18 +8,9 @@ use bsmc_core::{
     BacksteppingSmc, ControllerConfig, Preset, Reference, ReferenceN, StepInput, StrictSmc,
 };
 
-fn reference(k: usize) -> Reference<f64> {
-    let t = k as f64 * 0.002;
-    Reference {
-        y_d: 0.005 * (1.2566 * t).sin(),
-        y_d_dot: 0.005 * 1.2566 * (1.2566 * t).cos(),
-        y_d_ddot: -0.005 * 1.2566 * 1.2566 * (1.2566 * t).sin(),
-    }
-}
-
-fn y(k: usize) -> f64 {
-    reference(k.saturating_sub(2)).y_d + 1e-4 * (k as f64 * 0.37).sin()
-}
+#[path = "common/sine.rs"]
+mod sine;
+use sine::{reference, y};
 
 #[test]
 fn an_imported_state_continues_bit_identically() {
