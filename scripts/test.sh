@@ -20,6 +20,7 @@ cargo fmt --all -- --check
 step "cargo clippy (default features, bsmc-core without std, the Python extension)"
 cargo clippy --all-targets -- -D warnings
 cargo clippy -p bsmc-core --no-default-features -- -D warnings
+cargo clippy -p bsmc-core --no-default-features --features serde -- -D warnings
 # bsmc-py is not a default member (maturin builds it); lint it here too
 cargo clippy -p bsmc-py --all-targets -- -D warnings
 
@@ -28,6 +29,7 @@ python3 scripts/check-docs.py
 
 step "no_std cross build for Cortex-M4F"
 cargo build -p bsmc-core --no-default-features --target thumbv7em-none-eabihf
+cargo build -p bsmc-core --no-default-features --features serde --target thumbv7em-none-eabihf
 
 step "cargo test (release: the closed-loop tests simulate tens of minutes in all)"
 cargo test --release

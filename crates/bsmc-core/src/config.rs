@@ -5,7 +5,7 @@
 use crate::deadzone::{Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneLaw, DeadzoneRates};
 use crate::error::{check, ConfigError};
 use crate::friction::{ElastoPlastic, FrictionObserverConfig, FrictionRates};
-use crate::fwnn::FuzzyWaveletNetwork;
+use crate::fwnn::{FuzzyWaveletNetwork, FwnnWeights};
 use crate::observer::validate_observer_gains;
 use crate::paper;
 use crate::preset::{Preset, Switches};
@@ -13,6 +13,14 @@ use crate::scalar::{c, clamp, Real};
 
 /// Controller gains, named by their MODEL.md symbols.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Gains<T> {
     /// `c1 > 0` (1/s).
     pub c1: T,
@@ -37,6 +45,14 @@ pub struct Gains<T> {
 /// The state observer's gains (paper (21)): `x1_hat' = x2_hat + k1 (y -
 /// x1_hat) + ...`, `x2_hat' = ... + k2 (y - x1_hat)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct ObserverGains<T> {
     /// `k1 > 0` (1/s).
     pub k1: T,
@@ -109,6 +125,14 @@ impl<T: Real> Gains<T> {
 
 /// Scale `d2` of the nonlinear damping term `d2 (dlam1/dy)^2 w2`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub enum DampingScale<T> {
     /// MODEL.md section 8 rule, one value per gain set (default):
     /// `d2 = min(1, (0.8/T - F) / (c1 + 1/2 + rho1^2/kappa1)^2)`, clamped at 0,
@@ -134,6 +158,7 @@ pub enum DampingScale<T> {
 /// bias, before this freeze). The state observer and the friction observer's
 /// `z_hat` keep running in every setting.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum SaturationFreeze {
     /// Every law (FWNN, friction, deadzone) holds its estimates while
     /// saturated (MODEL.md section 8 default).
@@ -159,6 +184,14 @@ impl SaturationFreeze {
 
 /// Width `phi` of the boundary layer of `K2 sat(s/phi)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub enum BoundaryLayer<T> {
     /// MODEL.md section 8 rule `phi = 4 K2 T`.
     Rule,
@@ -197,6 +230,7 @@ pub(crate) fn check_shared<T: Real>(
 
 /// What drives the observer's `x2_hat` channel.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ObserverDrive {
     /// The applied acceleration `b_u_hat D_hat(V_sat)` (equals `a_d` when
     /// nothing saturates): no observer windup at the voltage limit. Default.
@@ -209,6 +243,7 @@ pub enum ObserverDrive {
 /// The voltage returned when a step is rejected (non-finite input or a
 /// non-finite intermediate).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum FaultOutput {
     /// Hold the last applied voltage (zero before the first good step).
     /// Default: a dropped encoder sample must not drop a loaded link.
@@ -229,6 +264,14 @@ pub enum FaultOutput {
 /// (`x1_hat = y`), with [`Faults::observer_resync`](crate::Faults::observer_resync): a real jump (a fault
 /// that cleared, a re-homed encoder) is not rejected forever.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct MeasurementGate<T> {
     /// Largest accepted `|y - x1_hat|` (rad); 0 disables the gate.
     pub innovation_limit_rad: T,
@@ -258,6 +301,14 @@ impl<T: Real> MeasurementGate<T> {
 
 /// The controller's nominal model of the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct NominalPlant<T> {
     /// `b_hat = 1/J` (1/(kg m^2)).
     pub b_hat: T,
@@ -282,7 +333,15 @@ impl<T: Real> NominalPlant<T> {
 /// One FWNN channel: the network, whether it is used, its rate and the
 /// projection radius.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct FwnnChannel<T, const P: usize, const M: usize> {
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct FwnnChannel<T: Real, const P: usize, const M: usize> {
     /// Use this channel (channel 1 is off by default: `f1 = 0` for this link).
     pub enabled: bool,
     /// The network.
@@ -291,12 +350,39 @@ pub struct FwnnChannel<T, const P: usize, const M: usize> {
     pub rate: T,
     /// Projection radius `M_theta > 0`.
     pub radius: T,
+    /// Initial weights `theta(0)` (zero by default, as in the paper): set
+    /// them to weights learnt on an earlier run ([`ControllerState::theta`](crate::StrictState::theta))
+    /// to start warm. [`BacksteppingSmc::reset`](crate::BacksteppingSmc::reset)
+    /// returns to them. Must lie inside the projection ball.
+    pub initial: FwnnWeights<T, P, M>,
+}
+
+impl<T: Real, const P: usize, const M: usize> FwnnChannel<T, P, M> {
+    /// Checks that the initial weights are finite and inside the ball
+    /// (after the radius itself has been checked). `field` names them.
+    pub(crate) fn check_initial(&self, field: &'static str) -> Result<(), ConfigError> {
+        if !self.initial.is_finite() {
+            return Err(ConfigError::NonFinite { field });
+        }
+        if self.initial.norm() > self.radius {
+            return Err(ConfigError::OutOfRange { field });
+        }
+        Ok(())
+    }
 }
 
 /// The complete controller configuration. `M` is the number of fuzzy rules
 /// (7 for the paper's rule set).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct ControllerConfig<T, const M: usize> {
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct ControllerConfig<T: Real, const M: usize> {
     /// Sample period `T` (s).
     pub dt_secs: T,
     /// Active parts of the law.
@@ -412,12 +498,14 @@ impl<T: Real> ControllerConfig<T, 7> {
                 network: FuzzyWaveletNetwork::paper(),
                 rate: c(r.eta_theta),
                 radius: c(100.0),
+                initial: FwnnWeights::zeros(),
             },
             fwnn2: FwnnChannel {
                 enabled: true,
                 network: FuzzyWaveletNetwork::paper(),
                 rate: c(r.eta_theta),
                 radius: c(100.0),
+                initial: FwnnWeights::zeros(),
             },
             deadzone: DeadzoneConfig {
                 initial: Deadzone::paper().as_estimate(),
@@ -464,9 +552,11 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
         self.fwnn1.network.validate("fwnn1.network")?;
         check::non_negative(self.fwnn1.rate, "fwnn1.rate")?;
         check::positive(self.fwnn1.radius, "fwnn1.radius")?;
+        self.fwnn1.check_initial("fwnn1.initial")?;
         self.fwnn2.network.validate("fwnn2.network")?;
         check::non_negative(self.fwnn2.rate, "fwnn2.rate")?;
         check::positive(self.fwnn2.radius, "fwnn2.radius")?;
+        self.fwnn2.check_initial("fwnn2.initial")?;
         self.deadzone.validate()?;
         self.friction.validate()?;
         Ok(())

@@ -8,7 +8,10 @@ use crate::config::ControllerConfig;
 use crate::error::ConfigError;
 use crate::output::{Estimates, Reference, StepInput, StepOutput};
 use crate::scalar::Real;
-use crate::strict::{ReferenceN, StrictSmc, StrictState};
+use crate::strict::{ReferenceN, StrictSmc, StrictSnapshot, StrictState};
+
+/// What [`BacksteppingSmc::snapshot`] returns.
+pub type ControllerSnapshot<T, const M: usize> = StrictSnapshot<T, 2, M>;
 
 /// The estimator state of the `n = 2` controller: the order-`n` state at
 /// `N = 2` (`x_hat = [x1_hat, x2_hat]`, `theta[0]` channel 1, `theta[1]`
@@ -76,6 +79,23 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
     /// [`StrictSmc::import`]).
     pub fn import(&mut self, values: &[T]) -> Result<(), ConfigError> {
         self.inner.import(values)
+    }
+
+    /// Everything carried between steps ([`StrictSmc::snapshot`]).
+    pub fn snapshot(&self) -> ControllerSnapshot<T, M> {
+        self.inner.snapshot()
+    }
+
+    /// Restores a [`BacksteppingSmc::snapshot`] into a controller of the
+    /// same configuration: it then continues bit-identically.
+    pub fn restore(&mut self, snapshot: &ControllerSnapshot<T, M>) -> Result<(), ConfigError> {
+        self.inner.restore(snapshot)
+    }
+
+    /// Starts from the learned estimates of `learned` with a fresh
+    /// observer (see [`StrictSmc::warm_start`]).
+    pub fn warm_start(&mut self, learned: &ControllerState<T, M>) -> Result<(), ConfigError> {
+        self.inner.warm_start(learned)
     }
 
     /// The order-`n` controller this wraps.

@@ -7,6 +7,14 @@ use crate::scalar::{clamp, Real};
 /// A deadzone `D(V)` with slopes `m_r, m_l` and break points `d_l < 0 <= d_r`
 /// (volts). This is the truth model; the simulator uses it as the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Deadzone<T> {
     /// Right slope `m_r` (-).
     pub m_r: T,
@@ -60,6 +68,14 @@ pub fn deadzone<T: Real>(v: T, m_r: T, m_l: T, d_r: T, d_l: T) -> T {
 
 /// Estimated deadzone parameters `mr, ml, dmr = m_r d_r, dml = m_l d_l`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct DeadzoneEstimate<T> {
     /// Right slope estimate.
     pub mr: T,
@@ -94,6 +110,7 @@ impl<T: Real> DeadzoneEstimate<T> {
 
 /// Which sign convention the deadzone laws use.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum DeadzoneLaw {
     /// The laws derived from `D(V) - V_d = upsilon (mr~ V - dmr~) + ...`
     /// (MODEL.md section 5): estimates move toward the truth.
@@ -107,6 +124,14 @@ pub enum DeadzoneLaw {
 
 /// Projection bounds of the deadzone estimates (Assumption 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct DeadzoneBounds<T> {
     /// `[mr_min, mr_max]`.
     pub mr: (T, T),
@@ -152,6 +177,14 @@ impl<T: Real> DeadzoneBounds<T> {
 /// Deadzone adaptation rates `eta_mr, eta_ml, eta_dr, eta_dl` (continuous-time;
 /// the discrete update is `T * eta * ...`).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct DeadzoneRates<T> {
     /// `eta_mr`.
     pub eta_mr: T,
@@ -165,6 +198,14 @@ pub struct DeadzoneRates<T> {
 
 /// Configuration of the adaptive deadzone inverse.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct DeadzoneConfig<T> {
     /// Initial estimates.
     pub initial: DeadzoneEstimate<T>,

@@ -7,6 +7,14 @@ use crate::scalar::{c, clamp, sgn, sin_cos, Real};
 
 /// The Stribeck curve `g(v) = F_c + (F_s - F_c) exp(-(v/v_s)^2)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Stribeck<T> {
     /// Coulomb level `F_c` (Nm).
     pub f_c: T,
@@ -47,6 +55,7 @@ impl<T: Real> Stribeck<T> {
 
 /// How the bristle deflection drifts.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum AdhesionModel {
     /// Elasto-plastic adhesion map `alpha(z, v)`: purely elastic for `|z| <= z_ba`.
     #[default]
@@ -57,6 +66,14 @@ pub enum AdhesionModel {
 
 /// The elasto-plastic friction model with its parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct ElastoPlastic<T> {
     /// Bristle stiffness `sigma0` (Nm/rad).
     pub sigma0: T,
@@ -182,6 +199,14 @@ impl<T: Real> ElastoPlastic<T> {
 
 /// The friction observer's estimates.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct FrictionEstimate<T> {
     /// `sigma0_hat` (Nm/rad).
     pub sigma0: T,
@@ -235,6 +260,14 @@ impl<T: Real> FrictionEstimate<T> {
 
 /// Rates of the friction adaptation (continuous time).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct FrictionRates<T> {
     /// `eta_0`.
     pub eta_0: T,
@@ -248,6 +281,14 @@ pub struct FrictionRates<T> {
 
 /// Configuration of the friction observer.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct FrictionObserverConfig<T> {
     /// Nominal Stribeck curve used inside `h(v_hat)`.
     pub stribeck: Stribeck<T>,

@@ -15,6 +15,7 @@ use crate::scalar::{c, sin_cos, Real};
 
 /// The shape of one membership function.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum MembershipShape {
     /// Mexican-hat-like wavelet `cos(omega z) exp(-z^2)`.
     Wavelet,
@@ -24,6 +25,14 @@ pub enum MembershipShape {
 
 /// One membership function `mu(x)` with `z = (x - centre) / dilation`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Membership<T> {
     /// Translation `b` (same unit as the input).
     pub centre: T,
@@ -105,6 +114,14 @@ pub struct RegressorGradient<T: Real, const P: usize, const M: usize> {
 
 /// The weights `theta = [phi; w_f]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct FwnnWeights<T: Real, const P: usize, const M: usize> {
     /// Rule weights `phi`.
     pub phi: SVector<T, M>,
@@ -185,8 +202,17 @@ pub(crate) fn sigmoid<T: Real>(x: T) -> T {
 
 /// A fuzzy wavelet neural network with `P` inputs and `M` rules.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct FuzzyWaveletNetwork<T, const P: usize, const M: usize> {
     /// `rules[l][i]` is the membership of input `i` in rule `l`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays::nested"))]
     pub rules: [[Membership<T>; P]; M],
 }
 

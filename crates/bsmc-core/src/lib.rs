@@ -26,8 +26,12 @@ mod linear;
 mod observer;
 mod output;
 pub mod paper;
+#[cfg(feature = "serde")]
+mod persist;
 mod preset;
 mod scalar;
+#[cfg(feature = "serde")]
+mod serde_arrays;
 mod sincos_f32;
 mod strict;
 
@@ -35,7 +39,7 @@ pub use config::{
     BoundaryLayer, ControllerConfig, DampingScale, FaultOutput, FwnnChannel, Gains,
     MeasurementGate, NominalPlant, ObserverDrive, ObserverGains, SaturationFreeze,
 };
-pub use controller::{BacksteppingSmc, ControllerState};
+pub use controller::{BacksteppingSmc, ControllerSnapshot, ControllerState};
 pub use deadzone::{
     deadzone, Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneEstimate, DeadzoneLaw,
     DeadzoneRates,
@@ -64,7 +68,7 @@ pub use strict::{analyze_strict, StrictLoopAnalysis};
 pub use strict::{
     observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, Level,
     ObserverDiscretization, Order, ReferenceN, StrictConfig, StrictGains, StrictNominal, StrictSmc,
-    StrictState, SupportedOrder, Univariate, Up,
+    StrictSnapshot, StrictState, SupportedOrder, Univariate, Up,
 };
 
 /// The paper's controller: `f64`, 7 fuzzy rules.

@@ -8,6 +8,14 @@ use crate::scalar::Real;
 
 /// The reference at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Reference<T> {
     /// `y_d` (rad).
     pub y_d: T,
@@ -20,6 +28,14 @@ pub struct Reference<T> {
 /// Each term's share of the voltage, in volts. Before saturation,
 /// `backstepping + sliding_mode + fwnn + friction + deadzone = v_unsaturated`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Terms<T> {
     /// Backstepping part of `V_d` (everything not listed below, incl. the
     /// observer-error and reference terms and `c2 w2` without sliding mode).
@@ -36,6 +52,7 @@ pub struct Terms<T> {
 
 /// Fault flags of one step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Faults {
     /// The measurement or the reference was NaN or infinite: the step was
     /// rejected, the state left unchanged, the [`FaultOutput`](crate::FaultOutput) voltage returned.
@@ -62,27 +79,58 @@ pub struct Faults {
 /// [`BacksteppingSmc::step_with`](crate::BacksteppingSmc::step_with)).
 /// `Default` is "nothing more": the plain `step`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct StepInput<T> {
     /// The voltage the drive actually applied over the last period (V),
     /// when it can report it: a drive that clips at a lower limit than
     /// `V_max`, adds its own feed-forward or applies the command a period
     /// late. `None`: the controller's own last output was applied.
     pub applied_volts: Option<T>,
+    /// A known feed-forward: the part of the last state's derivative `x_n'`
+    /// (the link's acceleration, rad/s^2, at `n = 2`) that the caller knows
+    /// this period and the nominal model does not have, for example
+    /// `-m L g cos(y) / J` from a gravity model, or a payload's known
+    /// torque over `J`. The law cancels it (it adds `-known_accel /
+    /// b_u_hat` volts to `v_d`, reported in
+    /// [`Terms::backstepping`]) and the state observer predicts with it, so
+    /// the FWNN and the robust terms are left only the unknown rest: it
+    /// protects the start-up (an FWNN starting from zero must otherwise learn
+    /// the whole gravity load while the link falls) and the estimates
+    /// (nothing known is learnt as FWNN or friction error). 0 (the default)
+    /// is the plain law, to the bit.
+    pub known_accel: T,
 }
 
-impl<T> Default for StepInput<T> {
+impl<T: Real> Default for StepInput<T> {
     fn default() -> Self {
         Self {
             applied_volts: None,
+            known_accel: T::zero(),
         }
     }
 }
 
-impl<T> StepInput<T> {
+impl<T: Real> StepInput<T> {
     /// The drive applied `volts` over the last period.
     pub fn applied(volts: T) -> Self {
         Self {
             applied_volts: Some(volts),
+            ..Self::default()
+        }
+    }
+
+    /// A known feed-forward acceleration (see [`StepInput::known_accel`]).
+    pub fn known(accel: T) -> Self {
+        Self {
+            known_accel: accel,
+            ..Self::default()
         }
     }
 }
@@ -132,6 +180,14 @@ impl Faults {
 
 /// What one [`BacksteppingSmc::step`](crate::BacksteppingSmc::step) returns.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct StepOutput<T> {
     /// The drive voltage to apply, in `[-V_max, V_max]` (V). Always finite.
     pub voltage: T,
@@ -157,6 +213,14 @@ pub struct StepOutput<T> {
 
 /// A summary of the estimates, for logs and displays.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct Estimates<T> {
     /// `x1_hat` (rad).
     pub x1_hat: T,

@@ -7,6 +7,7 @@ use core::str::FromStr;
 /// Which parts of the law are active. All 8 combinations work; the paper's
 /// five are the [`Preset`]s.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct Switches {
     /// Sliding surface `s = gamma1 w1 + w2` with `K1 s + K2 sat(s/phi)`; off:
     /// plain backstepping with `c2 w2`.
@@ -19,6 +20,7 @@ pub struct Switches {
 
 /// The five controllers compared in the paper (MODEL.md section 6).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum Preset {
     /// Backstepping only.
     Bc,

@@ -25,6 +25,7 @@ fn reporting_the_own_output_is_the_plain_step() {
             reference(k),
             StepInput {
                 applied_volts: last,
+                ..StepInput::default()
             },
         );
         assert_eq!(oa, ob, "step {k}");

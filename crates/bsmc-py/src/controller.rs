@@ -374,7 +374,10 @@ impl PyController {
         if given > ctl.order() {
             return Err(too_many_derivatives(ctl.order(), given));
         }
-        let input = StepInput { applied_volts };
+        let input = StepInput {
+            applied_volts,
+            ..StepInput::default()
+        };
         guard(|| {
             Ok(PyStepOutput::from(ctl.step(
                 y,

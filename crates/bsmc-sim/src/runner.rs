@@ -519,6 +519,7 @@ pub fn run_with_stop(
             r,
             StepInput {
                 applied_volts: applied,
+                ..StepInput::default()
             },
         );
         let st = plant.state();

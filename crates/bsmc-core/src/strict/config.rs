@@ -10,7 +10,7 @@ use crate::config::{
 use crate::deadzone::DeadzoneConfig;
 use crate::error::{check, ConfigError};
 use crate::friction::FrictionObserverConfig;
-use crate::fwnn::FuzzyWaveletNetwork;
+use crate::fwnn::{FuzzyWaveletNetwork, FwnnWeights};
 use crate::preset::Switches;
 use crate::scalar::Real;
 
@@ -37,18 +37,30 @@ fn name(names: &'static [&'static str; 8], i: usize) -> &'static str {
 
 /// The gains of the order-`n` law, one entry per step (`[i]` is step `i + 1`).
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct StrictGains<T, const N: usize> {
     /// `c_i > 0`: step 1 uses `c_1 + 1/2` (the observer-error term of (39));
     /// `c_n` is the last step's gain of plain backstepping (presets without
     /// sliding mode).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub c: [T; N],
     /// `gamma_i > 0` of the sliding surface `s = sum_(i<n) gamma_i w_i + w_n`
     /// (the last entry is unused).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub gamma: [T; N],
     /// `rho_i >= 0` of the robust terms `rho_i tanh(rho_i w_i / kappa_i)`
     /// (the last one acts on `s` with sliding mode).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub rho: [T; N],
     /// `kappa_i > 0`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub kappa: [T; N],
     /// `K1 >= 0`, proportional sliding-mode gain.
     pub big_k1: T,
@@ -58,6 +70,14 @@ pub struct StrictGains<T, const N: usize> {
 
 /// How `Omega_i`, the computable part of `lam_(i-1)'`, is obtained.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub enum Derivatives<T> {
     /// The paper's partial derivatives, computed by forward-mode automatic
     /// differentiation over the recursion (nested dual numbers).
@@ -87,6 +107,7 @@ impl<T: Real> Derivatives<T> {
 
 /// How the observer (21) is discretised.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ObserverDiscretization {
     /// Exact zero-order hold of its linear part (the chain, the linear part
     /// of the nominal model and the gains), the other terms held over the
@@ -103,6 +124,14 @@ pub enum ObserverDiscretization {
 /// section 9): `x_i' = x_(i+1) + F_i(x) + ...`, `x_n' = b_u D(V) + F_n(x) + ...`
 /// with `F_i(x) = sum_(j <= i) a_ij x_j + g_i cos(x_1)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct StrictNominal<T, const N: usize> {
     /// `b_u_hat > 0`: input gain of the last channel ((units of `x_n`)/s per V).
     pub b_u_hat: T,
@@ -117,6 +146,14 @@ pub struct StrictNominal<T, const N: usize> {
 
 /// A friction observer on one channel whose state is a mechanical velocity.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct FrictionChannel<T> {
     /// The observer (nominal Stribeck curve, initial estimates, bounds, rates, gate).
     pub observer: FrictionObserverConfig<T>,
@@ -133,7 +170,15 @@ pub struct FrictionChannel<T> {
 
 /// The complete configuration of the order-`N` controller with `M` fuzzy rules.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StrictConfig<T, const N: usize, const M: usize> {
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct StrictConfig<T: Real, const N: usize, const M: usize> {
     /// Sample period `T` (s).
     pub dt_secs: T,
     /// Active parts of the law (the paper's presets).
@@ -169,10 +214,12 @@ pub struct StrictConfig<T, const N: usize, const M: usize> {
     /// x2_hat)`. Channel 1 (`fwnn[0]`) uses the first input only (its
     /// memberships `rules[l][0]` and the first sigmoid weight): `f_1`
     /// depends on `x_1` alone in strict feedback.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub fwnn: [FwnnChannel<T, 2, M>; N],
     /// Adaptive deadzone inverse at the input.
     pub deadzone: DeadzoneConfig<T>,
     /// Friction observers, on the channels that carry a mechanical velocity.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub friction: [Option<FrictionChannel<T>>; N],
     /// Which adaptive laws hold while the voltage saturates.
     pub saturation_freeze: SaturationFreeze,
@@ -189,6 +236,7 @@ static K: [&str; 8] = indexed!("observer_gains");
 static FWNN_NET: [&str; 8] = indexed!("fwnn.network");
 static FWNN_RATE: [&str; 8] = indexed!("fwnn.rate");
 static FWNN_RADIUS: [&str; 8] = indexed!("fwnn.radius");
+static FWNN_INITIAL: [&str; 8] = indexed!("fwnn.initial");
 static FR_B: [&str; 8] = indexed!("friction.b_hat");
 static FR_SCALE: [&str; 8] = indexed!("friction.velocity_scale");
 static FR_L: [&str; 8] = indexed!("friction.innovation_gain");
@@ -220,6 +268,7 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
             f.network.validate(name(&FWNN_NET, i))?;
             check::non_negative(f.rate, name(&FWNN_RATE, i))?;
             check::positive(f.radius, name(&FWNN_RADIUS, i))?;
+            f.check_initial(name(&FWNN_INITIAL, i))?;
             if let Some(fr) = &self.friction[i] {
                 fr.observer.validate()?;
                 check::positive(fr.b_hat, name(&FR_B, i))?;
@@ -334,6 +383,11 @@ impl<T: Real, const M: usize> crate::config::ControllerConfig<T, M> {
                     network: FuzzyWaveletNetwork { rules: rules1 },
                     rate: f1.rate,
                     radius: f1.radius,
+                    // channel 1 has one input: its feed-forward weight is `wf[0]`
+                    initial: FwnnWeights {
+                        phi: f1.initial.phi,
+                        wf: nalgebra::Vector2::new(f1.initial.wf[0], T::zero()),
+                    },
                 },
                 self.fwnn2,
             ],

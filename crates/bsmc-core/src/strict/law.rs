@@ -18,10 +18,19 @@ use super::zoh::{schur, zoh};
 
 /// The reference for an order-`N` plant: `y_d` and its first `N` derivatives.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct ReferenceN<T, const N: usize> {
     /// `y_d` (rad).
     pub y_d: T,
     /// `y_d^(k+1)` at `[k]`.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub derivatives: [T; N],
 }
 
@@ -56,26 +65,60 @@ fn rest_state<T: Real, const N: usize, const M: usize>(
     SVector::from_fn(|i, _| x[i])
 }
 
+/// What [`StrictSmc::snapshot`] returns: the estimator state and the two
+/// counters of the step outside it. `Copy`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
+pub struct StrictSnapshot<T: Real, const N: usize, const M: usize> {
+    /// The estimator state.
+    pub state: StrictState<T, N, M>,
+    /// Consecutive innovation-gate rejections so far.
+    pub rejections: u32,
+    /// The error surfaces of the last accepted step ([`StrictSmc::errors`]).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
+    pub last_w: [T; N],
+}
+
 /// The estimator state of the order-`N` controller. `Copy`.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(
+    feature = "serde",
+    serde(bound(
+        serialize = "T: crate::Real + serde::Serialize",
+        deserialize = "T: crate::Real + serde::Deserialize<'de>"
+    ))
+)]
 pub struct StrictState<T: Real, const N: usize, const M: usize> {
     /// Observer state `x_hat` (the controller's coordinates).
     pub x_hat: SVector<T, N>,
     /// FWNN weights per channel (channel 1 uses `wf[0]` only).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub theta: [FwnnWeights<T, 2, M>; N],
     /// Deadzone estimates.
     pub deadzone: DeadzoneEstimate<T>,
     /// Friction estimates and `z_hat` per channel (used where a friction
     /// observer is configured).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub friction: [FrictionEstimate<T>; N],
     /// Command filters `(p, p')` of `lam_1 .. lam_(n-1)` (command-filtered mode).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub filter: [[T; 2]; N],
     /// Compensation states `xi_1 .. xi_(n-1)` of the filtered errors (`xi_n = 0`).
     pub compensation: SVector<T, N>,
     /// The FWNN updates applied in the previous sample, per second.
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub theta_rate: [FwnnWeights<T, 2, M>; N],
     /// The friction-estimate updates applied in the previous sample, per
     /// second (`z` unused).
+    #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays"))]
     pub friction_rate: [FrictionEstimate<T>; N],
     /// The last applied voltage (V).
     pub last_voltage: T,
@@ -187,6 +230,8 @@ struct Law<T: Real, const N: usize, const M: usize> {
     out: StepOutput<T>,
     x1t: T,
     a_d: T,
+    /// [`StepInput::known_accel`] (also inside `terms[N - 1].nominal`).
+    known: T,
     terms: [ChannelTerms<T>; N],
     xi: [Regressor<T, 2, M>; N],
     /// `h(v_i)` and `v_i` per friction channel.
@@ -326,7 +371,7 @@ where
         }
         StrictState {
             x_hat: SVector::zeros(),
-            theta: [FwnnWeights::zeros(); N],
+            theta: cfg.fwnn.map(|f| f.initial),
             deadzone: cfg.deadzone.initial,
             friction,
             filter: [[T::zero(); 2]; N],
@@ -544,6 +589,57 @@ where
         self.last_w = [T::zero(); N];
     }
 
+    /// Everything the controller carries from one step to the next beyond
+    /// its configuration: [`StrictSmc::restore`] on a controller built
+    /// from the same configuration continues bit-identically. With the
+    /// `serde` feature the controller itself serialises as its
+    /// configuration and this snapshot.
+    pub fn snapshot(&self) -> StrictSnapshot<T, N, M> {
+        StrictSnapshot {
+            state: self.state,
+            rejections: self.rejections,
+            last_w: self.last_w,
+        }
+    }
+
+    /// Restores a [`StrictSmc::snapshot`] (through
+    /// [`StrictSmc::set_state`]: projected, a non-finite one refused and
+    /// the controller left as it was).
+    pub fn restore(&mut self, snapshot: &StrictSnapshot<T, N, M>) -> Result<(), ConfigError> {
+        if !snapshot.last_w.iter().all(|w| w.is_finite()) {
+            return Err(ConfigError::NonFinite { field: "last_w" });
+        }
+        self.set_state(snapshot.state)?;
+        self.rejections = snapshot.rejections;
+        self.last_w = snapshot.last_w;
+        Ok(())
+    }
+
+    /// A warm start with a fresh observer: back to the initial state
+    /// ([`StrictSmc::reset`]), then the *learned* estimates of `learned`
+    /// (a state saved from an earlier run, of this or another
+    /// controller of the same order and rules): the FWNN weights, the
+    /// deadzone and the friction parameters (`sigma0`, `sigma3`,
+    /// `sigma4`, `alpha`), projected into this configuration's bounds.
+    /// Everything that describes the plant's motion at the moment it was
+    /// saved starts afresh: the observer (the next step sets `x1_hat = y`),
+    /// the bristle estimates `z_hat`, the estimates' rates, the last
+    /// voltage and the command filters. Use it after a restart, when the
+    /// link has moved while the controller was off; use
+    /// [`StrictSmc::restore`] to continue a run exactly.
+    pub fn warm_start(&mut self, learned: &StrictState<T, N, M>) -> Result<(), ConfigError> {
+        let mut st = Self::initial_state(&self.cfg);
+        st.theta = learned.theta;
+        st.deadzone = learned.deadzone;
+        for (f, l) in st.friction.iter_mut().zip(learned.friction.iter()) {
+            *f = FrictionEstimate { z: f.z, ..*l };
+        }
+        self.set_state(st)?;
+        self.rejections = 0;
+        self.last_w = [T::zero(); N];
+        Ok(())
+    }
+
     /// Replaces the estimator state; projected into its bounds; a
     /// non-finite state is refused.
     pub fn set_state(&mut self, mut state: StrictState<T, N, M>) -> Result<(), ConfigError> {
@@ -663,7 +759,8 @@ where
         if !(y.is_finite()
             && reference.y_d.is_finite()
             && reference.derivatives.iter().all(|x| x.is_finite())
-            && input.applied_volts.is_none_or(|v| v.is_finite()))
+            && input.applied_volts.is_none_or(|v| v.is_finite())
+            && input.known_accel.is_finite())
         {
             return self.rejected(Faults {
                 non_finite_input: true,
@@ -697,7 +794,7 @@ where
             st.observer_age = 0;
             resync = true;
         }
-        let law = self.evaluate(y, &reference, &self.state);
+        let law = self.evaluate(y, &reference, &self.state, input.known_accel);
         if law.finite {
             Self::update(&self.cfg, &self.disc, &law, y, mismatch, &mut self.state);
         }
@@ -758,7 +855,16 @@ where
 
     /// The virtual controls, errors and `Omega_n` at this sample.
     #[inline]
-    fn evaluate(&self, y: T, r: &ReferenceN<T, N>, st: &StrictState<T, N, M>) -> Law<T, N, M> {
+    ///
+    /// `known` is [`StepInput::known_accel`]: it joins the last channel's
+    /// nominal term `F_n`, in the law and in the observer's prediction.
+    fn evaluate(
+        &self,
+        y: T,
+        r: &ReferenceN<T, N>,
+        st: &StrictState<T, N, M>,
+        known: T,
+    ) -> Law<T, N, M> {
         let cfg = &self.cfg;
         let g = &cfg.gains;
         let sw = cfg.switches;
@@ -789,6 +895,11 @@ where
             for (i, t) in terms.iter_mut().enumerate() {
                 t.nominal = chain::nominal_term(cfg, &xh, i, cos_x1);
             }
+        }
+        // `F_n` enters only `Omega_n` and the observer's last row: no partial
+        // derivative of a lower virtual control contains it.
+        if known != zero {
+            terms[N - 1].nominal += known;
         }
         let mut xi = [Regressor {
             psi: SVector::zeros(),
@@ -1001,6 +1112,7 @@ where
             out,
             x1t,
             a_d,
+            known,
             terms,
             xi,
             h_v,
@@ -1145,7 +1257,7 @@ where
                     *uk = cfg.observer_gains[k] * y + cfg.nominal.gravity[k] * gravity_cos + t.fwnn
                         - t.friction;
                 }
-                u[N - 1] += drive;
+                u[N - 1] += drive + law.known;
                 st.x_hat = disc.obs_phi * st.x_hat + disc.obs_gamma * u;
             }
         }

@@ -23,7 +23,7 @@ pub use chain::{Base, Level, Order, SupportedOrder, Up};
 pub use config::{
     Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains, StrictNominal,
 };
-pub use law::{ReferenceN, StrictSmc, StrictState};
+pub use law::{ReferenceN, StrictSmc, StrictSnapshot, StrictState};
 pub use placement::observer_gains_for;
 pub use zoh::{schur, zoh};
 

@@ -63,6 +63,7 @@ pub fn all_parts<T: Real, const N: usize>(derivatives: Derivatives<T>) -> Strict
         network: FuzzyWaveletNetwork::matched([c(0.3), c(0.5)]),
         rate: c(50.0),
         radius: c(100.0),
+        initial: bsmc_core::FwnnWeights::zeros(),
     };
     let mut fw = [fwnn(true); N];
     fw[0] = fwnn(false);

@@ -171,6 +171,7 @@ impl Scenario {
             network: link.fwnn2.network,
             rate: o.eta_theta,
             radius: link.fwnn2.radius,
+            initial: bsmc_core::FwnnWeights::zeros(),
         }; N];
         for (i, &ch) in o.fwnn_channels.iter().enumerate() {
             let slot = (ch as usize)
