@@ -20,8 +20,10 @@
 // The modules are private: every public item is exported once, here.
 mod analysis;
 mod error;
+mod excite;
 mod faults;
 mod higher_order;
+mod identify;
 mod mcap_export;
 mod plant;
 mod runner;
@@ -33,8 +35,15 @@ pub use analysis::{
     GridAxis, Margin,
 };
 pub use error::{derived_from, scenario_key, SimError};
+pub use excite::{
+    design_excitation, excitation_scenario, Excitation, ExciteSpec, Segment, EXCITE_PRESET,
+};
 pub use faults::{FaultInjector, FaultKind, FaultSpec};
 pub use higher_order::{FlexibleJoint, FlexibleJointState, JointParams, MotorLink, MotorLinkState};
+pub use identify::{
+    identify, residuals_and_jacobian, AccelModel, CsvColumns, Estimate, Fit, IdentifyError,
+    IdentifyOptions, RunData, RunSummary, WindowFit, N_PARAMS, PARAM_NAMES, PARAM_UNITS,
+};
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
 };
