@@ -2,10 +2,11 @@
 //! open (MODEL.md section 8), the nominal plant, the FWNN channels, the
 //! paper's gain sets and `validate()`.
 
-use crate::deadzone::{Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneLaw, DeadzoneRates};
+use crate::deadzone::DeadzoneConfig;
 use crate::error::{check, ConfigError};
-use crate::friction::{ElastoPlastic, FrictionObserverConfig, FrictionRates};
+use crate::friction::FrictionObserverConfig;
 use crate::fwnn::{FuzzyWaveletNetwork, FwnnWeights};
+use crate::joint::{JointSpec, Rates};
 use crate::observer::validate_observer_gains;
 use crate::paper;
 use crate::preset::{Preset, Switches};
@@ -424,113 +425,35 @@ pub struct ControllerConfig<T: Real, const M: usize> {
     pub friction: FrictionObserverConfig<T>,
 }
 
-/// Adaptation rates of a printed gain set (MODEL.md section 8 table).
-struct PaperRates {
-    /// `eta_theta` (both FWNN channels).
-    eta_theta: f64,
-    /// `eta_mr = eta_ml`.
-    eta_m: f64,
-    /// `eta_dr = eta_dl`.
-    eta_d: f64,
-    /// The friction rates `eta_0, eta_3, eta_4, eta_alpha`.
-    friction: FrictionRates<f64>,
-}
-
 impl<T: Real> ControllerConfig<T, 7> {
     /// The simulation gain set (paper section 4.1) with the MODEL.md section 8
-    /// defaults, at operating point `q0 = 0`.
+    /// defaults, at operating point `q0 = 0`: [`ControllerConfig::for_joint`]'s
+    /// construction for [`JointSpec::paper_simulation`], with the printed
+    /// network and the rate table of MODEL.md section 8 (tuned on this link)
+    /// in place of the derived ones.
     pub fn paper_simulation(preset: Preset) -> Self {
         Self::paper(
-            preset,
-            Gains::paper_simulation(),
-            ObserverGains::paper_simulation(),
-            PaperRates {
-                eta_theta: 1000.0,
-                eta_m: 10.0,
-                eta_d: 30.0,
-                friction: FrictionRates {
-                    eta_0: 3e9,
-                    eta_3: 3e10,
-                    eta_4: 3e4,
-                    eta_alpha: 3e3,
-                },
-            },
+            JointSpec::paper_simulation(preset),
+            Rates::paper_simulation(),
         )
     }
 
     /// The experiment gain set (paper section 4.2) with the MODEL.md section 8
-    /// defaults, at operating point `q0 = 0`.
+    /// defaults, at operating point `q0 = 0` (built as
+    /// [`ControllerConfig::paper_simulation`] is).
     pub fn paper_experiment(preset: Preset) -> Self {
         Self::paper(
-            preset,
-            Gains::paper_experiment(),
-            ObserverGains::paper_experiment(),
-            PaperRates {
-                eta_theta: 200.0,
-                eta_m: 1.0,
-                eta_d: 3.0,
-                friction: FrictionRates {
-                    eta_0: 9e7,
-                    eta_3: 9e8,
-                    eta_4: 9e2,
-                    eta_alpha: 90.0,
-                },
-            },
+            JointSpec::paper_experiment(preset),
+            Rates::paper_experiment(),
         )
     }
 
-    fn paper(preset: Preset, gains: Gains<T>, observer: ObserverGains<T>, r: PaperRates) -> Self {
-        let f = r.friction;
-        Self {
-            dt_secs: c(0.002),
-            switches: preset.switches(),
-            gains,
-            observer,
-            damping_scale: DampingScale::Rule,
-            boundary_layer: BoundaryLayer::Rule,
-            v_max_volts: c(24.0),
-            nominal: NominalPlant::scorbot(T::zero()),
-            observer_drive: ObserverDrive::AppliedAcceleration,
-            fault_output: FaultOutput::HoldLast,
-            gate: MeasurementGate::default_gate(),
-            fwnn1: FwnnChannel {
-                enabled: false,
-                network: FuzzyWaveletNetwork::paper(),
-                rate: c(r.eta_theta),
-                radius: c(100.0),
-                initial: FwnnWeights::zeros(),
-            },
-            fwnn2: FwnnChannel {
-                enabled: true,
-                network: FuzzyWaveletNetwork::paper(),
-                rate: c(r.eta_theta),
-                radius: c(100.0),
-                initial: FwnnWeights::zeros(),
-            },
-            deadzone: DeadzoneConfig {
-                initial: Deadzone::paper().as_estimate(),
-                bounds: DeadzoneBounds::default_bounds(),
-                rates: DeadzoneRates {
-                    eta_mr: c(r.eta_m),
-                    eta_ml: c(r.eta_m),
-                    eta_dr: c(r.eta_d),
-                    eta_dl: c(r.eta_d),
-                },
-                law: DeadzoneLaw::Corrected,
-                gate_rad: Some(c(1e-3)),
-            },
-            saturation_freeze: SaturationFreeze::AllLaws,
-            gate_settle_samples: 10,
-            friction: FrictionObserverConfig::nominal(
-                &ElastoPlastic::paper(),
-                FrictionRates {
-                    eta_0: c(f.eta_0),
-                    eta_3: c(f.eta_3),
-                    eta_4: c(f.eta_4),
-                    eta_alpha: c(f.eta_alpha),
-                },
-            ),
-        }
+    fn paper(spec: JointSpec<T>, rates: Rates<T>) -> Self {
+        let mut cfg = Self::derived(&spec, rates, FuzzyWaveletNetwork::paper());
+        cfg.fwnn1.network = FuzzyWaveletNetwork::paper();
+        cfg.fwnn1.radius = c(100.0);
+        cfg.fwnn2.radius = c(100.0);
+        cfg
     }
 }
 

@@ -51,6 +51,10 @@ pub enum ConfigError {
     ObserverNotHurwitz,
     /// The forward-Euler observer `I + T A` is not stable at the sample period.
     ObserverUnstableAtSamplePeriod,
+    /// The linearised sampled loop of these gains is unstable at this sample
+    /// period even without adaptation ([`ControllerConfig::for_joint`](crate::ControllerConfig::for_joint)
+    /// cannot place the FWNN rate below a ceiling that does not exist).
+    LoopUnstable,
 }
 
 impl ConfigError {
@@ -67,6 +71,7 @@ impl ConfigError {
             ConfigError::ObserverNotHurwitz | ConfigError::ObserverUnstableAtSamplePeriod => {
                 "observer.k1"
             }
+            ConfigError::LoopUnstable => "gains",
         }
     }
 }
@@ -119,6 +124,11 @@ impl<F: Fn(&'static str) -> &'static str> fmt::Display for Renamed<F> {
                 "`{}`, `{}`: the forward-Euler observer I + T A is unstable at this sample period",
                 n("observer.k1"),
                 n("observer.k2")
+            ),
+            ConfigError::LoopUnstable => write!(
+                f,
+                "`{}`: the linearised sampled loop is unstable at this sample period even without adaptation (check with `analyze`)",
+                n("gains")
             ),
         }
     }

@@ -22,6 +22,7 @@ mod deadzone;
 mod error;
 mod friction;
 mod fwnn;
+mod joint;
 mod linear;
 mod observer;
 mod output;
@@ -51,6 +52,7 @@ pub use friction::{
 pub use fwnn::{
     FuzzyWaveletNetwork, FwnnWeights, Membership, MembershipShape, Regressor, RegressorGradient,
 };
+pub use joint::{JointSpec, WorkingRange, FWNN_CEILING_FRACTION};
 pub use linear::{
     analyze, eigenvalues, largest_stable, linearize, spectral_radius, Knob, LinearizationOptions,
     LoopAnalysis, Verdict, LOOP_DIM,
