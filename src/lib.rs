@@ -9,6 +9,7 @@ pub use bsmc_core::Preset;
 pub use bsmc_sim as sim;
 
 pub mod analyze;
+pub mod identify;
 pub mod interrupt;
 mod plot;
 mod report;
