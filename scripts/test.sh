@@ -34,6 +34,11 @@ cargo build -p bsmc-core --no-default-features --features serde --target thumbv7
 step "cargo test (release: the closed-loop tests simulate tens of minutes in all)"
 cargo test --release
 
+step "examples run (each checks its own result and exits non-zero on failure)"
+for ex in two_joints; do
+  cargo run --release -q --example "$ex"
+done
+
 step "benches compile"
 cargo bench --no-run >/dev/null
 

@@ -116,6 +116,60 @@ impl<T: Real> JointSpec<T> {
         }
     }
 
+    /// The same joint in double precision.
+    fn in_f64(&self) -> JointSpec<f64> {
+        let f = |x: T| -> f64 { x.to_subset().unwrap_or(f64::NAN) };
+        let fr = &self.friction;
+        let g = &self.gains;
+        JointSpec {
+            dt_secs: f(self.dt_secs),
+            nominal: NominalPlant {
+                b_hat: f(self.nominal.b_hat),
+                b_u_hat: f(self.nominal.b_u_hat),
+                q0_rad: f(self.nominal.q0_rad),
+            },
+            friction: ElastoPlastic {
+                sigma0: f(fr.sigma0),
+                sigma1: f(fr.sigma1),
+                sigma2: f(fr.sigma2),
+                stribeck: crate::friction::Stribeck {
+                    f_c: f(fr.stribeck.f_c),
+                    f_s: f(fr.stribeck.f_s),
+                    v_s: f(fr.stribeck.v_s),
+                },
+                z_ba: f(fr.z_ba),
+                adhesion: fr.adhesion,
+            },
+            deadzone: Deadzone {
+                m_r: f(self.deadzone.m_r),
+                m_l: f(self.deadzone.m_l),
+                d_r_volts: f(self.deadzone.d_r_volts),
+                d_l_volts: f(self.deadzone.d_l_volts),
+            },
+            gains: Gains {
+                c1: f(g.c1),
+                c2: f(g.c2),
+                gamma1: f(g.gamma1),
+                big_k1: f(g.big_k1),
+                big_k2: f(g.big_k2),
+                rho1: f(g.rho1),
+                kappa1: f(g.kappa1),
+                rho2: f(g.rho2),
+                kappa2: f(g.kappa2),
+            },
+            observer: ObserverGains {
+                k1: f(self.observer.k1),
+                k2: f(self.observer.k2),
+            },
+            v_max_volts: f(self.v_max_volts),
+            range: WorkingRange {
+                position_rad: f(self.range.position_rad),
+                velocity_rad_s: f(self.range.velocity_rad_s),
+            },
+            preset: self.preset,
+        }
+    }
+
     fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.dt_secs, "dt_secs")?;
         check::positive(self.nominal.b_hat, "nominal.b_hat")?;
@@ -260,12 +314,23 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
             spec.range.position_rad,
             spec.range.velocity_rad_s,
         ]);
-        // the ceiling of the FWNN rate: the loop must be stable without it
-        let probe = Self::derived(spec, Rates::paper_simulation(), network2);
-        probe.validate()?;
+        Self::derived(spec, Rates::paper_simulation(), network2).validate()?;
+        // the ceiling of the FWNN rate (the loop must be stable without it),
+        // in double precision whatever `T`: in `f32` the FWNN mode's
+        // eigenvalue `1 - O(eta T)` rounds to 1 at small rates
+        let spec64 = spec.in_f64();
+        let probe = ControllerConfig::<f64, M>::derived(
+            &spec64,
+            Rates::paper_simulation(),
+            FuzzyWaveletNetwork::over_range([
+                spec64.range.position_rad,
+                spec64.range.velocity_rad_s,
+            ]),
+        );
         let opts = LinearizationOptions::default();
-        let ceiling = largest_stable(&probe, &opts, Knob::FwnnRate, c(1e-6), c(1e9), 200)
+        let ceiling = largest_stable(&probe, &opts, Knob::FwnnRate, 1e-6, 1e9, 200)
             .ok_or(ConfigError::LoopUnstable)?;
+        let ceiling = c::<T>(ceiling);
         let eta_theta = c::<T>(FWNN_CEILING_FRACTION) * ceiling;
         let xi0 = |n: &FuzzyWaveletNetwork<T, 2, M>| {
             n.regressor(&nalgebra::Vector2::zeros()).norm_squared()
