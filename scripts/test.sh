@@ -35,7 +35,7 @@ step "cargo test (release: the closed-loop tests simulate tens of minutes in all
 cargo test --release
 
 step "examples run (each checks its own result and exits non-zero on failure)"
-for ex in two_joints; do
+for ex in custom_joint two_joints; do
   cargo run --release -q --example "$ex"
 done
 
