@@ -1096,12 +1096,9 @@ fn cmd_identify(a: IdentifyArgs) -> Result<(), BoxError> {
             .map_err(|e| format!("--figure {}: {e}", path.display()))?;
     }
     if a.json {
-        outln!(
-            "{}",
-            serde_json::to_string(&bsmc::identify::fit_json(&fit, inertia))?
-        );
+        outln!("{}", serde_json::to_string(&fit.to_json(inertia))?);
     } else {
-        out!("{}", bsmc::identify::render_report(&fit, inertia));
+        out!("{}", fit.render_report(inertia));
         if let Some(path) = &a.toml {
             outln!(
                 "scenario    {} (bsmc run --scenario {}{})",

@@ -15,6 +15,10 @@ The controller and the simulator are Rust (the ``bsmc-core`` and
   arrays and metrics (the same as ``bsmc run --json``).
 * :func:`analyze` - will these gains be stable at this sample period?
   (the linearised sampled loop, no simulation; ``bsmc analyze --json``).
+* :func:`identify` - the plant's gain, friction, gravity and deadzone
+  estimated from recorded runs (CSV, MCAP logs or arrays), with standard
+  errors, as an :class:`Identification` that writes a scenario TOML
+  (``bsmc identify``).
 * :func:`compare` and :func:`sweep` - many runs at once, in parallel in Rust
   with the GIL released, or on any ``concurrent.futures.Executor``.
 
@@ -48,6 +52,7 @@ from bsmc._bsmc import (
     scenarios,
 )
 from bsmc._errors import BsmcError, ConfigError
+from bsmc._identify import Identification, RunArg, identify
 from bsmc._api import (
     OverrideValue,
     Run,
@@ -67,15 +72,18 @@ __all__ = [
     "BsmcError",
     "ConfigError",
     "Controller",
+    "Identification",
     "OverrideValue",
     "Plant",
     "Run",
+    "RunArg",
     "RunSpec",
     "ScenarioArg",
     "StepOutput",
     "analyze",
     "compare",
     "describe",
+    "identify",
     "scenarios",
     "simulate",
     "sweep",

@@ -16,6 +16,7 @@ _Columns = Dict[str, NDArray[np.float64]]
 __all__ = [
     "COLUMNS",
     "Controller",
+    "Identification",
     "ORDER_N_COLUMNS",
     "Plant",
     "STEP_FIELDS",
@@ -23,6 +24,7 @@ __all__ = [
     "__version__",
     "_analyze",
     "_compare",
+    "_identify",
     "_rust_step_ns",
     "_simulate",
     "_sweep",
@@ -230,3 +232,44 @@ def _write_mcap(
     encoding: str = "protobuf",
 ) -> None: ...
 def _test_panic(parallel: bool = False) -> None: ...
+
+@final
+class Identification:
+    @property
+    def parameters(self) -> Tuple[str, ...]: ...
+    @property
+    def estimates(self) -> Dict[str, float]: ...
+    @property
+    def std_errors(self) -> Dict[str, float]: ...
+    @property
+    def covariance(self) -> NDArray[np.float64]: ...
+    @property
+    def physical(self) -> Dict[str, float]: ...
+    @property
+    def inertia(self) -> float: ...
+    @property
+    def condition_number(self) -> float: ...
+    @property
+    def windows_used(self) -> int: ...
+    @property
+    def residual_rms(self) -> float: ...
+    @property
+    def runs(self) -> List[Dict[str, Union[str, int, float]]]: ...
+    def windows(self) -> _Columns: ...
+    def report(self) -> str: ...
+    def to_json(self) -> str: ...
+    def to_toml(
+        self,
+        path: Optional[Union[str, os.PathLike[str]]] = None,
+        scenario: Optional[_Scenario] = None,
+    ) -> str: ...
+
+def _identify(
+    runs: Sequence[Any],
+    columns: Tuple[str, str, str],
+    half_width: float,
+    gravity: bool,
+    scenario: Optional[_Scenario] = None,
+    overrides: _Overrides = None,
+    inertia: Optional[float] = None,
+) -> Identification: ...

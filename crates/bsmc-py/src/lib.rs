@@ -17,6 +17,7 @@
 mod controller;
 mod convert;
 mod errors;
+mod identify;
 mod mcap;
 mod plant;
 mod runs;
@@ -38,6 +39,7 @@ mod _bsmc {
     use crate::{
         controller::PyController,
         errors::_test_panic,
+        identify::{_identify, PyIdentification},
         mcap::_write_mcap,
         plant::PyPlant,
         runs::{_analyze, _compare, _rust_step_ns, _simulate, _sweep},

@@ -42,7 +42,7 @@ pub use faults::{FaultInjector, FaultKind, FaultSpec};
 pub use higher_order::{FlexibleJoint, FlexibleJointState, JointParams, MotorLink, MotorLinkState};
 pub use identify::{
     identify, residuals_and_jacobian, AccelModel, CsvColumns, Estimate, Fit, IdentifyError,
-    IdentifyOptions, RunData, RunSummary, WindowFit, N_PARAMS, PARAM_NAMES, PARAM_UNITS,
+    IdentifyOptions, ReportRow, RunData, RunSummary, WindowFit, N_PARAMS, PARAM_NAMES, PARAM_UNITS,
 };
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
