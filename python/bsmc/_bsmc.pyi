@@ -100,6 +100,7 @@ class Controller:
         y_d_ddot: float = 0.0,
         *higher: float,
         applied_volts: Optional[float] = None,
+        known_accel: float = 0.0,
     ) -> StepOutput: ...
     def step_many(
         self,

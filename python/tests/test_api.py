@@ -111,6 +111,20 @@ def test_estimates_and_reset_reproduce() -> None:
     assert [c.step(y, 0.0, 0.0, 0.0).voltage for y in ys] == first
 
 
+def test_a_known_feed_forward_is_cancelled_by_the_law() -> None:
+    """`step(..., known_accel=a)` adds `-a / b_u_hat` volts to the desired
+    voltage; `known_accel=0` is the plain step to the bit."""
+    plain, ff, zero = (bsmc.Controller(preset="bc") for _ in range(3))
+    a = 3.0
+    p = plain.step(0.001, 0.0)
+    f = ff.step(0.001, 0.0, known_accel=a)
+    assert zero.step(0.001, 0.0, known_accel=0.0).voltage == p.voltage
+    params = bsmc.Plant().params
+    b_u = params["torque_gain_nm_per_v"] / params["inertia_kg_m2"]
+    assert f.v_desired - p.v_desired == pytest.approx(-a / b_u, rel=1e-9)
+    assert ff.step(0.001, 0.0, known_accel=math.nan).non_finite_input
+
+
 def test_step_many_equals_step() -> None:
     t = np.arange(500) * 0.002
     y_d = 0.005 * np.sin(1.2566 * t)

@@ -46,3 +46,9 @@ def test_foxglove_layout(examples_dir: Path, tmp_path: Path) -> None:
               "--out", str(tmp_path / "layout.svg"))
     assert "8 panels, 24 series" in out
     assert (tmp_path / "layout.svg").stat().st_size > 10_000
+
+
+def test_own_joint(examples_dir: Path, tmp_path: Path) -> None:
+    out = run(examples_dir / "own_joint.py", "--seconds", "6", "--out", str(tmp_path))
+    assert "continue bit-identically: True" in out, out
+    assert (tmp_path / "identified.toml").is_file()

@@ -341,6 +341,11 @@ impl PyController {
     ///         late): the observer is corrected to it and, when it differs
     ///         from the voltage returned last, the adaptive laws hold this
     ///         step (`drive_mismatch`). None: the last output was applied.
+    ///     known_accel: a known part of the last state's derivative this
+    ///         period (the link's acceleration, rad/s^2), e.g.
+    ///         `-m L g cos(y) / J` from a gravity model: the law cancels it
+    ///         and the observer predicts with it, so the FWNN learns only the
+    ///         rest. 0 (default): the plain law.
     ///
     /// Returns:
     ///     StepOutput; hold its `voltage` for one period `dt_secs`. A NaN or
@@ -350,7 +355,7 @@ impl PyController {
     ///
     /// Raises:
     ///     ValueError: more derivatives than the controller's `order`.
-    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0, *higher, applied_volts = None))]
+    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0, *higher, applied_volts = None, known_accel = 0.0))]
     #[allow(clippy::too_many_arguments)]
     fn step(
         &self,
@@ -361,6 +366,7 @@ impl PyController {
         y_d_ddot: f64,
         higher: &Bound<'_, PyTuple>,
         applied_volts: Option<f64>,
+        known_accel: f64,
     ) -> PyResult<PyStepOutput> {
         let mut derivatives = [y_d_dot, y_d_ddot, 0.0, 0.0];
         let given = 2 + higher.len();
@@ -376,7 +382,7 @@ impl PyController {
         }
         let input = StepInput {
             applied_volts,
-            ..StepInput::default()
+            known_accel,
         };
         guard(|| {
             Ok(PyStepOutput::from(ctl.step(
