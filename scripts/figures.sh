@@ -2,7 +2,8 @@
 # Regenerates everything committed under docs/ from a run of the code:
 # docs/REPORT.md and docs/figures/*.svg (`bsmc reproduce`, without its MCAP
 # logs, into a temporary directory, then copied) and the two stability maps
-# (`bsmc analyze --grid`). The README shows some of these figures; one more,
+# (`bsmc analyze --grid`), and the commissioning fit (`bsmc excite`, `bsmc
+# identify --figure`). The README shows some of these figures; one more,
 # docs/figures/foxglove-layout.svg, is drawn by python/examples/foxglove_layout.py
 # (the README says how) and kept here.
 set -euo pipefail
@@ -21,4 +22,12 @@ cp "$tmp"/REPORT.md docs/REPORT.md
   --out docs/figures/stability-map-experiment.svg
 "$bsmc" analyze --scenario paper-sim --grid gains.c1=5:60:45 --grid adaptation.eta_theta=100:8000:40 \
   --out docs/figures/stability-map-fwnn-rate.svg
+# commissioning: excite both operating points, identify, measured vs fitted
+root=$PWD
+bsmc_abs="$(cd "$(dirname "$bsmc")" && pwd)/bsmc"
+( cd "$tmp" \
+  && "$bsmc_abs" excite --q0 1.5708 --v-limit 12 --out vertical.csv --run-csv vertical-run.csv >/dev/null \
+  && "$bsmc_abs" excite --q0 0 --v-limit 12 --out horizontal.csv --run-csv horizontal-run.csv >/dev/null \
+  && "$bsmc_abs" identify vertical-run.csv horizontal-run.csv --scenario paper-sim-vertical \
+       --figure "$root/docs/figures/identify-fit.svg" >/dev/null )
 du -sh docs/figures
