@@ -273,3 +273,30 @@ def test_a_pickled_or_exported_controller_continues_bit_identically(scenario: st
     bad[0] = float("nan")
     with pytest.raises(ValueError, match="state"):
         fresh.import_state(bad)
+
+
+@pytest.mark.parametrize("scenario", ["paper-sim", "motor-link"])
+def test_a_warm_start_keeps_the_learned_estimates_with_a_fresh_observer(scenario: str) -> None:
+    """`warm_start(export_state())`: the learned estimates carry over, the
+    observer starts afresh at the next measurement (the link moved while the
+    controller was off)."""
+    plant = bsmc.Plant(scenario)
+    ctl = bsmc.Controller("bsdfc", scenario)
+    for _ in range(2000):
+        plant.step(ctl.step(plant.measure(), *plant.reference_at(plant.time_secs)).voltage)
+    learned = ctl.estimates
+    warm = bsmc.Controller("bsdfc", scenario)
+    warm.warm_start(ctl.export_state())
+    e = warm.estimates
+    thetas = [k for k in learned if k.startswith("theta")]
+    for key in [*thetas, "mr", "ml", "dmr", "dml", "sigma0", "alpha"]:
+        if key in learned:
+            assert e[key] == learned[key], key
+    assert any(learned[k] > 0.0 for k in thetas), learned
+    assert e["x1_hat"] == 0.0 and e["z_hat"] == 0.0   # fresh: synced at the next step
+    moved = plant.measure() + 0.01
+    out = warm.step(moved, *plant.reference_at(plant.time_secs))
+    assert math.isfinite(out.voltage) and not out.rejected
+    assert warm.estimates["x1_hat"] == pytest.approx(moved, abs=1e-6)
+    with pytest.raises(ValueError, match="values"):
+        warm.warm_start(ctl.export_state()[:-1])

@@ -94,6 +94,16 @@ impl Ctl {
         each_order!(self, c => c.import(values))
     }
 
+    /// `StrictSmc::warm_start` from an exported state: read into a copy,
+    /// then its learned estimates taken with a fresh observer.
+    fn warm_start(&mut self, values: &[f64]) -> Result<(), bsmc_core::ConfigError> {
+        each_order!(self, c => {
+            let mut saved = c.clone();
+            saved.import(values)?;
+            c.warm_start(saved.state())
+        })
+    }
+
     /// `(T, V_max, q0)`.
     fn constants(&self) -> (f64, f64, f64) {
         each_order!(self, c => {
@@ -551,6 +561,32 @@ impl PyController {
             )));
         }
         ctl.import(&v)
+            .map_err(|e| PyValueError::new_err(format!("state: {e}")))
+    }
+
+    /// A warm start after a restart: the *learned* estimates of an
+    /// `export_state()` array (of this controller or an earlier one built
+    /// with the same arguments) with a fresh observer. The FWNN weights, the
+    /// deadzone and the friction parameters are taken; the observer, the
+    /// bristle estimate, the estimates' rates and the last voltage start
+    /// afresh, and the next `step` syncs the observer to its measurement
+    /// (the link may have moved while the controller was off). For an exact
+    /// continuation use `import_state` or pickling.
+    ///
+    /// Raises:
+    ///     ValueError: not of the length `export_state` gives, or a
+    ///         non-finite value (the controller is left as it was).
+    fn warm_start(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        let v = real_vector(py, "state", state)?;
+        let mut ctl = self.lock(py);
+        let want = ctl.export().len();
+        if v.len() != want {
+            return Err(PyValueError::new_err(format!(
+                "state has {} values, this controller's has {want}",
+                v.len()
+            )));
+        }
+        ctl.warm_start(&v)
             .map_err(|e| PyValueError::new_err(format!("state: {e}")))
     }
 
