@@ -78,6 +78,9 @@ def test_identifies_the_plant_from_excite_runs(excited: Dict[str, Tuple[Path, Pa
     assert np.sqrt(np.mean((w["measured"] - w["fitted"]) ** 2)) == pytest.approx(fit.residual_rms)
     assert [r["used"] > 100 for r in fit.runs] == [True, True]
     assert "b_u=" in repr(fit)
+    # the standard errors' noise model: about the 1e-4 rad... here an ideal
+    # encoder, so the residuals are the simulator's model error
+    assert 0 < fit.angle_noise_rad < 1e-4
 
     # the TOML: [nominal] over paper-sim-vertical's [plant]
     toml = tmp_path / "identified.toml"

@@ -52,6 +52,8 @@ impl From<IdentifyError> for Error {
 ///         (Nm), sigma2 (Nm s/rad), m L g (Nm).
 ///     inertia: the inertia J (kg m^2) taken as known.
 ///     condition_number, windows_used, residual_rms: fit diagnostics.
+///     angle_noise_rad: the white angle noise (rad RMS) the standard errors
+///         take the residuals to be.
 ///     runs: one dict per run (samples, windows, used, residual_rms,
 ///         measured_rms).
 #[pyclass(name = "Identification", module = "bsmc", frozen)]
@@ -132,6 +134,15 @@ impl PyIdentification {
     #[getter]
     fn residual_rms(&self) -> f64 {
         self.fit.residual_rms
+    }
+
+    /// The white noise on the angle (rad RMS) that would explain the
+    /// residuals, which the standard errors assume; far above the
+    /// encoder's resolution / sqrt(12) it is model error, which they do not
+    /// cover.
+    #[getter]
+    fn angle_noise_rad(&self) -> f64 {
+        self.fit.angle_noise_rad
     }
 
     /// One dict per run.

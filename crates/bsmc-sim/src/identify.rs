@@ -30,9 +30,12 @@
 //! The deadzone breakpoints enter nonlinearly: **separable least squares**,
 //! 1-D grid searches over `d_r` and `d_l` in turn with the five linear
 //! parameters solved inside, then a Gauss-Newton refinement of all seven.
-//! The covariance is the Gauss-Newton one at the optimum with a
-//! heteroscedasticity- and overlap-consistent middle (Newey-West, Bartlett
-//! weights over the windows that share samples): `(J'J)^-1 S (J'J)^-1`.
+//! The covariance is the Gauss-Newton one at the optimum,
+//! `(J'J)^-1 J' Sigma J (J'J)^-1`, with `Sigma` the covariance of the
+//! window residuals if they came from white noise on the measured angle
+//! (overlapping windows share samples: their residuals are correlated,
+//! strongly and negatively, in a way the windows' weights fix), its
+//! variance estimated from the residuals.
 //! It assumes the model structure is right and the residuals of windows
 //! further apart than `2h` are uncorrelated; it does not cover the bias of
 //! model error (Stribeck, presliding, unmodelled dynamics).
@@ -598,6 +601,11 @@ pub struct Fit {
     pub condition_number: f64,
     /// Residual RMS over the used windows (rad/s).
     pub residual_rms: f64,
+    /// The white noise on the angle that would explain the residuals (rad
+    /// RMS): what the standard errors assume. An ideal encoder of
+    /// resolution `r` gives `r / sqrt(12)`; much more means model error,
+    /// which the standard errors do not cover.
+    pub angle_noise_rad: f64,
     /// Per run.
     pub runs: Vec<RunSummary>,
     /// Every used window (for the measured-vs-fitted figure).
@@ -833,8 +841,10 @@ impl Fit {
         let _ = writeln!(s);
         let _ = writeln!(
         s,
-        "std errors: Gauss-Newton covariance at the optimum with a Newey-West middle over overlapping windows; \
-         they assume the model is right (they do not cover static friction, Stribeck or unmodelled dynamics)"
+        "std errors: Gauss-Newton covariance at the optimum, the residuals taken as white noise on the angle \
+         of {:.2e} rad RMS (what explains them; an encoder of resolution r gives r/sqrt(12)); \
+         they do not cover model error (static friction, Stribeck, unmodelled dynamics)",
+        fit.angle_noise_rad
     );
         s
     }
@@ -853,6 +863,7 @@ impl Fit {
             "windows_used": fit.windows_used,
             "condition_number": fit.condition_number,
             "residual_rms": fit.residual_rms,
+        "angle_noise_rad": fit.angle_noise_rad,
             "runs": fit.runs,
             "options": fit.options,
         })
@@ -872,6 +883,8 @@ struct Window {
     visc: f64,
     /// Range into [`Design::zoh`].
     zoh: std::ops::Range<usize>,
+    /// Range into [`Design::angle`].
+    angle: std::ops::Range<usize>,
 }
 
 /// All windows of all runs.
@@ -879,6 +892,9 @@ struct Design {
     windows: Vec<Window>,
     /// `(V_i, int_(t_i)^(t_(i+1)) w dt)` of every window.
     zoh: Vec<(f64, f64)>,
+    /// How each window's sums depend on each angle sample: `(sample,
+    /// d lhs / d q_i, d visc / d q_i, d cos / d q_i)`.
+    angle: Vec<(usize, f64, f64, f64)>,
     gravity: bool,
 }
 
@@ -945,6 +961,7 @@ fn build_design(
     let h = o.half_width_secs;
     let mut windows = Vec::new();
     let mut zoh = Vec::new();
+    let mut angle = Vec::new();
     let mut totals = Vec::new();
     for (r, run) in runs.iter().enumerate() {
         let n = run.t.len();
@@ -981,6 +998,26 @@ fn build_design(
             if inside >= 5 && (stuck as f64) <= o.max_stuck_fraction * inside as f64 {
                 let (mut lhs, mut cs, mut sg, mut vi) = (0.0, 0.0, 0.0, 0.0);
                 let start = zoh.len();
+                let a_start = angle.len();
+                // trapezoid weights of the samples lo ..= hi
+                let mut trap = vec![0.0; hi - lo + 1];
+                for i in lo..hi {
+                    let dt_i = t[i + 1] - t[i];
+                    trap[i - lo] += 0.5 * dt_i;
+                    trap[i + 1 - lo] += 0.5 * dt_i;
+                }
+                for (j, tw) in trap.iter().enumerate() {
+                    let i = lo + j;
+                    let u = (t[i] - tc) / h;
+                    if u.abs() < 1.0 {
+                        angle.push((
+                            i,
+                            tw * bump_d2(u, h),
+                            tw * bump_d1(u, h),
+                            -tw * bump(u) * q[i].sin(),
+                        ));
+                    }
+                }
                 for i in lo..hi {
                     let (ua, ub) = ((t[i] - tc) / h, (t[i + 1] - tc) / h);
                     let dt_i = t[i + 1] - t[i];
@@ -1002,6 +1039,7 @@ fn build_design(
                     sgn: sg,
                     visc: vi,
                     zoh: start..zoh.len(),
+                    angle: a_start..angle.len(),
                 });
             }
             tc += o.stride_secs;
@@ -1012,6 +1050,7 @@ fn build_design(
         Design {
             windows,
             zoh,
+            angle,
             gravity: o.gravity,
         },
         totals,
@@ -1290,7 +1329,7 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
             break;
         }
     }
-    // covariance: (J'J)^-1 S (J'J)^-1 with a Newey-West middle
+    // covariance: (J'J)^-1 J' Sigma J (J'J)^-1
     let r = design.residuals(&p);
     let jm = design.jacobian(&p);
     let k = free.len();
@@ -1310,24 +1349,54 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
         .try_inverse()
         .filter(|_| cond.is_finite() && cond < 1e10)
         .ok_or_else(|| not_identifiable(&design, p[5], p[6]))?;
-    let lags = (2.0 * options.half_width_secs / options.stride_secs).ceil() as usize;
+    // the middle, J' Sigma J, with the residuals taken as white noise of
+    // variance s2 on the measured angle: a window's residual depends on
+    // the angle samples through c_i = d lhs/d q_i - a_v d visc/d q_i +
+    // a_g d cos/d q_i, so Sigma_kl = s2 sum_i c_ki c_li (nonzero for
+    // windows that share samples) and E[r_k^2] = s2 |c_k|^2 gives s2
+    let coef = |w: &Window| -> Vec<(usize, f64)> {
+        design.angle[w.angle.clone()]
+            .iter()
+            .map(|&(i, d2, d1, dc)| (i, d2 - p[4] * d1 + p[2] * dc))
+            .collect()
+    };
+    let coefs: Vec<Vec<(usize, f64)>> = design.windows.iter().map(coef).collect();
+    let dot = |x: &[(usize, f64)], y: &[(usize, f64)]| {
+        let (mut i, mut j, mut acc) = (0, 0, 0.0);
+        while i < x.len() && j < y.len() {
+            match x[i].0.cmp(&y[j].0) {
+                std::cmp::Ordering::Less => i += 1,
+                std::cmp::Ordering::Greater => j += 1,
+                std::cmp::Ordering::Equal => {
+                    acc += x[i].1 * y[j].1;
+                    i += 1;
+                    j += 1;
+                }
+            }
+        }
+        acc
+    };
+    let norm2: f64 = coefs.iter().map(|c| dot(c, c)).sum();
+    let s2 = if norm2 > 0.0 {
+        r.norm_squared() / norm2
+    } else {
+        0.0
+    };
     let mut s_mid = DMatrix::<f64>::zeros(k, k);
     for a in 0..n {
-        let ga = js.row(a).transpose() * r[a];
-        s_mid += &ga * ga.transpose();
-        for lag in 1..=lags {
-            let b = a + lag;
-            if b >= n {
+        let ga = js.row(a).transpose();
+        s_mid += &ga * ga.transpose() * (s2 * dot(&coefs[a], &coefs[a]));
+        for b in (a + 1)..n {
+            let (wa, wb) = (&design.windows[a], &design.windows[b]);
+            if wa.run != wb.run || wb.t - wa.t >= 2.0 * options.half_width_secs {
                 break;
             }
-            let (wa, wb) = (&design.windows[a], &design.windows[b]);
-            if wa.run != wb.run || (wb.t - wa.t) >= 2.0 * options.half_width_secs {
-                continue;
+            let sab = s2 * dot(&coefs[a], &coefs[b]);
+            if sab != 0.0 {
+                let gb = js.row(b).transpose();
+                let cross = &ga * gb.transpose();
+                s_mid += (&cross + cross.transpose()) * sab;
             }
-            let weight = 1.0 - lag as f64 / (lags as f64 + 1.0);
-            let gb = js.row(b).transpose() * r[b];
-            let cross = &ga * gb.transpose();
-            s_mid += (&cross + cross.transpose()) * weight;
         }
     }
     let dof = n as f64 / (n as f64 - k as f64);
@@ -1379,6 +1448,7 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
         windows_used: n,
         condition_number: cond,
         residual_rms: (r.norm_squared() / n as f64).sqrt(),
+        angle_noise_rad: (s2 * dof).sqrt(),
         runs: runs_summary,
         window_fits,
         options: *options,

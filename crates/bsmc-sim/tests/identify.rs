@@ -49,17 +49,18 @@ fn excite_run(q0: f64, v_limit: f64, encoder: Option<f64>, preset: Preset) -> Ru
 fn report(label: &str, fit: &Fit, truth: &AccelModel) {
     let t = truth.to_array();
     eprintln!(
-        "{label}: windows {} cond {:.1}",
-        fit.windows_used, fit.condition_number
+        "{label}: windows {} cond {:.1}, angle noise {:.2e} rad",
+        fit.windows_used, fit.condition_number, fit.angle_noise_rad
     );
     for (i, e) in fit.estimates().iter().enumerate() {
         eprintln!(
-            "  {:<4} {:>10.5} +- {:>8.5}  truth {:>10.5}  err {:+.2} %",
+            "  {:<4} {:>10.5} +- {:>8.5}  truth {:>10.5}  err {:+.2} % ({:.1} std err)",
             e.name,
             e.value,
             e.std_error,
             t[i],
-            100.0 * (e.value - t[i]) / t[i]
+            100.0 * (e.value - t[i]) / t[i],
+            (e.value - t[i]) / e.std_error
         );
     }
     eprintln!(
@@ -492,4 +493,66 @@ fn excitation_is_sized_to_the_voltage_limit() {
         "{e}"
     );
     assert!(e.to_string().contains("gravity needs"), "{e}");
+}
+
+/// The standard errors mean what they say: on model data with white noise
+/// of 2e-4 rad on the angle (the same trajectories, 12 noise draws), the
+/// spread of the estimates across draws matches the mean reported standard
+/// error within a factor of 2 for the gain, the friction and the
+/// breakpoints (measured: 0.61 to 0.96 with these 12 draws, 0.81 to 1.11
+/// with 40).
+#[test]
+fn standard_errors_match_the_spread_under_measurement_noise() {
+    let truth = synthetic_runs().1;
+    let runs: Vec<RunData> = [1.0, std::f64::consts::FRAC_PI_2]
+        .iter()
+        .map(|&q0| synthetic_run(&truth, q0, 20.0, 1e-3))
+        .collect();
+    // a small deterministic generator (xorshift) and Box-Muller
+    let mut state = 0x9e37_79b9_7f4a_7c15_u64;
+    let mut uniform = move || {
+        state ^= state << 13;
+        state ^= state >> 7;
+        state ^= state << 17;
+        (state >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut gauss = move || {
+        let (u1, u2) = (uniform().max(1e-300), uniform());
+        (-2.0 * u1.ln()).sqrt() * (2.0 * std::f64::consts::PI * u2).cos()
+    };
+    let sigma = 2e-4; // rad
+    let names = ["b_r", "a_c", "a_v", "d_r", "d_l"];
+    let idx = |n: &str| bsmc_sim::PARAM_NAMES.iter().position(|p| *p == n).unwrap();
+    let draws = 12;
+    let mut est = vec![Vec::new(); names.len()];
+    let mut se = vec![0.0; names.len()];
+    for _ in 0..draws {
+        let noisy: Vec<RunData> = runs
+            .iter()
+            .map(|r| {
+                let y = r.y.iter().map(|y| y + sigma * gauss()).collect();
+                RunData::new(r.name.clone(), r.t.clone(), r.volts.clone(), y).unwrap()
+            })
+            .collect();
+        let fit = identify(&noisy, &IdentifyOptions::default()).unwrap();
+        let p = fit.model.to_array();
+        for (k, n) in names.iter().enumerate() {
+            est[k].push(p[idx(n)]);
+            se[k] += fit.std_errors[idx(n)] / draws as f64;
+        }
+    }
+    for (k, n) in names.iter().enumerate() {
+        let m = est[k].iter().sum::<f64>() / draws as f64;
+        let sd = (est[k].iter().map(|x| (x - m).powi(2)).sum::<f64>() / (draws - 1) as f64).sqrt();
+        eprintln!(
+            "{n}: spread {sd:.3e}, mean reported std error {:.3e}, ratio {:.2}",
+            se[k],
+            sd / se[k]
+        );
+        assert!(
+            sd / se[k] > 0.5 && sd / se[k] < 2.0,
+            "{n}: spread {sd:e} vs std error {:e}",
+            se[k]
+        );
+    }
 }
