@@ -76,54 +76,27 @@ fn joints() -> [Joint; JOINTS] {
 }
 
 /// The controller's view of a joint: its nominal constants, the paper's
-/// simulation gains, a 24 V drive, the joint's own working range.
+/// simulation gains, a 24 V drive, the joint's own working range; written
+/// in `f64` and cast to the controller's `f32`.
 fn spec(j: &Joint) -> JointSpec<f32> {
     let p = &j.params;
     let inertia = p.inertia_kg_m2(p.mass_kg);
-    let f = |x: f64| x as f32;
-    let fr = &p.friction;
-    let g = Gains::<f64>::paper_simulation();
     JointSpec {
-        dt_secs: DT,
+        dt_secs: f64::from(DT),
         nominal: NominalPlant {
-            b_hat: f(1.0 / inertia),
-            b_u_hat: f(p.torque_gain() / inertia),
-            q0_rad: f(j.q0),
+            b_hat: 1.0 / inertia,
+            b_u_hat: p.torque_gain() / inertia,
+            q0_rad: j.q0,
         },
-        friction: ElastoPlastic {
-            sigma0: f(fr.sigma0),
-            sigma1: f(fr.sigma1),
-            sigma2: f(fr.sigma2),
-            stribeck: bsmc_core::Stribeck {
-                f_c: f(fr.stribeck.f_c),
-                f_s: f(fr.stribeck.f_s),
-                v_s: f(fr.stribeck.v_s),
-            },
-            z_ba: f(fr.z_ba),
-            adhesion: fr.adhesion,
-        },
-        deadzone: Deadzone {
-            m_r: f(p.deadzone.m_r),
-            m_l: f(p.deadzone.m_l),
-            d_r_volts: f(p.deadzone.d_r_volts),
-            d_l_volts: f(p.deadzone.d_l_volts),
-        },
-        gains: Gains {
-            c1: f(g.c1),
-            c2: f(g.c2),
-            gamma1: f(g.gamma1),
-            big_k1: f(g.big_k1),
-            big_k2: f(g.big_k2),
-            rho1: f(g.rho1),
-            kappa1: f(g.kappa1),
-            rho2: f(g.rho2),
-            kappa2: f(g.kappa2),
-        },
+        friction: p.friction,
+        deadzone: p.deadzone,
+        gains: Gains::paper_simulation(),
         observer: ObserverGains::paper_simulation(),
         v_max_volts: 24.0,
-        range: WorkingRange::sine(f(j.amplitude), f(j.frequency)),
+        range: WorkingRange::sine(j.amplitude, j.frequency),
         preset: Preset::Bsdfc,
     }
+    .cast::<f32>()
 }
 
 /// One control tick for every joint: what the firmware's timer interrupt

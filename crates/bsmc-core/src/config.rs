@@ -15,13 +15,7 @@ use crate::scalar::{c, clamp, Real};
 /// Controller gains, named by their MODEL.md symbols.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct Gains<T> {
     /// `c1 > 0` (1/s).
     pub c1: T,
@@ -47,13 +41,7 @@ pub struct Gains<T> {
 /// x1_hat) + ...`, `x2_hat' = ... + k2 (y - x1_hat)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct ObserverGains<T> {
     /// `k1 > 0` (1/s).
     pub k1: T,
@@ -127,13 +115,7 @@ impl<T: Real> Gains<T> {
 /// Scale `d2` of the nonlinear damping term `d2 (dlam1/dy)^2 w2`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub enum DampingScale<T> {
     /// MODEL.md section 8 rule, one value per gain set (default):
     /// `d2 = min(1, (0.8/T - F) / (c1 + 1/2 + rho1^2/kappa1)^2)`, clamped at 0,
@@ -186,13 +168,7 @@ impl SaturationFreeze {
 /// Width `phi` of the boundary layer of `K2 sat(s/phi)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub enum BoundaryLayer<T> {
     /// MODEL.md section 8 rule `phi = 4 K2 T`.
     Rule,
@@ -266,13 +242,7 @@ pub enum FaultOutput {
 /// that cleared, a re-homed encoder) is not rejected forever.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct MeasurementGate<T> {
     /// Largest accepted `|y - x1_hat|` (rad); 0 disables the gate.
     pub innovation_limit_rad: T,
@@ -303,13 +273,7 @@ impl<T: Real> MeasurementGate<T> {
 /// The controller's nominal model of the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct NominalPlant<T> {
     /// `b_hat = 1/J` (1/(kg m^2)).
     pub b_hat: T,
@@ -335,13 +299,7 @@ impl<T: Real> NominalPlant<T> {
 /// projection radius.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct FwnnChannel<T: Real, const P: usize, const M: usize> {
     /// Use this channel (channel 1 is off by default: `f1 = 0` for this link).
     pub enabled: bool,
@@ -376,13 +334,7 @@ impl<T: Real, const P: usize, const M: usize> FwnnChannel<T, P, M> {
 /// (7 for the paper's rule set).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct ControllerConfig<T: Real, const M: usize> {
     /// Sample period `T` (s).
     pub dt_secs: T,

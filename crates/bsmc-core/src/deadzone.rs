@@ -8,13 +8,7 @@ use crate::scalar::{clamp, Real};
 /// (volts). This is the truth model; the simulator uses it as the plant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct Deadzone<T> {
     /// Right slope `m_r` (-).
     pub m_r: T,
@@ -69,13 +63,7 @@ pub fn deadzone<T: Real>(v: T, m_r: T, m_l: T, d_r: T, d_l: T) -> T {
 /// Estimated deadzone parameters `mr, ml, dmr = m_r d_r, dml = m_l d_l`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct DeadzoneEstimate<T> {
     /// Right slope estimate.
     pub mr: T,
@@ -125,13 +113,7 @@ pub enum DeadzoneLaw {
 /// Projection bounds of the deadzone estimates (Assumption 2).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct DeadzoneBounds<T> {
     /// `[mr_min, mr_max]`.
     pub mr: (T, T),
@@ -178,13 +160,7 @@ impl<T: Real> DeadzoneBounds<T> {
 /// the discrete update is `T * eta * ...`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct DeadzoneRates<T> {
     /// `eta_mr`.
     pub eta_mr: T,
@@ -199,13 +175,7 @@ pub struct DeadzoneRates<T> {
 /// Configuration of the adaptive deadzone inverse.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct DeadzoneConfig<T> {
     /// Initial estimates.
     pub initial: DeadzoneEstimate<T>,

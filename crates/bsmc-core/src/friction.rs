@@ -8,13 +8,7 @@ use crate::scalar::{c, clamp, sgn, sin_cos, Real};
 /// The Stribeck curve `g(v) = F_c + (F_s - F_c) exp(-(v/v_s)^2)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct Stribeck<T> {
     /// Coulomb level `F_c` (Nm).
     pub f_c: T,
@@ -67,13 +61,7 @@ pub enum AdhesionModel {
 /// The elasto-plastic friction model with its parameters.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct ElastoPlastic<T> {
     /// Bristle stiffness `sigma0` (Nm/rad).
     pub sigma0: T,
@@ -200,13 +188,7 @@ impl<T: Real> ElastoPlastic<T> {
 /// The friction observer's estimates.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct FrictionEstimate<T> {
     /// `sigma0_hat` (Nm/rad).
     pub sigma0: T,
@@ -261,13 +243,7 @@ impl<T: Real> FrictionEstimate<T> {
 /// Rates of the friction adaptation (continuous time).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct FrictionRates<T> {
     /// `eta_0`.
     pub eta_0: T,
@@ -282,13 +258,7 @@ pub struct FrictionRates<T> {
 /// Configuration of the friction observer.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct FrictionObserverConfig<T> {
     /// Nominal Stribeck curve used inside `h(v_hat)`.
     pub stribeck: Stribeck<T>,

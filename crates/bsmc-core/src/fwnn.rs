@@ -26,13 +26,7 @@ pub enum MembershipShape {
 /// One membership function `mu(x)` with `z = (x - centre) / dilation`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct Membership<T> {
     /// Translation `b` (same unit as the input).
     pub centre: T,
@@ -115,13 +109,7 @@ pub struct RegressorGradient<T: Real, const P: usize, const M: usize> {
 /// The weights `theta = [phi; w_f]`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct FwnnWeights<T: Real, const P: usize, const M: usize> {
     /// Rule weights `phi`.
     pub phi: SVector<T, M>,
@@ -203,13 +191,7 @@ pub(crate) fn sigmoid<T: Real>(x: T) -> T {
 /// A fuzzy wavelet neural network with `P` inputs and `M` rules.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct FuzzyWaveletNetwork<T, const P: usize, const M: usize> {
     /// `rules[l][i]` is the membership of input `i` in rule `l`.
     #[cfg_attr(feature = "serde", serde(with = "crate::serde_arrays::nested"))]

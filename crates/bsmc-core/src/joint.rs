@@ -24,13 +24,7 @@ use crate::scalar::{c, Real};
 /// rules are laid over it and the gates scale with it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct WorkingRange<T> {
     /// Largest excursion `|y - q0|` (rad) of the motion the joint makes.
     pub position_rad: T,
@@ -59,13 +53,7 @@ impl<T: Real> WorkingRange<T> {
 /// range and the preset. Everything else is derived.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct JointSpec<T> {
     /// Sample period `T` (s).
     pub dt_secs: T,
@@ -116,9 +104,11 @@ impl<T: Real> JointSpec<T> {
         }
     }
 
-    /// The same joint in double precision.
-    fn in_f64(&self) -> JointSpec<f64> {
-        let f = |x: T| -> f64 { x.to_subset().unwrap_or(f64::NAN) };
+    /// The same joint in another precision: a spec written in `f64` from a
+    /// data sheet or `bsmc identify`, for an `f32` controller
+    /// (`spec.cast::<f32>()`).
+    pub fn cast<U: Real>(&self) -> JointSpec<U> {
+        let f = |x: T| -> U { c(x.to_subset().unwrap_or(f64::NAN)) };
         let fr = &self.friction;
         let g = &self.gains;
         JointSpec {
@@ -318,7 +308,7 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
         // the ceiling of the FWNN rate (the loop must be stable without it),
         // in double precision whatever `T`: in `f32` the FWNN mode's
         // eigenvalue `1 - O(eta T)` rounds to 1 at small rates
-        let spec64 = spec.in_f64();
+        let spec64 = spec.cast::<f64>();
         let probe = ControllerConfig::<f64, M>::derived(
             &spec64,
             Rates::paper_simulation(),

@@ -9,13 +9,7 @@ use crate::scalar::Real;
 /// The reference at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct Reference<T> {
     /// `y_d` (rad).
     pub y_d: T,
@@ -29,13 +23,7 @@ pub struct Reference<T> {
 /// `backstepping + sliding_mode + fwnn + friction + deadzone = v_unsaturated`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct Terms<T> {
     /// Backstepping part of `V_d` (everything not listed below, incl. the
     /// observer-error and reference terms and `c2 w2` without sliding mode).
@@ -80,13 +68,7 @@ pub struct Faults {
 /// `Default` is "nothing more": the plain `step`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct StepInput<T> {
     /// The voltage the drive actually applied over the last period (V),
     /// when it can report it: a drive that clips at a lower limit than
@@ -181,13 +163,7 @@ impl Faults {
 /// What one [`BacksteppingSmc::step`](crate::BacksteppingSmc::step) returns.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct StepOutput<T> {
     /// The drive voltage to apply, in `[-V_max, V_max]` (V). Always finite.
     pub voltage: T,
@@ -214,13 +190,7 @@ pub struct StepOutput<T> {
 /// A summary of the estimates, for logs and displays.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct Estimates<T> {
     /// `x1_hat` (rad).
     pub x1_hat: T,

@@ -14,23 +14,24 @@ use serde::ser::{Serialize, Serializer};
 use crate::config::ControllerConfig;
 use crate::controller::BacksteppingSmc;
 use crate::scalar::Real;
+use crate::serde_arrays::Value;
 use crate::strict::{Order, StrictConfig, StrictSmc, StrictSnapshot, SupportedOrder};
 
 #[derive(serde::Serialize)]
-#[serde(bound(serialize = "C: Serialize, T: Real + Serialize"))]
+#[serde(bound(serialize = "C: Serialize, T: Value"))]
 struct SavedRef<'a, C, T: Real, const N: usize, const M: usize> {
     config: &'a C,
     snapshot: StrictSnapshot<T, N, M>,
 }
 
 #[derive(serde::Deserialize)]
-#[serde(bound(deserialize = "C: Deserialize<'de>, T: Real + Deserialize<'de>"))]
+#[serde(bound(deserialize = "C: Deserialize<'de>, T: Value"))]
 struct Saved<C, T: Real, const N: usize, const M: usize> {
     config: C,
     snapshot: StrictSnapshot<T, N, M>,
 }
 
-impl<T: Real + Serialize, const N: usize, const M: usize> Serialize for StrictSmc<T, N, M>
+impl<T: Value, const N: usize, const M: usize> Serialize for StrictSmc<T, N, M>
 where
     Order<N>: SupportedOrder,
 {
@@ -43,8 +44,7 @@ where
     }
 }
 
-impl<'de, T: Real + Deserialize<'de>, const N: usize, const M: usize> Deserialize<'de>
-    for StrictSmc<T, N, M>
+impl<'de, T: Value, const N: usize, const M: usize> Deserialize<'de> for StrictSmc<T, N, M>
 where
     Order<N>: SupportedOrder,
 {
@@ -56,7 +56,7 @@ where
     }
 }
 
-impl<T: Real + Serialize, const M: usize> Serialize for BacksteppingSmc<T, M> {
+impl<T: Value, const M: usize> Serialize for BacksteppingSmc<T, M> {
     fn serialize<S: Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
         SavedRef {
             config: self.config(),
@@ -66,7 +66,7 @@ impl<T: Real + Serialize, const M: usize> Serialize for BacksteppingSmc<T, M> {
     }
 }
 
-impl<'de, T: Real + Deserialize<'de>, const M: usize> Deserialize<'de> for BacksteppingSmc<T, M> {
+impl<'de, T: Value, const M: usize> Deserialize<'de> for BacksteppingSmc<T, M> {
     fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
         let saved = Saved::<ControllerConfig<T, M>, T, 2, M>::deserialize(deserializer)?;
         let mut ctl = BacksteppingSmc::new(saved.config).map_err(D::Error::custom)?;

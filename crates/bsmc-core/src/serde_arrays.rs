@@ -9,8 +9,15 @@
 use core::fmt;
 use core::marker::PhantomData;
 
-use serde::de::{Deserialize, Deserializer, Error, SeqAccess, Visitor};
+use serde::de::{Deserialize, DeserializeOwned, Deserializer, Error, SeqAccess, Visitor};
 use serde::ser::{Serialize, SerializeTuple, Serializer};
+
+/// The bound of every serialisable type generic over the scalar `T`
+/// (`#[serde(bound = "T: crate::serde_arrays::Value")]`): a [`Real`](crate::Real)
+/// that serde can write and read (`f32`, `f64`).
+pub trait Value: crate::Real + Serialize + DeserializeOwned {}
+
+impl<T: crate::Real + Serialize + DeserializeOwned> Value for T {}
 
 /// Serialize `[T; N]` as a tuple of `N` elements.
 pub(crate) fn serialize<S: Serializer, T: Serialize, const N: usize>(

@@ -16,7 +16,7 @@ use bsmc_core::{
 
 #[path = "common/sine.rs"]
 mod sine;
-use sine::{reference, y};
+use sine::{reference, reference_f32, y};
 
 #[path = "common/order_n.rs"]
 mod order_n;
@@ -52,14 +52,7 @@ fn a_deserialised_controller_continues_bit_identically() {
 #[test]
 fn f32_and_order_n_controllers_round_trip() {
     let cfg = ControllerConfig::<f32, 7>::paper_simulation(Preset::Bsdfc);
-    let r = |k: usize| {
-        let r = reference(k);
-        Reference {
-            y_d: r.y_d as f32,
-            y_d_dot: r.y_d_dot as f32,
-            y_d_ddot: r.y_d_ddot as f32,
-        }
-    };
+    let r = reference_f32;
     let mut a = BacksteppingSmc::new(cfg).unwrap();
     for k in 0..2000 {
         a.step(y(k) as f32, r(k));

@@ -4,13 +4,11 @@
 //! order-n law); wrong lengths and non-finite values are refused, leaving
 //! the controller as it was.
 
-use bsmc_core::{
-    BacksteppingSmc, ControllerConfig, Preset, Reference, ReferenceN, StepInput, StrictSmc,
-};
+use bsmc_core::{BacksteppingSmc, ControllerConfig, Preset, ReferenceN, StepInput, StrictSmc};
 
 #[path = "common/sine.rs"]
 mod sine;
-use sine::{reference, y};
+use sine::{reference, reference_f32, y};
 
 #[test]
 fn an_imported_state_continues_bit_identically() {
@@ -44,14 +42,7 @@ fn an_imported_state_continues_bit_identically() {
 fn f32_and_order_n_states_round_trip() {
     let cfg = ControllerConfig::<f32, 7>::paper_simulation(Preset::Bsdfc);
     let mut a = BacksteppingSmc::new(cfg).unwrap();
-    let r = |k: usize| {
-        let r = reference(k);
-        Reference {
-            y_d: r.y_d as f32,
-            y_d_dot: r.y_d_dot as f32,
-            y_d_ddot: r.y_d_ddot as f32,
-        }
-    };
+    let r = reference_f32;
     for k in 0..2000 {
         a.step(y(k) as f32, r(k));
     }

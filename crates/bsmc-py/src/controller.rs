@@ -245,6 +245,26 @@ impl PyController {
             .lock_py_attached(py)
             .unwrap_or_else(|e| e.into_inner())
     }
+
+    /// `apply` with an `export_state()` array, checked to have this
+    /// controller's length; a refusal is a `ValueError` naming `state`.
+    fn with_state(
+        &self,
+        py: Python<'_>,
+        state: &Bound<'_, PyAny>,
+        apply: fn(&mut Ctl, &[f64]) -> Result<(), bsmc_core::ConfigError>,
+    ) -> PyResult<()> {
+        let v = real_vector(py, "state", state)?;
+        let mut ctl = self.lock(py);
+        let want = ctl.export().len();
+        if v.len() != want {
+            return Err(PyValueError::new_err(format!(
+                "state has {} values, this controller's has {want}",
+                v.len()
+            )));
+        }
+        apply(&mut ctl, &v).map_err(|e| PyValueError::new_err(format!("state: {e}")))
+    }
 }
 
 /// The default of `Controller(scenario=...)`.
@@ -551,17 +571,7 @@ impl PyController {
     ///     ValueError: not of the length `export_state` gives for this
     ///         controller, or a non-finite value (the state is left as it was).
     fn import_state(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let v = real_vector(py, "state", state)?;
-        let mut ctl = self.lock(py);
-        let want = ctl.export().len();
-        if v.len() != want {
-            return Err(PyValueError::new_err(format!(
-                "state has {} values, this controller's has {want}",
-                v.len()
-            )));
-        }
-        ctl.import(&v)
-            .map_err(|e| PyValueError::new_err(format!("state: {e}")))
+        self.with_state(py, state, Ctl::import)
     }
 
     /// A warm start after a restart: the *learned* estimates of an
@@ -577,17 +587,7 @@ impl PyController {
     ///     ValueError: not of the length `export_state` gives, or a
     ///         non-finite value (the controller is left as it was).
     fn warm_start(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        let v = real_vector(py, "state", state)?;
-        let mut ctl = self.lock(py);
-        let want = ctl.export().len();
-        if v.len() != want {
-            return Err(PyValueError::new_err(format!(
-                "state has {} values, this controller's has {want}",
-                v.len()
-            )));
-        }
-        ctl.warm_start(&v)
-            .map_err(|e| PyValueError::new_err(format!("state: {e}")))
+        self.with_state(py, state, Ctl::warm_start)
     }
 
     /// Pickling: the constructor's arguments ...

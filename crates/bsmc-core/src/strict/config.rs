@@ -38,13 +38,7 @@ fn name(names: &'static [&'static str; 8], i: usize) -> &'static str {
 /// The gains of the order-`n` law, one entry per step (`[i]` is step `i + 1`).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct StrictGains<T, const N: usize> {
     /// `c_i > 0`: step 1 uses `c_1 + 1/2` (the observer-error term of (39));
     /// `c_n` is the last step's gain of plain backstepping (presets without
@@ -71,13 +65,7 @@ pub struct StrictGains<T, const N: usize> {
 /// How `Omega_i`, the computable part of `lam_(i-1)'`, is obtained.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub enum Derivatives<T> {
     /// The paper's partial derivatives, computed by forward-mode automatic
     /// differentiation over the recursion (nested dual numbers).
@@ -125,13 +113,7 @@ pub enum ObserverDiscretization {
 /// with `F_i(x) = sum_(j <= i) a_ij x_j + g_i cos(x_1)`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct StrictNominal<T, const N: usize> {
     /// `b_u_hat > 0`: input gain of the last channel ((units of `x_n`)/s per V).
     pub b_u_hat: T,
@@ -147,13 +129,7 @@ pub struct StrictNominal<T, const N: usize> {
 /// A friction observer on one channel whose state is a mechanical velocity.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct FrictionChannel<T> {
     /// The observer (nominal Stribeck curve, initial estimates, bounds, rates, gate).
     pub observer: FrictionObserverConfig<T>,
@@ -171,13 +147,7 @@ pub struct FrictionChannel<T> {
 /// The complete configuration of the order-`N` controller with `M` fuzzy rules.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct StrictConfig<T: Real, const N: usize, const M: usize> {
     /// Sample period `T` (s).
     pub dt_secs: T,

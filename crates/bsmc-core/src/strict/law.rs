@@ -19,13 +19,7 @@ use super::zoh::{schur, zoh};
 /// The reference for an order-`N` plant: `y_d` and its first `N` derivatives.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct ReferenceN<T, const N: usize> {
     /// `y_d` (rad).
     pub y_d: T,
@@ -69,13 +63,7 @@ fn rest_state<T: Real, const N: usize, const M: usize>(
 /// counters of the step outside it. `Copy`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct StrictSnapshot<T: Real, const N: usize, const M: usize> {
     /// The estimator state.
     pub state: StrictState<T, N, M>,
@@ -89,13 +77,7 @@ pub struct StrictSnapshot<T: Real, const N: usize, const M: usize> {
 /// The estimator state of the order-`N` controller. `Copy`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(
-    feature = "serde",
-    serde(bound(
-        serialize = "T: crate::Real + serde::Serialize",
-        deserialize = "T: crate::Real + serde::Deserialize<'de>"
-    ))
-)]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
 pub struct StrictState<T: Real, const N: usize, const M: usize> {
     /// Observer state `x_hat` (the controller's coordinates).
     pub x_hat: SVector<T, N>,

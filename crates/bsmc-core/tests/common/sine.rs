@@ -15,6 +15,16 @@ pub fn reference(k: usize) -> Reference<f64> {
     }
 }
 
+/// [`reference`] in single precision.
+pub fn reference_f32(k: usize) -> Reference<f32> {
+    let r = reference(k);
+    Reference {
+        y_d: r.y_d as f32,
+        y_d_dot: r.y_d_dot as f32,
+        y_d_ddot: r.y_d_ddot as f32,
+    }
+}
+
 /// The measurement at step `k`: the reference two steps earlier and a ripple.
 pub fn y(k: usize) -> f64 {
     reference(k.saturating_sub(2)).y_d + 1e-4 * (k as f64 * 0.37).sin()
