@@ -975,6 +975,15 @@ fn build_design(
             });
         }
         let dt = dur / (n - 1) as f64;
+        if 2.0 * h < 10.0 * dt {
+            return Err(IdentifyError::BadOption {
+                option: "half_width_secs",
+                message: format!(
+                    "{h} s: a window needs at least 10 samples ({}: one every {dt:.3e} s on average)",
+                    run.name
+                ),
+            });
+        }
         let m = ((0.5 * o.velocity_span_secs / dt).round() as usize).max(1);
         let vel = smoothed_velocity(&run.t, &run.y, m);
         let (t, q, volts) = (&run.t, &run.y, &run.volts);
@@ -1175,6 +1184,19 @@ impl Design {
     }
 }
 
+/// The SVD of `m`, `None` if it does not converge (non-finite entries)
+/// within a bounded number of iterations.
+fn svd_of(
+    m: DMatrix<f64>,
+    u: bool,
+    v: bool,
+) -> Option<nalgebra::linalg::SVD<f64, nalgebra::Dyn, nalgebra::Dyn>> {
+    if m.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    m.try_svd(u, v, 5.0 * f64::EPSILON, 10_000)
+}
+
 /// Least squares by SVD with column scaling: the solution and the
 /// condition number of the scaled matrix; `None` if rank-deficient.
 fn lstsq(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<(DVector<f64>, f64)> {
@@ -1193,7 +1215,7 @@ fn lstsq(a: &DMatrix<f64>, b: &DVector<f64>) -> Option<(DVector<f64>, f64)> {
     for (j, sc) in scale.iter().enumerate() {
         s.column_mut(j).unscale_mut(*sc);
     }
-    let svd = s.svd(true, true);
+    let svd = svd_of(s, true, true)?;
     let smax = svd.singular_values.max();
     let smin = svd.singular_values.min();
     if smax.is_nan() || smax <= 0.0 || smin <= smax * 1e-10 {
@@ -1239,6 +1261,10 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
             option: "runs",
             message: "give at least one run".into(),
         });
+    }
+    // the fields are public: check what `RunData::new` checks
+    for r in runs {
+        RunData::new(r.name.clone(), r.t.clone(), r.volts.clone(), r.y.clone())?;
     }
     let (design, totals) = build_design(runs, options)?;
     let total: usize = totals.iter().sum();
@@ -1341,8 +1367,9 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
     for (j, sc) in scale.iter().enumerate() {
         js.column_mut(j).unscale_mut(*sc);
     }
-    let svd = js.clone().svd(false, false);
-    let cond = svd.singular_values.max() / svd.singular_values.min();
+    let cond = svd_of(js.clone(), false, false).map_or(f64::INFINITY, |svd| {
+        svd.singular_values.max() / svd.singular_values.min()
+    });
     let jtj = js.transpose() * &js;
     let inv = jtj
         .clone()
@@ -1470,7 +1497,13 @@ fn not_identifiable(design: &Design, d_r: f64, d_l: f64) -> IdentifyError {
             js.column_mut(j).unscale_mut(n);
         }
     }
-    let svd = js.svd(false, true);
+    let Some(svd) = svd_of(js, false, true) else {
+        return IdentifyError::NotIdentifiable {
+            parameter: PARAM_NAMES[0],
+            reason: "the regressors have no singular value decomposition (non-finite values)"
+                .into(),
+        };
+    };
     let idx = svd
         .singular_values
         .iter()

@@ -409,6 +409,37 @@ fn bad_input_gives_typed_errors() {
         identify(&[], &IdentifyOptions::default()),
         Err(IdentifyError::BadOption { .. })
     ));
+    // windows narrower than 10 samples
+    let o = IdentifyOptions {
+        half_width_secs: 0.003,
+        ..IdentifyOptions::default()
+    };
+    let e = identify(&runs, &o).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            IdentifyError::BadOption {
+                option: "half_width_secs",
+                ..
+            }
+        ),
+        "{e}"
+    );
+    // the public fields bypass RunData::new: identify checks them again
+    let mut nan = runs[0].clone();
+    nan.y[10] = f64::NAN;
+    let e = identify(&[nan], &IdentifyOptions::default()).unwrap_err();
+    assert!(
+        matches!(
+            e,
+            IdentifyError::NonFinite {
+                column: "y",
+                row: 10,
+                ..
+            }
+        ),
+        "{e}"
+    );
 }
 
 /// A run read back from `bsmc run --csv`'s columns and from an MCAP log
