@@ -9,9 +9,9 @@ use crate::plot::{draw, Figure, Line, Panel, COLORS};
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
-/// Draws measured vs fitted: one panel per run, the windows' measured
-/// `int w q'' dt` (the left-hand side) and the model's at the estimates,
-/// over the window centres, and their difference.
+/// Draws measured vs fitted: per run, a panel of the windows' measured
+/// `int w q'' dt` (the left-hand side) and the model's at the estimates
+/// over the window centres, and a panel of their difference.
 pub fn draw_fit(path: &Path, fit: &Fit) -> Result<(), BoxError> {
     let mut ts: Vec<Vec<f64>> = Vec::new();
     let mut measured: Vec<Vec<f64>> = Vec::new();
@@ -22,10 +22,20 @@ pub fn draw_fit(path: &Path, fit: &Fit) -> Result<(), BoxError> {
         measured.push(w.iter().map(|w| w.measured).collect());
         fitted.push(w.iter().map(|w| w.fitted).collect());
     }
+    // the runs' own clocks (a rig's may not start at 0)
+    let t_start = ts
+        .iter()
+        .filter_map(|t| t.first().copied())
+        .fold(f64::INFINITY, f64::min);
     let t_end = ts
         .iter()
         .filter_map(|t| t.last().copied())
-        .fold(1e-9, f64::max);
+        .fold(f64::NEG_INFINITY, f64::max);
+    let window = if t_start < t_end {
+        (t_start, t_end)
+    } else {
+        (t_start.min(0.0), t_start.max(0.0) + 1.0)
+    };
     let mut panels = Vec::new();
     for (i, r) in fit.runs.iter().enumerate() {
         panels.push(Panel {
@@ -47,23 +57,28 @@ pub fn draw_fit(path: &Path, fit: &Fit) -> Result<(), BoxError> {
                     y: fitted[i].clone(),
                     color: COLORS[1],
                 },
-                Line {
-                    label: "measured - fitted".into(),
-                    t: &ts[i],
-                    y: measured[i]
-                        .iter()
-                        .zip(&fitted[i])
-                        .map(|(a, b)| a - b)
-                        .collect(),
-                    color: COLORS[5],
-                },
             ],
+            hlines: Vec::new(),
+        });
+        panels.push(Panel {
+            title: format!("{}: measured - fitted (its own scale)", r.name),
+            ylabel: "residual (rad/s)".into(),
+            lines: vec![Line {
+                label: "measured - fitted".into(),
+                t: &ts[i],
+                y: measured[i]
+                    .iter()
+                    .zip(&fitted[i])
+                    .map(|(a, b)| a - b)
+                    .collect(),
+                color: COLORS[5],
+            }],
             hlines: Vec::new(),
         });
     }
     let fig = Figure {
         title: format!(
-            "bsmc identify: measured vs fitted modulating-window integrals (b_u = {:.4}, a_c = {:.4}, d_r = {:.3} V, d_l = {:.3} V, a_g = {:.3})",
+            "bsmc identify, measured vs fitted: b_u = {:.4}, a_c = {:.4}, d_r = {:.3} V, d_l = {:.3} V, a_g = {:.3}",
             fit.model.b_u(),
             fit.model.a_c,
             fit.model.d_r,
@@ -71,7 +86,7 @@ pub fn draw_fit(path: &Path, fit: &Fit) -> Result<(), BoxError> {
             fit.model.a_g
         ),
         panels,
-        window: (0.0, t_end),
+        window,
         marks: Vec::new(),
         shared_y: false,
     };
