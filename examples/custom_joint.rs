@@ -201,7 +201,7 @@ fn commission() -> Result<(), Box<dyn std::error::Error>> {
     println!("2. identified (estimate +- standard error, truth):");
     for (e, t) in fit.estimates().iter().zip(truth.to_array()) {
         println!(
-            "   {:>4} = {:>9.4} +- {:.4} {:<10} (truth {:.4})",
+            "   {:>4} = {:>9.4} +- {:.1e} {:<10} (truth {:.4})",
             e.name, e.value, e.std_error, e.unit, t
         );
     }
