@@ -389,22 +389,25 @@ fn bad_input_gives_typed_errors() {
         ),
         "{e}"
     );
+    let refuses_half_width = |o: &IdentifyOptions| {
+        let e = identify(&runs, o).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                IdentifyError::BadOption {
+                    option: "half_width_secs",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+    };
     // bad options
     let o = IdentifyOptions {
         half_width_secs: -1.0,
         ..IdentifyOptions::default()
     };
-    let e = identify(&runs, &o).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            IdentifyError::BadOption {
-                option: "half_width_secs",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    refuses_half_width(&o);
     assert!(matches!(
         identify(&[], &IdentifyOptions::default()),
         Err(IdentifyError::BadOption { .. })
@@ -414,17 +417,7 @@ fn bad_input_gives_typed_errors() {
         half_width_secs: 0.003,
         ..IdentifyOptions::default()
     };
-    let e = identify(&runs, &o).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            IdentifyError::BadOption {
-                option: "half_width_secs",
-                ..
-            }
-        ),
-        "{e}"
-    );
+    refuses_half_width(&o);
     // the public fields bypass RunData::new: identify checks them again
     let mut nan = runs[0].clone();
     nan.y[10] = f64::NAN;
