@@ -21,9 +21,10 @@
 //! cargo run --release --example custom_joint
 //! ```
 //!
-//! Exits non-zero if a step fails (identification off by more than the
-//! issue's bounds, an unstable configuration, or tracking worse than 3 % of
-//! the amplitude); the test script runs it.
+//! Exits non-zero if a step fails (identification off by more than 10 % in
+//! `b_u`, 30 % in Coulomb friction or 0.2 V in a breakpoint, an unstable
+//! configuration, or tracking worse than 3 % of the amplitude); the test
+//! script runs it.
 
 use std::process::ExitCode;
 
@@ -76,6 +77,8 @@ fn spec(model: &AccelModel, preset: Preset, range: WorkingRange<f64>) -> JointSp
     friction.stribeck.f_c = j * model.a_c;
     friction.stribeck.f_s = j * model.a_c * (0.06 / 0.054);
     friction.sigma2 = j * model.a_v;
+    // the breakaway deflection follows the identified F_c (MODEL.md section 8)
+    friction.z_ba = 0.5 * friction.stribeck.f_c / friction.sigma0;
     JointSpec {
         dt_secs: DT,
         nominal: NominalPlant {
@@ -211,7 +214,9 @@ fn commission() -> Result<(), Box<dyn std::error::Error>> {
         && (m.d_r - truth.d_r).abs() < 0.2
         && (m.d_l - truth.d_l).abs() < 0.2;
     if !within {
-        return Err("the identified constants are off by more than twice the bounds of #16".into());
+        return Err(
+            "the identified constants are off by more than 10 % (b_u), 30 % (F_c) or 0.2 V".into(),
+        );
     }
 
     // 3. configure from what was identified, and analyze

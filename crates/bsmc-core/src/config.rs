@@ -310,8 +310,8 @@ pub struct FwnnChannel<T: Real, const P: usize, const M: usize> {
     /// Projection radius `M_theta > 0`.
     pub radius: T,
     /// Initial weights `theta(0)` (zero by default, as in the paper): set
-    /// them to weights learnt on an earlier run ([`ControllerState::theta`](crate::StrictState::theta))
-    /// to start warm. [`BacksteppingSmc::reset`](crate::BacksteppingSmc::reset)
+    /// them to weights learnt on an earlier run ([`ControllerState::theta`](crate::StrictState::theta);
+    /// for the one-input channel 1, its `phi` and `wf[0]`) to start warm. [`BacksteppingSmc::reset`](crate::BacksteppingSmc::reset)
     /// returns to them. Must lie inside the projection ball.
     pub initial: FwnnWeights<T, P, M>,
 }
@@ -323,7 +323,7 @@ impl<T: Real, const P: usize, const M: usize> FwnnChannel<T, P, M> {
         if !self.initial.is_finite() {
             return Err(ConfigError::NonFinite { field });
         }
-        if self.initial.norm() > self.radius {
+        if !self.initial.within(self.radius) {
             return Err(ConfigError::OutOfRange { field });
         }
         Ok(())

@@ -144,6 +144,14 @@ impl<T: Real, const P: usize, const M: usize> FwnnWeights<T, P, M> {
         g.dpsi.tr_mul(&self.phi) + self.wf.component_mul(&g.dvarphi)
     }
 
+    /// `true` if `||theta|| <= radius` up to the rounding of a
+    /// [`FwnnWeights::project`]ion (8 ulp): weights the law projected onto
+    /// the ball's surface may lie a few ulp outside it, and projecting them
+    /// again would change their last bits.
+    pub fn within(&self, radius: T) -> bool {
+        self.norm() <= radius * (T::one() + crate::scalar::c::<T>(8.0) * T::default_epsilon())
+    }
+
     /// `||theta||`.
     pub fn norm(&self) -> T {
         (self.phi.norm_squared() + self.wf.norm_squared()).sqrt()

@@ -434,7 +434,12 @@ fn scaled_rates<T: Real>(spec: &JointSpec<T>, k: T, eta_theta: T) -> Rates<T> {
             eta_0: p.friction.eta_0 * k * b * sq(z),
             eta_3: p.friction.eta_3 * k * b * sq(v * f.sigma0 / ep.sigma0),
             eta_4: p.friction.eta_4 * k * b * sq(v),
-            eta_alpha: p.friction.eta_alpha * k * b * sq(v * ep.sigma1 / f.sigma1),
+            // sigma1 = 0 pins sigma3 = sigma0 sigma1 at 0: alpha's regressor vanishes
+            eta_alpha: if f.sigma1 > T::zero() {
+                p.friction.eta_alpha * k * b * sq(v * ep.sigma1 / f.sigma1)
+            } else {
+                T::zero()
+            },
         },
     }
 }
@@ -444,9 +449,9 @@ impl<T: Real, const P: usize, const M: usize> FuzzyWaveletNetwork<T, P, M> {
     /// input `i`: centres evenly spaced from `-range` to `+range` (one rule
     /// at 0 for `M = 1`), dilation the centre spacing (`range` for
     /// `M <= 2`), so that neighbouring rules overlap at about half their
-    /// height; bells for the two outermost rules (they hold the network's
-    /// output beyond the range), wavelets of frequency 0.1 (the paper's)
-    /// inside. For the paper's pattern with matched dilations see
+    /// height; for `M >= 3` bells for the two outermost rules (they hold the
+    /// network's output beyond the range), wavelets of frequency 0.1 (the
+    /// paper's) inside, and wavelets only for `M <= 2`. For the paper's pattern with matched dilations see
     /// [`FuzzyWaveletNetwork::matched`].
     pub fn over_range(range: [T; P]) -> Self {
         let m = M.max(1);

@@ -229,3 +229,72 @@ fn a_known_feed_forward_is_cancelled_by_the_law() {
     let out = f.step_with(y(1), reference(1), StepInput::known(f64::NAN));
     assert!(out.faults.non_finite_input);
 }
+
+#[test]
+fn weights_on_the_projection_ball_survive_a_round_trip_to_the_bit() {
+    // a small ball: the FWNN weights run onto its surface and stay there
+    let mut cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
+    cfg.fwnn2.radius = 0.005;
+    let mut saved = BacksteppingSmc::new(cfg).unwrap();
+    for k in 0..3000 {
+        saved.step(y(k), reference(k));
+    }
+    let norm = saved.state().theta[1].norm();
+    assert!((norm - 0.005).abs() < 1e-12, "on the ball: {norm}");
+    let mut restored: BacksteppingSmc<f64, 7> = serde_json::from_str(&json(&saved)).unwrap();
+    assert_eq!(restored.snapshot(), saved.snapshot());
+    let mut flat = vec![0.0; BacksteppingSmc::<f64, 7>::EXPORT_LEN];
+    saved.export(&mut flat).unwrap();
+    let mut imported = BacksteppingSmc::new(cfg).unwrap();
+    imported.import(&flat).unwrap();
+    // and weights learnt on the ball are accepted as initial weights
+    cfg.fwnn2.initial = saved.state().theta[1];
+    assert!(BacksteppingSmc::new(cfg).is_ok());
+    for k in 3000..4000 {
+        let a = saved.step(y(k), reference(k));
+        assert_eq!(a, restored.step(y(k), reference(k)), "step {k}");
+        assert_eq!(a, imported.step(y(k), reference(k)), "step {k}");
+    }
+}
+
+#[test]
+fn restoring_does_not_project_weights_the_law_left_on_the_ball() {
+    // `project` scales by radius / norm, which may leave the norm a few ulp
+    // above the radius; a second projection would change the last bits.
+    // Find such weights (deterministically) and restore a state holding them.
+    let cfg = ControllerConfig::<f64, 7>::paper_simulation(Preset::Bsdfc);
+    let radius = cfg.fwnn2.radius;
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut next = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut found = 0;
+    for _ in 0..2000 {
+        let mut w = bsmc_core::FwnnWeights::<f64, 2, 7>::zeros();
+        w.phi
+            .iter_mut()
+            .chain(w.wf.iter_mut())
+            .for_each(|x| *x = 1e3 * next());
+        w.project(radius);
+        if w.norm() <= radius {
+            continue;
+        }
+        found += 1;
+        assert!(w.within(radius));
+        let mut twice = w;
+        twice.project(radius);
+        let mut ctl = BacksteppingSmc::new(cfg).unwrap();
+        let mut snap = ctl.snapshot();
+        snap.state.theta[1] = w;
+        ctl.restore(&snap).unwrap();
+        assert_eq!(ctl.state().theta[1], w, "restored to the bit");
+        if twice != w {
+            // the case the guard exists for: projecting again changes bits
+            assert_ne!(ctl.state().theta[1], twice);
+        }
+    }
+    assert!(found > 0, "no weights with a rounded-up norm among 2000");
+}

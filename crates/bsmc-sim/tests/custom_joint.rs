@@ -175,6 +175,11 @@ fn the_paper_presets_are_uses_of_it_and_bad_joints_are_refused() {
             .field(),
         "nominal.b_u_hat"
     );
+    // no bristle damping: a valid friction model (sigma3 = 0, alpha's law idle)
+    let mut nodamp = spec(Preset::Bsdfc);
+    nodamp.friction.sigma1 = 0.0;
+    let cfg = ControllerConfig::<f64, 7>::for_joint(&nodamp).unwrap();
+    assert_eq!(cfg.friction.rates.eta_alpha, 0.0);
     // gains far too fast for the period: no stable rate exists
     let mut bad = spec(Preset::Bsdfc);
     bad.dt_secs = 0.05;

@@ -59,8 +59,9 @@ fn rest_state<T: Real, const N: usize, const M: usize>(
     SVector::from_fn(|i, _| x[i])
 }
 
-/// What [`StrictSmc::snapshot`] returns: the estimator state and the two
-/// counters of the step outside it. `Copy`.
+/// What [`StrictSmc::snapshot`] returns: the estimator state, the gate's
+/// rejection count and the last step's errors (what a step carries outside
+/// the state). `Copy`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
@@ -641,7 +642,10 @@ where
             }
         }
         for (th, fw) in state.theta.iter_mut().zip(self.cfg.fwnn.iter()) {
-            th.project(fw.radius);
+            // weights the law left on the ball stay as they are, to the bit
+            if !th.within(fw.radius) {
+                th.project(fw.radius);
+            }
         }
         state.last_voltage = clamp(
             state.last_voltage,
