@@ -4,15 +4,11 @@
 //! the key, never a panic or a backtrace.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bsmc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bsmc"))
-        .args(args)
-        .env("RUST_BACKTRACE", "1")
-        .output()
-        .unwrap()
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::bsmc;
 
 fn tmp(name: &str, text: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("bsmc-cli-{}", std::process::id()));

@@ -4,16 +4,12 @@
 //! name the key the user set.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
 
 use serde_json::Value;
 
-fn bsmc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bsmc"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::bsmc;
 
 fn ok(args: &[&str]) -> String {
     let out = bsmc(args);

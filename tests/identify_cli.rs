@@ -2,15 +2,11 @@
 //! a user runs it, its outputs (report, JSON, TOML, figure) and its errors.
 
 use std::path::PathBuf;
-use std::process::{Command, Output};
+use std::process::Output;
 
-fn bsmc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bsmc"))
-        .args(args)
-        .env("RUST_BACKTRACE", "1")
-        .output()
-        .unwrap()
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::bsmc;
 
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("bsmc-identify-cli-{}", std::process::id()));
