@@ -3,11 +3,12 @@
 #   1. criterion benches (benches/*.rs, short runs: 1 s warm-up, 3 s measurement),
 #   2. instructions per controller step on the host (scripts/callgrind-count.sh),
 #   3. instructions per step, memory and code size on an emulated Cortex-M4F,
-#      and the no-soft-double check (scripts/m4-count.sh).
+#      and the no-soft-double check (scripts/m4-count.sh),
+#   4. the size of a 20 s log, and the floor under any lossless one (scripts/log_size_bound.py).
 # Takes about 4 minutes on 2 cores once the release build is cached (a cold build adds 2-3).
 #
 #   scripts/bench.sh               # everything, writes BENCHMARKS.md
-#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4), still writes BENCHMARKS.md
+#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4 | logsize), still writes BENCHMARKS.md
 #
 # Results (criterion's JSON, callgrind outputs, QEMU logs) go to target/bench-results/.
 # The MCAP logging bench (benches/logging.rs) runs as a second `cargo bench`, its output in logging.log.
@@ -35,6 +36,14 @@ if [ "$only" = all ] || [ "$only" = criterion ]; then
     tee "$out/logging.log" | grep -E '^[a-z_0-9]+/|time:' || true
   [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "logging bench failed, see $out/logging.log" >&2; exit 1; }
   cargo build --release --bin bsmc
+  echo "== bsmc reproduce: wall clock against CPU time =="
+  rm -rf "$out/reproduce"
+  /usr/bin/time -f '{"wall_secs": %e, "user_secs": %U, "sys_secs": %S}' -o "$out/reproduce-time.json" \
+    "${CARGO_TARGET_DIR:-target}/release/bsmc" reproduce --out "$out/reproduce" >/dev/null
+  cat "$out/reproduce-time.json"
+fi
+if [ "$only" = all ] || [ "$only" = logsize ]; then
+  cargo build --release --bin bsmc
   echo "== log size: a 20 s paper-sim run, protobuf and JSON, zstd =="
   for enc in protobuf json; do
     for codec in zstd none; do
@@ -42,16 +51,15 @@ if [ "$only" = all ] || [ "$only" = criterion ]; then
         --mcap-compression "$codec" --mcap "$out/log-$enc-$codec.mcap" >/dev/null
     done
   done
-  # the bound of a lossless coding of the same bytes: the whole uncompressed file through zstd -19
+  # a lossless coding of the same bytes: the whole uncompressed file through zstd -19
   z19=None
   command -v zstd >/dev/null && z19=$(zstd -q -19 -c "$out/log-protobuf-none.mcap" | wc -c)
   python3 -c "import json, os; s = {e + '-' + c: os.path.getsize('$out/log-' + e + '-' + c + '.mcap') for e in ('protobuf', 'json') for c in ('zstd', 'none')}; s['protobuf-none-zstd19'] = $z19; json.dump(s, open('$out/log-size.json', 'w'))"
   cat "$out/log-size.json"; echo
-  echo "== bsmc reproduce: wall clock against CPU time =="
-  rm -rf "$out/reproduce"
-  /usr/bin/time -f '{"wall_secs": %e, "user_secs": %U, "sys_secs": %S}' -o "$out/reproduce-time.json" \
-    "${CARGO_TARGET_DIR:-target}/release/bsmc" reproduce --out "$out/reproduce" >/dev/null
-  cat "$out/reproduce-time.json"
+  echo "== the floor under any lossless, Foxglove-readable log of the same run (scripts/log_size_bound.py) =="
+  py=$(scripts/mcap-venv.sh)
+  "$py" scripts/log_size_bound.py --log "$out/log-protobuf-zstd.mcap" \
+    --uncompressed "$out/log-protobuf-none.mcap" --json-log "$out/log-json-zstd.mcap" --out "$out/log-size-bound.json"
 fi
 if [ "$only" = all ] || [ "$only" = callgrind ]; then
   echo "== callgrind: instructions per step on the host =="

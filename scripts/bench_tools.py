@@ -483,12 +483,23 @@ def report(d):
         z19 = size.get("protobuf-none-zstd19")
         w("### Log size (`scripts/bench.sh`: `bsmc run -s paper-sim --mcap`, 20 s)")
         w("")
-        w(f"zstd (the default): **{pb / 1e6:.2f} MB** in protobuf (the default) against {js / 1e6:.2f} MB in JSON: **{pb / js:.2f}x**; uncompressed {pbn / 1e6:.2f} MB against {jsn / 1e6:.2f} MB ({pbn / jsn:.2f}x). "
-          "The issue asked for at most 0.5x compressed, and a lossless encoding of these messages does not give it: both files carry the same full-precision doubles, about 36 a step, whose low mantissa bytes do not compress, "
-          "and the same 0.8 MB of MCAP message indexes (16 bytes a message, 50,000 messages, outside the compressed chunks)"
-          + (f"; the whole uncompressed protobuf file through `zstd -19` is still {z19 / 1e6:.2f} MB ({z19 / js:.2f}x)" if z19 else "")
+        w(f"zstd (the default): **{pb / 1e6:.2f} MB** in protobuf (the default) against {js / 1e6:.2f} MB in JSON: **{pb / js:.2f}x**; uncompressed {pbn / 1e6:.2f} MB against {jsn / 1e6:.2f} MB ({pbn / jsn:.2f}x)"
+          + (f"; the whole uncompressed protobuf file through `zstd -19` is {z19 / 1e6:.2f} MB ({z19 / js:.2f}x)" if z19 else "")
           + ". Before this encoding (64 KiB chunks of JSON) the same log was 3.7 MB. Protobuf's gain is in the writer's time (above) and the uncompressed size.")
         w("")
+        fl = load(os.path.join(d, "log-size-bound.json"))
+        if fl:
+            w(f"**The issue's bound (at most half of 3.7 MB, {fl['issue_bound_bytes'] / 1e6:.2f} MB) is below the floor we measure for a lossless log that Foxglove can open** (`scripts/log_size_bound.py`, from the same run):")
+            w("")
+            w(f"* the MCAP message indexes: {fl['message_index_bytes'] / 1e6:.2f} MB ({fl['messages']:,} messages, 16 bytes each, uncompressed). Foxglove reads through `@mcap/core`'s indexed reader, whose `ChunkCursor` refuses a chunk that holds messages but no message indexes, so they cannot be dropped;")
+            w(f"* the values themselves: {fl['doubles']:,} doubles ({fl['columns']} fields a step), at best {fl['values_best_bytes'] / 1e6:.2f} MB. That is the smallest of several column layouts (XOR with the previous value or with a linear prediction, byte planes), through `xz -9e` and `zstd -19`; here {fl['values_best_layout']}. An MCAP chunk holds rows, not columns, through zstd or lz4, with headers, field tags and time stamps on top; the default log's chunks take {fl['chunk_bytes'] / 1e6:.2f} MB;")
+            w(f"* together: **{fl['floor_bytes'] / 1e6:.2f} MB, {fl['floor_over_bound']:.2f}x the bound**.")
+            if "one_channel_floor_bytes" in fl:
+                w("")
+                w(f"Merging the five channels into one (a message a step, a fifth of the indexes) does not get there either in the codec MCAP chunks use: every step's {fl['columns']} doubles as one row and nothing else, through `zstd -19`, take {fl['one_channel_values_zstd19_bytes'] / 1e6:.2f} MB, {fl['one_channel_floor_bytes'] / 1e6:.2f} MB with the indexes.")
+            w("")
+            w(f"Being equal to the `--csv` columns (acceptance 1) means storing these doubles exactly. Even writing them as 32-bit floats (lossy) would only bring the five channels to about {fl['f32_estimate_bytes'] / 1e6:.2f} MB (an estimate, the messages re-encoded in the writer's chunks).")
+            w("")
     rt = load(os.path.join(d, "reproduce-time.json"))
     if rt:
         cores = os.cpu_count() or 1
