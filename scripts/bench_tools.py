@@ -488,17 +488,22 @@ def report(d):
           + ". Before this encoding (64 KiB chunks of JSON) the same log was 3.7 MB. Protobuf's gain is in the writer's time (above) and the uncompressed size.")
         w("")
         fl = load(os.path.join(d, "log-size-bound.json"))
-        if fl:
-            w(f"**The issue's bound (at most half of 3.7 MB, {fl['issue_bound_bytes'] / 1e6:.2f} MB) is below the floor we measure for a lossless log that Foxglove can open** (`scripts/log_size_bound.py`, from the same run):")
+        if fl and "values_zstd" in fl:
+            z = {(e["layout"], e["level"]): e for e in fl["values_zstd"]}
+            w(f"**The issue's bound, at most half of 3.7 MB ({fl['issue_bound_bytes'] / 1e6:.2f} MB), is out of reach for a lossless log** (one whose messages equal the `--csv` columns, acceptance 1). `scripts/log_size_bound.py` measures it from the same run. The doubles alone take these sizes in zstd, the codec MCAP chunks use (lz4, the other one, is weaker). That is {fl['doubles']:,} values ({fl['columns']} a step), with no index, message header, field tag or time stamp:")
             w("")
-            w(f"* the MCAP message indexes: {fl['message_index_bytes'] / 1e6:.2f} MB ({fl['messages']:,} messages, 16 bytes each, uncompressed). Foxglove reads through `@mcap/core`'s indexed reader, whose `ChunkCursor` refuses a chunk that holds messages but no message indexes, so they cannot be dropped;")
-            w(f"* the values themselves: {fl['doubles']:,} doubles ({fl['columns']} fields a step), at best {fl['values_best_bytes'] / 1e6:.2f} MB. That is the smallest of several column layouts (XOR with the previous value or with a linear prediction, byte planes), through `xz -9e` and `zstd -19`; here {fl['values_best_layout']}. An MCAP chunk holds rows, not columns, through zstd or lz4, with headers, field tags and time stamps on top; the default log's chunks take {fl['chunk_bytes'] / 1e6:.2f} MB;")
-            w(f"* together: **{fl['floor_bytes'] / 1e6:.2f} MB, {fl['floor_over_bound']:.2f}x the bound**.")
-            if "one_channel_floor_bytes" in fl:
-                w("")
-                w(f"Merging the five channels into one (a message a step, a fifth of the indexes) does not get there either in the codec MCAP chunks use: every step's {fl['columns']} doubles as one row and nothing else, through `zstd -19`, take {fl['one_channel_values_zstd19_bytes'] / 1e6:.2f} MB, {fl['one_channel_floor_bytes'] / 1e6:.2f} MB with the indexes.")
+            w("| the doubles alone, as | zstd level 1 (the writer's) | zstd level 19 |")
+            w("| --- | ---: | ---: |")
+            for layout, what in (("rows", "rows (a step's values together, as messages hold them)"), ("columns", "columns (a field's values together)")):
+                lo, hi = z.get((layout, 1)), z.get((layout, 19))
+                if lo and hi:
+                    w(f"| {what} | {lo['bytes'] / 1e6:.2f} MB ({lo['secs'] * 1e3:.0f} ms) | {hi['bytes'] / 1e6:.2f} MB ({hi['secs'] * 1e3:.0f} ms) |")
             w("")
-            w(f"Being equal to the `--csv` columns (acceptance 1) means storing these doubles exactly. Even writing them as 32-bit floats (lossy) would only bring the five channels to about {fl['f32_estimate_bytes'] / 1e6:.2f} MB (an estimate, the messages re-encoded in the writer's chunks).")
+            w("Only columns at level 19 come in under the bound. But a message is a row: one a step, so that Foxglove plots it against time. And level 19 compresses many times slower than the writer's level 1 (the times above, single-threaded, in Python's zstd).")
+            w("")
+            w(f"Outside MCAP's codecs, the best column layout tried takes {fl['values_best_bytes'] / 1e6:.2f} MB ({fl['values_best_layout']}). The layouts tried were XOR with the previous value or with a linear prediction, with and without byte planes. Any log Foxglove can seek in also needs its message indexes on top: {fl['message_index_bytes'] / 1e6:.2f} MB ({fl['messages']:,} messages, 16 bytes each, uncompressed). Foxglove's indexed reader (`@mcap/core`'s `ChunkCursor`) refuses a chunk that holds messages but no message indexes. Even that codec, with the indexes, comes to {fl['floor_bytes'] / 1e6:.2f} MB ({fl['floor_over_bound']:.2f}x the bound). The default log's chunks take {fl['chunk_bytes'] / 1e6:.2f} MB.")
+            w("")
+            w(f"Writing every value as a 32-bit float (lossy, so no longer equal to the CSV) would bring the five channels to only about {fl['f32_estimate_bytes'] / 1e6:.2f} MB. That is an estimate: the messages re-encoded in the writer's chunks.")
             w("")
     rt = load(os.path.join(d, "reproduce-time.json"))
     if rt:

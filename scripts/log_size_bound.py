@@ -1,36 +1,33 @@
-"""How small a lossless log of a run can get: a floor under issue 19's size bound.
+"""How small a lossless log of a run can get: why issue 19's size bound is out of reach.
 
 Issue 19 asks for the default 20 s log (`bsmc run -s paper-sim --mcap`) to be
 at most half the size of its zstd JSON log at the time (3.7 MB), i.e. at most
 1.85 MB, while every message must equal the `--csv` columns (the same
-doubles, bit for bit) and the file must open in Foxglove. This script
-measures two parts that any such file must hold, from a real log:
+doubles, bit for bit) and the file must open in Foxglove. This script takes
+a real log of that run and measures what any such file must hold:
 
-1. **The message indexes.** Foxglove reads an MCAP file through its indexed
-   reader (`@mcap/core` `McapIndexedReader`), whose `ChunkCursor` throws on
-   a chunk that holds messages but no message indexes ("Encountered a chunk
-   index without message indexes and non-zero start and end times"). A
-   message index costs 16 bytes a message (log time and offset), written
-   uncompressed after each chunk. Taken from the default (zstd) log's own
-   Message Index records.
-2. **The values.** Every double the messages carry, as columns (one per
-   topic and field, in step order), compressed in the layouts that suit
-   such signals best among those tried: as they are, XOR with the previous
-   value, XOR with a linear prediction from the two before, each with and
-   without byte planes (the 8 bytes of a double split into 8 streams), all
-   through `xz -9e` and `zstd -19`; the smallest result is kept. No MCAP
-   chunk can do better than that: its messages are rows, not columns, its
-   codec is zstd or lz4, and it also carries the message headers, field tags
-   and time stamps, which this count leaves out.
+1. **The values.** Every double the messages carry (one column per topic
+   and field, in step order), nothing else: no index, message header, field
+   tag or time stamp. Compressed with the codec MCAP chunks use (zstd; lz4
+   is the other, and weaker) at the writer's level 1 and at level 19, both
+   as rows (a step's values together, as messages hold them) and as columns
+   (a field's values together). Then the best of several column layouts that
+   suit such signals (as they are, XOR with the previous value, XOR with a
+   linear prediction from the two before, each with and without byte
+   planes) through `xz -9e` and `zstd -19`: what a codec outside MCAP could
+   reach.
+2. **The message indexes.** Foxglove reads a file with a summary through
+   its indexed reader (`@mcap/core` `McapIndexedReader`), whose
+   `ChunkCursor` throws on a chunk that holds messages but no message
+   indexes ("Encountered a chunk index without message indexes and non-zero
+   start and end times"). A message index costs 16 bytes a message (log time
+   and offset), written uncompressed after each chunk. Taken from the
+   default (zstd) log's own Message Index records.
 
-The floor is (1) + (2), for these five channels. Merging them into one
-channel (one message a step) would cut the indexes to a fifth, so the script
-also measures that design in the codec MCAP chunks use: all of a step's
-doubles in one row, nothing else, every row through `zstd -19`, plus 16
-bytes a step of index. For comparison it also estimates what the same five
-channels would take with every double written as a 32-bit float (lossy,
-so not equal to the CSV): the messages re-encoded with `float` fields, in
-the writer's 256 KiB chunks at its zstd level 1, plus the same indexes.
+For comparison it also estimates what the same five channels would take with
+every double written as a 32-bit float (lossy, so not equal to the CSV):
+the messages re-encoded with `float` fields, in the writer's 256 KiB chunks
+at its zstd level 1, plus the same indexes.
 
 Run by `scripts/bench.sh` (the `logsize` part), which writes BENCHMARKS.md:
     python scripts/log_size_bound.py --log LOG.mcap --uncompressed LOG-none.mcap \
@@ -43,6 +40,7 @@ import lzma
 import math
 import struct
 import sys
+import time
 
 import zstandard
 from mcap.reader import make_reader
@@ -156,15 +154,22 @@ def best_lossless(cols):
     return best
 
 
-def one_channel_zstd(cols):
-    """Every step's doubles as one row (the fewest messages a log can
-    have), the rows through zstd -19, and the steps."""
+def zstd_layouts(cols):
+    """The doubles alone as rows and as columns, through zstd at the
+    writer's level and at 19: {(layout, level): (bytes, seconds)}."""
     cs = list(cols.values())
     steps = len(cs[0])
     if any(len(c) != steps for c in cs):
         raise ValueError("the channels have different numbers of messages")
     rows = b"".join(struct.pack(f"<{len(cs)}d", *(c[i] for c in cs)) for i in range(steps))
-    return len(zstandard.ZstdCompressor(level=19).compress(rows)), steps
+    columns = b"".join(struct.pack(f"<{steps}d", *c) for c in cs)
+    out = {}
+    for layout, data in (("rows", rows), ("columns", columns)):
+        for level in (WRITER_ZSTD_LEVEL, 19):
+            t = time.perf_counter()
+            n = len(zstandard.ZstdCompressor(level=level).compress(data))
+            out[(layout, level)] = (n, time.perf_counter() - t)
+    return out
 
 
 def to_float(data):
@@ -239,11 +244,10 @@ def main():
     _, _, json_bytes = record_bytes(a.json_log)
     cols, raw = columns(a.uncompressed)
     n_values = sum(len(c) for c in cols.values())
-    values, layout = best_lossless(cols)
+    values, best_layout = best_lossless(cols)
     floor = index + values
     bound = 0.5 * ISSUE_BASELINE_BYTES
-    one_values, steps = one_channel_zstd(cols)
-    one_channel = one_values + 16 * steps
+    z = zstd_layouts(cols)
     f32 = f32_chunks(raw) + index
     result = {
         "messages": len(raw),
@@ -254,23 +258,28 @@ def main():
         "message_index_bytes": index,
         "chunk_bytes": chunks,
         "values_best_bytes": values,
-        "values_best_layout": layout,
+        "values_best_layout": best_layout,
         "floor_bytes": floor,
         "issue_baseline_bytes": ISSUE_BASELINE_BYTES,
         "issue_bound_bytes": bound,
         "floor_over_bound": floor / bound,
-        "one_channel_values_zstd19_bytes": one_values,
-        "one_channel_floor_bytes": one_channel,
+        "values_zstd": [
+            {"layout": layout, "level": level, "bytes": n, "secs": secs}
+            for (layout, level), (n, secs) in z.items()
+        ],
         "f32_estimate_bytes": f32,
     }
     with open(a.out, "w") as f:
         json.dump(result, f, indent=1)
     print(
         f"{len(raw)} messages, {len(cols)} columns of doubles ({n_values} values)\n"
-        f"message indexes: {index / 1e6:.3f} MB; the values at best: {values / 1e6:.3f} MB ({layout})\n"
-        f"floor: {floor / 1e6:.3f} MB against the bound {bound / 1e6:.3f} MB "
-        f"({'above' if floor > bound else 'below'} it); the log itself: {log_bytes / 1e6:.3f} MB\n"
-        f"one channel instead (rows through zstd -19, 16 bytes a step of index): {one_channel / 1e6:.3f} MB\n"
+        f"message indexes: {index / 1e6:.3f} MB; the values at best: {values / 1e6:.3f} MB ({best_layout})\n"
+        f"the bound: {bound / 1e6:.3f} MB; the log itself: {log_bytes / 1e6:.3f} MB\n"
+        + "".join(
+            f"the values alone as {layout}, zstd level {level}: {n / 1e6:.3f} MB in {secs * 1e3:.0f} ms\n"
+            for (layout, level), (n, secs) in z.items()
+        )
+        + f"message indexes + the values through xz: {floor / 1e6:.3f} MB\n"
         f"the same channels in f32 (lossy, an estimate): {f32 / 1e6:.3f} MB"
     )
     return 0
