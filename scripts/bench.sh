@@ -4,7 +4,7 @@
 #   2. instructions per controller step on the host (scripts/callgrind-count.sh),
 #   3. instructions per step, memory and code size on an emulated Cortex-M4F,
 #      and the no-soft-double check (scripts/m4-count.sh),
-#   4. the size of a 20 s log, and the floor under any lossless one (scripts/log_size_bound.py).
+#   4. the size of a 20 s log, and how small a lossless one gets at best (scripts/log_size_bound.py).
 # Takes about 4 minutes on 2 cores once the release build is cached (a cold build adds 2-3).
 #
 #   scripts/bench.sh               # everything, writes BENCHMARKS.md
@@ -56,7 +56,7 @@ if [ "$only" = all ] || [ "$only" = logsize ]; then
   command -v zstd >/dev/null && z19=$(zstd -q -19 -c "$out/log-protobuf-none.mcap" | wc -c)
   python3 -c "import json, os; s = {e + '-' + c: os.path.getsize('$out/log-' + e + '-' + c + '.mcap') for e in ('protobuf', 'json') for c in ('zstd', 'none')}; s['protobuf-none-zstd19'] = $z19; json.dump(s, open('$out/log-size.json', 'w'))"
   cat "$out/log-size.json"; echo
-  echo "== the floor under any lossless, Foxglove-readable log of the same run (scripts/log_size_bound.py) =="
+  echo "== how small a lossless log of the same run gets at best (scripts/log_size_bound.py) =="
   py=$(scripts/mcap-venv.sh)
   "$py" scripts/log_size_bound.py --log "$out/log-protobuf-zstd.mcap" \
     --uncompressed "$out/log-protobuf-none.mcap" --json-log "$out/log-json-zstd.mcap" --out "$out/log-size-bound.json"

@@ -4,7 +4,8 @@ Issue 19 asks for the default 20 s log (`bsmc run -s paper-sim --mcap`) to be
 at most half the size of its zstd JSON log at the time (3.7 MB), i.e. at most
 1.85 MB, while every message must equal the `--csv` columns (the same
 doubles, bit for bit) and the file must open in Foxglove. This script takes
-a real log of that run and measures what any such file must hold:
+a real log of that run and measures how small such a file gets at best in
+the layouts and codecs tried:
 
 1. **The values.** Every double the messages carry (one column per topic
    and field, in step order), nothing else: no index, message header, field
@@ -15,14 +16,19 @@ a real log of that run and measures what any such file must hold:
    suit such signals (as they are, XOR with the previous value, XOR with a
    linear prediction from the two before, each with and without byte
    planes) through `xz -9e` and `zstd -19`: what a codec outside MCAP could
-   reach.
+   reach. Exact copies and constant fields cost next to nothing in these
+   codecs; a coder that recomputed the fields derived from others (such as
+   `w1 = y - y_d`, bit for bit) could leave those out (w1 is one of the 34
+   columns).
 2. **The message indexes.** Foxglove reads a file with a summary through
    its indexed reader (`@mcap/core` `McapIndexedReader`), whose
    `ChunkCursor` throws on a chunk that holds messages but no message
    indexes ("Encountered a chunk index without message indexes and non-zero
    start and end times"). A message index costs 16 bytes a message (log time
    and offset), written uncompressed after each chunk. Taken from the
-   default (zstd) log's own Message Index records.
+   default (zstd) log's own Message Index records. (A file without a
+   summary, so without chunk indexes, opens too: Foxglove then reads it
+   whole, unindexed, as a stream.)
 
 For comparison it also estimates what the same five channels would take with
 every double written as a 32-bit float (lossy, so not equal to the CSV):
@@ -79,7 +85,9 @@ def record_bytes(path):
 
 def columns(path):
     """{(topic, field path): [double, ...]} in log-time order, and the raw
-    messages (channel id, sequence, log time, publish time, bytes)."""
+    messages (channel id, sequence, log time, publish time, bytes). Only
+    doubles (the fault flags, bools, are left out); an optional field that
+    some messages lack is 0.0 in those (none does in a run of the link)."""
     per_topic = {}
     raw = []
     with open(path, "rb") as f:
@@ -156,7 +164,9 @@ def best_lossless(cols):
 
 def zstd_layouts(cols):
     """The doubles alone as rows and as columns, through zstd at the
-    writer's level and at 19: {(layout, level): (bytes, seconds)}."""
+    writer's level and at 19: {(layout, level): (bytes, seconds)}. Each as
+    one stream, which compresses at least as well as the writer's 256 KiB
+    chunks."""
     cs = list(cols.values())
     steps = len(cs[0])
     if any(len(c) != steps for c in cs):

@@ -286,6 +286,8 @@ struct ScenarioArgs {
 }
 
 #[derive(Args, Debug)]
+// `sink`: --mcap and --live (what --log-start applies to), either or both
+#[command(group(clap::ArgGroup::new("sink").multiple(true)))]
 struct RunArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
@@ -605,6 +607,10 @@ fn run_instrumented(
                 // chunks closed by size only: the file depends on the run
                 // alone, not on how fast the writer thread got through it
                 options = options.flush_interval(std::time::Duration::MAX);
+            } else {
+                // a live run cannot be run again: a failed write keeps what
+                // was flushed, for `bsmc recover`
+                options = options.keep_partial_on_error(true);
             }
             let log_err = |e: LogError| format!("--mcap {}: {e}", path.display());
             // LogError::Create names the path itself
@@ -625,15 +631,28 @@ fn run_instrumented(
                 stop_if_interrupted()
             })?;
             if let Some(e) = failed {
-                // dropping the logger removes its temporary: the path keeps its old content
+                // the path keeps its old content; a simulated run's temporary
+                // is removed, a live one's kept with what was flushed
+                drop(log);
+                let partial = bsmc_log::partial_path(path);
+                if realtime && partial.exists() {
+                    return Err(format!(
+                        "{}; what was flushed before is in {} (`bsmc recover {} {}` \
+                         makes it a complete file)",
+                        log_err(e),
+                        partial.display(),
+                        partial.display(),
+                        path.display()
+                    )
+                    .into());
+                }
                 return Err(log_err(e).into());
             }
-            if let Some(e) = live_failed.take() {
-                // as a log failure: no file
-                return Err(format!("--live: {e}").into());
-            }
-            // read once: the mark in the file and the exit status agree
-            let interrupted = interrupt::requested();
+            let live_error = live_failed.take();
+            // read once: the mark in the file and the exit status agree; a
+            // failed live view stopped the run, but the file is fine: it is
+            // finished, marked interrupted, as a stopped run's is
+            let interrupted = interrupt::requested() || live_error.is_some();
             let mut entries = bsmc_log::summary_entries(&m).map_err(log_err)?;
             if interrupted {
                 // only then: a finished run's file is what run_logged and
@@ -643,6 +662,15 @@ fn run_instrumented(
             log.write_metadata(bsmc_log::METADATA_SUMMARY, entries)
                 .map_err(log_err)?;
             log.close().map_err(log_err)?;
+            if let Some(e) = live_error {
+                return Err(format!(
+                    "--live: {e}; {} is complete up to there (after {} steps), \
+                     its bsmc.summary marked interrupted",
+                    path.display(),
+                    m.steps
+                )
+                .into());
+            }
             if interrupted {
                 return Err(Box::new(Interrupted(format!(
                     "stopped after {} steps ({:.3} s); {} is complete up to there, \

@@ -287,6 +287,62 @@ fn a_finished_run_has_no_interrupted_mark() {
     assert_eq!(meta["bsmc.summary"]["steps"], "100");
 }
 
+#[cfg(target_os = "linux")]
+#[test]
+fn a_live_run_whose_disk_fills_keeps_what_it_flushed() {
+    let d = dir("efbig");
+    let p = d.join("run.mcap");
+    // 400 blocks of 512 B (200 KB): a few 0.5 s flushes fit, then the write
+    // fails with EFBIG (SIGXFSZ ignored); a simulated run would have removed
+    // its temporary, a live one keeps it for `bsmc recover`
+    let cmd = format!(
+        "trap '' XFSZ; ulimit -f 400; exec '{}' run --t-end 60 --realtime --mcap '{}'",
+        env!("CARGO_BIN_EXE_bsmc"),
+        p.display()
+    );
+    let o = Command::new("bash").args(["-c", &cmd]).output().unwrap();
+    assert_failed(
+        &o,
+        &["--mcap", "run.mcap", ".run.mcap.partial", "bsmc recover"],
+    );
+    assert_eq!(files_in(&d), [".run.mcap.partial"]);
+    let partial = d.join(".run.mcap.partial");
+    let o = bsmc(&["recover", partial.to_str().unwrap(), p.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bytes = std::fs::read(&p).unwrap();
+    let summary = mcap::read::Summary::read(&bytes).unwrap().expect("summary");
+    let n = summary.stats.unwrap().message_count;
+    // at least one 0.5 s flush of 2 ms steps, five channels
+    assert!(n >= 5 * 250, "{n} messages");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn mcap_and_live_together_write_the_file_while_serving() {
+    let d = dir("mcap-live");
+    let p = d.join("run.mcap");
+    let o = bsmc(&[
+        "run",
+        "--t-end",
+        "0.2",
+        "--realtime",
+        "--live",
+        "127.0.0.1:0",
+        "--mcap",
+        p.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("live: serving on ws://127.0.0.1:"),
+        "{}",
+        stderr(&o)
+    );
+    let bytes = std::fs::read(&p).unwrap();
+    let summary = mcap::read::Summary::read(&bytes).unwrap().expect("summary");
+    assert_eq!(summary.stats.unwrap().message_count, 5 * 100);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
 #[test]
 fn recover_makes_a_killed_log_a_complete_file() {
     let d = dir("recover");

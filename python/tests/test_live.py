@@ -3,7 +3,9 @@
 here with the `websockets` package) subscribes to `/bsmc/control`, receives
 its protobuf messages while the run lasts, decodes them with the advertised
 schema, and finds the run's CSV values, every step to the last; the server
-closes the connection when the run ends."""
+closes the connection when the run ends. The same run also writes its MCAP
+file (`--mcap` with `--live`), and the file holds every step, the ones
+served live among them equal to what was served."""
 
 from __future__ import annotations
 
@@ -87,9 +89,11 @@ def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> 
         pytest.skip("BSMC_BIN is not set")
     port = free_port()
     table = tmp_path / "run.csv"
+    log = tmp_path / "run.mcap"
     proc = subprocess.Popen(
         [exe, "run", "-s", "paper-sim", "-p", "bsdfc", "--t-end", "2", "--realtime",
-         "--live", f"127.0.0.1:{port}", "--log-start", "0", "--csv", str(table)],
+         "--live", f"127.0.0.1:{port}", "--log-start", "0", "--csv", str(table),
+         "--mcap", str(log)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         topics, got = asyncio.run(
@@ -116,3 +120,12 @@ def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> 
         steps.append(k)
     # in order and without gaps from the first received to the end of the run
     assert steps == list(range(steps[0], 1000))
+
+    # the file written alongside: every step, and the live ones equal
+    reader_mod = pytest.importorskip("mcap.reader")
+    with open(log, "rb") as f:
+        logged = {m.log_time: m.data for _, _, m in
+                  reader_mod.make_reader(f).iter_messages(topics=["/bsmc/control"])}
+    assert len(logged) == 1000
+    for ts, m in got:
+        assert type(m).FromString(logged[ts]) == m, ts

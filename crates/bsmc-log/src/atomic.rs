@@ -24,8 +24,9 @@ pub fn partial_path(dest: &Path) -> PathBuf {
 /// - The temporary is created with `create_new`: while one writer has it, a
 ///   second writer to the same destination fails (`AlreadyExists`, with a
 ///   message naming the temporary and what to do if it is stale).
-/// - Dropped without `commit` (a failed write, an error, a panic), it removes
-///   its temporary: the destination is left as it was.
+/// - Dropped without `commit` (an error, a panic), it removes its
+///   temporary: the destination is left as it was. [`AtomicFile::keep_temporary`]
+///   leaves the temporary instead (a log keeps what it wrote before a write failed).
 /// - A destination that exists and is not a regular file (a device such as
 ///   `/dev/full` or `/dev/null`, a FIFO) is written in place: there is
 ///   nothing to rename over, and every write error still surfaces.
@@ -142,6 +143,20 @@ impl AtomicFile {
     }
 }
 
+impl AtomicFile {
+    /// Gives up on the destination but keeps what was written: flushes the
+    /// buffered bytes (best effort) and leaves the temporary on disk, where
+    /// the drop would have removed it. Returns the temporary's path (`None`
+    /// when written in place). For a log whose write failed (a full disk):
+    /// what it flushed before stays recoverable (`bsmc recover`).
+    pub fn keep_temporary(&mut self) -> Option<PathBuf> {
+        if let Some(mut f) = self.file.take() {
+            let _ = f.flush();
+        }
+        self.temp.take()
+    }
+}
+
 impl Write for AtomicFile {
     fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
         self.file()?.write(buf)
@@ -207,6 +222,20 @@ mod tests {
         }
         assert_eq!(std::fs::read_to_string(&dest).expect("read"), "old");
         assert!(!partial_path(&dest).exists());
+    }
+
+    #[test]
+    fn a_kept_temporary_stays_with_its_bytes_and_the_destination_is_untouched() {
+        let d = dir("keep");
+        let dest = d.join("out.txt");
+        std::fs::write(&dest, "old").expect("old");
+        let mut f = AtomicFile::create(&dest).expect("create");
+        f.write_all(b"flushed").expect("write");
+        let kept = f.keep_temporary().expect("a temporary");
+        drop(f);
+        assert_eq!(kept, partial_path(&dest));
+        assert_eq!(std::fs::read_to_string(&kept).expect("kept"), "flushed");
+        assert_eq!(std::fs::read_to_string(&dest).expect("read"), "old");
     }
 
     #[cfg(target_os = "linux")]

@@ -58,8 +58,11 @@ enum Command {
 /// if the loop stops logging, so the crash-safety bound holds for a stalled
 /// loop too. A write error ends the thread; the next call returns it.
 ///
-/// Dropping it finishes the file and waits for the thread;
-/// [`BackgroundLogger::finish`] does the same and returns the writer or the error.
+/// [`BackgroundLogger::finish`] writes what is queued, finishes the file,
+/// waits for the thread and returns the writer or the error. Dropping it
+/// waits for the thread and then does what dropping its [`Logger`] does
+/// (a `Write + Seek` logger finishes its file; one from
+/// [`BackgroundLogger::create`] publishes nothing).
 pub struct BackgroundLogger<W: Write + Seek + Send + 'static> {
     tx: Option<SyncSender<Command>>,
     worker: Option<JoinHandle<Result<W, LogError>>>,

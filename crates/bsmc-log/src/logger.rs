@@ -33,8 +33,10 @@ const MESSAGE_HEADER: u64 = 2 + 4 + 8 + 8;
 /// An MCAP log of a control loop. See the [crate docs](crate) for the
 /// channels and the crash-safety guarantee.
 ///
-/// Dropping the logger finishes the file (summary section, indexes, footer);
-/// call [`Logger::finish`] or [`Logger::close`] instead to see errors.
+/// [`Logger::finish`] or [`Logger::close`] finishes the file (summary
+/// section, indexes, footer) and reports errors. Dropped unfinished, a
+/// logger of any `Write + Seek` finishes its file all the same; one from
+/// [`Logger::create`] publishes nothing (see its `Drop`).
 pub struct Logger<W: Write + Seek> {
     writer: Option<mcap::Writer<W>>,
     channels: [Option<u16>; Kind::ALL.len()],
@@ -51,6 +53,8 @@ pub struct Logger<W: Write + Seek> {
     start_ns: u64,
     /// Run on the writer once the file is finished (an [`AtomicFile`]'s rename).
     on_finish: Option<fn(&mut W) -> std::io::Result<()>>,
+    /// Run on the writer when a write fails (an [`AtomicFile`] keeps its temporary).
+    on_failure: Option<fn(&mut W)>,
 }
 
 impl<W: Write + Seek> fmt::Debug for Logger<W> {
@@ -69,9 +73,12 @@ impl<W: Write + Seek> fmt::Debug for Logger<W> {
 impl Logger<AtomicFile> {
     /// Starts a log that will replace the file at `path` when finished: it
     /// is written to `.NAME.partial` beside it ([`crate::partial_path`]) and
-    /// renamed onto `path` by [`Logger::finish`]/[`Logger::close`] (or the
-    /// drop). Until then `path` keeps its old content; a failed write
-    /// removes the temporary and leaves `path` as it was; a second logger
+    /// renamed onto `path` by [`Logger::finish`]/[`Logger::close`]. Until
+    /// then `path` keeps its old content; a failed write (a full disk)
+    /// leaves `path` as it was and removes the temporary, or with
+    /// [`LogOptions::keep_partial_on_error`] keeps it, with everything
+    /// flushed before the failure (`bsmc recover` makes it a complete
+    /// file); dropped unfinished, the logger removes it. A second logger
     /// (or any [`AtomicFile`]) for the same `path` fails while this one is
     /// open; a killed process leaves its data in the temporary, crash-safe
     /// up to the last flush (`bsmc recover` makes it a complete file; see
@@ -86,6 +93,9 @@ impl Logger<AtomicFile> {
         })?;
         let mut log = Self::new(file, options)?;
         log.on_finish = Some(AtomicFile::commit);
+        if log.options.keep_partial_on_error {
+            log.on_failure = Some(|f| drop(f.keep_temporary()));
+        }
         Ok(log)
     }
 }
@@ -159,6 +169,7 @@ impl<W: Write + Seek> Logger<W> {
             flushes: 0,
             dirty: true,
             on_finish: None,
+            on_failure: None,
         })
     }
 
@@ -197,9 +208,13 @@ impl<W: Write + Seek> Logger<W> {
         let r = f(w);
         if r.is_err() {
             // Keep what is on disk as it is: release the stream without
-            // writing a summary over a failed one.
+            // writing a summary over a failed one (a file keeps its
+            // temporary: what was flushed is recoverable).
             if let Some(w) = self.writer.take() {
-                drop(w.into_inner());
+                let mut inner = w.into_inner();
+                if let Some(keep) = self.on_failure {
+                    keep(&mut inner);
+                }
             }
         }
         r

@@ -81,7 +81,7 @@ impl FromStr for Compression {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Hash)]
 pub enum Encoding {
     /// Protobuf messages with `FileDescriptorSet` schemas (default): compact
-    /// (about a quarter of the JSON bytes), fast to write, and decoded
+    /// (0.42x the JSON bytes uncompressed, 0.93x in zstd: BENCHMARKS.md), fast to write, and decoded
     /// natively by Foxglove and the official MCAP readers (Python: `mcap`
     /// with `mcap-protobuf-support`).
     #[default]
@@ -218,6 +218,7 @@ pub struct LogOptions {
     pub(crate) flush_interval: Duration,
     pub(crate) publish_time: PublishTime,
     pub(crate) start: LogStart,
+    pub(crate) keep_partial_on_error: bool,
 }
 
 impl Default for LogOptions {
@@ -230,6 +231,7 @@ impl Default for LogOptions {
             flush_interval: DEFAULT_FLUSH_INTERVAL,
             publish_time: PublishTime::LogTime,
             start: LogStart::WallClock,
+            keep_partial_on_error: false,
         }
     }
 }
@@ -303,6 +305,24 @@ impl LogOptions {
     pub fn start(mut self, start: LogStart) -> Self {
         self.start = start;
         self
+    }
+
+    /// What a file logger ([`Logger::create`](crate::Logger::create)) does
+    /// with its temporary `.NAME.partial` when a write fails (a full disk):
+    /// `false` (the default) removes it, so the path can be written again at
+    /// once (right for a log of data still in memory, a simulated run that
+    /// can be re-run); `true` keeps it, with everything flushed before the
+    /// failure, for `bsmc recover` (right for a live loop, whose data exists
+    /// nowhere else; `bsmc run --realtime --mcap` sets it). The path itself
+    /// keeps its old content either way.
+    pub fn keep_partial_on_error(mut self, keep: bool) -> Self {
+        self.keep_partial_on_error = keep;
+        self
+    }
+
+    /// The keep-partial-on-error setting.
+    pub fn get_keep_partial_on_error(&self) -> bool {
+        self.keep_partial_on_error
     }
 
     /// The start setting.

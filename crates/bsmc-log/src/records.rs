@@ -684,7 +684,7 @@ record! {
 record! {
     /// The measurement the controller was given at one control instant.
     MeasurementRecord {
-        /// Measured angle y (rad); null if the reading was not finite.
+        /// Measured angle y (rad); NaN or infinite if the reading was not finite.
         y: f64,
     }
 }

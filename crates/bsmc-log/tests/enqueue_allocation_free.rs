@@ -3,7 +3,8 @@
 //! one command, and the plant's) only copies them into the queue's slots,
 //! which were allocated when the logger was created. The writer thread's
 //! allocations (encoding, compression) are not the control thread's and are
-//! not counted.
+//! not counted. The same holds for the live view's `LiveServer` (feature
+//! `live`), whose publisher thread does the encoding and sending.
 
 // A global allocator is an `unsafe impl`: the one unsafe block of the test
 // suite, forwarding to the system allocator.
@@ -15,8 +16,8 @@ use std::io::Cursor;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bsmc_log::{
-    BackgroundLogger, ControlRecord, EstimatesRecord, LogOptions, MeasurementRecord, PlantRecord,
-    PublishTime, ReferenceRecord, QUEUE_CAPACITY,
+    BackgroundLogger, ControlRecord, EstimatesRecord, LogOptions, LogSink, MeasurementRecord,
+    PlantRecord, PublishTime, ReferenceRecord, QUEUE_CAPACITY,
 };
 
 /// Counts the allocations of the threads that switched counting on.
@@ -55,7 +56,7 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn step(log: &mut BackgroundLogger<Cursor<Vec<u8>>>, k: usize) {
+fn step(log: &mut impl LogSink, k: usize) {
     let t = k as f64 * 0.002;
     log.log_step_records(
         t,
@@ -76,12 +77,13 @@ fn step(log: &mut BackgroundLogger<Cursor<Vec<u8>>>, k: usize) {
         },
     )
     .expect("queued");
-    log.log(
+    log.log_any(
         t,
         &PlantRecord {
             q: t,
             ..Default::default()
-        },
+        }
+        .into(),
     )
     .expect("queued");
 }
@@ -120,6 +122,31 @@ fn queuing_a_step_allocates_nothing_on_the_control_thread() {
             .count();
         assert_eq!(messages, 5 * (100 + steps), "every record was written");
     }
+}
+
+#[cfg(feature = "live")]
+#[test]
+fn queuing_a_step_for_the_live_view_allocates_nothing_on_the_control_thread() {
+    use bsmc_log::{LiveServer, LogStart, LIVE_QUEUE_CAPACITY};
+    let addr = "127.0.0.1:0".parse().expect("addr");
+    let mut live = LiveServer::start(addr, LogStart::UnixNs(0)).expect("server");
+    for k in 0..100 {
+        step(&mut live, k);
+    }
+    // the publisher polls every 2 ms: let it empty the queue
+    std::thread::sleep(std::time::Duration::from_millis(100));
+    // five records a step: fewer than the queue holds, so none is dropped
+    let steps = LIVE_QUEUE_CAPACITY / 5 - 100;
+    ALLOCATIONS.store(0, Ordering::Relaxed);
+    COUNTING.with(|c| c.set(true));
+    for k in 100..100 + steps {
+        step(&mut live, k);
+    }
+    COUNTING.with(|c| c.set(false));
+    let allocations = ALLOCATIONS.load(Ordering::Relaxed);
+    assert_eq!(allocations, 0, "{allocations} allocations in {steps} steps");
+    assert_eq!(live.dropped(), 0);
+    live.stop();
 }
 
 #[test]
