@@ -46,9 +46,10 @@ def message_class(channel: Dict[str, Any]) -> Any:
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
 
 
-async def watch(url: str, topic: str) -> Tuple[List[str], List[Tuple[int, Any]]]:
+async def watch(url: str, topic: str) -> Tuple[List[str], List[Tuple[int, Any]], List[int]]:
     """Connects (retrying while the server starts), subscribes to `topic` and
-    collects (timestamp, message) until the server closes the connection."""
+    collects (timestamp, message) and the clock's time broadcasts until the
+    server closes the connection."""
     for _ in range(250):
         try:
             ws = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"])
@@ -59,6 +60,7 @@ async def watch(url: str, topic: str) -> Tuple[List[str], List[Tuple[int, Any]]]
         raise AssertionError(f"no server at {url}")
     topics: List[str] = []
     got: List[Tuple[int, Any]] = []
+    times: List[int] = []
     cls = None
     async with ws:
         try:
@@ -78,9 +80,11 @@ async def watch(url: str, topic: str) -> Tuple[List[str], List[Tuple[int, Any]]]
                     sub, ts = struct.unpack_from("<IQ", frame, 1)
                     assert sub == 7 and cls is not None
                     got.append((ts, cls.FromString(bytes(frame[13:]))))
+                elif frame[0] == 0x02:  # time
+                    times.append(struct.unpack_from("<Q", frame, 1)[0])
         except websockets.ConnectionClosed:
             pass
-    return topics, got
+    return topics, got, times
 
 
 def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> None:
@@ -96,7 +100,7 @@ def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> 
          "--mcap", str(log)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
-        topics, got = asyncio.run(
+        topics, got, times = asyncio.run(
             asyncio.wait_for(watch(f"ws://127.0.0.1:{port}", "/bsmc/control"), 30))
     finally:
         out, err = proc.communicate(timeout=30)
@@ -120,6 +124,11 @@ def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> 
         steps.append(k)
     # in order and without gaps from the first received to the end of the run
     assert steps == list(range(steps[0], 1000))
+    # the clients' clock follows the loop at most 50 times a second (20 ms
+    # of log time apart), not at every 2 ms step
+    assert 0 < len(times) <= 101, len(times)
+    assert times == sorted(times)
+    assert all(b - a >= 20_000_000 for a, b in zip(times, times[1:])), times[:10]
 
     # the file written alongside: every step, and the live ones equal
     reader_mod = pytest.importorskip("mcap.reader")
