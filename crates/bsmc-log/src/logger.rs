@@ -444,11 +444,19 @@ impl<W: Write + Seek> Logger<W> {
     /// Finishes the file (summary section with schemas, channels,
     /// statistics and indexes; footer) and returns the writer.
     /// For a logger from [`Logger::create`], this is when the file appears
-    /// at its path (renamed from its temporary); on error the temporary is
-    /// removed and the path keeps its old content.
+    /// at its path (renamed from its temporary); on error the path keeps
+    /// its old content and the temporary is removed (or kept, with
+    /// [`LogOptions::keep_partial_on_error`], if writing the summary failed).
     pub fn finish(mut self) -> Result<W, LogError> {
         let mut w = self.writer.take().ok_or(LogError::Poisoned)?;
-        w.finish()?;
+        if let Err(e) = w.finish() {
+            // as a failed write: the stream released, a kept temporary kept
+            let mut inner = w.into_inner();
+            if let Some(keep) = self.on_failure {
+                keep(&mut inner);
+            }
+            return Err(e.into());
+        }
         let mut inner = w.into_inner();
         if let Some(commit) = self.on_finish.take() {
             commit(&mut inner)?;
