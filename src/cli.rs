@@ -612,12 +612,13 @@ fn run_instrumented(
                 // was flushed, for `bsmc recover`
                 options = options.keep_partial_on_error(true);
             }
-            let log_err = |e: LogError| format!("--mcap {}: {e}", path.display());
             // LogError::Create names the path itself
             let mut log =
                 BackgroundLogger::create(path, options).map_err(|e| format!("--mcap {e}"))?;
-            log.write_run_info(&run_info(scenario, preset, opts)?)
-                .map_err(log_err)?;
+            if let Err(e) = log.write_run_info(&run_info(scenario, preset, opts)?) {
+                drop(log);
+                return Err(mcap_failure(path, e).into());
+            }
             let mut failed: Option<LogError> = None;
             let m = run_with_stop(scenario, preset, opts, |s| {
                 // pace first, so each step is queued at its wall-clock instant
@@ -631,37 +632,25 @@ fn run_instrumented(
                 stop_if_interrupted()
             })?;
             if let Some(e) = failed {
-                // the path keeps its old content; a simulated run's temporary
-                // is removed, a live one's kept with what was flushed
                 drop(log);
-                let partial = bsmc_log::partial_path(path);
-                if realtime && partial.exists() {
-                    return Err(format!(
-                        "{}; what was flushed before is in {} (`bsmc recover {} {}` \
-                         makes it a complete file)",
-                        log_err(e),
-                        partial.display(),
-                        partial.display(),
-                        path.display()
-                    )
-                    .into());
-                }
-                return Err(log_err(e).into());
+                return Err(mcap_failure(path, e).into());
             }
             let live_error = live_failed.take();
             // read once: the mark in the file and the exit status agree; a
             // failed live view stopped the run, but the file is fine: it is
             // finished, marked interrupted, as a stopped run's is
             let interrupted = interrupt::requested() || live_error.is_some();
-            let mut entries = bsmc_log::summary_entries(&m).map_err(log_err)?;
+            let mut entries = bsmc_log::summary_entries(&m).map_err(|e| format!("--mcap: {e}"))?;
             if interrupted {
                 // only then: a finished run's file is what run_logged and
                 // Python's Run.to_mcap write
                 entries.insert("interrupted".into(), "true".into());
             }
-            log.write_metadata(bsmc_log::METADATA_SUMMARY, entries)
-                .map_err(log_err)?;
-            log.close().map_err(log_err)?;
+            if let Err(e) = log.write_metadata(bsmc_log::METADATA_SUMMARY, entries) {
+                drop(log);
+                return Err(mcap_failure(path, e).into());
+            }
+            log.close().map_err(|e| mcap_failure(path, e))?;
             if let Some(e) = live_error {
                 return Err(format!(
                     "--live: {e}; {} is complete up to there (after {} steps), \
@@ -694,6 +683,12 @@ fn run_instrumented(
     }
     // the run is over: close the clients' connections
     if let Some(l) = live.take() {
+        if l.dropped() > 0 {
+            eprintln!(
+                "live: {} records not served (the view fell behind; a --mcap file has them all)",
+                l.dropped()
+            );
+        }
         l.stop();
     }
     if interrupt::requested() {
@@ -703,6 +698,24 @@ fn run_instrumented(
         ))));
     }
     Ok((metrics, recording))
+}
+
+/// The one-line error of a failed `--mcap` log, once the logger is gone:
+/// the path keeps its old content; the temporary a live run keeps (with
+/// what it flushed, see `LogOptions::keep_partial_on_error`) is named with
+/// the command that recovers it. A simulated run's temporary is removed.
+fn mcap_failure(path: &Path, e: LogError) -> String {
+    let partial = bsmc_log::partial_path(path);
+    if partial.exists() {
+        format!(
+            "--mcap {}: {e}; what was flushed before is in {} ({} makes it a complete file)",
+            path.display(),
+            partial.display(),
+            bsmc_log::recover_hint(&partial, path)
+        )
+    } else {
+        format!("--mcap {}: {e}", path.display())
+    }
 }
 
 fn stop_if_interrupted() -> ControlFlow<()> {

@@ -292,7 +292,7 @@ fn a_finished_run_has_no_interrupted_mark() {
 fn a_live_run_whose_disk_fills_keeps_what_it_flushed() {
     let d = dir("efbig");
     let p = d.join("run.mcap");
-    // 400 blocks of 512 B (200 KB): a few 0.5 s flushes fit, then the write
+    // 400 KiB (bash counts `ulimit -f` in 1 KiB blocks): a few 0.5 s flushes fit, then the write
     // fails with EFBIG (SIGXFSZ ignored); a simulated run would have removed
     // its temporary, a live one keeps it for `bsmc recover`
     let cmd = format!(
@@ -340,6 +340,10 @@ fn mcap_and_live_together_write_the_file_while_serving() {
     let bytes = std::fs::read(&p).unwrap();
     let summary = mcap::read::Summary::read(&bytes).unwrap().expect("summary");
     assert_eq!(summary.stats.unwrap().message_count, 5 * 100);
+    // --log-start still needs one of them (clap's group `sink`)
+    let o = bsmc(&["run", "--t-end", "0.2", "--log-start", "0"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--mcap"), "{}", stderr(&o));
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -449,7 +453,7 @@ fn an_output_failing_at_its_last_flush_leaves_no_temporary() {
     let d = dir("last-flush");
     let csv = d.join("a.csv");
     std::fs::write(&csv, "old").unwrap();
-    // 49 blocks of 512 B: the 0.2 s CSV (~60 KB) cannot fit; SIGXFSZ ignored
+    // 49 KiB (bash counts `ulimit -f` in 1 KiB blocks): the 0.2 s CSV (~60 KB) cannot fit; SIGXFSZ ignored
     // so the write fails with EFBIG instead of killing the process
     let cmd = format!(
         "trap '' XFSZ; ulimit -f 49; exec '{}' run --t-end 0.2 --csv '{}'",

@@ -125,10 +125,11 @@ def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> 
     # in order and without gaps from the first received to the end of the run
     assert steps == list(range(steps[0], 1000))
     # the clients' clock follows the loop at most 50 times a second (20 ms
-    # of log time apart), not at every 2 ms step
-    assert 0 < len(times) <= 101, len(times)
+    # of log time apart), not at every 2 ms step, and ends at the last step
+    assert 1 < len(times) <= 102, len(times)
     assert times == sorted(times)
-    assert all(b - a >= 20_000_000 for a, b in zip(times, times[1:])), times[:10]
+    assert all(b - a >= 20_000_000 for a, b in zip(times[:-1], times[1:-1])), times[:10]
+    assert times[-1] == got[-1][0] == round(float(rows[-1]["t"]) * 1e9)
 
     # the file written alongside: every step, and the live ones equal
     reader_mod = pytest.importorskip("mcap.reader")

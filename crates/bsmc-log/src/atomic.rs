@@ -17,6 +17,12 @@ pub fn partial_path(dest: &Path) -> PathBuf {
     dest.with_file_name(format!(".{name}.partial"))
 }
 
+/// The command that makes the MCAP log a killed or failed writer left in
+/// `partial` a complete file at `dest`: `` `bsmc recover PARTIAL DEST` ``.
+pub fn recover_hint(partial: &Path, dest: &Path) -> String {
+    format!("`bsmc recover {} {}`", partial.display(), dest.display())
+}
+
 /// A file written to [`partial_path`] and renamed onto its destination by
 /// [`AtomicFile::commit`]: readers of the destination see the old file or the
 /// complete new one, never a part.
@@ -35,6 +41,8 @@ pub struct AtomicFile {
     dest: PathBuf,
     /// `None`: written in place.
     temp: Option<PathBuf>,
+    /// A failed [`AtomicFile::commit`] leaves the temporary.
+    keep_on_error: bool,
 }
 
 impl fmt::Debug for AtomicFile {
@@ -63,6 +71,7 @@ impl AtomicFile {
                 file: Some(BufWriter::new(file)),
                 dest: dest.to_path_buf(),
                 temp: None,
+                keep_on_error: false,
             });
         }
         let file = OpenOptions::new()
@@ -75,11 +84,9 @@ impl AtomicFile {
                         e.kind(),
                         format!(
                             "{} exists: another process is writing this path, or one was killed \
-                             while writing it (an MCAP log: `bsmc recover {} {}` keeps its data; \
-                             otherwise remove it)",
+                             while writing it (an MCAP log: {} keeps its data; otherwise remove it)",
                             temp.display(),
-                            temp.display(),
-                            dest.display()
+                            recover_hint(temp, dest)
                         ),
                     )
                 } else {
@@ -90,6 +97,7 @@ impl AtomicFile {
             file: Some(BufWriter::new(file)),
             dest: dest.to_path_buf(),
             temp: Some(temp.to_path_buf()),
+            keep_on_error: false,
         })
     }
 
@@ -117,8 +125,8 @@ impl AtomicFile {
     }
 
     /// Flushes, syncs the data to disk and renames the temporary onto the
-    /// destination. On error the temporary is removed and the destination
-    /// left as it was.
+    /// destination. On error the destination is left as it was and the
+    /// temporary removed (kept after [`AtomicFile::keep_on_error`]).
     pub fn commit(&mut self) -> io::Result<()> {
         let file = self
             .file
@@ -136,10 +144,16 @@ impl AtomicFile {
                     .sync_all()
                     .and_then(|()| std::fs::rename(temp, &self.dest)),
             });
-        if let (Err(_), Some(temp)) = (&r, &temp) {
+        if let (Err(_), Some(temp), false) = (&r, &temp, self.keep_on_error) {
             let _ = std::fs::remove_file(temp);
         }
         r
+    }
+
+    /// Makes a failed [`AtomicFile::commit`] leave the temporary, with what
+    /// was written, instead of removing it (a dropped file still removes it).
+    pub fn keep_on_error(&mut self, keep: bool) {
+        self.keep_on_error = keep;
     }
 }
 
@@ -236,6 +250,23 @@ mod tests {
         assert_eq!(kept, partial_path(&dest));
         assert_eq!(std::fs::read_to_string(&kept).expect("kept"), "flushed");
         assert_eq!(std::fs::read_to_string(&dest).expect("read"), "old");
+    }
+
+    #[test]
+    fn a_failed_commit_keeps_the_temporary_when_asked() {
+        for keep in [false, true] {
+            let d = dir(&format!("commit-fails-{keep}"));
+            // a destination that is a directory: the rename fails
+            let dest = d.join("out");
+            std::fs::create_dir(&dest).expect("a directory in the way");
+            std::fs::write(dest.join("inside"), "x").expect("not empty");
+            let mut f = AtomicFile::create(&dest).expect("create");
+            f.keep_on_error(keep);
+            f.write_all(b"data").expect("write");
+            f.commit().expect_err("rename onto a non-empty directory");
+            drop(f);
+            assert_eq!(partial_path(&dest).exists(), keep, "keep = {keep}");
+        }
     }
 
     #[cfg(target_os = "linux")]

@@ -140,10 +140,11 @@ fn apply<W: Write + Seek>(log: &mut Logger<W>, cmd: Command) -> Result<(), LogEr
     }
 }
 
-/// How often the writer thread looks for queued commands. It polls rather
-/// than blocks so that queuing a record never has to wake a thread (a
-/// syscall per record would cost more than encoding it).
-const POLL_INTERVAL: Duration = Duration::from_millis(2);
+/// How often the writer thread (and the live view's publisher) looks for
+/// queued commands. It polls rather than blocks so that queuing a record
+/// never has to wake a thread (a syscall per record would cost more than
+/// encoding it).
+pub(crate) const POLL_INTERVAL: Duration = Duration::from_millis(2);
 
 fn serve<W: Write + Seek>(mut log: Logger<W>, rx: Receiver<Command>) -> Result<W, LogError> {
     loop {

@@ -15,7 +15,7 @@ mod records;
 mod recover;
 mod sink;
 
-pub use atomic::{partial_path, AtomicFile};
+pub use atomic::{partial_path, recover_hint, AtomicFile};
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
 pub use config::{controller_config_json, strict_config_json};
 pub use error::LogError;

@@ -14,7 +14,6 @@ use std::net::SocketAddr;
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
-use std::time::Duration;
 
 use foxglove::websocket::Capability;
 use foxglove::{
@@ -23,12 +22,27 @@ use foxglove::{
 };
 use serde_json::Value;
 
+use crate::background::POLL_INTERVAL;
 use crate::logger::log_time_ns;
-use crate::records::{AnyRecord, Kind};
+use crate::records::{
+    AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, ReferenceRecord,
+};
 use crate::{Encoding, LogError, LogSink, LogStart, RunInfo};
 
-/// Records the live view's queue holds (about 1.6 s of a 2 ms loop's five
-/// records a step) before it drops new ones ([`LiveServer::dropped`]).
+/// What the loop's thread queues for the publisher: records at a log time.
+// Not boxed: the queue's slots are allocated once, boxing a step would
+// allocate on the loop's thread at every step.
+#[allow(clippy::large_enum_variant)]
+enum Item {
+    One(u64, AnyRecord),
+    /// A step's four controller records: queued (or dropped) together.
+    Step(u64, [AnyRecord; 4]),
+}
+
+/// Items the live view's queue holds before it drops new ones
+/// ([`LiveServer::dropped`]): a record, or a step's four controller records
+/// queued together by [`LiveServer::log_step_records`] (two items a step
+/// with the plant's: about 4 s of a 2 ms loop).
 pub const LIVE_QUEUE_CAPACITY: usize = 4096;
 
 /// How often the clients' clock (the Time capability) is advanced, in log
@@ -36,10 +50,6 @@ pub const LIVE_QUEUE_CAPACITY: usize = 4096;
 /// control message queued for every client, and the server disconnects a
 /// client whose control queue fills.
 const TIME_BROADCAST_NS: u64 = 20_000_000;
-
-/// How often the publisher thread looks for queued records: it polls, so
-/// that queuing a record never has to wake a thread (a syscall).
-const POLL_INTERVAL: Duration = Duration::from_millis(2);
 
 /// A Foxglove WebSocket server of bsmc's channels: Foxglove -> Open
 /// connection -> Foxglove WebSocket -> `ws://127.0.0.1:8765` (the address
@@ -63,7 +73,7 @@ const POLL_INTERVAL: Duration = Duration::from_millis(2);
 /// what is queued and closes every connection.
 pub struct LiveServer {
     handle: Option<Arc<WebSocketServerHandle>>,
-    tx: Option<SyncSender<(u64, AnyRecord)>>,
+    tx: Option<SyncSender<Item>>,
     publisher: Option<JoinHandle<Vec<Arc<RawChannel>>>>,
     addr: SocketAddr,
     start_ns: u64,
@@ -91,36 +101,47 @@ fn live_err(e: impl std::fmt::Display) -> LogError {
 /// server until the queue closes (everything queued is published first).
 /// Returns the channels, for the caller to close after the server stops.
 fn publish(
-    rx: Receiver<(u64, AnyRecord)>,
+    rx: Receiver<Item>,
     channels: Vec<Arc<RawChannel>>,
     handle: Arc<WebSocketServerHandle>,
 ) -> Vec<Arc<RawChannel>> {
     let mut buf = Vec::with_capacity(1024);
+    // the clients' clock, and the latest log time queued
     let mut clock: Option<u64> = None;
+    let mut latest: Option<u64> = None;
+    let mut send = |log_time: u64, record: &AnyRecord| {
+        latest = Some(log_time);
+        // the clients' clock follows the loop, at most 50 Hz
+        if clock.is_none_or(|c| log_time >= c.saturating_add(TIME_BROADCAST_NS)) {
+            clock = Some(log_time);
+            handle.broadcast_time(log_time);
+        }
+        let channel = channels.get(record.kind().index());
+        // protobuf encoding into a Vec cannot fail
+        if let (Some(channel), Ok(())) = (channel, record.encode(Encoding::Protobuf, &mut buf)) {
+            channel.log_with_meta(
+                &buf,
+                PartialMetadata {
+                    log_time: Some(log_time),
+                },
+            );
+        }
+    };
     loop {
         loop {
             match rx.try_recv() {
-                Ok((log_time, record)) => {
-                    // the clients' clock follows the loop, at most 50 Hz
-                    if clock.is_none_or(|c| log_time >= c.saturating_add(TIME_BROADCAST_NS)) {
-                        clock = Some(log_time);
-                        handle.broadcast_time(log_time);
-                    }
-                    let channel = channels.get(record.kind().index());
-                    // protobuf encoding into a Vec cannot fail
-                    if let (Some(channel), Ok(())) =
-                        (channel, record.encode(Encoding::Protobuf, &mut buf))
-                    {
-                        channel.log_with_meta(
-                            &buf,
-                            PartialMetadata {
-                                log_time: Some(log_time),
-                            },
-                        );
-                    }
+                Ok(Item::One(log_time, record)) => send(log_time, &record),
+                Ok(Item::Step(log_time, records)) => {
+                    records.iter().for_each(|r| send(log_time, r));
                 }
                 Err(TryRecvError::Empty) => break,
-                Err(TryRecvError::Disconnected) => return channels,
+                Err(TryRecvError::Disconnected) => {
+                    // the clock ends at the last message
+                    if let Some(t) = latest.filter(|&t| clock.is_none_or(|c| t > c)) {
+                        handle.broadcast_time(t);
+                    }
+                    return channels;
+                }
             }
         }
         std::thread::sleep(POLL_INTERVAL);
@@ -203,7 +224,8 @@ impl LiveServer {
         self.handle.as_ref().map_or(0, |h| h.client_count())
     }
 
-    /// Records dropped from the view so far because its queue was full.
+    /// Records dropped from the view so far because its queue was full (a
+    /// step's four controller records count four).
     pub fn dropped(&self) -> u64 {
         self.dropped
     }
@@ -212,16 +234,45 @@ impl LiveServer {
     /// subscribed to its channel (a full queue drops it, see the type's
     /// docs). Errors: a bad time; the publisher thread gone.
     pub fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
-        let log_time = log_time_ns(t_secs)?
+        let log_time = self.log_time(t_secs)?;
+        self.queue(Item::One(log_time, *record), 1)
+    }
+
+    /// Queues one step's four controller records together (all served, or
+    /// all dropped).
+    pub fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        let log_time = self.log_time(t_secs)?;
+        let records = [
+            reference.into(),
+            measurement.into(),
+            control.into(),
+            estimates.into(),
+        ];
+        self.queue(Item::Step(log_time, records), 4)
+    }
+
+    fn log_time(&self, t_secs: f64) -> Result<u64, LogError> {
+        log_time_ns(t_secs)?
             .checked_add(self.start_ns)
-            .ok_or(LogError::BadTime { t_secs })?;
+            .ok_or(LogError::BadTime { t_secs })
+    }
+
+    /// Queues `item` (of `records` records) for the publisher.
+    fn queue(&mut self, item: Item, records: u64) -> Result<(), LogError> {
         let Some(tx) = &self.tx else {
             return Err(LogError::Poisoned);
         };
-        match tx.try_send((log_time, *record)) {
+        match tx.try_send(item) {
             Ok(()) => Ok(()),
             Err(TrySendError::Full(_)) => {
-                self.dropped += 1;
+                self.dropped += records;
                 Ok(())
             }
             Err(TrySendError::Disconnected(_)) => {
@@ -253,9 +304,11 @@ impl LiveServer {
                 // hold: give them the last messages first
                 std::thread::sleep(Self::DRAIN);
             }
-            // the publisher has ended, so this is the last reference
-            if let Ok(h) = Arc::try_unwrap(h) {
-                h.stop().wait_blocking();
+            // the publisher has ended (joined above, or never started), so
+            // this is the last reference
+            match Arc::try_unwrap(h) {
+                Ok(h) => h.stop().wait_blocking(),
+                Err(_) => debug_assert!(false, "the live publisher still holds the server"),
             }
         }
         for c in &channels {
@@ -273,6 +326,16 @@ impl Drop for LiveServer {
 impl LogSink for LiveServer {
     fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
         LiveServer::log_any(self, t_secs, record)
+    }
+    fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        LiveServer::log_step_records(self, t_secs, reference, measurement, control, estimates)
     }
     /// Nothing: a live view has no metadata records.
     fn write_run_info(&mut self, _info: &RunInfo) -> Result<(), LogError> {

@@ -87,10 +87,11 @@ impl Logger<AtomicFile> {
     pub fn create(path: impl AsRef<Path>, options: LogOptions) -> Result<Self, LogError> {
         let path = path.as_ref();
         options.validate()?;
-        let file = AtomicFile::create(path).map_err(|source| LogError::Create {
+        let mut file = AtomicFile::create(path).map_err(|source| LogError::Create {
             path: path.to_path_buf(),
             source,
         })?;
+        file.keep_on_error(options.keep_partial_on_error);
         let mut log = Self::new(file, options)?;
         log.on_finish = Some(AtomicFile::commit);
         if log.options.keep_partial_on_error {

@@ -13,26 +13,34 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::io::Cursor;
-use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bsmc_log::{
     BackgroundLogger, ControlRecord, EstimatesRecord, LogOptions, LogSink, MeasurementRecord,
     PlantRecord, PublishTime, ReferenceRecord, QUEUE_CAPACITY,
 };
 
-/// Counts the allocations of the threads that switched counting on.
+/// Counts the allocations of the threads that switched counting on, each
+/// thread its own (the tests run in parallel).
 struct Counting;
-
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
 thread_local! {
     static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
 }
 
 fn count() {
     if COUNTING.with(Cell::get) {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
     }
+}
+
+/// Runs `f` with this thread's allocations counted, and returns how many.
+fn allocations_in(f: impl FnOnce()) -> usize {
+    ALLOCATIONS.with(|n| n.set(0));
+    COUNTING.with(|c| c.set(true));
+    f();
+    COUNTING.with(|c| c.set(false));
+    ALLOCATIONS.with(Cell::get)
 }
 
 unsafe impl GlobalAlloc for Counting {
@@ -104,13 +112,11 @@ fn queuing_a_step_allocates_nothing_on_the_control_thread() {
         // two commands a step: fewer than the queue holds, so the loop never
         // waits for the writer (a blocked sender may allocate to park)
         let steps = QUEUE_CAPACITY / 2 - 10;
-        ALLOCATIONS.store(0, Ordering::Relaxed);
-        COUNTING.with(|c| c.set(true));
-        for k in 100..100 + steps {
-            step(&mut log, k);
-        }
-        COUNTING.with(|c| c.set(false));
-        let allocations = ALLOCATIONS.load(Ordering::Relaxed);
+        let allocations = allocations_in(|| {
+            for k in 100..100 + steps {
+                step(&mut log, k);
+            }
+        });
         assert_eq!(
             allocations, 0,
             "{publish:?}: {allocations} allocations in {steps} steps"
@@ -133,29 +139,41 @@ fn queuing_a_step_for_the_live_view_allocates_nothing_on_the_control_thread() {
     for k in 0..100 {
         step(&mut live, k);
     }
-    // the publisher polls every 2 ms: let it empty the queue
-    std::thread::sleep(std::time::Duration::from_millis(100));
-    // five records a step: fewer than the queue holds, so none is dropped
-    let steps = LIVE_QUEUE_CAPACITY / 5 - 100;
-    ALLOCATIONS.store(0, Ordering::Relaxed);
-    COUNTING.with(|c| c.set(true));
-    for k in 100..100 + steps {
-        step(&mut live, k);
-    }
-    COUNTING.with(|c| c.set(false));
-    let allocations = ALLOCATIONS.load(Ordering::Relaxed);
+    // two queue items a step (the controller's four records, the plant's):
+    // with the warm-up, fewer than the queue holds even if the publisher
+    // never ran, so none is dropped
+    let steps = LIVE_QUEUE_CAPACITY / 2 - 150;
+    let allocations = allocations_in(|| {
+        for k in 100..100 + steps {
+            step(&mut live, k);
+        }
+    });
     assert_eq!(allocations, 0, "{allocations} allocations in {steps} steps");
     assert_eq!(live.dropped(), 0);
+
+    // a viewer that cannot keep up: the queue fills, records are dropped
+    // from the view, and the loop still neither allocates nor waits
+    let mut k = 100 + steps;
+    let limit = k + 100 * LIVE_QUEUE_CAPACITY;
+    let allocations = allocations_in(|| {
+        while live.dropped() == 0 && k < limit {
+            step(&mut live, k);
+            k += 1;
+        }
+    });
+    assert!(live.dropped() > 0, "the queue never filled");
+    assert_eq!(
+        allocations, 0,
+        "{allocations} allocations with the queue full"
+    );
     live.stop();
 }
 
 #[test]
 fn the_counter_sees_an_allocation() {
     // the test above could not fail if counting did not work
-    ALLOCATIONS.store(0, Ordering::Relaxed);
-    COUNTING.with(|c| c.set(true));
-    let v: Vec<u64> = std::hint::black_box(Vec::with_capacity(8));
-    COUNTING.with(|c| c.set(false));
+    let mut v = Vec::new();
+    let n = allocations_in(|| v = std::hint::black_box(Vec::<u64>::with_capacity(8)));
     drop(v);
-    assert!(ALLOCATIONS.load(Ordering::Relaxed) >= 1);
+    assert!(n >= 1);
 }
