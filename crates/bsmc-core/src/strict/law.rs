@@ -9,7 +9,7 @@ use crate::error::ConfigError;
 use crate::friction::FrictionEstimate;
 use crate::fwnn::{FwnnWeights, Regressor};
 use crate::output::{Faults, StepInput, StepOutput, Terms};
-use crate::scalar::{c, clamp, sat, sgn, Real};
+use crate::scalar::{c, clamp, sat, sgn, sin_cos, Real};
 
 use super::ad::Univariate;
 use super::chain::{self, ChannelTerms, Ctx, Ext, Order, SupportedOrder};
@@ -51,7 +51,9 @@ fn rest_state<T: Real, const N: usize, const M: usize>(
 ) -> SVector<T, N> {
     let mut x = [T::zero(); N];
     x[0] = y;
-    let cos_x1 = y.cos();
+    // the crate's own sin/cos: `f32::cos` is libm's `cosf`, which works in
+    // f64 (software double on a Cortex-M4F)
+    let cos_x1 = sin_cos(y).1;
     for i in 0..N - 1 {
         let f = chain::nominal_term(cfg, &x, i, cos_x1);
         x[i + 1] = -f;
