@@ -206,8 +206,9 @@ pub(crate) fn figures(
             caption: format!(
                 "{label} at q0 = pi/2: the tracking error e = y - y_d of BSC and BSDFC over the metrics window, \
                  exact derivatives (top: RMS {} and {} mrad) and command-filtered (bottom: RMS {} and {} mrad), \
-                 each panel on its own scale. The filtered law has no counterpart of the exact mode's nonlinear \
-                 damping beyond step 2 (docs/MODEL.md 9.9), which is where the two differ.",
+                 each panel on its own scale. The filtered law replaces the virtual controls' derivatives by \
+                 second-order command filters with Farrell's compensated errors (docs/MODEL.md 9.8): their lag, and \
+                 what it does to the observer, is where the two differ.",
                 rms("exact", "bsc"),
                 rms("exact", "bsdfc"),
                 rms("command-filtered", "bsc"),
@@ -216,6 +217,52 @@ pub(crate) fn figures(
         });
     }
     Ok(out)
+}
+
+/// The spectral radius of the sampled loop (`bsmc analyze`) of `preset` on
+/// the `plant`'s `q0 = 0` scenario in `mode` (the same at every operating
+/// point: the analysis linearises the nominal model without gravity).
+fn radius(plant: &str, mode: &str, preset: Preset) -> Option<f64> {
+    let s = crate::load_scenario(plant, &[format!("order_n.derivatives=\"{mode}\"")]).ok()?;
+    bsmc_sim::analyze_scenario(&s, preset)
+        .ok()
+        .map(|a| a.spectral_radius)
+}
+
+/// What the command-filtered mode costs in tracking, per plant and preset:
+/// its RMS error over the exact mode's on the undisturbed scenarios, with
+/// the analysis radius of both modes.
+fn ratio_table(entries: &[&Entry]) -> String {
+    let mut r = String::from(
+        "### Command-filtered against exact\n\nThe command-filtered RMS error over the exact one on the undisturbed \
+         scenarios (computed from the rows below), and the spectral radius of each mode's sampled loop (`bsmc analyze`, \
+         the same at both operating points).\n\n| plant | preset | command-filtered / exact, q0 = 0 | command-filtered / exact, pi/2 | radius exact | radius command-filtered |\n|---|---|---|---|---|---|\n",
+    );
+    for (plant, _) in PLANTS {
+        let [s0, s1, _, _] = scenarios(plant);
+        for p in Preset::ALL {
+            let ratio = |s: &str| {
+                let e = find(entries, s, "exact", p.name()).and_then(|m| m.rms_error_rad);
+                let f =
+                    find(entries, s, "command-filtered", p.name()).and_then(|m| m.rms_error_rad);
+                match (e, f) {
+                    (Some(e), Some(f)) if e > 0.0 => format!("{:.2}", f / e),
+                    _ => "-".into(),
+                }
+            };
+            let rad = |m: &str| radius(plant, m, p).map_or("-".into(), |x| format!("{x:.4}"));
+            let _ = writeln!(
+                r,
+                "| {plant} | {} | {} | {} | {} | {} |",
+                p.name().to_uppercase(),
+                ratio(&s0),
+                ratio(&s1),
+                rad("exact"),
+                rad("command-filtered")
+            );
+        }
+    }
+    r
 }
 
 /// The section, appended to REPORT.md.
@@ -231,10 +278,10 @@ pub(crate) fn markdown(
         "\n## Order n: motor-link and flexible-joint\n\n\
         The plants of MODEL.md section 9 (docs/MODEL.md 9.13 for their coordinates and defaults), every preset in both \
         derivative modes (`order_n.derivatives`): the scenarios `PLANT`, `PLANT-vertical` (q0 = pi/2), `PLANT-disturbed` and \
-        `PLANT-vertical-disturbed`, 20 s each, errors in mrad over [2 s, 20 s]. The flexible joint's command-filtered mode is \
-        unstable by the analysis (radius 5.59 BC/BDFC, 3.87 the others) and is run anyway: it is what the rows show. \
+        `PLANT-vertical-disturbed`, 20 s each, errors in mrad over [2 s, 20 s], ideal sensor. \
         The flexible joint's disturbed scenario at q0 = 0 adds 5 % link mass, the others 50 % (see the scenario files).\n"
     );
+    let _ = writeln!(r, "{}", ratio_table(entries));
     for (plant, label) in PLANTS {
         let [s0, s1, d0, d1] = scenarios(plant);
         let _ = writeln!(

@@ -406,7 +406,9 @@ def analyze(
         ``eigenvalues``, ``fastest_eigenvalue``, the damping scale in use and by
         the rule, ``literal_damping_radius`` (with ``d2 = 1``), ``margins``
         (largest stable sample period, damping scale and FWNN rate),
-        ``first_to_break`` and a one-line ``summary``.
+        ``first_to_break`` and a one-line ``summary``; for an order-n plant
+        also ``radius_by_powers`` (the radius by a second method, the growth
+        of ``||J^k||``) and ``jacobian_norm`` (``None`` for the paper's link).
 
     Raises:
         ConfigError: unknown scenario, preset or key, or a bad value.

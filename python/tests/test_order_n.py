@@ -36,18 +36,24 @@ def test_the_derivative_mode_is_an_override() -> None:
     f = bsmc.analyze("flexible-joint", "bsc",
                      overrides={"order_n.derivatives": "command-filtered"})
     assert f["derivatives"] == "command-filtered"
-    # the scenario says so: command-filtered is unstable on the flexible joint
-    assert f["verdict"] == "unstable" and f["spectral_radius"] > 3.0
+    # stable in both modes on both plants (issue 28), the radius checked by a
+    # second method (the growth of ||J^k||) on a badly scaled Jacobian
+    assert f["verdict"] == "stable" and f["spectral_radius"] < 1.0
+    assert f["jacobian_norm"] > 1e8
+    assert abs(f["spectral_radius"] - f["radius_by_powers"]) < 1e-4
+    assert f["spectral_radius"] != bsmc.analyze("flexible-joint", "bsc")["spectral_radius"]
     m = bsmc.analyze("motor-link", "bsdfc",
                      overrides={"order_n.derivatives": "command-filtered"})
     assert m["verdict"] == "stable"
     exact = bsmc.simulate("motor-link-vertical", "bsdc", t_end=3.0)
     filtered = bsmc.simulate("motor-link-vertical", "bsdc", t_end=3.0,
                              overrides={"order_n.derivatives": "command-filtered"})
+    # both track the 5 mrad sine far inside half its RMS (1.77 mrad); the
+    # modes differ (measured over 20 s: 17.5 urad exact, 11.1 filtered)
     for run in (exact, filtered):
         assert not run.metrics["diverged"]
-    # exact tracks better (measured over 20 s: 71 urad against 978 urad RMS)
-    assert exact.metrics["rms_error_rad"] * 3 < filtered.metrics["rms_error_rad"]
+        assert run.metrics["rms_error_rad"] < 1e-4
+    assert exact.metrics["rms_error_rad"] != filtered.metrics["rms_error_rad"]
 
 
 def test_a_flexible_joint_run_from_numpy() -> None:

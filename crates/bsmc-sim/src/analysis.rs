@@ -55,6 +55,13 @@ pub struct Analysis {
     pub damping_scales: Vec<f64>,
     /// Spectral radius of the linearised sampled loop.
     pub spectral_radius: f64,
+    /// Order `n` only: the same radius by a second, independent method (the
+    /// growth rate of `||J^k||`, [`bsmc_core::radius_by_powers`]); null at
+    /// `n = 2`.
+    pub radius_by_powers: Option<f64>,
+    /// Order `n` only: the Frobenius norm of the period map's Jacobian (how
+    /// badly scaled the loop is; its eigenvalues are computed after balancing).
+    pub jacobian_norm: Option<f64>,
     /// `stable`, `marginal` or `unstable` (marginal: within 1e-3 of 1).
     pub verdict: &'static str,
     /// Eigenvalues by decreasing modulus.
@@ -160,6 +167,8 @@ pub fn analyze_config(scenario: &str, preset: Preset, cfg: &ControllerConfig<f64
         derivatives: "exact",
         damping_scales: vec![0.0, cfg.damping_scale()],
         spectral_radius: a.radius,
+        radius_by_powers: None,
+        jacobian_norm: None,
         verdict,
         eigenvalues: a
             .eigenvalues
@@ -311,6 +320,8 @@ where
         derivatives: mode,
         damping_scales: a.damping_scales.clone(),
         spectral_radius: radius,
+        radius_by_powers: Some(a.radius_by_powers),
+        jacobian_norm: Some(a.jacobian_norm),
         verdict: verdict_name(verdict),
         eigenvalues,
         slowest_time_constant_secs: tc,
@@ -391,6 +402,11 @@ pub fn render(a: &Analysis) -> String {
         "spectral radius      {:.6} ({})\n",
         a.spectral_radius, a.verdict
     );
+    if let (Some(p), Some(norm)) = (a.radius_by_powers, a.jacobian_norm) {
+        out += &format!(
+            "cross-check          {p:.6} by the growth of ||J^k|| (Jacobian norm {norm:.2e}; eigenvalues after balancing)\n"
+        );
+    }
     let ev: Vec<String> = a
         .eigenvalues
         .iter()

@@ -1,38 +1,128 @@
 #![allow(clippy::indexing_slicing)]
-//! The sampled-loop analysis of the order-`n` controller (MODEL.md section 9): the
-//! spectral radius of a central-difference Jacobian of one whole control
-//! period (plant under the zero-order hold, observer, command filters and
-//! compensation), around the operating point, on the nominal linear model.
+//! The sampled-loop analysis of the order-`n` controller (MODEL.md section 9):
+//! the spectral radius of a central-difference Jacobian of one whole control
+//! period (plant under the zero-order hold with its presliding friction,
+//! observer, friction observers, command filters and compensation), around
+//! the operating point, on the nominal linear model.
+//!
+//! The Jacobians of these loops are badly scaled (norms of ~1e11, eigenvector
+//! condition numbers of ~1e13 on the flexible joint): an eigenvalue routine
+//! without balancing returns radii that are wrong in the first digit. The
+//! radius is therefore computed twice, independently:
+//! 1. the eigenvalues of the Jacobian after Parlett-Reinsch balancing (a
+//!    diagonal similarity, exact in binary), by nalgebra's Schur routine;
+//! 2. the growth rate of `||J^k||` for `k = 2^m` by repeated squaring of the
+//!    *unbalanced* Jacobian with renormalisation, `ln rho = lim ln||J^k|| / k`
+//!    (componentwise rounding bounds of a matrix product are invariant under
+//!    diagonal scaling, so this needs no balancing).
+//!
+//! [`StrictLoopAnalysis::radius_discrepancy`] is their difference.
 
-use nalgebra::SVector;
+use nalgebra::{DMatrix, DVector};
 
 use crate::error::ConfigError;
 
 use super::chain::{Order, SupportedOrder};
 use super::config::{Derivatives, StrictConfig};
 use super::law::{ReferenceN, StrictSmc};
-use super::zoh::zoh;
 
 /// The sampled loop of an order-`n` configuration, linearised.
 #[derive(Clone, Debug, PartialEq)]
 pub struct StrictLoopAnalysis {
-    /// Spectral radius of the period map (`< 1`: locally stable).
+    /// Spectral radius of the period map (`< 1`: locally stable), from the
+    /// balanced eigenvalues.
     pub spectral_radius: f64,
-    /// Dimension of the analysed state (plant, observer, and with command
-    /// filters their `2 (n-1)` states and `n - 1` compensation states).
+    /// The same radius by the second method: the growth rate of `||J^k||`.
+    pub radius_by_powers: f64,
+    /// Dimension of the analysed state: plant (`n` states and one bristle
+    /// state per friction channel), observer (`n` states, and `z_hat` per
+    /// friction channel when friction is compensated), and with command
+    /// filters their `2 (n-1)` states and `n - 1` compensation states.
     pub dimension: usize,
     /// The damping scales in use, `[i]` for step `i + 1`.
     pub damping_scales: Vec<f64>,
     /// The eigenvalues `(re, im)` of the period map, by decreasing modulus.
     pub eigenvalues: Vec<(f64, f64)>,
+    /// Frobenius norm of the (unbalanced) Jacobian: how badly scaled it is.
+    pub jacobian_norm: f64,
+}
+
+impl StrictLoopAnalysis {
+    /// `|spectral_radius - radius_by_powers|`: the two methods' disagreement.
+    pub fn radius_discrepancy(&self) -> f64 {
+        (self.spectral_radius - self.radius_by_powers).abs()
+    }
+}
+
+/// The spectral radius of `j` and its eigenvalues by decreasing modulus,
+/// after Parlett-Reinsch balancing.
+pub fn balanced_eigenvalues(j: &DMatrix<f64>) -> (f64, Vec<(f64, f64)>) {
+    let mut b = j.clone();
+    nalgebra::linalg::balancing::balance_parlett_reinsch(&mut b);
+    let mut eigenvalues: Vec<(f64, f64)> = b
+        .complex_eigenvalues()
+        .iter()
+        .map(|e| (e.re, e.im))
+        .collect();
+    eigenvalues.sort_by(|a, b| b.0.hypot(b.1).total_cmp(&a.0.hypot(a.1)));
+    let radius = eigenvalues.first().map_or(0.0, |e| e.0.hypot(e.1));
+    (radius, eigenvalues)
+}
+
+/// The spectral radius of `j` as the growth rate of `||j^k||_F`, `k = 2^m`
+/// (`m` squarings, renormalised at each): `ln rho ~ ln||j^k|| / k`, whose
+/// error is `ln(C)/k` for the constant `C` of `||j^k|| ~ C rho^k` (60
+/// squarings: `k ~ 1e18`). Independent of any eigenvalue routine.
+pub fn radius_by_powers(j: &DMatrix<f64>, squarings: u32) -> f64 {
+    let norm = j.norm();
+    if norm == 0.0 || !norm.is_finite() {
+        return if norm == 0.0 { 0.0 } else { f64::NAN };
+    }
+    let mut a = j / norm;
+    // ln||j^(2^m)|| / 2^m, accumulated without forming the large numbers
+    let mut log_rate = norm.ln();
+    let mut weight = 1.0;
+    for _ in 0..squarings {
+        a = &a * &a;
+        let n = a.norm();
+        if n == 0.0 {
+            return 0.0;
+        }
+        if !n.is_finite() {
+            return f64::NAN;
+        }
+        weight *= 0.5;
+        // ||A_(m+1)|| = ||A_m^2||: ln||j^(2^(m+1))|| = 2 ln||j^(2^m)|| + ln n
+        log_rate += weight * n.ln();
+        a /= n;
+    }
+    log_rate.exp()
+}
+
+/// The presliding friction of the plant on one channel, linearised at rest
+/// (`alpha(z) = 0` below breakaway): `z' = v`, `F = sigma0 z + (sigma1 +
+/// sigma2) v`, `v = scale x_i`, `x_i' = .. - b F`. The values are those
+/// the friction observer was built from ([`crate::FrictionObserverConfig::nominal`]:
+/// `sigma0`, and `sigma4 = sigma1 + sigma2`).
+#[derive(Clone, Copy, Debug)]
+struct PlantFriction {
+    channel: usize,
+    b: f64,
+    scale: f64,
+    sigma0: f64,
+    viscous: f64,
 }
 
 /// Linearises one control period of `cfg` on its own nominal linear model
-/// (`x' = chain x + linear x + e_n b_u V`, no gravity, no deadzone, no
-/// friction, adaptation off: the analysis of MODEL.md section 8 for order
-/// `n`) by central differences around the operating point, and returns its
-/// spectral radius. The switches decide sliding mode or not; the
-/// derivative mode is the configuration's.
+/// (`x' = chain x + linear x + e_n b_u V - b_i F_i`, no gravity, no
+/// deadzone, adaptation off) around the operating point, with the plant's
+/// presliding friction on every configured friction channel (for every
+/// preset: the plant has friction whether or not the law compensates it)
+/// and, for the friction-compensating presets, the friction observers'
+/// `z_hat` in the loop. Central differences with a step per coordinate that
+/// keeps `s` inside a quarter of the boundary layer `phi` (the sliding mode's
+/// `sat(s/phi)` is then linear). The switches decide sliding mode and
+/// friction compensation; the derivative mode is the configuration's.
 pub fn analyze_strict<const N: usize, const M: usize>(
     cfg: &StrictConfig<f64, N, M>,
 ) -> Result<StrictLoopAnalysis, ConfigError>
@@ -40,42 +130,101 @@ where
     Order<N>: SupportedOrder,
 {
     let mut c = *cfg;
-    c.nominal.gravity = SVector::zeros();
+    c.nominal.gravity = nalgebra::SVector::zeros();
     c.nominal.q0_rad = 0.0;
     c.switches.deadzone_compensation = false;
-    c.switches.friction_compensation = false;
     c.gate.innovation_limit_rad = 0.0;
     c.gate_settle_samples = 0;
     for f in c.fwnn.iter_mut() {
         f.enabled = false;
     }
+    let compensate = c.switches.friction_compensation;
+    let mut plant_friction = Vec::new();
+    for (i, f) in c.friction.iter_mut().enumerate() {
+        if let Some(f) = f {
+            // the parameter laws off: the analysis is of the loop, not of learning
+            f.observer.gate_rad = 0.0;
+            let e = f.observer.initial;
+            plant_friction.push(PlantFriction {
+                channel: i,
+                b: f.b_hat,
+                scale: f.velocity_scale,
+                sigma0: e.sigma0,
+                // sigma1 + sigma2 of the model the observer was built from
+                viscous: e.sigma4,
+            });
+        }
+    }
     c.v_max_volts = 1e12;
     let base = StrictSmc::new(c)?;
+    let phi = base.boundary_layer();
+    let sliding = c.switches.sliding_mode;
     let filtered = matches!(c.derivatives, Derivatives::CommandFiltered { .. });
-    let dim = 2 * N + if filtered { 3 * (N - 1) } else { 0 };
-    let mut a = c.nominal.linear;
-    for i in 0..N - 1 {
-        a[(i, i + 1)] += 1.0;
+    // Presliding friction is a spring to the bristles' anchor: where the
+    // channel below the velocity is its position (`x_(i-1)' = x_i`, no
+    // coupling in that row), `z = scale x_(i-1)` up to a constant, and a
+    // separate bristle state would only add the conserved quantity
+    // `z - scale x_(i-1)` (an eigenvalue at exactly 1 that is no mode of the
+    // loop). There the friction enters `A` as that spring; elsewhere `z`
+    // is a state of its own.
+    let channels: Vec<usize> = plant_friction.iter().map(|f| f.channel).collect();
+    let (folded, plant_friction): (Vec<PlantFriction>, Vec<PlantFriction>) =
+        plant_friction.into_iter().partition(|f| {
+            f.channel >= 1 && (0..N).all(|j| c.nominal.linear[(f.channel - 1, j)] == 0.0)
+        });
+    let nf = plant_friction.len();
+    let nz = if compensate { channels.len() } else { 0 };
+    let np = N + nf;
+    let n_obs = np + N;
+    let n_ctl = n_obs + nz;
+    let dim = n_ctl + if filtered { 3 * (N - 1) } else { 0 };
+
+    // the plant with friction, zero-order hold of [[A, B], [0, 0]]
+    let mut big = DMatrix::<f64>::zeros(np + 1, np + 1);
+    for i in 0..N {
+        for j in 0..N {
+            big[(i, j)] = c.nominal.linear[(i, j)];
+        }
+        if i + 1 < N {
+            big[(i, i + 1)] += 1.0;
+        }
     }
-    let (phi_p, gamma_p) =
-        zoh(&a, c.dt_secs).ok_or(ConfigError::OutOfRange { field: "dt_secs" })?;
-    let mut b = SVector::<f64, N>::zeros();
-    b[N - 1] = c.nominal.b_u_hat;
-    let g_p = gamma_p * b;
+    for f in &folded {
+        big[(f.channel, f.channel)] -= f.b * f.viscous * f.scale;
+        big[(f.channel, f.channel - 1)] -= f.b * f.sigma0 * f.scale;
+    }
+    for (k, f) in plant_friction.iter().enumerate() {
+        big[(f.channel, f.channel)] -= f.b * f.viscous * f.scale;
+        big[(f.channel, N + k)] -= f.b * f.sigma0;
+        big[(N + k, f.channel)] = f.scale;
+    }
+    big[(N - 1, np)] = c.nominal.b_u_hat;
+    let e = (big * c.dt_secs).exp();
+    if !e.iter().all(|x| x.is_finite()) {
+        return Err(ConfigError::OutOfRange { field: "dt_secs" });
+    }
+    let phi_p = e.view((0, 0), (np, np)).into_owned();
+    let g_p: DVector<f64> = e.view((0, np), (np, 1)).column(0).into_owned();
 
     let rejected = core::cell::Cell::new(false);
-    let period = |x: &[f64]| -> Vec<f64> {
+    // one period from the full state x; returns the next state and s
+    let period = |x: &[f64]| -> (Vec<f64>, f64) {
         let mut ctl = base.clone();
         let mut st = *ctl.state();
-        let xp = SVector::<f64, N>::from_fn(|i, _| x[i]);
-        st.x_hat = SVector::from_fn(|i, _| x[N + i]);
+        let xp = DVector::<f64>::from_fn(np, |i, _| x[i]);
+        st.x_hat = nalgebra::SVector::from_fn(|i, _| x[np + i]);
+        if compensate {
+            for (k, &ch) in channels.iter().enumerate() {
+                st.friction[ch].z = x[n_obs + k];
+            }
+        }
         st.initialized = true;
         st.observer_age = u32::MAX;
         if filtered {
             st.filters_set = true;
             for j in 0..N - 1 {
-                st.filter[j] = [x[2 * N + 2 * j], x[2 * N + 2 * j + 1]];
-                st.compensation[j] = x[2 * N + 2 * (N - 1) + j];
+                st.filter[j] = [x[n_ctl + 2 * j], x[n_ctl + 2 * j + 1]];
+                st.compensation[j] = x[n_ctl + 2 * (N - 1) + j];
             }
         }
         // set_state projects and checks finiteness only: nothing to project here
@@ -86,31 +235,50 @@ where
         if out.faults.rejected() {
             rejected.set(true);
         }
-        let u = out.v_unsaturated;
-        let xp_next = phi_p * xp + g_p * u;
+        let xp_next = &phi_p * &xp + &g_p * out.v_unsaturated;
         let n = ctl.state();
-        let mut out = vec![0.0; dim];
+        let mut next = vec![0.0; dim];
+        next[..np].copy_from_slice(xp_next.as_slice());
         for i in 0..N {
-            out[i] = xp_next[i];
-            out[N + i] = n.x_hat[i];
+            next[np + i] = n.x_hat[i];
+        }
+        if compensate {
+            for (k, &ch) in channels.iter().enumerate() {
+                next[n_obs + k] = n.friction[ch].z;
+            }
         }
         if filtered {
             for j in 0..N - 1 {
-                out[2 * N + 2 * j] = n.filter[j][0];
-                out[2 * N + 2 * j + 1] = n.filter[j][1];
-                out[2 * N + 2 * (N - 1) + j] = n.compensation[j];
+                next[n_ctl + 2 * j] = n.filter[j][0];
+                next[n_ctl + 2 * j + 1] = n.filter[j][1];
+                next[n_ctl + 2 * (N - 1) + j] = n.compensation[j];
             }
         }
-        out
+        (next, out.s)
     };
-    let h = 1e-7;
-    let mut jac = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+    let mut jac = DMatrix::<f64>::zeros(dim, dim);
     for k in 0..dim {
-        let mut xp = vec![0.0; dim];
-        let mut xm = vec![0.0; dim];
-        xp[k] = h;
-        xm[k] = -h;
-        let (fp, fm) = (period(&xp), period(&xm));
+        // inside the boundary layer: the step shrinks until |s| < phi / 4 on
+        // both sides (at most 40 halvings of a factor 4: the loop is bounded)
+        let mut h = 1e-7;
+        let (mut fp, mut fm);
+        let mut tries = 0;
+        loop {
+            let mut xp = vec![0.0; dim];
+            let mut xm = vec![0.0; dim];
+            xp[k] = h;
+            xm[k] = -h;
+            let (p, sp) = period(&xp);
+            let (m, sm) = period(&xm);
+            fp = p;
+            fm = m;
+            let inside = !sliding || phi <= 0.0 || sp.abs().max(sm.abs()) < 0.25 * phi;
+            tries += 1;
+            if inside || tries >= 40 {
+                break;
+            }
+            h *= 0.25;
+        }
         for i in 0..dim {
             jac[(i, k)] = (fp[i] - fm[i]) / (2.0 * h);
         }
@@ -122,17 +290,14 @@ where
             field: "analysis: a perturbed step was rejected",
         });
     }
-    let mut eigenvalues: Vec<(f64, f64)> = jac
-        .complex_eigenvalues()
-        .iter()
-        .map(|e| (e.re, e.im))
-        .collect();
-    eigenvalues.sort_by(|a, b| b.0.hypot(b.1).total_cmp(&a.0.hypot(a.1)));
-    let radius = eigenvalues.first().map_or(0.0, |e| e.0.hypot(e.1));
+    let (radius, eigenvalues) = balanced_eigenvalues(&jac);
+    let by_powers = radius_by_powers(&jac, 60);
     Ok(StrictLoopAnalysis {
         spectral_radius: radius,
+        radius_by_powers: by_powers,
         dimension: dim,
         damping_scales: base.damping_scales().to_vec(),
         eigenvalues,
+        jacobian_norm: jac.norm(),
     })
 }

@@ -97,9 +97,11 @@ impl<T: Real> Derivatives<T> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub enum ObserverDiscretization {
-    /// Exact zero-order hold of its linear part (the chain, the linear part
-    /// of the nominal model and the gains), the other terms held over the
-    /// period. Default: the gains of a plant of order 3 or 4 are large
+    /// Exact zero-order hold of the nominal linear model (the chain and the
+    /// linear part of `F`), the innovation `K (y - x1_hat)` and the other
+    /// terms held over the period, so that the estimation error of the
+    /// nominal linear model obeys `x~+ = (Phi - Gamma K e1^T) x~` exactly
+    /// (separation; `validate()` checks that matrix Schur). Default: the gains of a plant of order 3 or 4 are large
     /// (1e5 to 1e8) and forward Euler would be unstable.
     #[default]
     ZeroOrderHold,

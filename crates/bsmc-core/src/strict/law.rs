@@ -230,6 +230,22 @@ struct Law<T: Real, const N: usize, const M: usize> {
     filter: [[T; 2]; N],
 }
 
+/// The sampled estimation-error matrix `Phi - Gamma K e1^T` of the
+/// observer on the nominal linear model (MODEL.md section 9): what
+/// `validate()` checks to be Schur.
+pub(crate) fn observer_error_matrix<T: Real, const N: usize>(
+    phi: &SMatrix<T, N, N>,
+    gamma: &SMatrix<T, N, N>,
+    k: &SVector<T, N>,
+) -> SMatrix<T, N, N> {
+    let mut e = *phi;
+    let gk = gamma * k;
+    for i in 0..N {
+        e[(i, 0)] -= gk[i];
+    }
+    e
+}
+
 /// The discrete matrices of a configuration: the observer's (zero-order
 /// hold or forward Euler, checked Schur), the command filter's and the
 /// compensation's.
@@ -237,15 +253,15 @@ pub(crate) fn discretize<T: Real, const N: usize, const M: usize>(
     cfg: &StrictConfig<T, N, M>,
 ) -> Result<Discrete<T, N>, ConfigError> {
     let dt = cfg.dt_secs;
-    let k = &cfg.observer_gains;
-    // observer: A_o = chain + linear part of F - K e1^T
+    // observer: the nominal linear model A = chain + linear part of F, with
+    // the innovation K (y - x1_hat) held over the period as an input
+    // (MODEL.md section 9, "observer discretization with separation"): the
+    // sampled estimation error of the nominal linear model then obeys
+    // x~+ = (Phi - Gamma K e1^T) x~ exactly, whatever the state.
     let mut a = cfg.nominal.linear;
     for i in 0..N {
         if let Some(e) = a.get_mut((i, i + 1)) {
             *e += T::one();
-        }
-        if let Some(e) = a.get_mut((i, 0)) {
-            *e -= k[i];
         }
     }
     let unstable = Err(ConfigError::ObserverUnstableAtSamplePeriod);
@@ -258,7 +274,13 @@ pub(crate) fn discretize<T: Real, const N: usize, const M: usize>(
             (SMatrix::identity() + a * dt, SMatrix::identity() * dt)
         }
     };
-    if !schur(&obs_phi).1 {
+    if !schur(&observer_error_matrix(
+        &obs_phi,
+        &obs_gamma,
+        &cfg.observer_gains,
+    ))
+    .1
+    {
         return unstable;
     }
     let (omega, zeta) = match cfg.derivatives {
@@ -784,7 +806,7 @@ where
         }
         let law = self.evaluate(y, &reference, &self.state, input.known_accel);
         if law.finite {
-            Self::update(&self.cfg, &self.disc, &law, y, mismatch, &mut self.state);
+            Self::update(&self.cfg, &self.disc, &law, mismatch, &mut self.state);
         }
         let mut out = law.out;
         out.faults.drive_mismatch = mismatch;
@@ -954,24 +976,31 @@ where
                 rho: g.rho[0],
                 kappa: g.kappa[0],
             };
-            let (value, slope, t1) = u.value_and_derivative(w[0]);
-            lam0[0] = value - terms[0].total() + r.derivatives[0];
+            // Farrell's structure (MODEL.md section 9, "command filtering as
+            // Farrell wrote it"): the linear gains act on the uncompensated
+            // errors, whose lag the compensation states carry with the same
+            // gains; every other term (robust, damping) acts on the
+            // compensated errors `e`, so that `e_i' = e_(i+1) - c_i e_i -
+            // e_(i-1) - (terms in e_i)` is autonomous.
+            e[0] = w[0] - st.compensation[0];
+            // u(e1) - (c1 + 1/2) xi_1 = -(c1 + 1/2) w1 - rho1 tanh(rho1 e1 / kappa1)
+            let (value, slope, t1) = u.value_and_derivative(e[0]);
+            lam0[0] = value - u.c * st.compensation[0] - terms[0].total() + r.derivatives[0];
             dy[0] = slope;
             tanh1 = t1;
             if !st.filters_set {
                 filter[0] = [lam0[0], T::zero()];
             }
-            e[0] = w[0] - st.compensation[0];
             for j in 1..N - 1 {
                 w[j] = st.x_hat[j] - filter[j - 1][0];
                 e[j] = w[j] - st.compensation[j];
                 let omega = cfg.observer_gains[j] * x1t + terms[j].total() - filter[j - 1][1];
                 let damping = if j == 1 {
-                    self.damping[1] * dy[0] * dy[0] * w[j]
+                    self.damping[1] * dy[0] * dy[0] * e[j]
                 } else {
                     T::zero()
                 };
-                let t = (g.rho[j] * w[j] / g.kappa[j]).tanh();
+                let t = (g.rho[j] * e[j] / g.kappa[j]).tanh();
                 lam0[j] = -g.c[j] * w[j] - e[j - 1] - omega - damping - g.rho[j] * t;
                 if !st.filters_set {
                     filter[j] = [lam0[j], T::zero()];
@@ -1002,13 +1031,14 @@ where
             } else {
                 sgn(s)
             };
-            // sum gamma_k e_k' (its known part), e_k' = e_(k+1) - c_k e_k - e_(k-1) - d_k (..)^2 w_k - rho_k tanh_k
+            // sum gamma_k e_k' (its known part), e_k' = e_(k+1) - c_k e_k - e_(k-1) - d_k (..)^2 e_k - rho_k tanh_k
             let mut known = T::zero();
             for k in 0..last {
+                // the robust and damping terms act on `e` (= `w` in exact mode)
                 let tk = if k == 0 {
                     tanh1
                 } else {
-                    (g.rho[k] * w[k] / g.kappa[k]).tanh()
+                    (g.rho[k] * e[k] / g.kappa[k]).tanh()
                 };
                 let ek_dot = if k == 0 {
                     e[1] - (g.c[0] + half) * e[0] - g.rho[0] * tk
@@ -1021,7 +1051,7 @@ where
                     e[k + 1]
                         - g.c[k] * e[k]
                         - e[k - 1]
-                        - dk * dy[k - 1] * dy[k - 1] * w[k]
+                        - dk * dy[k - 1] * dy[k - 1] * e[k]
                         - g.rho[k] * tk
                 };
                 known += g.gamma[k] * ek_dot;
@@ -1134,7 +1164,6 @@ where
         cfg: &StrictConfig<T, N, M>,
         disc: &Discrete<T, N>,
         law: &Law<T, N, M>,
-        y: T,
         mismatch: bool,
         st: &mut StrictState<T, N, M>,
     ) {
@@ -1238,12 +1267,15 @@ where
                 }
             }
             ObserverDiscretization::ZeroOrderHold => {
-                // u = K y + e_n drive + (F - linear part) + theta xi - b F_f, held
+                // u = K (y - x1_hat) + e_n drive + (F - linear part) + theta xi
+                // - b F_f, held over the period (separation: the innovation
+                // is an input, not part of the exponential)
                 let mut u = SVector::<T, N>::zeros();
                 let gravity_cos = crate::scalar::sin_cos(st.x_hat[0]).1;
                 for (k, (uk, t)) in u.iter_mut().zip(law.terms.iter()).enumerate() {
-                    *uk = cfg.observer_gains[k] * y + cfg.nominal.gravity[k] * gravity_cos + t.fwnn
-                        - t.friction;
+                    *uk =
+                        cfg.observer_gains[k] * x1t + cfg.nominal.gravity[k] * gravity_cos + t.fwnn
+                            - t.friction;
                 }
                 u[N - 1] += drive + law.known;
                 st.x_hat = disc.obs_phi * st.x_hat + disc.obs_gamma * u;

@@ -18,7 +18,7 @@ mod zoh;
 
 pub use ad::{Ad, Dual2, Univariate};
 #[cfg(feature = "std")]
-pub use analysis::{analyze_strict, StrictLoopAnalysis};
+pub use analysis::{analyze_strict, balanced_eigenvalues, radius_by_powers, StrictLoopAnalysis};
 pub use chain::{Base, Level, Order, SupportedOrder, Up};
 pub use config::{
     Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains, StrictNominal,

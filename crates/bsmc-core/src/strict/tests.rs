@@ -252,21 +252,43 @@ fn loop_config<const N: usize>(d: Derivatives<f64>, preset: Preset) -> StrictCon
     order_n::closed_loop::<f64, N>(d, preset)
 }
 
+/// [`loop_config`] without friction channels: the loop of [`TestPlant`],
+/// which has no friction (the analysis puts a configured channel's
+/// presliding friction into the plant).
+fn frictionless<const N: usize>(mut c: StrictConfig<f64, N, 7>) -> StrictConfig<f64, N, 7> {
+    c.friction = [None; N];
+    c
+}
+
 #[test]
 fn the_loop_is_stable_by_the_analysis_on_test_plants_of_orders_3_and_4() {
-    let cf = Derivatives::command_filtered_default(1e-3);
+    // command filters at omega_n T = 2, as the analysis chooses for the
+    // shipped plants (at 1 the n = 4 chain with sliding mode is marginal:
+    // radius 1.0001)
+    let cf = Derivatives::CommandFiltered {
+        omega_n: 2.0 / order_n::DT,
+        zeta: 1.0,
+    };
     for preset in [Preset::Bsc, Preset::Bc] {
         for (n, a) in [
             (
                 3,
-                analyze_strict(&loop_config::<3>(Derivatives::Exact, preset)).unwrap(),
+                analyze_strict(&frictionless(loop_config::<3>(Derivatives::Exact, preset)))
+                    .unwrap(),
             ),
             (
                 4,
-                analyze_strict(&loop_config::<4>(Derivatives::Exact, preset)).unwrap(),
+                analyze_strict(&frictionless(loop_config::<4>(Derivatives::Exact, preset)))
+                    .unwrap(),
             ),
-            (3, analyze_strict(&loop_config::<3>(cf, preset)).unwrap()),
-            (4, analyze_strict(&loop_config::<4>(cf, preset)).unwrap()),
+            (
+                3,
+                analyze_strict(&frictionless(loop_config::<3>(cf, preset))).unwrap(),
+            ),
+            (
+                4,
+                analyze_strict(&frictionless(loop_config::<4>(cf, preset))).unwrap(),
+            ),
         ] {
             assert!(a.spectral_radius < 1.0, "{preset} n = {n}: {a:?}");
             // the per-step damping rule switches the term off beyond step 2
@@ -276,11 +298,25 @@ fn the_loop_is_stable_by_the_analysis_on_test_plants_of_orders_3_and_4() {
             }
         }
     }
-    // the same plant with a fast observer (poles at -150) is unstable with
-    // four command filters at omega_n T = 1: the analysis sees it
-    let mut c = loop_config::<4>(cf, Preset::Bsc);
+    // the same plant with a fast observer (poles at -150) and command
+    // filters at omega_n T = 1 at 1 kHz was unstable with the damping on the
+    // uncompensated errors; with Farrell's structure it is stable (measured
+    // 0.9964), and the two methods agree
+    let mut c = frictionless(loop_config::<4>(
+        Derivatives::command_filtered_default(order_n::DT),
+        Preset::Bsc,
+    ));
     c.observer_gains = observer_gains_for(&c.nominal.linear, 150.0).unwrap();
-    assert!(analyze_strict(&c).unwrap().spectral_radius > 1.0);
+    let a = analyze_strict(&c).unwrap();
+    assert!(a.spectral_radius < 1.0, "{a:?}");
+    assert!(a.radius_discrepancy() < 1e-9, "{a:?}");
+    // and an unstable loop is called so by both: the exact mode with the
+    // literal damping d_i = 1 (the command-filtered mode damps step 2 only)
+    c.derivatives = Derivatives::Exact;
+    c.damping_scale = crate::DampingScale::Fixed(1.0);
+    let a = analyze_strict(&c).unwrap();
+    assert!(a.spectral_radius > 1.0, "{a:?}");
+    assert!(a.radius_discrepancy() < 1e-6 * a.spectral_radius, "{a:?}");
 }
 
 /// `y_d = q0 + A sin(w t)` and its first `N` derivatives.
@@ -538,58 +574,51 @@ fn command_filtered_output_against_exact_over_filter_frequencies() {
     let s3 = filtered_vs_exact_synchronised::<3>(&wts_sync);
     let s4 = filtered_vs_exact_synchronised::<4>(&wts_sync);
     eprintln!("synchronised, omega_n T {wts_sync:?}\n  n = 3: {s3:.4?}\n  n = 4: {s4:.4?}");
-    // Measured, synchronised: n = 3 0.343 .. 0.346, n = 4 9.29 .. 9.32 of
-    // the exact voltage's RMS, flat over omega_n T = 1/16 .. 1: the laws
-    // differ by something other than the filters' lag. It is the exact
-    // mode's damping beyond step 2: the rule makes d_i tiny (1e-5, 1e-12),
-    // but d_i (dlam_(i-1)/dy)^2 = 0.8/T - F_i at the operating point, a gain
-    // of several hundred 1/s, which the filtered law has no counterpart for
-    // (its errors carry no (dlam/dy) delta term, MODEL.md 9.8). With the
-    // damping off in both, the difference is 0.7 .. 1.8 and depends on
-    // omega_n, and the exact n = 4 loop diverges.
-    for d in [&s3, &s4] {
-        let (lo, hi) = d
-            .iter()
-            .fold((f64::MAX, 0.0f64), |(l, h), x| (l.min(*x), h.max(*x)));
-        assert!(hi / lo < 1.02, "flat in omega_n: {d:?}");
-    }
-    assert!(s3.iter().all(|d| (0.3..0.4).contains(d)), "{s3:?}");
-    assert!(s4.iter().all(|d| (8.0..11.0).contains(d)), "{s4:?}");
     let wts = [0.0625, 0.125, 0.25, 0.5, 1.0];
     let d3 = filtered_vs_exact::<3>(&wts);
     let d4 = filtered_vs_exact::<4>(&wts);
     eprintln!("omega_n T {wts:?}\n  n = 3: {d3:.4?}\n  n = 4: {d4:.4?}");
-    // Measured (omega_n T = 1/16 .. 1; the plant and the observer start at
-    // rest): n = 3 1.760, 1.753, 1.757, 1.757, 1.738, smallest with the
-    // fastest filters; n = 4 114, 162, 199, 211, 182.
-    // The filtered voltage is not close to the exact one on a recording:
-    // at n = 3 it differs by 1.7x the exact voltage's RMS at every
-    // frequency; at n = 4 by two orders of magnitude, largest near
-    // omega_n T = 1/2. (In closed loop both track: RMS 6.8 and 23.8 mrad
-    // against 1.7 and 3.8 for the exact mode.)
+    // Synchronised (the derivative approximation alone), measured: n = 3
+    // 0.104, 0.086, 0.078, 0.076, 0.076 and n = 4 0.167, 0.090, 0.053,
+    // 0.034, 0.033 of the exact voltage's RMS: the filtered law approaches
+    // the exact one as the filters get faster, as Farrell's structure says.
+    // (Before issue 28, with step 2's damping on the uncompensated error,
+    // it was flat in omega_n at 0.34 and 9.3: the laws differed by more
+    // than the filters' lag.)
+    for d in [&s3, &s4] {
+        assert!(
+            d.windows(2).all(|w| w[1] <= w[0] * 1.01),
+            "falls with omega_n: {d:?}"
+        );
+        assert!(d[4] < 0.1, "close to the exact law at omega_n T = 1: {d:?}");
+    }
     assert!(
-        d3[..4].iter().all(|d| *d > d3[4]),
-        "n = 3 is smallest with the fastest filters: {d3:?}"
+        s4[0] > 4.0 * s4[4],
+        "n = 4 gains from faster filters: {s4:?}"
     );
-    assert!(d3.iter().all(|d| (1.6..2.0).contains(d)), "{d3:?}");
-    assert!(d4.iter().all(|d| (80.0..300.0).contains(d)), "{d4:?}");
-    assert!(
-        d4[3] > d4[0] && d4[3] > d4[4],
-        "n = 4 peaks near omega_n T = 1/2: {d4:?}"
-    );
+    // On a recording (each controller's observer integrates its own
+    // voltage), measured: n = 3 0.63, 0.56, 0.54, 0.53, 0.51; n = 4 3.2,
+    // 0.95, 1.2, 1.8, 1.9 (before issue 28: 1.7-1.8 and 114-211).
+    assert!(d3.iter().all(|d| (0.3..0.8).contains(d)), "{d3:?}");
+    assert!(d3.windows(2).all(|w| w[1] <= w[0]), "{d3:?}");
+    assert!(d4.iter().all(|d| (0.5..5.0).contains(d)), "{d4:?}");
 }
 
 #[test]
 fn validate_refuses_an_observer_that_is_not_schur_at_the_sample_period() {
-    // poles at -50 are fine with the exact zero-order hold; forward Euler of
-    // poles at -5000 (T = 1 ms: 1 - 5 = -4 per sample) is not
+    // With separation the discrete error matrix is Phi - Gamma K e1^T (the
+    // innovation held over the period), not e^((A - K C) T): it is Schur for
+    // poles up to about -500 at T = 1 ms (p T ~ 0.5) and not for -5000,
+    // however it is integrated; forward Euler of -5000 (1 - 5 = -4 per
+    // sample) is not Schur either
     let mut cfg = loop_config::<3>(Derivatives::Exact, Preset::Bsc);
     assert_eq!(cfg.validate(), Ok(()));
+    cfg.observer_gains = observer_gains_for(&cfg.nominal.linear, 500.0).unwrap();
+    assert_eq!(cfg.validate(), Ok(()), "p T = 0.5 with separation is Schur");
     cfg.observer_gains = observer_gains_for(&cfg.nominal.linear, 5000.0).unwrap();
     assert_eq!(
         cfg.validate(),
-        Ok(()),
-        "exact ZOH of a Hurwitz observer is Schur"
+        Err(crate::ConfigError::ObserverUnstableAtSamplePeriod)
     );
     cfg.observer_discretization = ObserverDiscretization::ForwardEuler;
     assert_eq!(

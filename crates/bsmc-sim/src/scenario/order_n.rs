@@ -70,6 +70,41 @@ pub(crate) fn strict_model<const N: usize>(p: &PlantSpec) -> StrictModel<N> {
     }
 }
 
+/// How an order-`n` plant's adaptation is scaled from the `n = 2` link's
+/// (MODEL.md section 9, "adaptation scaled to the plant"; docs/MODEL.md
+/// 9.13): `[adaptation]` and `M_theta` are given in the link's units, and
+/// each law keeps the adaptation bandwidth it has on the link. An estimate
+/// `p` that enters the last channel through a gain `b` obeys, with its law
+/// `p' = eta phi s`, `s'' ~ -eta b phi^2 s`: its bandwidth is `sqrt(eta b) |phi|`.
+/// So
+/// - the deadzone estimates (volts, through `b_u`): `eta / (b_u / b_u,link)`;
+/// - the friction parameters (newton metres, through the channel's `b_i`):
+///   `eta / (b_i / b_link)`;
+/// - the last channel's FWNN learns `f_n` in that channel's own units
+///   (`theta` enters with gain 1): its rate is the link's, and its radius
+///   `M_theta b_u / b_u,link` gives it the link's authority in volts
+///   (`M_theta / b_u,link`; unscaled it had 7 mV on the flexible joint);
+///   the lower channels' FWNNs (link accelerations) keep `M_theta`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct AdaptationScale {
+    /// `b_u / b_u,link` (`b_u,link = K_u / J`).
+    pub input: f64,
+    /// `b_i / b_link` of the friction channel (`b_link = 1 / J`).
+    pub friction: f64,
+}
+
+impl AdaptationScale {
+    fn of<const N: usize>(
+        model: &StrictModel<N>,
+        link: &bsmc_core::ControllerConfig<f64, 7>,
+    ) -> Self {
+        Self {
+            input: model.b_u / link.nominal.b_u_hat,
+            friction: model.friction.1 / link.nominal.b_hat,
+        }
+    }
+}
+
 /// Values of one `[order_n]` list, checked to have one entry per step.
 fn per_step<const N: usize>(v: &[f64], key: &str) -> Result<[f64; N], SimError> {
     <[f64; N]>::try_from(v).map_err(|_| SimError::Config {
@@ -166,6 +201,7 @@ impl Scenario {
                 field: "order_n.observer_pole_rad_s".into(),
                 message: "must be a finite number > 0".into(),
             })?;
+        let adapt = AdaptationScale::of(&model, &link);
         let mut fwnn = [FwnnChannel {
             enabled: false,
             network: link.fwnn2.network,
@@ -173,6 +209,7 @@ impl Scenario {
             radius: link.fwnn2.radius,
             initial: bsmc_core::FwnnWeights::zeros(),
         }; N];
+        fwnn[N - 1].radius = link.fwnn2.radius * adapt.input;
         for (i, &ch) in o.fwnn_channels.iter().enumerate() {
             let slot = (ch as usize)
                 .checked_sub(1)
@@ -191,8 +228,18 @@ impl Scenario {
         }
         let mut friction = [None; N];
         let (fc, b_f, scale) = model.friction;
+        let mut observer = link.friction;
+        let r = &mut observer.rates;
+        for eta in [&mut r.eta_0, &mut r.eta_3, &mut r.eta_4, &mut r.eta_alpha] {
+            *eta /= adapt.friction;
+        }
+        let mut deadzone = link.deadzone;
+        let r = &mut deadzone.rates;
+        for eta in [&mut r.eta_mr, &mut r.eta_ml, &mut r.eta_dr, &mut r.eta_dl] {
+            *eta /= adapt.input;
+        }
         friction[fc] = Some(FrictionChannel {
-            observer: link.friction,
+            observer,
             b_hat: b_f,
             velocity_scale: scale,
             innovation_gain: o.friction_innovation_gain,
@@ -231,7 +278,7 @@ impl Scenario {
             fault_output: link.fault_output,
             gate: link.gate,
             fwnn,
-            deadzone: link.deadzone,
+            deadzone,
             friction,
             saturation_freeze: link.saturation_freeze,
             gate_settle_samples: link.gate_settle_samples,

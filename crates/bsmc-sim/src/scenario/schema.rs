@@ -578,7 +578,13 @@ pub enum FwnnPreset {
     Matched,
 }
 
-/// Adaptation rates and projection radius.
+/// Adaptation rates and projection radius. For an order-n plant
+/// (`motor-link`, `flexible-joint`) they are given in the units of the
+/// `n = 2` link it is built from and scaled so that each law keeps the
+/// link's adaptation bandwidth (docs/MODEL.md 9.13): the deadzone rates are
+/// divided by `b_u / (K_u/J)`, the friction rates by `b_i / (1/J)` of the
+/// friction channel, the last channel's FWNN radius is multiplied by
+/// `b_u / (K_u/J)`; `order_n.eta_theta` is the FWNN rate.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct AdaptationSpec {
