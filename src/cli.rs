@@ -121,7 +121,7 @@ struct ExciteArgs {
     /// Controller preset of the simulated run.
     #[arg(long, short = 'p', default_value = "bc")]
     preset: String,
-    /// Quantize the simulated encoder (rad): `plant.encoder_resolution_rad`.
+    /// Quantize the simulated encoder (rad): `sensor.resolution_rad` (noise and latency: `--set sensor.noise_rad=..`, `--set sensor.latency_samples=..`).
     #[arg(long, value_name = "RAD", allow_negative_numbers = true)]
     encoder_resolution: Option<f64>,
     /// Write the simulated run as CSV (the `bsmc run --csv` columns).

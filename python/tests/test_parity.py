@@ -61,14 +61,15 @@ def test_metrics_equal_cli(bsmc_cli: Callable[..., Any], scenario: str, preset: 
 
 def hand_loop(scenario: str, preset: str, t_end: float,
               q0_rad: Optional[float] = None,
-              columns: Sequence[str] = bsmc.COLUMNS) -> dict:
+              columns: Sequence[str] = bsmc.COLUMNS,
+              overrides: Optional[dict] = None) -> dict:
     """The closed loop of `simulate`, written in Python with Controller and Plant
     built from the same scenario (at its own operating point unless `q0_rad`),
     for a plant of any order: the reference carries as many derivatives as
     the controller takes. Records the estimates and plant states that are
     among `columns` by their column names."""
-    plant = bsmc.Plant(scenario, q0_rad=q0_rad)
-    ctl = bsmc.Controller(preset, scenario, q0_rad=q0_rad)
+    plant = bsmc.Plant(scenario, q0_rad=q0_rad, overrides=overrides)
+    ctl = bsmc.Controller(preset, scenario, q0_rad=q0_rad, overrides=overrides)
     assert ctl.q0_rad == plant.q0_rad and ctl.dt_secs == plant.dt_secs
     assert ctl.order == plant.order == len(plant.reference_at(0.0)) - 1
     estimates = [k for k in ctl.estimates if k in columns]
@@ -179,6 +180,30 @@ def test_hand_stepping_reproduces_simulate(scenario: str, preset: str, t_end: fl
         # exactly: the same Rust code, called in the same order
         assert np.array_equal(np.asarray(values), col), (
             name, int(np.argmax(np.asarray(values) != col)))
+
+
+@pytest.mark.parametrize("scenario,preset,t_end", [
+    ("paper-sim-vertical", "bsdfc", 3.0),
+    ("motor-link-vertical", "bsdfc", 1.0),
+    ("flexible-joint", "bdfc", 1.0),
+])
+def test_hand_stepping_with_a_noisy_late_encoder_reproduces_simulate(
+        scenario: str, preset: str, t_end: float) -> None:
+    """The sensor model (MODEL.md section 10: resolution, seeded noise,
+    latency) reads the same in a hand loop as in `simulate`, bit for bit,
+    on every plant; `Plant.measure()` may be called more than once an instant."""
+    sensor = {"sensor.resolution_rad": 6e-6, "sensor.noise_rad": 2e-6,
+              "sensor.latency_samples": 2, "sensor.seed": 11}
+    run = bsmc.simulate(scenario, preset, t_end=t_end, overrides=sensor)
+    rows = hand_loop(scenario, preset, t_end, None, run.columns, sensor)
+    for name, values in rows.items():
+        assert np.array_equal(np.asarray(values), getattr(run, name)), name
+    # the readings are the sensor's: quantised, and not the true angle
+    y, q = np.asarray(rows["y"]), np.asarray(rows["q"])
+    assert np.allclose(y / 6e-6, np.round(y / 6e-6), rtol=0, atol=1e-6)
+    assert not np.array_equal(y, q)
+    plant = bsmc.Plant(scenario, overrides=sensor)
+    assert plant.measure() == plant.measure()
 
 
 def test_vertical_controller_takes_the_scenarios_operating_point() -> None:

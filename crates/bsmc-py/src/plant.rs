@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use bsmc_sim::{FaultInjector, FlexibleJoint, LinkParams, MotorLink, Plant, Scenario};
+use bsmc_sim::{FaultInjector, FlexibleJoint, LinkParams, MotorLink, Plant, Scenario, Sensor};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -63,6 +63,10 @@ pub(crate) struct PlantInner {
     scenario: Scenario,
     k: u64,
     dt: f64,
+    /// The scenario's angle sensor, read once per instant (entering it).
+    sensor: Sensor,
+    /// The sensor's output at this instant (before encoder faults).
+    reading: f64,
 }
 
 /// The simulated plant of a scenario, of its order.
@@ -179,10 +183,8 @@ impl PlantInner {
     fn measure(&mut self) -> f64 {
         let t = self.time();
         match &mut self.body {
-            Body::Link {
-                plant, injector, ..
-            } => injector.reading(t, plant.measure()),
-            other => self.scenario.encoder_reading(other.link().0),
+            Body::Link { injector, .. } => injector.reading(t, self.reading),
+            _ => self.reading,
         }
     }
 
@@ -207,6 +209,8 @@ impl PlantInner {
                 plant.params = injector.plant_params(t);
             }
         }
+        // the sensor takes this instant's reading, as the runner does
+        self.reading = self.sensor.read(self.body.link().0);
     }
 }
 
@@ -230,6 +234,8 @@ impl PyPlant {
                 let mut p = PlantInner {
                     body: Body::new(&s, dt),
                     dt,
+                    sensor: s.sensor(),
+                    reading: f64::NAN,
                     scenario: s,
                     k: 0,
                 };
@@ -281,8 +287,9 @@ impl PyPlant {
         })
     }
 
-    /// The measured angle now (rad): the encoder reading of the true angle
-    /// (quantised if the scenario says so, and through any encoder fault
+    /// The measured angle now (rad): the scenario's sensor reading of the true
+    /// angle (`[sensor]`: resolution, seeded noise, latency; taken once per
+    /// instant, so repeated calls agree), through any encoder fault
     /// active now); what a controller sees. NaN during an encoder dropout.
     fn measure(&self, py: Python<'_>) -> f64 {
         let mut locked = self.lock(py);
@@ -327,6 +334,7 @@ impl PyPlant {
         let this = &mut *locked;
         this.body = Body::new(&this.scenario, this.dt);
         this.k = 0;
+        this.sensor.reset();
         this.enter_instant();
     }
 

@@ -385,7 +385,8 @@ pub const EXCITE_PRESET: bsmc_core::Preset = bsmc_core::Preset::Bc;
 /// read from `csv_path` (the excitation's CSV), the operating point, the
 /// controller's `v_max_volts` set to the limit, the duration of the
 /// excitation, no disturbances or faults, and, when given, the encoder
-/// resolution.
+/// resolution (`sensor.resolution_rad`; the rest of the base's `[sensor]`,
+/// noise and latency, is kept).
 pub fn excitation_scenario(
     base: &Scenario,
     excitation: &Excitation,
@@ -410,7 +411,9 @@ pub fn excitation_scenario(
     let enc;
     if let Some(r) = encoder_resolution_rad {
         enc = r.to_string();
-        pairs.push(("plant.encoder_resolution_rad", &enc));
+        // the sensor's own key: the base scenario's earlier key then yields to it
+        pairs.push(("sensor.resolution_rad", &enc));
+        pairs.push(("plant.encoder_resolution_rad", "0"));
     }
     s.set_all(&pairs)?;
     s.name = format!("{}-excite", base.name);

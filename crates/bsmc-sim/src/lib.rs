@@ -29,6 +29,7 @@ mod plant;
 mod runner;
 mod runner_n;
 mod scenario;
+mod sensor;
 
 pub use analysis::{
     analyze_config, analyze_order_n, analyze_scenario, radius_grid, render, Analysis, Eigen,
@@ -57,6 +58,7 @@ pub use scenario::{
     DerivativeMode, Disturbances, Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec,
     InitialSpec, Law, MassChange, NominalSpec, OffWord, OrderNSpec, PlantKind, PlantSpec,
     ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord, RunBudget, Scenario,
-    VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS, MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES,
-    SHIPPED,
+    SensorSpec, VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS, MAX_PLANT_SUBSTEPS,
+    MAX_RECORDED_VALUES, SHIPPED,
 };
+pub use sensor::Sensor;

@@ -498,6 +498,7 @@ pub fn run_with_stop(
     let dist = &scenario.disturbances;
     let mut tally = Tally::new(scenario, duration);
     let mut injector = crate::faults::FaultInjector::new(&scenario.faults, params, dt);
+    let mut sensor = scenario.sensor();
     let mut done = 0u64;
     // what the drive applied over the last period, when it reports it
     let mut applied: Option<f64> = None;
@@ -512,7 +513,7 @@ pub fn run_with_stop(
         if injector.changes_plant() {
             plant.params = injector.plant_params(t);
         }
-        let y = injector.reading(t, plant.measure());
+        let y = injector.reading(t, sensor.read(plant.state().q));
         let r = scenario.reference_at(t);
         let out = ctl.step_with(
             y,

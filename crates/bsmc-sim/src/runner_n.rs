@@ -161,6 +161,7 @@ where
     let dt = cfg.dt_secs;
     let dist = &scenario.disturbances;
     let mut tally = Tally::new(scenario, duration);
+    let mut sensor = scenario.sensor();
     let mut done = 0u64;
     for k in 0..steps {
         let t = k as f64 * dt;
@@ -169,7 +170,7 @@ where
             plant.set_mass_kg(mass);
         }
         let (q, v, z) = plant.link();
-        let y = scenario.encoder_reading(q);
+        let y = sensor.read(q);
         let r = scenario.reference_n::<N>(t);
         let out = ctl.step(y, r);
         let st = ctl.state();

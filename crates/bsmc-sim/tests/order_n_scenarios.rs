@@ -114,7 +114,8 @@ type Case = (&'static str, Preset, Vec<(&'static str, &'static str)>);
 #[test]
 fn the_radius_of_ill_conditioned_loops_is_the_same_by_two_methods() {
     let cf = ("order_n.derivatives", "\"command-filtered\"");
-    // the flexible joint's command-filtered loop as shipped before issue 28
+    // the flexible joint's command-filtered loop with its gains as shipped
+    // before issue 28 (poles -300, omega_n T = 1), under the corrected law
     // (the review found 5.59 / 3.87 reported for a true 1.036 / 1.043 with
     // the law of that time), and four other badly scaled loops
     let cases: [Case; 6] = [

@@ -34,8 +34,10 @@ pub struct StrictLoopAnalysis {
     pub spectral_radius: f64,
     /// The same radius by the second method: the growth rate of `||J^k||`.
     pub radius_by_powers: f64,
-    /// Dimension of the analysed state: plant (`n` states and one bristle
-    /// state per friction channel), observer (`n` states, and `z_hat` per
+    /// Dimension of the analysed state: plant (`n` states, and a bristle
+    /// state per friction channel whose position is not the channel below:
+    /// none on the shipped plants, where the bristles fold into the plant
+    /// as a spring), observer (`n` states, and `z_hat` per
     /// friction channel when friction is compensated), and with command
     /// filters their `2 (n-1)` states and `n - 1` compensation states.
     pub dimension: usize,
@@ -101,9 +103,10 @@ pub fn radius_by_powers(j: &DMatrix<f64>, squarings: u32) -> f64 {
 
 /// The presliding friction of the plant on one channel, linearised at rest
 /// (`alpha(z) = 0` below breakaway): `z' = v`, `F = sigma0 z + (sigma1 +
-/// sigma2) v`, `v = scale x_i`, `x_i' = .. - b F`. The values are those
-/// the friction observer was built from ([`crate::FrictionObserverConfig::nominal`]:
-/// `sigma0`, and `sigma4 = sigma1 + sigma2`).
+/// sigma2) v`, `v = scale x_i`, `x_i' = .. - b F`. The values are the
+/// friction observer's initial estimates (`sigma0`, and `sigma4 = sigma1 +
+/// sigma2`: the model it was built from by
+/// [`crate::FrictionObserverConfig::nominal`] unless offset).
 #[derive(Clone, Copy, Debug)]
 struct PlantFriction {
     channel: usize,
@@ -274,8 +277,15 @@ where
             fm = m;
             let inside = !sliding || phi <= 0.0 || sp.abs().max(sm.abs()) < 0.25 * phi;
             tries += 1;
-            if inside || tries >= 40 {
+            if inside {
                 break;
+            }
+            if tries >= 40 {
+                // |s| stays outside the layer at h ~ 1e-31: not a loop the
+                // linearisation describes
+                return Err(ConfigError::NonFinite {
+                    field: "analysis: the sliding surface leaves the boundary layer",
+                });
             }
             h *= 0.25;
         }

@@ -417,6 +417,24 @@ impl Scenario {
         self.check_link(&self.nominal_plant_spec(), "nominal")?;
         let p = &self.plant;
         nonneg(p.encoder_resolution_rad, "plant.encoder_resolution_rad")?;
+        let sn = &self.sensor;
+        nonneg(sn.resolution_rad, "sensor.resolution_rad")?;
+        nonneg(sn.noise_rad, "sensor.noise_rad")?;
+        if sn.latency_samples > 1000 {
+            return Err(err(
+                "sensor.latency_samples",
+                "must be at most 1000 samples",
+            ));
+        }
+        if sn.resolution_rad > 0.0
+            && p.encoder_resolution_rad > 0.0
+            && sn.resolution_rad != p.encoder_resolution_rad
+        {
+            return Err(err(
+                "plant.encoder_resolution_rad",
+                "is replaced by `sensor.resolution_rad`: set only that one",
+            ));
+        }
         pos(p.substep_secs, "plant.substep_secs")?;
         pos(self.controller.dt_secs, "controller.dt_secs")?;
         if p.substep_secs > self.controller.dt_secs {

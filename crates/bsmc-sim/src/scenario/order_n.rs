@@ -83,7 +83,7 @@ pub(crate) fn strict_model<const N: usize>(p: &PlantSpec) -> StrictModel<N> {
 /// - the last channel's FWNN learns `f_n` in that channel's own units
 ///   (`theta` enters with gain 1): its rate is the link's, and its radius
 ///   `M_theta b_u / b_u,link` gives it the link's authority in volts
-///   (`M_theta / b_u,link`; unscaled it had 7 mV on the flexible joint);
+///   (`M_theta / b_u,link`; unscaled it had 2.8 mV on the flexible joint);
 ///   the lower channels' FWNNs (link accelerations) keep `M_theta`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct AdaptationScale {
@@ -161,16 +161,20 @@ impl Scenario {
         plant
     }
 
-    /// What the encoder of an order-`n` plant reads at the link angle `q`
-    /// (rad): `q` rounded to `[plant] encoder_resolution_rad` (unquantised
-    /// when it is 0), as [`crate::Plant::measure`] reads the link's.
-    pub fn encoder_reading(&self, q: f64) -> f64 {
-        let resolution = self.plant.encoder_resolution_rad;
-        if resolution > 0.0 {
-            (q / resolution).round() * resolution
-        } else {
-            q
+    /// The angle sensor of every plant ([`SensorSpec`]), with
+    /// `plant.encoder_resolution_rad` as its resolution where
+    /// `sensor.resolution_rad` is 0 (the earlier key keeps working).
+    pub fn sensor_spec(&self) -> SensorSpec {
+        let mut s = self.sensor;
+        if s.resolution_rad == 0.0 {
+            s.resolution_rad = self.plant.encoder_resolution_rad;
         }
+        s
+    }
+
+    /// A fresh [`crate::Sensor`] of [`Scenario::sensor_spec`] for one run.
+    pub fn sensor(&self) -> crate::Sensor {
+        crate::Sensor::new(self.sensor_spec())
     }
 
     /// The order-`N` controller configuration for `preset` of a

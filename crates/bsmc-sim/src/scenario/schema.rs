@@ -137,6 +137,41 @@ pub struct Scenario {
     /// The order-`n` law for `plant.kind = "motor-link"` or
     /// `"flexible-joint"` (MODEL.md section 9); unused for the paper's link.
     pub order_n: OrderNSpec,
+    /// The angle sensor the controller reads (MODEL.md section 10), for
+    /// every plant.
+    pub sensor: SensorSpec,
+}
+
+/// The angle sensor (MODEL.md section 10): the controller gets at sample
+/// `k` the reading taken at `k - latency_samples`, `round((q + n) /
+/// resolution) resolution` with `n` white Gaussian noise of standard
+/// deviation `noise_rad` (seeded: a run is reproducible). All zero: the
+/// true angle. The same model for the link, `motor-link`, `flexible-joint`
+/// and the excitation runs of `bsmc excite`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorSpec {
+    /// Encoder resolution (rad), 0 = unquantised: 16 bits per turn are
+    /// 9.59e-5 rad, 20 bits 5.99e-6 rad. Replaces
+    /// `plant.encoder_resolution_rad`, which is still read when this is 0.
+    pub resolution_rad: f64,
+    /// Standard deviation of the additive white noise before the rounding (rad).
+    pub noise_rad: f64,
+    /// Latency in whole samples (0 = the reading of this sample; at most 1000).
+    pub latency_samples: u32,
+    /// Seed of the noise.
+    pub seed: u64,
+}
+
+impl Default for SensorSpec {
+    fn default() -> Self {
+        Self {
+            resolution_rad: 0.0,
+            noise_rad: 0.0,
+            latency_samples: 0,
+            seed: 1,
+        }
+    }
 }
 
 /// The reference `y_d(t)` around the operating point `q0`. The default, a
@@ -274,7 +309,9 @@ pub struct PlantSpec {
     pub z_ba_fraction: f64,
     /// `"elasto-plastic"` or `"lugre"`.
     pub friction_model: FrictionModel,
-    /// Encoder resolution (rad), 0 = ideal.
+    /// Encoder resolution (rad), 0 = ideal. Superseded by
+    /// `sensor.resolution_rad` (read when that is 0; both set to different values
+    /// is refused).
     pub encoder_resolution_rad: f64,
     /// RK4 sub-step (s).
     pub substep_secs: f64,
@@ -779,6 +816,7 @@ impl Default for Scenario {
             disturbances: Disturbances::default(),
             faults: Vec::new(),
             order_n: OrderNSpec::default(),
+            sensor: SensorSpec::default(),
         }
     }
 }
