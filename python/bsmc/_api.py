@@ -408,7 +408,10 @@ def analyze(
         (largest stable sample period, damping scale and FWNN rate),
         ``first_to_break`` and a one-line ``summary``; for an order-n plant
         also ``radius_by_powers`` (the radius by a second method, the growth
-        of ``||J^k||``) and ``jacobian_norm`` (``None`` for the paper's link).
+        of ``||J^k||``) and ``jacobian_norm`` (``None`` for the paper's link);
+        for every plant ``noise_gain``: RMS voltage, chatter and tracking error
+        per RMS radian of white noise on ``y`` and what they predict for the
+        scenario's ``[sensor]`` (``None`` unless the loop is stable).
 
     Raises:
         ConfigError: unknown scenario, preset or key, or a bad value.

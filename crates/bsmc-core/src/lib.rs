@@ -66,7 +66,10 @@ pub use scalar::Real;
 /// `bsmc_core::nalgebra` and the versions always match.
 pub use nalgebra;
 #[cfg(feature = "std")]
-pub use strict::{analyze_strict, balanced_eigenvalues, radius_by_powers, StrictLoopAnalysis};
+pub use strict::{
+    analyze_strict, analyze_strict_with, balanced_eigenvalues, radius_by_powers, NoiseGain,
+    StrictLoopAnalysis,
+};
 pub use strict::{
     observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, Level,
     ObserverDiscretization, Order, ReferenceN, StrictConfig, StrictGains, StrictNominal, StrictSmc,

@@ -13,6 +13,48 @@ use serde::Serialize;
 
 use crate::{Scenario, SimError};
 
+/// The noise gains of the linearised loop and what they predict for the
+/// scenario's sensor.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct NoiseGainReport {
+    /// RMS voltage per RMS radian of white noise on `y` (V/rad).
+    pub volts_per_rad: f64,
+    /// RMS per-sample voltage change per RMS radian (V/rad).
+    pub chatter_volts_per_rad: f64,
+    /// RMS tracking error per RMS radian (rad/rad).
+    pub error_per_rad: f64,
+    /// The sensor's white-noise equivalent (rad): `sqrt(q^2/12 + sigma^2)`.
+    pub sensor_noise_rad: f64,
+    /// The latency in the linearised loop (samples).
+    pub latency_samples: u32,
+    /// Predicted chatter for the scenario's sensor (V), `chatter_volts_per_rad`
+    /// times `sensor_noise_rad`: a screening estimate (coarse quantisation is
+    /// not white).
+    pub predicted_chatter_volts: f64,
+    /// Predicted RMS voltage noise for the scenario's sensor (V).
+    pub predicted_voltage_noise_volts: f64,
+    /// Predicted RMS tracking error the sensor's noise causes (rad).
+    pub predicted_error_rad: f64,
+}
+
+impl NoiseGainReport {
+    fn of(g: &bsmc_core::NoiseGain, s: &Scenario, latency_samples: u32) -> Self {
+        let sensor = s.sensor_spec();
+        let q = sensor.resolution_rad;
+        let noise = (q * q / 12.0 + sensor.noise_rad * sensor.noise_rad).sqrt();
+        Self {
+            volts_per_rad: g.volts_per_rad,
+            chatter_volts_per_rad: g.chatter_volts_per_rad,
+            error_per_rad: g.error_per_rad,
+            sensor_noise_rad: noise,
+            latency_samples,
+            predicted_chatter_volts: g.chatter_volts_per_rad * noise,
+            predicted_voltage_noise_volts: g.volts_per_rad * noise,
+            predicted_error_rad: g.error_per_rad * noise,
+        }
+    }
+}
+
 /// One eigenvalue.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Eigen {
@@ -62,6 +104,12 @@ pub struct Analysis {
     /// Order `n` only: the Frobenius norm of the period map's Jacobian (how
     /// badly scaled the loop is; its eigenvalues are computed after balancing).
     pub jacobian_norm: Option<f64>,
+    /// What white noise on the measured angle does to the loop, per RMS
+    /// radian (MODEL.md section 10; the linearised loop with the sensor's
+    /// latency): RMS voltage (V/rad), RMS per-sample voltage change (V/rad,
+    /// what `voltage_chatter_volts` measures) and RMS tracking error
+    /// (rad/rad); null unless the loop is stable.
+    pub noise_gain: Option<NoiseGainReport>,
     /// `stable`, `marginal` or `unstable` (marginal: within 1e-3 of 1).
     pub verdict: &'static str,
     /// Eigenvalues by decreasing modulus.
@@ -169,6 +217,7 @@ pub fn analyze_config(scenario: &str, preset: Preset, cfg: &ControllerConfig<f64
         spectral_radius: a.radius,
         radius_by_powers: None,
         jacobian_norm: None,
+        noise_gain: None,
         verdict,
         eigenvalues: a
             .eigenvalues
@@ -213,11 +262,18 @@ pub fn analyze_scenario(s: &Scenario, preset: Preset) -> Result<Analysis, SimErr
     match s.order() {
         3 => analyze_order_n::<3>(s, preset),
         4 => analyze_order_n::<4>(s, preset),
-        _ => Ok(analyze_config(
-            &s.name,
-            preset,
-            &s.controller_config(preset)?,
-        )),
+        _ => {
+            let cfg = s.controller_config(preset)?;
+            let mut a = analyze_config(&s.name, preset, &cfg);
+            // the noise gain through the order-n analysis of the same law
+            // (N = 2); the radius stays the n = 2 analysis' own
+            let latency = s.sensor_spec().latency_samples;
+            a.noise_gain = bsmc_core::analyze_strict_with(&cfg.to_strict(), latency)
+                .ok()
+                .and_then(|x| x.noise)
+                .map(|g| NoiseGainReport::of(&g, s, latency));
+            Ok(a)
+        }
     }
 }
 
@@ -232,7 +288,8 @@ where
     bsmc_core::Order<N>: bsmc_core::SupportedOrder,
 {
     let cfg = s.strict_config::<N>(preset)?;
-    let a = bsmc_core::analyze_strict(&cfg)?;
+    let latency = s.sensor_spec().latency_samples;
+    let a = bsmc_core::analyze_strict_with(&cfg, latency)?;
     let mut literal = cfg;
     literal.damping_scale = DampingScale::Fixed(1.0);
     let l = bsmc_core::analyze_strict(&literal)?;
@@ -322,6 +379,7 @@ where
         spectral_radius: radius,
         radius_by_powers: Some(a.radius_by_powers),
         jacobian_norm: Some(a.jacobian_norm),
+        noise_gain: a.noise.map(|g| NoiseGainReport::of(&g, s, latency)),
         verdict: verdict_name(verdict),
         eigenvalues,
         slowest_time_constant_secs: tc,
@@ -406,6 +464,21 @@ pub fn render(a: &Analysis) -> String {
         out += &format!(
             "cross-check          {p:.6} by the growth of ||J^k|| (Jacobian norm {norm:.2e}; eigenvalues after balancing)\n"
         );
+    }
+    if let Some(g) = &a.noise_gain {
+        out += &format!(
+            "noise gain           {:.3e} V/rad RMS voltage, {:.3e} V/rad chatter, {:.3e} rad/rad tracking error (white noise on y, latency {} samples)\n",
+            g.volts_per_rad, g.chatter_volts_per_rad, g.error_per_rad, g.latency_samples
+        );
+        if g.sensor_noise_rad > 0.0 {
+            out += &format!(
+                "predicted for the sensor ({:.3e} rad RMS): chatter {:.3} V, voltage noise {:.3} V RMS, tracking error {:.3e} rad RMS (a screening estimate)\n",
+                g.sensor_noise_rad,
+                g.predicted_chatter_volts,
+                g.predicted_voltage_noise_volts,
+                g.predicted_error_rad
+            );
+        }
     }
     let ev: Vec<String> = a
         .eigenvalues

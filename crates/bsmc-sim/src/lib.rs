@@ -33,7 +33,7 @@ mod sensor;
 
 pub use analysis::{
     analyze_config, analyze_order_n, analyze_scenario, radius_grid, render, Analysis, Eigen,
-    GridAxis, Margin,
+    GridAxis, Margin, NoiseGainReport,
 };
 pub use error::{derived_from, scenario_key, SimError};
 pub use excite::{

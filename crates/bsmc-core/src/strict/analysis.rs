@@ -47,6 +47,27 @@ pub struct StrictLoopAnalysis {
     pub eigenvalues: Vec<(f64, f64)>,
     /// Frobenius norm of the (unbalanced) Jacobian: how badly scaled it is.
     pub jacobian_norm: f64,
+    /// The measurement latency in the linearised loop (whole samples: the
+    /// controller gets the reading taken that many periods before).
+    pub latency_samples: u32,
+    /// The noise gains of the loop (MODEL.md section 10), `None` unless it
+    /// is stable, and from [`analyze_strict`] (which the bounded searches
+    /// call): [`analyze_strict_with`] computes them.
+    pub noise: Option<NoiseGain>,
+}
+
+/// What white measurement noise on `y` does to the linearised loop, per RMS
+/// radian of noise (MODEL.md section 10): from the impulse response `g_k` of
+/// the voltage to one reading, `sqrt(sum g_k^2)` and so on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NoiseGain {
+    /// RMS voltage per RMS radian (V/rad).
+    pub volts_per_rad: f64,
+    /// RMS of the per-sample voltage change per RMS radian (V/rad): what the
+    /// simulator's `voltage_chatter_volts` measures.
+    pub chatter_volts_per_rad: f64,
+    /// RMS tracking error (true angle) per RMS radian of noise (rad/rad).
+    pub error_per_rad: f64,
 }
 
 impl StrictLoopAnalysis {
@@ -132,6 +153,41 @@ pub fn analyze_strict<const N: usize, const M: usize>(
 where
     Order<N>: SupportedOrder,
 {
+    analyze(cfg, 0, false)
+}
+
+/// [`analyze_strict`] with a measurement latency of `latency_samples`
+/// periods in the loop (a delay line of past readings, one state each; at
+/// most 1000), and the noise gains of [`NoiseGain`] through the same
+/// Jacobian: the measurement noise enters as one more input (the reading
+/// alone, not the plant), the voltage is one more output.
+pub fn analyze_strict_with<const N: usize, const M: usize>(
+    cfg: &StrictConfig<f64, N, M>,
+    latency_samples: u32,
+) -> Result<StrictLoopAnalysis, ConfigError>
+where
+    Order<N>: SupportedOrder,
+{
+    analyze(cfg, latency_samples, true)
+}
+
+/// The analysis; the noise gains (an impulse-response sum, long for a loop
+/// near the stability limit) only when `with_noise`: the bounded searches
+/// of the margins call [`analyze_strict`] many times near that limit.
+fn analyze<const N: usize, const M: usize>(
+    cfg: &StrictConfig<f64, N, M>,
+    latency_samples: u32,
+    with_noise: bool,
+) -> Result<StrictLoopAnalysis, ConfigError>
+where
+    Order<N>: SupportedOrder,
+{
+    if latency_samples > 1000 {
+        return Err(ConfigError::OutOfRange {
+            field: "analysis: latency_samples",
+        });
+    }
+    let lat = latency_samples as usize;
     let mut c = *cfg;
     c.nominal.gravity = nalgebra::SVector::zeros();
     c.nominal.q0_rad = 0.0;
@@ -180,7 +236,10 @@ where
     let np = N + nf;
     let n_obs = np + N;
     let n_ctl = n_obs + nz;
-    let dim = n_ctl + if filtered { 3 * (N - 1) } else { 0 };
+    let n_lat = n_ctl + if filtered { 3 * (N - 1) } else { 0 };
+    // the delay line of readings (newest first), then the noise input / the
+    // voltage output as one more coordinate
+    let dim = n_lat + lat;
 
     // the plant with friction, zero-order hold of [[A, B], [0, 0]]
     let mut big = DMatrix::<f64>::zeros(np + 1, np + 1);
@@ -210,7 +269,8 @@ where
     let g_p: DVector<f64> = e.view((0, np), (np, 1)).column(0).into_owned();
 
     let rejected = core::cell::Cell::new(false);
-    // one period from the full state x; returns the next state and s
+    // one period from the full state x and the reading's noise x[dim];
+    // returns the next state with the voltage at [dim], and s
     let period = |x: &[f64]| -> (Vec<f64>, f64) {
         let mut ctl = base.clone();
         let mut st = *ctl.state();
@@ -234,13 +294,26 @@ where
         if ctl.set_state(st).is_err() {
             rejected.set(true);
         }
-        let out = ctl.step(xp[0], ReferenceN::constant(0.0));
+        let reading = xp[0] + x[dim];
+        let y = if lat == 0 {
+            reading
+        } else {
+            x[n_lat + lat - 1]
+        };
+        let out = ctl.step(y, ReferenceN::constant(0.0));
         if out.faults.rejected() {
             rejected.set(true);
         }
         let xp_next = &phi_p * &xp + &g_p * out.v_unsaturated;
         let n = ctl.state();
-        let mut next = vec![0.0; dim];
+        let mut next = vec![0.0; dim + 1];
+        if lat > 0 {
+            next[n_lat] = reading;
+            for j in 1..lat {
+                next[n_lat + j] = x[n_lat + j - 1];
+            }
+        }
+        next[dim] = out.v_unsaturated;
         next[..np].copy_from_slice(xp_next.as_slice());
         for i in 0..N {
             next[np + i] = n.x_hat[i];
@@ -259,16 +332,17 @@ where
         }
         (next, out.s)
     };
-    let mut jac = DMatrix::<f64>::zeros(dim, dim);
-    for k in 0..dim {
+    // the Jacobian of (state, noise) -> (state, voltage)
+    let mut full = DMatrix::<f64>::zeros(dim + 1, dim + 1);
+    for k in 0..=dim {
         // inside the boundary layer: the step shrinks until |s| < phi / 4 on
         // both sides (at most 40 halvings of a factor 4: the loop is bounded)
         let mut h = 1e-7;
         let (mut fp, mut fm);
         let mut tries = 0;
         loop {
-            let mut xp = vec![0.0; dim];
-            let mut xm = vec![0.0; dim];
+            let mut xp = vec![0.0; dim + 1];
+            let mut xm = vec![0.0; dim + 1];
             xp[k] = h;
             xm[k] = -h;
             let (p, sp) = period(&xp);
@@ -289,10 +363,11 @@ where
             }
             h *= 0.25;
         }
-        for i in 0..dim {
-            jac[(i, k)] = (fp[i] - fm[i]) / (2.0 * h);
+        for i in 0..=dim {
+            full[(i, k)] = (fp[i] - fm[i]) / (2.0 * h);
         }
     }
+    let jac = full.view((0, 0), (dim, dim)).into_owned();
     if rejected.get() {
         // a rejected step holds the voltage: it would enter the Jacobian as
         // a loop that is not the law's
@@ -302,6 +377,11 @@ where
     }
     let (radius, eigenvalues) = balanced_eigenvalues(&jac);
     let by_powers = radius_by_powers(&jac, 60);
+    let noise = (with_noise && radius < 1.0 && by_powers < 1.0).then(|| {
+        let b: DVector<f64> = full.view((0, dim), (dim, 1)).column(0).into_owned();
+        let cv: nalgebra::RowDVector<f64> = full.view((dim, 0), (1, dim)).row(0).into_owned();
+        noise_gain(&jac, &b, &cv, full[(dim, dim)])
+    });
     Ok(StrictLoopAnalysis {
         spectral_radius: radius,
         radius_by_powers: by_powers,
@@ -309,5 +389,86 @@ where
         damping_scales: base.damping_scales().to_vec(),
         eigenvalues,
         jacobian_norm: jac.norm(),
+        latency_samples,
+        noise,
     })
+}
+
+/// The noise gains of the stable loop `s+ = J s + b n`, `V = c s + d n`,
+/// plant angle `s[0]`: the voltage's impulse response is `g_0 = d`, `g_k =
+/// c J^(k-1) b`, the angle's `e_0 = 0`, `e_k = (J^(k-1) b)[0]`. Summed until
+/// the state's remaining contribution is below 1e-14 of the sums (at most
+/// 1e6 terms, enough for a radius up to 0.99997: the loop is bounded).
+fn noise_gain(
+    j: &DMatrix<f64>,
+    b: &DVector<f64>,
+    c: &nalgebra::RowDVector<f64>,
+    d: f64,
+) -> NoiseGain {
+    let mut sv = d * d;
+    let mut sd = d * d;
+    let mut se = 0.0;
+    let mut last = d;
+    let mut s = b.clone();
+    let reach = c.norm().powi(2) + 1.0;
+    for k in 0..1_000_000u32 {
+        let v = (c * &s)[0];
+        let e = s[0];
+        sv += v * v;
+        sd += (v - last) * (v - last);
+        se += e * e;
+        last = v;
+        s = j * &s;
+        if k > 16 && s.norm_squared() * reach < 1e-14 * (sv + se) {
+            break;
+        }
+    }
+    NoiseGain {
+        volts_per_rad: sv.sqrt(),
+        chatter_volts_per_rad: sd.sqrt(),
+        error_per_rad: se.sqrt(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn noise_gain_matches_the_closed_form_of_a_first_order_loop() {
+        // s+ = a s + b n, V = c s + d n, angle = s: g_0 = d, g_k = c a^(k-1) b;
+        // sum g^2 = d^2 + c^2 b^2 / (1 - a^2); sum e^2 = b^2 / (1 - a^2);
+        // sum (g_k - g_(k-1))^2 = (c b - d)^2 + c^2 b^2 (1 - a)^2 / (1 - a^2) + d^2
+        let (a, b, c, d) = (0.9, 0.3, -2.0, 0.7);
+        let g = noise_gain(
+            &DMatrix::from_element(1, 1, a),
+            &DVector::from_element(1, b),
+            &nalgebra::RowDVector::from_element(1, c),
+            d,
+        );
+        let geo = 1.0 / (1.0 - a * a);
+        let v = (d * d + c * c * b * b * geo).sqrt();
+        let e = (b * b * geo).sqrt();
+        let dv = (d * d + (c * b - d).powi(2) + c * c * b * b * (1.0 - a).powi(2) * geo).sqrt();
+        assert!((g.volts_per_rad / v - 1.0).abs() < 1e-9, "{g:?} {v}");
+        assert!((g.error_per_rad / e - 1.0).abs() < 1e-9, "{g:?} {e}");
+        assert!(
+            (g.chatter_volts_per_rad / dv - 1.0).abs() < 1e-9,
+            "{g:?} {dv}"
+        );
+    }
+
+    #[test]
+    fn radius_by_powers_of_a_rotation_and_a_jordan_block() {
+        // a scaled rotation (complex pair) and a defective eigenvalue
+        let r = 0.97;
+        let (cs, sn) = (0.3f64.cos(), 0.3f64.sin());
+        let rot = DMatrix::from_row_slice(2, 2, &[r * cs, -r * sn, r * sn, r * cs]);
+        assert!((radius_by_powers(&rot, 60) - r).abs() < 1e-12);
+        let jordan = DMatrix::from_row_slice(2, 2, &[1.01, 1e6, 0.0, 1.01]);
+        assert!((radius_by_powers(&jordan, 60) - 1.01).abs() < 1e-12);
+        assert_eq!(radius_by_powers(&DMatrix::zeros(3, 3), 60), 0.0);
+        let (b, _) = balanced_eigenvalues(&jordan);
+        assert!((b - 1.01).abs() < 1e-9);
+    }
 }

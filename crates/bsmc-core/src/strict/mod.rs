@@ -18,7 +18,10 @@ mod zoh;
 
 pub use ad::{Ad, Dual2, Univariate};
 #[cfg(feature = "std")]
-pub use analysis::{analyze_strict, balanced_eigenvalues, radius_by_powers, StrictLoopAnalysis};
+pub use analysis::{
+    analyze_strict, analyze_strict_with, balanced_eigenvalues, radius_by_powers, NoiseGain,
+    StrictLoopAnalysis,
+};
 pub use chain::{Base, Level, Order, SupportedOrder, Up};
 pub use config::{
     Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains, StrictNominal,
