@@ -808,52 +808,66 @@ fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
     } else {
         outln!("sweep of {} on {} with {}", a.param, base.name, preset);
         outln!(
-            "{:>14} {:>14} {:>14} {:>12} {:>9}",
+            "{:>14} {:>14} {:>14} {:>12} {:>9} {:>5}",
             a.param.rsplit('.').next().unwrap_or(&a.param),
             "rms_err_rad",
             "max_err_rad",
             "chatter_V",
-            "diverged"
+            "diverged",
+            "lost"
         );
         for (v, m) in &results {
             outln!(
-                "{:>14} {:>14} {:>14} {:>12} {:>9}",
+                "{:>14} {:>14} {:>14} {:>12} {:>9} {:>5}",
                 v,
                 window_cell(m, m.rms_error_rad, |x| format!("{x:.4e}")),
                 window_cell(m, m.max_error_rad, |x| format!("{x:.4e}")),
                 window_cell(m, m.voltage_chatter_volts, |x| format!("{x:.4}")),
-                m.diverged
+                m.diverged,
+                lost_cell(m)
             );
         }
     }
     Ok(())
 }
 
+/// The lost-tracking cell of a table (MODEL.md section 10): `yes`, `no`,
+/// or `-` without a window.
+fn lost_cell(m: &Metrics) -> &'static str {
+    match m.lost_tracking {
+        Some(true) => "yes",
+        Some(false) => "no",
+        None => "-",
+    }
+}
+
 fn print_table(scenario: &str, rows: &[Metrics]) {
     outln!("scenario: {scenario}");
     outln!(
-        "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9}",
+        "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9} {:>5}",
         "preset",
         "rms_err_rad",
         "max_err_rad",
         "chatter_V",
         "dz_err_V",
         "fric_corr",
-        "diverged"
+        "diverged",
+        "lost"
     );
     for m in rows {
         let corr = m
             .friction_correlation
             .map_or("-".to_string(), |c| format!("{c:.3}"));
         outln!(
-            "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9}",
+            "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9} {:>5}",
             m.preset,
             window_cell(m, m.rms_error_rad, |x| format!("{x:.4e}")),
             window_cell(m, m.max_error_rad, |x| format!("{x:.4e}")),
             window_cell(m, m.voltage_chatter_volts, |x| format!("{x:.4}")),
             window_cell(m, m.deadzone_error_rms_volts, |x| format!("{x:.4}")),
             corr,
-            m.diverged
+            m.diverged,
+            lost_cell(m)
         );
     }
 }

@@ -63,7 +63,11 @@ class Run:
             metrics (``rms_error_rad``, ``max_error_rad``,
             ``voltage_chatter_volts``, ``rms_voltage_volts``,
             ``deadzone_error_rms_volts``, ``saturation_fraction``) are
-            ``None``, never 0. Rank only runs with ``window == "full"``.
+            ``None``, never 0. ``metrics["lost_tracking"]`` (MODEL.md
+            section 10): the RMS error above half the reference's RMS about
+            ``q0``, more than 1 % of the samples saturated (outside 0.5 s
+            after each disturbance event), or diverged; ``None`` without a
+            window. Rank only runs with ``window == "full"``.
         spec: the :class:`RunSpec` the run was made from (``None`` for a
             ``Run`` built by hand).
         t, y, y_d, ...: float64 arrays of equal length, one entry per control

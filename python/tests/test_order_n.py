@@ -129,3 +129,13 @@ def test_controller_and_plant_step_the_order_n_plants_by_hand() -> None:
         one.step_many([0.0], [0.0], y_d_higher=[[0.0], [0.0], [0.0]])
     with pytest.raises(ValueError, match="length"):
         one.step_many([0.0, 0.0], [0.0, 0.0], y_d_higher=[[0.0]])
+
+
+def test_lost_tracking_is_in_every_result() -> None:
+    """MODEL.md section 10: what `diverged` misses, in the metrics."""
+    ok = bsmc.simulate("paper-sim-vertical", "bsdfc", t_end=4.0)
+    assert ok.metrics["lost_tracking"] is False and not ok.metrics["diverged"]
+    # a drive limited inside the deadzone: the link never moves
+    stuck = bsmc.simulate("paper-sim-vertical", "bc", t_end=4.0,
+                          overrides={"controller.v_max_volts": 0.25})
+    assert stuck.metrics["lost_tracking"] is True and not stuck.metrics["diverged"]

@@ -355,6 +355,14 @@ pub struct Metrics {
     pub substep_splits: u64,
     /// `|e|` exceeded `divergence_rad` (the run stopped there).
     pub diverged: bool,
+    /// Lost tracking (MODEL.md section 10): over the metrics window the RMS
+    /// error exceeds half the RMS of the reference about `q0`, or the
+    /// voltage is saturated on more than 1 % of the samples (not counting
+    /// the 0.5 s after each disturbance event: a pulse's start and end, a
+    /// payload change), or the run diverged. Catches what `diverged` misses:
+    /// a loop pinned at the voltage limit, a link that never moves. Null
+    /// when the window has no sample.
+    pub lost_tracking: Option<bool>,
     /// When it diverged (s).
     pub diverged_at_secs: Option<f64>,
     /// `||theta2||` at the end.
@@ -363,7 +371,10 @@ pub struct Metrics {
 
 impl Metrics {
     /// `true` if the run can be ranked by its window metrics: it covered
-    /// the whole window without diverging.
+    /// the whole window without diverging. (Lost tracking does not unrank a
+    /// run yet: by its definition the paper's disturbed runs at q0 = 0, whose
+    /// payload step leaves every preset 3.1-5.7 mrad RMS off a 5 mrad sine,
+    /// have lost tracking, and the report does not show it yet; issue 29.)
     pub fn scored(&self) -> bool {
         self.window == MetricsWindow::Full && !self.diverged
     }
@@ -599,6 +610,15 @@ pub(crate) struct Tally {
     fm: Moments,
     chatter: Moments,
     last_v: Option<f64>,
+    /// Operating point (the reference's RMS is taken about it).
+    q0: f64,
+    /// Sum of `(y_d - q0)^2` over the window.
+    sum_ref2: f64,
+    /// The disturbance events (s) whose following 0.5 s do not count as
+    /// saturation for lost tracking.
+    events: Vec<f64>,
+    /// Saturated window samples outside those 0.5 s.
+    n_sat_counted: u64,
 }
 
 /// What [`Tally::finish`] needs besides the tally.
@@ -649,6 +669,15 @@ impl Tally {
             fm: Moments::default(),
             chatter: Moments::default(),
             last_v: None,
+            q0: scenario.q0_rad,
+            sum_ref2: 0.0,
+            events: dist
+                .voltage_pulses
+                .iter()
+                .flat_map(|p| [p.start_secs, p.end_secs])
+                .chain(dist.mass_changes.iter().map(|m| m.time_secs))
+                .collect(),
+            n_sat_counted: 0,
         }
     }
 
@@ -682,7 +711,12 @@ impl Tally {
             self.sum_dz2 += de * de;
             if faults.saturated {
                 self.n_sat += 1;
+                if !self.events.iter().any(|&e| t >= e && t < e + 0.5) {
+                    self.n_sat_counted += 1;
+                }
             }
+            let r = sample.y_d - self.q0;
+            self.sum_ref2 += r * r;
             let (x, yh) = (sample.friction, sample.friction_hat);
             let fm = &mut self.fm;
             fm.n += 1.0;
@@ -739,6 +773,15 @@ impl Tally {
         } else {
             (None, None)
         };
+        // lost tracking: half the reference's RMS about q0 (when it moves at
+        // all), 1 % saturated outside the events' 0.5 s, or diverged
+        let lost_tracking = scored.then(|| {
+            let rms_e = (self.sum_e2 / nw).sqrt();
+            let rms_ref = (self.sum_ref2 / nw).sqrt();
+            self.diverged_at.is_some()
+                || (rms_ref > 0.0 && (rms_e.is_nan() || rms_e > 0.5 * rms_ref))
+                || self.n_sat_counted as f64 > 0.01 * nw
+        });
         let chatter = &self.chatter;
         let chatter_std = (chatter.n > 1.0).then(|| {
             let mean = chatter.sx / chatter.n;
@@ -764,6 +807,7 @@ impl Tally {
             resync_steps: self.resyncs,
             substep_splits: f.substep_splits,
             diverged: self.diverged_at.is_some(),
+            lost_tracking: lost_tracking.or(self.diverged_at.map(|_| true)),
             diverged_at_secs: self.diverged_at,
             final_theta2_norm: final_theta_norm,
         }

@@ -207,6 +207,7 @@ struct Outcome {
     /// Saturated instants after 1 s, outside the 0.1 s after each event.
     late_saturations: u64,
     friction_correlation: Option<f64>,
+    lost_tracking: Option<bool>,
 }
 
 fn run_one(s: &Scenario, preset: Preset) -> Outcome {
@@ -230,6 +231,7 @@ fn run_one(s: &Scenario, preset: Preset) -> Outcome {
         rms: m.rms_error_rad.unwrap_or(f64::NAN),
         late_saturations: late,
         friction_correlation: m.friction_correlation,
+        lost_tracking: m.lost_tracking,
     }
 }
 
@@ -261,6 +263,7 @@ fn every_preset_tracks_in_both_modes_without_late_saturation() {
                 || o.late_saturations > 0
                 || o.rms.is_nan()
                 || o.rms >= half_reference
+                || o.lost_tracking != Some(false)
                 || !friction_ok)
                 .then(|| {
                     format!(
