@@ -93,7 +93,12 @@ FIELDS = {
 }
 
 DT_NS = 2_000_000
-MAX_LOSS_NS = 500_000_000
+# A killed run loses at most the data since the writer's last flush: one
+# flush interval (bsmc-log DEFAULT_FLUSH_INTERVAL, 500 ms) plus the
+# writer thread's scheduling delay. The kill after exactly 3.000 s lands
+# just before a flush (measured: 498.0, 499.8 and, with the cores busy,
+# 500.9 ms), so the bound carries 100 ms for that delay.
+MAX_LOSS_NS = 600_000_000
 
 
 def conforms(schema, value, path):

@@ -74,3 +74,20 @@ fn latency_is_in_the_linearised_loop() {
         }
     }
 }
+
+#[test]
+fn the_analysis_refuses_a_latency_it_cannot_linearise_in_time() {
+    let s = with("motor-link", &[("sensor.latency_samples", "65")]);
+    let e = analyze_scenario(&s, Preset::Bsc).expect_err("65 samples");
+    assert!(e.to_string().contains("sensor.latency_samples"), "{e}");
+    let ok = with("motor-link", &[("sensor.latency_samples", "64")]);
+    let a = analyze_scenario(&ok, Preset::Bsc).expect("64 samples");
+    assert_eq!(
+        a.eigenvalues.len(),
+        analyze_scenario(&with("motor-link", &[]), Preset::Bsc)
+            .unwrap()
+            .eigenvalues
+            .len()
+            + 64
+    );
+}

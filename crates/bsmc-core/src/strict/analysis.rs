@@ -158,7 +158,8 @@ where
 
 /// [`analyze_strict`] with a measurement latency of `latency_samples`
 /// periods in the loop (a delay line of past readings, one state each; at
-/// most 1000), and the noise gains of [`NoiseGain`] through the same
+/// most 64: the Jacobian's squarings grow with the cube of its size), and
+/// the noise gains of [`NoiseGain`] through the same
 /// Jacobian: the measurement noise enters as one more input (the reading
 /// alone, not the plant), the voltage is one more output.
 pub fn analyze_strict_with<const N: usize, const M: usize>(
@@ -182,9 +183,9 @@ fn analyze<const N: usize, const M: usize>(
 where
     Order<N>: SupportedOrder,
 {
-    if latency_samples > 1000 {
+    if latency_samples > 64 {
         return Err(ConfigError::OutOfRange {
-            field: "analysis: latency_samples",
+            field: "sensor.latency_samples (the analysis takes at most 64)",
         });
     }
     let lat = latency_samples as usize;
