@@ -71,7 +71,7 @@ pub use strict::{
     StrictLoopAnalysis,
 };
 pub use strict::{
-    observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, Level,
+    observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, LawForm, Level,
     ObserverDiscretization, Order, ReferenceN, StrictConfig, StrictGains, StrictNominal, StrictSmc,
     StrictSnapshot, StrictState, SupportedOrder, Univariate, Up,
 };

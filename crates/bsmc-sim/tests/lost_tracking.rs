@@ -31,12 +31,19 @@ fn a_link_that_never_leaves_the_deadzone_has_lost_tracking() {
 
 #[test]
 fn a_loop_pinned_at_the_voltage_limit_has_lost_tracking() {
-    // the flexible joint's order-n law with a 20-bit encoder (MODEL.md
-    // section 10): the command sits at +-24 V, the link a few mrad off
+    // the flexible joint's literal order-n law with the settings it had
+    // before the robust form (MODEL.md section 10) and its 20-bit encoder:
+    // the command sits at +-24 V, the link a few mrad off
     let m = metrics(
         "flexible-joint-vertical",
         Preset::Bsdfc,
-        &[("sensor.resolution_rad", "5.99e-6")],
+        &[
+            ("order_n.form", "\"literal\""),
+            ("order_n.observer_pole_rad_s", "400"),
+            ("order_n.c", "[25, 25, 25, 25]"),
+            ("order_n.damping_beyond_step2", "1"),
+            ("controller.boundary_layer", "\"rule\""),
+        ],
     );
     assert!(!m.diverged, "{m:?}");
     assert!(m.saturation_fraction.unwrap() > 0.01, "{m:?}");

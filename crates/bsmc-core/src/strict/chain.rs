@@ -7,10 +7,12 @@
 //! extended state `X = (y, x_hat, y_d, y_d', .., theta, friction estimates)`:
 //!
 //! - `y' = x2_hat + F_1 + theta1^T xi1 - b_1 F_f,1_hat` (the estimated output rate),
-//! - `xk_hat' = x(k+1)_hat + k_k (y - x1_hat) + F_k + thetak^T xik - b_k F_f,k_hat` (the observer (21)),
+//! - `xk_hat' = x(k+1)_hat + k_k (y - x1_hat) + F_k + thetak^T xik - b_k F_f,k_hat` (the observer (21);
+//!   the robust form of MODEL.md section 10 leaves out `k_k (y - x1_hat)`),
 //! - `y_d^(k)' = y_d^(k+1)`,
 //! - `theta', sigma_hat'` = the updates applied in the previous sample,
-//! - `z_hat' = v - alpha sigma0 h(v) z_hat + l (y - x1_hat)`.
+//! - `z_hat' = v - alpha sigma0 h(v) z_hat + l (y - x1_hat)` (the robust
+//!   form without `l (y - x1_hat)`).
 //!
 //! The `eps_F` part of `lam[j - 1]` is `lam_j'` along `F` (its every partial
 //! times the matching rate), the `eps_y` part is `dlam_j/dy`.
@@ -58,6 +60,9 @@ pub(crate) struct Ctx<'a, T: Real, const N: usize, const M: usize> {
     pub friction_rate: &'a [crate::friction::FrictionEstimate<T>; N],
     /// Friction compensation on.
     pub friction_on: bool,
+    /// The output innovation `y - x1_hat` enters the derivatives
+    /// ([`StrictConfig::innovation_in_derivatives`]).
+    pub innovation: bool,
     /// Channel `i` has known terms (`F_i`, an FWNN or friction): when not,
     /// its terms are 0 and are not evaluated.
     pub active: [bool; N],
@@ -235,7 +240,8 @@ fn lift<T: Real, S: Ad<T>, const N: usize, const M: usize>(
 ) -> Ext<Dual2<S>, N> {
     let cfg = ctx.cfg;
     let zero = S::cst(T::zero());
-    let x1t = x.y - x.xh[0];
+    // the output correction along the estimated dynamics: the literal form only
+    let x1t = if ctx.innovation { x.y - x.xh[0] } else { zero };
     let pair = |v: S, a: S| Dual2::new(v, a, zero);
     let mut out = Ext {
         y: Dual2::new(
@@ -386,9 +392,11 @@ impl<L: Level> Level for Up<L> {
         }
         let prev = lower.lam[j - 1];
         let g = &ctx.cfg.gains;
-        let x1t = x.y - x.xh[0];
         let w = x.xh[j] - prev.v;
-        let omega = x1t.scale(ctx.cfg.observer_gains[j]) + terms[j].total() - prev.a;
+        let mut omega = terms[j].total() - prev.a;
+        if ctx.innovation {
+            omega = omega + (x.y - x.xh[0]).scale(ctx.cfg.observer_gains[j]);
+        }
         let damping = prev.b * prev.b * w;
         let t = (w.scale(g.rho[j]) / S::cst(g.kappa[j])).tanh();
         out.lam[j] = -w.scale(g.c[j])

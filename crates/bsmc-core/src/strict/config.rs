@@ -93,6 +93,25 @@ impl<T: Real> Derivatives<T> {
     }
 }
 
+/// Which order-`n` law runs for `n >= 3` (MODEL.md section 10; at `n = 2`
+/// the law is always section 5's, whatever this says).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub enum LawForm {
+    /// Section 10's robust form: `Omega_i` differentiates `lam_(i-1)` along
+    /// the observer's estimated dynamics without its output correction
+    /// (no `k_k (y - x1_hat)`, no `l (y - x1_hat)` of the friction
+    /// observers' `z_hat`); the observer itself keeps its innovation. The
+    /// neglected estimation error is a bounded disturbance for the damping
+    /// and robust terms. It takes the encoder noise out of the command's
+    /// highest-gain path (the placed gains grow like `p^i`).
+    #[default]
+    Robust,
+    /// Section 9's literal derivation: the innovation terms inside every
+    /// `Omega_i` and every derivative along the estimated dynamics.
+    Literal,
+}
+
 /// How the observer (21) is discretised.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -170,6 +189,13 @@ pub struct StrictConfig<T: Real, const N: usize, const M: usize> {
     /// higher loop unstable at any practical sample period (the rule gives
     /// `d_i ~ 1e-5` and less there; `analyze_strict` shows the radius).
     pub damping_scale: DampingScale<T>,
+    /// A factor in `[0, 1]` on the damping scales of steps 3 .. n, on top
+    /// of `damping_scale` (MODEL.md section 10: those terms multiply the
+    /// encoder noise along the chain); 1 keeps section 8's rule as it is.
+    /// No effect at `n = 2`.
+    pub damping_beyond_step2: T,
+    /// The robust (default) or the literal order-`n` law.
+    pub form: LawForm,
     /// Boundary layer `phi` of `K2 sat(s/phi)`.
     pub boundary_layer: BoundaryLayer<T>,
     /// Output saturation `V_max` (V).
@@ -260,6 +286,12 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
             check::finite(self.nominal.gravity[i], name(&GRAVITY, i))?;
         }
         check::non_negative(g.big_k1, "gains.big_k1")?;
+        check::non_negative(self.damping_beyond_step2, "damping_beyond_step2")?;
+        if self.damping_beyond_step2 > T::one() {
+            return Err(ConfigError::OutOfRange {
+                field: "damping_beyond_step2",
+            });
+        }
         check::non_negative(g.big_k2, "gains.big_k2")?;
         if let Derivatives::CommandFiltered { omega_n, zeta } = self.derivatives {
             check::positive(omega_n, "derivatives.omega_n")?;
@@ -275,6 +307,12 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
         check::finite(self.nominal.q0_rad, "nominal.q0_rad")?;
         self.deadzone.validate()?;
         super::law::discretize(self).map(|_| ())
+    }
+
+    /// The innovation `y - x1_hat` enters the derivatives of the virtual
+    /// controls: the literal form, or any form at `n = 2` (section 5).
+    pub fn innovation_in_derivatives(&self) -> bool {
+        N == 2 || self.form == LawForm::Literal
     }
 
     /// The boundary-layer width `phi` in use (0 means `sgn`).
@@ -338,6 +376,8 @@ impl<T: Real, const M: usize> crate::config::ControllerConfig<T, M> {
             observer_discretization: ObserverDiscretization::ForwardEuler,
             derivatives: Derivatives::Exact,
             damping_scale: DampingScale::Fixed(self.damping_scale()),
+            damping_beyond_step2: T::one(),
+            form: LawForm::Literal,
             boundary_layer: self.boundary_layer,
             v_max_volts: self.v_max_volts,
             nominal: StrictNominal {

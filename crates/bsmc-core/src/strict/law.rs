@@ -407,18 +407,25 @@ where
             if filtered && j >= 2 {
                 break;
             }
-            d[j] = match self.cfg.damping_scale {
-                DampingScale::Fixed(v) => v,
-                DampingScale::Rule | DampingScale::PerPresetRule => {
-                    let dy = self.dlam_dy_at_operating_point(&d, j - 1);
-                    let fast = self.cfg.step_fast_gains(j);
-                    clamp(
-                        (c::<T>(0.8) / self.cfg.dt_secs - fast) / (dy * dy),
-                        T::zero(),
-                        T::one(),
-                    )
-                }
+            // section 10: a factor on the steps beyond 2 (1 = section 8's rule)
+            let factor = if j >= 2 {
+                self.cfg.damping_beyond_step2
+            } else {
+                T::one()
             };
+            d[j] = factor
+                * match self.cfg.damping_scale {
+                    DampingScale::Fixed(v) => v,
+                    DampingScale::Rule | DampingScale::PerPresetRule => {
+                        let dy = self.dlam_dy_at_operating_point(&d, j - 1);
+                        let fast = self.cfg.step_fast_gains(j);
+                        clamp(
+                            (c::<T>(0.8) / self.cfg.dt_secs - fast) / (dy * dy),
+                            T::zero(),
+                            T::one(),
+                        )
+                    }
+                };
         }
         d
     }
@@ -689,6 +696,7 @@ where
             friction: &st.friction,
             friction_rate: &st.friction_rate,
             friction_on: self.cfg.switches.friction_compensation,
+            innovation: self.cfg.innovation_in_derivatives(),
             active: self.active,
         }
     }
@@ -881,6 +889,13 @@ where
         let half = c::<T>(0.5);
         let b_u = cfg.nominal.b_u_hat;
         let x1t = y - st.x_hat[0];
+        // the observer's output correction inside `Omega_i`: the literal
+        // form (and n = 2) only, MODEL.md section 10
+        let x1t_in_omega = if cfg.innovation_in_derivatives() {
+            x1t
+        } else {
+            T::zero()
+        };
         let x1_rel = st.x_hat[0] - cfg.nominal.q0_rad;
         let x2h = st.x_hat[1];
 
@@ -963,10 +978,11 @@ where
             w = top.w;
             w[N - 1] = st.x_hat[N - 1] - top.lam[N - 2];
             dy = top.dlam_dy;
-            omega_n = cfg.observer_gains[N - 1] * x1t + terms[N - 1].nominal + terms[N - 1].fwnn
-                - terms[N - 1].friction
-                - top.lam_last_rate
-                - r.derivatives[N - 1];
+            omega_n =
+                x1t_in_omega * cfg.observer_gains[N - 1] + terms[N - 1].nominal + terms[N - 1].fwnn
+                    - terms[N - 1].friction
+                    - top.lam_last_rate
+                    - r.derivatives[N - 1];
             e = w;
         } else {
             // lam_1 and its y-partial (one dual level), then the filtered chain
@@ -994,7 +1010,8 @@ where
             for j in 1..N - 1 {
                 w[j] = st.x_hat[j] - filter[j - 1][0];
                 e[j] = w[j] - st.compensation[j];
-                let omega = cfg.observer_gains[j] * x1t + terms[j].total() - filter[j - 1][1];
+                let omega =
+                    cfg.observer_gains[j] * x1t_in_omega + terms[j].total() - filter[j - 1][1];
                 let damping = if j == 1 {
                     self.damping[1] * dy[0] * dy[0] * e[j]
                 } else {
@@ -1008,7 +1025,8 @@ where
             }
             w[N - 1] = st.x_hat[N - 1] - filter[N - 2][0];
             e[N - 1] = w[N - 1];
-            omega_n = cfg.observer_gains[N - 1] * x1t + terms[N - 1].total() - filter[N - 2][1];
+            omega_n =
+                cfg.observer_gains[N - 1] * x1t_in_omega + terms[N - 1].total() - filter[N - 2][1];
         }
 
         // The last step (45): damping and the cross term, then sliding mode or

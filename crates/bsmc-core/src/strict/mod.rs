@@ -24,7 +24,8 @@ pub use analysis::{
 };
 pub use chain::{Base, Level, Order, SupportedOrder, Up};
 pub use config::{
-    Derivatives, FrictionChannel, ObserverDiscretization, StrictConfig, StrictGains, StrictNominal,
+    Derivatives, FrictionChannel, LawForm, ObserverDiscretization, StrictConfig, StrictGains,
+    StrictNominal,
 };
 pub use law::{ReferenceN, StrictSmc, StrictSnapshot, StrictState};
 pub use placement::observer_gains_for;

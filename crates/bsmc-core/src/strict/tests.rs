@@ -107,6 +107,7 @@ impl<const N: usize> Estimates<N> {
 
     fn ctx<'a>(&'a self, cfg: &'a StrictConfig<f64, N, 7>) -> Ctx<'a, f64, N, 7> {
         Ctx {
+            innovation: cfg.innovation_in_derivatives(),
             cfg,
             damping: self.damping,
             theta: &self.theta,
@@ -121,11 +122,16 @@ impl<const N: usize> Estimates<N> {
 
 /// The estimated dynamics of the state-dependent part of the extended
 /// state, written out here from MODEL.md section 9 independently of the
-/// law's own `lift` (the estimates move at their rates: [`Estimates::moved`]).
+/// law's own `lift` (the estimates move at their rates: [`Estimates::moved`]);
+/// the robust form (MODEL.md section 10) without the output corrections.
 fn field<const N: usize>(ctx: &Ctx<'_, f64, N, 7>, x: &Ext<f64, N>) -> Ext<f64, N> {
     let cfg = ctx.cfg;
     let t = channel_terms(ctx, x, N);
-    let x1t = x.y - x.xh[0];
+    let x1t = if cfg.form == LawForm::Literal {
+        x.y - x.xh[0]
+    } else {
+        0.0
+    };
     let mut r = *x;
     r.y = x.xh[1] + t[0].nominal + t[0].fwnn - t[0].friction;
     for k in 0..N {
@@ -164,8 +170,12 @@ fn axpy<const N: usize>(x: &Ext<f64, N>, h: f64, d: &Ext<f64, N>) -> Ext<f64, N>
 /// Every `lam_k'` along the estimated dynamics and every `dlam_k/dy` from
 /// the nested duals equal central differences of the recursion's values,
 /// at `cases` random states; returns the worst relative error.
-fn derivatives_match_finite_differences<L: Level, const N: usize>(cases: usize) -> f64 {
-    let cfg = order_n::all_parts::<f64, N>(Derivatives::Exact);
+fn derivatives_match_finite_differences<L: Level, const N: usize>(
+    cases: usize,
+    form: LawForm,
+) -> f64 {
+    let mut cfg = order_n::all_parts::<f64, N>(Derivatives::Exact);
+    cfg.form = form;
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15 ^ N as u64);
     let mut worst: f64 = 0.0;
     for _ in 0..cases {
@@ -238,13 +248,22 @@ fn exact_derivatives_match_finite_differences_for_n_3_4_5() {
 }
 
 fn exact_derivatives_match_finite_differences() {
-    let w2 = derivatives_match_finite_differences::<<Order<3> as SupportedOrder>::Chain, 3>(300);
-    let w3 = derivatives_match_finite_differences::<<Order<4> as SupportedOrder>::Chain, 4>(300);
-    let w4 = derivatives_match_finite_differences::<<Order<5> as SupportedOrder>::Chain, 5>(200);
-    // The chain of order n holds lam_1 .. lam_(n-1): their rates along the
-    // estimated dynamics are Omega_2 .. Omega_n less the channel terms.
-    // Measured (fourth-order differences, h = 1e-6): 7e-10, 3e-9, 1e-7.
-    eprintln!("worst relative FD errors, n = 3, 4, 5: {w2:e} {w3:e} {w4:e}");
+    for form in [LawForm::Literal, LawForm::Robust] {
+        let w2 = derivatives_match_finite_differences::<<Order<3> as SupportedOrder>::Chain, 3>(
+            300, form,
+        );
+        let w3 = derivatives_match_finite_differences::<<Order<4> as SupportedOrder>::Chain, 4>(
+            300, form,
+        );
+        let w4 = derivatives_match_finite_differences::<<Order<5> as SupportedOrder>::Chain, 5>(
+            200, form,
+        );
+        // The chain of order n holds lam_1 .. lam_(n-1): their rates along the
+        // estimated dynamics are Omega_2 .. Omega_n less the channel terms.
+        // Measured (fourth-order differences, h = 1e-6), literal form:
+        // 7e-10, 3e-9, 1e-7.
+        eprintln!("worst relative FD errors ({form:?}), n = 3, 4, 5: {w2:e} {w3:e} {w4:e}");
+    }
 }
 
 /// The closed-loop test configuration of order `N` (`tests/common/order_n.rs`).
@@ -683,4 +702,76 @@ fn set_state_refuses_non_finite_rates() {
     let mut st = *ctl.state();
     st.friction_rate[1].sigma0 = f64::INFINITY;
     assert!(ctl.set_state(st).is_err());
+}
+
+#[test]
+fn the_robust_form_takes_the_innovation_out_of_the_command() {
+    // MODEL.md section 10: with the observer placed at -300 rad/s on the
+    // order-3 and order-4 test plants, the literal law's voltage responds
+    // to white noise on y through the innovation terms inside every
+    // Omega_i; the robust form leaves them out. Same configuration, same
+    // analysis: the robust noise gain is smaller, both loops are stable,
+    // and the derivatives of the robust chain along its own field match
+    // finite differences (exact_derivatives_match_finite_differences).
+    fn gains<const N: usize>() -> (f64, f64)
+    where
+        Order<N>: SupportedOrder,
+    {
+        let mut c = frictionless(loop_config::<N>(Derivatives::Exact, Preset::Bsc));
+        c.observer_gains = observer_gains_for(&c.nominal.linear, 300.0).unwrap();
+        // section 8's rule at every step, as the shipped plants (the test
+        // configuration's fixed 0.4 makes the damping family dominate)
+        c.damping_scale = crate::DampingScale::Rule;
+        // the damping family scaled down as the shipped plants have it: the
+        // rule keeps `d_i (dlam/dy)^2` near 0.8/T in either form, so the
+        // forms differ by the innovation family
+        c.damping_beyond_step2 = 0.05;
+        let mut g = [0.0; 2];
+        for (o, form) in g.iter_mut().zip([LawForm::Literal, LawForm::Robust]) {
+            c.form = form;
+            let a = super::analyze_strict_with(&c, 0).unwrap();
+            assert!(a.spectral_radius < 1.0, "n = {N} {form:?}: {a:?}");
+            *o = a.noise.unwrap().volts_per_rad;
+        }
+        (g[0], g[1])
+    }
+    let (l3, r3) = gains::<3>();
+    let (l4, r4) = gains::<4>();
+    eprintln!(
+        "noise gain V/rad literal / robust: n = 3 {l3:.3e} / {r3:.3e}, n = 4 {l4:.3e} / {r4:.3e}"
+    );
+    // measured: 4.65e6 / 2.83e5 V/rad (16x) at n = 3, 2.04e10 / 1.65e8 (124x) at n = 4
+    assert!(r3 * 10.0 < l3, "n = 3: {r3} against {l3}");
+    assert!(r4 * 10.0 < l4, "n = 4: {r4} against {l4}");
+}
+
+#[test]
+fn the_form_and_the_high_order_damping_factor_do_not_touch_the_n_2_law() {
+    // at n = 2 the law is section 5's whatever the form says: the innovation
+    // stays in Omega_2, and there is no step beyond 2 to damp
+    let mut a = loop_config::<2>(Derivatives::Exact, Preset::Bsdfc);
+    a.form = LawForm::Literal;
+    let mut b = a;
+    b.form = LawForm::Robust;
+    b.damping_beyond_step2 = 0.0;
+    let (mut ca, mut cb) = (StrictSmc::new(a).unwrap(), StrictSmc::new(b).unwrap());
+    for k in 0..2000 {
+        let t = k as f64 * order_n::DT;
+        let y = 0.1 + 0.01 * (3.0 * t).sin() + 1e-4 * (k % 7) as f64;
+        let r = sine::<2>(t);
+        assert_eq!(
+            ca.step(y, r).voltage.to_bits(),
+            cb.step(y, r).voltage.to_bits(),
+            "k = {k}"
+        );
+    }
+    // and a factor outside [0, 1] is refused
+    let mut c = loop_config::<3>(Derivatives::Exact, Preset::Bsc);
+    c.damping_beyond_step2 = 1.5;
+    assert_eq!(
+        c.validate(),
+        Err(crate::ConfigError::OutOfRange {
+            field: "damping_beyond_step2"
+        })
+    );
 }

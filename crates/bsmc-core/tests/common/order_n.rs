@@ -10,9 +10,9 @@
 use bsmc_core::{
     BoundaryLayer, DampingScale, Deadzone, DeadzoneBounds, DeadzoneConfig, DeadzoneLaw,
     DeadzoneRates, Derivatives, ElastoPlastic, FaultOutput, FrictionChannel,
-    FrictionObserverConfig, FrictionRates, FuzzyWaveletNetwork, FwnnChannel, MeasurementGate,
-    ObserverDiscretization, ObserverDrive, Preset, Real, SaturationFreeze, StrictConfig,
-    StrictGains, StrictNominal,
+    FrictionObserverConfig, FrictionRates, FuzzyWaveletNetwork, FwnnChannel, LawForm,
+    MeasurementGate, ObserverDiscretization, ObserverDrive, Preset, Real, SaturationFreeze,
+    StrictConfig, StrictGains, StrictNominal,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -82,6 +82,10 @@ pub fn all_parts<T: Real, const N: usize>(derivatives: Derivatives<T>) -> Strict
         observer_discretization: ObserverDiscretization::ZeroOrderHold,
         derivatives,
         damping_scale: DampingScale::Fixed(c(0.4)),
+        damping_beyond_step2: T::one(),
+        // section 9's law: the measurements of the tests were taken with it
+        // (`strict::tests` compares it with the robust form)
+        form: LawForm::Literal,
         boundary_layer: BoundaryLayer::Rule,
         v_max_volts: c(24.0),
         nominal: StrictNominal {

@@ -487,6 +487,12 @@ impl Scenario {
         let o = &self.order_n;
         pos(o.filter_omega_n_t, "order_n.filter_omega_n_t")?;
         pos(o.filter_zeta, "order_n.filter_zeta")?;
+        if !(0.0..=1.0).contains(&o.damping_beyond_step2) {
+            return Err(err(
+                "order_n.damping_beyond_step2",
+                "must be a factor in [0, 1]",
+            ));
+        }
         pos(o.observer_pole_rad_s, "order_n.observer_pole_rad_s")?;
         nonneg(o.eta_theta, "order_n.eta_theta")?;
         fin(

@@ -12,8 +12,8 @@
 //!   with `b_u = k K_u / (J J_m)`; the drive velocity is `q2' = (J/k) x4`.
 
 use bsmc_core::{
-    observer_gains_for, Derivatives, FrictionChannel, FwnnChannel, ObserverDiscretization, Preset,
-    ReferenceN, StrictConfig, StrictGains, StrictNominal,
+    observer_gains_for, Derivatives, FrictionChannel, FwnnChannel, LawForm, ObserverDiscretization,
+    Preset, ReferenceN, StrictConfig, StrictGains, StrictNominal,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -270,6 +270,11 @@ impl Scenario {
             observer_discretization: ObserverDiscretization::ZeroOrderHold,
             derivatives,
             damping_scale: link.damping_scale,
+            damping_beyond_step2: o.damping_beyond_step2,
+            form: match o.form {
+                LawFormSpec::Robust => LawForm::Robust,
+                LawFormSpec::Literal => LawForm::Literal,
+            },
             boundary_layer: link.boundary_layer,
             v_max_volts: link.v_max_volts,
             nominal: StrictNominal {

@@ -377,6 +377,28 @@ impl DerivativeMode {
     }
 }
 
+/// Which order-`n` law runs (MODEL.md section 10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum LawFormSpec {
+    /// Section 10's robust form: no observer output correction inside the
+    /// derivatives of the virtual controls (the default).
+    #[default]
+    Robust,
+    /// Section 9's literal derivation, to reproduce it.
+    Literal,
+}
+
+impl LawFormSpec {
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            LawFormSpec::Robust => "robust",
+            LawFormSpec::Literal => "literal",
+        }
+    }
+}
+
 /// The order-`n` controller (MODEL.md section 9) of the `"motor-link"` and
 /// `"flexible-joint"` plants. Every list has one entry per step `1 .. n`.
 /// The other sections apply as for the link: `[gains]` gives `K1` and `K2`
@@ -389,6 +411,12 @@ impl DerivativeMode {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct OrderNSpec {
+    /// `"robust"` (default: MODEL.md section 10, no observer output
+    /// correction inside `Omega_i`) or `"literal"` (section 9's derivation).
+    pub form: LawFormSpec,
+    /// A factor in `[0, 1]` on the nonlinear-damping scales of steps 3 ..
+    /// n, on top of `[controller]`'s damping rule (1 = the rule as it is).
+    pub damping_beyond_step2: f64,
     /// `"exact"` (default) or `"command-filtered"`.
     pub derivatives: DerivativeMode,
     /// Command filters' natural frequency times the period, `omega_n T`.
@@ -418,6 +446,8 @@ pub struct OrderNSpec {
 impl Default for OrderNSpec {
     fn default() -> Self {
         Self {
+            form: LawFormSpec::Robust,
+            damping_beyond_step2: 1.0,
             derivatives: DerivativeMode::Exact,
             filter_omega_n_t: 1.0,
             filter_zeta: 1.0,
