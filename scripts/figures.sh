@@ -31,3 +31,4 @@ bsmc_abs="$(cd "$(dirname "$bsmc")" && pwd)/bsmc"
   && "$bsmc_abs" identify vertical-run.csv horizontal-run.csv --scenario paper-sim-vertical \
        --figure "$root/docs/figures/identify-fit.svg" >/dev/null )
 du -sh docs/figures
+python3 scripts/readme_from_report.py

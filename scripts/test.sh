@@ -27,6 +27,9 @@ cargo clippy -p bsmc-py --all-targets -- -D warnings
 step "API docs: no rustdoc warnings, every public item documented once"
 python3 scripts/check-docs.py
 
+step "README: the blocks copied from docs/REPORT.md are current"
+python3 scripts/readme_from_report.py --check
+
 step "no_std cross build for Cortex-M4F"
 cargo build -p bsmc-core --no-default-features --target thumbv7em-none-eabihf
 cargo build -p bsmc-core --no-default-features --features serde --target thumbv7em-none-eabihf

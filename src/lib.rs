@@ -13,6 +13,7 @@ pub mod identify;
 pub mod interrupt;
 mod plot;
 mod report;
+mod report_encoder;
 mod report_n;
 pub mod reproduce;
 

@@ -408,21 +408,33 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
     let rms = |s: &str, p: &str| {
         cmp(entries, s, p).map_or(f64::NAN, |m| m.rms_error_rad.unwrap_or(f64::NAN))
     };
-    // "A better than B" in a list of scenarios (RMS error)
+    // ranked: neither diverged nor lost tracking (MODEL.md section 10)
+    let ranked = |s: &str, p: &str| cmp(entries, s, p).is_some_and(Metrics::ranked);
+    let tag = |s: &str, p: &str| if ranked(s, p) { "" } else { " (lost tracking)" };
+    // "A better than B" in a list of scenarios (RMS error); a run that lost
+    // tracking is never ranked: B's does not make A better unless A tracks,
+    // A's is never better
     let better = |a: &str, b: &str, scenarios: &[&str], factor: f64| {
         let mut ok = 0;
         let mut ev = Vec::new();
         for s in scenarios {
             let (x, y) = (rms(s, a), rms(s, b));
-            if x * factor < y {
+            let wins = match (ranked(s, a), ranked(s, b)) {
+                (true, true) => x * factor < y,
+                (true, false) => true,
+                _ => false,
+            };
+            if wins {
                 ok += 1;
             }
             ev.push(format!(
-                "{s}: {} {} vs {} {} mrad ({:.2}x)",
+                "{s}: {} {}{} vs {} {}{} mrad ({:.2}x)",
                 preset_label(a),
                 mrad(x),
+                tag(s, a),
                 preset_label(b),
                 mrad(y),
+                tag(s, b),
                 y / x
             ));
         }
@@ -542,12 +554,21 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
             .map(|(_, e)| e)
         {
             best.push((s, b.metrics.preset.clone()));
+        } else {
+            best.push((s, String::new()));
         }
     }
     let count = |p: &str| best.iter().filter(|(_, b)| b == p).count();
+    let unranked = count("");
     let list = best
         .iter()
-        .map(|(s, b)| format!("{s} {}", preset_label(b)))
+        .map(|(s, b)| {
+            if b.is_empty() {
+                format!("{s} not ranked: every preset lost tracking")
+            } else {
+                format!("{s} {}", preset_label(b))
+            }
+        })
         .collect::<Vec<_>>()
         .join(", ");
     v.push(Verdict {
@@ -560,13 +581,13 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
     // The README's statements about this implementation.
     v.push(Verdict {
         source: "README".into(),
-        claim: "BSDFC has the lowest RMS error in 3 of 8 paper scenarios, BDFC in the other 5."
+        claim: "Of the paper scenarios, the two disturbed ones at q0 = 0 are not ranked (every preset loses tracking there); of the other six BDFC has the lowest RMS error in 5, BSDFC in 1."
             .into(),
-        verdict: readme(count("bsdfc") == 3 && count("bdfc") == 5),
+        verdict: readme(unranked == 2 && count("bdfc") == 5 && count("bsdfc") == 1),
         evidence: format!(
-            "BSDFC {} of 8, BDFC {} of 8 ({list})",
-            count("bsdfc"),
-            count("bdfc")
+            "not ranked {unranked} of 8, BDFC {} of 8, BSDFC {} of 8 ({list})",
+            count("bdfc"),
+            count("bsdfc")
         ),
     });
     let disturbed = [
@@ -775,13 +796,15 @@ instants in the window.
 
 | column | definition | unit |
 |---|---|---|
-| RMS error | `sqrt( (1/N) sum_k (q(t_k) - y_d(t_k))^2 )`, `q` the true link angle (the encoder reading `y` equals it with the ideal encoder of these scenarios) | mrad |
+| sensor | the angle sensor of the run (MODEL.md section 10): `ideal` (the exact angle, the paper's), `16-bit` (`sensor.resolution_rad` = 2 pi / 2^16 = 9.59e-5 rad, read in the same sample), `20-bit` (2 pi / 2^20) | - |
+| RMS error | `sqrt( (1/N) sum_k (q(t_k) - y_d(t_k))^2 )`, `q` the true link angle (the encoder reading `y` is its quantised value with a real encoder) | mrad |
 | max error | `max_k |q(t_k) - y_d(t_k)|` over the window | mrad |
 | voltage chatter | population standard deviation of the sample-to-sample change `V(t_k) - V(t_(k-1))` of the applied (saturated) controller voltage, over consecutive instants of the window | V |
 | D(V) - V_d RMS | `sqrt( (1/N) sum_k (D(V(t_k)) - V_d(t_k))^2 )`: `D` the plant's true deadzone applied to the controller voltage (disturbance pulses not included), `V_d` the output the controller asked of the deadzone. Zero when the deadzone inverse is exact; about `d_r` = 0.30 V for the presets without deadzone compensation (BC, BSC), where `V = V_d` | V |
 | friction corr. | Pearson correlation of the true friction torque `F_f(t_k)` and the observer's estimate `F_f_hat(t_k)` over the window; `-` for the presets without friction compensation (BC, BSC, BSDC) | 1 |
 | friction NRMSE | `sqrt( sum_k (F_f_hat - F_f)^2 / sum_k F_f^2 )` over the window (in results.json and the friction captions) | 1 |
 | diverged | `yes` if `|q - y_d|` exceeded `divergence_rad` (0.5 rad) or became NaN at some instant; the run stops there (`yes, before the window`: before the window started, so the window columns show `-`; a run with an empty window shows `-` too). Rankings (lowest RMS error) skip every diverged run | - |
+| lost tracking | `yes` if over the window the RMS error exceeds half the RMS of the reference about `q0`, or the voltage is saturated on more than 1 % of the instants outside the 0.5 s after each pulse start, pulse end and payload change, or the run diverged (MODEL.md section 10). A run that lost tracking is shown and never ranked | - |
 | peak error after an event (`event`, `t (s)`, per preset) | `max |q(t_k) - y_d(t_k)|` over `t_k` in `[t_event, t_event + 1 s)`, for each pulse start (`pulse-start`) and each payload change (`mass-change`) of the scenario | mrad |
 | final mr, ml, dmr, dml | the deadzone estimates `mr_hat`, `ml_hat`, `dmr_hat = (m_r d_r)_hat`, `dml_hat = (m_l d_l)_hat` at the last instant of the run (truth 1, 1, 0.30 V, -0.32 V) | 1, V |
 | spectral radius | largest eigenvalue modulus of the linearised sampled closed loop (`bsmc analyze`; below 1 = stable) | 1 |
@@ -937,8 +960,14 @@ pub(crate) fn markdown(
         if let Some(b) = best {
             let _ = writeln!(
                 r,
-                "Lowest RMS error: **{}**.\n",
+                "Lowest RMS error of the runs that keep tracking: **{}**.\n",
                 preset_label(&b.metrics.preset)
+            );
+        } else {
+            let _ = writeln!(
+                r,
+                "Not ranked: every preset lost tracking here (MODEL.md section 10: RMS error above half the \
+                 reference's RMS about q0, or over 1 % of the samples saturated outside 0.5 s after an event).\n"
             );
         }
         let peaks = |p: &str| {

@@ -65,7 +65,8 @@ pub const PAPER_SCENARIOS: [&str; 8] = [
 /// One run of the report: what was run and its metrics.
 #[derive(Clone, Debug, Serialize)]
 pub struct Entry {
-    /// Which study (`comparison`, `deadzone-laws`, `discretization`, `stribeck`).
+    /// Which study (`comparison`, `deadzone-laws`, `discretization`,
+    /// `deadzone-gate`, `order-n`, `encoder`, `stribeck`).
     pub study: &'static str,
     /// Variant label within the study.
     pub variant: String,
@@ -111,6 +112,13 @@ fn jobs() -> Vec<Job> {
     for s in PAPER_SCENARIOS {
         for p in Preset::ALL {
             v.push(job("comparison", "default", s, &[], p, true));
+        }
+    }
+    // The same with a 16-bit encoder (MODEL.md section 10), beside the paper's rows.
+    for s in PAPER_SCENARIOS {
+        for p in Preset::ALL {
+            let o = format!("sensor.resolution_rad={}", crate::report_n::BITS16);
+            v.push(job("paper-16-bit", "16-bit", s, &[&o], p, false));
         }
     }
     // Printed vs corrected deadzone laws, from offset initial estimates.
@@ -164,17 +172,15 @@ fn jobs() -> Vec<Job> {
             false,
         ));
     }
-    // The order-n plants: every scenario, preset and derivative mode.
-    for (plant, _) in crate::report_n::PLANTS {
-        for s in crate::report_n::scenarios(plant) {
-            for mode in crate::report_n::MODES {
-                for p in Preset::ALL {
-                    let o = format!("order_n.derivatives={mode}");
-                    let rec = crate::report_n::records(&s, p);
-                    v.push(job("order-n", mode, &s, &[&o], p, rec));
-                }
-            }
-        }
+    // The order-n plants: every scenario, preset, derivative mode, form and sensor.
+    for (variant, s, o, p, rec) in crate::report_n::jobs() {
+        let o: Vec<&str> = o.iter().map(String::as_str).collect();
+        v.push(job("order-n", &variant, &s, &o, p, rec));
+    }
+    // Which encoder each plant needs: bits per turn, every preset, q0 = pi/2.
+    for (variant, s, o, p) in crate::report_encoder::jobs() {
+        let o: Vec<&str> = o.iter().map(String::as_str).collect();
+        v.push(job("encoder", &variant, &s, &o, p, false));
     }
     // Stribeck-velocity sensitivity (plant and nominal).
     for vs in ["1e-3", "1e-2", "1e-1"] {
@@ -386,9 +392,10 @@ fn reproduce_into(out: &Path, options: Options) -> Result<String, BoxError> {
             let name = format!("{plant}-vertical");
             let o = format!("order_n.derivatives={mode}");
             let s = load_scenario(&name, &[o])?;
+            let shipped = crate::report_n::shipped(mode);
             let rec = order_n_runs
                 .iter()
-                .find(|(m, md, _)| m.scenario == name && *md == mode && m.preset == "bsdfc")
+                .find(|(m, md, _)| m.scenario == name && *md == shipped && m.preset == "bsdfc")
                 .map(|(_, _, r)| *r)
                 .ok_or_else(|| format!("{name} {mode}: no BSDFC recording to time"))?;
             costs.push(crate::report_n::StepCost {
@@ -413,6 +420,12 @@ fn reproduce_into(out: &Path, options: Options) -> Result<String, BoxError> {
         &entries,
         &costs,
         &order_n_figures,
+        out,
+    ));
+    let encoder_figure = crate::report_encoder::figure(&figures, &entries)?;
+    report.push_str(&crate::report_encoder::markdown(
+        &entries,
+        &encoder_figure,
         out,
     ));
     write(&out.join("REPORT.md"), &report)?;
@@ -452,18 +465,23 @@ fn cell(x: Option<f64>, scale: f64, decimals: usize) -> String {
     x.map_or("-".into(), |x| format!("{:.*}", decimals, x * scale))
 }
 
-/// The five-preset tracking table of one scenario as Markdown.
+/// The five-preset tracking table of one scenario as Markdown: the ideal
+/// sensor's rows (the paper's), then the same presets with a 16-bit encoder.
 pub fn comparison_table(entries: &[&Entry], scenario: &str) -> String {
-    let mut t = String::from("| preset | RMS error (mrad) | max error (mrad) | voltage chatter (V) | D(V) - V_d RMS (V) | friction corr. | diverged |\n|---|---|---|---|---|---|---|\n");
-    for e in entries
-        .iter()
-        .filter(|e| e.study == "comparison" && e.metrics.scenario == scenario)
-    {
+    let mut t = String::from("| preset | sensor | RMS error (mrad) | max error (mrad) | voltage chatter (V) | D(V) - V_d RMS (V) | friction corr. | diverged | lost tracking |\n|---|---|---|---|---|---|---|---|---|\n");
+    for e in entries.iter().filter(|e| {
+        (e.study == "comparison" || e.study == "paper-16-bit") && e.metrics.scenario == scenario
+    }) {
         let m = &e.metrics;
         let _ = writeln!(
             t,
-            "| {} | {} | {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             preset_label(&m.preset),
+            if e.study == "comparison" {
+                "ideal"
+            } else {
+                "16-bit"
+            },
             cell(m.rms_error_rad, 1e3, 4),
             cell(m.max_error_rad, 1e3, 4),
             cell(m.voltage_chatter_volts, 1.0, 4),
@@ -475,6 +493,11 @@ pub fn comparison_table(entries: &[&Entry], scenario: &str) -> String {
                 (true, _) => "yes",
                 (false, bsmc_sim::MetricsWindow::Empty) => "no (empty window)",
                 (false, _) => "no",
+            },
+            match m.lost_tracking {
+                Some(true) => "**yes**",
+                Some(false) => "no",
+                None => "-",
             }
         );
     }

@@ -41,7 +41,7 @@ fn the_report_defines_its_columns_judges_every_claim_and_captions_every_figure()
         .expect("a Columns section");
     let header = report
         .lines()
-        .find(|l| l.starts_with("| preset | RMS error"))
+        .find(|l| l.starts_with("| preset | sensor | RMS error"))
         .unwrap();
     for col in header.split('|').map(str::trim).filter(|c| !c.is_empty()) {
         if col == "preset" {
@@ -101,6 +101,20 @@ fn the_report_defines_its_columns_judges_every_claim_and_captions_every_figure()
         );
     }
     assert!(report.contains("## Against the paper"));
+    // the paper's scenarios with a 16-bit encoder beside the ideal rows
+    // (issue 29), and the encoder study with one sentence per plant
+    assert_eq!(report.matches("| BSDFC | 16-bit |").count(), 8);
+    let encoder = &report[report.find("## Which encoder?").expect("encoder section")..];
+    for plant in [
+        "link (n = 2",
+        "motor-link (n = 3)",
+        "flexible joint (n = 4)",
+    ] {
+        assert!(
+            encoder.contains(&format!("- The {plant}")),
+            "{plant}: no encoder sentence"
+        );
+    }
     let json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("results.json")).unwrap()).unwrap();
     assert_eq!(json["verdicts"].as_array().unwrap().len(), n);
@@ -122,8 +136,8 @@ fn the_report_defines_its_columns_judges_every_claim_and_captions_every_figure()
             figures += 1;
         }
     }
-    // 32 of the paper scenarios, 2 of the order-n plants
-    assert_eq!(figures, 34);
+    // 32 of the paper scenarios, 2 of the order-n plants, the encoder figure
+    assert_eq!(figures, 35);
     // the order-n section: both plants, both modes, every preset, the step
     // cost per mode, and a verdict per plant and mode on the paper's claim
     let order_n = &report[report

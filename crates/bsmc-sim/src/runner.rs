@@ -370,19 +370,26 @@ pub struct Metrics {
 }
 
 impl Metrics {
-    /// `true` if the run can be ranked by its window metrics: it covered
-    /// the whole window without diverging. (Lost tracking does not unrank a
-    /// run yet: by its definition the paper's disturbed runs at q0 = 0, whose
-    /// payload step leaves every preset 3.1-5.7 mrad RMS off a 5 mrad sine,
-    /// have lost tracking, and the report does not show it yet; issue 29.)
+    /// `true` if the run's window metrics are complete: it covered the whole
+    /// window without diverging (its numbers are shown; whether it may be
+    /// ranked is [`Metrics::ranked`]).
     pub fn scored(&self) -> bool {
         self.window == MetricsWindow::Full && !self.diverged
     }
 
-    /// The RMS error of a [`Metrics::scored`] run (`None` otherwise): what
+    /// `true` if the run may be ranked: [`Metrics::scored`] and it kept
+    /// tracking (`lost_tracking == Some(false)`, MODEL.md section 10). A run
+    /// that lost tracking is never ranked: the paper's disturbed runs at q0 =
+    /// 0, whose payload step leaves every preset 3.1-9.3 mrad RMS off a 5 mrad
+    /// sine, are shown and not ranked.
+    pub fn ranked(&self) -> bool {
+        self.scored() && self.lost_tracking == Some(false)
+    }
+
+    /// The RMS error of a [`Metrics::ranked`] run (`None` otherwise): what
     /// rankings compare.
     pub fn ranked_rms_error_rad(&self) -> Option<f64> {
-        self.rms_error_rad.filter(|_| self.scored())
+        self.rms_error_rad.filter(|_| self.ranked())
     }
 }
 

@@ -1,10 +1,10 @@
 //! Lost tracking (MODEL.md section 10; issue 29, acceptance 5): flagged for
 //! a link that never leaves the deadzone and for a loop pinned at the
 //! voltage limit (both of which `diverged` misses), and for none of the
-//! paper's undisturbed runs with an ideal sensor. (The disturbed ones at
-//! q0 = 0 have, by the definition: the payload step leaves them 3.1-5.7
-//! mrad RMS off a 5 mrad sine; asserted below, so that the day rankings
-//! use the flag the report's verdicts are revisited.)
+//! paper's undisturbed runs with an ideal sensor. The disturbed ones at
+//! q0 = 0 have, by the definition (the payload step leaves them 3.1-9.3
+//! mrad RMS off a 5 mrad sine), and are therefore not ranked (the report
+//! and README say so).
 
 use bsmc_core::Preset;
 use bsmc_sim::{run_with, Metrics, RunOptions, Scenario};
@@ -72,8 +72,12 @@ fn the_payload_step_at_q0_0_loses_tracking_by_the_definition() {
             let m = metrics(name, preset, &[]);
             assert!(!m.diverged, "{name} {preset}");
             assert_eq!(m.lost_tracking, Some(true), "{name} {preset}: {m:?}");
-            // and it does not unrank them (yet): the report's verdicts stand
+            // shown (scored) but never ranked
             assert!(m.scored(), "{name} {preset}");
+            assert!(
+                !m.ranked() && m.ranked_rms_error_rad().is_none(),
+                "{name} {preset}"
+            );
         }
     }
 }

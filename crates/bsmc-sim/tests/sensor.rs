@@ -19,7 +19,11 @@ const PLANTS: [(&str, Preset); 3] = [
 fn readings(name: &str, preset: Preset, secs: f64, set: &[(&str, &str)]) -> Vec<(f64, f64)> {
     let mut s = Scenario::load(name).expect("shipped");
     let secs = secs.to_string();
-    let mut pairs = vec![("duration_secs", secs.as_str())];
+    // from the ideal sensor (the order-n scenarios ship a 20-bit encoder)
+    let mut pairs = vec![
+        ("duration_secs", secs.as_str()),
+        ("sensor.resolution_rad", "0"),
+    ];
     pairs.extend_from_slice(set);
     s.set_all(&pairs).expect("scenario keys");
     let mut out = Vec::new();
