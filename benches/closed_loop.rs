@@ -4,7 +4,9 @@
 //! the metrics (`bsmc_sim::run(.., RunOptions { t_end: None, record: false })`).
 //! Scenario loading (TOML parsing) is outside the timed loop.
 //!
-//! Target: <= 20 ms per run on this machine (>= 1,000x real time).
+//! Target: <= 20 ms per run on this machine (>= 1,000x real time); the same
+//! run through the sensor model (16 bits, noise, a one-sample latency)
+//! within 5 % of it.
 //!
 //! Run: `cargo bench --bench closed_loop`
 //! (short run: `cargo bench --bench closed_loop -- --warm-up-time 1 --measurement-time 3`).
@@ -33,6 +35,23 @@ fn closed_loop(c: &mut Criterion) {
         b.iter(|| match run(black_box(&scenario), Preset::Bsdfc, opts) {
             Ok(r) => black_box(r.metrics.rms_error_rad),
             Err(e) => panic!("paper-sim run: {e}"),
+        })
+    });
+    // the same run read through the sensor model (MODEL.md section 10): a
+    // 16-bit encoder, white noise and a one-sample latency; issue 29 bounds
+    // what the model adds at 5 % of the run
+    let mut sensed = scenario.clone();
+    if let Err(e) = sensed.set_all(&[
+        ("sensor.resolution_rad", "9.587379924285257e-5"),
+        ("sensor.noise_rad", "1e-5"),
+        ("sensor.latency_samples", "1"),
+    ]) {
+        panic!("sensor keys: {e}");
+    }
+    group.bench_function("paper-sim/bsdfc/sensor", |b| {
+        b.iter(|| match run(black_box(&sensed), Preset::Bsdfc, opts) {
+            Ok(r) => black_box(r.metrics.rms_error_rad),
+            Err(e) => panic!("paper-sim run with the sensor model: {e}"),
         })
     });
     group.finish();

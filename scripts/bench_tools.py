@@ -379,6 +379,16 @@ def order_n_section(w, crit, cg, m4, m4d):
         )
         w("")
 
+# The exact instruction counts of the BSDFC step before the sensor model and
+# the robust order-n form (issue 29), from BENCHMARKS.md of tree 2e59585
+# (2026-12-18): the bound of "within 5 % of today's".
+BEFORE_SENSOR = {
+    "tree": "2e59585",
+    "host_bsdfc_f64_instructions": 3444.2,
+    "m4_bsdfc_f32_instructions": 2912.4,
+}
+
+
 def report(d):
     meta = load(os.path.join(d, "meta.json"), {})
     cg = load(os.path.join(d, "callgrind.json"), {})
@@ -432,6 +442,18 @@ def report(d):
     cl = crit.get("closed_loop/paper-sim/bsdfc")
     if cl:
         w(f"| 20 s `paper-sim` closed loop (BSDFC) <= 20 ms | {fmt_time(cl['median_ns'])} ({20e9 / cl['median_ns']:,.0f}x real time) | {verdict(cl['median_ns'], 20e6)} |")
+    # issue 29: the sensor model and the robust order-n form cost at most 5 %
+    cs = crit.get("closed_loop/paper-sim/bsdfc/sensor")
+    if cl and cs:
+        ratio = cs["median_ns"] / cl["median_ns"]
+        w(f"| the same closed loop through the sensor model (16 bits, noise, 1-sample latency) <= 1.05x of it | {fmt_time(cs['median_ns'])} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
+    if hb:
+        ratio = hb["per_step"] / BEFORE_SENSOR["host_bsdfc_f64_instructions"]
+        w(f"| host BSDFC step (f64) instructions <= 1.05x of before the sensor model ({BEFORE_SENSOR['host_bsdfc_f64_instructions']:,.1f}, tree {BEFORE_SENSOR['tree']}) | {hb['per_step']:,.1f} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
+    if m4:
+        s = m4["steps"]["bsdfc"]
+        ratio = s["instr_per_step"] / BEFORE_SENSOR["m4_bsdfc_f32_instructions"]
+        w(f"| Cortex-M4F BSDFC step (f32) instructions <= 1.05x of before the sensor model ({BEFORE_SENSOR['m4_bsdfc_f32_instructions']:,.1f}) | {s['instr_per_step']:,.1f} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
     w("")
 
     # criterion

@@ -34,6 +34,10 @@ def blocks(report: str) -> dict:
         "encoder-sentences": sentences,
         "sensors-motor-link": section(report, "#### motor-link (n = 3, 5 kHz)"),
         "sensors-flexible-joint": section(report, "#### flexible-joint (n = 4, 2 kHz)"),
+        "observer-gains": "\n".join(
+            l for l in section(
+                report, "### Observer gains: placed poles against steady-state Kalman gains").splitlines()
+            if l.startswith("|")),
     }
 
 

@@ -63,6 +63,11 @@ pub(crate) fn variant(mode: &str, form: &str, sensor: &str) -> String {
     format!("{mode}, {form}, {sensor}")
 }
 
+/// The variant of the Kalman-gain runs with `sensor` (exact mode, robust form).
+pub(crate) fn kalman_variant(sensor: &str) -> String {
+    format!("{}, kalman", variant("exact", "robust", sensor))
+}
+
 /// The shipped configuration's variant in `mode` (robust form, 20-bit encoder).
 pub(crate) fn shipped(mode: &str) -> String {
     variant(mode, "robust", "20-bit")
@@ -97,6 +102,27 @@ pub(crate) fn jobs() -> Vec<OrderNJob> {
                             v.push((var, s.clone(), o.clone(), p, rec));
                         }
                     }
+                }
+            }
+        }
+    }
+    // the observer's steady-state Kalman gains against the placed poles
+    // (MODEL.md section 10): exact mode, the compensating presets, 20 and 16 bits
+    for (plant, _) in PLANTS {
+        for s in scenarios(plant) {
+            for (sensor, q) in &SENSORS[1..] {
+                for p in [Preset::Bdfc, Preset::Bsdfc] {
+                    v.push((
+                        kalman_variant(sensor),
+                        s.clone(),
+                        vec![
+                            "order_n.derivatives=exact".into(),
+                            format!("sensor.resolution_rad={q}"),
+                            "order_n.observer=kalman".into(),
+                        ],
+                        p,
+                        false,
+                    ));
                 }
             }
         }
@@ -426,6 +452,44 @@ pub(crate) fn sensor_table(entries: &[&Entry], plant: &str) -> String {
     t
 }
 
+/// Poles against Kalman gains per plant: the compensating presets in exact
+/// mode with 20 and 16 bits, RMS / chatter at both undisturbed operating
+/// points and where the run lost tracking.
+pub(crate) fn observer_table(entries: &[&Entry]) -> String {
+    let mut t = String::from(
+        "| plant | preset | sensor | poles, q0 = 0 | poles, pi/2 | poles lost in | Kalman, q0 = 0 | Kalman, pi/2 | Kalman lost in |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for (plant, _) in PLANTS {
+        let [s0, s1, _, _] = scenarios(plant);
+        for p in [Preset::Bdfc, Preset::Bsdfc] {
+            for (sensor, _) in &SENSORS[1..] {
+                let cell = |s: &str, var: &str| {
+                    let m = find(entries, s, var, p.name());
+                    format!(
+                        "{} / {}",
+                        mrad(m.and_then(|m| m.rms_error_rad)),
+                        m.and_then(|m| m.voltage_chatter_volts)
+                            .map_or("-".into(), |x| format!("{x:.3}"))
+                    )
+                };
+                let (pv, kv) = (variant("exact", "robust", sensor), kalman_variant(sensor));
+                let _ = writeln!(
+                    t,
+                    "| {plant} | {} | {sensor} | {} | {} | {} | {} | {} | {} |",
+                    p.name().to_uppercase(),
+                    cell(&s0, &pv),
+                    cell(&s1, &pv),
+                    lost_in(entries, plant, &pv, p.name()),
+                    cell(&s0, &kv),
+                    cell(&s1, &kv),
+                    lost_in(entries, plant, &kv, p.name()),
+                );
+            }
+        }
+    }
+    t
+}
+
 /// The section, appended to REPORT.md.
 pub(crate) fn markdown(
     entries: &[&Entry],
@@ -457,6 +521,15 @@ pub(crate) fn markdown(
     for (plant, label) in PLANTS {
         let _ = writeln!(r, "#### {label}\n\n{}", sensor_table(entries, plant));
     }
+    let _ = writeln!(
+        r,
+        "### Observer gains: placed poles against steady-state Kalman gains\n\nThe shipped observer (every pole at \
+        `-order_n.observer_pole_rad_s` on the nominal model) against `order_n.observer = \"kalman\"`: the discrete \
+        Riccati equation on the zero-order-hold nominal model with the sensor's variance `q^2/12` and a held input \
+        disturbance of `order_n.kalman_input_noise_volts` (default 0.03 V) as the process noise (MODEL.md section 10). \
+        Exact mode, robust form; each cell RMS error (mrad) / chatter (V).\n\n{}",
+        observer_table(entries)
+    );
     let _ = writeln!(r, "{}", ratio_table(entries));
     for (plant, label) in PLANTS {
         let [s0, s1, d0, d1] = scenarios(plant);

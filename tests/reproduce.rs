@@ -103,7 +103,13 @@ fn the_report_defines_its_columns_judges_every_claim_and_captions_every_figure()
     assert!(report.contains("## Against the paper"));
     // the paper's scenarios with a 16-bit encoder beside the ideal rows
     // (issue 29), and the encoder study with one sentence per plant
-    assert_eq!(report.matches("| BSDFC | 16-bit |").count(), 8);
+    assert_eq!(
+        report
+            .lines()
+            .filter(|l| l.starts_with("| BSDFC | 16-bit |"))
+            .count(),
+        8
+    );
     let encoder = &report[report.find("## Which encoder?").expect("encoder section")..];
     for plant in [
         "link (n = 2",

@@ -71,9 +71,10 @@ pub use strict::{
     StrictLoopAnalysis,
 };
 pub use strict::{
-    observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2, FrictionChannel, LawForm, Level,
-    ObserverDiscretization, Order, ReferenceN, StrictConfig, StrictGains, StrictNominal, StrictSmc,
-    StrictSnapshot, StrictState, SupportedOrder, Univariate, Up,
+    kalman_gains_for, observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2,
+    FrictionChannel, LawForm, Level, ObserverDiscretization, Order, ReferenceN, StrictConfig,
+    StrictGains, StrictNominal, StrictSmc, StrictSnapshot, StrictState, SupportedOrder, Univariate,
+    Up,
 };
 
 /// The paper's controller: `f64`, 7 fuzzy rules.

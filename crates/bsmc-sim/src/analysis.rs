@@ -315,13 +315,24 @@ where
             cfg.dt_secs,
             search_largest_stable(cfg.dt_secs, 1e3, |v| radius_with("controller.dt_secs", v)),
         ),
-        margin(
-            "observer_pole_rad_s",
-            s.order_n.observer_pole_rad_s,
-            search_largest_stable(s.order_n.observer_pole_rad_s, 1e3, |v| {
-                radius_with("order_n.observer_pole_rad_s", v)
-            }),
-        ),
+        // the observer's knob: its poles, or the Kalman gains' input noise
+        if s.order_n.observer == crate::ObserverGainsSpec::Kalman {
+            margin(
+                "kalman_input_noise_volts",
+                s.order_n.kalman_input_noise_volts,
+                search_largest_stable(s.order_n.kalman_input_noise_volts, 1e6, |v| {
+                    radius_with("order_n.kalman_input_noise_volts", v)
+                }),
+            )
+        } else {
+            margin(
+                "observer_pole_rad_s",
+                s.order_n.observer_pole_rad_s,
+                search_largest_stable(s.order_n.observer_pole_rad_s, 1e3, |v| {
+                    radius_with("order_n.observer_pole_rad_s", v)
+                }),
+            )
+        },
     ];
     let first = margins
         .iter()

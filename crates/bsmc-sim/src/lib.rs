@@ -56,9 +56,9 @@ pub use runner::{
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec,
     DerivativeMode, Disturbances, Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec,
-    InitialSpec, Law, LawFormSpec, MassChange, NominalSpec, OffWord, OrderNSpec, PlantKind,
-    PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord, RunBudget,
-    Scenario, SensorSpec, VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS, MAX_PLANT_SUBSTEPS,
-    MAX_RECORDED_VALUES, SHIPPED,
+    InitialSpec, Law, LawFormSpec, MassChange, NominalSpec, ObserverGainsSpec, OffWord, OrderNSpec,
+    PlantKind, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord,
+    RunBudget, Scenario, SensorSpec, VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS,
+    MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES, SHIPPED,
 };
 pub use sensor::Sensor;

@@ -28,7 +28,7 @@ pub use config::{
     StrictNominal,
 };
 pub use law::{ReferenceN, StrictSmc, StrictSnapshot, StrictState};
-pub use placement::observer_gains_for;
+pub use placement::{kalman_gains_for, observer_gains_for};
 pub use zoh::{schur, zoh};
 
 #[cfg(test)]

@@ -775,3 +775,51 @@ fn the_form_and_the_high_order_damping_factor_do_not_touch_the_n_2_law() {
         })
     );
 }
+
+#[test]
+fn kalman_gains_solve_the_riccati_equation_and_give_a_schur_observer() {
+    // the steady-state gains against the plain Riccati recursion run to
+    // convergence from P = 0 (independent of the doubling), on the order-3
+    // and order-4 test plants at 1 kHz; the observer with them is Schur
+    // (validate() passes), and more process noise makes it faster
+    fn check<const N: usize>()
+    where
+        Order<N>: SupportedOrder,
+    {
+        let c = loop_config::<N>(Derivatives::Exact, Preset::Bsc);
+        let (r, qv) = (1e-10, 1e2);
+        let k = super::kalman_gains_for(&c.nominal.linear, c.dt_secs, r, qv).unwrap();
+        let mut a = c.nominal.linear;
+        for i in 0..N - 1 {
+            a[(i, i + 1)] += 1.0;
+        }
+        let (phi, gamma) = crate::zoh(&a, c.dt_secs).unwrap();
+        let g = gamma.column(N - 1).into_owned();
+        let q = g * g.transpose() * qv;
+        let mut p = nalgebra::SMatrix::<f64, N, N>::zeros();
+        for _ in 0..200_000 {
+            let s = p[(0, 0)] + r;
+            let pc = p.column(0).into_owned();
+            p = phi * (p - pc * pc.transpose() / s) * phi.transpose() + q;
+        }
+        let l_iter = phi * p.column(0) / (p[(0, 0)] + r);
+        let l = gamma * k;
+        for i in 0..N {
+            let rel = (l[i] - l_iter[i]).abs() / l_iter[i].abs().max(1e-300);
+            assert!(rel < 1e-6, "N = {N} L[{i}]: {} against {}", l[i], l_iter[i]);
+        }
+        let mut cfg = c;
+        cfg.observer_gains = k;
+        cfg.validate().unwrap();
+        let radius = |k: &SVector<f64, N>| {
+            crate::schur(&super::law::observer_error_matrix(&phi, &gamma, k)).0
+        };
+        let faster = super::kalman_gains_for(&c.nominal.linear, c.dt_secs, r, qv * 1e4).unwrap();
+        assert!(radius(&faster) < radius(&k), "N = {N}");
+        // refused: a zero measurement variance (an ideal sensor), non-finite input
+        assert!(super::kalman_gains_for(&c.nominal.linear, c.dt_secs, 0.0, qv).is_none());
+        assert!(super::kalman_gains_for(&c.nominal.linear, f64::NAN, r, qv).is_none());
+    }
+    check::<3>();
+    check::<4>();
+}

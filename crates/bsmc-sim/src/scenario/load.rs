@@ -494,6 +494,10 @@ impl Scenario {
             ));
         }
         pos(o.observer_pole_rad_s, "order_n.observer_pole_rad_s")?;
+        pos(
+            o.kalman_input_noise_volts,
+            "order_n.kalman_input_noise_volts",
+        )?;
         nonneg(o.eta_theta, "order_n.eta_theta")?;
         fin(
             o.friction_innovation_gain,

@@ -12,8 +12,8 @@
 //!   with `b_u = k K_u / (J J_m)`; the drive velocity is `q2' = (J/k) x4`.
 
 use bsmc_core::{
-    observer_gains_for, Derivatives, FrictionChannel, FwnnChannel, LawForm, ObserverDiscretization,
-    Preset, ReferenceN, StrictConfig, StrictGains, StrictNominal,
+    kalman_gains_for, observer_gains_for, Derivatives, FrictionChannel, FwnnChannel, LawForm,
+    ObserverDiscretization, Preset, ReferenceN, StrictConfig, StrictGains, StrictNominal,
 };
 use nalgebra::{SMatrix, SVector};
 
@@ -199,12 +199,39 @@ impl Scenario {
         let o = &self.order_n;
         let model = strict_model::<N>(&self.nominal_plant_spec());
         let link = self.link_config(preset);
-        let observer_gains = observer_gains_for(&model.linear, o.observer_pole_rad_s)
-            .filter(|_| o.observer_pole_rad_s.is_finite() && o.observer_pole_rad_s > 0.0)
-            .ok_or_else(|| SimError::Config {
-                field: "order_n.observer_pole_rad_s".into(),
-                message: "must be a finite number > 0".into(),
-            })?;
+        let observer_gains = match o.observer {
+            ObserverGainsSpec::Poles => observer_gains_for(&model.linear, o.observer_pole_rad_s)
+                .filter(|_| o.observer_pole_rad_s.is_finite() && o.observer_pole_rad_s > 0.0)
+                .ok_or_else(|| SimError::Config {
+                    field: "order_n.observer_pole_rad_s".into(),
+                    message: "must be a finite number > 0".into(),
+                })?,
+            ObserverGainsSpec::Kalman => {
+                // MODEL.md section 10: the encoder's rounding as white noise
+                // of q^2/12, plus its noise; the process noise a held input
+                // disturbance of kalman_input_noise_volts, b_u w on x_n'
+                let sensor = self.sensor_spec();
+                let r = sensor.resolution_rad.powi(2) / 12.0 + sensor.noise_rad.powi(2);
+                if r.is_nan() || r <= 0.0 {
+                    return Err(SimError::Config {
+                        field: "order_n.observer".into(),
+                        message:
+                            "\"kalman\" needs the sensor's variance: set sensor.resolution_rad \
+                                  or sensor.noise_rad (the ideal sensor has none)"
+                                .into(),
+                    });
+                }
+                let sv = o.kalman_input_noise_volts * model.b_u;
+                kalman_gains_for(&model.linear, self.controller.dt_secs, r, sv * sv).ok_or_else(
+                    || SimError::Config {
+                        field: "order_n.kalman_input_noise_volts".into(),
+                        message: "must be a finite number > 0 for which the Riccati equation \
+                                  converges"
+                            .into(),
+                    },
+                )?
+            }
+        };
         let adapt = AdaptationScale::of(&model, &link);
         let mut fwnn = [FwnnChannel {
             enabled: false,

@@ -399,6 +399,28 @@ impl LawFormSpec {
     }
 }
 
+/// How the order-`n` observer's gains are chosen (MODEL.md sections 9, 10).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum ObserverGainsSpec {
+    /// Every pole at `-observer_pole_rad_s` on the nominal model (the default).
+    #[default]
+    Poles,
+    /// Steady-state Kalman gains: the scenario's sensor variance (`q^2/12 +
+    /// sigma^2`) against a held input disturbance of `kalman_input_noise_volts`.
+    Kalman,
+}
+
+impl ObserverGainsSpec {
+    /// The name used in scenario files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ObserverGainsSpec::Poles => "poles",
+            ObserverGainsSpec::Kalman => "kalman",
+        }
+    }
+}
+
 /// The order-`n` controller (MODEL.md section 9) of the `"motor-link"` and
 /// `"flexible-joint"` plants. Every list has one entry per step `1 .. n`.
 /// The other sections apply as for the link: `[gains]` gives `K1` and `K2`
@@ -431,8 +453,17 @@ pub struct OrderNSpec {
     pub rho: Vec<f64>,
     /// `kappa_1 .. kappa_n`.
     pub kappa: Vec<f64>,
-    /// Every observer pole at `-p` (rad/s), placed on the nominal linear model.
+    /// Every observer pole at `-p` (rad/s), placed on the nominal linear model
+    /// (with `observer = "poles"`).
     pub observer_pole_rad_s: f64,
+    /// `"poles"` (default: `observer_pole_rad_s`) or `"kalman"` (steady-state
+    /// Kalman gains on the zero-order-hold nominal model, the measurement
+    /// variance from `[sensor]`: it needs a resolution or noise).
+    pub observer: ObserverGainsSpec,
+    /// The Kalman gains' one knob: the standard deviation (V) of a
+    /// disturbance at the input, held over each period (process noise `b_u
+    /// w` on `x_n'`). Larger: a faster observer that passes more encoder noise.
+    pub kalman_input_noise_volts: f64,
     /// The channels (1-based) that carry an FWNN; channel 1 takes its
     /// position input only.
     pub fwnn_channels: Vec<u32>,
@@ -456,6 +487,8 @@ impl Default for OrderNSpec {
             rho: Vec::new(),
             kappa: Vec::new(),
             observer_pole_rad_s: 300.0,
+            observer: ObserverGainsSpec::Poles,
+            kalman_input_noise_volts: 0.03,
             fwnn_channels: Vec::new(),
             eta_theta: 10.0,
             friction_innovation_gain: 0.0,
