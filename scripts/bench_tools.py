@@ -535,10 +535,20 @@ def report(d):
         w("")
         res = load(os.path.join(d, "reproduce", "results.json")) or {}
         entries = res.get("entries", [])
-        order_n = sum(1 for e in entries if e.get("study") == "order-n")
+        studies = {}
+        for e in entries:
+            studies[e.get("study")] = studies.get(e.get("study"), 0) + 1
+        order_n = studies.get("order-n", 0)
+        encoder = studies.get("encoder", 0)
+        link = len(entries) - order_n - encoder
         logs_dir = os.path.join(d, "reproduce", "logs")
         logs = len(os.listdir(logs_dir)) if os.path.isdir(logs_dir) else 0
-        w(f"{len(entries)} runs ({len(entries) - order_n} of the paper's link, {order_n} of the order-n plants, issue 15), figures and {logs} MCAP logs: {rt['wall_secs']:.2f} s wall clock (the issue's bound: under 20 s), {rt['user_secs']:.2f} s user + {rt['sys_secs']:.2f} s system CPU: {busy:.2f} of the {cores} cores busy on average, so it is bound by the cores (rayon), not by I/O, when that figure is near {cores}.")
+        w(f"{len(entries)} runs ({link} of the paper's link, {order_n} of the order-n plants with three sensors, "
+          f"two forms and the Kalman gains, {encoder} of the encoder study), figures and {logs} MCAP logs: "
+          f"{rt['wall_secs']:.2f} s wall clock, {rt['user_secs']:.2f} s user + {rt['sys_secs']:.2f} s system CPU: "
+          f"{busy:.2f} of the {cores} cores busy on average, so it is bound by the cores (rayon), not by I/O, "
+          f"when that figure is near {cores}. Issue 15's bound, under 20 s, was set for its 168 runs (11.05 s on "
+          f"2026-12-18); issue 29's sensor, form, Kalman and encoder runs make up the rest.")
         w("")
 
     order_n_section(w, crit, cg, m4, m4d)
