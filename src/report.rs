@@ -412,8 +412,8 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
     let ranked = |s: &str, p: &str| cmp(entries, s, p).is_some_and(Metrics::ranked);
     let tag = |s: &str, p: &str| if ranked(s, p) { "" } else { " (lost tracking)" };
     // "A better than B" in a list of scenarios (RMS error); a run that lost
-    // tracking is never ranked: B's does not make A better unless A tracks,
-    // A's is never better
+    // tracking is never ranked: A's is never better, and B's makes A better
+    // only for a plain "better than" (a "by a factor" needs both numbers)
     let better = |a: &str, b: &str, scenarios: &[&str], factor: f64| {
         let mut ok = 0;
         let mut ev = Vec::new();
@@ -421,7 +421,7 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
             let (x, y) = (rms(s, a), rms(s, b));
             let wins = match (ranked(s, a), ranked(s, b)) {
                 (true, true) => x * factor < y,
-                (true, false) => true,
+                (true, false) => factor <= 1.0 && cmp(entries, s, b).is_some(),
                 _ => false,
             };
             if wins {

@@ -118,8 +118,12 @@ pub(crate) fn sentences(entries: &[&Entry]) -> Vec<String> {
                  bits, q0 = pi/2)",
                 rms * 1e3
             ),
-            _ => format!(
-                "No encoder of 10 to 24 bits keeps BSDFC and BDFC on the {label} tracking within {BUDGET_VOLTS} V"
+            (None, Some((b2, _, _))) => format!(
+                "No encoder of 10 to 24 bits keeps BSDFC on the {label} tracking within {BUDGET_VOLTS} V \
+                 (BDFC from {b2} bits on)"
+            ),
+            (None, None) => format!(
+                "No encoder of 10 to 24 bits keeps BSDFC or BDFC on the {label} tracking within {BUDGET_VOLTS} V"
             ),
         };
         if !never.is_empty() {

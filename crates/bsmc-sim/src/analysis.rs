@@ -292,6 +292,8 @@ where
     let a = bsmc_core::analyze_strict_with(&cfg, latency)?;
     let mut literal = cfg;
     literal.damping_scale = DampingScale::Fixed(1.0);
+    // d_i = 1 at every step: without the section 10 factor beyond step 2
+    literal.damping_beyond_step2 = 1.0;
     let l = bsmc_core::analyze_strict(&literal)?;
     let mut rule = cfg;
     rule.damping_scale = DampingScale::Rule;

@@ -412,7 +412,7 @@ impl<L: Level> Level for Up<L> {
 /// What the top of the recursion gives the law at `T`: `lam[0 .. n-1]`,
 /// `w[0 .. n]`, `dlam[k]/dy`, and `lam_(n-1)'` along the estimated
 /// dynamics without its `y_d^(n)` term (`Omega_n = k_n x1t + F_n + ... -
-/// lam_last_rate - y_d^(n)`).
+/// lam_last_rate - y_d^(n)`, the `k_n x1t` term in the literal form only).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Top<T, const N: usize> {
     pub lam: [T; N],
