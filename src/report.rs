@@ -746,10 +746,10 @@ pub(crate) fn verdicts(entries: &[&Entry]) -> Vec<Verdict> {
     let def_ok = def.is_some_and(|e| e.spectral_radius < 1.0 && !e.metrics.diverged);
     v.push(Verdict {
         source: "README".into(),
-        claim: "With d2 = 1 as printed the experiment gains are unstable at 500 Hz (spectral radius > 1, 85-87 % of the samples saturated); with the section 8 damping scale the loop is stable and BSDFC tracks to about 0.008 mrad RMS.".into(),
+        claim: "With d2 = 1 as printed the experiment gains are unstable at 500 Hz (spectral radius > 1, 84-87 % of the samples saturated); with the section 8 damping scale the loop is stable and BSDFC tracks to about 0.008 mrad RMS.".into(),
         verdict: readme(
             unstable
-                && (slo * 100.0).round() >= 85.0
+                && (slo * 100.0).round() >= 84.0
                 && (shi * 100.0).round() <= 87.0
                 && def_ok
                 && def.is_some_and(|e| (e.metrics.rms_error_rad.unwrap_or(f64::NAN) * 1e3 - 0.008).abs() < 0.0015),

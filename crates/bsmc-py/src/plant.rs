@@ -23,7 +23,7 @@ use crate::errors::{guard, no_panic, warn_renamed, Error};
 /// it, at rest in its static equilibrium at `q0_rad`.
 ///
 /// `step(voltage)` holds the voltage for one period `dt_secs` (zero-order
-/// hold, RK4 sub-steps) and returns the measured angle. The scenario's disturbances
+/// hold, the scenario's `plant.integrator`) and returns the measured angle. The scenario's disturbances
 /// and injected faults are applied by time exactly as `bsmc.simulate` applies
 /// them: at the instant t = k dt (after k steps) the link mass is the
 /// scenario's mass at t (a payload change takes effect at the first instant
@@ -91,7 +91,7 @@ impl Body {
             _ => {
                 let base = s.link_params();
                 Self::Link {
-                    plant: Plant::new(base, s.q0_rad, s.plant.substep_secs),
+                    plant: s.link_plant(),
                     injector: FaultInjector::new(&s.faults, base, dt),
                 }
             }

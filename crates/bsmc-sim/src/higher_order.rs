@@ -10,18 +10,22 @@
 //!   `J_m q2'' = K_u D(V) + k (q1 - q2) - F_f(q2')`, elasto-plastic friction
 //!   on the drive side; state `(q1, q1', q2, q2', z)`.
 //!
-//! Both are integrated as the link is: fixed RK4 sub-steps under a
-//! zero-order hold of the voltage, a sub-step split deterministically
-//! (into `ceil(rate dt / 1.5)` pieces, at most [`MAX_SPLIT`]) where the
-//! bristle dynamics are stiff (`sigma0 |v| / g(v) dt > 1.5`, `v` the
-//! velocity the friction acts on), and the splits counted. The right-hand
-//! sides use the model's reference functions (`bsmc_core::ElastoPlastic`)
-//! with plain RK4 (no folded kernel: these plants are not on a hot path yet).
+//! Both are integrated as the link is, under a zero-order hold of the
+//! voltage: by default with the adaptive Dormand–Prince 5(4) pair of
+//! `ode.rs` ([`Integrator::Adaptive`]), or with fixed RK4 sub-steps
+//! ([`Integrator::Rk4`], what [`MotorLink::new`] and [`FlexibleJoint::new`]
+//! start with), a sub-step split deterministically (into
+//! `ceil(rate dt / 1.5)` pieces, at most [`MAX_SPLIT`]) where the bristle
+//! dynamics are stiff (`sigma0 |v| / g(v) dt > 1.5`, `v` the velocity the
+//! friction acts on), and the splits counted. The right-hand sides use the
+//! model's reference functions (`bsmc_core::ElastoPlastic`), with no folded
+//! kernel.
 
 use bsmc_core::{paper, Deadzone, ElastoPlastic};
 use nalgebra::SVector;
 
-use crate::plant::MAX_SPLIT;
+use crate::ode::{FnRhs, Stepper};
+use crate::plant::{Integrator, MAX_SPLIT};
 
 /// Split rule: a sub-step longer than this many bristle time constants is split.
 const SPLIT_AT: f64 = 1.5;
@@ -102,6 +106,12 @@ impl JointParams {
         }
     }
 
+    /// The bristle deflection's scale `F_c / sigma0` (rad; 1 without
+    /// friction): its absolute tolerance is the angles' times this.
+    fn bristle_scale(&self) -> f64 {
+        self.friction.map_or(1.0, |f| f.stribeck.f_c / f.sigma0)
+    }
+
     /// The bristle relaxation rate at velocity `v` (1/s; 0 without friction).
     fn bristle_rate(&self, v: f64) -> f64 {
         self.friction.map_or(0.0, |f| f.bristle_rate(v))
@@ -116,6 +126,7 @@ fn rk4_period<const D: usize>(
     period: f64,
     substep: f64,
     splits: &mut u64,
+    steps: &mut u64,
 ) {
     let n = (period / substep).round().max(1.0) as u64;
     let h = period / n as f64;
@@ -135,24 +146,84 @@ fn rk4_period<const D: usize>(
                 *x = step(x, hp);
             }
             *splits += 1;
+            *steps += u64::from(pieces);
         } else {
             *x = step(x, h);
+            *steps += 1;
         }
     }
 }
 
-/// One period from `x` under a held input: the new state and the number of
-/// sub-steps split (both plants' `advance`).
-fn hold<const D: usize>(
-    mut x: SVector<f64, D>,
-    f: impl Fn(&SVector<f64, D>) -> SVector<f64, D>,
-    rate: impl Fn(&SVector<f64, D>) -> f64,
-    period: f64,
+/// How a plant of higher order integrates its periods: the integrator and
+/// the adaptive one's state.
+#[derive(Clone, Copy, Debug)]
+struct Integration {
+    integrator: Integrator,
+    stepper: Stepper,
     substep: f64,
-) -> (SVector<f64, D>, u64) {
-    let mut splits = 0;
-    rk4_period(&mut x, f, rate, period, substep, &mut splits);
-    (x, splits)
+    rk4_splits: u64,
+    rk4_steps: u64,
+}
+
+impl Integration {
+    fn rk4(substep: f64) -> Self {
+        Self {
+            integrator: Integrator::Rk4,
+            stepper: Stepper::new(substep),
+            substep,
+            rk4_splits: 0,
+            rk4_steps: 0,
+        }
+    }
+
+    /// Split sub-steps (RK4) or rejected steps (adaptive).
+    fn splits(&self) -> u64 {
+        match self.integrator {
+            Integrator::Rk4 => self.rk4_splits,
+            Integrator::Adaptive(_) => self.stepper.rejected,
+        }
+    }
+
+    /// RK4 steps (split pieces each counted) or accepted adaptive steps.
+    fn steps(&self) -> u64 {
+        match self.integrator {
+            Integrator::Rk4 => self.rk4_steps,
+            Integrator::Adaptive(_) => self.stepper.accepted,
+        }
+    }
+
+    /// One period from `x` under a held input; `scale` the states' scales
+    /// for the adaptive tolerance (1 for angles, velocities and currents,
+    /// `F_c / sigma0` for the bristle).
+    fn hold<const D: usize>(
+        &mut self,
+        mut x: SVector<f64, D>,
+        f: impl Fn(&SVector<f64, D>) -> SVector<f64, D>,
+        rate: impl Fn(&SVector<f64, D>) -> f64,
+        period: f64,
+        scale: SVector<f64, D>,
+    ) -> SVector<f64, D> {
+        match self.integrator {
+            Integrator::Rk4 => {
+                rk4_period(
+                    &mut x,
+                    f,
+                    rate,
+                    period,
+                    self.substep,
+                    &mut self.rk4_splits,
+                    &mut self.rk4_steps,
+                );
+                x
+            }
+            Integrator::Adaptive(tol) => {
+                let h_min = self.substep / crate::ode::STEP_FLOOR_DIVISOR;
+                let atol = scale * tol.absolute;
+                self.stepper
+                    .advance(&FnRhs(f), x, period, h_min, &atol, tol.relative)
+            }
+        }
+    }
 }
 
 /// The motor-link state.
@@ -192,9 +263,8 @@ pub struct MotorLink {
     /// electrical time constant `L_m / R_m` of about 2.4 ms).
     pub inductance_h: f64,
     state: MotorLinkState,
-    substep_secs: f64,
     time_secs: f64,
-    splits: u64,
+    integration: Integration,
 }
 
 impl MotorLink {
@@ -212,10 +282,21 @@ impl MotorLink {
                 q: q0_rad,
                 ..MotorLinkState::default()
             },
-            substep_secs,
             time_secs: 0.0,
-            splits: 0,
+            integration: Integration::rk4(substep_secs),
         }
+    }
+
+    /// This plant integrated by `integrator` from now on.
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+        self.integration.integrator = integrator;
+        self
+    }
+
+    /// Steps taken: RK4 steps (every piece of a split sub-step counted)
+    /// with [`Integrator::Rk4`], accepted steps with [`Integrator::Adaptive`].
+    pub fn steps(&self) -> u64 {
+        self.integration.steps()
     }
 
     /// The state.
@@ -233,9 +314,10 @@ impl MotorLink {
         self.time_secs
     }
 
-    /// Sub-steps split because the bristle dynamics were stiff.
+    /// Sub-steps split because the bristle dynamics were stiff
+    /// ([`Integrator::Rk4`]), or adaptive steps rejected.
     pub fn splits(&self) -> u64 {
-        self.splits
+        self.integration.splits()
     }
 
     /// Puts the plant at rest at `q` with the armature current holding the
@@ -284,7 +366,9 @@ impl MotorLink {
     /// Holds `voltage` (V) for `period_secs`.
     pub fn advance(&mut self, voltage: f64, period_secs: f64) {
         let u = self.params.deadzone.output(voltage);
-        let (state, splits) = hold(
+        let scale = SVector::<f64, 4>::new(1.0, 1.0, 1.0, self.params.bristle_scale());
+        let mut integration = self.integration;
+        let state = integration.hold(
             self.state.to_vector(),
             |x| {
                 self.derivatives(&MotorLinkState::from_vector(x), u)
@@ -292,9 +376,9 @@ impl MotorLink {
             },
             |x| self.params.bristle_rate(x[1]),
             period_secs,
-            self.substep_secs,
+            scale,
         );
-        self.splits += splits;
+        self.integration = integration;
         self.state = MotorLinkState::from_vector(&state);
         self.time_secs += period_secs;
     }
@@ -342,9 +426,8 @@ pub struct FlexibleJoint {
     /// Drive inertia `J_m` (kg m^2, at the link side); 0.02 by default.
     pub drive_inertia_kg_m2: f64,
     state: FlexibleJointState,
-    substep_secs: f64,
     time_secs: f64,
-    splits: u64,
+    integration: Integration,
 }
 
 impl FlexibleJoint {
@@ -366,10 +449,21 @@ impl FlexibleJoint {
                 q2: q0_rad,
                 ..FlexibleJointState::default()
             },
-            substep_secs,
             time_secs: 0.0,
-            splits: 0,
+            integration: Integration::rk4(substep_secs),
         }
+    }
+
+    /// This plant integrated by `integrator` from now on.
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+        self.integration.integrator = integrator;
+        self
+    }
+
+    /// Steps taken: RK4 steps (every piece of a split sub-step counted)
+    /// with [`Integrator::Rk4`], accepted steps with [`Integrator::Adaptive`].
+    pub fn steps(&self) -> u64 {
+        self.integration.steps()
     }
 
     /// The state.
@@ -387,9 +481,10 @@ impl FlexibleJoint {
         self.time_secs
     }
 
-    /// Sub-steps split because the bristle dynamics were stiff.
+    /// Sub-steps split because the bristle dynamics were stiff
+    /// ([`Integrator::Rk4`]), or adaptive steps rejected.
     pub fn splits(&self) -> u64 {
-        self.splits
+        self.integration.splits()
     }
 
     /// Puts the plant at rest at link angle `q` with the spring holding the
@@ -443,7 +538,9 @@ impl FlexibleJoint {
     /// Holds `voltage` (V) for `period_secs`.
     pub fn advance(&mut self, voltage: f64, period_secs: f64) {
         let u = self.params.deadzone.output(voltage);
-        let (state, splits) = hold(
+        let scale = SVector::<f64, 5>::new(1.0, 1.0, 1.0, 1.0, self.params.bristle_scale());
+        let mut integration = self.integration;
+        let state = integration.hold(
             self.state.to_vector(),
             |x| {
                 self.derivatives(&FlexibleJointState::from_vector(x), u)
@@ -451,9 +548,9 @@ impl FlexibleJoint {
             },
             |x| self.params.bristle_rate(x[3]),
             period_secs,
-            self.substep_secs,
+            scale,
         );
-        self.splits += splits;
+        self.integration = integration;
         self.state = FlexibleJointState::from_vector(&state);
         self.time_secs += period_secs;
     }

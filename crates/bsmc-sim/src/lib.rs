@@ -1,6 +1,7 @@
 //! Simulator of the Scorbot link of Han & Lee (2013) for `bsmc-core`:
 //! the plant (deadzone on the voltage, elasto-plastic friction, gravity),
-//! the sampled-data loop (zero-order hold, RK4 sub-steps), scenarios as TOML
+//! the sampled-data loop (zero-order hold; adaptive Dormand–Prince 5(4) steps,
+//! or fixed RK4 sub-steps), scenarios as TOML
 //! files, and closed-loop runs with metrics. Two plants of higher order
 //! built from the same link, `motor-link` (n = 3) and `flexible-joint`
 //! (n = 4), run the order-`n` controller through the same loop and metrics
@@ -25,6 +26,7 @@ mod faults;
 mod higher_order;
 mod identify;
 mod mcap_export;
+mod ode;
 mod plant;
 mod runner;
 mod runner_n;
@@ -48,7 +50,7 @@ pub use identify::{
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
 };
-pub use plant::{LinkParams, Plant, PlantState, MAX_SPLIT};
+pub use plant::{Integrator, LinkParams, Plant, PlantState, Tolerance, MAX_SPLIT};
 pub use runner::{
     order_n_columns, run, run_until, run_with, run_with_stop, DisturbancePeak, Extra, Metrics,
     MetricsWindow, Recording, RunOptions, RunResult, Sample, MAX_EXTRA_COLUMNS,
@@ -56,9 +58,9 @@ pub use runner::{
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec,
     DerivativeMode, Disturbances, Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec,
-    InitialSpec, Law, LawFormSpec, MassChange, NominalSpec, ObserverGainsSpec, OffWord, OrderNSpec,
-    PlantKind, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec, RuleOr, RuleWord,
-    RunBudget, Scenario, SensorSpec, VoltagePulse, MAX_CONTROL_STEPS, MAX_DURATION_SECS,
-    MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES, SHIPPED,
+    InitialSpec, IntegratorKind, Law, LawFormSpec, MassChange, NominalSpec, ObserverGainsSpec,
+    OffWord, OrderNSpec, PlantKind, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec,
+    RuleOr, RuleWord, RunBudget, Scenario, SensorSpec, VoltagePulse, MAX_CONTROL_STEPS,
+    MAX_DURATION_SECS, MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES, SHIPPED,
 };
 pub use sensor::Sensor;

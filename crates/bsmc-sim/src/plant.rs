@@ -1,6 +1,8 @@
 //! The Scorbot link (MODEL.md section 1): `J q'' = K_u D(V + V_dist) - G(q) - F_f`
-//! with elasto-plastic friction, integrated with fixed-step RK4 sub-steps
-//! under a zero-order hold of the voltage.
+//! with elasto-plastic friction, integrated under a zero-order hold of the
+//! voltage: with fixed-step RK4 sub-steps ([`Integrator::Rk4`]) or the
+//! adaptive Dormand–Prince 5(4) pair of `ode.rs` ([`Integrator::Adaptive`],
+//! the scenarios' default), both on the same kernel.
 //!
 //! [`Plant::derivatives`] writes the right-hand side with the model's
 //! reference functions (`bsmc_core::ElastoPlastic`). [`Plant::advance`]
@@ -24,7 +26,28 @@
 
 use bsmc_core::{paper, AdhesionModel, Deadzone, ElastoPlastic, Stribeck};
 
+pub use crate::ode::Tolerance;
+use crate::ode::{Rhs, Stepper};
 use kernel::{stribeck_y_cut, Kernel, StageInput};
+
+/// How [`Plant::advance`] integrates a period.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Integrator {
+    /// Fixed RK4 sub-steps of the plant's `substep_secs`, a sub-step split
+    /// where the bristle state is stiff (the kernel before issue 34; kept
+    /// for comparison and as the reference at a small sub-step).
+    Rk4,
+    /// Dormand–Prince 5(4) with error control (see `ode.rs`):
+    /// steps from `substep_secs / 2048` up to a whole period, sized to
+    /// the tolerance. The simulator's default.
+    Adaptive(Tolerance),
+}
+
+impl Default for Integrator {
+    fn default() -> Self {
+        Self::Adaptive(Tolerance::default())
+    }
+}
 
 /// Physical parameters of the link, paper values by default.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -115,13 +138,18 @@ pub struct Plant {
     time_secs: f64,
     substep_secs: f64,
     splits: u64,
+    rk4_steps: u64,
+    integrator: Integrator,
+    stepper: Stepper,
     /// `(F_c, F_s, y_cut)` of the last period: the Stribeck cut-off (a `ln`)
     /// is recomputed only when the curve changes.
     cut_cache: (f64, f64, f64),
 }
 
 impl Plant {
-    /// A plant at rest at `q0` with sub-step `substep_secs` (default 1e-4 s).
+    /// A plant at rest at `q0` with sub-step `substep_secs` (default 1e-4
+    /// s), integrated by fixed RK4 sub-steps ([`Integrator::Rk4`]; see
+    /// [`Plant::with_integrator`] for the adaptive one the scenarios use).
     pub fn new(params: LinkParams, q0_rad: f64, substep_secs: f64) -> Self {
         Self {
             mass_kg: params.mass_kg,
@@ -134,6 +162,9 @@ impl Plant {
             time_secs: 0.0,
             substep_secs,
             splits: 0,
+            rk4_steps: 0,
+            integrator: Integrator::Rk4,
+            stepper: Stepper::new(substep_secs),
             cut_cache: (f64::NAN, f64::NAN, 0.0),
         }
     }
@@ -163,9 +194,35 @@ impl Plant {
         self.mass_kg = m;
     }
 
-    /// How many times a sub-step was split because the bristle dynamics were stiff.
+    /// This plant integrated by `integrator` from now on.
+    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+        self.integrator = integrator;
+        self
+    }
+
+    /// The integrator.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    /// How many times a sub-step was split because the bristle dynamics
+    /// were stiff ([`Integrator::Rk4`]), or how many adaptive steps were
+    /// rejected ([`Integrator::Adaptive`]).
     pub fn splits(&self) -> u64 {
-        self.splits
+        match self.integrator {
+            Integrator::Rk4 => self.splits,
+            Integrator::Adaptive(_) => self.stepper.rejected,
+        }
+    }
+
+    /// Steps taken so far: RK4 steps (every piece of a split sub-step
+    /// counted) with [`Integrator::Rk4`], accepted steps with
+    /// [`Integrator::Adaptive`].
+    pub fn steps(&self) -> u64 {
+        match self.integrator {
+            Integrator::Rk4 => self.rk4_steps,
+            Integrator::Adaptive(_) => self.stepper.accepted,
+        }
     }
 
     /// The encoder reading of the current angle (quantised if configured).
@@ -254,6 +311,21 @@ impl Plant {
             self.cut_cache = (st.f_c, st.f_s, stribeck_y_cut(st.f_c, st.f_s));
         }
         let kernel = Kernel::new(self, u, self.cut_cache.2);
+        if let Integrator::Adaptive(tol) = self.integrator {
+            let f = &self.params.friction;
+            let z_scale = f.stribeck.f_c / f.sigma0;
+            let h_min = self.substep_secs / crate::ode::STEP_FLOOR_DIVISOR;
+            let atol = PlantState {
+                q: tol.absolute,
+                v: tol.absolute,
+                z: tol.absolute * z_scale,
+            };
+            self.state =
+                self.stepper
+                    .advance(&kernel, self.state, period_secs, h_min, &atol, tol.relative);
+            self.time_secs += period_secs;
+            return;
+        }
         let mut x = StageInput {
             s: self.state,
             r: self.state.v * kernel.r_scale,
@@ -269,8 +341,10 @@ impl Plant {
                     x = kernel.rk4(&x, &k1, hp);
                 }
                 self.splits += 1;
+                self.rk4_steps += u64::from(pieces);
             } else {
                 x = kernel.rk4(&x, &k1, h);
+                self.rk4_steps += 1;
             }
         }
         self.state = x.s;
@@ -279,6 +353,17 @@ impl Plant {
 }
 
 mod kernel;
+
+impl Rhs<PlantState> for Kernel {
+    #[inline(always)]
+    fn eval(&self, s: &PlantState) -> PlantState {
+        self.derivatives(&StageInput {
+            s: *s,
+            r: s.v * self.r_scale,
+        })
+        .d
+    }
+}
 
 #[cfg(test)]
 mod tests;

@@ -7,7 +7,6 @@ use bsmc_core::{BacksteppingSmc, Preset, StepInput};
 use serde::Serialize;
 
 use crate::error::SimError;
-use crate::plant::Plant;
 use crate::scenario::{PlantKind, Scenario};
 
 macro_rules! columns {
@@ -351,8 +350,12 @@ pub struct Metrics {
     pub fault_steps: u64,
     /// Steps at which the observer re-synchronised after rejected measurements.
     pub resync_steps: u64,
-    /// Plant sub-steps that were split (stiff bristles).
+    /// Plant sub-steps that were split (stiff bristles; `plant.integrator =
+    /// "rk4"`), or adaptive steps rejected (`"adaptive"`).
     pub substep_splits: u64,
+    /// Plant integration steps taken: RK4 steps (every piece of a split
+    /// sub-step counted) or accepted adaptive steps.
+    pub plant_steps: u64,
     /// `|e|` exceeded `divergence_rad` (the run stopped there).
     pub diverged: bool,
     /// Lost tracking (MODEL.md section 10): over the metrics window the RMS
@@ -511,7 +514,7 @@ pub fn run_with_stop(
     let mut ctl = BacksteppingSmc::new(cfg)?;
     let params = scenario.link_params();
     let dz = params.deadzone;
-    let mut plant = Plant::new(params, scenario.q0_rad, scenario.plant.substep_secs);
+    let mut plant = scenario.link_plant();
     let dt = cfg.dt_secs;
     let dist = &scenario.disturbances;
     let mut tally = Tally::new(scenario, duration);
@@ -594,6 +597,7 @@ pub fn run_with_stop(
             dt,
             friction_compensation: cfg.switches.friction_compensation,
             substep_splits: plant.splits(),
+            plant_steps: plant.steps(),
         },
         ctl.estimates().theta2_norm,
     ))
@@ -636,6 +640,7 @@ pub(crate) struct Finish<'a> {
     pub dt: f64,
     pub friction_compensation: bool,
     pub substep_splits: u64,
+    pub plant_steps: u64,
 }
 
 impl Tally {
@@ -813,6 +818,7 @@ impl Tally {
             fault_steps: self.faults,
             resync_steps: self.resyncs,
             substep_splits: f.substep_splits,
+            plant_steps: f.plant_steps,
             diverged: self.diverged_at.is_some(),
             lost_tracking: lost_tracking.or(self.diverged_at.map(|_| true)),
             diverged_at_secs: self.diverged_at,

@@ -27,6 +27,7 @@ trait OrderNPlant {
     fn mass_kg(&self) -> f64;
     fn advance(&mut self, voltage: f64, period_secs: f64);
     fn splits(&self) -> u64;
+    fn steps(&self) -> u64;
     /// The order-`n` columns ([`order_n_columns`]) from the observer state
     /// and the error surfaces.
     fn extra<const N: usize>(
@@ -55,6 +56,9 @@ macro_rules! delegate_plant {
         }
         fn splits(&self) -> u64 {
             $plant::splits(self)
+        }
+        fn steps(&self) -> u64 {
+            $plant::steps(self)
         }
     };
 }
@@ -222,6 +226,7 @@ where
             dt,
             friction_compensation: cfg.switches.friction_compensation,
             substep_splits: plant.splits(),
+            plant_steps: plant.steps(),
         },
         theta_norm,
     ))

@@ -10,12 +10,30 @@ use bsmc_core::{
 use super::signals;
 use super::*;
 use crate::error::SimError;
-use crate::plant::LinkParams;
+use crate::plant::{Integrator, LinkParams, Plant, Tolerance};
 
 impl Scenario {
     /// The plant parameters.
     pub fn link_params(&self) -> LinkParams {
         link_params_of(&self.plant)
+    }
+
+    /// `[plant]`'s integrator (`plant.integrator`, `plant.tolerance`).
+    pub fn integrator(&self) -> Integrator {
+        match self.plant.integrator {
+            IntegratorKind::Adaptive => Integrator::Adaptive(Tolerance {
+                absolute: self.plant.tolerance,
+                ..Tolerance::default()
+            }),
+            IntegratorKind::Rk4 => Integrator::Rk4,
+        }
+    }
+
+    /// The paper's link of the scenario as [`crate::run`] starts it: at
+    /// rest at `q0`, `[plant]`'s constants, sub-step and integrator.
+    pub fn link_plant(&self) -> Plant {
+        Plant::new(self.link_params(), self.q0_rad, self.plant.substep_secs)
+            .with_integrator(self.integrator())
     }
 
     /// The plant as the controller believes it to be: [`Self::link_params`]

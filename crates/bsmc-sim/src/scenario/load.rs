@@ -436,6 +436,7 @@ impl Scenario {
             ));
         }
         pos(p.substep_secs, "plant.substep_secs")?;
+        pos(p.tolerance, "plant.tolerance")?;
         pos(self.controller.dt_secs, "controller.dt_secs")?;
         if p.substep_secs > self.controller.dt_secs {
             return Err(err(

@@ -140,10 +140,11 @@ impl Scenario {
 
     /// The `motor-link` plant of the scenario as [`crate::run`] starts it:
     /// at rest at `q0` with the drive current holding the link against
-    /// gravity (its static equilibrium), `[plant]`'s `L_m` and sub-step.
+    /// gravity (its static equilibrium), `[plant]`'s `L_m`, sub-step and integrator.
     pub fn motor_link(&self) -> MotorLink {
         let p = &self.plant;
-        let mut plant = MotorLink::new(self.joint_params(), self.q0_rad, p.substep_secs);
+        let mut plant = MotorLink::new(self.joint_params(), self.q0_rad, p.substep_secs)
+            .with_integrator(self.integrator());
         plant.inductance_h = p.L_m;
         plant.set_static_equilibrium(self.q0_rad);
         plant
@@ -151,10 +152,11 @@ impl Scenario {
 
     /// The `flexible-joint` plant of the scenario as [`crate::run`] starts
     /// it: at rest at `q0` with the spring and the drive holding the link
-    /// against gravity, `[plant]`'s `k_s`, `J_m` and sub-step.
+    /// against gravity, `[plant]`'s `k_s`, `J_m`, sub-step and integrator.
     pub fn flexible_joint(&self) -> FlexibleJoint {
         let p = &self.plant;
-        let mut plant = FlexibleJoint::new(self.joint_params(), self.q0_rad, p.substep_secs);
+        let mut plant = FlexibleJoint::new(self.joint_params(), self.q0_rad, p.substep_secs)
+            .with_integrator(self.integrator());
         plant.stiffness_nm_per_rad = p.k_s;
         plant.drive_inertia_kg_m2 = p.J_m;
         plant.set_static_equilibrium(self.q0_rad);

@@ -313,8 +313,19 @@ pub struct PlantSpec {
     /// `sensor.resolution_rad` (read when that is 0; both set to different values
     /// is refused).
     pub encoder_resolution_rad: f64,
-    /// RK4 sub-step (s).
+    /// RK4 sub-step (s) of `integrator = "rk4"`; with `"adaptive"` the
+    /// first step tried, and its 1/2048 the shortest step.
     pub substep_secs: f64,
+    /// How the plant is integrated over a control period: `"adaptive"`
+    /// (Dormand–Prince 5(4) with error control, the default: steps sized
+    /// to `tolerance`, from `substep_secs / 2048` to a whole period) or
+    /// `"rk4"` (fixed RK4 sub-steps of `substep_secs`, split where the
+    /// bristle state is stiff: the integrator before issue 34).
+    pub integrator: IntegratorKind,
+    /// Absolute error tolerance per adaptive step (rad for angles, rad/s
+    /// for velocities, A for a current, scaled to `F_c / sigma0` for the
+    /// bristle deflection); unused by `"rk4"`.
+    pub tolerance: f64,
     /// Armature inductance `L_m` (H) of `"motor-link"`.
     pub L_m: f64,
     /// Spring stiffness `k` (Nm/rad) of `"flexible-joint"`.
@@ -494,6 +505,17 @@ impl Default for OrderNSpec {
             friction_innovation_gain: 0.0,
         }
     }
+}
+
+/// Plant integrator selector (`plant.integrator`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum IntegratorKind {
+    /// Dormand–Prince 5(4) with error control.
+    #[default]
+    Adaptive,
+    /// Fixed RK4 sub-steps.
+    Rk4,
 }
 
 /// Friction model selector.
@@ -929,6 +951,8 @@ impl Default for PlantSpec {
             friction_model: FrictionModel::ElastoPlastic,
             encoder_resolution_rad: 0.0,
             substep_secs: 1e-4,
+            integrator: IntegratorKind::Adaptive,
+            tolerance: crate::Tolerance::default().absolute,
             kind: PlantKind::Link,
             L_m: crate::MotorLink::INDUCTANCE_H,
             k_s: crate::FlexibleJoint::STIFFNESS_NM_PER_RAD,
