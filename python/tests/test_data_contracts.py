@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+import threading
 from typing import Any, List
 
 import pytest
@@ -62,14 +63,39 @@ class KeepingExecutor(ThreadPoolExecutor):
         return f
 
 
+class GatedExecutor(KeepingExecutor):
+    """A :class:`KeepingExecutor` whose tasks after the first wait at a gate
+    until the test opens it: the worker cannot get past the second run
+    however fast the runs are (they are a millisecond each), so what the
+    test counts does not depend on timing."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.gate = threading.Event()
+
+    def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Future:
+        first = not self.futures
+
+        def gated() -> Any:
+            if not first:
+                self.gate.wait(30.0)
+            return fn(*args, **kwargs)
+
+        return super().submit(gated)
+
+
 def test_sweep_on_an_executor_names_the_run_and_cancels_the_rest() -> None:
     runs = [{"overrides": {"gains.c1": float("nan")}}] + [{"t_end": 5.0}] * 8
-    with KeepingExecutor() as ex:
-        with pytest.raises(bsmc.ConfigError, match=r"runs\[0\].*paper-sim.*gains\.c1") as e:
-            bsmc.sweep(runs, executor=ex)
-        assert e.value.key == "gains.c1"
-        cancelled = sum(f.cancelled() for f in ex.futures)
-    # one run may already have started on the worker; the rest never ran
+    with GatedExecutor() as ex:
+        try:
+            with pytest.raises(bsmc.ConfigError, match=r"runs\[0\].*paper-sim.*gains\.c1") as e:
+                bsmc.sweep(runs, executor=ex)
+            assert e.value.key == "gains.c1"
+            cancelled = sum(f.cancelled() for f in ex.futures)
+        finally:
+            ex.gate.set()
+    # the second run may already have started on the worker (at the gate);
+    # the rest never ran
     assert cancelled >= len(runs) - 2, cancelled
 
 
