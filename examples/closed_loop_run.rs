@@ -51,8 +51,11 @@ fn main() -> ExitCode {
     let per_run = start.elapsed() / runs;
     if let Some(m) = last {
         println!(
-            "{runs} run(s), {per_run:?} per run; steps {}, rms error {:.3e} rad, sub-step splits {}",
-            m.steps, m.rms_error_rad.unwrap_or(f64::NAN), m.substep_splits
+            "{runs} run(s), {per_run:?} per run; steps {}, rms error {:.3e} rad, plant steps {} ({} rejected or split)",
+            m.steps,
+            m.rms_error_rad.unwrap_or(f64::NAN),
+            m.plant_steps,
+            m.substep_splits
         );
     }
     ExitCode::SUCCESS

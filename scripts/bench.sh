@@ -4,11 +4,14 @@
 #   2. instructions per controller step on the host (scripts/callgrind-count.sh),
 #   3. instructions per step, memory and code size on an emulated Cortex-M4F,
 #      and the no-soft-double check (scripts/m4-count.sh),
-#   4. the size of a 20 s log, and how small a lossless one gets at best (scripts/log_size_bound.py).
+#   4. the size of a 20 s log, and how small a lossless one gets at best (scripts/log_size_bound.py),
+#   5. through the CLI: a 20 s paper-sim run with and without --mcap (scripts/cli_logging_cost.py, 9
+#      pairs) and against a plain Python loop of the same physics (python/benches/plain_loop.py, 5
+#      pairs; the extension built into target/bench-venv with maturin).
 # Takes about 4 minutes on 2 cores once the release build is cached (a cold build adds 2-3).
 #
 #   scripts/bench.sh               # everything, writes BENCHMARKS.md
-#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4 | logsize), still writes BENCHMARKS.md
+#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4 | logsize | cli), still writes BENCHMARKS.md
 #
 # Results (criterion's JSON, callgrind outputs, QEMU logs) go to target/bench-results/.
 # The MCAP logging bench (benches/logging.rs) runs as a second `cargo bench`, its output in logging.log.
@@ -60,6 +63,19 @@ if [ "$only" = all ] || [ "$only" = logsize ]; then
   py=$(scripts/mcap-venv.sh)
   "$py" scripts/log_size_bound.py --log "$out/log-protobuf-zstd.mcap" \
     --uncompressed "$out/log-protobuf-none.mcap" --json-log "$out/log-json-zstd.mcap" --out "$out/log-size-bound.json"
+fi
+if [ "$only" = all ] || [ "$only" = cli ]; then
+  cargo build --release --bin bsmc
+  echo "== through the CLI: what --mcap adds (scripts/cli_logging_cost.py) =="
+  python3 scripts/cli_logging_cost.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --pairs 9 \
+    --json "$out/cli-logging.json"
+  echo "== through the CLI against a plain Python loop (python/benches/plain_loop.py) =="
+  venv=$PWD/target/bench-venv
+  [ -x "$venv/bin/python" ] || python3 -m venv "$venv"
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "maturin>=1.9,<2"
+  (cd python && VIRTUAL_ENV=$venv "$venv/bin/maturin" develop --release --quiet >/dev/null)
+  "$venv/bin/python" python/benches/plain_loop.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" \
+    --pairs 5 --json "$out/plain-loop.json"
 fi
 if [ "$only" = all ] || [ "$only" = callgrind ]; then
   echo "== callgrind: instructions per step on the host =="

@@ -101,7 +101,7 @@ def cg_loop(path, stdout_path=None):
     total = cg_total(path)
     splits = None
     if stdout_path:
-        m = re.search(r"sub-step splits (\d+)", open(stdout_path).read())
+        m = re.search(r"\((\d+) rejected or split\)", open(stdout_path).read())
         splits = int(m.group(1)) if m else None
     plant = cg_inclusive(path, r"Plant::advance")
     ctl = cg_inclusive(path, r"BacksteppingSmc<T,_>::step")
@@ -442,11 +442,27 @@ def report(d):
     cl = crit.get("closed_loop/paper-sim/bsdfc")
     if cl:
         w(f"| 20 s `paper-sim` closed loop (BSDFC) <= 20 ms | {fmt_time(cl['median_ns'])} ({20e9 / cl['median_ns']:,.0f}x real time) | {verdict(cl['median_ns'], 20e6)} |")
-    # issue 29: the sensor model and the robust order-n form cost at most 5 %
-    cs = crit.get("closed_loop/paper-sim/bsdfc/sensor")
-    if cl and cs:
-        ratio = cs["median_ns"] / cl["median_ns"]
-        w(f"| the same closed loop through the sensor model (16 bits, noise, 1-sample latency) <= 1.05x of it | {fmt_time(cs['median_ns'])} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
+    # issue 34: the adaptive integrator against the RK4 sub-steps, same bench run
+    cr = crit.get("closed_loop/paper-sim/bsdfc/rk4")
+    if cl and cr:
+        ratio = cl["median_ns"] / cr["median_ns"]
+        w(f"| the same closed loop on the adaptive integrator <= 0.5x of it on the 0.1 ms RK4 sub-steps (`/rk4`, {fmt_time(cr['median_ns'])}) | {fmt_time(cl['median_ns'])} ({ratio:.3f}x: {1 / ratio:.2f}x faster) | {verdict(ratio, 0.5)} |")
+    # issue 29: the sensor model and the robust order-n form cost at most 5 %;
+    # measured on RK4, whose work does not depend on the voltage
+    cs = crit.get("closed_loop/paper-sim/bsdfc/rk4/sensor")
+    if cr and cs:
+        ratio = cs["median_ns"] / cr["median_ns"]
+        w(f"| the RK4 closed loop through the sensor model (16 bits, noise, 1-sample latency) <= 1.05x of it | {fmt_time(cs['median_ns'])} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
+    ca = crit.get("closed_loop/paper-sim/bsdfc/sensor")
+    if cl and ca:
+        w(f"| (no target) the adaptive closed loop through the same sensor model | {fmt_time(ca['median_ns'])} ({ca['median_ns'] / cl['median_ns']:.2f}x: the noisier voltage costs the plant more steps) | - |")
+    # issue 34: through the CLI
+    pl = load(os.path.join(d, "plain-loop.json"))
+    if pl:
+        w(f"| through the CLI, a 20 s `paper-sim` run >= 100x faster than a plain Python loop of the same physics (RK4, 0.1 ms; `python/benches/plain_loop.py`, median of {pl['pairs']} pairs) | {pl['cli_ms']:.1f} ms against {pl['plain_python_ms']:.0f} ms: {pl['ratio']:.0f}x | {'**met**' if pl['ratio'] >= 100 else '**missed**'} |")
+    lc = load(os.path.join(d, "cli-logging.json"))
+    if lc:
+        w(f"| `bsmc run --mcap` of that run <= 1.5x the unlogged run's wall time (`scripts/cli_logging_cost.py`, median of {lc['pairs']} pairs) | {lc['mcap_ms']:.1f} ms against {lc['plain_ms']:.1f} ms: {lc['ratio']:.2f}x | {verdict(lc['ratio'], 1.5)} |")
     if hb:
         ratio = hb["per_step"] / BEFORE_SENSOR["host_bsdfc_f64_instructions"]
         w(f"| host BSDFC step (f64) instructions <= 1.05x of before the sensor model ({BEFORE_SENSOR['host_bsdfc_f64_instructions']:,.1f}, tree {BEFORE_SENSOR['tree']}) | {hb['per_step']:,.1f} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
@@ -468,8 +484,8 @@ def report(d):
         "order_n_step": "one `StrictSmc::step` of order n (see Order n below)",
         "fwnn_regressor": "channel-2 FWNN, 7 rules x 2 inputs",
         "friction_observer": "friction observer of one step",
-        "plant_period": "one 2 ms plant period (20 RK4 sub-steps)",
-        "closed_loop": "20 s paper-sim run (10,000 steps, 200,000 sub-steps)",
+        "plant_period": "one 2 ms plant period (`/rk4`: 20 RK4 sub-steps; `/adaptive`: the default integrator)",
+        "closed_loop": "20 s paper-sim run (10,000 steps; adaptive steps, `/rk4`: 200,000 RK4 sub-steps)",
         "closed_loop_20s": "20 s paper-sim run with/without MCAP logging (see below)",
         "log_step": "one step's five records logged (see below)",
     }
@@ -668,7 +684,8 @@ def report(d):
             w(f"| {c / 1e6:,.1f} | `{f}` |")
         w("")
         cl = crit.get("closed_loop/paper-sim/bsdfc")
-        pp = crit.get("plant_period/paper-sim")
+        pp = crit.get("plant_period/paper-sim/adaptive")
+        pr = crit.get("plant_period/paper-sim/rk4")
         cs = crit.get("controller_step/f64/bsdfc")
         calls = loop.get("plant_calls", {})
         splits = loop.get("splits")
@@ -677,17 +694,22 @@ def report(d):
             ctl = cs["median_ns"] * 10_000 / 1e6
             total = cl["median_ns"] / 1e6
             w(
-                f"Wall clock: of the loop's {total:.1f} ms, the plant takes {plant:.1f} ms (`plant_period` x 10,000), "
-                f"the controller {ctl:.1f} ms (`controller_step/f64/bsdfc` x 10,000) and the runner's own work "
-                f"(reference, disturbances, metrics) the remaining {max(total - plant - ctl, 0):.1f} ms. "
-                f"10,000 periods x 20 sub-steps x 4 RK4 stages are 800,000 evaluations of the link's right-hand side"
-                + (f" (plus those of the {splits:,} sub-steps split because the bristle dynamics were stiff)" if splits is not None else "")
-                + f": {pp['median_ns'] / 80:.1f} ns each (`plant_period` / 80, ignoring the few extra evaluations of split sub-steps)."
+                f"Wall clock: of the loop's {total:.1f} ms, the plant takes about {plant:.1f} ms "
+                f"(`plant_period/paper-sim/adaptive` x 10,000: the recorded periods cycled, so its carried step "
+                f"is not quite a run's), the controller {ctl:.1f} ms (`controller_step/f64/bsdfc` x 10,000) and "
+                f"the runner's own work (reference, disturbances, metrics) the remaining "
+                f"{max(total - plant - ctl, 0):.1f} ms. The adaptive integrator (Dormand–Prince 5(4), issue 34) "
+                f"takes about 16,000 steps of six evaluations of the link's right-hand side in the run"
+                + (f" ({splits:,} rejected)" if splits is not None else "")
+                + f", against the 800,000 evaluations of 10,000 periods x 20 sub-steps x 4 RK4 stages"
+                + (f" (`plant_period/paper-sim/rk4`: {fmt_time(pr['median_ns'])} a period, "
+                   f"{pr['median_ns'] / 80:.1f} ns an evaluation)" if pr else "")
+                + "."
             )
             w("")
         w(
-            "A stage's time is the latency of one serial chain, not its instruction count: the four RK4 stages of "
-            "a sub-step depend on each other (a stage's `v` is formed from the previous stage's `v'`), and inside a "
+            "A stage's time is the latency of one serial chain, not its instruction count: the stages of "
+            "a step depend on each other (a stage's `v` is formed from the previous stage's `v'`), and inside a "
             "stage `v'` depends on `v` through the Stribeck curve `g = F_c + (F_s - F_c) exp(-(v/v_s)^2)`, a "
             "division by `g` (or by the transition's width `g - sigma0 z_ba`) and, in the elasto-plastic transition "
             "zone, a `sin`. The plant kernel (`bsmc-sim/src/plant.rs`) shortens that chain; each step is tested "
