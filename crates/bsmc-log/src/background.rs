@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::io::{Seek, Write};
 use std::path::Path;
-use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError};
+use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -140,6 +140,9 @@ fn apply<W: Write + Seek>(log: &mut Logger<W>, cmd: Command) -> Result<(), LogEr
     }
 }
 
+/// How long a logging call waits before it tries a full queue again.
+const FULL_QUEUE_NAP: Duration = Duration::from_micros(100);
+
 /// How often the writer thread (and the live view's publisher) looks for
 /// queued commands. It polls rather than blocks so that queuing a record
 /// never has to wake a thread (a syscall per record would cost more than
@@ -190,15 +193,25 @@ impl<W: Write + Seek + Send + 'static> BackgroundLogger<W> {
         }
     }
 
+    /// Queues `cmd`, waiting while the queue is full. It waits by polling
+    /// (`try_send`, then a nap of [`FULL_QUEUE_NAP`]), not in a blocking
+    /// `send`: a sender parked in the channel makes the writer thread wake
+    /// it with a system call for every command it takes, which cost more
+    /// than encoding the command once a loop outran the writer (a 20 s
+    /// `paper-sim` run to MCAP took 40 ms instead of 25).
     fn send(&mut self, cmd: Command) -> Result<(), LogError> {
-        let sent = match &self.tx {
-            Some(tx) => tx.send(cmd).is_ok(),
-            None => return Err(LogError::Poisoned),
-        };
-        if sent {
-            Ok(())
-        } else {
-            Err(self.failure())
+        let mut cmd = cmd;
+        loop {
+            let full = match &self.tx {
+                Some(tx) => match tx.try_send(cmd) {
+                    Ok(()) => return Ok(()),
+                    Err(TrySendError::Full(c)) => c,
+                    Err(TrySendError::Disconnected(_)) => return Err(self.failure()),
+                },
+                None => return Err(LogError::Poisoned),
+            };
+            cmd = full;
+            std::thread::sleep(FULL_QUEUE_NAP);
         }
     }
 
