@@ -226,6 +226,23 @@ impl Integration {
     }
 }
 
+/// The integrator methods both plants share (their `integration` field).
+macro_rules! integration_methods {
+    () => {
+        /// This plant integrated by `integrator` from now on.
+        pub fn with_integrator(mut self, integrator: Integrator) -> Self {
+            self.integration.integrator = integrator;
+            self
+        }
+
+        /// Steps taken: RK4 steps (every piece of a split sub-step counted)
+        /// with [`Integrator::Rk4`], accepted steps with [`Integrator::Adaptive`].
+        pub fn steps(&self) -> u64 {
+            self.integration.steps()
+        }
+    };
+}
+
 /// The motor-link state.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub struct MotorLinkState {
@@ -287,17 +304,7 @@ impl MotorLink {
         }
     }
 
-    /// This plant integrated by `integrator` from now on.
-    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
-        self.integration.integrator = integrator;
-        self
-    }
-
-    /// Steps taken: RK4 steps (every piece of a split sub-step counted)
-    /// with [`Integrator::Rk4`], accepted steps with [`Integrator::Adaptive`].
-    pub fn steps(&self) -> u64 {
-        self.integration.steps()
-    }
+    integration_methods!();
 
     /// The state.
     pub fn state(&self) -> MotorLinkState {
@@ -454,17 +461,7 @@ impl FlexibleJoint {
         }
     }
 
-    /// This plant integrated by `integrator` from now on.
-    pub fn with_integrator(mut self, integrator: Integrator) -> Self {
-        self.integration.integrator = integrator;
-        self
-    }
-
-    /// Steps taken: RK4 steps (every piece of a split sub-step counted)
-    /// with [`Integrator::Rk4`], accepted steps with [`Integrator::Adaptive`].
-    pub fn steps(&self) -> u64 {
-        self.integration.steps()
-    }
+    integration_methods!();
 
     /// The state.
     pub fn state(&self) -> FlexibleJointState {

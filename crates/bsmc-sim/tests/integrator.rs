@@ -21,7 +21,8 @@ use bsmc_core::Preset;
 use bsmc_sim::{run, RunOptions, Scenario};
 use rayon::prelude::*;
 
-fn angles(s: &Scenario) -> Vec<f64> {
+/// The run's angles and the plant's steps.
+fn angles(s: &Scenario) -> (Vec<f64>, u64) {
     let r = run(
         s,
         Preset::Bsdfc,
@@ -31,7 +32,7 @@ fn angles(s: &Scenario) -> Vec<f64> {
         },
     )
     .unwrap();
-    r.recording.unwrap().q
+    (r.recording.unwrap().q, r.metrics.plant_steps)
 }
 
 fn max_diff(a: &[f64], b: &[f64]) -> f64 {
@@ -62,26 +63,18 @@ fn the_adaptive_integrator_stays_within_1e_9_rad_of_a_1e_6_s_reference() {
             let mut s = Scenario::load(name).unwrap();
             assert_eq!(s.duration_secs, 20.0, "{name}");
             s.set("sensor.resolution_rad", "0").unwrap();
-            let adaptive = angles(&s);
+            let (adaptive, adaptive_steps) = angles(&s);
             let mut rk4 = s.clone();
             rk4.set("plant.integrator", "rk4").unwrap();
-            let today = angles(&rk4);
+            let (today, today_steps) = angles(&rk4);
             rk4.set("plant.substep_secs", "1e-6").unwrap();
-            let reference = angles(&rk4);
-            let steps = |s: &Scenario| {
-                run(s, Preset::Bsdfc, RunOptions::default())
-                    .unwrap()
-                    .metrics
-                    .plant_steps
-            };
-            let mut today_s = s.clone();
-            today_s.set("plant.integrator", "rk4").unwrap();
+            let (reference, _) = angles(&rk4);
             (
                 name.to_string(),
                 max_diff(&adaptive, &reference),
                 max_diff(&today, &reference),
-                steps(&s),
-                steps(&today_s),
+                adaptive_steps,
+                today_steps,
             )
         })
         .collect();
