@@ -4,15 +4,18 @@
 //! messages): `simulate` (the closed loop alone), `simulate+log/<codec>`
 //! (every step logged on all five channels into memory by a `Logger` on the
 //! loop's thread: the total work logging adds) and
-//! `simulate+background-log/zstd` (a `BackgroundLogger`, as `bsmc run --mcap`
-//! uses: what logging adds to the loop's wall-clock time when a second core
-//! is free). `(simulate+log - simulate) / simulate` is the cost of logging
-//! relative to the simulation. Each in the default protobuf encoding, and
-//! `.../json` in the JSON one.
+//! `simulate+background-log/zstd` (a `BackgroundLogger` into memory: what
+//! logging adds to the loop's wall-clock time when a second core is free)
+//! and `simulate+background-log/zstd/file`, the path `bsmc run --mcap` takes:
+//! `BackgroundLogger::create` on a file (a temporary renamed into place),
+//! the CLI's options (chunks closed by size, no sync on finish), the run's
+//! metadata, every step, the summary, `close`. `(simulate+log - simulate) /
+//! simulate` is the cost of logging relative to the simulation. Each in the
+//! default protobuf encoding, and `.../json` in the JSON one.
 //!
 //! `log_step/enqueue` is what the control thread pays per step with a
-//! `BackgroundLogger`: queuing one step's five records (the four controller
-//! records as one command, the plant's as another), timed in batches the
+//! `BackgroundLogger`: queuing one step's five records as one command
+//! (`log_step_and_plant`, what `bsmc run --mcap` queues), timed in batches the
 //! queue holds without waiting for the writer (which is flushed between
 //! batches, untimed). `log_step/inline-protobuf` is the same step logged by
 //! a `Logger` on the caller's thread (encoding included, compression not:
@@ -129,6 +132,25 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
+    // what `bsmc run --mcap FILE` does (src/cli.rs), into a file
+    let dir = std::env::temp_dir().join(format!("bsmc-bench-logging-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("run.mcap");
+    g.bench_function("simulate+background-log/zstd/file", |b| {
+        b.iter(|| {
+            let options = LogOptions::new()
+                .flush_interval(std::time::Duration::MAX)
+                .sync_on_finish(false);
+            let mut log = BackgroundLogger::create(&path, options).expect("logger");
+            let m = bsmc_sim::run_logged(&scenario, Preset::Bsdfc, opts, &mut log, |s| {
+                black_box(s);
+            })
+            .expect("run");
+            log.close().expect("close");
+            black_box(m)
+        })
+    });
+    let _ = std::fs::remove_dir_all(&dir);
     g.finish();
 
     // one step's records, as the simulator's samples give them
@@ -148,23 +170,16 @@ fn bench(c: &mut Criterion) {
         b.iter_custom(|iters| {
             let mut total = std::time::Duration::ZERO;
             let mut left = iters;
-            // two commands a step: a batch never fills the queue
-            let batch = (QUEUE_CAPACITY / 2 - 8) as u64;
+            // one command a step (what `log_sample` queues): a batch never
+            // fills the queue
+            let batch = (QUEUE_CAPACITY - 8) as u64;
             while left > 0 {
                 let n = left.min(batch);
                 let start = std::time::Instant::now();
                 for _ in 0..n {
                     step(
                         &mut |t, r| {
-                            log.log_step_records(
-                                t,
-                                r.reference,
-                                r.measurement,
-                                r.control,
-                                r.estimates,
-                            )
-                            .expect("queued");
-                            log.log(t, &r.plant).expect("queued");
+                            log.log_step_and_plant(t, r).expect("queued");
                         },
                         k,
                     );

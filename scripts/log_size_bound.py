@@ -10,7 +10,7 @@ the layouts and codecs tried:
 1. **The values.** Every double the messages carry (one column per topic
    and field, in step order), nothing else: no index, message header, field
    tag or time stamp. Compressed with the codec MCAP chunks use (zstd; lz4
-   is the other, and weaker) at the writer's level 1 and at level 19, both
+   is the other, and weaker) at the writer's level (-1, zstd's first fast level) and at level 19, both
    as rows (a step's values together, as messages hold them) and as columns
    (a field's values together). Then the best of several column layouts that
    suit such signals (as they are, XOR with the previous value, XOR with a
@@ -33,7 +33,7 @@ the layouts and codecs tried:
 For comparison it also estimates what the same five channels would take with
 every double written as a 32-bit float (lossy, so not equal to the CSV):
 the messages re-encoded with `float` fields, in the writer's 256 KiB chunks
-at its zstd level 1, plus the same indexes.
+at its zstd level, plus the same indexes.
 
 Run by `scripts/bench.sh` (the `logsize` part), which writes BENCHMARKS.md:
     python scripts/log_size_bound.py --log LOG.mcap --uncompressed LOG-none.mcap \
@@ -57,7 +57,7 @@ MESSAGE_INDEX_OPCODE = 0x07
 # the issue's baseline: the 20 s zstd JSON log when it was filed
 ISSUE_BASELINE_BYTES = 3.7e6
 CHUNK_BYTES = 256 * 1024
-WRITER_ZSTD_LEVEL = 1
+WRITER_ZSTD_LEVEL = -1  # bsmc-log's default (LogOptions::compression_level)
 
 
 def top_level_records(data):

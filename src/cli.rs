@@ -607,6 +607,9 @@ fn run_instrumented(
                 // chunks closed by size only: the file depends on the run
                 // alone, not on how fast the writer thread got through it
                 options = options.flush_interval(std::time::Duration::MAX);
+                // a simulated run can be run again: no sync to disk on
+                // finish (it was a third of the run's time)
+                options = options.sync_on_finish(false);
             } else {
                 // a live run cannot be run again: a failed write keeps what
                 // was flushed, for `bsmc recover`
@@ -1026,9 +1029,11 @@ fn cmd_excite(a: ExciteArgs) -> Result<(), BoxError> {
     let metrics = match &a.mcap {
         Some(path) => {
             let log_err = |e: String| format!("--mcap {}: {e}", path.display());
+            // a simulated excitation: no sync to disk on finish (it can be run again)
             let options = LogOptions::new()
                 .start(LogStart::UnixNs(0))
-                .flush_interval(Duration::MAX);
+                .flush_interval(Duration::MAX)
+                .sync_on_finish(false);
             let mut log =
                 bsmc_log::Logger::create(path, options).map_err(|e| log_err(e.to_string()))?;
             let m = bsmc_sim::run_logged(&scenario, preset, opts, &mut log, |s| rec.push(s))

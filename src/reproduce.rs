@@ -209,7 +209,9 @@ fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
     let res = if let (true, Some(logs)) = (j.study == "comparison", logs) {
         // every comparison run is also kept as an MCAP log (logs/<scenario>-<preset>.mcap)
         let path = logs.join(format!("{}-{}.mcap", j.scenario, j.preset.name()));
-        let mut log = Logger::create(&path, LogOptions::new())?; // names the path
+        // a simulated run: no sync to disk on finish (reproduce makes it again)
+        let options = LogOptions::new().sync_on_finish(false);
+        let mut log = Logger::create(&path, options)?; // names the path
         let mut rec = Recording::try_with_capacity(scenario.budget(None, true)?.control_steps)?;
         let metrics = run_logged(&scenario, j.preset, opts, &mut log, |s| rec.push(s))
             .map_err(|e| format!("{}: {e}", path.display()))?;

@@ -15,13 +15,17 @@ use serde_json::Value;
 
 use crate::logger::{log_time_ns, wall_clock_ns};
 use crate::records::{
-    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, Record, ReferenceRecord,
+    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, PlantRecord, Record,
+    ReferenceRecord, StepRecords,
 };
 use crate::{AtomicFile, LogError, LogOptions, Logger, PublishTime, RunInfo};
 
-/// Commands queued per control step: room for about 4 s of a 2 ms loop
-/// (two commands per step) before [`BackgroundLogger::log`] blocks.
-pub const QUEUE_CAPACITY: usize = 4096;
+/// Commands queued: room for about 4 s of a 2 ms loop (one command per
+/// step from [`BackgroundLogger::log_step_and_plant`], two from
+/// [`BackgroundLogger::log_step_records`] and a plant record) before a
+/// logging call waits. A command is about 480 bytes: the queue is 1 MiB,
+/// within a core's L2 cache beside the loop's own data.
+pub const QUEUE_CAPACITY: usize = 2048;
 
 // Not boxed: the queue's slots are allocated once, boxing a step would
 // allocate on the control thread at every step.
@@ -32,10 +36,16 @@ enum Command {
         publish_ns: Option<u64>,
         record: AnyRecord,
     },
+    /// One step's records, each as its own type (an `AnyRecord` is as
+    /// large as the largest record: four of them and a plant record in a
+    /// second command moved 1.5 KB per step through the queue, and the
+    /// copies cost the loop's thread more than encoding them cost the writer).
     Step {
         t_secs: f64,
         publish_ns: Option<u64>,
-        records: [AnyRecord; 4],
+        records: StepRecords,
+        /// `records.plant` is logged too.
+        plant: bool,
     },
     Metadata {
         name: String,
@@ -118,10 +128,18 @@ fn apply<W: Write + Seek>(log: &mut Logger<W>, cmd: Command) -> Result<(), LogEr
         Command::Step {
             t_secs,
             publish_ns,
-            records,
-        } => records
-            .iter()
-            .try_for_each(|r| log.log_any_at(t_secs, publish_ns, r)),
+            records: r,
+            plant,
+        } => {
+            log.log_at(t_secs, publish_ns, &r.reference)?;
+            log.log_at(t_secs, publish_ns, &r.measurement)?;
+            log.log_at(t_secs, publish_ns, &r.control)?;
+            log.log_at(t_secs, publish_ns, &r.estimates)?;
+            if plant {
+                log.log_at(t_secs, publish_ns, &r.plant)?;
+            }
+            Ok(())
+        }
         Command::Metadata { name, entries } => log.write_metadata(&name, entries),
         Command::RunInfo(info) => log.write_run_info(&info),
         Command::Summary(v) => log.write_summary(&v),
@@ -146,24 +164,42 @@ const FULL_QUEUE_NAP: Duration = Duration::from_micros(100);
 /// How often the writer thread (and the live view's publisher) looks for
 /// queued commands. It polls rather than blocks so that queuing a record
 /// never has to wake a thread (a syscall per record would cost more than
-/// encoding it).
+/// encoding it, and a woken writer thread is put on the waker's core: the
+/// loop and the writer then took turns on one core while the other idled).
 pub(crate) const POLL_INTERVAL: Duration = Duration::from_millis(2);
 
+/// How soon the writer thread looks again after it found commands; each
+/// look that finds none doubles the nap, up to [`POLL_INTERVAL`]. A loop
+/// that logs faster than real time (a simulation) fills the queue in about
+/// 1 ms, well within [`POLL_INTERVAL`]: with a fixed 2 ms nap it waited,
+/// queue full, for the writer's next look (a run logged to MCAP took 17 ms
+/// instead of 9).
+const BUSY_POLL_INTERVAL: Duration = Duration::from_micros(50);
+
 fn serve<W: Write + Seek>(mut log: Logger<W>, rx: Receiver<Command>) -> Result<W, LogError> {
+    // from the start as if busy: a run's first steps come at once
+    let mut poll = BUSY_POLL_INTERVAL;
     loop {
+        let mut busy = false;
         loop {
             match rx.try_recv() {
                 Ok(Command::Finish) => return log.finish(),
-                Ok(cmd) => apply(&mut log, cmd)?,
+                Ok(cmd) => {
+                    busy = true;
+                    apply(&mut log, cmd)?;
+                }
                 Err(TryRecvError::Empty) => break,
                 // dropped without finish: see `Logger`'s `Drop`
                 Err(TryRecvError::Disconnected) => return Err(LogError::Poisoned),
             }
         }
         log.flush_if_due()?;
-        let nap = log
-            .time_to_next_flush()
-            .map_or(POLL_INTERVAL, |d| d.min(POLL_INTERVAL));
+        poll = if busy {
+            BUSY_POLL_INTERVAL
+        } else {
+            (poll * 2).min(POLL_INTERVAL)
+        };
+        let nap = log.time_to_next_flush().map_or(poll, |d| d.min(poll));
         std::thread::sleep(nap);
     }
 }
@@ -268,16 +304,34 @@ impl<W: Write + Seek + Send + 'static> BackgroundLogger<W> {
         control: ControlRecord,
         estimates: EstimatesRecord,
     ) -> Result<(), LogError> {
+        let records = StepRecords {
+            reference,
+            measurement,
+            control,
+            estimates,
+            plant: PlantRecord::default(),
+        };
+        self.send_step(t_secs, records, false)
+    }
+
+    /// Queues one step's four controller records and the plant's record as
+    /// one command (see [`LogSink::log_step_and_plant`](crate::LogSink::log_step_and_plant)).
+    pub fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {
+        self.send_step(t_secs, *r, true)
+    }
+
+    fn send_step(
+        &mut self,
+        t_secs: f64,
+        records: StepRecords,
+        plant: bool,
+    ) -> Result<(), LogError> {
         log_time_ns(t_secs)?;
         let cmd = Command::Step {
             t_secs,
             publish_ns: self.publish_ns(),
-            records: [
-                reference.into(),
-                measurement.into(),
-                control.into(),
-                estimates.into(),
-            ],
+            records,
+            plant,
         };
         self.send(cmd)
     }

@@ -14,6 +14,7 @@ mod options;
 mod records;
 mod recover;
 mod sink;
+mod writer;
 
 pub use atomic::{partial_path, recover_hint, AtomicFile};
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
@@ -30,7 +31,7 @@ pub use live::{LiveServer, LIVE_QUEUE_CAPACITY};
 pub use records::{
     topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord, FieldType,
     FrictionRecord, Kind, MeasurementRecord, PlantRecord, ProtoMessage, Record, ReferenceRecord,
-    TermsRecord, PROTO_PACKAGE,
+    StepRecords, TermsRecord, PROTO_PACKAGE,
 };
 pub use recover::{recover, Recovered, METADATA_RECOVERED};
 pub use sink::{LogSink, Tee};

@@ -7,7 +7,6 @@ use std::path::Path;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use bsmc_core::{Estimates, Reference, StepOutput};
-use mcap::records::{MessageHeader, Metadata};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -16,6 +15,7 @@ use crate::options::{LogOptions, PublishTime, RunInfo};
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, Record, ReferenceRecord,
 };
+use crate::writer::{McapWriter, MESSAGE_HEADER, RECORD_PREFIX};
 use crate::{Encoding, LogError, VERSION};
 
 /// Name of the metadata record with the scenario, preset and versions.
@@ -25,11 +25,6 @@ pub const METADATA_CONFIG: &str = "bsmc.config";
 /// Name of the metadata record with the run's summary metrics (written last).
 pub const METADATA_SUMMARY: &str = "bsmc.summary";
 
-/// Opcode + length prefix of every MCAP record.
-const RECORD_PREFIX: u64 = 1 + 8;
-/// Message record body without the payload: channel id, sequence, log and publish time.
-const MESSAGE_HEADER: u64 = 2 + 4 + 8 + 8;
-
 /// An MCAP log of a control loop. See the [crate docs](crate) for the
 /// channels and the crash-safety guarantee.
 ///
@@ -38,11 +33,10 @@ const MESSAGE_HEADER: u64 = 2 + 4 + 8 + 8;
 /// logger of any `Write + Seek` finishes its file all the same; one from
 /// [`Logger::create`] publishes nothing (see its `Drop`).
 pub struct Logger<W: Write + Seek> {
-    writer: Option<mcap::Writer<W>>,
+    writer: Option<McapWriter<W>>,
     channels: [Option<u16>; Kind::ALL.len()],
     sequences: [u32; Kind::ALL.len()],
     buf: Vec<u8>,
-    chunk_bytes: u64,
     options: LogOptions,
     last_flush: Instant,
     messages: u64,
@@ -92,6 +86,7 @@ impl Logger<AtomicFile> {
             source,
         })?;
         file.keep_on_error(options.keep_partial_on_error);
+        file.sync_on_commit(options.sync_on_finish);
         let mut log = Self::new(file, options)?;
         log.on_finish = Some(AtomicFile::commit);
         if log.options.keep_partial_on_error {
@@ -137,25 +132,18 @@ pub(crate) fn wall_clock_ns() -> u64 {
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
-fn string_len(s: &str) -> u64 {
-    4 + s.len() as u64
-}
-
 impl<W: Write + Seek> Logger<W> {
     /// Starts a log in `writer` (any `Write + Seek`: a `BufWriter<File>`, a
     /// `Cursor<Vec<u8>>`, ...).
     pub fn new(writer: W, options: LogOptions) -> Result<Self, LogError> {
         options.validate()?;
-        let mut mcap_options = mcap::WriteOptions::new()
-            .compression(options.compression.to_mcap())
-            .profile(crate::PROFILE)
-            .library(format!("bsmc-log {VERSION} (mcap-rs)"))
-            // The logger closes chunks itself (before the record that would overflow).
-            .chunk_size(None)
-            .compression_level(options.get_compression_level());
-        // One thread: a zstd worker pool per 256 KiB chunk would cost more than it saves.
-        mcap_options = mcap_options.compression_threads(0);
-        let writer = mcap_options.create(writer)?;
+        let writer = McapWriter::new(
+            writer,
+            crate::PROFILE,
+            &format!("bsmc-log {VERSION}"),
+            options.compression,
+            options.get_compression_level(),
+        )?;
         let start_ns = options.start.resolve();
         Ok(Self {
             start_ns,
@@ -163,7 +151,6 @@ impl<W: Write + Seek> Logger<W> {
             channels: [None; Kind::ALL.len()],
             sequences: [0; Kind::ALL.len()],
             buf: Vec::with_capacity(1024),
-            chunk_bytes: 0,
             options,
             last_flush: Instant::now(),
             messages: 0,
@@ -196,14 +183,14 @@ impl<W: Write + Seek> Logger<W> {
         self.flushes
     }
 
-    fn writer(&mut self) -> Result<&mut mcap::Writer<W>, LogError> {
+    fn writer(&mut self) -> Result<&mut McapWriter<W>, LogError> {
         self.writer.as_mut().ok_or(LogError::Poisoned)
     }
 
     /// Runs `f` on the writer; an error leaves the logger unusable.
     fn with_writer<R>(
         &mut self,
-        f: impl FnOnce(&mut mcap::Writer<W>) -> Result<R, LogError>,
+        f: impl FnOnce(&mut McapWriter<W>) -> Result<R, LogError>,
     ) -> Result<R, LogError> {
         let w = self.writer()?;
         let r = f(w);
@@ -211,8 +198,7 @@ impl<W: Write + Seek> Logger<W> {
             // Keep what is on disk as it is: release the stream without
             // writing a summary over a failed one (a file keeps its
             // temporary: what was flushed is recoverable).
-            if let Some(w) = self.writer.take() {
-                let mut inner = w.into_inner();
+            if let Some(mut inner) = self.writer.take().map(McapWriter::into_inner) {
                 if let Some(keep) = self.on_failure {
                     keep(&mut inner);
                 }
@@ -225,7 +211,6 @@ impl<W: Write + Seek> Logger<W> {
     /// everything logged so far is readable even if the process dies now.
     pub fn flush(&mut self) -> Result<(), LogError> {
         self.with_writer(|w| w.flush().map_err(LogError::from))?;
-        self.chunk_bytes = 0;
         self.flushes += 1;
         self.last_flush = Instant::now();
         self.dirty = false;
@@ -256,8 +241,9 @@ impl<W: Write + Seek> Logger<W> {
     }
 
     /// Makes room for `bytes` more in the open chunk, closing it if needed.
-    fn reserve(&mut self, bytes: u64) -> Result<(), LogError> {
-        if self.chunk_bytes > 0 && self.chunk_bytes + bytes > self.options.chunk_size_bytes {
+    fn reserve(&mut self, bytes: usize) -> Result<(), LogError> {
+        let open = self.writer()?.chunk_len() as u64;
+        if open > 0 && open + bytes as u64 > self.options.chunk_size_bytes {
             self.flush()?;
         }
         Ok(())
@@ -272,20 +258,14 @@ impl<W: Write + Seek> Logger<W> {
         let (schema_encoding, message_encoding) =
             (encoding.schema_encoding(), encoding.message_encoding());
         let (name, topic) = (kind.schema_name(), kind.topic());
-        let schema_bytes = RECORD_PREFIX
-            + 2
-            + string_len(name)
-            + string_len(schema_encoding)
-            + 4
-            + schema.len() as u64;
-        let channel_bytes =
-            RECORD_PREFIX + 2 + 2 + string_len(topic) + string_len(message_encoding) + 4;
+        let string = |s: &str| 4 + s.len();
+        let schema_bytes =
+            RECORD_PREFIX + 2 + string(name) + string(schema_encoding) + 4 + schema.len();
+        let channel_bytes = RECORD_PREFIX + 2 + 2 + string(topic) + string(message_encoding) + 4;
         self.reserve(schema_bytes + channel_bytes)?;
-        let id = self.with_writer(|w| {
-            let schema_id = w.add_schema(name, schema_encoding, &schema)?;
-            Ok(w.add_channel(schema_id, topic, message_encoding, &BTreeMap::new())?)
-        })?;
-        self.chunk_bytes += schema_bytes + channel_bytes;
+        let w = self.writer()?;
+        let schema_id = w.add_schema(name, schema_encoding, &schema);
+        let id = w.add_channel(schema_id, topic, message_encoding);
         self.channels[kind.index()] = Some(id);
         Ok(id)
     }
@@ -319,7 +299,7 @@ impl<W: Write + Seek> Logger<W> {
 
     /// [`Logger::log`] with the publish time given (the background logger
     /// takes the wall clock on the caller's thread).
-    fn log_at<R: Record>(
+    pub(crate) fn log_at<R: Record>(
         &mut self,
         t_secs: f64,
         publish_ns: Option<u64>,
@@ -337,22 +317,17 @@ impl<W: Write + Seek> Logger<W> {
         (*record)
             .into()
             .encode(self.options.encoding, &mut self.buf)?;
-        self.reserve(RECORD_PREFIX + MESSAGE_HEADER + self.buf.len() as u64)?;
-        let header = MessageHeader {
-            channel_id,
-            sequence: self.sequences[k],
-            log_time,
-            publish_time: match (self.options.publish_time, publish_ns) {
-                (PublishTime::LogTime, _) => log_time,
-                (PublishTime::WallClock, Some(ns)) => ns,
-                (PublishTime::WallClock, None) => wall_clock_ns(),
-            },
+        self.reserve(RECORD_PREFIX + MESSAGE_HEADER + self.buf.len())?;
+        let publish_time = match (self.options.publish_time, publish_ns) {
+            (PublishTime::LogTime, _) => log_time,
+            (PublishTime::WallClock, Some(ns)) => ns,
+            (PublishTime::WallClock, None) => wall_clock_ns(),
         };
+        let sequence = self.sequences[k];
         let buf = std::mem::take(&mut self.buf);
-        let r = self.with_writer(|w| Ok(w.write_to_known_channel(&header, &buf)?));
+        self.writer()?
+            .message(channel_id, sequence, log_time, publish_time, &buf);
         self.buf = buf;
-        r?;
-        self.chunk_bytes += RECORD_PREFIX + MESSAGE_HEADER + self.buf.len() as u64;
         self.sequences[k] = self.sequences[k].wrapping_add(1);
         self.messages += 1;
         self.dirty = true;
@@ -381,12 +356,7 @@ impl<W: Write + Seek> Logger<W> {
         name: &str,
         entries: BTreeMap<String, String>,
     ) -> Result<(), LogError> {
-        let record = Metadata {
-            name: name.to_string(),
-            metadata: entries,
-        };
-        self.with_writer(|w| Ok(w.write_metadata(&record)?))?;
-        self.chunk_bytes = 0;
+        self.with_writer(|w| Ok(w.metadata(name, &entries)?))?;
         self.dirty = true;
         Ok(())
     }

@@ -18,7 +18,12 @@ use crate::{controller_config_json, LogError};
 pub const DEFAULT_CHUNK_SIZE_BYTES: u64 = 256 * 1024;
 /// Default flush interval: 0.5 s of wall-clock time.
 pub const DEFAULT_FLUSH_INTERVAL: Duration = Duration::from_millis(500);
-const DEFAULT_ZSTD_LEVEL: u32 = 1;
+/// zstd's first fast level: on chunks of these records it compresses to
+/// within 1 % of level 1's size in 78 % of its time (a 20 s `paper-sim` log,
+/// 5.5 MB uncompressed: 5.5 ms against 7.0 ms, 2.67 MB against 2.65 MB).
+const DEFAULT_ZSTD_LEVEL: i32 = -1;
+/// lz4's levels: 0 fast, up to 12 (high compression).
+const LZ4_LEVELS: std::ops::RangeInclusive<i32> = 0..=12;
 const MIN_CHUNK_SIZE_BYTES: u64 = 1024;
 const MAX_CHUNK_SIZE_BYTES: u64 = 16 * 1024 * 1024;
 
@@ -44,14 +49,6 @@ impl Compression {
             Compression::None => "none",
             Compression::Lz4 => "lz4",
             Compression::Zstd => "zstd",
-        }
-    }
-
-    pub(crate) fn to_mcap(self) -> Option<mcap::Compression> {
-        match self {
-            Compression::None => None,
-            Compression::Lz4 => Some(mcap::Compression::Lz4),
-            Compression::Zstd => Some(mcap::Compression::Zstd),
         }
     }
 }
@@ -213,12 +210,13 @@ impl FromStr for LogStart {
 pub struct LogOptions {
     pub(crate) encoding: Encoding,
     pub(crate) compression: Compression,
-    pub(crate) compression_level: Option<u32>,
+    pub(crate) compression_level: Option<i32>,
     pub(crate) chunk_size_bytes: u64,
     pub(crate) flush_interval: Duration,
     pub(crate) publish_time: PublishTime,
     pub(crate) start: LogStart,
     pub(crate) keep_partial_on_error: bool,
+    pub(crate) sync_on_finish: bool,
 }
 
 impl Default for LogOptions {
@@ -232,6 +230,7 @@ impl Default for LogOptions {
             publish_time: PublishTime::LogTime,
             start: LogStart::WallClock,
             keep_partial_on_error: false,
+            sync_on_finish: true,
         }
     }
 }
@@ -259,16 +258,19 @@ impl LogOptions {
         self
     }
 
-    /// Compression level (0: the codec's own default, zstd 3 and lz4 fast).
-    /// Default: zstd level 1, lz4 0. On chunks of these records zstd
-    /// level 1 compresses as well as level 3 and faster.
-    pub fn compression_level(mut self, level: u32) -> Self {
+    /// Compression level: zstd's (negative: its fast levels; 0: its
+    /// default, 3; up to 22; see `zstd::compression_level_range`) or lz4's
+    /// (0 fast, up to 12). Default: zstd -1, lz4 0. On chunks of these
+    /// records zstd -1 compresses to within 1 % of level 1 (and of level
+    /// 3) in 78 % of level 1's time. A level outside the codec's range is
+    /// refused when the logger starts.
+    pub fn compression_level(mut self, level: i32) -> Self {
         self.compression_level = Some(level);
         self
     }
 
     /// The compression level that will be used.
-    pub fn get_compression_level(&self) -> u32 {
+    pub fn get_compression_level(&self) -> i32 {
         self.compression_level.unwrap_or(match self.compression {
             Compression::Zstd => DEFAULT_ZSTD_LEVEL,
             Compression::Lz4 | Compression::None => 0,
@@ -320,6 +322,25 @@ impl LogOptions {
         self
     }
 
+    /// Whether a file logger ([`Logger::create`](crate::Logger::create))
+    /// syncs the file to disk before it renames it into place on finish
+    /// (default `true`: once finished, the file survives a power loss).
+    /// `false` skips the sync ([`AtomicFile::sync_on_commit`](crate::AtomicFile::sync_on_commit)):
+    /// the rename stays atomic for readers and against a killed process, and
+    /// finishing a 20 s simulated run's log takes 1 ms instead of 3.5. The
+    /// simulated runs' logs turn it off (`bsmc run --mcap`, `excite --mcap`,
+    /// `reproduce`, `Run.to_mcap`: each can be made again); `bsmc run
+    /// --realtime --mcap` keeps it.
+    pub fn sync_on_finish(mut self, sync: bool) -> Self {
+        self.sync_on_finish = sync;
+        self
+    }
+
+    /// The sync-on-finish setting.
+    pub fn get_sync_on_finish(&self) -> bool {
+        self.sync_on_finish
+    }
+
     /// The keep-partial-on-error setting.
     pub fn get_keep_partial_on_error(&self) -> bool {
         self.keep_partial_on_error
@@ -352,6 +373,23 @@ impl LogOptions {
 
     /// Checks the ranges.
     pub fn validate(&self) -> Result<(), LogError> {
+        let level = self.get_compression_level();
+        let levels = match self.compression {
+            Compression::Zstd => zstd::compression_level_range(),
+            Compression::Lz4 => LZ4_LEVELS,
+            Compression::None => 0..=0,
+        };
+        if !levels.contains(&level) {
+            return Err(LogError::BadOption {
+                option: "compression_level",
+                message: format!(
+                    "{level} is outside {}'s levels [{}, {}]",
+                    self.compression,
+                    levels.start(),
+                    levels.end()
+                ),
+            });
+        }
         if !(MIN_CHUNK_SIZE_BYTES..=MAX_CHUNK_SIZE_BYTES).contains(&self.chunk_size_bytes) {
             return Err(LogError::BadOption {
                 option: "chunk_size_bytes",

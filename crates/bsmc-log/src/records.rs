@@ -491,6 +491,22 @@ impl Kind {
     }
 }
 
+/// One control instant as its five records, one per channel (a simulated
+/// step: [`LogSink::log_step_and_plant`](crate::LogSink::log_step_and_plant)).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct StepRecords {
+    /// On [`topics::REFERENCE`].
+    pub reference: ReferenceRecord,
+    /// On [`topics::MEASUREMENT`].
+    pub measurement: MeasurementRecord,
+    /// On [`topics::CONTROL`].
+    pub control: ControlRecord,
+    /// On [`topics::ESTIMATES`].
+    pub estimates: EstimatesRecord,
+    /// On [`topics::PLANT`].
+    pub plant: PlantRecord,
+}
+
 /// A record of any kind (what the [`BackgroundLogger`](crate::BackgroundLogger) queues).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum AnyRecord {

@@ -5,7 +5,7 @@ use std::io::{Seek, Write};
 use serde_json::Value;
 
 use crate::records::{
-    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, ReferenceRecord,
+    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, ReferenceRecord, StepRecords,
 };
 use crate::{BackgroundLogger, LogError, Logger, RunInfo};
 
@@ -28,6 +28,15 @@ pub trait LogSink {
         self.log_any(t_secs, &measurement.into())?;
         self.log_any(t_secs, &control.into())?;
         self.log_any(t_secs, &estimates.into())
+    }
+
+    /// Logs one step's four controller records and the plant's at `t_secs`
+    /// (a simulated step: what [`LogSink::log_step_records`] and
+    /// [`LogSink::log_any`] of the plant record log, as one call; a
+    /// [`BackgroundLogger`] queues them as one command).
+    fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {
+        self.log_step_records(t_secs, r.reference, r.measurement, r.control, r.estimates)?;
+        self.log_any(t_secs, &r.plant.into())
     }
 
     /// Writes the `bsmc.run` and `bsmc.config` metadata.
@@ -63,6 +72,9 @@ impl<W: Write + Seek + Send + 'static> LogSink for BackgroundLogger<W> {
     ) -> Result<(), LogError> {
         BackgroundLogger::log_step_records(self, t_secs, reference, measurement, control, estimates)
     }
+    fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {
+        BackgroundLogger::log_step_and_plant(self, t_secs, r)
+    }
     fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
         BackgroundLogger::write_run_info(self, info)
     }
@@ -95,6 +107,10 @@ impl<A: LogSink, B: LogSink> LogSink for Tee<A, B> {
             .log_step_records(t_secs, reference, measurement, control, estimates)?;
         self.1
             .log_step_records(t_secs, reference, measurement, control, estimates)
+    }
+    fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {
+        self.0.log_step_and_plant(t_secs, r)?;
+        self.1.log_step_and_plant(t_secs, r)
     }
     fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
         self.0.write_run_info(info)?;

@@ -16,7 +16,7 @@ use std::io::Cursor;
 
 use bsmc_log::{
     BackgroundLogger, ControlRecord, EstimatesRecord, LogOptions, LogSink, MeasurementRecord,
-    PlantRecord, PublishTime, ReferenceRecord, QUEUE_CAPACITY,
+    PlantRecord, PublishTime, ReferenceRecord, StepRecords, QUEUE_CAPACITY,
 };
 
 /// Counts the allocations of the threads that switched counting on, each
@@ -64,41 +64,56 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
-fn step(log: &mut impl LogSink, k: usize) {
+/// One step: the four controller records and the plant's, as two calls
+/// (`combined` false) or as one (`log_step_and_plant`, one command).
+fn step_as(log: &mut impl LogSink, k: usize, combined: bool) {
     let t = k as f64 * 0.002;
-    log.log_step_records(
-        t,
-        ReferenceRecord {
-            y_d: t.sin(),
-            ..Default::default()
-        },
-        MeasurementRecord { y: t.cos() },
-        ControlRecord {
-            voltage: t,
-            w3: Some(t),
-            ..Default::default()
-        },
-        EstimatesRecord {
-            x1_hat: t,
-            theta1_norm: Some(1.0),
-            ..Default::default()
-        },
-    )
-    .expect("queued");
-    log.log_any(
-        t,
-        &PlantRecord {
-            q: t,
-            ..Default::default()
-        }
-        .into(),
-    )
-    .expect("queued");
+    let reference = ReferenceRecord {
+        y_d: t.sin(),
+        ..Default::default()
+    };
+    let measurement = MeasurementRecord { y: t.cos() };
+    let control = ControlRecord {
+        voltage: t,
+        w3: Some(t),
+        ..Default::default()
+    };
+    let estimates = EstimatesRecord {
+        x1_hat: t,
+        theta1_norm: Some(1.0),
+        ..Default::default()
+    };
+    let plant = PlantRecord {
+        q: t,
+        ..Default::default()
+    };
+    if combined {
+        let r = StepRecords {
+            reference,
+            measurement,
+            control,
+            estimates,
+            plant,
+        };
+        log.log_step_and_plant(t, &r).expect("queued");
+    } else {
+        log.log_step_records(t, reference, measurement, control, estimates)
+            .expect("queued");
+        log.log_any(t, &plant.into()).expect("queued");
+    }
+}
+
+fn step(log: &mut impl LogSink, k: usize) {
+    step_as(log, k, false);
 }
 
 #[test]
 fn queuing_a_step_allocates_nothing_on_the_control_thread() {
-    for publish in [PublishTime::LogTime, PublishTime::WallClock] {
+    for (publish, combined) in [
+        (PublishTime::LogTime, false),
+        (PublishTime::WallClock, false),
+        (PublishTime::LogTime, true),
+    ] {
         let mut log = BackgroundLogger::new(
             Cursor::new(Vec::new()),
             LogOptions::new().publish_time(publish),
@@ -106,20 +121,20 @@ fn queuing_a_step_allocates_nothing_on_the_control_thread() {
         .expect("logger");
         // warm up: the first records register the channels (on the writer thread)
         for k in 0..100 {
-            step(&mut log, k);
+            step_as(&mut log, k, combined);
         }
         log.flush().expect("flush");
-        // two commands a step: fewer than the queue holds, so the loop never
-        // waits for the writer (a blocked sender may allocate to park)
+        // fewer commands (two a step, or one) than the queue holds, so the
+        // loop never waits for the writer (a blocked sender may allocate to park)
         let steps = QUEUE_CAPACITY / 2 - 10;
         let allocations = allocations_in(|| {
             for k in 100..100 + steps {
-                step(&mut log, k);
+                step_as(&mut log, k, combined);
             }
         });
         assert_eq!(
             allocations, 0,
-            "{publish:?}: {allocations} allocations in {steps} steps"
+            "{publish:?}, combined {combined}: {allocations} allocations in {steps} steps"
         );
         let bytes = log.finish().expect("finish").into_inner();
         let messages = mcap::MessageStream::new(&bytes)

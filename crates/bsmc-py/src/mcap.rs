@@ -52,7 +52,10 @@ fn write_mcap(
     };
     let info = run_info(scenario, preset, opts)?;
     // chunks closed by size only (no timed flush): identical runs give identical files
-    let options = options.flush_interval(std::time::Duration::MAX);
+    // a simulated run: no sync to disk on finish (it can be made again)
+    let options = options
+        .flush_interval(std::time::Duration::MAX)
+        .sync_on_finish(false);
     let mut log = Logger::create(path, options).map_err(log_err)?;
     log.write_run_info(&info).map_err(log_err)?;
     // the order-n columns of the scenario's plant (none for the link)

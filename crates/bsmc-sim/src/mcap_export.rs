@@ -24,25 +24,13 @@ use std::ops::ControlFlow;
 
 use crate::{run_with_stop, Metrics, RunOptions, Sample, Scenario, SimError};
 use bsmc_core::Preset;
+/// One control instant as the five records (bsmc-log's, where the loggers take it).
+#[doc(inline)]
+pub use bsmc_log::StepRecords;
 use bsmc_log::{
     ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord, FrictionRecord, LogError,
     LogSink, MeasurementRecord, PlantRecord, ReferenceRecord, RunInfo, TermsRecord,
 };
-
-/// One control instant as the five records.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct StepRecords {
-    /// `/bsmc/reference`.
-    pub reference: ReferenceRecord,
-    /// `/bsmc/measurement`.
-    pub measurement: MeasurementRecord,
-    /// `/bsmc/control`.
-    pub control: ControlRecord,
-    /// `/bsmc/estimates`.
-    pub estimates: EstimatesRecord,
-    /// `/bsmc/plant`.
-    pub plant: PlantRecord,
-}
 
 /// Maps a [`Sample`] onto the records. The reference's derivatives come from
 /// the scenario (the sample holds `y_d` only); `theta1_norm` is left out (the
@@ -131,8 +119,7 @@ pub fn log_sample<L: LogSink + ?Sized>(
     s: &Sample,
 ) -> Result<(), LogError> {
     let r = records_from_sample(scenario, s);
-    log.log_step_records(s.t, r.reference, r.measurement, r.control, r.estimates)?;
-    log.log_any(s.t, &r.plant.into())
+    log.log_step_and_plant(s.t, &r)
 }
 
 /// The run's metadata: scenario, preset, this program's version, the full

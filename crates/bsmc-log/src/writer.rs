@@ -1,0 +1,717 @@
+//! The MCAP writer under [`Logger`](crate::Logger): chunks built in memory
+//! and compressed in one call each.
+//!
+//! Why not `mcap::Writer`: it streams every field of every message (opcode,
+//! length, each header field, the payload) through its CRC and compression
+//! writers, a call into the compressor per field. A 20 s `paper-sim` log
+//! (50,000 messages of ~60 bytes) took it 7 ms uncompressed and 19-24 ms with
+//! zstd, where compressing the same bytes in one call per 256 KiB chunk
+//! takes 7.7 ms (and gives a smaller file): `bsmc run --mcap` cost 4x the
+//! unlogged run (issue 34). This writer appends each message record to the
+//! open chunk's buffer, and on closing the chunk computes its CRC, compresses
+//! it in one call and writes it with its message indexes. It writes what the
+//! MCAP specification (<https://mcap.dev/spec>) calls a chunked, indexed
+//! file: header; schemas and channels inside the chunks that first use them
+//! (as `mcap::Writer` does, so a reader of the chunks alone finds them);
+//! chunks, each followed by its message indexes; metadata records between
+//! chunks; data end; the summary section (schemas, channels, statistics,
+//! chunk and metadata indexes, one summary offset per group) with its CRC;
+//! footer. The `mcap` crate reads it back in every test.
+
+use std::collections::BTreeMap;
+use std::io::{self, Seek, Write};
+
+use crate::Compression;
+
+/// The MCAP magic bytes, at both ends of a file.
+pub(crate) const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+mod op {
+    pub const HEADER: u8 = 0x01;
+    pub const FOOTER: u8 = 0x02;
+    pub const SCHEMA: u8 = 0x03;
+    pub const CHANNEL: u8 = 0x04;
+    pub const MESSAGE: u8 = 0x05;
+    pub const CHUNK: u8 = 0x06;
+    pub const MESSAGE_INDEX: u8 = 0x07;
+    pub const CHUNK_INDEX: u8 = 0x08;
+    pub const STATISTICS: u8 = 0x0B;
+    pub const METADATA: u8 = 0x0C;
+    pub const METADATA_INDEX: u8 = 0x0D;
+    pub const SUMMARY_OFFSET: u8 = 0x0E;
+    pub const DATA_END: u8 = 0x0F;
+}
+
+/// Opcode and length prefix of a record.
+pub(crate) const RECORD_PREFIX: usize = 1 + 8;
+/// A message record's fields before its payload: channel id, sequence, log
+/// time, publish time.
+pub(crate) const MESSAGE_HEADER: usize = 2 + 4 + 8 + 8;
+
+/// Little-endian field encoders over a byte buffer (MCAP's primitive types).
+trait Put {
+    fn u16(&mut self, v: u16);
+    fn u32(&mut self, v: u32);
+    fn u64(&mut self, v: u64);
+    fn string(&mut self, s: &str);
+    /// Starts a record: opcode and a length to patch with [`Put::end_record`].
+    fn start_record(&mut self, opcode: u8) -> usize;
+    fn end_record(&mut self, start: usize);
+}
+
+impl Put for Vec<u8> {
+    fn u16(&mut self, v: u16) {
+        self.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u32(&mut self, v: u32) {
+        self.extend_from_slice(&v.to_le_bytes());
+    }
+    fn u64(&mut self, v: u64) {
+        self.extend_from_slice(&v.to_le_bytes());
+    }
+    fn string(&mut self, s: &str) {
+        self.u32(s.len() as u32);
+        self.extend_from_slice(s.as_bytes());
+    }
+    fn start_record(&mut self, opcode: u8) -> usize {
+        let start = self.len();
+        self.push(opcode);
+        self.u64(0);
+        start
+    }
+    fn end_record(&mut self, start: usize) {
+        let len = (self.len() - start - RECORD_PREFIX) as u64;
+        self[start + 1..start + RECORD_PREFIX].copy_from_slice(&len.to_le_bytes());
+    }
+}
+
+/// A `Map<string, string>`: byte length, then the entries in key order.
+fn put_string_map(buf: &mut Vec<u8>, map: &BTreeMap<String, String>) {
+    let at = buf.len();
+    buf.u32(0);
+    for (k, v) in map {
+        buf.string(k);
+        buf.string(v);
+    }
+    let len = (buf.len() - at - 4) as u32;
+    buf[at..at + 4].copy_from_slice(&len.to_le_bytes());
+}
+
+struct Schema {
+    id: u16,
+    name: String,
+    encoding: String,
+    data: Vec<u8>,
+}
+
+struct Channel {
+    id: u16,
+    schema_id: u16,
+    topic: String,
+    message_encoding: String,
+}
+
+struct ChunkIndex {
+    start_time: u64,
+    end_time: u64,
+    offset: u64,
+    length: u64,
+    message_index_offsets: Vec<(u16, u64)>,
+    message_index_length: u64,
+    compressed_size: u64,
+    uncompressed_size: u64,
+}
+
+struct MetadataIndex {
+    offset: u64,
+    length: u64,
+    name: String,
+}
+
+/// The chunk compressor, its context kept from chunk to chunk.
+enum Codec {
+    None,
+    Lz4(u32),
+    Zstd(Box<zstd::bulk::Compressor<'static>>),
+}
+
+impl Codec {
+    /// `level` is in the codec's range ([`LogOptions::validate`](crate::LogOptions::validate)).
+    fn new(compression: Compression, level: i32) -> io::Result<Self> {
+        Ok(match compression {
+            Compression::None => Codec::None,
+            Compression::Lz4 => Codec::Lz4(level.max(0).unsigned_abs()),
+            Compression::Zstd => Codec::Zstd(Box::new(zstd::bulk::Compressor::new(level)?)),
+        })
+    }
+
+    fn name(&self) -> &'static str {
+        match self {
+            Codec::None => "",
+            Codec::Lz4(_) => "lz4",
+            Codec::Zstd(_) => "zstd",
+        }
+    }
+
+    /// `data` compressed into `out` (cleared first).
+    fn compress(&mut self, data: &[u8], out: &mut Vec<u8>) -> io::Result<()> {
+        out.clear();
+        match self {
+            Codec::None => out.extend_from_slice(data),
+            Codec::Lz4(level) => {
+                // an LZ4 frame without block checksums, as mcap::Writer writes
+                // (the chunk's CRC covers the data)
+                let mut enc = lz4::EncoderBuilder::new()
+                    .level(*level)
+                    .block_checksum(lz4::liblz4::BlockChecksum::NoBlockChecksum)
+                    .build(std::mem::take(out))?;
+                enc.write_all(data)?;
+                let (buf, r) = enc.finish();
+                *out = buf;
+                r?;
+            }
+            Codec::Zstd(z) => {
+                out.reserve(zstd::zstd_safe::compress_bound(data.len()));
+                z.compress_to_buffer(data, out)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// One closed chunk's records (uncompressed) and its message index.
+struct ChunkData {
+    records: Vec<u8>,
+    /// The messages' log-time bounds.
+    times: Option<(u64, u64)>,
+    /// Per channel id (the index): (log time, offset in `records`).
+    messages: Vec<Vec<(u64, u64)>>,
+}
+
+impl ChunkData {
+    fn clear(&mut self) {
+        self.records.clear();
+        self.times = None;
+        self.messages.iter_mut().for_each(Vec::clear);
+    }
+}
+
+/// The file's bytes: what needs the offsets (chunks compressed and written
+/// with their message indexes, metadata records, and the indexes of both
+/// for the summary).
+struct Output<W: Write> {
+    out: W,
+    /// Bytes written to `out` (the next record's offset).
+    pos: u64,
+    codec: Codec,
+    /// Reused by each chunk's compression and its records.
+    compressed: Vec<u8>,
+    record: Vec<u8>,
+    chunk_indexes: Vec<ChunkIndex>,
+    metadata_indexes: Vec<MetadataIndex>,
+}
+
+impl<W: Write> Output<W> {
+    fn write_out(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.out.write_all(bytes)?;
+        self.pos += bytes.len() as u64;
+        Ok(())
+    }
+
+    /// Writes a chunk record (compressed in one call) and its message
+    /// indexes, in channel order.
+    fn chunk(&mut self, chunk: &ChunkData) -> io::Result<()> {
+        let uncompressed_crc = crc32fast::hash(&chunk.records);
+        self.codec.compress(&chunk.records, &mut self.compressed)?;
+        let (start_time, end_time) = chunk.times.unwrap_or((0, 0));
+        let offset = self.pos;
+        let mut rec = std::mem::take(&mut self.record);
+        rec.clear();
+        let at = rec.start_record(op::CHUNK);
+        rec.u64(start_time);
+        rec.u64(end_time);
+        rec.u64(chunk.records.len() as u64);
+        rec.u32(uncompressed_crc);
+        rec.string(self.codec.name());
+        rec.u64(self.compressed.len() as u64);
+        // the header, then the compressed records written as they are
+        let header_len = rec.len() - at - RECORD_PREFIX;
+        let len = (header_len + self.compressed.len()) as u64;
+        rec[at + 1..at + RECORD_PREFIX].copy_from_slice(&len.to_le_bytes());
+        let r = self
+            .out
+            .write_all(&rec)
+            .and_then(|()| self.out.write_all(&self.compressed));
+        let chunk_length = (rec.len() + self.compressed.len()) as u64;
+        self.pos += chunk_length;
+        rec.clear();
+        let mut message_index_offsets = Vec::new();
+        let index_start = self.pos;
+        for (id, entries) in chunk.messages.iter().enumerate() {
+            if entries.is_empty() {
+                continue;
+            }
+            message_index_offsets.push((id as u16, index_start + rec.len() as u64));
+            let at = rec.start_record(op::MESSAGE_INDEX);
+            rec.u16(id as u16);
+            rec.u32((entries.len() * 16) as u32);
+            for &(t, o) in entries {
+                rec.u64(t);
+                rec.u64(o);
+            }
+            rec.end_record(at);
+        }
+        let r = r.and_then(|()| self.out.write_all(&rec));
+        self.pos += rec.len() as u64;
+        self.chunk_indexes.push(ChunkIndex {
+            start_time,
+            end_time,
+            offset,
+            length: chunk_length,
+            message_index_offsets,
+            message_index_length: rec.len() as u64,
+            compressed_size: self.compressed.len() as u64,
+            uncompressed_size: chunk.records.len() as u64,
+        });
+        self.record = rec;
+        r
+    }
+
+    fn metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> io::Result<()> {
+        let mut rec = std::mem::take(&mut self.record);
+        rec.clear();
+        let at = rec.start_record(op::METADATA);
+        rec.string(name);
+        put_string_map(&mut rec, entries);
+        rec.end_record(at);
+        let offset = self.pos;
+        let r = self.write_out(&rec);
+        self.metadata_indexes.push(MetadataIndex {
+            offset,
+            length: rec.len() as u64,
+            name: name.to_string(),
+        });
+        self.record = rec;
+        r
+    }
+}
+
+/// A chunked, indexed MCAP file being written to `W`.
+///
+/// Messages are appended to the open chunk here; a closed chunk is
+/// compressed and written by the [`Output`]. (Compressing on a thread of
+/// its own, beside the background logger's encoding, was tried: on the
+/// 2-core machine the three threads made a logged 20 s `paper-sim` run
+/// slower, 16.5 ms against 13.)
+pub(crate) struct McapWriter<W: Write + Seek> {
+    out: Output<W>,
+    /// The open chunk.
+    chunk: ChunkData,
+    schemas: Vec<Schema>,
+    channels: Vec<Channel>,
+    message_count: u64,
+    channel_message_counts: Vec<u64>,
+    times: Option<(u64, u64)>,
+}
+
+impl<W: Write + Seek> McapWriter<W> {
+    /// Starts the file: magic and header record, written at `out`'s position.
+    pub(crate) fn new(
+        mut out: W,
+        profile: &str,
+        library: &str,
+        compression: Compression,
+        level: i32,
+    ) -> io::Result<Self> {
+        let pos = out.stream_position()?;
+        let mut output = Output {
+            out,
+            pos,
+            codec: Codec::new(compression, level)?,
+            compressed: Vec::new(),
+            record: Vec::with_capacity(4096),
+            chunk_indexes: Vec::new(),
+            metadata_indexes: Vec::new(),
+        };
+        let mut head = MAGIC.to_vec();
+        let at = head.start_record(op::HEADER);
+        head.string(profile);
+        head.string(library);
+        head.end_record(at);
+        output.write_out(&head)?;
+        Ok(Self {
+            out: output,
+            chunk: ChunkData {
+                records: Vec::new(),
+                times: None,
+                messages: Vec::new(),
+            },
+            schemas: Vec::new(),
+            channels: Vec::new(),
+            message_count: 0,
+            channel_message_counts: Vec::new(),
+            times: None,
+        })
+    }
+
+    /// Uncompressed bytes in the open chunk.
+    pub(crate) fn chunk_len(&self) -> usize {
+        self.chunk.records.len()
+    }
+
+    /// Registers a schema (written into the open chunk) and returns its id (from 1).
+    pub(crate) fn add_schema(&mut self, name: &str, encoding: &str, data: &[u8]) -> u16 {
+        let id = self.schemas.len() as u16 + 1;
+        let s = Schema {
+            id,
+            name: name.to_string(),
+            encoding: encoding.to_string(),
+            data: data.to_vec(),
+        };
+        put_schema(&mut self.chunk.records, &s);
+        self.schemas.push(s);
+        id
+    }
+
+    /// Registers a channel (written into the open chunk) and returns its id (from 0).
+    pub(crate) fn add_channel(&mut self, schema_id: u16, topic: &str, encoding: &str) -> u16 {
+        let id = self.channels.len() as u16;
+        let c = Channel {
+            id,
+            schema_id,
+            topic: topic.to_string(),
+            message_encoding: encoding.to_string(),
+        };
+        put_channel(&mut self.chunk.records, &c);
+        self.channels.push(c);
+        self.chunk.messages.push(Vec::new());
+        self.channel_message_counts.push(0);
+        id
+    }
+
+    /// Appends a message record to the open chunk. `channel_id` is one that
+    /// [`McapWriter::add_channel`] returned.
+    pub(crate) fn message(
+        &mut self,
+        channel_id: u16,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        data: &[u8],
+    ) {
+        let c = usize::from(channel_id);
+        let chunk = &mut self.chunk;
+        let offset = chunk.records.len() as u64;
+        // the record's prefix and header as one array, one copy
+        let mut head = [0u8; RECORD_PREFIX + MESSAGE_HEADER];
+        head[0] = op::MESSAGE;
+        head[1..9].copy_from_slice(&((MESSAGE_HEADER + data.len()) as u64).to_le_bytes());
+        head[9..11].copy_from_slice(&channel_id.to_le_bytes());
+        head[11..15].copy_from_slice(&sequence.to_le_bytes());
+        head[15..23].copy_from_slice(&log_time.to_le_bytes());
+        head[23..31].copy_from_slice(&publish_time.to_le_bytes());
+        chunk.records.reserve(head.len() + data.len());
+        chunk.records.extend_from_slice(&head);
+        chunk.records.extend_from_slice(data);
+        chunk.messages[c].push((log_time, offset));
+        chunk.times = Some(widen(chunk.times, log_time));
+        self.channel_message_counts[c] += 1;
+        self.message_count += 1;
+        self.times = Some(widen(self.times, log_time));
+    }
+
+    /// Writes the open chunk (if it has anything) and its message indexes.
+    pub(crate) fn close_chunk(&mut self) -> io::Result<()> {
+        if self.chunk.records.is_empty() {
+            return Ok(());
+        }
+        let r = self.out.chunk(&self.chunk);
+        self.chunk.clear();
+        r
+    }
+
+    /// Closes the open chunk and flushes `out`.
+    pub(crate) fn flush(&mut self) -> io::Result<()> {
+        self.close_chunk()?;
+        self.out.out.flush()
+    }
+
+    /// Writes a metadata record (after closing the open chunk).
+    pub(crate) fn metadata(
+        &mut self,
+        name: &str,
+        entries: &BTreeMap<String, String>,
+    ) -> io::Result<()> {
+        self.close_chunk()?;
+        self.out.metadata(name, entries)
+    }
+
+    /// Finishes the file: the open chunk, data end, the summary section with
+    /// its offsets, the footer and the closing magic; flushes `out`.
+    pub(crate) fn finish(&mut self) -> io::Result<()> {
+        self.close_chunk()?;
+        let out = &mut self.out;
+        let mut end = Vec::new();
+        let at = end.start_record(op::DATA_END);
+        end.u32(0); // no data-section CRC (allowed: 0 means not computed)
+        end.end_record(at);
+        out.write_out(&end)?;
+
+        let summary_start = out.pos;
+        let mut s = Vec::new();
+        let mut groups: Vec<(u8, u64, u64)> = Vec::new();
+        let mut group = |s: &mut Vec<u8>, opcode: u8, start: usize| {
+            if s.len() > start {
+                groups.push((
+                    opcode,
+                    summary_start + start as u64,
+                    (s.len() - start) as u64,
+                ));
+            }
+        };
+        let g = s.len();
+        for schema in &self.schemas {
+            put_schema(&mut s, schema);
+        }
+        group(&mut s, op::SCHEMA, g);
+        let g = s.len();
+        for c in &self.channels {
+            put_channel(&mut s, c);
+        }
+        group(&mut s, op::CHANNEL, g);
+        let g = s.len();
+        let at = s.start_record(op::STATISTICS);
+        let (start_time, end_time) = self.times.unwrap_or((0, 0));
+        s.u64(self.message_count);
+        s.u16(self.schemas.len() as u16);
+        s.u32(self.channels.len() as u32);
+        s.u32(0); // attachments
+        s.u32(out.metadata_indexes.len() as u32);
+        s.u32(out.chunk_indexes.len() as u32);
+        s.u64(start_time);
+        s.u64(end_time);
+        s.u32((self.channel_message_counts.len() * 10) as u32);
+        for (id, &n) in self.channel_message_counts.iter().enumerate() {
+            s.u16(id as u16);
+            s.u64(n);
+        }
+        s.end_record(at);
+        group(&mut s, op::STATISTICS, g);
+        let g = s.len();
+        let codec = out.codec.name();
+        for c in &out.chunk_indexes {
+            let at = s.start_record(op::CHUNK_INDEX);
+            s.u64(c.start_time);
+            s.u64(c.end_time);
+            s.u64(c.offset);
+            s.u64(c.length);
+            s.u32((c.message_index_offsets.len() * 10) as u32);
+            for &(id, o) in &c.message_index_offsets {
+                s.u16(id);
+                s.u64(o);
+            }
+            s.u64(c.message_index_length);
+            s.string(codec);
+            s.u64(c.compressed_size);
+            s.u64(c.uncompressed_size);
+            s.end_record(at);
+        }
+        group(&mut s, op::CHUNK_INDEX, g);
+        let g = s.len();
+        for m in &out.metadata_indexes {
+            let at = s.start_record(op::METADATA_INDEX);
+            s.u64(m.offset);
+            s.u64(m.length);
+            s.string(&m.name);
+            s.end_record(at);
+        }
+        group(&mut s, op::METADATA_INDEX, g);
+
+        let summary_offset_start = summary_start + s.len() as u64;
+        for (opcode, start, length) in groups {
+            let at = s.start_record(op::SUMMARY_OFFSET);
+            s.push(opcode);
+            s.u64(start);
+            s.u64(length);
+            s.end_record(at);
+        }
+        // the footer; its CRC covers the summary section up to this field
+        s.push(op::FOOTER);
+        s.u64(8 + 8 + 4);
+        s.u64(summary_start);
+        s.u64(summary_offset_start);
+        let crc = crc32fast::hash(&s);
+        s.u32(crc);
+        s.extend_from_slice(MAGIC);
+        out.write_out(&s)?;
+        out.out.flush()
+    }
+
+    /// The underlying writer.
+    pub(crate) fn into_inner(self) -> W {
+        self.out.out
+    }
+
+    /// Where `out` stands against the bytes counted.
+    #[cfg(test)]
+    pub(crate) fn position(&mut self) -> io::Result<(u64, u64)> {
+        Ok((self.out.out.stream_position()?, self.out.pos))
+    }
+}
+
+fn widen(bounds: Option<(u64, u64)>, t: u64) -> (u64, u64) {
+    match bounds {
+        None => (t, t),
+        Some((a, b)) => (a.min(t), b.max(t)),
+    }
+}
+
+fn put_schema(buf: &mut Vec<u8>, s: &Schema) {
+    let at = buf.start_record(op::SCHEMA);
+    buf.u16(s.id);
+    buf.string(&s.name);
+    buf.string(&s.encoding);
+    buf.u32(s.data.len() as u32);
+    buf.extend_from_slice(&s.data);
+    buf.end_record(at);
+}
+
+fn put_channel(buf: &mut Vec<u8>, c: &Channel) {
+    let at = buf.start_record(op::CHANNEL);
+    buf.u16(c.id);
+    buf.u16(c.schema_id);
+    buf.string(&c.topic);
+    buf.string(&c.message_encoding);
+    buf.u32(0); // no channel metadata
+    buf.end_record(at);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::io::Cursor;
+
+    fn write(compression: Compression, chunk_every: usize) -> Vec<u8> {
+        let mut w =
+            McapWriter::new(Cursor::new(Vec::new()), "p", "lib", compression, 1).expect("writer");
+        let s = w.add_schema("a.A", "protobuf", b"schema");
+        let a = w.add_channel(s, "/a", "protobuf");
+        let s2 = w.add_schema("b.B", "jsonschema", b"{}");
+        let b = w.add_channel(s2, "/b", "json");
+        let mut md = BTreeMap::new();
+        md.insert("k".to_string(), "v".to_string());
+        w.metadata("first", &md).expect("metadata");
+        for k in 0..1000u64 {
+            w.message(a, k as u32, k * 10, k * 10 + 1, &k.to_le_bytes());
+            if k % 3 == 0 {
+                w.message(b, (k / 3) as u32, k * 10, k * 10, b"{\"x\":1}");
+            }
+            if k % chunk_every as u64 == chunk_every as u64 - 1 {
+                w.flush().expect("flush");
+            }
+        }
+        w.metadata("last", &BTreeMap::new()).expect("metadata");
+        w.finish().expect("finish");
+        w.into_inner().into_inner()
+    }
+
+    #[test]
+    fn the_mcap_crate_reads_every_message_index_and_record_back() {
+        for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
+            for every in [7, 100, 5000] {
+                let bytes = write(compression, every);
+                // the messages, in order, with their fields
+                let msgs: Vec<_> = mcap::MessageStream::new_with_options(
+                    &bytes,
+                    mcap::read::Options::ValidateChunkCrcs.into(),
+                )
+                .expect("stream")
+                .map(|m| m.expect("message"))
+                .collect();
+                assert_eq!(msgs.len(), 1000 + 334);
+                let a: Vec<_> = msgs.iter().filter(|m| m.channel.topic == "/a").collect();
+                for (k, m) in a.iter().enumerate() {
+                    assert_eq!(m.sequence, k as u32);
+                    assert_eq!(m.log_time, k as u64 * 10);
+                    assert_eq!(m.publish_time, k as u64 * 10 + 1);
+                    assert_eq!(&m.data[..], &(k as u64).to_le_bytes());
+                    assert_eq!(
+                        m.channel.schema.as_ref().expect("schema").data.as_ref(),
+                        b"schema"
+                    );
+                }
+                // the summary: statistics, chunk indexes, metadata indexes
+                let summary = mcap::Summary::read(&bytes)
+                    .expect("summary")
+                    .expect("has a summary");
+                let stats = summary.stats.as_ref().expect("stats");
+                assert_eq!(stats.message_count, 1334);
+                assert_eq!(stats.channel_count, 2);
+                assert_eq!(stats.schema_count, 2);
+                assert_eq!(stats.metadata_count, 2);
+                assert_eq!(
+                    (stats.message_start_time, stats.message_end_time),
+                    (0, 9990)
+                );
+                assert_eq!(stats.chunk_count as usize, summary.chunk_indexes.len());
+                // the schemas and channels' chunk, closed by the first metadata record
+                assert_eq!(summary.chunk_indexes.len(), 1 + 1000_usize.div_ceil(every));
+                assert_eq!(summary.metadata_indexes.len(), 2);
+                // the indexed read: every chunk's message indexes point at its messages
+                let mut indexed = 0;
+                for ci in summary.chunk_indexes.iter().skip(1) {
+                    let idx = summary.read_message_indexes(&bytes, ci).expect("indexes");
+                    for (channel, entries) in idx {
+                        for e in entries {
+                            let m = summary.seek_message(&bytes, ci, &e).expect("seek");
+                            assert_eq!(m.channel.id, channel.id);
+                            assert_eq!(m.log_time, e.log_time);
+                            indexed += 1;
+                        }
+                    }
+                }
+                assert_eq!(indexed, 1334);
+                for mi in &summary.metadata_indexes {
+                    let md = mcap::read::metadata(&bytes, mi).expect("metadata");
+                    assert_eq!(md.name, mi.name);
+                }
+                // every record, with CRCs checked, linearly
+                let mut n = 0;
+                for r in mcap::read::LinearReader::new(&bytes).expect("linear") {
+                    r.expect("record");
+                    n += 1;
+                }
+                assert!(n > 10);
+            }
+        }
+    }
+
+    #[test]
+    fn a_flush_leaves_every_message_so_far_readable_without_a_summary() {
+        let mut w = McapWriter::new(Cursor::new(Vec::new()), "p", "lib", Compression::Zstd, 1)
+            .expect("writer");
+        let s = w.add_schema("a.A", "protobuf", b"x");
+        let a = w.add_channel(s, "/a", "protobuf");
+        for k in 0..50u64 {
+            w.message(a, k as u32, k, k, b"m");
+        }
+        w.flush().expect("flush");
+        assert_eq!(w.chunk_len(), 0);
+        w.message(a, 50, 50, 50, b"unflushed");
+        let (at, counted) = w.position().expect("pos");
+        assert_eq!(at, counted);
+        let bytes = w.into_inner().into_inner();
+        // an unfinished file: the records up to the flush, read without the summary
+        let n = mcap::read::LinearReader::new_with_options(
+            &bytes,
+            mcap::read::Options::IgnoreEndMagic.into(),
+        )
+        .expect("linear")
+        .filter_map(|r| match r {
+            Ok(mcap::records::Record::Chunk { .. }) => Some(()),
+            _ => None,
+        })
+        .count();
+        assert_eq!(n, 1);
+    }
+}
