@@ -459,7 +459,8 @@ def report(d):
     # issue 34: through the CLI
     pl = load(os.path.join(d, "plain-loop.json"))
     if pl:
-        w(f"| through the CLI, a 20 s `paper-sim` run >= 100x faster than a plain Python loop of the same physics (RK4, 0.1 ms; `python/benches/plain_loop.py`, median of {pl['pairs']} pairs) | {pl['cli_ms']:.1f} ms against {pl['plain_python_ms']:.0f} ms: {pl['ratio']:.0f}x | {'**met**' if pl['ratio'] >= 100 else '**missed**'} |")
+        w(f"| through the CLI, a 20 s `paper-sim` run >= 100x faster than a plain Python loop of the same physics (RK4, 0.1 ms; the state a numpy array, as such loops are written and as the issue's 2,083 ms loop ran; `python/benches/plain_loop.py`, median of {pl['pairs']} pairs) | {pl['cli_ms']:.1f} ms against {pl['plain_numpy_ms']:.0f} ms: {pl['ratio_numpy']:.0f}x | {'**met**' if pl['ratio_numpy'] >= 100 else '**missed**'} |")
+        w(f"| (no target) the same against the loop hand-tuned for CPython (three floats, tuples, local names) | {pl['cli_ms']:.1f} ms against {pl['plain_scalar_ms']:.0f} ms: {pl['ratio_scalar']:.0f}x | - |")
     lc = load(os.path.join(d, "cli-logging.json"))
     if lc:
         w(f"| `bsmc run --mcap` of that run <= 1.5x the unlogged run's wall time (`scripts/cli_logging_cost.py`, median of {lc['pairs']} pairs) | {lc['mcap_ms']:.1f} ms against {lc['plain_ms']:.1f} ms: {lc['ratio']:.2f}x | {verdict(lc['ratio'], 1.5)} |")

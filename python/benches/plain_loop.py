@@ -7,9 +7,17 @@ friction with the Stribeck curve) integrated in pure Python by fixed RK4
 sub-steps of 0.1 ms (the step the simulator used before its adaptive
 integrator), a sub-step split where the bristle state is stiff as the
 simulator's RK4 does, and the controller stepped every 2 ms through the
-bindings (`bsmc.Controller`, Rust: a small part of the loop's time). The
-script checks that it is the same physics: the loop's angle must follow
-`bsmc.simulate`'s (RK4 at the same sub-step) to 1e-9 rad.
+bindings (`bsmc.Controller`, Rust: a small part of the loop's time). Two
+ways of writing it, both timed:
+
+- `numpy`: the state a numpy array, the right-hand side returning one, RK4
+  in array arithmetic: the way such a loop is usually written (and as fast
+  as the loop the issue timed at 2,083 ms when it was filed);
+- `scalar`: the state as three floats and the stages as tuples, every
+  name bound locally: a loop hand-tuned for CPython, about 5x faster.
+
+The script checks that both are the same physics: each loop's angle must
+follow `bsmc.simulate`'s (RK4 at the same sub-step) to 1e-9 rad.
 
 Timing: wall clock of `bsmc run -s paper-sim -p bsdfc` (a subprocess: start,
 scenario, run, metrics) against the plain loop's wall clock, in pairs run
@@ -32,14 +40,17 @@ import time
 from typing import Dict, List, Tuple
 
 import bsmc
+import numpy as np
 
 SCENARIO = "paper-sim"
 PRESET = "bsdfc"
 SUBSTEP = 1e-4  # the simulator's RK4 sub-step (plant.substep_secs)
+STYLES = ("numpy", "scalar")
 
 
-def plain_run(duration: float = 20.0) -> List[float]:
-    """The closed loop with the plant in pure Python; the angle every period."""
+def plain_run(duration: float = 20.0, style: str = "scalar") -> List[float]:
+    """The closed loop with the plant in pure Python; the angle every period.
+    `style`: "scalar" (floats and tuples) or "numpy" (the state an array)."""
     p = bsmc.Plant(SCENARIO).params
     j = p["inertia_kg_m2"]
     ku = p["torque_gain_nm_per_v"]
@@ -81,6 +92,22 @@ def plain_run(duration: float = 20.0) -> List[float]:
         friction = s0 * z + s1 * zd + s2 * v
         return v, (ku * u - mlg * cos(q) - friction) / j, zd
 
+    def f_array(x: np.ndarray, u: float) -> np.ndarray:
+        # the same right-hand side in numpy's functions, the state an array
+        q, v, z = x
+        gv = f_c + (f_s - f_c) * np.exp(-((v / v_s) ** 2))
+        if np.sign(v) != np.sign(z) or abs(z) <= z_ba:
+            alpha = 0.0
+        else:
+            z_ss = gv / s0
+            if abs(z) >= z_ss:
+                alpha = 1.0
+            else:
+                alpha = 0.5 * np.sin(np.pi * (abs(z) - 0.5 * (z_ss + z_ba)) / (z_ss - z_ba)) + 0.5
+        zd = v - alpha * s0 * abs(v) / gv * z
+        friction = s0 * z + s1 * zd + s2 * v
+        return np.array([v, (ku * u - mlg * np.cos(q) - friction) / j, zd])
+
     ctl = bsmc.Controller(PRESET, SCENARIO)
     ref = bsmc.Plant(SCENARIO)  # its reference only
     dt = ref.dt_secs
@@ -88,6 +115,23 @@ def plain_run(duration: float = 20.0) -> List[float]:
     h = dt / n
     q = v = z = 0.0
     out: List[float] = []
+    if style == "numpy":
+        x = np.zeros(3)
+        for k in range(round(duration / dt)):
+            t = k * dt
+            out.append(float(x[0]))
+            u = deadzone(ctl.step(float(x[0]), *ref.reference_at(t)).voltage)
+            for _ in range(n):
+                stiff = s0 * abs(x[1]) / g(x[1]) * h
+                pieces = min(max(math.ceil(stiff / 1.5), 2), 4096) if stiff > 1.5 else 1
+                hp = h / pieces
+                for _ in range(pieces):
+                    k1 = f_array(x, u)
+                    k2 = f_array(x + 0.5 * hp * k1, u)
+                    k3 = f_array(x + 0.5 * hp * k2, u)
+                    k4 = f_array(x + hp * k3, u)
+                    x = x + hp / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+        return out
     for k in range(round(duration / dt)):
         t = k * dt
         out.append(q)
@@ -117,33 +161,40 @@ def main() -> None:
     ap.add_argument("--json", help="write the medians here")
     a = ap.parse_args()
 
-    # the same physics: the plain loop follows simulate's RK4 run
+    # the same physics: each plain loop follows simulate's RK4 run
     sim = bsmc.simulate(SCENARIO, PRESET, overrides={"plant.integrator": "rk4"})
-    mine = plain_run()
-    worst = max(abs(x - y) for x, y in zip(mine, sim.q.tolist()))
-    print(f"plain loop vs bsmc.simulate (RK4, 0.1 ms): max |dq| = {worst:.2e} rad over {len(mine)} periods")
-    if not worst < 1e-9:
-        sys.exit(f"the plain loop is not the simulator's physics ({worst:e} rad apart)")
+    worst = 0.0
+    for style in STYLES:
+        mine = plain_run(style=style)
+        d = max(abs(x - y) for x, y in zip(mine, sim.q.tolist()))
+        print(f"plain loop ({style}) vs bsmc.simulate (RK4, 0.1 ms): max |dq| = {d:.2e} rad "
+              f"over {len(mine)} periods")
+        if not d < 1e-9:
+            sys.exit(f"the {style} loop is not the simulator's physics ({d:e} rad apart)")
+        worst = max(worst, d)
 
     cmd = [a.bsmc, "run", "-s", SCENARIO, "-p", PRESET]
     cli: List[float] = []
-    plain: List[float] = []
+    plain: Dict[str, List[float]] = {style: [] for style in STYLES}
     for _ in range(a.pairs):
-        t0 = time.perf_counter()
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-        cli.append(time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        plain_run()
-        plain.append(time.perf_counter() - t0)
+        for style in STYLES:
+            t0 = time.perf_counter()
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+            cli.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            plain_run(style=style)
+            plain[style].append(time.perf_counter() - t0)
     r: Dict[str, float] = {
         "cli_ms": statistics.median(cli) * 1e3,
-        "plain_python_ms": statistics.median(plain) * 1e3,
         "pairs": a.pairs,
+        "max_abs_dq_rad": worst,
     }
-    r["ratio"] = r["plain_python_ms"] / r["cli_ms"]
-    r["max_abs_dq_rad"] = worst
-    print(f"`{' '.join(cmd)}`: median {r['cli_ms']:.1f} ms; plain Python loop: median "
-          f"{r['plain_python_ms']:.0f} ms ({a.pairs} pairs, alternately): {r['ratio']:.0f}x")
+    for style in STYLES:
+        ms = statistics.median(plain[style]) * 1e3
+        r[f"plain_{style}_ms"] = ms
+        r[f"ratio_{style}"] = ms / r["cli_ms"]
+        print(f"`{' '.join(cmd)}`: median {r['cli_ms']:.1f} ms; plain Python loop ({style}): "
+              f"median {ms:.0f} ms ({a.pairs} pairs, alternately): {ms / r['cli_ms']:.0f}x")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(r, fh, indent=1)
