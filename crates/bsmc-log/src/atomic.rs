@@ -240,6 +240,20 @@ mod tests {
     }
 
     #[test]
+    fn a_commit_without_sync_still_renames_the_whole_file_into_place() {
+        let d = dir("nosync");
+        let dest = d.join("out.bin");
+        std::fs::write(&dest, b"old").expect("old");
+        let mut f = AtomicFile::create(&dest).expect("create");
+        f.sync_on_commit(false);
+        f.write_all(&[5u8; 100_000]).expect("write");
+        assert_eq!(std::fs::read(&dest).expect("read"), b"old");
+        f.commit().expect("commit");
+        assert_eq!(std::fs::read(&dest).expect("read"), vec![5u8; 100_000]);
+        assert!(!partial_path(&dest).exists());
+    }
+
+    #[test]
     fn dropping_without_commit_keeps_the_old_file_and_removes_the_temporary() {
         let d = dir("drop");
         let dest = d.join("out.txt");

@@ -562,6 +562,31 @@ mod tests {
             LogOptions::new().chunk_size_bytes(10)
         )
         .is_err());
+        // compression levels: within the codec's range, defaults by encoding
+        assert!(Logger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new().compression_level(23)
+        )
+        .is_err());
+        assert!(Logger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new()
+                .compression(Compression::Lz4)
+                .compression_level(-1)
+        )
+        .is_err());
+        assert!(Logger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new().compression_level(-5)
+        )
+        .is_ok());
+        assert_eq!(LogOptions::new().get_compression_level(), -1);
+        assert_eq!(
+            LogOptions::new()
+                .encoding(Encoding::Json)
+                .get_compression_level(),
+            1
+        );
         assert_eq!("LZ4".parse::<Compression>().ok(), Some(Compression::Lz4));
         assert!("gzip".parse::<Compression>().is_err());
     }

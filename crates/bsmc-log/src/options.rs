@@ -22,6 +22,9 @@ pub const DEFAULT_FLUSH_INTERVAL: Duration = Duration::from_millis(500);
 /// within 1 % of level 1's size in 78 % of its time (a 20 s `paper-sim` log,
 /// 5.5 MB uncompressed: 5.5 ms against 7.0 ms, 2.67 MB against 2.65 MB).
 const DEFAULT_ZSTD_LEVEL: i32 = -1;
+/// zstd's level for JSON messages: on text the fast levels lose much more
+/// (the same log: 3.6 MB at level 1, 5.3 MB at -1).
+const DEFAULT_ZSTD_LEVEL_JSON: i32 = 1;
 /// lz4's levels: 0 fast, up to 12 (high compression).
 const LZ4_LEVELS: std::ops::RangeInclusive<i32> = 0..=12;
 const MIN_CHUNK_SIZE_BYTES: u64 = 1024;
@@ -260,9 +263,10 @@ impl LogOptions {
 
     /// Compression level: zstd's (negative: its fast levels; 0: its
     /// default, 3; up to 22; see `zstd::compression_level_range`) or lz4's
-    /// (0 fast, up to 12). Default: zstd -1, lz4 0. On chunks of these
-    /// records zstd -1 compresses to within 1 % of level 1 (and of level
-    /// 3) in 78 % of level 1's time. A level outside the codec's range is
+    /// (0 fast, up to 12). Default: zstd -1 (1 for JSON messages), lz4 0.
+    /// On chunks of the protobuf records zstd -1 compresses to within 1 % of
+    /// level 1 (and of level 3) in 78 % of level 1's time; on JSON text it
+    /// loses half again (5.3 MB against 3.6 MB for a 20 s run). A level outside the codec's range is
     /// refused when the logger starts.
     pub fn compression_level(mut self, level: i32) -> Self {
         self.compression_level = Some(level);
@@ -271,10 +275,12 @@ impl LogOptions {
 
     /// The compression level that will be used.
     pub fn get_compression_level(&self) -> i32 {
-        self.compression_level.unwrap_or(match self.compression {
-            Compression::Zstd => DEFAULT_ZSTD_LEVEL,
-            Compression::Lz4 | Compression::None => 0,
-        })
+        self.compression_level
+            .unwrap_or(match (self.compression, self.encoding) {
+                (Compression::Zstd, Encoding::Protobuf) => DEFAULT_ZSTD_LEVEL,
+                (Compression::Zstd, Encoding::Json) => DEFAULT_ZSTD_LEVEL_JSON,
+                (Compression::Lz4 | Compression::None, _) => 0,
+            })
     }
 
     /// Upper bound on a chunk's uncompressed size, 1 KiB to 16 MiB
