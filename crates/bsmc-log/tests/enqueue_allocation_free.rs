@@ -103,10 +103,6 @@ fn step_as(log: &mut impl LogSink, k: usize, combined: bool) {
     }
 }
 
-fn step(log: &mut impl LogSink, k: usize) {
-    step_as(log, k, false);
-}
-
 #[test]
 fn queuing_a_step_allocates_nothing_on_the_control_thread() {
     for (publish, combined) in [
@@ -152,7 +148,7 @@ fn queuing_a_step_for_the_live_view_allocates_nothing_on_the_control_thread() {
     let addr = "127.0.0.1:0".parse().expect("addr");
     let mut live = LiveServer::start(addr, LogStart::UnixNs(0)).expect("server");
     for k in 0..100 {
-        step(&mut live, k);
+        step_as(&mut live, k, false);
     }
     // two queue items a step (the controller's four records, the plant's):
     // with the warm-up, fewer than the queue holds even if the publisher
@@ -160,7 +156,7 @@ fn queuing_a_step_for_the_live_view_allocates_nothing_on_the_control_thread() {
     let steps = LIVE_QUEUE_CAPACITY / 2 - 150;
     let allocations = allocations_in(|| {
         for k in 100..100 + steps {
-            step(&mut live, k);
+            step_as(&mut live, k, false);
         }
     });
     assert_eq!(allocations, 0, "{allocations} allocations in {steps} steps");
@@ -172,7 +168,7 @@ fn queuing_a_step_for_the_live_view_allocates_nothing_on_the_control_thread() {
     let limit = k + 100 * LIVE_QUEUE_CAPACITY;
     let allocations = allocations_in(|| {
         while live.dropped() == 0 && k < limit {
-            step(&mut live, k);
+            step_as(&mut live, k, false);
             k += 1;
         }
     });
