@@ -26,6 +26,7 @@ mod faults;
 mod higher_order;
 mod identify;
 mod mcap_export;
+mod metrics;
 mod ode;
 mod plant;
 mod runner;
@@ -50,10 +51,11 @@ pub use identify::{
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
 };
+pub use metrics::{DisturbancePeak, Metrics, MetricsWindow};
 pub use plant::{Integrator, LinkParams, Plant, PlantState, Tolerance, MAX_SPLIT};
 pub use runner::{
-    order_n_columns, run, run_until, run_with, run_with_stop, DisturbancePeak, Extra, Metrics,
-    MetricsWindow, Recording, RunOptions, RunResult, Sample, MAX_EXTRA_COLUMNS,
+    order_n_columns, run, run_until, run_with, run_with_stop, Extra, Recording, RunOptions,
+    RunResult, Sample, MAX_EXTRA_COLUMNS,
 };
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec,

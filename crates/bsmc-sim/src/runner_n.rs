@@ -14,7 +14,8 @@ use bsmc_core::{Preset, StrictSmc};
 
 use crate::error::SimError;
 use crate::higher_order::{FlexibleJoint, MotorLink};
-use crate::runner::{order_n_columns, Extra, Finish, Metrics, Sample, Tally, MAX_EXTRA_COLUMNS};
+use crate::metrics::{Finish, Metrics, Tally};
+use crate::runner::{order_n_columns, Extra, Sample, MAX_EXTRA_COLUMNS};
 use crate::scenario::{PlantKind, Scenario};
 use nalgebra::SVector;
 
