@@ -16,6 +16,7 @@
 
 mod controller;
 mod convert;
+mod ctl;
 mod errors;
 mod identify;
 mod mcap;

@@ -14,8 +14,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use crate::controller::Controller;
 use crate::convert::{load_scenario, numpy_ready, override_pairs, parse_preset};
+use crate::ctl::Controller;
 use crate::errors::{guard, no_panic, panic_message, Error};
 
 /// How often a thread waiting for runs checks for signals (Ctrl-C).
