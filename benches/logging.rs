@@ -132,7 +132,7 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    // what `bsmc run --mcap FILE` does (src/cli.rs), into a file
+    // what `bsmc run --mcap FILE` does (src/cli/run.rs), into a file
     let dir = std::env::temp_dir().join(format!("bsmc-bench-logging-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("run.mcap");

@@ -16,7 +16,7 @@ use verdicts::cmp;
 pub(crate) use verdicts::{mrad, verdicts, Verdict};
 
 const COLUMNS: &str = "\
-All metrics are computed in `bsmc_sim::run_with` (crates/bsmc-sim/src/runner.rs) from the control instants \
+All metrics are computed in `bsmc_sim::run_with` (crates/bsmc-sim/src/metrics.rs) from the control instants \
 `t_k = k T` (`T` = 2 ms) of the **metrics window** `t_k >= metrics_start_secs` (2 s in every paper scenario) up to \
 the end of the run (20 s, 25 s for the experiment scenarios, or the divergence instant). `N` is the number of \
 instants in the window.

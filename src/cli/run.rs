@@ -1,0 +1,249 @@
+//! `bsmc run`: one closed loop, printed, and optionally recorded (CSV),
+//! logged (MCAP), served live (Foxglove) and paced in real time.
+
+use super::*;
+
+pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
+    let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
+    let preset: Preset = a
+        .preset
+        .parse()
+        .map_err(|e| format!("--preset {}: {e}", a.preset))?;
+    if let (Some(csv), Some(mcap)) = (&a.csv, &a.mcap) {
+        if same_file(csv, mcap) {
+            return Err(format!(
+                "--csv {} and --mcap {} are the same file: give each output its own path",
+                csv.display(),
+                mcap.display()
+            )
+            .into());
+        }
+    }
+    // Ctrl-C / SIGTERM stop the loop at the next control step (see run_instrumented).
+    interrupt::defer();
+    let (metrics, recording) = run_instrumented(&a, &scenario, preset)?;
+    if let (Some(path), Some(rec)) = (&a.csv, &recording) {
+        write_csv(path, rec).map_err(|e| format!("--csv {}: {e}", path.display()))?;
+    }
+    if a.json {
+        outln!("{}", serde_json::to_string(&metrics)?);
+    } else {
+        print_table(&scenario.name, std::slice::from_ref(&metrics));
+    }
+    Ok(())
+}
+
+/// Two paths name one file (the same path, or the same file through another
+/// spelling of its directory).
+pub(super) fn same_file(a: &Path, b: &Path) -> bool {
+    fn resolved(p: &Path) -> Option<PathBuf> {
+        let dir = match p.parent() {
+            Some(d) if !d.as_os_str().is_empty() => d,
+            _ => Path::new("."),
+        };
+        Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
+    }
+    a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
+}
+
+/// `run`: the loop through `run_with_stop`, each instant recorded (for --csv),
+/// logged (with --mcap, on the logger's writer thread) and, in real time,
+/// released at its wall-clock instant. The loop stops at the first log
+/// failure, and at the next control step after an interrupt: the MCAP log
+/// is then finished (summary section, footer) with `interrupted = true` in
+/// its `bsmc.summary`, and the run returns [`Interrupted`].
+pub(super) fn run_instrumented(
+    a: &RunArgs,
+    scenario: &bsmc_sim::Scenario,
+    preset: Preset,
+) -> Result<(Metrics, Option<Recording>), BoxError> {
+    let opts = RunOptions {
+        t_end: a.t_end,
+        record: false,
+    };
+    // checked against the recording budget and allocated once, in full
+    let mut recording = match &a.csv {
+        Some(_) => Some(Recording::try_with_capacity(
+            scenario.budget(a.t_end, true)?.control_steps,
+        )?),
+        None => None,
+    };
+    let realtime = a.realtime;
+    // one clock for the file and the live view
+    let log_start = LogStart::UnixNs(a.log_start.resolve());
+    let mut live = match a.live {
+        Some(addr) => {
+            let server =
+                LiveServer::start(addr, log_start).map_err(|e| format!("--live {addr}: {e}"))?;
+            eprintln!(
+                "live: serving on ws://{} (Foxglove: Open connection -> Foxglove WebSocket)",
+                server.local_addr()
+            );
+            Some(server)
+        }
+        None => None,
+    };
+    let mut live_failed: Option<LogError> = None;
+    // the instant to the live view (a failure stops the run, as a log's does)
+    let mut serve = |s: &bsmc_sim::Sample| -> ControlFlow<()> {
+        if let Some(l) = live.as_mut() {
+            if let Err(e) = log_sample(l, scenario, s) {
+                live_failed = Some(e);
+                return ControlFlow::Break(());
+            }
+        }
+        ControlFlow::Continue(())
+    };
+    let start = Instant::now();
+    let mut per_sample = |s: &bsmc_sim::Sample| {
+        if let Some(r) = recording.as_mut() {
+            r.push(s);
+        }
+    };
+    // Sleeps until the instant's wall-clock time (an absolute schedule: no drift).
+    let pace = |s: &bsmc_sim::Sample| {
+        if realtime {
+            let due = start + Duration::from_secs_f64(s.t.max(0.0));
+            let now = Instant::now();
+            if due > now {
+                std::thread::sleep(due - now);
+            }
+        }
+    };
+    let metrics = match &a.mcap {
+        Some(path) => {
+            let compression = Compression::from(a.mcap_compression);
+            let mut options = LogOptions::new()
+                .encoding(a.log_encoding.into())
+                .compression(compression)
+                .start(log_start)
+                .publish_time(if realtime {
+                    PublishTime::WallClock
+                } else {
+                    PublishTime::LogTime
+                });
+            if !realtime {
+                // chunks closed by size only: the file depends on the run
+                // alone, not on how fast the writer thread got through it
+                options = options.flush_interval(std::time::Duration::MAX);
+                // a simulated run can be run again: no sync to disk on
+                // finish (it was a third of the run's time)
+                options = options.sync_on_finish(false);
+            } else {
+                // a live run cannot be run again: a failed write keeps what
+                // was flushed, for `bsmc recover`
+                options = options.keep_partial_on_error(true);
+            }
+            // LogError::Create names the path itself
+            let mut log =
+                BackgroundLogger::create(path, options).map_err(|e| format!("--mcap {e}"))?;
+            if let Err(e) = log.write_run_info(&run_info(scenario, preset, opts)?) {
+                drop(log);
+                return Err(mcap_failure(path, e).into());
+            }
+            let mut failed: Option<LogError> = None;
+            let m = run_with_stop(scenario, preset, opts, |s| {
+                // pace first, so each step is queued at its wall-clock instant
+                pace(s);
+                serve(s)?;
+                if let Err(e) = log_sample(&mut log, scenario, s) {
+                    failed = Some(e);
+                    return ControlFlow::Break(());
+                }
+                per_sample(s);
+                stop_if_interrupted()
+            })?;
+            if let Some(e) = failed {
+                drop(log);
+                return Err(mcap_failure(path, e).into());
+            }
+            let live_error = live_failed.take();
+            // read once: the mark in the file and the exit status agree; a
+            // failed live view stopped the run, but the file is fine: it is
+            // finished, marked interrupted, as a stopped run's is
+            let interrupted = interrupt::requested() || live_error.is_some();
+            let mut entries = bsmc_log::summary_entries(&m).map_err(|e| format!("--mcap: {e}"))?;
+            if interrupted {
+                // only then: a finished run's file is what run_logged and
+                // Python's Run.to_mcap write
+                entries.insert("interrupted".into(), "true".into());
+            }
+            if let Err(e) = log.write_metadata(bsmc_log::METADATA_SUMMARY, entries) {
+                drop(log);
+                return Err(mcap_failure(path, e).into());
+            }
+            log.close().map_err(|e| mcap_failure(path, e))?;
+            if let Some(e) = live_error {
+                return Err(format!(
+                    "--live: {e}; {} is complete up to there (after {} steps), \
+                     its bsmc.summary marked interrupted",
+                    path.display(),
+                    m.steps
+                )
+                .into());
+            }
+            if interrupted {
+                return Err(Box::new(Interrupted(format!(
+                    "stopped after {} steps ({:.3} s); {} is complete up to there, \
+                     its bsmc.summary marked interrupted; nothing else written",
+                    m.steps,
+                    m.duration_secs,
+                    path.display()
+                ))));
+            }
+            m
+        }
+        None => run_with_stop(scenario, preset, opts, |s| {
+            pace(s);
+            serve(s)?;
+            per_sample(s);
+            stop_if_interrupted()
+        })?,
+    };
+    if let Some(e) = live_failed {
+        return Err(format!("--live: {e}").into());
+    }
+    // the run is over: close the clients' connections
+    if let Some(l) = live.take() {
+        if l.dropped() > 0 {
+            eprintln!(
+                "live: {} records not served (the view fell behind; a --mcap file has them all)",
+                l.dropped()
+            );
+        }
+        l.stop();
+    }
+    if interrupt::requested() {
+        return Err(Box::new(Interrupted(format!(
+            "stopped after {} steps ({:.3} s); nothing written",
+            metrics.steps, metrics.duration_secs
+        ))));
+    }
+    Ok((metrics, recording))
+}
+
+/// The one-line error of a failed `--mcap` log, once the logger is gone:
+/// the path keeps its old content; the temporary a live run keeps (with
+/// what it flushed, see `LogOptions::keep_partial_on_error`) is named with
+/// the command that recovers it. A simulated run's temporary is removed.
+pub(super) fn mcap_failure(path: &Path, e: LogError) -> String {
+    let partial = bsmc_log::partial_path(path);
+    if partial.exists() {
+        format!(
+            "--mcap {}: {e}; what was flushed before is in {} ({} makes it a complete file)",
+            path.display(),
+            partial.display(),
+            bsmc_log::recover_hint(&partial, path)
+        )
+    } else {
+        format!("--mcap {}: {e}", path.display())
+    }
+}
+
+pub(super) fn stop_if_interrupted() -> ControlFlow<()> {
+    if interrupt::requested() {
+        ControlFlow::Break(())
+    } else {
+        ControlFlow::Continue(())
+    }
+}
