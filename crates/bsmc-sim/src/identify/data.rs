@@ -1,0 +1,213 @@
+//! The recorded runs `identify` reads: time, applied voltage and angle, from
+//! CSV (named columns) or bsmc's MCAP logs.
+
+use super::*;
+
+/// One recorded run: time, applied voltage and measured angle per sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunData {
+    /// A name for messages (the file).
+    pub name: String,
+    /// Sample times (s), strictly increasing.
+    pub t: Vec<f64>,
+    /// Voltage applied over `[t_i, t_(i+1))` (V).
+    pub volts: Vec<f64>,
+    /// Measured angle at `t_i` (rad).
+    pub y: Vec<f64>,
+}
+
+/// The column names of a CSV run.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct CsvColumns {
+    /// Time (s). Default `t`.
+    pub time: String,
+    /// Applied voltage (V). Default `voltage`.
+    pub voltage: String,
+    /// Angle (rad). Default `y`.
+    pub angle: String,
+}
+
+impl Default for CsvColumns {
+    /// The columns of `bsmc run --csv`: `t`, `voltage`, `y`.
+    fn default() -> Self {
+        Self {
+            time: "t".into(),
+            voltage: "voltage".into(),
+            angle: "y".into(),
+        }
+    }
+}
+
+impl RunData {
+    /// A run from arrays, checked: equal lengths, finite values, strictly
+    /// increasing time.
+    pub fn new(
+        name: impl Into<String>,
+        t: Vec<f64>,
+        volts: Vec<f64>,
+        y: Vec<f64>,
+    ) -> Result<Self, IdentifyError> {
+        let name = name.into();
+        if t.len() != volts.len() || t.len() != y.len() {
+            return Err(IdentifyError::LengthMismatch {
+                source_name: name,
+                t: t.len(),
+                volts: volts.len(),
+                y: y.len(),
+            });
+        }
+        for (column, xs) in [("t", &t), ("volts", &volts), ("y", &y)] {
+            if let Some(row) = xs.iter().position(|x| !x.is_finite()) {
+                return Err(IdentifyError::NonFinite {
+                    source_name: name,
+                    column,
+                    row,
+                });
+            }
+        }
+        if let Some(i) = t.windows(2).position(|w| w[1] <= w[0]) {
+            return Err(IdentifyError::TimeNotIncreasing {
+                source_name: name,
+                row: i + 1,
+                previous: t[i],
+                time: t[i + 1],
+            });
+        }
+        Ok(Self { name, t, volts, y })
+    }
+
+    /// Reads a run: a bsmc MCAP log (`.mcap`) or else a CSV file.
+    pub fn load(path: &Path, columns: &CsvColumns) -> Result<Self, IdentifyError> {
+        if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+        {
+            Self::from_mcap(path)
+        } else {
+            Self::from_csv(path, columns)
+        }
+    }
+
+    /// Reads a CSV run with a header row (`#` starts a comment line).
+    pub fn from_csv(path: &Path, columns: &CsvColumns) -> Result<Self, IdentifyError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| IdentifyError::Read {
+            source_name: name.clone(),
+            message: e.to_string(),
+        })?;
+        Self::from_csv_text(&name, &text, columns)
+    }
+
+    /// Parses CSV text (see [`RunData::from_csv`]).
+    pub fn from_csv_text(
+        name: &str,
+        text: &str,
+        columns: &CsvColumns,
+    ) -> Result<Self, IdentifyError> {
+        let read = |message: String| IdentifyError::Read {
+            source_name: name.to_string(),
+            message,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let header = reader
+            .headers()
+            .map_err(|e| read(format!("header: {e}")))?
+            .clone();
+        let find = |col: &str| {
+            header
+                .iter()
+                .position(|h| h == col)
+                .ok_or_else(|| IdentifyError::MissingColumn {
+                    source_name: name.to_string(),
+                    column: col.to_string(),
+                    available: header.iter().collect::<Vec<_>>().join(", "),
+                })
+        };
+        let (it, iv, iy) = (
+            find(&columns.time)?,
+            find(&columns.voltage)?,
+            find(&columns.angle)?,
+        );
+        let (mut t, mut v, mut y) = (Vec::new(), Vec::new(), Vec::new());
+        for (row, rec) in reader.records().enumerate() {
+            let rec = rec.map_err(|e| read(format!("row {}: {e}", row + 1)))?;
+            let get = |i: usize, col: &str| -> Result<f64, IdentifyError> {
+                let s = rec.get(i).unwrap_or("");
+                s.parse::<f64>()
+                    .map_err(|_| read(format!("row {}: `{col}` = {s:?} is not a number", row + 1)))
+            };
+            t.push(get(it, &columns.time)?);
+            v.push(get(iv, &columns.voltage)?);
+            y.push(get(iy, &columns.angle)?);
+        }
+        Self::new(name, t, v, y)
+    }
+
+    /// Reads a bsmc MCAP log: the angle from `/bsmc/measurement` (`y`), the
+    /// applied voltage from `/bsmc/control` (`voltage`), paired by log
+    /// time; time counts from the first pair.
+    pub fn from_mcap(path: &Path) -> Result<Self, IdentifyError> {
+        use bsmc_log::AnyRecord;
+        let name = path.display().to_string();
+        let read = |message: String| IdentifyError::Read {
+            source_name: name.clone(),
+            message,
+        };
+        let bytes = std::fs::read(path).map_err(|e| read(e.to_string()))?;
+        let stream = mcap::MessageStream::new(&bytes).map_err(|e| read(e.to_string()))?;
+        let mut ys: Vec<(u64, f64)> = Vec::new();
+        let mut vs: Vec<(u64, f64)> = Vec::new();
+        for m in stream {
+            let m = m.map_err(|e| read(e.to_string()))?;
+            let topic = m.channel.topic.as_str();
+            if topic != "/bsmc/measurement" && topic != "/bsmc/control" {
+                continue;
+            }
+            let rec = AnyRecord::decode(topic, &m.channel.message_encoding, &m.data)
+                .map_err(|e| read(e.to_string()))?;
+            match rec {
+                AnyRecord::Measurement(r) => ys.push((m.log_time, r.y)),
+                AnyRecord::Control(r) => vs.push((m.log_time, r.voltage)),
+                _ => {}
+            }
+        }
+        if ys.is_empty() || vs.is_empty() {
+            return Err(read(format!(
+                "no messages on /bsmc/measurement ({}) or /bsmc/control ({}): not a bsmc run log",
+                ys.len(),
+                vs.len()
+            )));
+        }
+        ys.sort_by_key(|p| p.0);
+        vs.sort_by_key(|p| p.0);
+        let mut t = Vec::with_capacity(ys.len());
+        let mut volts = Vec::with_capacity(ys.len());
+        let mut y = Vec::with_capacity(ys.len());
+        let mut j = 0usize;
+        let t0 = ys[0].0;
+        for (lt, yv) in ys {
+            while j < vs.len() && vs[j].0 < lt {
+                j += 1;
+            }
+            if let Some((vt, v)) = vs.get(j) {
+                if *vt == lt {
+                    t.push((lt - t0) as f64 * 1e-9);
+                    volts.push(*v);
+                    y.push(yv);
+                }
+            }
+        }
+        Self::new(name, t, volts, y)
+    }
+
+    /// Duration (s).
+    pub fn duration_secs(&self) -> f64 {
+        match (self.t.first(), self.t.last()) {
+            (Some(a), Some(b)) => b - a,
+            _ => 0.0,
+        }
+    }
+}
