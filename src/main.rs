@@ -11,9 +11,17 @@ fn main() -> ExitCode {
     let args = match cli::Cli::try_parse() {
         Ok(a) => a,
         Err(e) if !e.use_stderr() => {
-            // --help and --version
-            let _ = e.print();
-            return ExitCode::SUCCESS;
+            // --help and --version: on stdout, whose failure is an error as
+            // for every other output (a closed pipe, e.g. `| head`, is not)
+            use std::io::Write as _;
+            return match e.print().and_then(|()| std::io::stdout().flush()) {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(w) if w.kind() == std::io::ErrorKind::BrokenPipe => ExitCode::SUCCESS,
+                Err(w) => {
+                    eprintln!("error: stdout: {w}");
+                    ExitCode::FAILURE
+                }
+            };
         }
         Err(e) => {
             // clap's whole message: what is wrong, the flag or argument it is

@@ -81,6 +81,9 @@ fn every_output_to_a_full_device_exits_non_zero_naming_it() {
             "sweep", "--t-end", "0.2", "--param", "gains.c1", "--values", "10,20",
         ],
         &["scenarios", "keys"],
+        &["--help"],
+        &["--version"],
+        &["run", "--help"],
     ] {
         let o = bin().args(args).stdout(full()).output().unwrap();
         assert_failed(&o, &["stdout", "No space left on device"]);

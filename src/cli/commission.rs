@@ -155,6 +155,44 @@ pub(super) fn cmd_excite(a: ExciteArgs) -> Result<(), BoxError> {
 
 pub(super) fn cmd_identify(a: IdentifyArgs) -> Result<(), BoxError> {
     use bsmc_sim::{identify, CsvColumns, IdentifyOptions, RunData};
+    // no output over an input (a recording, the base scenario) or over
+    // the other output: checked before anything is read or written
+    let outputs = [
+        (a.toml.as_deref(), "--toml"),
+        (a.figure.as_deref(), "--figure"),
+    ];
+    for (out, flag) in outputs {
+        let Some(out) = out else { continue };
+        if let Some(input) = a.runs.iter().find(|r| same_file(r, out)) {
+            return Err(format!(
+                "{flag} {}: is the recording {} that identify reads: give the output another path",
+                out.display(),
+                input.display()
+            )
+            .into());
+        }
+        if let Some(s) = a
+            .scenario
+            .as_deref()
+            .filter(|s| same_file(Path::new(s), out))
+        {
+            return Err(format!(
+                "{flag} {}: is the base scenario {s} (-s): give the output another path",
+                out.display()
+            )
+            .into());
+        }
+    }
+    if let (Some(t), Some(f)) = (&a.toml, &a.figure) {
+        if same_file(t, f) {
+            return Err(format!(
+                "--toml {} and --figure {} are the same file: give each output its own path",
+                t.display(),
+                f.display()
+            )
+            .into());
+        }
+    }
     let base = match &a.scenario {
         Some(s) => Some(load_scenario(s, &a.set)?),
         None => None,

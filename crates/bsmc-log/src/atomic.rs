@@ -23,6 +23,41 @@ pub fn recover_hint(partial: &Path, dest: &Path) -> String {
     format!("`bsmc recover {} {}`", partial.display(), dest.display())
 }
 
+/// Reads a whole input file of at most `limit` bytes: refused (an
+/// `InvalidInput` error saying why) when it is not a regular file (a
+/// device such as `/dev/zero`, a FIFO, a directory: reading one may never
+/// end or never return) or when it is larger than `limit`, so that a wrong
+/// path costs an error, not the machine's memory. The readers of bsmc's
+/// inputs (scenarios, reference trajectories, recordings, logs) use it.
+pub fn read_bounded(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
+    use std::io::Read as _;
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            "not a regular file (a device, FIFO or directory): refused as an input",
+        ));
+    }
+    let too_big = |n: u64| {
+        io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("{n} bytes or more, over this input's limit of {limit} bytes"),
+        )
+    };
+    if meta.len() > limit {
+        return Err(too_big(meta.len()));
+    }
+    let mut bytes = Vec::new();
+    // bounded even if the file grows while it is read
+    File::open(path)?
+        .take(limit.saturating_add(1))
+        .read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > limit {
+        return Err(too_big(bytes.len() as u64));
+    }
+    Ok(bytes)
+}
+
 /// A file written to [`partial_path`] and renamed onto its destination by
 /// [`AtomicFile::commit`]: readers of the destination see the old file or the
 /// complete new one, never a part.
@@ -237,6 +272,30 @@ mod tests {
         f.commit().expect("commit");
         assert_eq!(std::fs::read_to_string(&dest).expect("read"), "new");
         assert!(!partial_path(&dest).exists());
+    }
+
+    #[test]
+    fn bounded_reads_refuse_devices_fifos_directories_and_large_files() {
+        let d = dir("bounded");
+        for special in ["/dev/zero", "/dev/null"] {
+            let e = read_bounded(Path::new(special), 1 << 20).expect_err(special);
+            assert_eq!(e.kind(), io::ErrorKind::InvalidInput, "{e}");
+            assert!(e.to_string().contains("not a regular file"), "{e}");
+        }
+        assert!(read_bounded(&d, 1 << 20).is_err(), "a directory");
+        let fifo = d.join("fifo");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if made.is_ok_and(|s| s.success()) {
+            // refused at once, not blocked waiting for a writer
+            let e = read_bounded(&fifo, 1 << 20).expect_err("fifo");
+            assert!(e.to_string().contains("not a regular file"), "{e}");
+        }
+        let f = d.join("data.bin");
+        std::fs::write(&f, [1u8; 1000]).expect("write");
+        assert_eq!(read_bounded(&f, 1000).expect("at the limit").len(), 1000);
+        let e = read_bounded(&f, 999).expect_err("over the limit");
+        assert!(e.to_string().contains("limit of 999 bytes"), "{e}");
+        assert!(read_bounded(&d.join("missing"), 10).is_err());
     }
 
     #[test]

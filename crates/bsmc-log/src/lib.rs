@@ -16,7 +16,7 @@ mod recover;
 mod sink;
 mod writer;
 
-pub use atomic::{partial_path, recover_hint, AtomicFile};
+pub use atomic::{partial_path, read_bounded, recover_hint, AtomicFile};
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
 pub use config::{controller_config_json, strict_config_json};
 pub use error::LogError;
@@ -33,7 +33,7 @@ pub use records::{
     FrictionRecord, Kind, MeasurementRecord, PlantRecord, ProtoMessage, Record, ReferenceRecord,
     StepRecords, TermsRecord, PROTO_PACKAGE,
 };
-pub use recover::{recover, Recovered, METADATA_RECOVERED};
+pub use recover::{recover, Recovered, MAX_RECOVER_INPUT_BYTES, METADATA_RECOVERED};
 pub use sink::{LogSink, Tee};
 
 /// This crate's version, written into every log's `bsmc.run` metadata.

@@ -36,6 +36,11 @@ fn resolved(p: &Path) -> Option<std::path::PathBuf> {
     Some(std::fs::canonicalize(dir).ok()?.join(p.file_name()?))
 }
 
+/// Largest file [`recover`] reads (bytes): 4 GiB. It reads the whole input;
+/// larger files, and inputs that are not regular files (`/dev/zero`, a
+/// FIFO), are refused before they are read.
+pub const MAX_RECOVER_INPUT_BYTES: u64 = 4 << 30;
+
 /// Reads the MCAP file `input` as far as it is intact (every record up to
 /// the first truncated or corrupt one; chunks are checked against their CRC)
 /// and writes `output` as a complete file: the same header profile, schemas,
@@ -64,7 +69,7 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             ),
         });
     }
-    let bytes = std::fs::read(input).map_err(read_err)?;
+    let bytes = crate::read_bounded(input, MAX_RECOVER_INPUT_BYTES).map_err(read_err)?;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(LogError::Read {
             path: input.to_path_buf(),

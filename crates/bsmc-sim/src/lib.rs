@@ -63,6 +63,7 @@ pub use scenario::{
     InitialSpec, IntegratorKind, Law, LawFormSpec, MassChange, NominalSpec, ObserverGainsSpec,
     OffWord, OrderNSpec, PlantKind, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec,
     RuleOr, RuleWord, RunBudget, Scenario, SensorSpec, VoltagePulse, MAX_CONTROL_STEPS,
-    MAX_DURATION_SECS, MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES, SHIPPED,
+    MAX_DURATION_SECS, MAX_PLANT_SUBSTEPS, MAX_RECORDED_VALUES, MAX_RECORDING_BYTES,
+    MAX_SCENARIO_BYTES, MAX_TRAJECTORY_BYTES, SHIPPED,
 };
 pub use sensor::Sensor;

@@ -91,10 +91,13 @@ impl RunData {
     /// Reads a CSV run with a header row (`#` starts a comment line).
     pub fn from_csv(path: &Path, columns: &CsvColumns) -> Result<Self, IdentifyError> {
         let name = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| IdentifyError::Read {
+        let read = |message: String| IdentifyError::Read {
             source_name: name.clone(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let bytes = bsmc_log::read_bounded(path, crate::MAX_RECORDING_BYTES)
+            .map_err(|e| read(e.to_string()))?;
+        let text = String::from_utf8(bytes).map_err(|_| read("not UTF-8 text".to_string()))?;
         Self::from_csv_text(&name, &text, columns)
     }
 
@@ -156,7 +159,8 @@ impl RunData {
             source_name: name.clone(),
             message,
         };
-        let bytes = std::fs::read(path).map_err(|e| read(e.to_string()))?;
+        let bytes = bsmc_log::read_bounded(path, crate::MAX_RECORDING_BYTES)
+            .map_err(|e| read(e.to_string()))?;
         let stream = mcap::MessageStream::new(&bytes).map_err(|e| read(e.to_string()))?;
         let mut ys: Vec<(u64, f64)> = Vec::new();
         let mut vs: Vec<(u64, f64)> = Vec::new();

@@ -247,15 +247,21 @@ impl Scenario {
                 known: known.join(", "),
             });
         }
-        let text = std::fs::read_to_string(path).map_err(|e| SimError::Io {
+        let io = |message: String| SimError::Io {
             path: name_or_path.to_string(),
-            message: e.to_string(),
-        })?;
+            message,
+        };
+        let bytes = bsmc_log::read_bounded(path, super::MAX_SCENARIO_BYTES)
+            .map_err(|e| io(e.to_string()))?;
+        let text = String::from_utf8(bytes).map_err(|_| io("not UTF-8 text".to_string()))?;
         let base = path.parent().unwrap_or(Path::new(""));
         let mut s = Self::from_toml_in(&text, name_or_path, base)?;
         if s.name == "custom" {
+            // the file's name, if it prints as it is (no control characters)
             if let Some(stem) = path.file_stem().and_then(|x| x.to_str()) {
-                s.name = stem.to_string();
+                if !stem.chars().any(char::is_control) {
+                    s.name = stem.to_string();
+                }
             }
         }
         Ok(s)
@@ -384,6 +390,21 @@ impl Scenario {
                 Err(err(f, "must be a finite number"))
             }
         };
+        // printed in tables and logs as they are: no terminal control
+        // sequences (a description may span lines)
+        if self.name.chars().any(char::is_control) {
+            return Err(err("name", "must not contain control characters"));
+        }
+        if self
+            .description
+            .chars()
+            .any(|c| c.is_control() && c != '\n' && c != '\t')
+        {
+            return Err(err(
+                "description",
+                "must not contain control characters (other than newlines and tabs)",
+            ));
+        }
         pos(self.duration_secs, "duration_secs")?;
         if self.duration_secs > MAX_DURATION_SECS {
             return Err(err(

@@ -79,6 +79,20 @@ pub const SHIPPED: &[(&str, &str)] = &[
     ),
 ];
 
+/// Largest scenario TOML file read (bytes): 16 MiB, thousands of times a
+/// shipped scenario. Larger files, and inputs that are not regular files
+/// (`/dev/zero`, a FIFO), are refused before they are read
+/// ([`bsmc_log::read_bounded`]).
+pub const MAX_SCENARIO_BYTES: u64 = 16 << 20;
+
+/// Largest reference trajectory file (`reference.file`, CSV) read (bytes):
+/// 256 MiB, about ten million rows of four columns.
+pub const MAX_TRAJECTORY_BYTES: u64 = 256 << 20;
+
+/// Largest recorded run `identify` reads (CSV or MCAP, bytes): 1 GiB, a
+/// few hours of a 2 ms loop's log.
+pub const MAX_RECORDING_BYTES: u64 = 1 << 30;
+
 /// Longest simulated duration accepted (s). The duration alone does not bound
 /// a run (a short sample period makes many steps of it): the step budgets
 /// below do; see [`crate::Scenario::budget`].

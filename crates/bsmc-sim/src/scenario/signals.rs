@@ -148,11 +148,12 @@ impl Trajectory {
     /// `y_d` (rad, relative to the operating point), and optionally both
     /// `y_d_dot` (rad/s) and `y_d_ddot` (rad/s^2).
     pub fn from_csv(path: &std::path::Path) -> Result<Self, String> {
+        let bytes = bsmc_log::read_bounded(path, crate::MAX_TRAJECTORY_BYTES)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
         let mut reader = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
             .comment(Some(b'#'))
-            .from_path(path)
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .from_reader(bytes.as_slice());
         let headers = reader
             .headers()
             .map_err(|e| format!("{}: {e}", path.display()))?
