@@ -163,8 +163,8 @@ impl AtomicFile {
             .ok_or_else(|| io::Error::other("the file was already committed"))
     }
 
-    /// Flushes, syncs the data to disk and renames the temporary onto the
-    /// destination. On error the destination is left as it was and the
+    /// Flushes, syncs the data to disk (unless [`AtomicFile::sync_on_commit`]
+    /// turned it off) and renames the temporary onto the destination. On error the destination is left as it was and the
     /// temporary removed (kept after [`AtomicFile::keep_on_error`]).
     pub fn commit(&mut self) -> io::Result<()> {
         let file = self
@@ -179,8 +179,12 @@ impl AtomicFile {
             .map_err(io::IntoInnerError::into_error)
             .and_then(|file| match &temp {
                 None => Ok(()),
-                Some(temp) => if self.sync { file.sync_all() } else { Ok(()) }
-                    .and_then(|()| std::fs::rename(temp, &self.dest)),
+                Some(temp) => {
+                    if self.sync {
+                        file.sync_all()?;
+                    }
+                    std::fs::rename(temp, &self.dest)
+                }
             });
         if let (Err(_), Some(temp), false) = (&r, &temp, self.keep_on_error) {
             let _ = std::fs::remove_file(temp);

@@ -20,10 +20,10 @@ use crate::records::{
 };
 use crate::{AtomicFile, LogError, LogOptions, Logger, PublishTime, RunInfo};
 
-/// Commands queued: room for about 4 s of a 2 ms loop (one command per
-/// step from [`BackgroundLogger::log_step_and_plant`], two from
-/// [`BackgroundLogger::log_step_records`] and a plant record) before a
-/// logging call waits. A command is about 480 bytes: the queue is 1 MiB,
+/// Commands queued: room for about 4 s of a 2 ms loop that queues a step
+/// as one command ([`BackgroundLogger::log_step`],
+/// [`BackgroundLogger::log_step_and_plant`]), 2 s with the plant's record
+/// as a second ([`BackgroundLogger::log`]), before a logging call waits. A command is about 480 bytes: the queue is 1 MiB,
 /// within a core's L2 cache beside the loop's own data.
 pub const QUEUE_CAPACITY: usize = 2048;
 
@@ -168,24 +168,26 @@ const FULL_QUEUE_NAP: Duration = Duration::from_micros(100);
 /// loop and the writer then took turns on one core while the other idled).
 pub(crate) const POLL_INTERVAL: Duration = Duration::from_millis(2);
 
-/// How soon the writer thread looks again after it found commands; each
-/// look that finds none doubles the nap, up to [`POLL_INTERVAL`]. A loop
-/// that logs faster than real time (a simulation) fills the queue in about
-/// 1 ms, well within [`POLL_INTERVAL`]: with a fixed 2 ms nap it waited,
-/// queue full, for the writer's next look (a run logged to MCAP took 17 ms
-/// instead of 9).
+/// How soon the writer thread looks again after it found more than one
+/// command (a loop logging faster than real time); each look that finds
+/// none doubles the nap, up to [`POLL_INTERVAL`], and one that finds a
+/// single command (a real-time loop's step) keeps it. A simulation fills
+/// the queue in about 1 ms, well within [`POLL_INTERVAL`]: with a fixed
+/// 2 ms nap it waited, queue full, for the writer's next look (a run logged
+/// to MCAP took 17 ms instead of 9); a 2 ms real-time loop still wakes the
+/// writer about once a step.
 const BUSY_POLL_INTERVAL: Duration = Duration::from_micros(50);
 
 fn serve<W: Write + Seek>(mut log: Logger<W>, rx: Receiver<Command>) -> Result<W, LogError> {
     // from the start as if busy: a run's first steps come at once
     let mut poll = BUSY_POLL_INTERVAL;
     loop {
-        let mut busy = false;
+        let mut found = 0usize;
         loop {
             match rx.try_recv() {
                 Ok(Command::Finish) => return log.finish(),
                 Ok(cmd) => {
-                    busy = true;
+                    found += 1;
                     apply(&mut log, cmd)?;
                 }
                 Err(TryRecvError::Empty) => break,
@@ -194,10 +196,10 @@ fn serve<W: Write + Seek>(mut log: Logger<W>, rx: Receiver<Command>) -> Result<W
             }
         }
         log.flush_if_due()?;
-        poll = if busy {
-            BUSY_POLL_INTERVAL
-        } else {
-            (poll * 2).min(POLL_INTERVAL)
+        poll = match found {
+            0 => (poll * 2).min(POLL_INTERVAL),
+            1 => poll,
+            _ => BUSY_POLL_INTERVAL,
         };
         let nap = log.time_to_next_flush().map_or(poll, |d| d.min(poll));
         std::thread::sleep(nap);

@@ -22,11 +22,13 @@ pub enum LogError {
         /// The cause.
         source: std::io::Error,
     },
-    /// The MCAP writer failed (I/O or encoding). An I/O failure shows the
-    /// OS error text (e.g. `No space left on device (os error 28)`).
+    /// The `mcap` crate failed reading a log or writing a recovered one
+    /// ([`recover`](crate::recover)). An I/O failure shows the OS error text
+    /// (e.g. `No space left on device (os error 28)`).
     #[error("mcap: {}", mcap_text(.0))]
     Mcap(#[from] mcap::McapError),
-    /// Flushing the underlying writer failed.
+    /// Writing or flushing the log's file (or other `Write`) failed: the OS
+    /// error text (e.g. `i/o: No space left on device (os error 28)`).
     #[error("i/o: {0}")]
     Io(#[from] std::io::Error),
     /// A record or metadata value could not be encoded as JSON.

@@ -580,6 +580,14 @@ mod tests {
             LogOptions::new().compression_level(-5)
         )
         .is_ok());
+        // without compression the level is not used, whatever it is
+        assert!(Logger::new(
+            Cursor::new(Vec::new()),
+            LogOptions::new()
+                .compression_level(30)
+                .compression(Compression::None)
+        )
+        .is_ok());
         assert_eq!(LogOptions::new().get_compression_level(), -1);
         assert_eq!(
             LogOptions::new()

@@ -266,8 +266,9 @@ impl LogOptions {
     /// (0 fast, up to 12). Default: zstd -1 (1 for JSON messages), lz4 0.
     /// On chunks of the protobuf records zstd -1 compresses to within 1 % of
     /// level 1 (and of level 3) in 78 % of level 1's time; on JSON text it
-    /// loses half again (5.3 MB against 3.6 MB for a 20 s run). A level outside the codec's range is
-    /// refused when the logger starts.
+    /// loses half again (5.3 MB against 3.6 MB for a 20 s run). A level
+    /// outside the codec's range is refused when the logger starts; without
+    /// compression the level is ignored.
     pub fn compression_level(mut self, level: i32) -> Self {
         self.compression_level = Some(level);
         self
@@ -383,7 +384,8 @@ impl LogOptions {
         let levels = match self.compression {
             Compression::Zstd => zstd::compression_level_range(),
             Compression::Lz4 => LZ4_LEVELS,
-            Compression::None => 0..=0,
+            // no codec: the level is not used
+            Compression::None => i32::MIN..=i32::MAX,
         };
         if !levels.contains(&level) {
             return Err(LogError::BadOption {

@@ -6,8 +6,8 @@
 //! writers, a call into the compressor per field. A 20 s `paper-sim` log
 //! (50,000 messages of ~60 bytes) took it 7 ms uncompressed and 19-24 ms with
 //! zstd, where compressing the same bytes in one call per 256 KiB chunk
-//! takes 7.7 ms (and gives a smaller file): `bsmc run --mcap` cost 4x the
-//! unlogged run (issue 34). This writer appends each message record to the
+//! takes 7.7 ms (and gives a smaller file): `bsmc run --mcap` cost 4.2x the
+//! unlogged run with it (issue 34), 2x with this writer. This writer appends each message record to the
 //! open chunk's buffer, and on closing the chunk computes its CRC, compresses
 //! it in one call and writes it with its message indexes. It writes what the
 //! MCAP specification (<https://mcap.dev/spec>) calls a chunked, indexed
