@@ -91,13 +91,10 @@ impl RunData {
     /// Reads a CSV run with a header row (`#` starts a comment line).
     pub fn from_csv(path: &Path, columns: &CsvColumns) -> Result<Self, IdentifyError> {
         let name = path.display().to_string();
-        let read = |message: String| IdentifyError::Read {
+        let text = String::from_utf8(read_recording(path)?).map_err(|_| IdentifyError::Read {
             source_name: name.clone(),
-            message,
-        };
-        let bytes = bsmc_log::read_bounded(path, crate::MAX_RECORDING_BYTES)
-            .map_err(|e| read(e.to_string()))?;
-        let text = String::from_utf8(bytes).map_err(|_| read("not UTF-8 text".to_string()))?;
+            message: "not UTF-8 text".to_string(),
+        })?;
         Self::from_csv_text(&name, &text, columns)
     }
 
@@ -159,8 +156,7 @@ impl RunData {
             source_name: name.clone(),
             message,
         };
-        let bytes = bsmc_log::read_bounded(path, crate::MAX_RECORDING_BYTES)
-            .map_err(|e| read(e.to_string()))?;
+        let bytes = read_recording(path)?;
         let stream = mcap::MessageStream::new(&bytes).map_err(|e| read(e.to_string()))?;
         let mut ys: Vec<(u64, f64)> = Vec::new();
         let mut vs: Vec<(u64, f64)> = Vec::new();
@@ -214,4 +210,12 @@ impl RunData {
             _ => 0.0,
         }
     }
+}
+
+/// A recording's bytes, read with [`crate::MAX_RECORDING_BYTES`] as the bound.
+fn read_recording(path: &Path) -> Result<Vec<u8>, IdentifyError> {
+    bsmc_log::read_bounded(path, crate::MAX_RECORDING_BYTES).map_err(|e| IdentifyError::Read {
+        source_name: path.display().to_string(),
+        message: e.to_string(),
+    })
 }
