@@ -3,8 +3,14 @@
 the README says to put it there (`cargo install --locked --path .`, into a
 scratch root instead of ~/.cargo/bin).
 
-Every line of every ```sh block of README.md is run with bash from the
-repository root and must exit 0, except:
+Every line of every ```sh block of README.md is run with bash and must exit
+0. The commands run in a scratch directory that holds links to the
+repository's tracked top-level entries (scenarios/, scripts/, ...), so the
+files they write (run.csv, run.mcap, identified.toml, the excitation CSVs)
+land there and never over a user's files of the same names in the
+repository; `cargo install` runs from the repository (it builds there), and
+`./scripts/reproduce.sh` writes its report into the scratch directory
+(`./scripts/reproduce.sh SCRATCH/results`). Exceptions:
   * `./scripts/test.sh`: the suite that runs this test (it would recurse);
   * `pip install ./python`: scripts/test-python.sh runs that step (pip builds
     the wheel from ./python and installs it), and python/tests/test_readme.py
@@ -14,8 +20,8 @@ repository root and must exit 0, except:
 A plain ``` block that starts with `$ COMMAND` is a transcript: the command is
 run and every line shown under it must appear in its output, so the README's
 excerpts cannot drift from what the program prints.
-Files the commands write into the repository root (run.csv, run.mcap) are
-removed afterwards; results/ (gitignored) is the main job's output directory.
+scripts/root-files.py checks, around the whole suite, that nothing in the
+repository changed.
 """
 import os
 import re
@@ -46,8 +52,13 @@ def command_of(line):
 
 def main():
     text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
-    before = set(os.listdir(ROOT))
     scratch = tempfile.mkdtemp(prefix="bsmc-readme-")
+    work = os.path.join(scratch, "work")
+    os.mkdir(work)
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
+                             check=True).stdout.split()
+    for top in sorted({path.split("/")[0] for path in tracked}):
+        os.symlink(os.path.join(ROOT, top), os.path.join(work, top))
     env = dict(os.environ)
     # `cargo install` reuses the release build of the suite instead of
     # building again in a temporary target directory
@@ -66,10 +77,15 @@ def main():
                         print(f"  skip {where}: {cmd}  ({SKIP[cmd]})")
                         skipped += 1
                         continue
+                    status, needle = EXPECT.get(cmd, (0, None))
+                    cwd = work
                     if cmd.startswith("cargo install"):
                         cmd += f" --root {scratch} --quiet"
-                    status, needle = EXPECT.get(cmd, (0, None))
-                    p = subprocess.run(["bash", "-c", cmd], cwd=ROOT, env=env,
+                        cwd = ROOT
+                    elif cmd == "./scripts/reproduce.sh":
+                        cmd += f" {os.path.join(scratch, 'results')}"
+                        cwd = ROOT
+                    p = subprocess.run(["bash", "-c", cmd], cwd=cwd, env=env,
                                        capture_output=True, text=True)
                     ran += 1
                     out = p.stdout + p.stderr
@@ -83,7 +99,7 @@ def main():
             elif lang == "" and body.startswith("$ "):
                 first, *shown = body.splitlines()
                 cmd = command_of(first[2:])
-                p = subprocess.run(["bash", "-c", cmd], cwd=ROOT, env=env,
+                p = subprocess.run(["bash", "-c", cmd], cwd=work, env=env,
                                    capture_output=True, text=True)
                 ran += 1
                 missing = [s for s in shown if s.strip() and s not in p.stdout]
@@ -95,12 +111,6 @@ def main():
                                     f"README but not printed:\n  " + "\n  ".join(missing))
     finally:
         shutil.rmtree(scratch, ignore_errors=True)
-        for name in set(os.listdir(ROOT)) - before - {"results"}:
-            path = os.path.join(ROOT, name)
-            if os.path.isdir(path):
-                shutil.rmtree(path, ignore_errors=True)
-            else:
-                os.remove(path)
     if failures:
         sys.exit("README shell blocks: FAILED\n" + "\n".join(failures))
     if ran < 10:

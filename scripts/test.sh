@@ -8,6 +8,13 @@ cd "$(dirname "$0")/.."
 
 step() { printf '\n== %s ==\n' "$*"; }
 
+# the suite writes only to temporary directories and target/: every file in
+# the repository (a user's run.csv or identified.toml included) is checked
+# against its SHA-256 at the end
+files_before=$(mktemp)
+trap 'rm -f "$files_before"' EXIT
+python3 scripts/root-files.py snapshot "$files_before"
+
 step "MSRV: no dependency needs a newer Rust than the declared rust-version"
 python3 scripts/check-msrv.py
 
@@ -55,6 +62,9 @@ fi
 
 step "README: every shell block runs as pasted (bsmc installed as the README says)"
 python3 scripts/test-readme.py
+
+step "the repository's files are untouched (a user's run.csv, identified.toml, ...)"
+python3 scripts/root-files.py check "$files_before"
 
 echo
 echo "all tests passed"
