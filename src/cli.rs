@@ -362,6 +362,12 @@ struct RunArgs {
         group = "sink"
     )]
     live: Option<std::net::SocketAddr>,
+    /// With --live: keep serving after the run (its last messages and the
+    /// channels stay up for a client that connects late) until Ctrl-C, which
+    /// then ends the command normally (status 0; the outputs are written
+    /// before the wait).
+    #[arg(long, requires = "live")]
+    live_keep: bool,
     /// Pace the loop to wall-clock time (one control period per period, as a
     /// live controller runs); with --mcap, each message's publish time is the
     /// wall clock.
@@ -506,8 +512,8 @@ fn print_table(scenario: &str, rows: &[Metrics]) {
     outln!(
         "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9} {:>5}",
         "preset",
-        "rms_err_rad",
-        "max_err_rad",
+        "rms_err_mrad",
+        "max_err_mrad",
         "chatter_V",
         "dz_err_V",
         "fric_corr",
@@ -521,14 +527,29 @@ fn print_table(scenario: &str, rows: &[Metrics]) {
         outln!(
             "{:<7} {:>13} {:>13} {:>11} {:>10} {:>11} {:>9} {:>5}",
             m.preset,
-            window_cell(m, m.rms_error_rad, |x| format!("{x:.4e}")),
-            window_cell(m, m.max_error_rad, |x| format!("{x:.4e}")),
+            window_cell(m, m.rms_error_rad, mrad),
+            window_cell(m, m.max_error_rad, mrad),
             window_cell(m, m.voltage_chatter_volts, |x| format!("{x:.4}")),
             window_cell(m, m.deadzone_error_rms_volts, |x| format!("{x:.4}")),
             corr,
             m.diverged,
             lost_cell(m)
         );
+    }
+}
+
+/// An angle (rad) in a table's mrad column, to 4 significant digits (the
+/// docs' unit; `--json` keeps radians).
+fn mrad(x: f64) -> String {
+    let m = 1e3 * x;
+    if m == 0.0 || (1e-2..1e4).contains(&m.abs()) {
+        format!(
+            "{:.*}",
+            (3 - m.abs().log10().floor().clamp(-2.0, 3.0) as i32).max(0) as usize,
+            m
+        )
+    } else {
+        format!("{m:.3e}")
     }
 }
 

@@ -43,6 +43,7 @@ Example::
 from bsmc._bsmc import (
     COLUMNS,
     ORDER_N_COLUMNS,
+    PERIOD_TOLERANCE,
     STEP_FIELDS,
     Controller,
     Plant,
@@ -68,6 +69,7 @@ __all__ = [
     "__version__",
     "COLUMNS",
     "ORDER_N_COLUMNS",
+    "PERIOD_TOLERANCE",
     "STEP_FIELDS",
     "BsmcError",
     "ConfigError",

@@ -18,6 +18,7 @@ __all__ = [
     "Controller",
     "Identification",
     "ORDER_N_COLUMNS",
+    "PERIOD_TOLERANCE",
     "Plant",
     "STEP_FIELDS",
     "StepOutput",
@@ -38,6 +39,7 @@ __version__: str
 COLUMNS: Tuple[str, ...]
 ORDER_N_COLUMNS: Tuple[str, ...]
 STEP_FIELDS: Tuple[str, ...]
+PERIOD_TOLERANCE: float
 
 def scenarios() -> List[str]: ...
 def describe(scenario: _Scenario) -> str: ...
@@ -76,6 +78,8 @@ class StepOutput:
     @property
     def drive_mismatch(self) -> bool: ...
     @property
+    def timing(self) -> bool: ...
+    @property
     def rejected(self) -> bool: ...
     def to_dict(self) -> Dict[str, Union[float, bool]]: ...
 
@@ -84,10 +88,11 @@ class StepOutput:
 # one after another (never "Already borrowed"); waiting releases the GIL.
 @final
 class Controller:
+    # (preset, scenario) or (scenario, preset): a preset is one of five names
     def __new__(
         cls,
-        preset: str = "bsdfc",
-        scenario: _Scenario = "paper-sim",
+        preset: _Scenario = "bsdfc",
+        scenario: Optional[_Scenario] = None,
         *,
         q0_rad: Optional[float] = None,
         overrides: _Overrides = None,
@@ -96,11 +101,12 @@ class Controller:
         self,
         y: float,
         y_d: float,
-        y_d_dot: float = 0.0,
-        y_d_ddot: float = 0.0,
+        y_d_dot: Optional[float] = None,
+        y_d_ddot: Optional[float] = None,
         *higher: float,
         applied_volts: Optional[float] = None,
         known_accel: float = 0.0,
+        timestamp: Optional[float] = None,
     ) -> StepOutput: ...
     def step_many(
         self,

@@ -300,3 +300,20 @@ def test_a_warm_start_keeps_the_learned_estimates_with_a_fresh_observer(scenario
     assert warm.estimates["x1_hat"] == pytest.approx(moved, abs=1e-6)
     with pytest.raises(ValueError, match="values"):
         warm.warm_start(ctl.export_state()[:-1])
+
+
+def test_controller_takes_scenario_and_preset_in_either_order() -> None:
+    """`Controller(scenario, preset)`, the order of `simulate`, `Plant` and
+    the CLI, is the same controller as `Controller(preset, scenario)`; a
+    lone scenario takes BSDFC; a name that is neither is refused."""
+    a = bsmc.Controller("motor-link", "bsc")
+    b = bsmc.Controller("bsc", "motor-link")
+    c = bsmc.Controller(preset="bsc", scenario="motor-link")
+    assert a.preset == b.preset == c.preset == "bsc"
+    assert a.order == b.order == c.order == 3
+    ref = (0.0, 0.001, 0.0, 0.0)
+    assert a.step(0.0, *ref).to_dict() == b.step(0.0, *ref).to_dict()
+    lone = bsmc.Controller("flexible-joint")
+    assert lone.preset == "bsdfc" and lone.order == 4
+    with pytest.raises(bsmc.ConfigError):
+        bsmc.Controller("no-such-thing", "neither")

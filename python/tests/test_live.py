@@ -46,13 +46,15 @@ def message_class(channel: Dict[str, Any]) -> Any:
     return message_factory.GetMessageClass(pool.FindMessageTypeByName(channel["schemaName"]))
 
 
-async def watch(url: str, topic: str) -> Tuple[List[str], List[Tuple[int, Any]], List[int]]:
-    """Connects (retrying while the server starts), subscribes to `topic` and
-    collects (timestamp, message) and the clock's time broadcasts until the
-    server closes the connection."""
+async def watch(url: str, topic: str, subprotocol: str = "foxglove.sdk.v1"
+                ) -> Tuple[List[str], List[Tuple[int, Any]], List[int]]:
+    """Connects offering only `subprotocol` (retrying while the server
+    starts), subscribes to `topic` and collects (timestamp, message) and the
+    clock's time broadcasts until the server closes the connection."""
     for _ in range(250):
         try:
-            ws = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"])
+            ws = await websockets.connect(url, subprotocols=[subprotocol])  # type: ignore[list-item]
+            assert ws.subprotocol == subprotocol, ws.subprotocol
             break
         except OSError:
             await asyncio.sleep(0.02)
@@ -87,7 +89,11 @@ async def watch(url: str, topic: str) -> Tuple[List[str], List[Tuple[int, Any]],
     return topics, got, times
 
 
-def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> None:
+# Foxglove's current name of the protocol, and the legacy one that
+# Lichtblick and older Foxglove Studio builds offer alone
+@pytest.mark.parametrize("subprotocol", ["foxglove.sdk.v1", "foxglove.websocket.v1"])
+def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path,
+                                                             subprotocol: str) -> None:
     exe = os.environ.get("BSMC_BIN")
     if not exe:
         pytest.skip("BSMC_BIN is not set")
@@ -101,7 +107,7 @@ def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> 
         stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         topics, got, times = asyncio.run(
-            asyncio.wait_for(watch(f"ws://127.0.0.1:{port}", "/bsmc/control"), 30))
+            asyncio.wait_for(watch(f"ws://127.0.0.1:{port}", "/bsmc/control", subprotocol), 30))
     finally:
         out, err = proc.communicate(timeout=30)
     assert proc.returncode == 0, err.decode()
@@ -139,3 +145,49 @@ def test_a_live_run_serves_its_messages_to_a_foxglove_client(tmp_path: Path) -> 
     assert len(logged) == 1000
     for ts, m in got:
         assert type(m).FromString(logged[ts]) == m, ts
+
+
+def test_live_keep_serves_after_the_run_until_ctrl_c(tmp_path: Path) -> None:
+    """`--live-keep`: the run finishes and writes its CSV, the server stays
+    up (a client connecting after the run still gets the channels
+    advertised), and SIGINT ends the command with status 0."""
+    import signal
+    import time
+
+    exe = os.environ.get("BSMC_BIN")
+    if not exe:
+        pytest.skip("BSMC_BIN is not set")
+    port = free_port()
+    table = tmp_path / "run.csv"
+    proc = subprocess.Popen(
+        [exe, "run", "-s", "paper-sim", "-p", "bsdfc", "--t-end", "0.2", "--realtime",
+         "--live", f"127.0.0.1:{port}", "--live-keep", "--csv", str(table)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        deadline = time.monotonic() + 30
+        while not table.exists():
+            assert proc.poll() is None, proc.communicate()[1].decode()
+            assert time.monotonic() < deadline, "the run did not finish"
+            time.sleep(0.05)
+        time.sleep(0.3)
+        assert proc.poll() is None, "the server ended with the run"
+
+        async def advertised() -> List[str]:
+            async with websockets.connect(f"ws://127.0.0.1:{port}",
+                                          subprotocols=["foxglove.websocket.v1"]) as ws:
+                while True:
+                    op = json.loads(await asyncio.wait_for(ws.recv(), 10))
+                    if op["op"] == "advertise":
+                        return [ch["topic"] for ch in op["channels"]]
+
+        topics = asyncio.run(advertised())
+        assert "/bsmc/control" in topics
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err.decode()
+    assert b"still serving" in err and b"live: stopped" in err
+    with open(table, newline="") as f:
+        assert len(list(csv.DictReader(f))) == 100

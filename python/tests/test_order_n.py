@@ -99,13 +99,15 @@ def test_controller_and_plant_step_the_order_n_plants_by_hand() -> None:
     ctl = bsmc.Controller("bsdfc", "flexible-joint-vertical")
     assert plant.order == ctl.order == 4
     assert bsmc.Controller().order == bsmc.Plant().order == 2
-    ref = plant.reference_at(0.3)
+    # after the 1 s fade-in (reference.fade_in_secs): y_d^(k) = a w^k
+    # sin(w t + k pi/2) about q0 = pi/2 (5 mrad, 0.2 Hz); at rest at t = 0
+    ref = plant.reference_at(1.3)
     assert len(ref) == 5
-    # y_d^(k) = a w^k sin(w t + k pi/2) about q0 = pi/2 (5 mrad, 0.2 Hz)
     w = 1.2566
     for k, d in enumerate(ref):
-        want = (np.pi / 2 if k == 0 else 0.0) + 0.005 * w**k * np.sin(w * 0.3 + k * np.pi / 2)
+        want = (np.pi / 2 if k == 0 else 0.0) + 0.005 * w**k * np.sin(w * 1.3 + k * np.pi / 2)
         assert d == pytest.approx(want, abs=1e-15)
+    assert plant.reference_at(0.0) == (np.pi / 2, 0.0, 0.0, 0.0, 0.0)
     assert list(plant.full_state) == ["q1", "v1", "q2", "v2", "z"]
     full = plant.full_state
     assert plant.state == (full["q1"], full["v1"], full["z"])
@@ -132,14 +134,66 @@ def test_controller_and_plant_step_the_order_n_plants_by_hand() -> None:
     one = bsmc.Controller("bsdfc", "flexible-joint-vertical")
     assert np.array_equal(many["voltage"], [one.step(r[0], *r).voltage for r in refs])
     # more derivatives than the order: a clear ValueError, the state untouched
-    with pytest.raises(ValueError, match="order-2 plant takes y_d and at most 2"):
+    with pytest.raises(ValueError, match="order-2 plant takes y_d with none of its derivatives"):
         bsmc.Controller().step(0.0, 0.0, 0.0, 0.0, 1.0)
-    with pytest.raises(ValueError, match="order-3 plant takes y_d and at most 3"):
+    with pytest.raises(ValueError, match="order-3 plant takes y_d with none"):
         bsmc.Controller("bsc", "motor-link").step(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="order-4 plant"):
-        one.step_many([0.0], [0.0], y_d_higher=[[0.0], [0.0], [0.0]])
+        one.step_many([0.0], [0.0], [0.0], [0.0], y_d_higher=[[0.0], [0.0], [0.0]])
     with pytest.raises(ValueError, match="length"):
-        one.step_many([0.0, 0.0], [0.0, 0.0], y_d_higher=[[0.0]])
+        one.step_many([0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0], y_d_higher=[[0.0], [0.0, 0.0]])
+
+
+def test_missing_derivatives_are_refused_not_zero() -> None:
+    """Some but not all of an order-n reference's derivatives is a refusal
+    naming what the controller takes; none is a set point (all zero), and
+    passing the zeros explicitly gives the same step, to the bit. The link's
+    (order 2) y_d_dot and y_d_ddot keep their defaults of 0."""
+    link = bsmc.Controller("bsdfc", "paper-sim")
+    assert link.step(0.001, 0.0, 0.1).to_dict() == \
+        bsmc.Controller("bsdfc", "paper-sim").step(0.001, 0.0, 0.1, 0.0).to_dict()
+    for scenario, order in [("motor-link", 3), ("flexible-joint", 4)]:
+        ctl = bsmc.Controller("bsdfc", scenario)
+        before = ctl.export_state()
+        for given in range(1, order):
+            with pytest.raises(ValueError, match=f"order-{order} plant takes y_d with none of "
+                                                 f"its derivatives .* or all {order}"):
+                ctl.step(0.001, 0.0, *([0.1] * given))
+            with pytest.raises(ValueError, match=f"or all {order}"):
+                cols = [[0.1]] * given
+                ctl.step_many([0.001], [0.0], *cols[:2], y_d_higher=cols[2:] or None)
+        with pytest.raises(ValueError, match="with a gap"):
+            ctl.step(0.001, 0.0, y_d_ddot=0.1)
+        assert np.array_equal(ctl.export_state(), before), "a refused step changes nothing"
+        set_point = ctl.step(0.001, 0.0).to_dict()
+        zeros = bsmc.Controller("bsdfc", scenario).step(0.001, 0.0, *([0.0] * order)).to_dict()
+        assert set_point == zeros
+        many = bsmc.Controller("bsdfc", scenario).step_many([0.001], [0.0])
+        assert many["voltage"][0] == set_point["voltage"]
+
+
+@pytest.mark.parametrize("scenario", ["paper-sim", "flexible-joint"])
+def test_a_controller_stepped_off_its_period_says_so(scenario: str) -> None:
+    """`step(..., timestamp=)` checks the period: at 4x the period every
+    step after the first is flagged `timing` (the flexible joint's 0.5 ms
+    controller stepped every 2 ms), at the period with 10 % jitter none is,
+    and the voltages are those of untimed steps."""
+    rng = np.random.default_rng(3)
+    for factor, jitter, flagged in [(4.0, 0.0, True), (1.0, 0.1, False)]:
+        timed = bsmc.Controller("bsdfc", scenario)
+        plain = bsmc.Controller("bsdfc", scenario)
+        plant = bsmc.Plant(scenario)
+        dt = timed.dt_secs
+        t = 5.0
+        for k in range(400):
+            t += dt * factor * (1.0 + jitter * rng.uniform(-1.0, 1.0))
+            ref = plant.reference_at(plant.time_secs)
+            y = plant.measure()
+            out = timed.step(y, *ref, timestamp=t)
+            assert out.timing == (flagged and k > 0), (factor, k)
+            assert out.voltage == plain.step(y, *ref).voltage
+            plant.step(out.voltage)
+    assert bsmc.PERIOD_TOLERANCE == 0.25
 
 
 def test_lost_tracking_is_in_every_result() -> None:

@@ -21,7 +21,7 @@ pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
     }
     // Ctrl-C / SIGTERM stop the loop at the next control step (see run_instrumented).
     interrupt::defer();
-    let (metrics, recording) = run_instrumented(&a, &scenario, preset)?;
+    let (metrics, recording, live) = run_instrumented(&a, &scenario, preset)?;
     if let (Some(path), Some(rec)) = (&a.csv, &recording) {
         write_csv(path, rec).map_err(|e| format!("--csv {}: {e}", path.display()))?;
     }
@@ -29,6 +29,18 @@ pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
         outln!("{}", serde_json::to_string(&metrics)?);
     } else {
         print_table(&scenario.name, std::slice::from_ref(&metrics));
+    }
+    if let Some(l) = live {
+        // --live-keep: every output is written; serve until Ctrl-C
+        eprintln!(
+            "live: the run is over; still serving on ws://{} until Ctrl-C",
+            l.local_addr()
+        );
+        while !interrupt::requested() {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        l.stop();
+        eprintln!("live: stopped");
     }
     Ok(())
 }
@@ -56,7 +68,7 @@ pub(super) fn run_instrumented(
     a: &RunArgs,
     scenario: &bsmc_sim::Scenario,
     preset: Preset,
-) -> Result<(Metrics, Option<Recording>), BoxError> {
+) -> Result<(Metrics, Option<Recording>, Option<LiveServer>), BoxError> {
     let opts = RunOptions {
         t_end: a.t_end,
         record: false,
@@ -100,13 +112,21 @@ pub(super) fn run_instrumented(
             r.push(s);
         }
     };
-    // Sleeps until the instant's wall-clock time (an absolute schedule: no drift).
+    // Sleeps until the instant's wall-clock time (an absolute schedule: no
+    // drift), and counts the steps that came later than the controller's
+    // period tolerance allows (an overrun: the loop could not keep up).
+    let dt = scenario.controller.dt_secs;
+    let late_by = Duration::from_secs_f64(dt * bsmc_core::PERIOD_TOLERANCE);
+    let overruns = std::cell::Cell::new((0u64, Duration::ZERO));
     let pace = |s: &bsmc_sim::Sample| {
         if realtime {
             let due = start + Duration::from_secs_f64(s.t.max(0.0));
             let now = Instant::now();
             if due > now {
                 std::thread::sleep(due - now);
+            } else if now - due > late_by {
+                let (n, worst) = overruns.get();
+                overruns.set((n + 1, worst.max(now - due)));
             }
         }
     };
@@ -200,10 +220,13 @@ pub(super) fn run_instrumented(
             stop_if_interrupted()
         })?,
     };
+    report_overruns(realtime, overruns.get(), metrics.steps, dt);
     if let Some(e) = live_failed {
         return Err(format!("--live: {e}").into());
     }
-    // the run is over: close the clients' connections
+    // the run is over: close the clients' connections (with --live-keep,
+    // after the outputs, at Ctrl-C)
+    let mut kept = None;
     if let Some(l) = live.take() {
         if l.dropped() > 0 {
             eprintln!(
@@ -211,7 +234,11 @@ pub(super) fn run_instrumented(
                 l.dropped()
             );
         }
-        l.stop();
+        if a.live_keep && !interrupt::requested() {
+            kept = Some(l);
+        } else {
+            l.stop();
+        }
     }
     if interrupt::requested() {
         return Err(Box::new(Interrupted(format!(
@@ -219,7 +246,30 @@ pub(super) fn run_instrumented(
             metrics.steps, metrics.duration_secs
         ))));
     }
-    Ok((metrics, recording))
+    Ok((metrics, recording, kept))
+}
+
+/// After a `--realtime` run: how many steps started later than the period
+/// tolerance (`bsmc_core::PERIOD_TOLERANCE` of `dt`) allows, and the worst.
+fn report_overruns(realtime: bool, (late, worst): (u64, Duration), steps: u64, dt: f64) {
+    if !realtime {
+        return;
+    }
+    if late == 0 {
+        eprintln!(
+            "realtime: every one of {steps} steps on time (within {:.0} % of the {:.3} ms period)",
+            100.0 * bsmc_core::PERIOD_TOLERANCE,
+            1e3 * dt
+        );
+    } else {
+        eprintln!(
+            "realtime: {late} of {steps} steps overran (started more than {:.0} % of the {:.3} ms \
+             period late; worst {:.3} ms): this machine did not keep the loop's period",
+            100.0 * bsmc_core::PERIOD_TOLERANCE,
+            1e3 * dt,
+            1e3 * worst.as_secs_f64()
+        );
+    }
 }
 
 /// The one-line error of a failed `--mcap` log, once the logger is gone:

@@ -88,8 +88,8 @@ pub(super) fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
         outln!(
             "{:>14} {:>14} {:>14} {:>12} {:>9} {:>5}",
             a.param.rsplit('.').next().unwrap_or(&a.param),
-            "rms_err_rad",
-            "max_err_rad",
+            "rms_err_mrad",
+            "max_err_mrad",
             "chatter_V",
             "diverged",
             "lost"
@@ -98,8 +98,8 @@ pub(super) fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
             outln!(
                 "{:>14} {:>14} {:>14} {:>12} {:>9} {:>5}",
                 v,
-                window_cell(m, m.rms_error_rad, |x| format!("{x:.4e}")),
-                window_cell(m, m.max_error_rad, |x| format!("{x:.4e}")),
+                window_cell(m, m.rms_error_rad, mrad),
+                window_cell(m, m.max_error_rad, mrad),
                 window_cell(m, m.voltage_chatter_volts, |x| format!("{x:.4}")),
                 m.diverged,
                 lost_cell(m)

@@ -57,7 +57,7 @@ pub use linear::{
     analyze, eigenvalues, largest_stable, linearize, spectral_radius, Knob, LinearizationOptions,
     LoopAnalysis, Verdict, LOOP_DIM,
 };
-pub use output::{Estimates, Faults, Reference, StepInput, StepOutput, Terms};
+pub use output::{Estimates, Faults, Reference, StepInput, StepOutput, Terms, PERIOD_TOLERANCE};
 pub use preset::{Preset, Switches, UnknownPreset};
 pub use scalar::Real;
 
@@ -67,8 +67,8 @@ pub use scalar::Real;
 pub use nalgebra;
 #[cfg(feature = "std")]
 pub use strict::{
-    analyze_strict, analyze_strict_with, balanced_eigenvalues, radius_by_powers, NoiseGain,
-    StrictLoopAnalysis,
+    analyze_strict, analyze_strict_against, analyze_strict_with, balanced_eigenvalues,
+    radius_by_powers, NoiseGain, StrictLoopAnalysis, StrictPlant,
 };
 pub use strict::{
     kalman_gains_for, observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2,

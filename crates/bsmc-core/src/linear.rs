@@ -29,6 +29,13 @@ pub struct LinearizationOptions<T> {
     pub viscous_nm_s_per_rad: T,
     /// Include the adaptive FWNN output as a state (otherwise `eta_theta = 0`).
     pub include_fwnn: bool,
+    /// The plant's acceleration per unit of the acceleration the law asks
+    /// for (`q'' = plant_gain a_d - ..`): 1 when the controller's model of
+    /// the input gain and of the deadzone is exact. A joint whose true
+    /// `b_u D'` differs from the controller's `b_u_hat` (an inertia or
+    /// torque constant off, an uncompensated deadzone's slope, 0 inside an
+    /// uncompensated deadzone) has another loop gain.
+    pub plant_gain: T,
 }
 
 impl<T: Real> Default for LinearizationOptions<T> {
@@ -36,6 +43,7 @@ impl<T: Real> Default for LinearizationOptions<T> {
         Self {
             viscous_nm_s_per_rad: T::zero(),
             include_fwnn: true,
+            plant_gain: T::one(),
         }
     }
 }
@@ -71,7 +79,7 @@ pub fn linearize<T: Real, const M: usize>(
     } else {
         (-omega2 - w1 - w2 * (d2 * cb * cb + g.c2 + r2), w2)
     };
-    // Plant: q'' = a - beta q', exact ZOH.
+    // Plant: q'' = plant_gain a - beta q', exact ZOH.
     let beta = cfg.nominal.b_hat * opts.viscous_nm_s_per_rad;
     let (e, f, h) = if beta * dt > c(1e-9) {
         let e = (-beta * dt).exp();
@@ -80,8 +88,9 @@ pub fn linearize<T: Real, const M: usize>(
     } else {
         (one, dt, dt * dt * c(0.5))
     };
-    let q_next = row(one, f, z, z, z) + a_d * h;
-    let v_next = row(z, e, z, z, z) + a_d * f;
+    let a_plant = a_d * opts.plant_gain;
+    let q_next = row(one, f, z, z, z) + a_plant * h;
+    let v_next = row(z, e, z, z, z) + a_plant * f;
     let x1_next = row(z, z, one, z, z) + (row(z, z, z, one, z) + x1t * cfg.observer.k1) * dt;
     let x2_next = row(z, z, z, one, z) + (a_d + x1t * cfg.observer.k2 + theta_out) * dt;
     let xi0 = cfg

@@ -60,7 +60,21 @@ pub struct Faults {
     /// other than the one returned last: the observer was corrected to it
     /// and the adaptive laws held this step.
     pub drive_mismatch: bool,
+    /// The caller passed the sample's time ([`StepInput::timestamp_secs`])
+    /// and the time since the last step is not the configured period
+    /// within [`PERIOD_TOLERANCE`] (or time did not advance): the law,
+    /// discretized for `dt_secs`, is being run at another rate (a 0.5 ms
+    /// design stepped every 2 ms drives itself into a saturated limit
+    /// cycle). The step itself ran normally; the flag is for the caller's
+    /// supervisor.
+    pub timing: bool,
 }
+
+/// The relative deviation of the measured period from `dt_secs` above which
+/// [`Faults::timing`] is set: 0.25, so a loop with 10 % jitter passes and one
+/// that runs late by a quarter of a period or more (a missed sample, a
+/// controller stepped at 2x or 4x its period) is flagged.
+pub const PERIOD_TOLERANCE: f64 = 0.25;
 
 /// What a step may be told beyond the measurement and the reference
 /// ([`StrictSmc::step_with`](crate::StrictSmc::step_with),
@@ -88,6 +102,13 @@ pub struct StepInput<T> {
     /// (nothing known is learnt as FWNN or friction error). 0 (the default)
     /// is the plain law, to the bit.
     pub known_accel: T,
+    /// The time of this sample (s, any monotonic clock: the loop's timer,
+    /// `CLOCK_MONOTONIC`, a cycle counter scaled to seconds), when the caller
+    /// has one. The controller compares the time since the last timestamped
+    /// step with its `dt_secs` and sets [`Faults::timing`] when they differ by
+    /// more than [`PERIOD_TOLERANCE`]; the first timestamped step (and the
+    /// first after `reset`) only records it. `None`: no check.
+    pub timestamp_secs: Option<T>,
 }
 
 impl<T: Real> Default for StepInput<T> {
@@ -95,6 +116,7 @@ impl<T: Real> Default for StepInput<T> {
         Self {
             applied_volts: None,
             known_accel: T::zero(),
+            timestamp_secs: None,
         }
     }
 }
@@ -113,6 +135,24 @@ impl<T: Real> StepInput<T> {
         Self {
             known_accel: accel,
             ..Self::default()
+        }
+    }
+
+    /// The sample's time, for the period check (see
+    /// [`StepInput::timestamp_secs`]).
+    pub fn at(timestamp_secs: T) -> Self {
+        Self {
+            timestamp_secs: Some(timestamp_secs),
+            ..Self::default()
+        }
+    }
+
+    /// `self` with the sample's time set (builder form:
+    /// `StepInput::applied(v).with_timestamp(t)`).
+    pub fn with_timestamp(self, timestamp_secs: T) -> Self {
+        Self {
+            timestamp_secs: Some(timestamp_secs),
+            ..self
         }
     }
 }
@@ -156,7 +196,11 @@ impl Faults {
 
     /// `true` if any flag is set.
     pub fn any(&self) -> bool {
-        self.rejected() || self.saturated || self.observer_resync
+        self.rejected()
+            || self.saturated
+            || self.observer_resync
+            || self.drive_mismatch
+            || self.timing
     }
 }
 

@@ -27,7 +27,7 @@ pub use options::{
 };
 
 #[cfg(feature = "live")]
-pub use live::{LiveServer, LIVE_QUEUE_CAPACITY};
+pub use live::{LiveServer, LEGACY_SUBPROTOCOL, LIVE_QUEUE_CAPACITY};
 pub use records::{
     topics, AnyRecord, ControlRecord, DeadzoneRecord, EstimatesRecord, FaultsRecord, FieldType,
     FrictionRecord, Kind, MeasurementRecord, PlantRecord, ProtoMessage, Record, ReferenceRecord,

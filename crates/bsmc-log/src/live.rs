@@ -23,11 +23,14 @@ use foxglove::{
 use serde_json::Value;
 
 use crate::background::POLL_INTERVAL;
+
+mod legacy;
 use crate::logger::log_time_ns;
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, ReferenceRecord,
 };
 use crate::{Encoding, LogError, LogSink, LogStart, RunInfo};
+pub use legacy::LEGACY_SUBPROTOCOL;
 
 /// What the loop's thread queues for the publisher: records at a log time.
 // Not boxed: the queue's slots are allocated once, boxing a step would
@@ -73,6 +76,8 @@ const TIME_BROADCAST_NS: u64 = 20_000_000;
 /// what is queued and closes every connection.
 pub struct LiveServer {
     handle: Option<Arc<WebSocketServerHandle>>,
+    /// The accepting proxy's thread and its stop flag (see `legacy`).
+    proxy: Option<(JoinHandle<()>, Arc<std::sync::atomic::AtomicBool>)>,
     tx: Option<SyncSender<Item>>,
     publisher: Option<JoinHandle<Vec<Arc<RawChannel>>>>,
     addr: SocketAddr,
@@ -174,16 +179,31 @@ impl LiveServer {
                 .map_err(live_err)?;
             channels.push(channel);
         }
+        // the address the clients connect to is ours: the SDK's server sits
+        // behind a proxy on the loopback that also lets in clients of the
+        // legacy subprotocol (see `legacy`)
+        let listener = std::net::TcpListener::bind(addr)?;
+        let addr = listener.local_addr()?;
         let handle = Arc::new(
             WebSocketServer::new()
                 .name(format!("bsmc {}", crate::VERSION))
                 .context(&context)
                 .capabilities([Capability::Time])
-                .bind(addr.ip().to_string(), addr.port())
+                .bind("127.0.0.1", 0)
                 .start_blocking()
                 .map_err(live_err)?,
         );
-        let addr = SocketAddr::new(addr.ip(), handle.port());
+        let upstream = SocketAddr::from(([127, 0, 0, 1], handle.port()));
+        let stop_proxy = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let proxy = match legacy::spawn(listener, upstream, Arc::clone(&stop_proxy)) {
+            Ok(p) => p,
+            Err(e) => {
+                if let Ok(h) = Arc::try_unwrap(handle) {
+                    h.stop().wait_blocking();
+                }
+                return Err(e.into());
+            }
+        };
         let (tx, rx) = mpsc::sync_channel(LIVE_QUEUE_CAPACITY);
         let for_publisher = Arc::clone(&handle);
         let publisher = std::thread::Builder::new()
@@ -200,6 +220,7 @@ impl LiveServer {
         };
         Ok(Self {
             handle: Some(handle),
+            proxy: Some((proxy, stop_proxy)),
             tx: Some(tx),
             publisher: Some(publisher),
             addr,
@@ -310,6 +331,12 @@ impl LiveServer {
                 Ok(h) => h.stop().wait_blocking(),
                 Err(_) => debug_assert!(false, "the live publisher still holds the server"),
             }
+        }
+        // the SDK has closed its sockets: the proxied connections end; stop
+        // accepting new ones
+        if let Some((accept, stop)) = self.proxy.take() {
+            stop.store(true, std::sync::atomic::Ordering::Relaxed);
+            let _ = accept.join();
         }
         for c in &channels {
             c.close();

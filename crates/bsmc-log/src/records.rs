@@ -517,6 +517,8 @@ record! {
         saturated: bool,
         /// non_finite_input or numerical: the fault voltage was returned and the state left unchanged.
         rejected: bool,
+        /// The step was given the sample's time and the period since the last one was off dt by more than 25 %.
+        timing: bool,
     }
 }
 
@@ -713,7 +715,13 @@ mod tests {
             ),
             (
                 "Faults",
-                &["non_finite_input", "numerical", "saturated", "rejected"],
+                &[
+                    "non_finite_input",
+                    "numerical",
+                    "saturated",
+                    "rejected",
+                    "timing",
+                ],
             ),
             (
                 "Estimates",

@@ -12,7 +12,7 @@ use pyo3::sync::MutexExt;
 use pyo3::types::{PyDict, PyTuple};
 
 use crate::convert::{load_scenario_at, numpy_ready, override_pairs, parse_preset, real_vector};
-use crate::ctl::{too_many_derivatives, Ctl};
+use crate::ctl::{check_derivatives, Ctl};
 use crate::errors::{guard, no_panic, warn_renamed};
 use crate::step_output::{is_flag, PyStepOutput, STEP_FIELDS};
 
@@ -32,6 +32,13 @@ use crate::step_output::{is_flag, PyStepOutput, STEP_FIELDS};
 ///     overrides: dotted keys as for the CLI's `--set`, applied after
 ///         `q0_rad` (e.g. {"gains.c1": 30.0}); str values are parsed like
 ///         `--set` values.
+///
+/// The two positional arguments may come in either order:
+/// `Controller("motor-link", "bsc")` is the order of `bsmc.simulate`,
+/// `bsmc.Plant` and the CLI (scenario, then preset), `Controller("bsc",
+/// "motor-link")` this signature's; a preset is one of the five names, so
+/// the two never mix up. A lone scenario takes the default preset:
+/// `Controller("motor-link")` is BSDFC on the motor-link.
 ///
 /// Deprecated keywords (a DeprecationWarning; removed in the next release):
 /// `gains=` for `scenario=`, `q0=` for `q0_rad=`.
@@ -140,22 +147,46 @@ impl PyController {
     #[new]
     #[pyo3(
         signature = (
-            preset = "bsdfc".to_string(),
-            scenario = PathBuf::from(DEFAULT_SCENARIO),
+            preset = PathBuf::from("bsdfc"),
+            scenario = None,
             *,
             q0_rad = None,
             overrides = None,
             **deprecated
         ),
-        text_signature = "(preset='bsdfc', scenario='paper-sim', *, q0_rad=None, overrides=None)"
+        text_signature = "(preset='bsdfc', scenario=None, *, q0_rad=None, overrides=None)"
     )]
     fn new(
-        preset: String,
-        mut scenario: PathBuf,
+        preset: PathBuf,
+        scenario: Option<PathBuf>,
         mut q0_rad: Option<f64>,
         overrides: Option<&Bound<'_, PyAny>>,
         deprecated: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
+        // the order of bsmc.simulate, Plant and the CLI, (scenario, preset),
+        // is accepted too: a preset is one of five names, so the order is
+        // never ambiguous; a lone scenario takes the default preset
+        let is_preset = |s: &std::path::Path| {
+            s.to_str()
+                .is_some_and(|s| parse_preset(s, "preset").is_ok())
+        };
+        let (preset, mut scenario) = match scenario {
+            _ if is_preset(&preset) => (
+                preset,
+                scenario.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENARIO)),
+            ),
+            Some(s) if is_preset(&s) => (s, preset),
+            // a lone scenario: a shipped name or a file (anything else is
+            // a preset that is not one, and refused as such)
+            None if bsmc_sim::Scenario::shipped_names()
+                .any(|n| std::path::Path::new(n) == preset.as_path())
+                || preset.is_file() =>
+            {
+                (PathBuf::from("bsdfc"), preset)
+            }
+            s => (preset, s.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENARIO))),
+        };
+        let preset = preset.to_string_lossy().into_owned();
         deprecated_keywords(deprecated, &mut scenario, &mut q0_rad)?;
         guard(|| {
             let sets = override_pairs(overrides)?;
@@ -183,11 +214,15 @@ impl PyController {
     ///         a run; `Plant.reference_at(t)` returns them).
     ///     *higher: the reference's further derivatives y_d^(3) (rad/s^3)
     ///         and y_d^(4) (rad/s^4), which the controller of an order-n
-    ///         plant (`order` 3 or 4) takes up to its order; the missing ones
-    ///         are 0. `ctl.step(y, *plant.reference_at(t))` passes exactly
-    ///         what the plant's controller takes.
+    ///         plant (`order` 3 or 4) takes. There pass either no
+    ///         derivative (a set point: all are 0) or all `order` of them
+    ///         (at order 2 `y_d_dot` and `y_d_ddot` default to 0):
+    ///         `ctl.step(y, *plant.reference_at(t))` passes exactly what the
+    ///         plant's controller takes. Fewer is refused, not filled with
+    ///         zeros (a reference whose jerk is silently 0 is tracked with
+    ///         the wrong feed-forward).
     ///
-    /// Returns:
+    /// Keyword args:
     ///     applied_volts: the voltage the drive actually applied over the
     ///         last period (V), if it reports it (a drive that clips below
     ///         `v_max_volts`, adds its own feed-forward or applies the command
@@ -199,6 +234,11 @@ impl PyController {
     ///         `-m L g cos(y) / J` from a gravity model: the law cancels it
     ///         and the observer predicts with it, so the FWNN learns only the
     ///         rest. 0 (default): the plain law.
+    ///     timestamp: the time of this sample (s, any monotonic clock, e.g.
+    ///         `time.monotonic()`): the controller checks the time since the
+    ///         last timestamped step against its `dt_secs` and sets the
+    ///         output's `timing` flag when they differ by more than 25 %
+    ///         (`bsmc.PERIOD_TOLERANCE`). None (default): no check.
     ///
     /// Returns:
     ///     StepOutput; hold its `voltage` for one period `dt_secs`. A NaN or
@@ -207,35 +247,40 @@ impl PyController {
     ///     returned) so that a control loop keeps running.
     ///
     /// Raises:
-    ///     ValueError: more derivatives than the controller's `order`.
-    #[pyo3(signature = (y, y_d, y_d_dot = 0.0, y_d_ddot = 0.0, *higher, applied_volts = None, known_accel = 0.0))]
+    ///     ValueError: some but not all `order` derivatives of the reference
+    ///         (or more than `order`).
+    #[pyo3(signature = (y, y_d, y_d_dot = None, y_d_ddot = None, *higher, applied_volts = None, known_accel = 0.0, timestamp = None))]
     #[allow(clippy::too_many_arguments)]
     fn step(
         &self,
         py: Python<'_>,
         y: f64,
         y_d: f64,
-        y_d_dot: f64,
-        y_d_ddot: f64,
+        y_d_dot: Option<f64>,
+        y_d_ddot: Option<f64>,
         higher: &Bound<'_, PyTuple>,
         applied_volts: Option<f64>,
         known_accel: f64,
+        timestamp: Option<f64>,
     ) -> PyResult<PyStepOutput> {
-        let mut derivatives = [y_d_dot, y_d_ddot, 0.0, 0.0];
-        let given = 2 + higher.len();
-        if given > derivatives.len() {
-            return Err(too_many_derivatives(self.lock(py).order(), given));
+        let mut derivatives = [0.0; 4];
+        let given = check_derivatives(
+            self.lock(py).order(),
+            y_d_dot.is_some(),
+            y_d_ddot.is_some(),
+            higher.len(),
+        )?;
+        for (d, v) in derivatives.iter_mut().zip([y_d_dot, y_d_ddot]) {
+            *d = v.unwrap_or(0.0);
         }
         for (d, h) in derivatives[2..].iter_mut().zip(higher.iter()) {
             *d = h.extract()?;
         }
         let mut ctl = self.lock(py);
-        if given > ctl.order() {
-            return Err(too_many_derivatives(ctl.order(), given));
-        }
         let input = StepInput {
             applied_volts,
             known_accel,
+            timestamp_secs: timestamp,
         };
         guard(|| {
             Ok(PyStepOutput::from(ctl.step(
@@ -260,8 +305,8 @@ impl PyController {
     ///
     /// Raises:
     ///     TypeError: not arrays of real numbers. ValueError: not 1-D, of
-    ///     different lengths, or more derivatives than the controller's
-    ///     `order`.
+    ///     different lengths, or some but not all `order` derivatives of the
+    ///     reference (none is a set point).
     #[pyo3(signature = (y, y_d, y_d_dot = None, y_d_ddot = None, y_d_higher = None))]
     fn step_many<'py>(
         &self,
@@ -272,6 +317,8 @@ impl PyController {
         y_d_ddot: Option<&Bound<'py, PyAny>>,
         y_d_higher: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyDict>> {
+        let passed = |o: Option<&Bound<'py, PyAny>>| o.is_some_and(|o| !o.is_none());
+        let (dot_passed, ddot_passed) = (passed(y_d_dot), passed(y_d_ddot));
         let y = real_vector(py, "y", y)?;
         let n = y.len();
         let opt = |name: &str, o: Option<&Bound<'py, PyAny>>| -> PyResult<Vec<f64>> {
@@ -289,10 +336,8 @@ impl PyController {
                 higher.push(real_vector(py, &format!("y_d_higher[{k}]"), &a?)?);
             }
         }
-        let order = self.lock(py).order();
-        if 2 + higher.len() > order {
-            return Err(too_many_derivatives(order, 2 + higher.len()));
-        }
+        let given =
+            check_derivatives(self.lock(py).order(), dot_passed, ddot_passed, higher.len())?;
         let mut columns = vec![
             ("y_d", &y_d),
             ("y_d_dot", &y_d_dot),
@@ -315,7 +360,6 @@ impl PyController {
                     .map(|_| Vec::with_capacity(n))
                     .collect();
                 let mut derivatives = [0.0; 4];
-                let given = 2 + higher.len();
                 for i in 0..n {
                     derivatives[0] = y_d_dot[i];
                     derivatives[1] = y_d_ddot[i];

@@ -135,12 +135,41 @@ where
     c.step_with(y, ReferenceN { y_d, derivatives }, input)
 }
 
-/// The error of a step given more derivatives of `y_d` than `order`.
-pub(crate) fn too_many_derivatives(order: usize, given: usize) -> PyErr {
-    PyValueError::new_err(format!(
-        "the controller of an order-{order} plant takes y_d and at most {order} of its \
-         derivatives, got {given}"
-    ))
+/// How many of the reference's derivatives a step was given
+/// (`y_d_dot`, `y_d_ddot`, then the `higher` ones), checked against the
+/// controller's order: at order 2 `y_d_dot` and `y_d_ddot` default to 0 as
+/// they always have; at order 3 and 4 none (a set point, every derivative
+/// 0) or all `order` of them, without a gap. Fewer is refused rather than
+/// filled with zeros: a missing jerk is a wrong feed-forward, not a default.
+pub(crate) fn check_derivatives(
+    order: usize,
+    dot: bool,
+    ddot: bool,
+    higher: usize,
+) -> PyResult<usize> {
+    if order == 2 && higher == 0 {
+        // the link's y_d_dot and y_d_ddot keep their defaults of 0 (a
+        // reference without acceleration is common; the rule is for the
+        // order-n derivatives, whose feed-forward a zero would falsify)
+        return Ok(2);
+    }
+    let given = usize::from(dot) + usize::from(ddot) + higher;
+    // a later derivative without every earlier one
+    let gap = [dot, ddot, higher > 0]
+        .windows(2)
+        .any(|w| w == [false, true]);
+    if gap || (given != 0 && given != order) {
+        let names = ["y_d_dot", "y_d_ddot", "y_d^(3)", "y_d^(4)"];
+        let want = names.get(..order).unwrap_or(&names).join(", ");
+        return Err(PyValueError::new_err(format!(
+            "the controller of an order-{order} plant takes y_d with none of its derivatives \
+             (a set point) or all {order} of them ({want}), got {given}{}: pass \
+             `*plant.reference_at(t)` or the derivatives of your own reference (0.0 where \
+             one is zero)",
+            if gap { " with a gap" } else { "" }
+        )));
+    }
+    Ok(given)
 }
 
 /// The estimates by the names of the run columns: `x1_hat .. xn_hat`,

@@ -67,6 +67,7 @@ mod _bsmc {
         }
         m.add("ORDER_N_COLUMNS", PyTuple::new(py, order_n)?)?;
         m.add("STEP_FIELDS", PyTuple::new(py, STEP_FIELDS)?)?;
+        m.add("PERIOD_TOLERANCE", bsmc_core::PERIOD_TOLERANCE)?;
         Ok(())
     }
 }

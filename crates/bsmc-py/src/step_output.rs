@@ -48,9 +48,13 @@ pub(crate) struct PyStepOutput {
     /// than the one returned last: the observer was corrected to it and the
     /// adaptive laws held this step.
     drive_mismatch: bool,
+    /// The step was given its `timestamp` and the time since the last one
+    /// was off `dt_secs` by more than 25 % (`bsmc.PERIOD_TOLERANCE`): the
+    /// controller is not being stepped at the period it was designed for.
+    timing: bool,
 }
 
-pub(crate) const STEP_FIELDS: [&str; 17] = [
+pub(crate) const STEP_FIELDS: [&str; 18] = [
     "voltage",
     "v_desired",
     "v_unsaturated",
@@ -68,13 +72,14 @@ pub(crate) const STEP_FIELDS: [&str; 17] = [
     "numerical",
     "rejected",
     "drive_mismatch",
+    "timing",
 ];
 
 /// The fields of [`STEP_FIELDS`] that are flags (bool in Python).
 pub(crate) fn is_flag(name: &str) -> bool {
     matches!(
         name,
-        "saturated" | "non_finite_input" | "numerical" | "rejected" | "drive_mismatch"
+        "saturated" | "non_finite_input" | "numerical" | "rejected" | "drive_mismatch" | "timing"
     )
 }
 
@@ -98,12 +103,13 @@ impl From<StepOutput<f64>> for PyStepOutput {
             non_finite_input: o.faults.non_finite_input,
             numerical: o.faults.numerical,
             drive_mismatch: o.faults.drive_mismatch,
+            timing: o.faults.timing,
         }
     }
 }
 
 impl PyStepOutput {
-    pub(crate) fn values(&self) -> [f64; 17] {
+    pub(crate) fn values(&self) -> [f64; 18] {
         let b = |x: bool| f64::from(u8::from(x));
         [
             self.voltage,
@@ -123,6 +129,7 @@ impl PyStepOutput {
             b(self.numerical),
             b(self.non_finite_input || self.numerical),
             b(self.drive_mismatch),
+            b(self.timing),
         ]
     }
 }

@@ -13,6 +13,9 @@ use serde::Serialize;
 
 use crate::{Scenario, SimError};
 
+mod render;
+pub use render::render;
+
 /// The noise gains of the linearised loop and what they predict for the
 /// scenario's sensor.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
@@ -134,6 +137,37 @@ pub struct Analysis {
     pub first_to_break: Option<&'static str>,
     /// One-line verdict for people.
     pub summary: String,
+    /// The drive's gain at the operating point over the law's `b_u_hat`,
+    /// in the analysed (nominal) plant: through the deadzone inverse 1 when
+    /// the estimates are the model's; without it the deadzone's slope, or 0
+    /// when the holding voltage is inside the deadzone (the loop is open for
+    /// small errors there).
+    pub drive_gain: f64,
+    /// The voltage that holds the analysed plant at `q0` against gravity
+    /// (V). Beyond `V_max` the drive cannot hold the link there: the
+    /// verdict is `unstable` whatever the radius (the linearised loop knows
+    /// no saturation).
+    pub holding_volts: f64,
+    /// The same loop against the scenario's true `[plant]`, when the
+    /// controller's model (`[nominal]`) differs from it: a robustness line.
+    pub joint: Option<JointCheck>,
+}
+
+/// The analysis of the controller against the scenario's true plant (the
+/// `[plant]` constants where `[nominal]` replaces them in the controller).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct JointCheck {
+    /// The constants that differ, `key plant/nominal`.
+    pub differs: Vec<String>,
+    /// The true drive gain over the law's `b_u_hat` (1: the model is exact).
+    pub drive_gain: f64,
+    /// The voltage that holds the true plant at `q0` (V; see
+    /// [`Analysis::holding_volts`]).
+    pub holding_volts: f64,
+    /// Spectral radius of the loop with the true plant.
+    pub spectral_radius: f64,
+    /// Its verdict.
+    pub verdict: &'static str,
 }
 
 fn verdict_name(v: Verdict) -> &'static str {
@@ -152,9 +186,20 @@ fn eigen(re: f64, im: f64) -> Eigen {
     }
 }
 
-/// Analyses a controller configuration.
+/// Analyses a controller configuration on its own frictionless nominal
+/// model with an exact drive (`LinearizationOptions::default()`).
 pub fn analyze_config(scenario: &str, preset: Preset, cfg: &ControllerConfig<f64, 7>) -> Analysis {
-    let opts = LinearizationOptions::default();
+    analyze_config_with(scenario, preset, cfg, &LinearizationOptions::default())
+}
+
+/// [`analyze_config`] on the plant `opts` describes (friction, drive gain).
+fn analyze_config_with(
+    scenario: &str,
+    preset: Preset,
+    cfg: &ControllerConfig<f64, 7>,
+    opts: &LinearizationOptions<f64>,
+) -> Analysis {
+    let opts = *opts;
     let a = analyze(cfg, &opts);
     let mut lit = *cfg;
     lit.damping_scale = DampingScale::Fixed(1.0);
@@ -235,6 +280,9 @@ pub fn analyze_config(scenario: &str, preset: Preset, cfg: &ControllerConfig<f64
         margins,
         first_to_break: first,
         summary,
+        drive_gain: opts.plant_gain,
+        holding_volts: 0.0,
+        joint: None,
     }
 }
 
@@ -264,7 +312,22 @@ pub fn analyze_scenario(s: &Scenario, preset: Preset) -> Result<Analysis, SimErr
         4 => analyze_order_n::<4>(s, preset),
         _ => {
             let cfg = s.controller_config(preset)?;
-            let mut a = analyze_config(&s.name, preset, &cfg);
+            let opts = s.link_linearization(false, preset, &cfg);
+            let mut a = analyze_config_with(&s.name, preset, &cfg, &opts);
+            let differs = s.model_mismatch();
+            if !differs.is_empty() {
+                let truth = s.link_linearization(true, preset, &cfg);
+                let r = analyze(&cfg, &truth).radius;
+                let hold = s.holding_volts(true);
+                a.joint = Some(JointCheck {
+                    differs,
+                    drive_gain: truth.plant_gain,
+                    holding_volts: hold,
+                    spectral_radius: r,
+                    verdict: held_verdict(Verdict::of_radius(r), hold, cfg.v_max_volts),
+                });
+            }
+            hold_check(&mut a, s.holding_volts(false), cfg.v_max_volts);
             // the noise gain through the order-n analysis of the same law
             // (N = 2); the radius stays the n = 2 analysis' own
             let latency = s.sensor_spec().latency_samples;
@@ -289,12 +352,38 @@ where
 {
     let cfg = s.strict_config::<N>(preset)?;
     let latency = s.sensor_spec().latency_samples;
-    let a = bsmc_core::analyze_strict_with(&cfg, latency)?;
+    let plant = s.strict_plant::<N>(false, preset, &cfg);
+    let a = bsmc_core::analyze_strict_against(&cfg, &plant, latency, true)?;
     let mut literal = cfg;
     literal.damping_scale = DampingScale::Fixed(1.0);
     // d_i = 1 at every step: without the section 10 factor beyond step 2
     literal.damping_beyond_step2 = 1.0;
-    let l = bsmc_core::analyze_strict(&literal)?;
+    let l = bsmc_core::analyze_strict_against(&literal, &plant, 0, false)?;
+    let differs = s.model_mismatch();
+    let joint = if differs.is_empty() {
+        None
+    } else {
+        let truth = s.strict_plant::<N>(true, preset, &cfg);
+        // NaN when a perturbed step is rejected: no stable loop
+        let r = bsmc_core::analyze_strict_against(&cfg, &truth, latency, false)
+            .map_or(f64::NAN, |x| x.spectral_radius);
+        let hold = s.holding_volts(true);
+        Some(JointCheck {
+            differs,
+            drive_gain: truth.b_u / cfg.nominal.b_u_hat,
+            holding_volts: hold,
+            spectral_radius: r,
+            verdict: held_verdict(
+                if r.is_nan() {
+                    Verdict::Unstable
+                } else {
+                    Verdict::of_radius(r)
+                },
+                hold,
+                cfg.v_max_volts,
+            ),
+        })
+    };
     let mut rule = cfg;
     rule.damping_scale = DampingScale::Rule;
     let d_rule = bsmc_core::StrictSmc::new(rule)?.damping_scales()[1];
@@ -309,7 +398,12 @@ where
         }
         t.set_all(&pairs).ok()?;
         let c = t.strict_config::<N>(preset).ok()?;
-        Some(bsmc_core::analyze_strict(&c).ok()?.spectral_radius)
+        let p = t.strict_plant::<N>(false, preset, &c);
+        Some(
+            bsmc_core::analyze_strict_against(&c, &p, 0, false)
+                .ok()?
+                .spectral_radius,
+        )
     };
     let margins = vec![
         margin(
@@ -382,7 +476,7 @@ where
             fastest.re
         ),
     };
-    Ok(Analysis {
+    let mut out = Analysis {
         scenario: s.name.clone(),
         preset: preset.name().to_string(),
         dt_secs: cfg.dt_secs,
@@ -408,7 +502,36 @@ where
         margins,
         first_to_break: first,
         summary,
-    })
+        drive_gain: plant.b_u / cfg.nominal.b_u_hat,
+        holding_volts: 0.0,
+        joint,
+    };
+    hold_check(&mut out, s.holding_volts(false), cfg.v_max_volts);
+    Ok(out)
+}
+
+/// The verdict name, `unstable` when the drive cannot hold the link at the
+/// operating point (`|V_hold| > V_max`) whatever the radius.
+fn held_verdict(v: Verdict, hold: f64, v_max: f64) -> &'static str {
+    if hold.abs() > v_max {
+        verdict_name(Verdict::Unstable)
+    } else {
+        verdict_name(v)
+    }
+}
+
+/// Records the holding voltage and, beyond `V_max`, makes the verdict
+/// `unstable` with the reason first in the summary.
+fn hold_check(a: &mut Analysis, hold: f64, v_max: f64) {
+    a.holding_volts = hold;
+    if hold.abs() > v_max {
+        a.verdict = verdict_name(Verdict::Unstable);
+        a.summary = format!(
+            "UNSTABLE: the drive cannot hold the link at q0 (it takes {hold:.2} V against \
+             gravity, V_max is {v_max:.1} V); the linearised loop alone: {}",
+            a.summary
+        );
+    }
 }
 
 /// The largest value `>= current` (up to `current * factor`) at which
@@ -445,102 +568,6 @@ fn search_largest_stable(
         }
     }
     Some(ok)
-}
-
-/// Human-readable report.
-pub fn render(a: &Analysis) -> String {
-    let mut out = String::new();
-    out += &format!(
-        "scenario {}  preset {}  T = {} ms\n",
-        a.scenario,
-        a.preset,
-        a.dt_secs * 1e3
-    );
-    if a.order > 2 {
-        let d: Vec<String> = a
-            .damping_scales
-            .iter()
-            .map(|d| format!("{d:.3e}"))
-            .collect();
-        out += &format!(
-            "order n = {}, derivatives {}, damping scales d_1..d_n {}\n",
-            a.order,
-            a.derivatives,
-            d.join(", ")
-        );
-    }
-    out += &format!(
-        "spectral radius      {:.6} ({})\n",
-        a.spectral_radius, a.verdict
-    );
-    if let (Some(p), Some(norm)) = (a.radius_by_powers, a.jacobian_norm) {
-        out += &format!(
-            "cross-check          {p:.6} by the growth of ||J^k|| (Jacobian norm {norm:.2e}; eigenvalues after balancing)\n"
-        );
-    }
-    if let Some(g) = &a.noise_gain {
-        out += &format!(
-            "noise gain           {:.3e} V/rad RMS voltage, {:.3e} V/rad chatter, {:.3e} rad/rad tracking error (white noise on y, latency {} samples)\n",
-            g.volts_per_rad, g.chatter_volts_per_rad, g.error_per_rad, g.latency_samples
-        );
-        if g.sensor_noise_rad > 0.0 {
-            out += &format!(
-                "predicted for the sensor ({:.3e} rad RMS): chatter {:.3} V, voltage noise {:.3} V RMS, tracking error {:.3e} rad RMS (a screening estimate)\n",
-                g.sensor_noise_rad,
-                g.predicted_chatter_volts,
-                g.predicted_voltage_noise_volts,
-                g.predicted_error_rad
-            );
-        }
-    }
-    let ev: Vec<String> = a
-        .eigenvalues
-        .iter()
-        .map(|e| {
-            if e.im.abs() > 1e-12 {
-                format!("{:.4}{:+.4}i", e.re, e.im)
-            } else {
-                format!("{:.4}", e.re)
-            }
-        })
-        .collect();
-    out += &format!("eigenvalues          {}\n", ev.join(", "));
-    if let Some(tc) = a.slowest_time_constant_secs {
-        out += &format!("slowest mode         decays with time constant {tc:.3} s\n");
-    }
-    let fast = &a.fastest_eigenvalue;
-    let what = if fast.im.abs() > 1e-12 {
-        "complex: the fast mode oscillates"
-    } else if fast.re < 0.0 {
-        "negative: the fast mode alternates sign each sample"
-    } else {
-        "positive: the fast mode does not alternate"
-    };
-    out += &format!("fastest eigenvalue   {:.4} ({what})\n", fast.re);
-    let literal = if a.literal_damping_radius < 1e6 {
-        format!("{:.4}", a.literal_damping_radius)
-    } else {
-        format!("{:.3e}", a.literal_damping_radius)
-    };
-    out += &format!(
-        "damping scale d2     {:.4} in use, {:.4} by the rule; literal {} = 1 gives radius {literal} ({})\n",
-        a.damping_scale,
-        a.damping_scale_rule,
-        if a.order > 2 { "d_i" } else { "d2" },
-        a.literal_damping_verdict
-    );
-    out += &format!("boundary layer phi   {:.4}\n", a.boundary_layer);
-    for m in &a.margins {
-        let l = m
-            .largest_stable
-            .map_or("none (unstable already)".to_string(), |v| format!("{v:.6}"));
-        let r = m
-            .ratio
-            .map_or(String::new(), |r| format!("  ({r:.2}x the value in use)"));
-        out += &format!("largest stable {:<18} {l}{r}\n", m.knob);
-    }
-    out += &format!("verdict: {}\n", a.summary);
-    out
 }
 
 /// One axis of a stability map: `KEY=A:B:N`.
@@ -591,7 +618,6 @@ pub fn radius_grid(
     let mut probe = base.clone();
     probe.set(&x.key, &x.values[0].to_string())?;
     probe.set(&y.key, &y.values[0].to_string())?;
-    let opts = LinearizationOptions::default();
     Ok(y.values
         .iter()
         .map(|yv| {
@@ -606,7 +632,8 @@ pub fn radius_grid(
                         // perturbed step is rejected or the config is invalid)
                         return analyze_scenario(&s, preset).ok().map(|a| a.spectral_radius);
                     }
-                    Some(analyze(&s.controller_config(preset).ok()?, &opts).radius)
+                    let cfg = s.controller_config(preset).ok()?;
+                    Some(analyze(&cfg, &s.link_linearization(false, preset, &cfg)).radius)
                 })
                 .collect()
         })

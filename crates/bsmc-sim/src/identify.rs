@@ -48,12 +48,14 @@ use serde::Serialize;
 
 use crate::{Scenario, SimError};
 
+mod check;
 mod data;
 mod design;
 mod error;
 mod fit;
+pub use check::{ModelCheck, FOLDS, MAX_DISPERSION, MAX_PREDICTION_RATIO, MAX_SPREAD};
 pub use data::{CsvColumns, RunData};
-use design::{build_design, lstsq, svd_of, Design, Window};
+use design::{build_design, svd_of, Design, Window};
 pub use error::IdentifyError;
 pub use fit::{Estimate, Fit, ReportRow, RunSummary, WindowFit};
 
@@ -334,37 +336,10 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
     let (lin, _) = design
         .solve_linear(dr, dl)
         .ok_or_else(|| not_identifiable(&design, dr, dl))?;
-    let mut p = design.params(&lin, dr, dl);
+    let p = design.params(&lin, dr, dl);
     // Gauss-Newton refinement of all parameters, step halving on increase
     let free = design.free();
-    let mut rss = design.residuals(&p).norm_squared();
-    for _ in 0..30 {
-        let r = design.residuals(&p);
-        let jm = design.jacobian(&p);
-        let Some((delta, _)) = lstsq(&jm, &(-&r)) else {
-            break;
-        };
-        let mut step = 1.0;
-        let mut improved = false;
-        for _ in 0..12 {
-            let mut trial = p;
-            for (c, &j) in free.iter().enumerate() {
-                trial[j] += step * delta[c];
-            }
-            let t_rss = design.residuals(&trial).norm_squared();
-            if t_rss < rss {
-                let gain = rss - t_rss;
-                p = trial;
-                rss = t_rss;
-                improved = gain > 1e-12 * rss.max(f64::MIN_POSITIVE);
-                break;
-            }
-            step *= 0.5;
-        }
-        if !improved {
-            break;
-        }
-    }
+    let p = check::gauss_newton(&design, &p, None, 30).unwrap_or(p);
     // covariance: (J'J)^-1 J' Sigma J (J'J)^-1
     let r = design.residuals(&p);
     let jm = design.jacobian(&p);
@@ -444,6 +419,17 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
             cov[i][j] = cov_s[(ci, cj)] / (scale[ci] * scale[cj]);
         }
     }
+    let white_noise_std_errors: [f64; N_PARAMS] =
+        std::array::from_fn(|i| cov[i][i].max(0.0).sqrt());
+    // does the model fit? widen the standard errors where it does not
+    let model_check = check::check(&design, &p, &white_noise_std_errors);
+    if let Some(c) = &model_check {
+        for (i, row) in cov.iter_mut().enumerate() {
+            for (j, x) in row.iter_mut().enumerate() {
+                *x *= c.widened_by[i] * c.widened_by[j];
+            }
+        }
+    }
     let std_errors: [f64; N_PARAMS] = std::array::from_fn(|i| cov[i][i].max(0.0).sqrt());
     let model = AccelModel::from_array(p);
     let derived = derived_estimates(&model, &cov);
@@ -486,6 +472,8 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
         condition_number: cond,
         residual_rms: (r.norm_squared() / n as f64).sqrt(),
         angle_noise_rad: (s2 * dof).sqrt(),
+        white_noise_std_errors,
+        model_check,
         runs: runs_summary,
         window_fits,
         options: *options,

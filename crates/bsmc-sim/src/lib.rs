@@ -36,7 +36,7 @@ mod sensor;
 
 pub use analysis::{
     analyze_config, analyze_order_n, analyze_scenario, radius_grid, render, Analysis, Eigen,
-    GridAxis, Margin, NoiseGainReport,
+    GridAxis, JointCheck, Margin, NoiseGainReport,
 };
 pub use error::{derived_from, scenario_key, SimError};
 pub use excite::{
@@ -46,7 +46,8 @@ pub use faults::{FaultInjector, FaultKind, FaultSpec};
 pub use higher_order::{FlexibleJoint, FlexibleJointState, JointParams, MotorLink, MotorLinkState};
 pub use identify::{
     identify, residuals_and_jacobian, AccelModel, CsvColumns, Estimate, Fit, IdentifyError,
-    IdentifyOptions, ReportRow, RunData, RunSummary, WindowFit, N_PARAMS, PARAM_NAMES, PARAM_UNITS,
+    IdentifyOptions, ModelCheck, ReportRow, RunData, RunSummary, WindowFit, FOLDS, MAX_DISPERSION,
+    MAX_PREDICTION_RATIO, MAX_SPREAD, N_PARAMS, PARAM_NAMES, PARAM_UNITS,
 };
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,

@@ -73,6 +73,8 @@ pub fn records_from_sample(scenario: &Scenario, s: &Sample) -> StepRecords {
                 numerical: rejected && finite_inputs,
                 saturated: s.saturated != 0.0,
                 rejected,
+                // a simulated loop steps at exactly its period
+                timing: false,
             },
         },
         estimates: EstimatesRecord {

@@ -8,6 +8,7 @@
 
 mod budget;
 mod build;
+mod joint;
 mod load;
 mod order_n;
 mod reference;

@@ -49,8 +49,8 @@ fn excite_run(q0: f64, v_limit: f64, encoder: Option<f64>, preset: Preset) -> Ru
 fn report(label: &str, fit: &Fit, truth: &AccelModel) {
     let t = truth.to_array();
     eprintln!(
-        "{label}: windows {} cond {:.1}, angle noise {:.2e} rad",
-        fit.windows_used, fit.condition_number, fit.angle_noise_rad
+        "{label}: windows {} cond {:.1}, angle noise {:.2e} rad, check {:?}",
+        fit.windows_used, fit.condition_number, fit.angle_noise_rad, fit.model_check
     );
     for (i, e) in fit.estimates().iter().enumerate() {
         eprintln!(

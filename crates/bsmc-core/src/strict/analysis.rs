@@ -137,6 +137,64 @@ struct PlantFriction {
     viscous: f64,
 }
 
+/// The plant an order-`n` analysis linearises, when it is not the
+/// controller's own nominal model ([`analyze_strict_against`]): a joint
+/// whose constants differ from what the controller was built with, or
+/// whose deadzone the law does not compensate.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrictPlant<const N: usize> {
+    /// The drive's gain: `x_n'` per volt the law commands, `b_u D'(V)` at
+    /// the operating point (`b_u` times the deadzone's slope there; 0
+    /// inside an uncompensated deadzone; the slope over the controller's
+    /// estimate of it where the law inverts the deadzone).
+    pub b_u: f64,
+    /// The couplings `a_ij` (`x' = chain x + linear x + ..`), with the
+    /// gravity's slope at the operating point where it is not compensated.
+    pub linear: nalgebra::SMatrix<f64, N, N>,
+    /// The presliding friction per channel, linearised at rest: `(b_i,
+    /// velocity scale, sigma0, sigma1 + sigma2)`, as the nominal analysis
+    /// takes them from the friction observers' initial estimates.
+    pub friction: [Option<(f64, f64, f64, f64)>; N],
+}
+
+/// [`analyze_strict_with`] of `cfg` against another plant than its own
+/// nominal model: the controller is `cfg`'s, the plant `plant` (a
+/// robustness check: the joint's true constants where the controller's
+/// model differs, the deadzone's slope where the law does not compensate
+/// it). With `plant` equal to [`StrictPlant::nominal`] of `cfg` this is
+/// [`analyze_strict_with`].
+/// `noise_gains`: compute [`StrictLoopAnalysis::noise`] (an impulse-response
+/// sum; leave it out in searches that call the analysis many times).
+pub fn analyze_strict_against<const N: usize, const M: usize>(
+    cfg: &StrictConfig<f64, N, M>,
+    plant: &StrictPlant<N>,
+    latency_samples: u32,
+    noise_gains: bool,
+) -> Result<StrictLoopAnalysis, ConfigError>
+where
+    Order<N>: SupportedOrder,
+{
+    analyze(cfg, latency_samples, noise_gains, Some(plant))
+}
+
+impl<const N: usize> StrictPlant<N> {
+    /// The plant [`analyze_strict`] takes for `cfg`: its nominal model, the
+    /// friction observers' initial estimates as the plant's presliding
+    /// friction, the drive gain `b_u_hat`.
+    pub fn nominal<const M: usize>(cfg: &StrictConfig<f64, N, M>) -> Self {
+        Self {
+            b_u: cfg.nominal.b_u_hat,
+            linear: cfg.nominal.linear,
+            friction: core::array::from_fn(|i| {
+                cfg.friction[i].map(|f| {
+                    let e = f.observer.initial;
+                    (f.b_hat, f.velocity_scale, e.sigma0, e.sigma4)
+                })
+            }),
+        }
+    }
+}
+
 /// Linearises one control period of `cfg` on its own nominal linear model
 /// (`x' = chain x + linear x + e_n b_u V - b_i F_i`, no gravity, no
 /// deadzone, adaptation off) around the operating point, with the plant's
@@ -153,7 +211,7 @@ pub fn analyze_strict<const N: usize, const M: usize>(
 where
     Order<N>: SupportedOrder,
 {
-    analyze(cfg, 0, false)
+    analyze(cfg, 0, false, None)
 }
 
 /// [`analyze_strict`] with a measurement latency of `latency_samples`
@@ -169,7 +227,7 @@ pub fn analyze_strict_with<const N: usize, const M: usize>(
 where
     Order<N>: SupportedOrder,
 {
-    analyze(cfg, latency_samples, true)
+    analyze(cfg, latency_samples, true, None)
 }
 
 /// The analysis; the noise gains (an impulse-response sum, long for a loop
@@ -179,10 +237,12 @@ fn analyze<const N: usize, const M: usize>(
     cfg: &StrictConfig<f64, N, M>,
     latency_samples: u32,
     with_noise: bool,
+    plant: Option<&StrictPlant<N>>,
 ) -> Result<StrictLoopAnalysis, ConfigError>
 where
     Order<N>: SupportedOrder,
 {
+    let plant = plant.copied().unwrap_or_else(|| StrictPlant::nominal(cfg));
     if latency_samples > 64 {
         return Err(ConfigError::OutOfRange {
             field: "sensor.latency_samples (the analysis takes at most 64)",
@@ -200,18 +260,19 @@ where
     }
     let compensate = c.switches.friction_compensation;
     let mut plant_friction = Vec::new();
-    for (i, f) in c.friction.iter_mut().enumerate() {
-        if let Some(f) = f {
-            // the parameter laws off: the analysis is of the loop, not of learning
-            f.observer.gate_rad = 0.0;
-            let e = f.observer.initial;
+    for f in c.friction.iter_mut().flatten() {
+        // the parameter laws off: the analysis is of the loop, not of learning
+        f.observer.gate_rad = 0.0;
+    }
+    for (i, f) in plant.friction.iter().enumerate() {
+        if let Some((b, scale, sigma0, viscous)) = *f {
             plant_friction.push(PlantFriction {
                 channel: i,
-                b: f.b_hat,
-                scale: f.velocity_scale,
-                sigma0: e.sigma0,
-                // sigma1 + sigma2 of the model the observer was built from
-                viscous: e.sigma4,
+                b,
+                scale,
+                sigma0,
+                // sigma1 + sigma2
+                viscous,
             });
         }
     }
@@ -227,11 +288,11 @@ where
     // `z - scale x_(i-1)` (an eigenvalue at exactly 1 that is no mode of the
     // loop). There the friction enters `A` as that spring; elsewhere `z`
     // is a state of its own.
-    let channels: Vec<usize> = plant_friction.iter().map(|f| f.channel).collect();
-    let (folded, plant_friction): (Vec<PlantFriction>, Vec<PlantFriction>) =
-        plant_friction.into_iter().partition(|f| {
-            f.channel >= 1 && (0..N).all(|j| c.nominal.linear[(f.channel - 1, j)] == 0.0)
-        });
+    // the friction observers' channels (the controller's `z_hat` states)
+    let channels: Vec<usize> = (0..N).filter(|&i| c.friction[i].is_some()).collect();
+    let (folded, plant_friction): (Vec<PlantFriction>, Vec<PlantFriction>) = plant_friction
+        .into_iter()
+        .partition(|f| f.channel >= 1 && (0..N).all(|j| plant.linear[(f.channel - 1, j)] == 0.0));
     let nf = plant_friction.len();
     let nz = if compensate { channels.len() } else { 0 };
     let np = N + nf;
@@ -246,7 +307,7 @@ where
     let mut big = DMatrix::<f64>::zeros(np + 1, np + 1);
     for i in 0..N {
         for j in 0..N {
-            big[(i, j)] = c.nominal.linear[(i, j)];
+            big[(i, j)] = plant.linear[(i, j)];
         }
         if i + 1 < N {
             big[(i, i + 1)] += 1.0;
@@ -261,7 +322,7 @@ where
         big[(f.channel, N + k)] -= f.b * f.sigma0;
         big[(N + k, f.channel)] = f.scale;
     }
-    big[(N - 1, np)] = c.nominal.b_u_hat;
+    big[(N - 1, np)] = plant.b_u;
     let e = (big * c.dt_secs).exp();
     if !e.iter().all(|x| x.is_finite()) {
         return Err(ConfigError::OutOfRange { field: "dt_secs" });

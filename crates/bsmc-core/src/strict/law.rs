@@ -8,7 +8,7 @@ use crate::deadzone::DeadzoneEstimate;
 use crate::error::ConfigError;
 use crate::friction::FrictionEstimate;
 use crate::fwnn::{FwnnWeights, Regressor};
-use crate::output::{Faults, StepInput, StepOutput, Terms};
+use crate::output::{Faults, StepInput, StepOutput, Terms, PERIOD_TOLERANCE};
 use crate::scalar::{c, clamp, sat, sgn, sin_cos, Real};
 
 use super::ad::Univariate;
@@ -39,6 +39,8 @@ pub struct StrictSmc<T: Real, const N: usize, const M: usize> {
     state: StrictState<T, N, M>,
     rejections: u32,
     last_w: [T; N],
+    /// The last [`StepInput::timestamp_secs`] (the period check).
+    last_timestamp: Option<T>,
     /// Some `F_i` is not identically 0 (a linear coupling or gravity).
     nominal_active: bool,
     /// Channel `i` has known terms (`F_i`, an FWNN on, or friction with the
@@ -83,6 +85,7 @@ where
             state: Self::initial_state(&cfg),
             rejections: 0,
             last_w: [T::zero(); N],
+            last_timestamp: None,
             nominal_active: cfg.nominal.linear.iter().any(|a| *a != T::zero())
                 || cfg.nominal.gravity.iter().any(|g| *g != T::zero()),
             active: core::array::from_fn(|i| {
@@ -285,7 +288,43 @@ where
     /// controller did not command would otherwise be learnt as deadzone,
     /// friction or FWNN error. [`Faults::drive_mismatch`] says so. With
     /// `applied_volts: None` this is [`StrictSmc::step`], to the bit.
+    ///
+    /// With [`StepInput::timestamp_secs`] the step also checks its own
+    /// period ([`Faults::timing`]); the law is the same either way.
     pub fn step_with(
+        &mut self,
+        y: T,
+        reference: ReferenceN<T, N>,
+        input: StepInput<T>,
+    ) -> StepOutput<T> {
+        let timing = self.check_period(input.timestamp_secs);
+        let mut out = self.step_checked(y, reference, input);
+        out.faults.timing = timing;
+        out
+    }
+
+    /// Records the sample's time and says whether the time since the last
+    /// one is off the configured period by more than [`PERIOD_TOLERANCE`]
+    /// (a non-finite time, or one that does not advance, is off; it is not
+    /// recorded when non-finite).
+    fn check_period(&mut self, now: Option<T>) -> bool {
+        let Some(now) = now else {
+            return false;
+        };
+        if !now.is_finite() {
+            return true;
+        }
+        let off = self.last_timestamp.is_some_and(|last| {
+            let dt = self.cfg.dt_secs;
+            // a NaN difference (an infinite span) is off too
+            let within = (now - last - dt).abs() <= c::<T>(PERIOD_TOLERANCE) * dt;
+            !within
+        });
+        self.last_timestamp = Some(now);
+        off
+    }
+
+    fn step_checked(
         &mut self,
         y: T,
         reference: ReferenceN<T, N>,

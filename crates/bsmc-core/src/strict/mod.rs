@@ -19,8 +19,8 @@ mod zoh;
 pub use ad::{Ad, Dual2, Univariate};
 #[cfg(feature = "std")]
 pub use analysis::{
-    analyze_strict, analyze_strict_with, balanced_eigenvalues, radius_by_powers, NoiseGain,
-    StrictLoopAnalysis,
+    analyze_strict, analyze_strict_against, analyze_strict_with, balanced_eigenvalues,
+    radius_by_powers, NoiseGain, StrictLoopAnalysis, StrictPlant,
 };
 pub use chain::{Base, Level, Order, SupportedOrder, Up};
 pub use config::{

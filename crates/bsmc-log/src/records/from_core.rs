@@ -32,6 +32,7 @@ impl From<&Faults> for FaultsRecord {
             numerical: f.numerical,
             saturated: f.saturated,
             rejected: f.rejected(),
+            timing: f.timing,
         }
     }
 }

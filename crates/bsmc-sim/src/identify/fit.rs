@@ -69,6 +69,14 @@ pub struct Fit {
     /// resolution `r` gives `r / sqrt(12)`; much more means model error,
     /// which the standard errors do not cover.
     pub angle_noise_rad: f64,
+    /// The standard errors as if the residuals were that white noise (the
+    /// Gauss-Newton covariance): what [`Fit::std_errors`] are when the model
+    /// fits.
+    pub white_noise_std_errors: [f64; N_PARAMS],
+    /// Does the model fit the data? A block jackknife ([`ModelCheck`]);
+    /// when it does not, [`Fit::std_errors`] and [`Fit::covariance`] are
+    /// widened to its spread. `None`: too few windows to leave a stretch out.
+    pub model_check: Option<ModelCheck>,
     /// Per run.
     pub runs: Vec<RunSummary>,
     /// Every used window (for the measured-vs-fitted figure).
@@ -149,6 +157,8 @@ impl Fit {
             s.description = format!(
                 "{base_name} with the controller's model ([nominal]) identified by bsmc identify"
             );
+            // its own name: runs and reports of it are not the base's
+            s.name = format!("{base_name}-identified");
         } else {
             let pl = &mut s.plant;
             if let Some((mass, l)) = geometry {
@@ -183,7 +193,8 @@ impl Fit {
         let s = self.to_scenario(base, inertia_kg_m2)?;
         let mut out = String::from("# Written by `bsmc identify` (docs/IDENTIFY.md).\n");
         out.push_str(&format!(
-            "# inertia J = {inertia_kg_m2} kg m^2 (taken as known)\n"
+            "# inertia J = {} kg m^2 (taken as known)\n",
+            significant(inertia_kg_m2, 6)
         ));
         for e in self.estimates().iter().chain(self.derived.iter()) {
             out.push_str(&format!(
@@ -191,8 +202,30 @@ impl Fit {
                 e.name, e.value, e.std_error, e.unit
             ));
         }
+        if let Some(c) = self.model_check.as_ref().filter(|c| !c.fits) {
+            out.push_str(&format!(
+                "# WARNING: the model does not fit the data (left-out stretches predicted to {:.2}x \
+                 the residual, refits spread {:.2}x the white-noise std errors): the std errors above \
+                 are widened to the refits' spread; check the loop on the rig\n",
+                c.prediction_ratio, c.dispersion
+            ));
+        }
         out.push_str(&s.to_toml()?);
         Ok(out)
+    }
+}
+
+/// `x` rounded to `digits` significant digits (for people: an inertia of
+/// 0.20116666666666666 prints as 0.201167).
+fn significant(x: f64, digits: i32) -> f64 {
+    if x == 0.0 || !x.is_finite() {
+        return x;
+    }
+    let f = 10f64.powi(digits - 1 - x.abs().log10().floor() as i32);
+    if f.is_finite() && f > 0.0 {
+        (x * f).round() / f
+    } else {
+        x
     }
 }
 
@@ -277,7 +310,9 @@ impl Fit {
         let _ = writeln!(
             s,
             "fit    {} windows, condition number {:.1}, inertia J = {} kg m^2 (taken as known)",
-            fit.windows_used, fit.condition_number, inertia_kg_m2
+            fit.windows_used,
+            fit.condition_number,
+            significant(inertia_kg_m2, 6)
         );
         let _ = writeln!(s);
         let _ = writeln!(
@@ -302,13 +337,47 @@ impl Fit {
             let _ = writeln!(s);
         }
         let _ = writeln!(s);
-        let _ = writeln!(
-        s,
-        "std errors: Gauss-Newton covariance at the optimum, the residuals taken as white noise on the angle \
-         of {:.2e} rad RMS (what explains them; an encoder of resolution r gives r/sqrt(12)); \
-         they do not cover model error (static friction, Stribeck, unmodelled dynamics)",
-        fit.angle_noise_rad
-    );
+        match &fit.model_check {
+            Some(c) if c.fits => {
+                let _ = writeln!(
+                    s,
+                    "model  fits: each of {} stretches of the runs predicted by the fit of the rest to {:.2}x \
+                     the fit's residual (limit {}), the refits' spread {:.2}x the std errors (limit {})",
+                    c.folds, c.prediction_ratio, MAX_PREDICTION_RATIO, c.dispersion, MAX_DISPERSION
+                );
+                let _ = writeln!(
+                    s,
+                    "std errors: Gauss-Newton covariance at the optimum, the residuals taken as white noise on the \
+                     angle of {:.2e} rad RMS (what explains them; an encoder of resolution r gives r/sqrt(12))",
+                    fit.angle_noise_rad
+                );
+            }
+            Some(c) => {
+                let _ = writeln!(
+                    s,
+                    "WARNING the model does not fit these data: each of {} stretches of the runs predicted by \
+                     the fit of the rest to {:.2}x the fit's residual (limit {}), the refits' spread {:.2}x \
+                     the white-noise std errors (limit {}); a friction law, a compliance or a delay the \
+                     model lacks",
+                    c.folds, c.prediction_ratio, MAX_PREDICTION_RATIO, c.dispersion, MAX_DISPERSION
+                );
+                let _ = writeln!(
+                    s,
+                    "std errors: widened to the refits' spread (block jackknife), each by the factor \
+                     of `widened_by` (the white-noise ones, {:.2e} rad RMS of angle noise, are far too small \
+                     here); treat the estimates as a starting point and check the loop on the rig",
+                    fit.angle_noise_rad
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "std errors: Gauss-Newton covariance, the residuals taken as white noise on the angle of \
+                     {:.2e} rad RMS; too few windows to check the model's fit (they do not cover model error)",
+                    fit.angle_noise_rad
+                );
+            }
+        }
         s
     }
 
@@ -327,6 +396,8 @@ impl Fit {
             "condition_number": fit.condition_number,
             "residual_rms": fit.residual_rms,
         "angle_noise_rad": fit.angle_noise_rad,
+            "white_noise_std_errors": fit.white_noise_std_errors,
+            "model_check": fit.model_check,
             "runs": fit.runs,
             "options": fit.options,
         })

@@ -253,10 +253,16 @@ impl Scenario {
             w = seg.frequency_rad_s;
         }
         let (s, c) = (phase + w * (t - since)).sin_cos();
+        let sine = [a * s, a * w * c, -a * w * w * s, 0.0, 0.0];
+        let y = if r.fade_in_secs > 0.0 {
+            signals::faded(&signals::fade_envelope(r.fade_in_secs, t), &sine)
+        } else {
+            sine
+        };
         bsmc_core::Reference {
-            y_d: self.q0_rad + a * s,
-            y_d_dot: a * w * c,
-            y_d_ddot: -a * w * w * s,
+            y_d: self.q0_rad + y[0],
+            y_d_dot: y[1],
+            y_d_ddot: y[2],
         }
     }
 }

@@ -426,6 +426,13 @@ impl Scenario {
         pos(r.move_secs, "reference.move_secs")?;
         nonneg(r.end_frequency_rad_s, "reference.end_frequency_rad_s")?;
         pos(r.sweep_secs, "reference.sweep_secs")?;
+        nonneg(r.fade_in_secs, "reference.fade_in_secs")?;
+        if r.fade_in_secs > 0.0 && r.kind != ReferenceKind::Sine {
+            return Err(err(
+                "reference.fade_in_secs",
+                "fades in the sine only (the other kinds start from rest by themselves)",
+            ));
+        }
         if r.kind == ReferenceKind::Csv && r.trajectory.is_none() {
             return Err(err(
                 "reference.file",

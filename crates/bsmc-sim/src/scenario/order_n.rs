@@ -327,18 +327,28 @@ impl Scenario {
 
     /// The reference and its first `N` derivatives at `t`: the sine of
     /// `[reference]` (the one kind an order-`n` scenario takes: it is
-    /// differentiable to every order), `y_d^(k) = a w^k sin(w t + k pi/2)`.
+    /// differentiable to every order), `y_d^(k) = a w^k sin(w t + k pi/2)`,
+    /// times the fade-in envelope of `reference.fade_in_secs` (Leibniz's
+    /// rule for the derivatives; `N <= 4`).
     pub fn reference_n<const N: usize>(&self, t: f64) -> ReferenceN<f64, N> {
         let (a, w) = (self.reference.amplitude_rad, self.reference.frequency_rad_s);
         let phase = w * t;
-        let mut derivatives = [0.0; N];
+        let mut sine = [0.0; 5];
         let mut gain = a;
-        for (k, d) in derivatives.iter_mut().enumerate() {
+        for (k, d) in sine.iter_mut().enumerate() {
+            *d = gain * (phase + k as f64 * core::f64::consts::FRAC_PI_2).sin();
             gain *= w;
-            *d = gain * (phase + (k + 1) as f64 * core::f64::consts::FRAC_PI_2).sin();
+        }
+        let y = super::signals::faded(
+            &super::signals::fade_envelope(self.reference.fade_in_secs, t),
+            &sine,
+        );
+        let mut derivatives = [0.0; N];
+        for (d, v) in derivatives.iter_mut().zip(&y[1..]) {
+            *d = *v;
         }
         ReferenceN {
-            y_d: self.q0_rad + a * phase.sin(),
+            y_d: self.q0_rad + y[0],
             derivatives,
         }
     }

@@ -229,6 +229,15 @@ pub struct ReferenceSpec {
     pub end_frequency_rad_s: f64,
     /// Duration of the chirp's sweep (s).
     pub sweep_secs: f64,
+    /// The sine's fade-in (s): over the first `fade_in_secs` its amplitude
+    /// rises from 0 along the degree-9 smooth step `126 x^5 - 420 x^6 +
+    /// 540 x^7 - 315 x^8 + 70 x^9` (`x = t / fade_in_secs`), whose first four
+    /// derivatives vanish at both ends, so the reference and all the
+    /// derivatives an order-4 law takes start from rest and join the sine
+    /// without a jump. 0: the sine starts at full speed (the paper's
+    /// reference; the link starts at rest, so the first samples ask for a
+    /// jump in velocity). The shipped order-n scenarios fade in over 1 s.
+    pub fade_in_secs: f64,
     /// The trajectory file of `kind = "csv"`: a header row, then one row per
     /// sample; columns `t` (s from `start_secs`, strictly increasing, >= 0),
     /// `y_d` (rad, relative to `q0_rad` like every reference) and optionally
@@ -444,6 +453,7 @@ impl Default for ReferenceSpec {
             move_secs: 1.0,
             end_frequency_rad_s: 12.566,
             sweep_secs: 10.0,
+            fade_in_secs: 0.0,
             file: None,
             trajectory: None,
         }

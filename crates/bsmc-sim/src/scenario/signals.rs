@@ -71,6 +71,49 @@ pub(super) fn min_jerk(a: f64, d: f64, t: f64) -> Triple {
     )
 }
 
+/// The fade-in envelope `f(t)` and its first four time derivatives: the
+/// degree-9 smooth step `126 x^5 - 420 x^6 + 540 x^7 - 315 x^8 + 70 x^9`,
+/// `x = t / secs`, 0 before `t = 0` and 1 from `secs` on; its first four
+/// derivatives vanish at both ends. `secs <= 0`: 1 throughout (no fade).
+pub(super) fn fade_envelope(secs: f64, t: f64) -> [f64; 5] {
+    if secs.is_nan() || secs <= 0.0 || t >= secs {
+        return [1.0, 0.0, 0.0, 0.0, 0.0];
+    }
+    if t <= 0.0 {
+        return [0.0; 5];
+    }
+    const P: [f64; 10] = [0.0, 0.0, 0.0, 0.0, 0.0, 126.0, -420.0, 540.0, -315.0, 70.0];
+    let x = t / secs;
+    let mut out = [0.0; 5];
+    let mut coef = P;
+    let mut scale = 1.0;
+    for (j, o) in out.iter_mut().enumerate() {
+        // Horner on the j-th derivative's coefficients (degree 9 - j)
+        let v = coef[..10 - j].iter().rev().fold(0.0, |acc, c| acc * x + c);
+        *o = v * scale;
+        // differentiate: coef[k] <- (k + 1) coef[k + 1]
+        for k in 0..9 - j {
+            coef[k] = (k + 1) as f64 * coef[k + 1];
+        }
+        coef[9 - j] = 0.0;
+        scale /= secs;
+    }
+    out
+}
+
+/// `f(t) s(t)` and its derivatives to the fourth, by Leibniz's rule, from
+/// the envelope's ([`fade_envelope`]) and the signal's (`s[k] = s^(k)`).
+pub(super) fn faded(f: &[f64; 5], s: &[f64; 5]) -> [f64; 5] {
+    const BINOMIAL: [[f64; 5]; 5] = [
+        [1.0, 0.0, 0.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0, 0.0, 0.0],
+        [1.0, 2.0, 1.0, 0.0, 0.0],
+        [1.0, 3.0, 3.0, 1.0, 0.0],
+        [1.0, 4.0, 6.0, 4.0, 1.0],
+    ];
+    core::array::from_fn(|k| (0..=k).map(|j| BINOMIAL[k][j] * f[j] * s[k - j]).sum())
+}
+
 /// Most rows a trajectory file may have (a 2 ms loop for 2,000 s): the
 /// trajectory is held in memory.
 pub const MAX_TRAJECTORY_ROWS: usize = 1_000_000;
@@ -327,6 +370,49 @@ mod tests {
             let scale_a = 1e-5 * (1.0 + a.abs());
             assert!((dv - v).abs() <= scale_v, "{name} t={t}: y' {v} vs {dv}");
             assert!((da - a).abs() <= scale_a, "{name} t={t}: y'' {a} vs {da}");
+        }
+    }
+
+    #[test]
+    fn the_fade_in_starts_at_rest_ends_smoothly_and_its_derivatives_match_differences() {
+        let secs = 0.8;
+        // the envelope: 0 and 1 at its ends with every derivative 0 there,
+        // monotone between, and x = 1/2 at the middle (the step is odd)
+        assert_eq!(fade_envelope(secs, 0.0), [0.0; 5]);
+        assert_eq!(fade_envelope(secs, secs), [1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert_eq!(fade_envelope(0.0, 0.1), [1.0, 0.0, 0.0, 0.0, 0.0]);
+        assert!((fade_envelope(secs, 0.5 * secs)[0] - 0.5).abs() < 1e-12);
+        for end in [1e-9, secs - 1e-9] {
+            let e = fade_envelope(secs, end);
+            for (j, d) in e.iter().enumerate().skip(1) {
+                assert!(
+                    d.abs() < 1e-3,
+                    "f^({j})({end}) = {d}: not at rest at the end"
+                );
+            }
+        }
+        // the faded sine and each derivative against the central difference
+        // of the one below, to the fourth (the order-4 law's y_d^(4))
+        let (a, w): (f64, f64) = (0.005, 1.2566);
+        let signal = |t: f64| {
+            let sine: [f64; 5] = core::array::from_fn(|k| {
+                a * w.powi(k as i32) * (w * t + k as f64 * core::f64::consts::FRAC_PI_2).sin()
+            });
+            faded(&fade_envelope(secs, t), &sine)
+        };
+        let h = 1e-5;
+        let mut last = 0.0_f64;
+        for i in 1..400 {
+            let t = 1.2 * secs * f64::from(i) / 400.0;
+            let (y, yp, ym) = (signal(t), signal(t + h), signal(t - h));
+            for k in 1..5 {
+                let d = (yp[k - 1] - ym[k - 1]) / (2.0 * h);
+                let tol = 1e-6 * (1.0 + y[k].abs()) * 10f64.powi(k as i32);
+                assert!((d - y[k]).abs() <= tol, "t={t}: y^({k}) {} vs {d}", y[k]);
+            }
+            let env = fade_envelope(secs, t)[0];
+            assert!(env >= last, "monotone");
+            last = env;
         }
     }
 

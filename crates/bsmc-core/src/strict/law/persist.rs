@@ -140,6 +140,7 @@ where
         self.state = Self::initial_state(&self.cfg);
         self.rejections = 0;
         self.last_w = [T::zero(); N];
+        self.last_timestamp = None;
     }
 
     /// Everything the controller carries from one step to the next beyond
