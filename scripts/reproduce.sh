@@ -6,6 +6,8 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-results}"
+echo "building bsmc (release; the first build takes minutes, see the README's times)" >&2
 cargo build --release --bin bsmc
+echo "running bsmc reproduce --out $out (680 closed-loop runs)" >&2
 ./target/release/bsmc reproduce --out "$out"
 echo "report: $out/REPORT.md"
