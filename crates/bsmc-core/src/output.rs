@@ -72,7 +72,7 @@ pub struct Faults {
 
 /// The relative deviation of the measured period from `dt_secs` above which
 /// [`Faults::timing`] is set: 0.25, so a loop with 10 % jitter passes and one
-/// that runs late by a quarter of a period or more (a missed sample, a
+/// that runs late by more than a quarter of a period (a missed sample, a
 /// controller stepped at 2x or 4x its period) is flagged.
 pub const PERIOD_TOLERANCE: f64 = 0.25;
 
@@ -107,8 +107,12 @@ pub struct StepInput<T> {
     /// has one. The controller compares the time since the last timestamped
     /// step with its `dt_secs` and sets [`Faults::timing`] when they differ by
     /// more than [`PERIOD_TOLERANCE`]; the first timestamped step (and the
-    /// first after `reset`) only records it. `None`: no check.
-    pub timestamp_secs: Option<T>,
+    /// first after `reset`, `warm_start`, `restore` or `import`, which do not
+    /// carry the clock) only records it. `None`: no check. Always `f64`,
+    /// whatever the controller's scalar: an `f32` clock resolves only
+    /// 0.12 ms after 1000 s of uptime, coarser than a 0.5 ms loop's
+    /// tolerance (f64 resolves 1 ns for 100 days).
+    pub timestamp_secs: Option<f64>,
 }
 
 impl<T: Real> Default for StepInput<T> {
@@ -140,7 +144,7 @@ impl<T: Real> StepInput<T> {
 
     /// The sample's time, for the period check (see
     /// [`StepInput::timestamp_secs`]).
-    pub fn at(timestamp_secs: T) -> Self {
+    pub fn at(timestamp_secs: f64) -> Self {
         Self {
             timestamp_secs: Some(timestamp_secs),
             ..Self::default()
@@ -149,7 +153,7 @@ impl<T: Real> StepInput<T> {
 
     /// `self` with the sample's time set (builder form:
     /// `StepInput::applied(v).with_timestamp(t)`).
-    pub fn with_timestamp(self, timestamp_secs: T) -> Self {
+    pub fn with_timestamp(self, timestamp_secs: f64) -> Self {
         Self {
             timestamp_secs: Some(timestamp_secs),
             ..self

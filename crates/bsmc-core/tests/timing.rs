@@ -119,14 +119,52 @@ fn the_flag_comes_with_any_other_input_and_in_f32() {
     let mut c32 = BacksteppingSmc::<f32, 7>::new(ControllerConfig::paper_simulation(Preset::Bsdfc))
         .expect("config");
     let r = sine::reference_f32(0);
-    assert!(!c32.step_with(0.0, r, StepInput::at(10.0)).faults.timing);
+    // the clock is f64 whatever the scalar: after a day of uptime (where an
+    // f32 time resolves 7.8 ms) a 2 ms period is still resolved
+    let day = 86_400.0;
+    assert!(!c32.step_with(0.0, r, StepInput::at(day)).faults.timing);
     assert!(
-        !c32.step_with(0.0, r, StepInput::at(10.0 + 0.0021))
+        !c32.step_with(0.0, r, StepInput::at(day + 0.0021))
             .faults
             .timing
     );
     assert!(
-        c32.step_with(0.0, r, StepInput::at(10.0 + 0.0021 + 0.008))
+        c32.step_with(0.0, r, StepInput::at(day + 0.0021 + 0.008))
+            .faults
+            .timing
+    );
+    for k in 1..=1000 {
+        let t = day + 0.0101 + 0.002 * f64::from(k);
+        assert!(
+            !c32.step_with(0.0, r, StepInput::at(t)).faults.timing,
+            "step {k}"
+        );
+    }
+}
+
+#[test]
+fn a_warm_start_restore_or_import_starts_the_check_afresh() {
+    let mut ctl = controller();
+    for k in 0..10 {
+        let _ = ctl.step_with(y(k), reference(k), StepInput::at(DT * k as f64));
+    }
+    // the controller was off for an hour
+    let learned = *ctl.as_strict().state();
+    ctl.warm_start(&learned).expect("warm start");
+    assert!(
+        !ctl.step_with(y(0), reference(0), StepInput::at(3600.0))
+            .faults
+            .timing
+    );
+    assert!(
+        !ctl.step_with(y(1), reference(1), StepInput::at(3600.0 + DT))
+            .faults
+            .timing
+    );
+    let snap = ctl.snapshot();
+    ctl.restore(&snap).expect("restore");
+    assert!(
+        !ctl.step_with(y(2), reference(2), StepInput::at(7200.0))
             .faults
             .timing
     );

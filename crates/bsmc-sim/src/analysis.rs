@@ -329,9 +329,13 @@ pub fn analyze_scenario(s: &Scenario, preset: Preset) -> Result<Analysis, SimErr
             }
             hold_check(&mut a, s.holding_volts(false), cfg.v_max_volts);
             // the noise gain through the order-n analysis of the same law
-            // (N = 2); the radius stays the n = 2 analysis' own
+            // (N = 2) on the same plant's drive gain (none for a loop open
+            // inside the deadzone); the radius stays the n = 2 analysis' own
             let latency = s.sensor_spec().latency_samples;
-            a.noise_gain = bsmc_core::analyze_strict_with(&cfg.to_strict(), latency)
+            let strict = cfg.to_strict();
+            let mut plant = bsmc_core::StrictPlant::nominal(&strict);
+            plant.b_u *= opts.plant_gain;
+            a.noise_gain = bsmc_core::analyze_strict_against(&strict, &plant, latency, true)
                 .ok()
                 .and_then(|x| x.noise)
                 .map(|g| NoiseGainReport::of(&g, s, latency));

@@ -161,8 +161,8 @@ pub struct StrictPlant<const N: usize> {
 /// nominal model: the controller is `cfg`'s, the plant `plant` (a
 /// robustness check: the joint's true constants where the controller's
 /// model differs, the deadzone's slope where the law does not compensate
-/// it). With `plant` equal to [`StrictPlant::nominal`] of `cfg` this is
-/// [`analyze_strict_with`].
+/// it). With `plant` equal to [`StrictPlant::nominal`] of `cfg` and
+/// `noise_gains` true this is [`analyze_strict_with`].
 /// `noise_gains`: compute [`StrictLoopAnalysis::noise`] (an impulse-response
 /// sum; leave it out in searches that call the analysis many times).
 pub fn analyze_strict_against<const N: usize, const M: usize>(

@@ -40,7 +40,7 @@ pub struct StrictSmc<T: Real, const N: usize, const M: usize> {
     rejections: u32,
     last_w: [T; N],
     /// The last [`StepInput::timestamp_secs`] (the period check).
-    last_timestamp: Option<T>,
+    last_timestamp: Option<f64>,
     /// Some `F_i` is not identically 0 (a linear coupling or gravity).
     nominal_active: bool,
     /// Channel `i` has known terms (`F_i`, an FWNN on, or friction with the
@@ -307,17 +307,17 @@ where
     /// one is off the configured period by more than [`PERIOD_TOLERANCE`]
     /// (a non-finite time, or one that does not advance, is off; it is not
     /// recorded when non-finite).
-    fn check_period(&mut self, now: Option<T>) -> bool {
+    fn check_period(&mut self, now: Option<f64>) -> bool {
         let Some(now) = now else {
             return false;
         };
         if !now.is_finite() {
             return true;
         }
+        let dt: f64 = self.cfg.dt_secs.to_subset().unwrap_or(f64::NAN);
         let off = self.last_timestamp.is_some_and(|last| {
-            let dt = self.cfg.dt_secs;
             // a NaN difference (an infinite span) is off too
-            let within = (now - last - dt).abs() <= c::<T>(PERIOD_TOLERANCE) * dt;
+            let within = (now - last - dt).abs() <= PERIOD_TOLERANCE * dt;
             !within
         });
         self.last_timestamp = Some(now);

@@ -88,8 +88,15 @@ pub(crate) fn legacy_only(protocols: &[String]) -> bool {
         && !protocols.iter().any(|p| p.starts_with("foxglove.sdk."))
 }
 
+/// How long a connection may take to send its upgrade request (and the SDK
+/// its answer): a client that connects and sends nothing does not hold its
+/// thread for ever.
+const HANDSHAKE_TIMEOUT: Duration = Duration::from_secs(5);
+
 fn serve(mut client: TcpStream, upstream: SocketAddr) -> io::Result<()> {
+    client.set_read_timeout(Some(HANDSHAKE_TIMEOUT))?;
     let (mut request, rest) = read_head(&mut client)?;
+    client.set_read_timeout(None)?;
     let legacy = legacy_only(&offered(&request));
     if legacy {
         request = swap(&request, LEGACY_SUBPROTOCOL, SDK);
@@ -98,7 +105,9 @@ fn serve(mut client: TcpStream, upstream: SocketAddr) -> io::Result<()> {
     let _ = server.set_nodelay(true);
     server.write_all(request.as_bytes())?;
     server.write_all(&rest)?;
+    server.set_read_timeout(Some(HANDSHAKE_TIMEOUT))?;
     let (mut response, rest) = read_head(&mut server)?;
+    server.set_read_timeout(None)?;
     if legacy {
         response = swap(&response, SDK, LEGACY_SUBPROTOCOL);
     }

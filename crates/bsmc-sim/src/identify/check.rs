@@ -93,6 +93,10 @@ pub(super) fn gauss_newton(
             None => jm,
         };
         let Some((delta, _)) = lstsq(&js, &(-&r)) else {
+            // a refit that cannot move would count as no spread at all
+            if rows.is_some() && p == *p0 {
+                return None;
+            }
             break;
         };
         let mut step = 1.0;

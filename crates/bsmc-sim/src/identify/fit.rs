@@ -373,7 +373,8 @@ impl Fit {
                 let _ = writeln!(
                     s,
                     "std errors: Gauss-Newton covariance, the residuals taken as white noise on the angle of \
-                     {:.2e} rad RMS; too few windows to check the model's fit (they do not cover model error)",
+                     {:.2e} rad RMS; the model's fit could not be checked (too few windows to leave a \
+                     stretch out, or a refit without them singular): they do not cover model error",
                     fit.angle_noise_rad
                 );
             }

@@ -103,21 +103,21 @@ impl Scenario {
         let spec = &self.analysed_spec(truth);
         let p = link_params_of(spec);
         let j = p.inertia_kg_m2(p.mass_kg);
-        // a friction-compensating law cancels the viscous friction of its
-        // model (its observer's sigma4 v_hat): the plant keeps only the
-        // difference from the model's (0 on the nominal plant, as section 8's
-        // loop assumes); the others meet all of it
-        let viscous = if preset.switches().friction_compensation {
-            spec.sigma2 - self.nominal_plant_spec().sigma2
-        } else {
-            spec.sigma2
-        };
+        let plant_gain = p.torque_gain() / j / cfg.nominal.b_u_hat
+            * self.deadzone_gain(spec, preset, &cfg.deadzone.initial);
+        // the plant's viscous damping (1/s); a friction-compensating law
+        // cancels its model's, `b_hat sigma2_hat` in acceleration, which
+        // reaches the plant times the drive gain: the plant keeps the rest
+        // (0 on the nominal plant, as section 8's loop assumes)
+        let mut damping = spec.sigma2 / j;
+        if preset.switches().friction_compensation {
+            damping -= plant_gain * cfg.nominal.b_hat * self.nominal_plant_spec().sigma2;
+        }
         LinearizationOptions {
             // the linearisation multiplies by the controller's b_hat = 1/J_hat
-            viscous_nm_s_per_rad: viscous / (j * cfg.nominal.b_hat),
+            viscous_nm_s_per_rad: damping / cfg.nominal.b_hat,
             include_fwnn: true,
-            plant_gain: p.torque_gain() / j / cfg.nominal.b_u_hat
-                * self.deadzone_gain(spec, preset, &cfg.deadzone.initial),
+            plant_gain,
         }
     }
 

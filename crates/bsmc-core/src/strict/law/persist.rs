@@ -132,6 +132,9 @@ where
         self.set_state(st)?;
         self.rejections = rejections;
         self.last_w = last_w;
+        // the clock is not part of the state: the next timestamped step
+        // starts the period check afresh
+        self.last_timestamp = None;
         Ok(())
     }
 
@@ -166,6 +169,7 @@ where
         self.set_state(snapshot.state)?;
         self.rejections = snapshot.rejections;
         self.last_w = snapshot.last_w;
+        self.last_timestamp = None;
         Ok(())
     }
 
@@ -191,6 +195,7 @@ where
         self.set_state(st)?;
         self.rejections = 0;
         self.last_w = [T::zero(); N];
+        self.last_timestamp = None;
         Ok(())
     }
 
