@@ -54,7 +54,7 @@ def plain_run(duration: float = 20.0, style: str = "scalar") -> List[float]:
     p = bsmc.Plant(SCENARIO).params
     j = p["inertia_kg_m2"]
     ku = p["torque_gain_nm_per_v"]
-    mlg = p["mass_kg"] * p["length_m"] * p["gravity_m_s2"] if p["gravity_enabled"] else 0.0
+    mlg = p["gravity_torque_nm"]  # tau_g, 0 with gravity off
     m_r, m_l = p["deadzone_m_r"], p["deadzone_m_l"]
     d_r, d_l = p["deadzone_d_r_volts"], p["deadzone_d_l_volts"]
     s0, s1, s2 = p["friction_sigma0"], p["friction_sigma1"], p["friction_sigma2"]

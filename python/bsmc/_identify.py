@@ -33,7 +33,7 @@ def identify(
     standard errors: in acceleration units,
     ``q'' = b_r max(V - d_r, 0) + b_l min(V - d_l, 0) - a_g cos q - a_c sgn q' - a_v q'``
     (input gain ``b_u = (b_r + b_l)/2``, Coulomb ``a_c = F_c/J``, viscous
-    ``a_v = sigma2/J``, gravity ``a_g = m L g/J``, deadzone breakpoints
+    ``a_v = sigma2/J``, gravity ``a_g = tau_g/J``, deadzone breakpoints
     ``d_r``, ``d_l`` in V), as ``bsmc identify`` does.
 
     Runs are stacked with shared parameters: one at the vertical operating

@@ -23,7 +23,7 @@ import bsmc
 
 
 class NumpyLink:
-    """q'' = (K_u D(V) - m L g cos q - F(v)) / J, RK4 under a zero-order hold."""
+    """q'' = (K_u D(V) - tau_g cos q - F(v)) / J, RK4 under a zero-order hold."""
 
     def __init__(self, params: Dict[str, float], q0: float, substeps: int = 20) -> None:
         self.p = params
@@ -49,7 +49,7 @@ class NumpyLink:
     def f(self, x: NDArray[np.float64], u: float) -> NDArray[np.float64]:
         p = self.p
         q, v = float(x[0]), float(x[1])
-        gravity = p["mass_kg"] * p["length_m"] * p["gravity_m_s2"] * math.cos(q)
+        gravity = p["gravity_torque_nm"] * math.cos(q)  # tau_g, 0 with gravity off
         torque = p["torque_gain_nm_per_v"] * u - gravity - self.friction(v)
         return np.array([v, torque / p["inertia_kg_m2"]])
 

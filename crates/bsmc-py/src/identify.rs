@@ -49,7 +49,7 @@ impl From<IdentifyError> for Error {
 ///     std_errors: name -> standard error (the same names).
 ///     covariance: 7x7 float64 array, the parameters' covariance.
 ///     physical: J times each term with the inertia J: K_u (Nm/V), F_c
-///         (Nm), sigma2 (Nm s/rad), m L g (Nm).
+///         (Nm), sigma2 (Nm s/rad), tau_g (Nm).
 ///     inertia: the inertia J (kg m^2) taken as known.
 ///     condition_number, windows_used, residual_rms: fit diagnostics.
 ///     angle_noise_rad: the white angle noise (rad RMS) the standard errors
@@ -99,7 +99,7 @@ impl PyIdentification {
             .map_err(|e| Error::Internal(e.to_string()).into_pyerr(py))
     }
 
-    /// The physical values with the inertia: K_u, F_c, sigma2, "m L g", and
+    /// The physical values with the inertia: K_u, F_c, sigma2, "tau_g", and
     /// "m_r K_u", "m_l K_u".
     #[getter]
     fn physical<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {

@@ -487,6 +487,7 @@ impl PyPlant {
             ("torque_constant_nm_per_a", p.torque_constant_nm_per_a),
             ("resistance_ohm", p.resistance_ohm),
             ("inertia_kg_m2", p.inertia_kg_m2(p.mass_kg)),
+            ("gravity_torque_nm", p.gravity_torque_peak_nm(p.mass_kg)),
             ("torque_gain_nm_per_v", p.torque_gain()),
             ("deadzone_m_r", p.deadzone.m_r),
             ("deadzone_m_l", p.deadzone.m_l),

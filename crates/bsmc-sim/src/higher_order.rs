@@ -25,7 +25,7 @@ use bsmc_core::{paper, Deadzone, ElastoPlastic};
 use nalgebra::SVector;
 
 use crate::ode::{FnRhs, Stepper};
-use crate::plant::{Integrator, MAX_SPLIT};
+use crate::plant::{Integrator, MassGeometry, MAX_SPLIT};
 
 /// Split rule: a sub-step longer than this many bristle time constants is split.
 const SPLIT_AT: f64 = 1.5;
@@ -45,12 +45,15 @@ pub struct JointParams {
     pub torque_constant_nm_per_a: f64,
     /// Armature resistance `R_m` (Ohm).
     pub resistance_ohm: f64,
-    /// Gravity torque `G(q) = m L g cos q` on or off.
+    /// Gravity torque `G(q) = tau_g cos q` on or off.
     pub gravity_enabled: bool,
     /// Actuator deadzone on the voltage.
     pub deadzone: Deadzone<f64>,
     /// Friction model; `None` for a frictionless plant (physics tests).
     pub friction: Option<ElastoPlastic<f64>>,
+    /// The link's inertia and gravity torque per kilogram (the paper's
+    /// `J = m L^2 / 3`, `tau_g = m g L` by default).
+    pub geometry: MassGeometry,
 }
 
 impl Default for JointParams {
@@ -65,14 +68,26 @@ impl Default for JointParams {
             gravity_enabled: true,
             deadzone: Deadzone::paper(),
             friction: Some(ElastoPlastic::paper()),
+            geometry: MassGeometry::default(),
         }
     }
 }
 
 impl JointParams {
-    /// Link inertia `J = m L^2 / 3` (kg m^2).
+    /// Link inertia `J` (kg m^2): `m L^2 / 3` unless the geometry sets it.
     pub fn link_inertia_kg_m2(&self) -> f64 {
-        self.mass_kg * self.length_m * self.length_m / 3.0
+        self.geometry.inertia_kg_m2(self.mass_kg, self.length_m)
+    }
+
+    /// The gravity torque's peak `tau_g` (Nm): `m g L` unless the geometry
+    /// sets it; 0 with gravity off.
+    pub fn gravity_torque_peak_nm(&self) -> f64 {
+        if self.gravity_enabled {
+            self.geometry
+                .gravity_torque_peak_nm(self.mass_kg, self.length_m, self.gravity_m_s2)
+        } else {
+            0.0
+        }
     }
 
     /// `K_u = n k_t / R_m` (Nm/V): the static drive gain.
@@ -83,16 +98,16 @@ impl JointParams {
     /// Gravity torque `G(q)` (Nm).
     pub fn gravity_torque(&self, q: f64) -> f64 {
         if self.gravity_enabled {
-            self.mass_kg * self.length_m * self.gravity_m_s2 * q.cos()
+            self.gravity_torque_peak_nm() * q.cos()
         } else {
             0.0
         }
     }
 
-    /// The potential energy whose negative slope is `-G(q)`: `m L g sin q` (J).
+    /// The potential energy whose negative slope is `-G(q)`: `tau_g sin q` (J).
     pub fn potential_energy(&self, q: f64) -> f64 {
         if self.gravity_enabled {
-            self.mass_kg * self.length_m * self.gravity_m_s2 * q.sin()
+            self.gravity_torque_peak_nm() * q.sin()
         } else {
             0.0
         }
@@ -362,7 +377,7 @@ impl MotorLink {
     }
 
     /// Mechanical plus magnetic plus potential energy,
-    /// `J v^2 / 2 + L_m i^2 / 2 + m L g sin q` (J).
+    /// `J v^2 / 2 + L_m i^2 / 2 + tau_g sin q` (J).
     pub fn energy(&self, s: &MotorLinkState) -> f64 {
         let p = &self.params;
         0.5 * p.link_inertia_kg_m2() * s.v * s.v

@@ -108,11 +108,7 @@ impl AccelModel {
         };
         let j = p.inertia_kg_m2(p.mass_kg);
         let ku = p.torque_gain();
-        let g = if p.gravity_enabled {
-            p.mass_kg * p.length_m * p.gravity_m_s2 / j
-        } else {
-            0.0
-        };
+        let g = p.gravity_torque_peak_nm(p.mass_kg) / j;
         Self {
             b_r: p.deadzone.m_r * ku / j,
             b_l: p.deadzone.m_l * ku / j,

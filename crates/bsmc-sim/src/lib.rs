@@ -53,7 +53,7 @@ pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,
 };
 pub use metrics::{DisturbancePeak, Metrics, MetricsWindow};
-pub use plant::{Integrator, LinkParams, Plant, PlantState, Tolerance, MAX_SPLIT};
+pub use plant::{Integrator, LinkParams, MassGeometry, Plant, PlantState, Tolerance, MAX_SPLIT};
 pub use runner::{
     order_n_columns, run, run_until, run_with, run_with_stop, Extra, Recording, RunOptions,
     RunResult, Sample, MAX_EXTRA_COLUMNS,

@@ -64,7 +64,7 @@ pub struct LinkParams {
     pub torque_constant_nm_per_a: f64,
     /// Armature resistance `R_m` (Ohm).
     pub resistance_ohm: f64,
-    /// Gravity torque `G(q) = m L g cos q` on or off.
+    /// Gravity torque `G(q) = tau_g cos q` on or off.
     pub gravity_enabled: bool,
     /// Actuator deadzone on the voltage.
     pub deadzone: Deadzone<f64>,
@@ -72,6 +72,42 @@ pub struct LinkParams {
     pub friction: ElastoPlastic<f64>,
     /// Encoder resolution (rad); 0 for an ideal encoder.
     pub encoder_resolution_rad: f64,
+    /// How the mass is distributed: see [`MassGeometry`]; the paper's
+    /// `J = m L^2 / 3`, `tau_g = m g L` by default.
+    pub geometry: MassGeometry,
+}
+
+/// The link's inertia and gravity torque per kilogram of its mass, so that
+/// a payload change (`set_mass_kg`, a scenario's `mass_changes`) scales
+/// both with the mass. `None` is the paper's model, `J = m L^2 / 3` and
+/// `G(q) = m g L cos q` (a rod's inertia with its whole weight at the tip,
+/// MODEL.md section 1); a scenario's `plant.J` and `plant.tau_g` set them
+/// directly: a uniform rod pivoted at one end is `J = m L^2 / 3`, `tau_g =
+/// m g L / 2`; a point mass at `L` is `J = m L^2`, `tau_g = m g L`.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct MassGeometry {
+    /// `J / m` (m^2); `None` = `L^2 / 3`.
+    pub inertia_per_kg_m2: Option<f64>,
+    /// `tau_g / m` (Nm/kg), the gravity torque's peak per kilogram; `None` =
+    /// `g L`.
+    pub gravity_torque_per_kg: Option<f64>,
+}
+
+impl MassGeometry {
+    /// `J` (kg m^2) of a link of `mass_kg`, length `length_m`.
+    pub fn inertia_kg_m2(&self, mass_kg: f64, length_m: f64) -> f64 {
+        mass_kg * self.inertia_per_kg_m2.unwrap_or(length_m * length_m / 3.0)
+    }
+
+    /// The gravity torque's peak `tau_g` (Nm, `G(q) = tau_g cos q`) of a
+    /// link of `mass_kg`, length `length_m` under gravity `g`.
+    pub fn gravity_torque_peak_nm(&self, mass_kg: f64, length_m: f64, g: f64) -> f64 {
+        // the paper's `m L g` in its order of operations (bit-identical runs)
+        match self.gravity_torque_per_kg {
+            Some(per_kg) => mass_kg * per_kg,
+            None => mass_kg * length_m * g,
+        }
+    }
 }
 
 impl Default for LinkParams {
@@ -87,14 +123,27 @@ impl Default for LinkParams {
             deadzone: Deadzone::paper(),
             friction: ElastoPlastic::paper(),
             encoder_resolution_rad: 0.0,
+            geometry: MassGeometry::default(),
         }
     }
 }
 
 impl LinkParams {
-    /// `J = m L^2 / 3` (kg m^2) for a given mass.
+    /// `J` (kg m^2) for a given mass: `m L^2 / 3` unless
+    /// [`MassGeometry::inertia_per_kg_m2`] is set.
     pub fn inertia_kg_m2(&self, mass_kg: f64) -> f64 {
-        mass_kg * self.length_m * self.length_m / 3.0
+        self.geometry.inertia_kg_m2(mass_kg, self.length_m)
+    }
+
+    /// The gravity torque's peak `tau_g` (Nm) for a given mass, 0 with
+    /// gravity off: `m g L` unless [`MassGeometry::gravity_torque_per_kg`] is set.
+    pub fn gravity_torque_peak_nm(&self, mass_kg: f64) -> f64 {
+        if self.gravity_enabled {
+            self.geometry
+                .gravity_torque_peak_nm(mass_kg, self.length_m, self.gravity_m_s2)
+        } else {
+            0.0
+        }
     }
 
     /// `K_u = n k_t / R_m` (Nm/V).
@@ -243,7 +292,7 @@ impl Plant {
     /// Gravity torque `G(q)` (Nm).
     pub fn gravity_torque(&self, q: f64) -> f64 {
         if self.params.gravity_enabled {
-            self.mass_kg * self.params.length_m * self.params.gravity_m_s2 * q.cos()
+            self.params.gravity_torque_peak_nm(self.mass_kg) * q.cos()
         } else {
             0.0
         }

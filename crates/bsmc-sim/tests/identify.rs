@@ -22,16 +22,32 @@ fn scratch(name: &str) -> PathBuf {
 
 /// `bsmc excite` on the simulator: the recorded run (t, voltage, y).
 fn excite_run(q0: f64, v_limit: f64, encoder: Option<f64>, preset: Preset) -> RunData {
-    let base = Scenario::load("paper-sim").unwrap();
+    excite_run_on(
+        &Scenario::load("paper-sim").unwrap(),
+        q0,
+        v_limit,
+        encoder,
+        preset,
+    )
+}
+
+/// [`excite_run`] on the plant of `base`.
+fn excite_run_on(
+    base: &Scenario,
+    q0: f64,
+    v_limit: f64,
+    encoder: Option<f64>,
+    preset: Preset,
+) -> RunData {
     let spec = ExciteSpec {
         q0_rad: q0,
         v_limit_volts: v_limit,
         ..ExciteSpec::default()
     };
-    let ex = design_excitation(&spec, &AccelModel::of_scenario(&base, true)).unwrap();
+    let ex = design_excitation(&spec, &AccelModel::of_scenario(base, true)).unwrap();
     let path = scratch(&format!("ref-{q0}-{v_limit}-{encoder:?}-{preset}.csv"));
     ex.write_csv(std::fs::File::create(&path).unwrap()).unwrap();
-    let s = excitation_scenario(&base, &ex, path.to_str().unwrap(), encoder).unwrap();
+    let s = excitation_scenario(base, &ex, path.to_str().unwrap(), encoder).unwrap();
     let r = run(
         &s,
         preset,
@@ -192,6 +208,52 @@ fn without_a_base_the_identified_values_are_the_plant() {
         assert!((a / b - 1.0).abs() < 2e-3, "{m:?} vs {truth:?}");
     }
     assert!(fit.to_scenario(None, -1.0).is_err());
+}
+
+/// A uniform rod (`plant.tau_g = m g L / 2`, half the paper's gravity
+/// torque) identified from its own excitation runs: the TOML carries its
+/// inertia and gravity torque directly (`J`, `tau_g`), not a mass and
+/// length of another body (issue #33 point 5), and the rod's own `m` and
+/// `L` stay.
+#[test]
+fn a_uniform_rod_is_identified_as_its_inertia_and_gravity_torque() {
+    let mut rod = Scenario::load("paper-sim").unwrap();
+    let p = rod.plant;
+    let tau_g = p.m * p.g * p.L / 2.0;
+    rod.set("plant.tau_g", &tau_g.to_string()).unwrap();
+    let j = rod.plant.link_inertia_kg_m2();
+    let v = excite_run_on(
+        &rod,
+        std::f64::consts::FRAC_PI_2,
+        12.0,
+        Some(1e-4),
+        EXCITE_PRESET,
+    );
+    let h = excite_run_on(&rod, 0.0, 12.0, Some(1e-4), EXCITE_PRESET);
+    let fit = identify(&[v, h], &IdentifyOptions::default()).unwrap();
+    let truth = AccelModel::of_plant(&rod);
+    assert!(
+        (truth.a_g - 1.5 * p.g / p.L).abs() < 1e-9,
+        "a_g = 3 g / (2 L) for a rod"
+    );
+    let s = fit.to_scenario(None, j).unwrap();
+    let back = Scenario::from_toml(&s.to_toml().unwrap(), "identified").unwrap();
+    assert_eq!(
+        (back.plant.m, back.plant.L),
+        (p.m, p.L),
+        "the geometry stays"
+    );
+    assert_eq!(back.plant.J, Some(j));
+    let got = back.plant.tau_g.unwrap();
+    eprintln!("rod: tau_g {got:.4} Nm identified, {tau_g:.4} Nm true");
+    assert!((got / tau_g - 1.0).abs() < 0.02, "tau_g {got} vs {tau_g}");
+    assert!((back.plant.gravity_torque_peak_nm() / tau_g - 1.0).abs() < 0.02);
+    // with a base: `[nominal]` gets J and tau_g, the base's plant stays
+    let based = fit.to_scenario(Some(&rod), j).unwrap();
+    assert_eq!(based.plant, rod.plant);
+    assert_eq!(based.nominal.J, Some(j));
+    assert!((based.nominal.tau_g.unwrap() / tau_g - 1.0).abs() < 0.02);
+    assert_eq!(based.nominal.m, None, "no stand-in mass");
 }
 
 /// Noise-free runs of the model itself (ZOH voltage, fine RK4), a PD loop

@@ -105,15 +105,17 @@ impl Fit {
     }
 
     /// A scenario carrying the identified plant, with the inertia `J`
-    /// (kg m^2) taken as known: `a_g = m L g / J` with `J = m L^2 / 3` gives
-    /// `L = 3 g / a_g`, `m = 3 J / L^2`; `k_t = b_u J R_m / n` (keeping `n`,
-    /// `R_m`); `F_c = J a_c`, `sigma2 = J a_v`, `F_s = F_c` times the base's
-    /// `F_s / F_c`; `m_r = b_r / b_u`, `m_l = b_l / b_u`, `d_r`, `d_l`.
+    /// (kg m^2) taken as known: `J` and the gravity torque's peak `tau_g =
+    /// J a_g` as they are (keys `J`, `tau_g`; the base's `m`, `L`, `g`
+    /// stay); `k_t = b_u J R_m / n` (keeping `n`, `R_m`); `F_c = J a_c`,
+    /// `sigma2 = J a_v`, `F_s = F_c` times the base's `F_s / F_c`; `m_r =
+    /// b_r / b_u`, `m_l = b_l / b_u`, `d_r`, `d_l`.
     ///
     /// With a `base`, its `[plant]` stays (the truth of a simulation) and the
     /// values go into `[nominal]` (the controller's model); without one
     /// they go into the `[plant]` of a default scenario. Without gravity in
-    /// the fit (`a_g = 0`) `m` and `L` are not written (the base's stay).
+    /// the fit (`a_g = 0`) `tau_g` is not written: the base's gravity stays
+    /// with a base, and without one the plant has none.
     pub fn to_scenario(
         &self,
         base: Option<&Scenario>,
@@ -133,19 +135,11 @@ impl Fit {
         let k_t = b_u * j * p.R_m / p.n;
         let f_c = j * m.a_c;
         let ratio = if p.F_c > 0.0 { p.F_s / p.F_c } else { 1.0 };
-        let geometry = (m.a_g > 0.0).then(|| {
-            let l = 3.0 * p.g / m.a_g;
-            (3.0 * j / (l * l), l)
-        });
+        let tau_g = (m.a_g > 0.0).then_some(j * m.a_g);
         if let Some(base_name) = base.map(|b| b.name.clone()) {
             let n = &mut s.nominal;
-            if let Some((mass, l)) = geometry {
-                n.m = Some(mass);
-                n.L = Some(l);
-            } else {
-                // J fixed with the base's L: m = 3 J / L^2
-                n.m = Some(3.0 * j / (p.L * p.L));
-            }
+            n.J = Some(j);
+            n.tau_g = tau_g.or(n.tau_g);
             n.k_t = Some(k_t);
             n.F_c = Some(f_c);
             n.F_s = Some(f_c * ratio);
@@ -161,12 +155,10 @@ impl Fit {
             s.name = format!("{base_name}-identified");
         } else {
             let pl = &mut s.plant;
-            if let Some((mass, l)) = geometry {
-                pl.m = mass;
-                pl.L = l;
-            } else {
-                pl.m = 3.0 * j / (pl.L * pl.L);
-                pl.gravity = false;
+            pl.J = Some(j);
+            match tau_g {
+                Some(t) => pl.tau_g = Some(t),
+                None => pl.gravity = false,
             }
             pl.k_t = k_t;
             pl.F_c = f_c;
@@ -253,7 +245,7 @@ pub struct ReportRow {
 impl Fit {
     /// The rows of the report: every estimate, then the derived `b_u`, `m_r`,
     /// `m_l`, with `J` times each acceleration-unit term (`K_u = J b_u` in Nm/V,
-    /// `F_c = J a_c` in Nm, `sigma2 = J a_v` in Nm s/rad, `m L g = J a_g` in Nm).
+    /// `F_c = J a_c` in Nm, `sigma2 = J a_v` in Nm s/rad, `tau_g = J a_g` in Nm).
     pub fn report_rows(&self, inertia_kg_m2: f64) -> Vec<ReportRow> {
         let fit = self;
         let j = inertia_kg_m2;
@@ -262,7 +254,7 @@ impl Fit {
                 "b_r" => Some(("m_r K_u", j, "Nm/V")),
                 "b_l" => Some(("m_l K_u", j, "Nm/V")),
                 "b_u" => Some(("K_u", j, "Nm/V")),
-                "a_g" => Some(("m L g", j, "Nm")),
+                "a_g" => Some(("tau_g", j, "Nm")),
                 "a_c" => Some(("F_c", j, "Nm")),
                 "a_v" => Some(("sigma2", j, "Nm s/rad")),
                 _ => None,

@@ -226,7 +226,7 @@ pub(super) struct Stage {
 pub(super) struct Kernel {
     /// `K_u u / J` (rad/s^2).
     pub(super) drive: f64,
-    /// `m L g / J` (rad/s^2), 0 without gravity.
+    /// `tau_g / J` (rad/s^2), 0 without gravity.
     pub(super) gravity: f64,
     /// `sigma0/J`, `sigma1/J`, `sigma2/J`: the friction torque's terms as accelerations.
     pub(super) k0: f64,
@@ -268,7 +268,7 @@ impl Kernel {
         let inv_j = 1.0 / j;
         let f_diff = st.f_s - st.f_c;
         let gravity = if p.gravity_enabled {
-            plant.mass_kg * p.length_m * p.gravity_m_s2 * inv_j
+            p.gravity_torque_peak_nm(plant.mass_kg) * inv_j
         } else {
             0.0
         };

@@ -73,6 +73,11 @@ impl Scenario {
                 *field = v;
             }
         }
+        // `plant.J` and `plant.tau_g` are per the plant's mass: a nominal
+        // mass scales them (as a mass change scales the plant's)
+        let scale = plant.m / self.plant.m;
+        plant.J = n.J.or(self.plant.J.map(|j| j * scale));
+        plant.tau_g = n.tau_g.or(self.plant.tau_g.map(|t| t * scale));
         plant
     }
 
@@ -299,5 +304,6 @@ pub(super) fn link_params_of(p: &PlantSpec) -> LinkParams {
             },
         },
         encoder_resolution_rad: p.encoder_resolution_rad,
+        geometry: p.geometry(),
     }
 }

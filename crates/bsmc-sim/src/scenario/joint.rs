@@ -27,11 +27,7 @@ impl Scenario {
     /// The deadzone output that holds `spec`'s link at the operating point
     /// (V): gravity's torque over the torque per volt.
     fn holding_output(&self, spec: &PlantSpec) -> f64 {
-        let torque = if spec.gravity {
-            spec.m * spec.L * spec.g * self.q0_rad.cos()
-        } else {
-            0.0
-        };
+        let torque = spec.gravity_torque_peak_nm() * self.q0_rad.cos();
         torque / link_params_of(spec).torque_gain()
     }
 
@@ -173,6 +169,18 @@ impl Scenario {
                 keys.push(("J_m", p.J_m, n.J_m));
             }
             PlantKind::Link => {}
+        }
+        // the inertia and gravity torque when given directly (otherwise
+        // they follow from `m`, `L`, `g` above)
+        if p.J.is_some() || n.J.is_some() {
+            keys.push(("J", p.link_inertia_kg_m2(), n.link_inertia_kg_m2()));
+        }
+        if p.tau_g.is_some() || n.tau_g.is_some() {
+            keys.push((
+                "tau_g",
+                p.gravity_torque_peak_nm(),
+                n.gravity_torque_peak_nm(),
+            ));
         }
         keys.into_iter()
             .filter(|(_, a, b)| a != b)

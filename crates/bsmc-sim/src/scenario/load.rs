@@ -350,6 +350,12 @@ impl Scenario {
             pos(x, f)?;
         }
         nonneg(p.g, "g")?;
+        if let Some(j) = p.J {
+            pos(j, "J")?;
+        }
+        if let Some(t) = p.tau_g {
+            nonneg(t, "tau_g")?;
+        }
         pos(p.m_r, "m_r")?;
         pos(p.m_l, "m_l")?;
         nonneg(p.d_r, "d_r")?;

@@ -2,7 +2,8 @@
 //! scenario's constants to the strict-feedback coordinates, the nominal
 //! model, the observer's placement and the [`StrictConfig`].
 //!
-//! Coordinates (`J = m L^2 / 3`, `K_u = n k_t / R_m`, `G(q) = m L g cos q`):
+//! Coordinates (`J = m L^2 / 3` unless `plant.J` is set, `K_u = n k_t /
+//! R_m`, `G(q) = tau_g cos q` with `tau_g = m L g` unless `plant.tau_g` is set):
 //! - `motor-link`: `x = (q, q', (n k_t / J) i)`, so that
 //!   `x3' = b_u D(V) - (R_m/L_m) x3 - (n k_t)^2/(J L_m) x2` with
 //!   `b_u = n k_t / (J L_m)`; gravity `-G/J` and friction `-F_f/J` on channel 2.
@@ -37,9 +38,9 @@ pub(crate) struct StrictModel<const N: usize> {
 
 /// The model of `p` in the coordinates above, for order `N` (3 or 4).
 pub(crate) fn strict_model<const N: usize>(p: &PlantSpec) -> StrictModel<N> {
-    let j = p.m * p.L * p.L / 3.0;
+    let j = p.link_inertia_kg_m2();
     let kn = p.n * p.k_t;
-    let mgl = if p.gravity { p.m * p.L * p.g } else { 0.0 };
+    let mgl = p.gravity_torque_peak_nm();
     let mut linear = SMatrix::<f64, N, N>::zeros();
     let mut gravity = SVector::<f64, N>::zeros();
     gravity[1] = -mgl / j;
@@ -135,6 +136,7 @@ impl Scenario {
             gravity_enabled: l.gravity_enabled,
             deadzone: l.deadzone,
             friction: Some(l.friction),
+            geometry: l.geometry,
         }
     }
 

@@ -330,6 +330,16 @@ pub struct NominalSpec {
     /// Nominal gravity (m/s^2); unset = `plant.g`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub g: Option<f64>,
+    /// Nominal link inertia (kg m^2) at the nominal mass; unset = `plant.J`
+    /// scaled by `nominal.m / plant.m` when that is set, else `m L^2 / 3` of
+    /// the nominal `m` and `L`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub J: Option<f64>,
+    /// Nominal peak gravity torque (Nm) at the nominal mass; unset =
+    /// `plant.tau_g` scaled by `nominal.m / plant.m` when that is set, else
+    /// `m g L` of the nominal `m`, `g` and `L`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tau_g: Option<f64>,
     /// Nominal gear ratio; unset = `plant.n`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub n: Option<f64>,

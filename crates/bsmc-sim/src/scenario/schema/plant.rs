@@ -4,7 +4,7 @@
 use schemars::JsonSchema;
 use serde::{Deserialize, Serialize};
 
-use crate::plant::LinkParams;
+use crate::plant::{LinkParams, MassGeometry};
 
 /// Plant parameters (MODEL.md section 1 symbols).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
@@ -22,6 +22,17 @@ pub struct PlantSpec {
     pub L: f64,
     /// `g` (m/s^2).
     pub g: f64,
+    /// Link inertia `J` (kg m^2) at mass `m`; unset = the paper's `m L^2 /
+    /// 3`. A uniform rod pivoted at an end is `m L^2 / 3`, a point mass at
+    /// `L` is `m L^2`; a mass change scales it with the mass.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub J: Option<f64>,
+    /// Peak gravity torque `tau_g` (Nm) at mass `m`, `G(q) = tau_g cos q`;
+    /// unset = the paper's `m g L`. A uniform rod is `m g L / 2`, a point mass
+    /// at `L` is `m g L`; a mass change scales it with the mass; `gravity =
+    /// false` turns it off.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub tau_g: Option<f64>,
     /// Gear ratio `n`.
     pub n: f64,
     /// `k_t` (Nm/A).
@@ -90,6 +101,32 @@ pub enum PlantKind {
     MotorLink,
     /// Spong's elastic joint (drive, spring, link; friction on the drive), order 4.
     FlexibleJoint,
+}
+
+impl PlantSpec {
+    /// The link inertia `J` (kg m^2): `plant.J`, or `m L^2 / 3`.
+    pub fn link_inertia_kg_m2(&self) -> f64 {
+        self.geometry().inertia_kg_m2(self.m, self.L)
+    }
+
+    /// The gravity torque's peak `tau_g` (Nm): `plant.tau_g`, or `m g L`;
+    /// 0 with `gravity = false`.
+    pub fn gravity_torque_peak_nm(&self) -> f64 {
+        if self.gravity {
+            self.geometry()
+                .gravity_torque_peak_nm(self.m, self.L, self.g)
+        } else {
+            0.0
+        }
+    }
+
+    /// `J` and `tau_g` per kilogram of `m`, the form the plants keep.
+    pub fn geometry(&self) -> MassGeometry {
+        MassGeometry {
+            inertia_per_kg_m2: self.J.map(|j| j / self.m),
+            gravity_torque_per_kg: self.tau_g.map(|t| t / self.m),
+        }
+    }
 }
 
 impl PlantKind {
@@ -281,6 +318,8 @@ impl Default for PlantSpec {
             m: p.mass_kg,
             L: p.length_m,
             g: p.gravity_m_s2,
+            J: None,
+            tau_g: None,
             n: p.gear_ratio,
             k_t: p.torque_constant_nm_per_a,
             R_m: p.resistance_ohm,
