@@ -168,7 +168,7 @@ struct IdentifyArgs {
     set: Vec<String>,
     /// The link's inertia J (kg m^2), taken as known: the physical values
     /// (F_c = J a_c, ...) and the TOML's constants. Default: the base
-    /// scenario's m L^2 / 3 (the paper's link without one).
+    /// scenario's J (plant.J, or m L^2 / 3; the paper's link without one).
     #[arg(long, value_name = "KG_M2", allow_negative_numbers = true)]
     inertia: Option<f64>,
     /// Write a scenario TOML with the identified plant.
@@ -191,6 +191,17 @@ struct IdentifyArgs {
     /// Fix the gravity term at 0 (a rig whose joint axis is vertical).
     #[arg(long)]
     no_gravity: bool,
+    /// The speed |q'| (rad/s) below which a sample counts as sticking: a
+    /// window with more than 5 % of such samples is left out. Raise it to
+    /// fit only the sliding regime when the joint's low-speed friction is
+    /// not the model's (docs/IDENTIFY.md section 8).
+    #[arg(
+        long,
+        value_name = "RAD_S",
+        default_value_t = bsmc_sim::IdentifyOptions::default().stick_velocity_rad_s,
+        allow_negative_numbers = true
+    )]
+    min_speed: f64,
 }
 
 #[derive(Args, Debug)]

@@ -168,6 +168,24 @@ fn the_commissioning_flow_end_to_end() {
     let o = bsmc(&["scenarios", "show", &plain]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("d_l = -0.3199"), "{}", stdout(&o));
+    // the inertia and the gravity torque as they are (not a stand-in m, L)
+    let shown = stdout(&o);
+    let value = |key: &str| -> f64 {
+        let line = shown.lines().find(|l| l.starts_with(key)).expect(key);
+        line.split('=').nth(1).unwrap().trim().parse().unwrap()
+    };
+    // the paper's J = m L^2 / 3 (taken as known), tau_g = m g L = 14.433 Nm
+    assert!((value("J =") / 0.2011597 - 1.0).abs() < 1e-6, "{shown}");
+    assert!((value("tau_g =") / 14.4335 - 1.0).abs() < 5e-3, "{shown}");
+    // a minimum speed leaves the slow windows out
+    let o = bsmc(&["identify", &vrun, &hrun, "--min-speed", "0.1", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let fast: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let (n_fast, n_all) = (
+        fast["windows_used"].as_u64().unwrap(),
+        j["windows_used"].as_u64().unwrap(),
+    );
+    assert!(n_fast < n_all / 2, "{n_fast} of {n_all}");
 }
 
 #[test]
@@ -222,6 +240,14 @@ fn bad_input_is_one_line_naming_what_is_wrong() {
     one_line_error(
         &bsmc(&["identify", still.to_str().unwrap(), "--inertia", "-1"]),
         &["--inertia"],
+    );
+    one_line_error(
+        &bsmc(&["identify", still.to_str().unwrap(), "--min-speed", "-1"]),
+        &["--min-speed -1", ">= 0"],
+    );
+    one_line_error(
+        &bsmc(&["identify", still.to_str().unwrap(), "--min-speed", "100"]),
+        &["no motion", "100 rad/s, the minimum speed"],
     );
     // a missing argument is the parser's (exit status 2)
     assert_eq!(bsmc(&["excite", "--q0", "0"]).status.code(), Some(2));

@@ -282,4 +282,5 @@ def _identify(
     scenario: Optional[_Scenario] = None,
     overrides: _Overrides = None,
     inertia: Optional[float] = None,
+    min_speed: Optional[float] = None,
 ) -> Identification: ...

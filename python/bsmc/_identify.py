@@ -28,6 +28,7 @@ def identify(
     angle_column: str = "y",
     half_width: float = 0.1,
     gravity: bool = True,
+    min_speed: Optional[float] = None,
 ) -> Identification:
     """Estimates the link's model from recorded runs, by least squares with
     standard errors: in acceleration units,
@@ -53,11 +54,16 @@ def identify(
         overrides: dotted keys applied to ``scenario`` (as ``--set``).
         inertia: the link's inertia J (kg m^2), taken as known: the physical
             values and the TOML's constants. Default: the base scenario's
-            ``m L^2 / 3`` (the paper's link without one).
+            ``J`` (``plant.J``, or ``m L^2 / 3``; the paper's link without one).
         time_column, voltage_column, angle_column: the CSV columns (the
             defaults are ``bsmc run --csv``'s).
         half_width: half-width of the modulating windows (s).
         gravity: ``False`` fixes ``a_g = 0`` (a joint whose axis is vertical).
+        min_speed: the speed ``|q'|`` (rad/s) below which a sample counts as
+            sticking; a window with more than 5 % of such samples is left
+            out (default 0.01, as ``--min-speed``). Raise it to fit only the
+            sliding regime when the joint's friction at low speed is not
+            the model's (docs/IDENTIFY.md section 8).
 
     Returns:
         An :class:`Identification`: ``estimates``, ``std_errors`` (dicts by
@@ -88,6 +94,7 @@ def identify(
         scenario,
         overrides,
         inertia,
+        None if min_speed is None else float(min_speed),
     )
 
 

@@ -94,6 +94,12 @@ def test_identifies_the_plant_from_excite_runs(excited: Dict[str, Tuple[Path, Pa
     # without a base: the identified values are the [plant]
     plain = bsmc.identify(runs).to_toml()
     assert "[nominal]" not in plain or "k_t" not in plain.split("[nominal]")[1]
+    # the inertia and gravity torque as they are, not a stand-in mass and length
+    assert "\nJ = 0.2011" in plain and "\ntau_g = " in plain
+    # a minimum speed leaves the slow windows out (--min-speed)
+    fast = bsmc.identify(runs, min_speed=0.1)
+    assert fast.windows_used < fit.windows_used / 2
+    assert fast.estimates["b_u"] == pytest.approx(fit.estimates["b_u"], rel=0.05)
 
 
 def test_arrays_and_runs_give_the_file_result(excited: Dict[str, Tuple[Path, Path]]) -> None:
@@ -132,6 +138,10 @@ def test_bad_input_raises_naming_what_is_wrong(tmp_path: Path) -> None:
         bsmc.identify(tmp_path / "does-not-exist.csv")
     with pytest.raises(bsmc.ConfigError, match="inertia"):
         bsmc.identify((t, t, t), inertia=-1.0)
+    with pytest.raises(bsmc.ConfigError, match="min_speed"):
+        bsmc.identify((t, t, t), min_speed=-1.0)
+    with pytest.raises(bsmc.ConfigError, match="minimum speed"):
+        bsmc.identify((t, np.full_like(t, 0.1), np.full_like(t, 0.5)), min_speed=100.0)
     with pytest.raises(bsmc.ConfigError, match="not finite"):
         bsmc.identify((t, np.full_like(t, np.nan), t))
     with pytest.raises(TypeError, match=r"runs\[0\]"):

@@ -204,7 +204,7 @@ pub(super) fn cmd_identify(a: IdentifyArgs) -> Result<(), BoxError> {
         }
         None => {
             let s = base.clone().unwrap_or_default();
-            s.link_params().inertia_kg_m2(s.plant.m)
+            s.plant.link_inertia_kg_m2()
         }
     };
     let columns = CsvColumns {
@@ -221,6 +221,7 @@ pub(super) fn cmd_identify(a: IdentifyArgs) -> Result<(), BoxError> {
         half_width_secs: a.half_width,
         stride_secs: 0.5 * a.half_width,
         gravity: !a.no_gravity,
+        stick_velocity_rad_s: a.min_speed,
         ..IdentifyOptions::default()
     };
     let fit = identify(&runs, &options).map_err(|e| match e {
@@ -228,6 +229,10 @@ pub(super) fn cmd_identify(a: IdentifyArgs) -> Result<(), BoxError> {
             option: "half_width_secs" | "stride_secs",
             message,
         } => format!("--half-width {}: {message}", a.half_width),
+        bsmc_sim::IdentifyError::BadOption {
+            option: "stick_velocity_rad_s",
+            message,
+        } => format!("--min-speed {}: {message}", a.min_speed),
         other => other.to_string(),
     })?;
     if let Some(path) = &a.toml {

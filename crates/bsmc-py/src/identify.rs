@@ -18,6 +18,10 @@ impl From<IdentifyError> for Error {
     fn from(e: IdentifyError) -> Self {
         match e {
             IdentifyError::Scenario(s) => s.into(),
+            IdentifyError::BadOption {
+                option: "stick_velocity_rad_s",
+                message,
+            } => Error::config("min_speed", format!("min_speed {message}")),
             IdentifyError::BadOption { option, .. } => {
                 let key = match option {
                     "half_width_secs" | "stride_secs" => "half_width",
@@ -250,7 +254,7 @@ impl PyIdentification {
 /// `runs`: each a path (str or os.PathLike) or a `(t, volts, y)` tuple of
 /// 1-D arrays.
 #[pyfunction]
-#[pyo3(signature = (runs, columns, half_width, gravity, scenario = None, overrides = None, inertia = None))]
+#[pyo3(signature = (runs, columns, half_width, gravity, scenario = None, overrides = None, inertia = None, min_speed = None))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn _identify(
     py: Python<'_>,
@@ -261,6 +265,7 @@ pub(crate) fn _identify(
     scenario: Option<PathBuf>,
     overrides: Option<&Bound<'_, PyAny>>,
     inertia: Option<f64>,
+    min_speed: Option<f64>,
 ) -> PyResult<PyIdentification> {
     guard(|| {
         let cols = CsvColumns {
@@ -287,7 +292,7 @@ pub(crate) fn _identify(
             }
             None => {
                 let s = base.clone().unwrap_or_default();
-                s.link_params().inertia_kg_m2(s.plant.m)
+                s.plant.link_inertia_kg_m2()
             }
         };
         enum Item {
@@ -312,11 +317,13 @@ pub(crate) fn _identify(
                 real_vector(py, &format!("runs[{i}] y"), &tuple.2)?,
             ));
         }
+        let defaults = IdentifyOptions::default();
         let options = IdentifyOptions {
             half_width_secs: half_width,
             stride_secs: 0.5 * half_width,
             gravity,
-            ..IdentifyOptions::default()
+            stick_velocity_rad_s: min_speed.unwrap_or(defaults.stick_velocity_rad_s),
+            ..defaults
         };
         let fit = py
             .detach(|| {

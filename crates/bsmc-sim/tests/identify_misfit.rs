@@ -74,15 +74,16 @@ fn soft_run(truth: &AccelModel, v0: f64, q0: f64) -> RunData {
 }
 
 fn fit_of(v0: f64) -> (Fit, AccelModel) {
+    fit_with(v0, &IdentifyOptions::default())
+}
+
+fn fit_with(v0: f64, options: &IdentifyOptions) -> (Fit, AccelModel) {
     let truth = AccelModel::of_plant(&Scenario::load("paper-sim").expect("shipped"));
     let runs = [
         soft_run(&truth, v0, std::f64::consts::FRAC_PI_2),
         soft_run(&truth, v0, 0.0),
     ];
-    (
-        identify(&runs, &IdentifyOptions::default()).expect("fit"),
-        truth,
-    )
+    (identify(&runs, options).expect("fit"), truth)
 }
 
 fn print(label: &str, fit: &Fit, truth: &AccelModel) {
@@ -145,4 +146,51 @@ fn with_a_sharp_friction_the_same_loop_fits() {
     // the standard errors are the white-noise ones
     assert_eq!(fit.std_errors, fit.white_noise_std_errors);
     assert!(fit.render_report(1.0).contains("model  fits"));
+}
+
+/// A minimum speed above the friction's soft band fits only the sliding
+/// regime, where `tanh(q'/v0)` is `sgn(q')`: the model fits again and the
+/// constants come out (`--min-speed`, `min_speed=`; IDENTIFY.md section 8).
+#[test]
+fn a_minimum_speed_above_the_soft_band_fits_the_sliding_regime() {
+    for v0 in [0.02, 0.05] {
+        let options = IdentifyOptions {
+            stick_velocity_rad_s: 0.3,
+            ..IdentifyOptions::default()
+        };
+        let (all, _) = fit_of(v0);
+        let (fit, truth) = fit_with(v0, &options);
+        print(
+            &format!("soft friction, v0 = {v0} rad/s, min speed 0.3 rad/s"),
+            &fit,
+            &truth,
+        );
+        eprintln!(
+            "windows {} of the default {}",
+            fit.windows_used, all.windows_used
+        );
+        assert!(
+            fit.windows_used < all.windows_used / 4,
+            "the slow windows are out"
+        );
+        let check = fit.model_check.as_ref().expect("checked");
+        assert!(check.fits, "v0 {v0}: {check:?}");
+        let t = truth.to_array();
+        let a_c_all = (all.model.a_c / truth.a_c - 1.0).abs();
+        for (i, e) in fit.estimates().iter().enumerate() {
+            let off = if i >= 5 {
+                (e.value - t[i]).abs() // breakpoints (V)
+            } else {
+                (e.value / t[i] - 1.0).abs()
+            };
+            assert!(off < 1e-3, "v0 {v0}: {} = {} vs {}", e.name, e.value, t[i]);
+        }
+        let a_c = (fit.model.a_c / truth.a_c - 1.0).abs();
+        eprintln!(
+            "a_c off by {:.4} % (default min speed: {:.2} %)",
+            100.0 * a_c,
+            100.0 * a_c_all
+        );
+        assert!(a_c < a_c_all / 10.0);
+    }
 }

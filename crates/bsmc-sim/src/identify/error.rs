@@ -74,7 +74,7 @@ pub enum IdentifyError {
         needed_secs: f64,
     },
     /// Too few windows in which the link slides.
-    #[error("no motion: {usable} of {total} windows have the link sliding (|q'| >= {stick_velocity} rad/s); at least {needed} are needed (a run that moves, e.g. `bsmc excite`)")]
+    #[error("no motion: {usable} of {total} windows have the link sliding (|q'| >= {stick_velocity} rad/s, the minimum speed); at least {needed} are needed (a run that moves, e.g. `bsmc excite`)")]
     NoMotion {
         /// Usable windows.
         usable: usize,
