@@ -76,6 +76,8 @@ pub fn draw_map(
             .configure_mesh()
             .x_desc(x.key.as_str())
             .y_desc(y.key.as_str())
+            .x_label_formatter(&crate::plot::tick)
+            .y_label_formatter(&crate::plot::tick)
             .disable_mesh()
             .draw()
             .map_err(|e| e.to_string())?;

@@ -102,6 +102,18 @@ pub(crate) fn decimate(t: &[f64], y: &[f64], (t0, t1): (f64, f64)) -> Vec<(f64, 
     out
 }
 
+/// An axis tick as plotters prints it, without the `-0.0` of a tick a
+/// rounding error below zero.
+pub(crate) fn tick(value: &f64) -> String {
+    use plotters::coord::ranged1d::ValueFormatter;
+    use plotters::coord::types::RangedCoordf64;
+    let text = RangedCoordf64::format(value);
+    match text.strip_prefix('-') {
+        Some(rest) if rest.chars().all(|c| c == '0' || c == '.') => rest.to_string(),
+        _ => text,
+    }
+}
+
 fn range_of(lines: &[Line<'_>], window: (f64, f64)) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for l in lines {
@@ -172,6 +184,8 @@ pub(crate) fn draw(path: &Path, fig: &Figure<'_>) -> Result<(), BoxError> {
                 .map_err(|e| e.to_string())?;
             let mut mesh = chart.configure_mesh();
             mesh.y_desc(panel.ylabel.as_str())
+                .x_label_formatter(&tick)
+                .y_label_formatter(&tick)
                 .light_line_style(WHITE)
                 .bold_line_style(RGBColor(235, 235, 235))
                 .y_labels(5);
@@ -234,7 +248,15 @@ pub(crate) fn draw(path: &Path, fig: &Figure<'_>) -> Result<(), BoxError> {
                         .map_err(|e| e.to_string())?;
                 }
             }
-            for l in &panel.lines {
+            // the widest curves first, so that a small error is drawn over
+            // a large one instead of under it (the legend keeps its order)
+            let mut order: Vec<&Line<'_>> = panel.lines.iter().collect();
+            let peak = |l: &Line<'_>| {
+                let (lo, hi) = range_of(std::slice::from_ref(l), fig.window);
+                hi - lo
+            };
+            order.sort_by(|a, b| peak(b).total_cmp(&peak(a)));
+            for l in order {
                 chart
                     .draw_series(LineSeries::new(
                         decimate(l.t, &l.y, fig.window),
@@ -325,6 +347,15 @@ pub(crate) fn draw(path: &Path, fig: &Figure<'_>) -> Result<(), BoxError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ticks_print_no_negative_zero() {
+        assert_eq!(tick(&-1e-17), "0.0");
+        assert_eq!(tick(&-0.0), "0.0");
+        assert_eq!(tick(&-0.05), "-0.05");
+        assert_eq!(tick(&0.005), "0.005");
+        assert_eq!(tick(&-10.0), "-10.0");
+    }
 
     #[test]
     fn decimation_keeps_every_peak_and_the_window() {

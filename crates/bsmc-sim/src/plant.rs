@@ -96,7 +96,11 @@ pub struct MassGeometry {
 impl MassGeometry {
     /// `J` (kg m^2) of a link of `mass_kg`, length `length_m`.
     pub fn inertia_kg_m2(&self, mass_kg: f64, length_m: f64) -> f64 {
-        mass_kg * self.inertia_per_kg_m2.unwrap_or(length_m * length_m / 3.0)
+        // the paper's `m L^2 / 3` in its order of operations (bit-identical runs)
+        match self.inertia_per_kg_m2 {
+            Some(per_kg) => mass_kg * per_kg,
+            None => mass_kg * length_m * length_m / 3.0,
+        }
     }
 
     /// The gravity torque's peak `tau_g` (Nm, `G(q) = tau_g cos q`) of a
