@@ -317,3 +317,9 @@ def test_controller_takes_scenario_and_preset_in_either_order() -> None:
     assert lone.preset == "bsdfc" and lone.order == 4
     with pytest.raises(bsmc.ConfigError):
         bsmc.Controller("no-such-thing", "neither")
+    # a lone typo is named as neither, with the shipped scenarios listed
+    with pytest.raises(bsmc.ConfigError, match=r'"paper-sm" is neither a preset .* nor a '
+                       r"scenario: unknown scenario `paper-sm` \(shipped: paper-sim"):
+        bsmc.Controller("paper-sm")
+    with pytest.raises(bsmc.ConfigError, match="neither a preset"):
+        bsmc.Controller("bsdf")

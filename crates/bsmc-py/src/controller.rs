@@ -184,6 +184,22 @@ impl PyController {
             {
                 (PathBuf::from("bsdfc"), preset)
             }
+            // a lone name that is neither: say both, not only "unknown preset"
+            None => {
+                let name = preset.to_string_lossy().into_owned();
+                return guard(|| {
+                    let why = bsmc_sim::Scenario::load(&name)
+                        .err()
+                        .map_or_else(String::new, |e| e.to_string());
+                    Err(crate::errors::Error::config(
+                        "preset",
+                        format!(
+                            "\"{name}\" is neither a preset (bc, bsc, bsdc, bdfc, bsdfc) nor a scenario: {why}"
+                        ),
+                    )
+                    .into())
+                });
+            }
             s => (preset, s.unwrap_or_else(|| PathBuf::from(DEFAULT_SCENARIO))),
         };
         let preset = preset.to_string_lossy().into_owned();
