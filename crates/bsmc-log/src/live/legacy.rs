@@ -126,8 +126,15 @@ fn serve(mut client: TcpStream, upstream: SocketAddr) -> io::Result<()> {
     Ok(())
 }
 
+/// At most this many proxied connections at once: one more is closed at
+/// once (a viewer opens one or two; this bounds the threads a flood of
+/// connections could start).
+pub(crate) const MAX_CONNECTIONS: usize = 32;
+
 /// Accepts on `listener` until `stop`, each connection proxied to the SDK's
-/// server at `upstream` on its own thread.
+/// server at `upstream` on its own thread. At `stop` every connection still
+/// open is shut down (a client still in its handshake included) and its
+/// thread joined, so no thread of the proxy outlives the server.
 pub(crate) fn spawn(
     listener: TcpListener,
     upstream: SocketAddr,
@@ -137,19 +144,36 @@ pub(crate) fn spawn(
     std::thread::Builder::new()
         .name("bsmc-live-accept".into())
         .spawn(move || {
+            let mut open: Vec<(JoinHandle<()>, TcpStream)> = Vec::new();
             while !stop.load(Ordering::Relaxed) {
+                // forget the connections that have ended
+                open.retain(|(h, _)| !h.is_finished());
                 match listener.accept() {
+                    Ok((s, _)) if open.len() >= MAX_CONNECTIONS => {
+                        let _ = s.shutdown(Shutdown::Both);
+                    }
                     Ok((s, _)) => {
                         let _ = s.set_nonblocking(false);
                         let _ = s.set_nodelay(true);
-                        let _ = std::thread::Builder::new()
+                        let Ok(peer) = s.try_clone() else { continue };
+                        let conn = std::thread::Builder::new()
                             .name("bsmc-live-conn".into())
                             .spawn(move || {
                                 let _ = serve(s, upstream);
                             });
+                        if let Ok(h) = conn {
+                            open.push((h, peer));
+                        }
                     }
                     Err(_) => std::thread::sleep(Duration::from_millis(20)),
                 }
+            }
+            // unblock every connection (its reads return), then wait for it
+            for (_, s) in &open {
+                let _ = s.shutdown(Shutdown::Both);
+            }
+            for (h, _) in open {
+                let _ = h.join();
             }
         })
 }
