@@ -249,6 +249,23 @@ fn bad_input_is_one_line_naming_what_is_wrong() {
         &bsmc(&["identify", still.to_str().unwrap(), "--min-speed", "100"]),
         &["no motion", "100 rad/s, the minimum speed"],
     );
+    // an order-n base: refused before anything is written
+    let never = path("order-n.csv");
+    one_line_error(
+        &bsmc(&[
+            "excite",
+            "--q0",
+            "0",
+            "--v-limit",
+            "12",
+            "--scenario",
+            "flexible-joint",
+            "--out",
+            &never,
+        ]),
+        &["plant.kind", "rigid link only"],
+    );
+    assert!(!std::path::Path::new(&never).exists());
     // a missing argument is the parser's (exit status 2)
     assert_eq!(bsmc(&["excite", "--q0", "0"]).status.code(), Some(2));
     assert_eq!(bsmc(&["identify"]).status.code(), Some(2));

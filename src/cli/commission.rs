@@ -4,7 +4,9 @@
 use super::*;
 
 pub(super) fn cmd_excite(a: ExciteArgs) -> Result<(), BoxError> {
-    use bsmc_sim::{design_excitation, excitation_scenario, AccelModel, ExciteSpec};
+    use bsmc_sim::{
+        check_excitable, design_excitation, excitation_scenario, AccelModel, ExciteSpec,
+    };
     let base = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
     let preset: Preset = a
         .preset
@@ -22,6 +24,8 @@ pub(super) fn cmd_excite(a: ExciteArgs) -> Result<(), BoxError> {
         dt_secs: base.controller.dt_secs,
         ..ExciteSpec::default()
     };
+    // before anything is written
+    check_excitable(&base)?;
     let ex =
         design_excitation(&spec, &AccelModel::of_scenario(&base, true)).map_err(|e| match e {
             bsmc_sim::IdentifyError::BadOption { option, message } => {
@@ -248,6 +252,9 @@ pub(super) fn cmd_identify(a: IdentifyArgs) -> Result<(), BoxError> {
         outln!("{}", serde_json::to_string(&fit.to_json(inertia))?);
     } else {
         out!("{}", fit.render_report(inertia));
+        if let Some(note) = base.as_ref().and_then(bsmc_sim::order_n_note) {
+            outln!("note        {note}");
+        }
         if let Some(path) = &a.toml {
             outln!(
                 "scenario    {} (bsmc run --scenario {}{})",

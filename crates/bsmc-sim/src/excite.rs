@@ -381,6 +381,26 @@ impl Excitation {
 /// samples near the breakpoints) and carries no sliding-mode switching.
 pub const EXCITE_PRESET: bsmc_core::Preset = bsmc_core::Preset::Bc;
 
+/// Whether `bsmc excite` can simulate its excitation on `base`: the paper's
+/// rigid link only (an order-`n` loop tracks sines only, and identification
+/// fits the rigid link's model). An error names `plant.kind`.
+pub fn check_excitable(base: &Scenario) -> Result<(), SimError> {
+    if base.order() != 2 {
+        return Err(SimError::Config {
+            field: "plant.kind".into(),
+            message: format!(
+                "`{}`: the excitation is designed and simulated on the paper's rigid link only \
+                 (`plant.kind = \"link\"`): an order-{} loop tracks sines only, and the identified \
+                 model is the rigid link's (docs/IDENTIFY.md section 9); use a `kind = \"link\"` \
+                 scenario with the joint's constants (its reference drives any loop on a rig)",
+                base.plant.kind.name(),
+                base.order()
+            ),
+        });
+    }
+    Ok(())
+}
+
 /// The closed-loop experiment on the simulator: `base` with the reference
 /// read from `csv_path` (the excitation's CSV), the operating point, the
 /// controller's `v_max_volts` set to the limit, the duration of the
@@ -393,6 +413,7 @@ pub fn excitation_scenario(
     csv_path: &str,
     encoder_resolution_rad: Option<f64>,
 ) -> Result<Scenario, SimError> {
+    check_excitable(base)?;
     let mut s = base.clone();
     s.disturbances = Default::default();
     s.faults.clear();
@@ -404,6 +425,9 @@ pub fn excitation_scenario(
         ("reference.kind", "\"csv\""),
         ("reference.file", &file),
         ("reference.start_secs", "0"),
+        // the excitation starts from rest by itself (a base's fade-in is
+        // for its sine: the order-n scenarios ship one)
+        ("reference.fade_in_secs", "0"),
         ("q0_rad", &q0),
         ("controller.v_max_volts", &vmax),
         ("duration_secs", &dur),

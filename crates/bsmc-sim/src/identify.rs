@@ -57,7 +57,7 @@ pub use check::{ModelCheck, FOLDS, MAX_DISPERSION, MAX_PREDICTION_RATIO, MAX_SPR
 pub use data::{CsvColumns, RunData};
 use design::{build_design, svd_of, Design, Window};
 pub use error::IdentifyError;
-pub use fit::{Estimate, Fit, ReportRow, RunSummary, WindowFit};
+pub use fit::{order_n_note, Estimate, Fit, ReportRow, RunSummary, WindowFit};
 
 /// Number of estimated parameters.
 pub const N_PARAMS: usize = 7;

@@ -208,6 +208,14 @@ fn without_a_base_the_identified_values_are_the_plant() {
         assert!((a / b - 1.0).abs() < 2e-3, "{m:?} vs {truth:?}");
     }
     assert!(fit.to_scenario(None, -1.0).is_err());
+    // over an order-n base the TOML says what it did not identify
+    let motor = Scenario::load("motor-link").unwrap();
+    let text = fit.to_scenario_toml(Some(&motor), j).unwrap();
+    assert!(
+        text.contains("# NOTE: the model identified is the rigid link's") && text.contains("`L_m`")
+    );
+    let paper = fit.to_scenario_toml(Some(&Scenario::default()), j).unwrap();
+    assert!(!paper.contains("# NOTE"));
 }
 
 /// A uniform rod (`plant.tau_g = m g L / 2`, half the paper's gravity

@@ -194,6 +194,9 @@ impl Fit {
                 e.name, e.value, e.std_error, e.unit
             ));
         }
+        if let Some(note) = base.and_then(order_n_note) {
+            out.push_str(&format!("# NOTE: {note}\n"));
+        }
         if let Some(c) = self.model_check.as_ref().filter(|c| !c.fits) {
             out.push_str(&format!(
                 "# WARNING: the model does not fit the data (left-out stretches predicted to {:.2}x \
@@ -205,6 +208,21 @@ impl Fit {
         out.push_str(&s.to_toml()?);
         Ok(out)
     }
+}
+
+/// What an identification over an order-`n` base leaves as it was (`None`
+/// for the paper's link): the model fitted is the rigid link's.
+pub fn order_n_note(base: &Scenario) -> Option<String> {
+    let kept = match base.plant.kind {
+        crate::PlantKind::Link => return None,
+        crate::PlantKind::MotorLink => "`L_m`",
+        crate::PlantKind::FlexibleJoint => "`k_s` and `J_m`",
+    };
+    Some(format!(
+        "the model identified is the rigid link's (order 2, docs/IDENTIFY.md section 9); the base's \
+         `plant.kind = \"{}\"` keeps its own {kept}, not identified",
+        base.plant.kind.name()
+    ))
 }
 
 /// `x` rounded to `digits` significant digits (for people: an inertia of
