@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """The test suite must leave the files a user keeps in the repository
 untouched: `snapshot OUT` records the SHA-256 of every file under the
-repository (build products under target/, the Python extension, caches and
-.git excluded), `check OUT` compares and fails on a file changed, removed or
+repository (build products under target/, the Python extension, caches,
+virtualenvs and .git excluded; a file over 64 MB by its size and
+modification time), `check OUT` compares and fails on a file changed, removed or
 created. scripts/test.sh brackets the whole suite with the two calls, so a test
 that writes run.csv or identified.toml into the root (the names the README's
 commands write) fails the suite instead of overwriting the user's copy.
@@ -21,15 +22,33 @@ SKIP_FILES = {os.path.join("python", "bsmc", "_bsmc.abi3.so")}
 def snapshot():
     files = {}
     for top, dirs, names in os.walk(ROOT):
-        dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.endswith(".egg-info"))
+        # a user's virtualenv in the checkout is theirs, and large: the
+        # suite installs into target/py-venv only
+        dirs[:] = sorted(d for d in dirs if d not in SKIP_DIRS and not d.endswith(".egg-info")
+                         and not os.path.isfile(os.path.join(top, d, "pyvenv.cfg")))
         for name in names:
             path = os.path.join(top, name)
             rel = os.path.relpath(path, ROOT)
             if rel in SKIP_FILES or not os.path.isfile(path) or os.path.islink(path):
                 continue
-            with open(path, "rb") as f:
-                files[rel] = hashlib.sha256(f.read()).hexdigest()
+            files[rel] = fingerprint(path)
     return files
+
+
+# a user's data file this large (a long log, a dataset) is compared by size
+# and modification time instead of read whole twice per suite
+HASH_LIMIT_BYTES = 64 << 20
+
+
+def fingerprint(path):
+    st = os.stat(path)
+    if st.st_size > HASH_LIMIT_BYTES:
+        return f"size {st.st_size} mtime_ns {st.st_mtime_ns}"
+    digest = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
 
 
 def main():

@@ -50,14 +50,30 @@ def command_of(line):
     return re.sub(r"\s+#.*$", "", line).strip()
 
 
+# what a checkout that is not a git clone (a release tarball) has besides
+# the sources: build products and caches, never linked into the scratch dir
+UNTRACKED = {".git", "target", "__pycache__", ".pytest_cache", ".mypy_cache"}
+
+
+def top_level_entries():
+    """The repository's top-level entries: git's tracked ones, or without git
+    (a tarball, no git on the machine) every entry but build products."""
+    try:
+        tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True,
+                                 text=True, check=True).stdout.split()
+        if tracked:
+            return sorted({path.split("/")[0] for path in tracked})
+    except (OSError, subprocess.CalledProcessError):
+        pass
+    return sorted(e for e in os.listdir(ROOT) if e not in UNTRACKED)
+
+
 def main():
     text = open(os.path.join(ROOT, "README.md"), encoding="utf-8").read()
     scratch = tempfile.mkdtemp(prefix="bsmc-readme-")
     work = os.path.join(scratch, "work")
     os.mkdir(work)
-    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True,
-                             check=True).stdout.split()
-    for top in sorted({path.split("/")[0] for path in tracked}):
+    for top in top_level_entries():
         os.symlink(os.path.join(ROOT, top), os.path.join(work, top))
     env = dict(os.environ)
     # `cargo install` reuses the release build of the suite instead of
