@@ -113,21 +113,65 @@ pub fn linearize<T: Real, const M: usize>(
     ])
 }
 
-/// The eigenvalues of `A` (a real Schur decomposition; no allocation).
+/// At most this many QR sweeps of the Schur decomposition (nalgebra's
+/// default is unbounded, and a matrix of huge or non-finite entries never
+/// converges: `bsmc analyze` hung on `gains.c1 = 1e300`). A well-scaled
+/// 5 x 5 matrix takes a few dozen.
+pub(crate) const MAX_SCHUR_SWEEPS: usize = 1000;
+
+/// The eigenvalues of `A` (a real Schur decomposition; no allocation),
+/// bounded in time: a matrix with a non-finite entry, or one whose
+/// decomposition does not converge in [`MAX_SCHUR_SWEEPS`], gives
+/// eigenvalues of infinite modulus (a loop that cannot be shown stable).
 pub fn eigenvalues<T: Real>(a: &SMatrix<T, LOOP_DIM, LOOP_DIM>) -> [Complex<T>; LOOP_DIM] {
-    let ev = a.complex_eigenvalues();
-    let mut out = [Complex::new(T::zero(), T::zero()); LOOP_DIM];
-    for (o, e) in out.iter_mut().zip(ev.iter()) {
-        *o = *e;
+    let inf: T = c(f64::INFINITY);
+    let mut out = [Complex::new(inf, T::zero()); LOOP_DIM];
+    if a.iter().all(|x| x.is_finite()) {
+        if let Some(s) =
+            nalgebra::linalg::Schur::try_new(*a, T::default_epsilon(), MAX_SCHUR_SWEEPS)
+        {
+            for (o, e) in out.iter_mut().zip(s.complex_eigenvalues().iter()) {
+                *o = *e;
+            }
+        }
     }
     out
 }
 
-/// The spectral radius `max |lambda_i|`: the sampled loop is locally stable iff `< 1`.
+/// [`eigenvalues`] of the 4 x 4 loop without the FWNN state.
+fn eigenvalues4<T: Real>(a: &SMatrix<T, 4, 4>) -> [Complex<T>; 4] {
+    let inf: T = c(f64::INFINITY);
+    let mut out = [Complex::new(inf, T::zero()); 4];
+    if a.iter().all(|x| x.is_finite()) {
+        if let Some(s) =
+            nalgebra::linalg::Schur::try_new(*a, T::default_epsilon(), MAX_SCHUR_SWEEPS)
+        {
+            for (o, e) in out.iter_mut().zip(s.complex_eigenvalues().iter()) {
+                *o = *e;
+            }
+        }
+    }
+    out
+}
+
+/// The modulus `|lambda|`, infinite for a non-finite eigenvalue (so that a
+/// `max` over them, which skips NaN, cannot call such a loop stable).
+fn modulus<T: Real>(e: &Complex<T>) -> T {
+    let m = e.norm_sqr().sqrt();
+    if m.is_finite() {
+        m
+    } else {
+        c(f64::INFINITY)
+    }
+}
+
+/// The spectral radius `max |lambda_i|`: the sampled loop is locally stable
+/// iff `< 1`; infinite when the eigenvalues cannot be computed (see
+/// [`eigenvalues`]).
 pub fn spectral_radius<T: Real>(a: &SMatrix<T, LOOP_DIM, LOOP_DIM>) -> T {
     eigenvalues(a)
         .iter()
-        .fold(T::zero(), |m, e| m.max(e.norm_sqr().sqrt()))
+        .fold(T::zero(), |m, e| m.max(modulus(e)))
 }
 
 /// A knob of the configuration that [`largest_stable`] can search over.
@@ -216,7 +260,7 @@ pub fn analyze<T: Real, const M: usize>(
         LOOP_DIM
     } else {
         let sub: SMatrix<T, 4, 4> = a.fixed_view::<4, 4>(0, 0).into_owned();
-        for (o, e) in ev.iter_mut().zip(sub.complex_eigenvalues().iter()) {
+        for (o, e) in ev.iter_mut().zip(eigenvalues4(&sub).iter()) {
             *o = *e;
         }
         4
@@ -239,7 +283,7 @@ pub fn analyze<T: Real, const M: usize>(
     let radius = ev
         .iter()
         .take(dim)
-        .fold(T::zero(), |m, e| m.max(e.norm_sqr().sqrt()));
+        .fold(T::zero(), |m, e| m.max(modulus(e)));
     LoopAnalysis {
         eigenvalues: ev,
         dim,

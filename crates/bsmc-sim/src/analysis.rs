@@ -246,10 +246,10 @@ fn analyze_config_with(
             a.radius
         ),
         Verdict::Unstable => format!(
-            "UNSTABLE at T = {:.3} ms: spectral radius {:.4}, fastest eigenvalue {:.3}",
+            "UNSTABLE at T = {:.3} ms: spectral radius {}, fastest eigenvalue {}",
             cfg.dt_secs * 1e3,
-            a.radius,
-            a.fastest().re
+            num(a.radius, 4),
+            num(a.fastest().re, 3)
         ),
     };
     Analysis {
@@ -300,6 +300,16 @@ fn margin(knob: &'static str, current: f64, largest: Option<f64>) -> Margin {
                 }
             })
             .filter(|r| r.is_finite()),
+    }
+}
+
+/// `x` with `decimals` decimals, or in scientific notation beyond 1e6 in
+/// magnitude (a loop of absurd gains has eigenvalues of 300 digits).
+pub(crate) fn num(x: f64, decimals: usize) -> String {
+    if x.is_finite() && x.abs() >= 1e6 {
+        format!("{x:.3e}")
+    } else {
+        format!("{x:.decimals$}")
     }
 }
 
@@ -475,9 +485,10 @@ where
             cfg.dt_secs * 1e3
         ),
         Verdict::Unstable => format!(
-            "UNSTABLE at T = {:.3} ms ({mode}, n = {N}): spectral radius {radius:.4}, fastest eigenvalue {:.3}",
+            "UNSTABLE at T = {:.3} ms ({mode}, n = {N}): spectral radius {}, fastest eigenvalue {}",
             cfg.dt_secs * 1e3,
-            fastest.re
+            num(radius, 4),
+            num(fastest.re, 3)
         ),
     };
     let mut out = Analysis {

@@ -77,12 +77,32 @@ impl StrictLoopAnalysis {
     }
 }
 
+/// The largest entry [`balanced_eigenvalues`] decomposes: beyond it the
+/// balancing's row and column norms overflow (its loop then never ends).
+const MAX_BALANCED_ENTRY: f64 = 1e100;
+
 /// The spectral radius of `j` and its eigenvalues by decreasing modulus,
-/// after Parlett-Reinsch balancing.
+/// after Parlett-Reinsch balancing; infinite (and every eigenvalue
+/// infinite) for a matrix with a non-finite entry or one beyond 1e100, or
+/// whose QR sweeps do not converge.
 pub fn balanced_eigenvalues(j: &DMatrix<f64>) -> (f64, Vec<(f64, f64)>) {
+    if !j
+        .iter()
+        .all(|x| x.is_finite() && x.abs() <= MAX_BALANCED_ENTRY)
+    {
+        // a non-finite or astronomically large entry (a gain of 1e300): no
+        // spectrum; nalgebra's balancing of such a matrix overflows and
+        // never ends, and no physical loop has such a Jacobian
+        return (f64::INFINITY, vec![(f64::INFINITY, 0.0); j.nrows()]);
+    }
     let mut b = j.clone();
     nalgebra::linalg::balancing::balance_parlett_reinsch(&mut b);
-    let mut eigenvalues: Vec<(f64, f64)> = b
+    let Some(schur) =
+        nalgebra::linalg::Schur::try_new(b, f64::EPSILON, crate::linear::MAX_SCHUR_SWEEPS)
+    else {
+        return (f64::INFINITY, vec![(f64::INFINITY, 0.0); j.nrows()]);
+    };
+    let mut eigenvalues: Vec<(f64, f64)> = schur
         .complex_eigenvalues()
         .iter()
         .map(|e| (e.re, e.im))

@@ -62,9 +62,14 @@ pub fn render(a: &Analysis) -> String {
         .iter()
         .map(|e| {
             if e.im.abs() > 1e-12 {
-                format!("{:.4}{:+.4}i", e.re, e.im)
+                let im = super::num(e.im.abs(), 4);
+                format!(
+                    "{}{}{im}i",
+                    super::num(e.re, 4),
+                    if e.im < 0.0 { "-" } else { "+" }
+                )
             } else {
-                format!("{:.4}", e.re)
+                super::num(e.re, 4)
             }
         })
         .collect();
@@ -80,7 +85,7 @@ pub fn render(a: &Analysis) -> String {
     } else {
         "positive: the fast mode does not alternate"
     };
-    out += &format!("fastest eigenvalue   {:.4} ({what})\n", fast.re);
+    out += &format!("fastest eigenvalue   {} ({what})\n", super::num(fast.re, 4));
     let literal = if a.literal_damping_radius < 1e6 {
         format!("{:.4}", a.literal_damping_radius)
     } else {
