@@ -75,6 +75,8 @@ def identify(
             without motion, a parameter the runs do not determine, a bad
             option; names what is wrong.
         TypeError: a run that is not a path, a tuple of three arrays or a Run.
+        KeyboardInterrupt: Ctrl-C, which stops the fit at its next step
+            (a linear solve or a Gauss-Newton iteration: milliseconds).
     """
     if isinstance(runs, (str, os.PathLike)) or _is_run(runs) or _is_triple(runs):
         items: Sequence[Any] = [runs]

@@ -179,6 +179,10 @@ LONG = {"t_end": 3600.0}
         f"bsmc.sweep([{LONG!r}] * 4, record=True)",
         "bsmc.compare('paper-sim', t_end=3600.0)",
         "bsmc.simulate('paper-sim', t_end=3600.0)",
+        # a fit of 10 min of samples (several seconds): stopped between its steps
+        "bsmc.identify((lambda np, t: (t, 3 * np.sin(1.3 * t) + 2 * np.sin(7.1 * t), "
+        "0.3 * np.sin(0.9 * t) + 0.05 * np.sin(5.3 * t)))(__import__('numpy'), "
+        "__import__('numpy').arange(0, 600, 0.002)))",
     ],
 )
 def test_ctrl_c_interrupts_long_runs_within_0_2_s(call: str) -> None:
@@ -383,3 +387,16 @@ def test_separate_controllers_in_parallel_match_serial() -> None:
     for r in results.values():
         for k, v in serial.items():
             np.testing.assert_array_equal(r[k], v)
+
+
+def test_analyze_answers_absurd_gains_at_once() -> None:
+    """`bsmc.analyze` of gains a run refuses (1e300) answers, unstable,
+    instead of spinning in the eigenvalue solver (issue 32, class 2)."""
+    import time
+    for key in ("gains.c1", "gains.rho2"):
+        t0 = time.monotonic()
+        a = bsmc.analyze("paper-sim", "bsdfc", overrides={key: 1e300})
+        took = time.monotonic() - t0
+        print(f"{key} = 1e300: {a['verdict']} in {took * 1e3:.0f} ms")
+        assert a["verdict"] == "unstable"
+        assert took < 5.0

@@ -4,7 +4,8 @@
 use std::path::PathBuf;
 
 use bsmc_sim::{
-    identify, CsvColumns, Fit, IdentifyError, IdentifyOptions, RunData, Scenario, PARAM_NAMES,
+    identify_with_stop, CsvColumns, Fit, IdentifyError, IdentifyOptions, RunData, Scenario,
+    PARAM_NAMES,
 };
 use numpy::{PyArray1, PyArray2};
 use pyo3::exceptions::PyTypeError;
@@ -325,21 +326,19 @@ pub(crate) fn _identify(
             stick_velocity_rad_s: min_speed.unwrap_or(defaults.stick_velocity_rad_s),
             ..defaults
         };
-        let fit = py
-            .detach(|| {
-                no_panic(|| {
-                    let data = items
-                        .into_iter()
-                        .enumerate()
-                        .map(|(i, it)| match it {
-                            Item::Path(p) => RunData::load(&p, &cols),
-                            Item::Arrays(t, v, y) => RunData::new(format!("runs[{i}]"), t, v, y),
-                        })
-                        .collect::<Result<Vec<_>, _>>()?;
-                    Ok(identify(&data, &options)?)
+        // on a worker thread, Ctrl-C stopping the fit at its next step
+        let fit = crate::runs::interruptible(py, |cancel| {
+            let data = items
+                .into_iter()
+                .enumerate()
+                .map(|(i, it)| match it {
+                    Item::Path(p) => RunData::load(&p, &cols),
+                    Item::Arrays(t, v, y) => RunData::new(format!("runs[{i}]"), t, v, y),
                 })
-            })
-            .map_err(|e| e.into_pyerr(py))?;
+                .collect::<Result<Vec<_>, _>>()?;
+            let stop = || cancel.load(std::sync::atomic::Ordering::Relaxed);
+            Ok(identify_with_stop(&data, &options, &stop)?)
+        })?;
         Ok(PyIdentification { fit, inertia, base })
     })
 }

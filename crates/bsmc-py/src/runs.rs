@@ -27,7 +27,7 @@ const SIGNAL_POLL: Duration = Duration::from_millis(20);
 /// If a handler raises (Ctrl-C: `KeyboardInterrupt`), `cancel` is set, the
 /// work (whose runs look at it after every control step) is waited for, and
 /// the handler's exception is returned unchanged.
-fn interruptible<T: Send>(
+pub(crate) fn interruptible<T: Send>(
     py: Python<'_>,
     work: impl FnOnce(&AtomicBool) -> Result<T, Error> + Send,
 ) -> PyResult<T> {
@@ -203,15 +203,14 @@ pub(crate) fn _analyze(
 ) -> PyResult<String> {
     guard(|| {
         let sets = override_pairs(overrides)?;
-        let out = py.detach(|| {
-            no_panic(|| {
-                let s = load_scenario(&scenario, &sets)?;
-                let p = parse_preset(&preset, "preset")?;
-                let a = bsmc_sim::analyze_scenario(&s, p)?;
-                serde_json::to_string(&a).map_err(|e| Error::Internal(e.to_string()))
-            })
-        });
-        out.map_err(|e| e.into_pyerr(py))
+        // bounded (tests/analyze_bounded.rs: the slowest of 1356 extreme
+        // settings 0.14 s), on a worker so that Ctrl-C is seen meanwhile
+        interruptible(py, |_| {
+            let s = load_scenario(&scenario, &sets)?;
+            let p = parse_preset(&preset, "preset")?;
+            let a = bsmc_sim::analyze_scenario(&s, p)?;
+            serde_json::to_string(&a).map_err(|e| Error::Internal(e.to_string()))
+        })
     })
 }
 

@@ -263,6 +263,25 @@ pub fn residuals_and_jacobian(
 /// [`IdentifyError::NoMotion`], [`IdentifyError::NotIdentifiable`] (e.g.
 /// the voltage never below `0`: no left deadzone to see).
 pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, IdentifyError> {
+    identify_with_stop(runs, options, &|| false)
+}
+
+/// [`identify`] that asks `stop` between its steps (each of the breakpoint
+/// searches' linear solves, each Gauss-Newton iteration, each refit of the
+/// model check) and ends with [`IdentifyError::Interrupted`] once it is
+/// `true`: Ctrl-C in `bsmc identify` and `bsmc.identify`.
+pub fn identify_with_stop(
+    runs: &[RunData],
+    options: &IdentifyOptions,
+    stop: &(dyn Fn() -> bool + Sync),
+) -> Result<Fit, IdentifyError> {
+    let interrupted = || {
+        if stop() {
+            Err(IdentifyError::Interrupted)
+        } else {
+            Ok(())
+        }
+    };
     options.check()?;
     if runs.is_empty() {
         return Err(IdentifyError::BadOption {
@@ -275,6 +294,7 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
         RunData::new(r.name.clone(), r.t.clone(), r.volts.clone(), r.y.clone())?;
     }
     let (design, totals) = build_design(runs, options)?;
+    interrupted()?;
     let total: usize = totals.iter().sum();
     let needed = 3 * N_PARAMS;
     if design.windows.len() < needed {
@@ -307,7 +327,12 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
     let dmax = options.max_deadzone_volts;
     let r_hi = dmax.min(0.95 * vmax);
     let l_lo = (-dmax).max(0.95 * vmin);
-    let rss_at = |dr: f64, dl: f64| design.solve_linear(dr, dl).map_or(f64::INFINITY, |s| s.1);
+    let rss_at = |dr: f64, dl: f64| {
+        if stop() {
+            return f64::INFINITY;
+        }
+        design.solve_linear(dr, dl).map_or(f64::INFINITY, |s| s.1)
+    };
     let search = |f: &dyn Fn(f64) -> f64, lo: f64, hi: f64| -> f64 {
         let grid = |lo: f64, hi: f64, n: usize| -> f64 {
             let mut best = (f64::INFINITY, 0.5 * (lo + hi));
@@ -329,13 +354,15 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
         dr = search(&|x| rss_at(x, dl), 0.0, r_hi);
         dl = search(&|x| rss_at(dr, x), l_lo, 0.0);
     }
+    interrupted()?;
     let (lin, _) = design
         .solve_linear(dr, dl)
         .ok_or_else(|| not_identifiable(&design, dr, dl))?;
     let p = design.params(&lin, dr, dl);
     // Gauss-Newton refinement of all parameters, step halving on increase
     let free = design.free();
-    let p = check::gauss_newton(&design, &p, None, 30).unwrap_or(p);
+    let p = check::gauss_newton(&design, &p, None, 30, stop).unwrap_or(p);
+    interrupted()?;
     // covariance: (J'J)^-1 J' Sigma J (J'J)^-1
     let r = design.residuals(&p);
     let jm = design.jacobian(&p);
@@ -418,7 +445,8 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
     let white_noise_std_errors: [f64; N_PARAMS] =
         std::array::from_fn(|i| cov[i][i].max(0.0).sqrt());
     // does the model fit? widen the standard errors where it does not
-    let model_check = check::check(&design, &p, &white_noise_std_errors);
+    let model_check = check::check(&design, &p, &white_noise_std_errors, stop);
+    interrupted()?;
     if let Some(c) = &model_check {
         for (i, row) in cov.iter_mut().enumerate() {
             for (j, x) in row.iter_mut().enumerate() {

@@ -46,9 +46,10 @@ pub use excite::{
 pub use faults::{FaultInjector, FaultKind, FaultSpec};
 pub use higher_order::{FlexibleJoint, FlexibleJointState, JointParams, MotorLink, MotorLinkState};
 pub use identify::{
-    identify, order_n_note, residuals_and_jacobian, AccelModel, CsvColumns, Estimate, Fit,
-    IdentifyError, IdentifyOptions, ModelCheck, ReportRow, RunData, RunSummary, WindowFit, FOLDS,
-    MAX_DISPERSION, MAX_PREDICTION_RATIO, MAX_SPREAD, N_PARAMS, PARAM_NAMES, PARAM_UNITS,
+    identify, identify_with_stop, order_n_note, residuals_and_jacobian, AccelModel, CsvColumns,
+    Estimate, Fit, IdentifyError, IdentifyOptions, ModelCheck, ReportRow, RunData, RunSummary,
+    WindowFit, FOLDS, MAX_DISPERSION, MAX_PREDICTION_RATIO, MAX_SPREAD, N_PARAMS, PARAM_NAMES,
+    PARAM_UNITS,
 };
 pub use mcap_export::{
     log_sample, records_from_sample, run_info, run_logged, ExportError, StepRecords,

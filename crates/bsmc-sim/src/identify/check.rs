@@ -30,6 +30,9 @@ use super::N_PARAMS;
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
+/// Asked between the fit's steps: `true` stops it ([`identify_with_stop`](super::identify_with_stop)).
+pub(super) type Stop<'a> = dyn Fn() -> bool + Sync + 'a;
+
 /// Contiguous stretches of every run left out in turn.
 pub const FOLDS: usize = 5;
 /// Above this `prediction_ratio` the model does not fit.
@@ -76,6 +79,7 @@ pub(super) fn gauss_newton(
     p0: &[f64; N_PARAMS],
     rows: Option<&[usize]>,
     iterations: usize,
+    stop: &Stop<'_>,
 ) -> Option<[f64; N_PARAMS]> {
     let free = design.free();
     let sub = |r: DVector<f64>| match rows {
@@ -86,6 +90,9 @@ pub(super) fn gauss_newton(
     let mut p = *p0;
     let mut rss = rss_of(&p);
     for _ in 0..iterations {
+        if stop() {
+            return None;
+        }
         let r = sub(design.residuals(&p));
         let jm = design.jacobian(&p);
         let js = match rows {
@@ -129,6 +136,7 @@ pub(super) fn check(
     design: &Design,
     p: &[f64; N_PARAMS],
     std_errors: &[f64; N_PARAMS],
+    stop: &Stop<'_>,
 ) -> Option<ModelCheck> {
     let n = design.windows.len();
     let runs = design.windows.iter().map(|w| w.run).max()? + 1;
@@ -165,7 +173,7 @@ pub(super) fn check(
             if left.is_empty() || keep.len() < 3 * N_PARAMS {
                 return None;
             }
-            let pf = gauss_newton(design, p, Some(&keep), 20)?;
+            let pf = gauss_newton(design, p, Some(&keep), 20, stop)?;
             if scheme == 0 {
                 let r = design.residuals(&pf);
                 out_rss += left.iter().map(|&i| r[i] * r[i]).sum::<f64>();

@@ -7,6 +7,9 @@ use super::*;
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum IdentifyError {
+    /// Stopped by its caller ([`identify_with_stop`](crate::identify_with_stop): Ctrl-C).
+    #[error("interrupted")]
+    Interrupted,
     /// A file could not be read or parsed.
     #[error("{source_name}: {message}")]
     Read {
