@@ -121,7 +121,7 @@ pub(crate) const MAX_SCHUR_SWEEPS: usize = 1000;
 
 /// The eigenvalues of `A` (a real Schur decomposition; no allocation),
 /// bounded in time: a matrix with a non-finite entry, or one whose
-/// decomposition does not converge in [`MAX_SCHUR_SWEEPS`], gives
+/// decomposition does not converge in 1000 QR sweeps, gives
 /// eigenvalues of infinite modulus (a loop that cannot be shown stable).
 pub fn eigenvalues<T: Real>(a: &SMatrix<T, LOOP_DIM, LOOP_DIM>) -> [Complex<T>; LOOP_DIM] {
     let inf: T = c(f64::INFINITY);
