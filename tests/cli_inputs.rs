@@ -151,3 +151,39 @@ fn a_scenario_name_or_description_with_control_characters_is_refused() {
     let o = bsmc(&["run", "-s", f.to_str().unwrap(), "--t-end", "0.1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+/// Errors name the key the user typed (issue 32, class 13): a gain out of
+/// the discretisation's range was reported as `gains.c` (no such key), and
+/// `excite --q0 1e308` as a `--set q0_rad` with a 309-digit string.
+#[test]
+fn errors_name_the_key_the_user_typed() {
+    for (key, value, named) in [
+        ("gains.c1", "1e308", "`gains.c1`"),
+        ("gains.c2", "1e308", "`gains.c2`"),
+    ] {
+        let o = bsmc(&["run", "--t-end", "0.1", "--set", &format!("{key}={value}")]);
+        assert_failed(&o, &[named]);
+        assert!(!String::from_utf8_lossy(&o.stderr).contains("`gains.c`"));
+    }
+    let o = bsmc(&[
+        "run",
+        "-s",
+        "motor-link",
+        "--t-end",
+        "0.1",
+        "--set",
+        "order_n.c=[1,1e308,1]",
+    ]);
+    assert_failed(&o, &["`order_n.c`"]);
+    for (flag, value) in [("--q0", "1e308"), ("--v-limit", "1e308")] {
+        let mut args = vec!["excite", "--q0", "0", "--v-limit", "12", "--out"];
+        let out = dir("errors-excite").join("x.csv");
+        args.push(out.to_str().unwrap());
+        let at = args.iter().position(|a| *a == flag).unwrap();
+        args[at + 1] = value;
+        let o = bsmc(&args);
+        assert_failed(&o, &[flag]);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.len() < 200, "{err}");
+    }
+}

@@ -36,7 +36,10 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
     pub fn new(cfg: ControllerConfig<T, M>) -> Result<Self, ConfigError> {
         cfg.validate()?;
         Ok(Self {
-            inner: StrictSmc::new(cfg.to_strict())?,
+            // the order-n law's checks name its fields (`gains.c[0]`):
+            // this controller's own are `gains.c1`, ...
+            inner: StrictSmc::new(cfg.to_strict())
+                .map_err(|e| e.with_field(n2_field(e.field())))?,
             cfg,
         })
     }
@@ -153,6 +156,29 @@ impl<T: Real, const M: usize> BacksteppingSmc<T, M> {
             },
             input,
         )
+    }
+}
+
+/// A field of the order-n configuration ([`StrictConfig`](crate::StrictConfig))
+/// by its name in [`ControllerConfig`] (the `n = 2` law is that
+/// configuration with `N = 2`).
+fn n2_field(strict: &'static str) -> &'static str {
+    match strict {
+        "gains.c[0]" => "gains.c1",
+        "gains.c[1]" => "gains.c2",
+        "gains.gamma[0]" | "gains.gamma[1]" => "gains.gamma1",
+        "gains.rho[0]" => "gains.rho1",
+        "gains.rho[1]" => "gains.rho2",
+        "gains.kappa[0]" => "gains.kappa1",
+        "gains.kappa[1]" => "gains.kappa2",
+        "fwnn.rate[0]" => "fwnn1.rate",
+        "fwnn.rate[1]" => "fwnn2.rate",
+        "fwnn.radius[0]" => "fwnn1.radius",
+        "fwnn.radius[1]" => "fwnn2.radius",
+        "fwnn.initial[0]" => "fwnn1.initial",
+        "fwnn.initial[1]" => "fwnn2.initial",
+        "friction.b_hat[1]" => "nominal.b_hat",
+        other => other,
     }
 }
 

@@ -77,6 +77,20 @@ impl ConfigError {
 }
 
 impl ConfigError {
+    /// The same error about `field` instead (a wrapper naming its own fields).
+    pub(crate) fn with_field(self, field: &'static str) -> Self {
+        match self {
+            ConfigError::NonFinite { .. } => ConfigError::NonFinite { field },
+            ConfigError::NotPositive { .. } => ConfigError::NotPositive { field },
+            ConfigError::Negative { .. } => ConfigError::Negative { field },
+            ConfigError::Positive { .. } => ConfigError::Positive { field },
+            ConfigError::InvertedBounds { .. } => ConfigError::InvertedBounds { field },
+            ConfigError::OutsideBounds { .. } => ConfigError::OutsideBounds { field },
+            ConfigError::OutOfRange { .. } => ConfigError::OutOfRange { field },
+            other => other,
+        }
+    }
+
     /// The message with every field named by `name(field)` instead of its
     /// Rust path: a shell (the simulator, a firmware's own parameter store)
     /// maps the path once to the name its users wrote. `Display` is

@@ -231,6 +231,15 @@ pub fn scenario_key(core_field: &'static str) -> &'static str {
         "friction.initial.sigma4" => "initial.sigma4_factor",
         "friction.initial.alpha" => "initial.alpha",
         "friction.gate_rad" => "controller.friction_gate_rad",
-        other => other,
+        // the order-n law's per-step gains (`StrictConfig`): the list keys
+        other => match other.split_once('[').map(|(base, _)| base) {
+            Some("gains.c") => "order_n.c",
+            Some("gains.gamma") => "order_n.gamma",
+            Some("gains.rho") => "order_n.rho",
+            Some("gains.kappa") => "order_n.kappa",
+            Some("fwnn.rate") => "order_n.eta_theta",
+            Some("fwnn.radius") => "adaptation.m_theta",
+            _ => other,
+        },
     }
 }

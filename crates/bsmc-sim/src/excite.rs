@@ -105,11 +105,18 @@ pub fn design_excitation(
 ) -> Result<Excitation, IdentifyError> {
     let bad = |option: &'static str, message: String| IdentifyError::BadOption { option, message };
     let pos = |x: f64| x.is_finite() && x > 0.0;
-    if !spec.q0_rad.is_finite() {
-        return Err(bad("q0", "must be a finite angle (rad)".into()));
+    // an operating point is an angle of the joint: within two turns either way
+    if !(spec.q0_rad.is_finite() && spec.q0_rad.abs() <= 4.0 * std::f64::consts::PI) {
+        return Err(bad(
+            "q0",
+            "must be an angle (rad) in [-4 pi, 4 pi], e.g. 1.5708 (the link vertical)".into(),
+        ));
     }
-    if !pos(spec.v_limit_volts) {
-        return Err(bad("v_limit", "must be a positive voltage (V)".into()));
+    if !(pos(spec.v_limit_volts) && spec.v_limit_volts <= 1e4) {
+        return Err(bad(
+            "v_limit",
+            "must be a positive voltage up to 10 kV (V)".into(),
+        ));
     }
     if !pos(spec.amplitude_rad) || spec.amplitude_rad > 1.0 {
         return Err(bad("amplitude", "must be in (0, 1] rad".into()));
@@ -417,9 +424,10 @@ pub fn excitation_scenario(
     let mut s = base.clone();
     s.disturbances = Default::default();
     s.faults.clear();
-    let q0 = excitation.spec.q0_rad.to_string();
-    let vmax = excitation.spec.v_limit_volts.to_string();
-    let dur = excitation.duration_secs().to_string();
+    // `{:?}`: the shortest text that reads back the same (`1e-5`, not 309 digits)
+    let q0 = format!("{:?}", excitation.spec.q0_rad);
+    let vmax = format!("{:?}", excitation.spec.v_limit_volts);
+    let dur = format!("{:?}", excitation.duration_secs());
     let file = toml_string(csv_path);
     let mut pairs: Vec<(&str, &str)> = vec![
         ("reference.kind", "\"csv\""),
@@ -434,7 +442,7 @@ pub fn excitation_scenario(
     ];
     let enc;
     if let Some(r) = encoder_resolution_rad {
-        enc = r.to_string();
+        enc = format!("{r:?}");
         // the sensor's own key: the base scenario's earlier key then yields to it
         pairs.push(("sensor.resolution_rad", &enc));
         pairs.push(("plant.encoder_resolution_rad", "0"));

@@ -31,7 +31,7 @@ macro_rules! indexed {
 }
 
 /// The name of entry `i` of an indexed field (entries past 7 share the last name).
-fn name(names: &'static [&'static str; 8], i: usize) -> &'static str {
+pub(crate) fn name(names: &'static [&'static str; 8], i: usize) -> &'static str {
     names.get(i).copied().unwrap_or(names[7])
 }
 
@@ -226,7 +226,7 @@ pub struct StrictConfig<T: Real, const N: usize, const M: usize> {
     pub gate_settle_samples: u32,
 }
 
-static C: [&str; 8] = indexed!("gains.c");
+pub(crate) static C: [&str; 8] = indexed!("gains.c");
 static GAMMA: [&str; 8] = indexed!("gains.gamma");
 static RHO: [&str; 8] = indexed!("gains.rho");
 static KAPPA: [&str; 8] = indexed!("gains.kappa");

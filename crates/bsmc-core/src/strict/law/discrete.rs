@@ -108,7 +108,18 @@ pub(crate) fn discretize<T: Real, const N: usize, const M: usize>(
     }
     let (comp_phi, comp_gamma) = match zoh(&ac, dt) {
         Some(p) => p,
-        None => return Err(ConfigError::OutOfRange { field: "gains.c" }),
+        None => {
+            // the largest c_i is the one out of range (its exp underflows)
+            let mut worst = 0;
+            for i in 1..N {
+                if cfg.gains.c[i] > cfg.gains.c[worst] {
+                    worst = i;
+                }
+            }
+            return Err(ConfigError::OutOfRange {
+                field: crate::strict::config::name(&crate::strict::config::C, worst),
+            });
+        }
     };
     Ok(Discrete {
         obs_phi,
