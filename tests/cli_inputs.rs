@@ -187,3 +187,70 @@ fn errors_name_the_key_the_user_typed() {
         assert!(err.len() < 200, "{err}");
     }
 }
+
+/// Every accepted setting acts, or is refused by one rule (README,
+/// "Scenario keys"; issue 32, class 14): a key the scenario's plant does not
+/// read, and a `--set` that `excite` would override with its own flags.
+#[test]
+fn settings_a_plant_does_not_read_are_refused() {
+    for (scenario, key, reads) in [
+        ("motor-link", "gains.c1=30", "order_n.c"),
+        (
+            "flexible-joint",
+            "gains.k1=150",
+            "order_n.observer_pole_rad_s",
+        ),
+        ("motor-link", "adaptation.eta_theta=5", "order_n.eta_theta"),
+    ] {
+        let o = bsmc(&["run", "-s", scenario, "--t-end", "0.1", "--set", key]);
+        assert_failed(&o, &[key.split('=').next().unwrap(), reads]);
+    }
+    let o = bsmc(&["run", "--t-end", "0.1", "--set", "order_n.eta_theta=3"]);
+    assert_failed(&o, &["order_n.eta_theta", "order-n plants only"]);
+    // a key both read: accepted
+    let o = bsmc(&[
+        "run",
+        "-s",
+        "motor-link",
+        "--t-end",
+        "0.1",
+        "--set",
+        "gains.K2=0.3",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir("excite-set").join("x.csv");
+    let out = out.to_str().unwrap();
+    for set in [
+        "q0_rad=1",
+        "controller.v_max_volts=5",
+        "reference.amplitude_rad=0.1",
+    ] {
+        let o = bsmc(&[
+            "excite",
+            "--q0",
+            "0",
+            "--v-limit",
+            "12",
+            "--out",
+            out,
+            "--set",
+            set,
+        ]);
+        assert_failed(&o, &[set.split('=').next().unwrap(), "excite sets it"]);
+    }
+    // a sample period too short for a reference file names the limit
+    let o = bsmc(&[
+        "excite",
+        "--q0",
+        "0",
+        "--v-limit",
+        "12",
+        "--out",
+        out,
+        "--set",
+        "controller.dt_secs=2e-5",
+        "--set",
+        "plant.substep_secs=1e-5",
+    ]);
+    assert_failed(&o, &["controller.dt_secs", "at most 1000000"]);
+}

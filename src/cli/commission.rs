@@ -7,6 +7,29 @@ pub(super) fn cmd_excite(a: ExciteArgs) -> Result<(), BoxError> {
     use bsmc_sim::{
         check_excitable, design_excitation, excitation_scenario, AccelModel, ExciteSpec,
     };
+    // keys the excitation sets itself: a --set of one would be silently
+    // overridden (#32 class 14)
+    for kv in &a.scenario.set {
+        let key = kv.split_once('=').map_or(kv.as_str(), |(k, _)| k).trim();
+        let flag = match key {
+            "q0_rad" => Some("--q0"),
+            "controller.v_max_volts" => Some("--v-limit"),
+            "duration_secs" => Some("the excitation's length"),
+            "sensor.resolution_rad" | "plant.encoder_resolution_rad"
+                if a.encoder_resolution.is_some() =>
+            {
+                Some("--encoder-resolution")
+            }
+            k if k.starts_with("reference.") => Some("--out (the excitation is the reference)"),
+            k if k.starts_with("disturbances.") || k.starts_with("faults") => {
+                Some("the experiment (it runs without disturbances or faults)")
+            }
+            _ => None,
+        };
+        if let Some(flag) = flag {
+            return Err(format!("--set {key}: excite sets it from {flag}; drop the --set").into());
+        }
+    }
     let base = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
     let preset: Preset = a
         .preset
@@ -28,6 +51,11 @@ pub(super) fn cmd_excite(a: ExciteArgs) -> Result<(), BoxError> {
     check_excitable(&base)?;
     let ex =
         design_excitation(&spec, &AccelModel::of_scenario(&base, true)).map_err(|e| match e {
+            // the sample period is the scenario's, not a flag
+            bsmc_sim::IdentifyError::BadOption {
+                option: "dt",
+                message,
+            } => format!("controller.dt_secs: {message}"),
             bsmc_sim::IdentifyError::BadOption { option, message } => {
                 format!("--{}: {message}", option.replace('_', "-"))
             }

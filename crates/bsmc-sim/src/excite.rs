@@ -256,6 +256,19 @@ pub fn design_excitation(
     };
     // the third-order prefilter 1/(tau s + 1)^3, RK4 at dt/10
     let n = (end / spec.dt_secs).round() as usize + 1;
+    let max_rows = crate::scenario::signals::MAX_TRAJECTORY_ROWS;
+    if n > max_rows {
+        return Err(bad(
+            "dt",
+            format!(
+                "the {end:.1} s excitation at a {:.3e} s period is {n} rows: a reference file \
+                 (`reference.file`) holds at most {max_rows}; sample it at a period of at least \
+                 {:.3e} s (`--set controller.dt_secs=..`)",
+                spec.dt_secs,
+                end / (max_rows - 1) as f64
+            ),
+        ));
+    }
     let sub = 10;
     let h = spec.dt_secs / sub as f64;
     let f = |t: f64, x: [f64; 3]| -> [f64; 3] {

@@ -13,7 +13,7 @@ mod load;
 mod order_n;
 mod reference;
 mod schema;
-mod signals;
+pub(crate) mod signals;
 
 pub use budget::RunBudget;
 pub use reference::key_reference_markdown;

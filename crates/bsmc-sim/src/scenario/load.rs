@@ -538,6 +538,7 @@ impl Scenario {
             o.friction_innovation_gain,
             "order_n.friction_innovation_gain",
         )?;
+        self.check_unused_keys()?;
         if self.plant.kind == PlantKind::Link {
             let _ = self.controller_config(Preset::Bsdfc)?;
         } else {
@@ -545,6 +546,75 @@ impl Scenario {
         }
         Ok(())
     }
+
+    /// The rule for keys the scenario's plant does not read (README,
+    /// "Scenario keys"): set away from its default, such a key is refused,
+    /// naming the key the plant does read. The paper's link has no
+    /// `[order_n]`; an order-n plant's law takes its step gains, observer
+    /// and FWNN rate from `[order_n]` (`gains.K1`, `gains.K2` and the
+    /// other sections are shared).
+    fn check_unused_keys(&self) -> Result<(), SimError> {
+        let d = Scenario::default();
+        let kind = self.plant.kind;
+        if kind == PlantKind::Link {
+            if self.order_n != d.order_n {
+                let key = first_difference("order_n", &self.order_n, &d.order_n);
+                return Err(invalid(
+                    &key,
+                    "is read by the order-n plants only (`plant.kind = \"motor-link\"` or \
+                     `\"flexible-joint\"`), not by the paper's link (`plant.kind = \"link\"`)",
+                ));
+            }
+            return Ok(());
+        }
+        let (g, dg) = (&self.gains, &d.gains);
+        let unused = [
+            ("gains.c1", g.c1, dg.c1, "order_n.c"),
+            ("gains.c2", g.c2, dg.c2, "order_n.c"),
+            ("gains.gamma1", g.gamma1, dg.gamma1, "order_n.gamma"),
+            ("gains.rho1", g.rho1, dg.rho1, "order_n.rho"),
+            ("gains.rho2", g.rho2, dg.rho2, "order_n.rho"),
+            ("gains.kappa1", g.kappa1, dg.kappa1, "order_n.kappa"),
+            ("gains.kappa2", g.kappa2, dg.kappa2, "order_n.kappa"),
+            ("gains.k1", g.k1, dg.k1, "order_n.observer_pole_rad_s"),
+            ("gains.k2", g.k2, dg.k2, "order_n.observer_pole_rad_s"),
+            (
+                "adaptation.eta_theta",
+                self.adaptation.eta_theta,
+                d.adaptation.eta_theta,
+                "order_n.eta_theta",
+            ),
+        ];
+        for (key, value, default, instead) in unused {
+            // NaN != NaN: a NaN is refused by its own check instead
+            if value != default && !value.is_nan() {
+                return Err(invalid(
+                    key,
+                    &format!(
+                        "is not read by `plant.kind = \"{}\"` (order {}): its law takes `{instead}`",
+                        kind.name(),
+                        kind.order()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The dotted key of the first field where `a` and `b` (one section)
+/// differ, `section` itself when it cannot tell.
+fn first_difference<T: serde::Serialize>(section: &str, a: &T, b: &T) -> String {
+    let (Ok(toml::Value::Table(a)), Ok(toml::Value::Table(b))) =
+        (toml::Value::try_from(a), toml::Value::try_from(b))
+    else {
+        return section.to_string();
+    };
+    a.iter()
+        .find(|(k, v)| b.get(*k) != Some(*v))
+        .map(|(k, _)| k.clone())
+        .or_else(|| b.keys().find(|k| !a.contains_key(*k)).cloned())
+        .map_or_else(|| section.to_string(), |k| format!("{section}.{k}"))
 }
 
 /// A scenario value that fails validation.
