@@ -177,6 +177,45 @@ fn the_commissioning_flow_end_to_end() {
     // the paper's J = m L^2 / 3 (taken as known), tau_g = m g L = 14.433 Nm
     assert!((value("J =") / 0.2011597 - 1.0).abs() < 1e-6, "{shown}");
     assert!((value("tau_g =") / 14.4335 - 1.0).abs() < 5e-3, "{shown}");
+    // the same run logged in JSON (`--log-encoding json`) gives the same
+    // fit as in protobuf, and a killed log's `.partial` is read as MCAP and
+    // named as a log to recover, not as CSV (#32 class 11)
+    let (pb, js) = (path("v-pb.mcap"), path("v-js.mcap"));
+    for (log, encoding) in [(&pb, "protobuf"), (&js, "json")] {
+        let o = bsmc(&[
+            "run",
+            "--set",
+            "reference.kind=\"csv\"",
+            "--set",
+            &format!("reference.file=\"{vref}\""),
+            "--set",
+            "q0_rad=1.5708",
+            "--set",
+            "controller.v_max_volts=12",
+            "--set",
+            "duration_secs=54",
+            "--preset",
+            "bc",
+            "--mcap",
+            log,
+            "--log-encoding",
+            encoding,
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let fit_of = |log: &str| -> serde_json::Value {
+        let o = bsmc(&["identify", log, &hrun, "--json"]);
+        assert!(o.status.success(), "{log}: {}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    assert_eq!(fit_of(&pb)["estimates"], fit_of(&js)["estimates"]);
+    let cut = path(".v-cut.mcap.partial");
+    let bytes = std::fs::read(&pb).unwrap();
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    one_line_error(
+        &bsmc(&["identify", &cut, &hrun]),
+        &["cut short", "bsmc recover"],
+    );
     // a minimum speed leaves the slow windows out
     let o = bsmc(&["identify", &vrun, &hrun, "--min-speed", "0.1", "--json"]);
     assert!(o.status.success(), "{}", stderr(&o));

@@ -76,12 +76,14 @@ impl RunData {
         Ok(Self { name, t, volts, y })
     }
 
-    /// Reads a run: a bsmc MCAP log (`.mcap`) or else a CSV file.
+    /// Reads a run: a bsmc MCAP log (`.mcap`, or any file that starts with
+    /// MCAP's magic, such as a killed run's `.NAME.partial`) or else a CSV
+    /// file.
     pub fn load(path: &Path, columns: &CsvColumns) -> Result<Self, IdentifyError> {
-        if path
+        let by_name = path
             .extension()
-            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
-        {
+            .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+        if by_name || starts_with_mcap_magic(path) {
             Self::from_mcap(path)
         } else {
             Self::from_csv(path, columns)
@@ -157,13 +159,40 @@ impl RunData {
             message,
         };
         let bytes = read_recording(path)?;
-        let stream = mcap::MessageStream::new(&bytes).map_err(|e| read(e.to_string()))?;
+        // a killed log has no footer: it reads up to where it was cut
+        let killed = |e: String| {
+            read(format!(
+                "{e}: a log cut short (a killed run's `.NAME.partial`?); \
+                 `bsmc recover {} OUT.mcap` makes it whole",
+                path.display()
+            ))
+        };
+        let stream = mcap::MessageStream::new(&bytes).map_err(|e| killed(e.to_string()))?;
         let mut ys: Vec<(u64, f64)> = Vec::new();
         let mut vs: Vec<(u64, f64)> = Vec::new();
         for m in stream {
-            let m = m.map_err(|e| read(e.to_string()))?;
+            let m = m.map_err(|e| killed(e.to_string()))?;
             let topic = m.channel.topic.as_str();
             if topic != "/bsmc/measurement" && topic != "/bsmc/control" {
+                continue;
+            }
+            // the JSON encoding (`--log-encoding json`) by its field names
+            if m.channel.message_encoding == "json" {
+                let field = if topic == "/bsmc/measurement" {
+                    "y"
+                } else {
+                    "voltage"
+                };
+                let v: serde_json::Value =
+                    serde_json::from_slice(&m.data).map_err(|e| read(format!("{topic}: {e}")))?;
+                // a non-finite value is written as null: the sample is left out
+                if let Some(x) = v.get(field).and_then(serde_json::Value::as_f64) {
+                    if topic == "/bsmc/measurement" {
+                        ys.push((m.log_time, x));
+                    } else {
+                        vs.push((m.log_time, x));
+                    }
+                }
                 continue;
             }
             let rec = AnyRecord::decode(topic, &m.channel.message_encoding, &m.data)
@@ -210,6 +239,16 @@ impl RunData {
             _ => 0.0,
         }
     }
+}
+
+/// Whether `path` starts with MCAP's magic bytes (read at most 8 bytes; a
+/// file that cannot be read is left to the reader that names the error).
+fn starts_with_mcap_magic(path: &Path) -> bool {
+    use std::io::Read;
+    let mut head = [0u8; 8];
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok_and(|()| head == *mcap::MAGIC)
 }
 
 /// A recording's bytes, read with [`crate::MAX_RECORDING_BYTES`] as the bound.
