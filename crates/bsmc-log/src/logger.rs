@@ -314,9 +314,7 @@ impl<W: Write + Seek> Logger<W> {
             None => self.register(R::KIND)?,
         };
         // the buffer grows once, to the largest record
-        (*record)
-            .into()
-            .encode(self.options.encoding, &mut self.buf)?;
+        crate::records::encode_record(record, self.options.encoding, &mut self.buf)?;
         self.reserve(RECORD_PREFIX + MESSAGE_HEADER + self.buf.len())?;
         let publish_time = match (self.options.publish_time, publish_ns) {
             (PublishTime::LogTime, _) => log_time,

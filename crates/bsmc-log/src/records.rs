@@ -39,6 +39,7 @@ use serde_json::{json, Map, Value};
 
 mod from_core;
 mod kinds;
+pub(crate) use kinds::encode_record;
 pub use kinds::{AnyRecord, Kind, StepRecords};
 
 /// The protobuf package of every record message.
@@ -121,6 +122,9 @@ macro_rules! proto_scalar {
                 pe::$codec::encode(tag, self, buf);
             }
         }
+        proto_scalar!(@rest $codec, $ty, |$v| $present);
+    };
+    (@rest $codec:ident, $ty:expr, |$v:ident| $present:expr) => {
         fn proto_len(&self, tag: u32) -> usize {
             let $v = self;
             if $present {
@@ -143,12 +147,30 @@ macro_rules! proto_scalar {
     };
 }
 
+/// A `double` field: its key and the 8 bytes, as prost writes them, with
+/// the key of a field below 16 written as its one byte (prost's general
+/// varint was a fifth of the log writer's instructions: one call a field).
+#[inline]
+fn put_double(tag: u32, v: f64, buf: &mut impl BufMut) {
+    if tag < 16 {
+        buf.put_u8(((tag << 3) | WireType::SixtyFourBit as u32) as u8);
+    } else {
+        pe::encode_key(tag, WireType::SixtyFourBit, buf);
+    }
+    buf.put_f64_le(v);
+}
+
 impl FieldType for f64 {
     fn field_schema(description: &str) -> Value {
         nullable_number(description)
     }
     // `+0.0` is the proto3 default; `-0.0` is written, so its sign survives
-    proto_scalar!(double, Type::Double, |v| v.to_bits() != 0);
+    proto_scalar!(@rest double, Type::Double, |v| v.to_bits() != 0);
+    fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
+        if self.to_bits() != 0 {
+            put_double(tag, *self, buf);
+        }
+    }
 }
 
 impl FieldType for bool {
@@ -169,7 +191,7 @@ impl FieldType for Option<f64> {
     }
     fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
         if let Some(v) = self {
-            pe::double::encode(tag, v, buf);
+            put_double(tag, *v, buf);
         }
     }
     fn proto_len(&self, tag: u32) -> usize {

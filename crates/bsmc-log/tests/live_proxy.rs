@@ -64,7 +64,12 @@ fn stop_closes_and_joins_every_proxied_connection() {
         0,
         "a connection thread outlived stop"
     );
-    assert_eq!(threads_named("bsmc-live-accept"), 0);
+    // (Linux keeps 15 characters of a thread's name: both names fit)
+    assert_eq!(
+        threads_named("bsmc-live-proxy"),
+        0,
+        "the accepting thread outlived stop"
+    );
     // and the clients see their connection closed
     for c in &mut clients {
         c.set_read_timeout(Some(Duration::from_secs(5))).unwrap();

@@ -105,13 +105,18 @@ impl PyIdentification {
     }
 
     /// The physical values with the inertia: K_u, F_c, sigma2, "tau_g", and
-    /// "m_r K_u", "m_l K_u".
+    /// "m_r K_u", "m_l K_u". "m L g", the gravity torque's name before
+    /// `tau_g` (it is not a mass times a length for a uniform rod), is kept
+    /// beside it for now, with the same value.
     #[getter]
     fn physical<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let d = PyDict::new(py);
         for r in self.fit.report_rows(self.inertia) {
             if let (Some(name), Some(v)) = (r.physical, r.physical_value) {
                 d.set_item(name, v)?;
+                if name == "tau_g" {
+                    d.set_item("m L g", v)?;
+                }
             }
         }
         Ok(d)

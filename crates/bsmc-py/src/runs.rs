@@ -203,8 +203,8 @@ pub(crate) fn _analyze(
 ) -> PyResult<String> {
     guard(|| {
         let sets = override_pairs(overrides)?;
-        // bounded (tests/analyze_bounded.rs: the slowest of 1356 extreme
-        // settings 0.14 s), on a worker so that Ctrl-C is seen meanwhile
+        // bounded (crates/bsmc-sim/tests/analyze_bounded.rs: the slowest
+        // extreme setting 0.14 s), on a worker so that Ctrl-C is seen meanwhile
         interruptible(py, |_| {
             let s = load_scenario(&scenario, &sets)?;
             let p = parse_preset(&preset, "preset")?;

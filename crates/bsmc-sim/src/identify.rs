@@ -269,7 +269,8 @@ pub fn identify(runs: &[RunData], options: &IdentifyOptions) -> Result<Fit, Iden
 /// [`identify`] that asks `stop` between its steps (each of the breakpoint
 /// searches' linear solves, each Gauss-Newton iteration, each refit of the
 /// model check) and ends with [`IdentifyError::Interrupted`] once it is
-/// `true`: Ctrl-C in `bsmc identify` and `bsmc.identify`.
+/// `true`: Ctrl-C in `bsmc.identify` (the CLI's first signal ends the
+/// process, its outputs written atomically or not at all).
 pub fn identify_with_stop(
     runs: &[RunData],
     options: &IdentifyOptions,

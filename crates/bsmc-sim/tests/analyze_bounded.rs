@@ -104,4 +104,14 @@ fn every_numeric_key_at_any_extreme_is_answered_or_refused() {
         "{done} of {n} cases answered ({analysed} analysed, the rest refused), the slowest in {slowest:?}"
     );
     assert_eq!(done, n);
+    // the loop is analysed, not only refused, in at least a quarter of the
+    // cases (measured 429 of 1356 before the J and tau_g keys)
+    assert!(analysed * 4 >= n, "{analysed} of {n} analysed");
+    // and the two settings that hung are answered with an analysis
+    for key in ["gains.c1", "gains.rho2"] {
+        let mut s = Scenario::load("paper-sim").unwrap();
+        s.set(key, "1e300").unwrap();
+        let a = analyze_scenario(&s, Preset::Bsdfc).expect("analysed");
+        assert!(a.spectral_radius > 1.0, "{key}: {}", a.spectral_radius);
+    }
 }

@@ -105,7 +105,7 @@ fn print(label: &str, fit: &Fit, truth: &AccelModel) {
 #[test]
 fn a_friction_law_the_model_lacks_is_reported_and_its_errors_cover_the_truth() {
     // smoothed over 0.02 and 0.05 rad/s (the excitation's slow ramps run at
-    // 0.05 rad/s): the white-noise errors are 20-230x too small
+    // 0.04 rad/s): the white-noise errors are 20-230x too small
     for v0 in [0.02, 0.05] {
         let (fit, truth) = fit_of(v0);
         print(&format!("soft friction, v0 = {v0} rad/s"), &fit, &truth);

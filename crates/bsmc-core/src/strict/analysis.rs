@@ -105,7 +105,14 @@ pub fn balanced_eigenvalues(j: &DMatrix<f64>) -> (f64, Vec<(f64, f64)>) {
     let mut eigenvalues: Vec<(f64, f64)> = schur
         .complex_eigenvalues()
         .iter()
-        .map(|e| (e.re, e.im))
+        // a non-finite eigenvalue counts as infinite (never sorted as NaN)
+        .map(|e| {
+            if e.re.is_finite() && e.im.is_finite() {
+                (e.re, e.im)
+            } else {
+                (f64::INFINITY, 0.0)
+            }
+        })
         .collect();
     eigenvalues.sort_by(|a, b| b.0.hypot(b.1).total_cmp(&a.0.hypot(a.1)));
     let radius = eigenvalues.first().map_or(0.0, |e| e.0.hypot(e.1));

@@ -142,7 +142,7 @@ pub(crate) fn spawn(
 ) -> io::Result<JoinHandle<()>> {
     listener.set_nonblocking(true)?;
     std::thread::Builder::new()
-        .name("bsmc-live-accept".into())
+        .name("bsmc-live-proxy".into())
         .spawn(move || {
             let mut open: Vec<(JoinHandle<()>, TcpStream)> = Vec::new();
             while !stop.load(Ordering::Relaxed) {

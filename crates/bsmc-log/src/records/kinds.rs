@@ -175,24 +175,12 @@ impl AnyRecord {
         encoding: crate::Encoding,
         buf: &mut Vec<u8>,
     ) -> Result<(), crate::LogError> {
-        fn one<R: Record>(
-            r: &R,
-            e: crate::Encoding,
-            buf: &mut Vec<u8>,
-        ) -> Result<(), crate::LogError> {
-            match e {
-                crate::Encoding::Protobuf => prost::Message::encode_raw(r, buf),
-                crate::Encoding::Json => serde_json::to_writer(&mut *buf, r)?,
-            }
-            Ok(())
-        }
-        buf.clear();
         match self {
-            AnyRecord::Reference(r) => one(r, encoding, buf),
-            AnyRecord::Measurement(r) => one(r, encoding, buf),
-            AnyRecord::Control(r) => one(r, encoding, buf),
-            AnyRecord::Estimates(r) => one(r, encoding, buf),
-            AnyRecord::Plant(r) => one(r, encoding, buf),
+            AnyRecord::Reference(r) => encode_record(r, encoding, buf),
+            AnyRecord::Measurement(r) => encode_record(r, encoding, buf),
+            AnyRecord::Control(r) => encode_record(r, encoding, buf),
+            AnyRecord::Estimates(r) => encode_record(r, encoding, buf),
+            AnyRecord::Plant(r) => encode_record(r, encoding, buf),
         }
     }
 
@@ -225,3 +213,19 @@ any_from!(
     EstimatesRecord => Estimates,
     PlantRecord => Plant
 );
+
+/// One record's message bytes in `encoding`, into `buf` (cleared first):
+/// what [`AnyRecord::encode`] writes, without the copy into an `AnyRecord`
+/// (as large as the largest record: the logger's per-message memcpy).
+pub(crate) fn encode_record<R: Record>(
+    r: &R,
+    e: crate::Encoding,
+    buf: &mut Vec<u8>,
+) -> Result<(), crate::LogError> {
+    buf.clear();
+    match e {
+        crate::Encoding::Protobuf => prost::Message::encode_raw(r, buf),
+        crate::Encoding::Json => serde_json::to_writer(&mut *buf, r)?,
+    }
+    Ok(())
+}

@@ -241,10 +241,16 @@ impl RunData {
     }
 }
 
-/// Whether `path` starts with MCAP's magic bytes (read at most 8 bytes; a
-/// file that cannot be read is left to the reader that names the error).
+/// Whether `path` is a regular file that starts with MCAP's magic bytes
+/// (read at most 8 bytes; anything else is left to the reader, which names
+/// the error).
 fn starts_with_mcap_magic(path: &Path) -> bool {
     use std::io::Read;
+    // a FIFO or a device is never opened here (opening a FIFO blocks until
+    // a writer comes): the reader refuses it with its own message
+    if !std::fs::metadata(path).is_ok_and(|m| m.is_file()) {
+        return false;
+    }
     let mut head = [0u8; 8];
     std::fs::File::open(path)
         .and_then(|mut f| f.read_exact(&mut head))

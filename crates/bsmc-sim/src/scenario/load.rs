@@ -586,8 +586,8 @@ impl Scenario {
             ),
         ];
         for (key, value, default, instead) in unused {
-            // NaN != NaN: a NaN is refused by its own check instead
-            if value != default && !value.is_nan() {
+            // by bits: a NaN is not read either (and no other check sees it)
+            if value.to_bits() != default.to_bits() {
                 return Err(invalid(
                     key,
                     &format!(

@@ -109,10 +109,12 @@ pub(crate) fn discretize<T: Real, const N: usize, const M: usize>(
     let (comp_phi, comp_gamma) = match zoh(&ac, dt) {
         Some(p) => p,
         None => {
-            // the largest c_i is the one out of range (its exp underflows)
+            // the largest diagonal entry -c_i' is the one out of range
+            // (step 1's is c_1 + 1/2)
+            let diag = |i: usize| ac.get((i, i)).map_or(T::zero(), |e| -*e);
             let mut worst = 0;
             for i in 1..N {
-                if cfg.gains.c[i] > cfg.gains.c[worst] {
+                if diag(i) > diag(worst) {
                     worst = i;
                 }
             }
