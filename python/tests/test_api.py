@@ -238,22 +238,25 @@ def test_compare_matches_cli(bsmc_cli: Callable[..., Any]) -> None:
                            "--presets", "bsdfc,bc", "--t-end", "6", *sets(over))
 
 
-@pytest.mark.parametrize("scenario,preset", [
-    ("paper-sim-disturbed", "bsdfc"),
-    ("motor-link", "bsdc"),
+@pytest.mark.parametrize("scenario,preset,key", [
+    ("paper-sim-disturbed", "bsdfc", "gains.c1"),
+    # an order-n law reads its own gains (gains.c1 is refused there)
+    ("motor-link", "bsdc", "order_n.observer_pole_rad_s"),
 ])
 def test_a_pickled_or_exported_controller_continues_bit_identically(scenario: str,
-                                                                     preset: str) -> None:
+                                                                     preset: str,
+                                                                     key: str) -> None:
     """Warm start: the estimator state carried across a "restart" (pickle, or
     export_state/import_state into a Controller built the same way)."""
     plant = bsmc.Plant(scenario)
-    ctl = bsmc.Controller(preset, scenario, overrides={"gains.c1": 30.0})
+    over = {key: 300.0 if key.startswith("order_n") else 30.0}
+    ctl = bsmc.Controller(preset, scenario, overrides=over)
     for _ in range(1500):
         out = ctl.step(plant.measure(), *plant.reference_at(plant.time_secs))
         plant.step(out.voltage)
     copy = pickle.loads(pickle.dumps(ctl))
     assert isinstance(copy, bsmc.Controller) and copy.order == ctl.order
-    fresh = bsmc.Controller(preset, scenario, overrides={"gains.c1": 30.0})
+    fresh = bsmc.Controller(preset, scenario, overrides=over)
     fresh.import_state(ctl.export_state())
     assert np.array_equal(copy.export_state(), ctl.export_state())
     for _ in range(1500):
@@ -264,7 +267,7 @@ def test_a_pickled_or_exported_controller_continues_bit_identically(scenario: st
         plant.step(a.voltage)
     assert ctl.estimates == copy.estimates == fresh.estimates
     # a cold controller is not the same: the state is what carried it
-    cold = bsmc.Controller(preset, scenario, overrides={"gains.c1": 30.0})
+    cold = bsmc.Controller(preset, scenario, overrides=over)
     assert cold.step(plant.measure(), *plant.reference_at(plant.time_secs)).voltage != \
         ctl.step(plant.measure(), *plant.reference_at(plant.time_secs)).voltage
     with pytest.raises(ValueError, match="values"):
