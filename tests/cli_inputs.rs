@@ -8,12 +8,9 @@ use std::path::PathBuf;
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-fn bsmc(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_bsmc"))
-        .args(args)
-        .output()
-        .unwrap()
-}
+#[path = "common/cli.rs"]
+mod cli;
+use cli::{bsmc, excite};
 
 fn dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("bsmc-inputs-{}-{name}", std::process::id()));
@@ -225,32 +222,20 @@ fn settings_a_plant_does_not_read_are_refused() {
         "controller.v_max_volts=5",
         "reference.amplitude_rad=0.1",
     ] {
-        let o = bsmc(&[
-            "excite",
-            "--q0",
-            "0",
-            "--v-limit",
-            "12",
-            "--out",
-            out,
-            "--set",
-            set,
-        ]);
+        let o = excite("0", "12", out, &["--set", set]);
         assert_failed(&o, &[set.split('=').next().unwrap(), "excite sets it"]);
     }
     // a sample period too short for a reference file names the limit
-    let o = bsmc(&[
-        "excite",
-        "--q0",
+    let o = excite(
         "0",
-        "--v-limit",
         "12",
-        "--out",
         out,
-        "--set",
-        "controller.dt_secs=2e-5",
-        "--set",
-        "plant.substep_secs=1e-5",
-    ]);
+        &[
+            "--set",
+            "controller.dt_secs=2e-5",
+            "--set",
+            "plant.substep_secs=1e-5",
+        ],
+    );
     assert_failed(&o, &["controller.dt_secs", "at most 1000000"]);
 }

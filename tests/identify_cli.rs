@@ -6,7 +6,7 @@ use std::process::Output;
 
 #[path = "common/cli.rs"]
 mod cli;
-use cli::bsmc;
+use cli::{bsmc, excite};
 
 fn dir() -> PathBuf {
     let d = std::env::temp_dir().join(format!("bsmc-identify-cli-{}", std::process::id()));
@@ -54,37 +54,22 @@ fn excite_and_identify_have_help() {
 fn the_commissioning_flow_end_to_end() {
     let (vref, vrun, vlog) = (path("v.csv"), path("v-run.csv"), path("v.mcap"));
     let (href, hrun) = (path("h.csv"), path("h-run.csv"));
-    let o = bsmc(&[
-        "excite",
-        "--q0",
+    let o = excite(
         "1.5708",
-        "--v-limit",
         "12",
-        "--out",
         &vref,
-        "--run-csv",
-        &vrun,
-        "--mcap",
-        &vlog,
-    ]);
+        &["--run-csv", &vrun, "--mcap", &vlog],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("peak |V|"), "{}", stdout(&o));
     let text = std::fs::read_to_string(&vref).unwrap();
     assert!(text.contains("t,y_d,y_d_dot,y_d_ddot"));
-    let o = bsmc(&[
-        "excite",
-        "--q0",
+    let o = excite(
         "0",
-        "--v-limit",
         "12",
-        "--out",
         &href,
-        "--run-csv",
-        &hrun,
-        "--encoder-resolution",
-        "1e-4",
-        "--json",
-    ]);
+        &["--run-csv", &hrun, "--encoder-resolution", "1e-4", "--json"],
+    );
     assert!(o.status.success(), "{}", stderr(&o));
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert!(v["run"]["peak_voltage_volts"].as_f64().unwrap() <= 12.0);
@@ -265,15 +250,7 @@ fn bad_input_is_one_line_naming_what_is_wrong() {
     );
     // a voltage limit that cannot hold the horizontal link
     one_line_error(
-        &bsmc(&[
-            "excite",
-            "--q0",
-            "0",
-            "--v-limit",
-            "9",
-            "--out",
-            &path("x.csv"),
-        ]),
+        &excite("0", "9", &path("x.csv"), &[]),
         &["--v-limit", "gravity needs"],
     );
     one_line_error(
@@ -291,17 +268,7 @@ fn bad_input_is_one_line_naming_what_is_wrong() {
     // an order-n base: refused before anything is written
     let never = path("order-n.csv");
     one_line_error(
-        &bsmc(&[
-            "excite",
-            "--q0",
-            "0",
-            "--v-limit",
-            "12",
-            "--scenario",
-            "flexible-joint",
-            "--out",
-            &never,
-        ]),
+        &excite("0", "12", &never, &["--scenario", "flexible-joint"]),
         &["plant.kind", "rigid link only"],
     );
     assert!(!std::path::Path::new(&never).exists());

@@ -11,3 +11,11 @@ pub fn bsmc(args: &[&str]) -> Output {
         .output()
         .unwrap()
 }
+
+/// `bsmc excite --q0 Q0 --v-limit V --out OUT` followed by `extra`.
+#[allow(dead_code)] // not every test file that shares this module excites
+pub fn excite(q0: &str, v_limit: &str, out: &str, extra: &[&str]) -> Output {
+    let mut args = vec!["excite", "--q0", q0, "--v-limit", v_limit, "--out", out];
+    args.extend_from_slice(extra);
+    bsmc(&args)
+}

@@ -14,6 +14,7 @@ use serde::Serialize;
 use crate::{Scenario, SimError};
 
 mod render;
+use render::num;
 pub use render::render;
 
 /// The noise gains of the linearised loop and what they predict for the
@@ -300,16 +301,6 @@ fn margin(knob: &'static str, current: f64, largest: Option<f64>) -> Margin {
                 }
             })
             .filter(|r| r.is_finite()),
-    }
-}
-
-/// `x` with `decimals` decimals, or in scientific notation beyond 1e6 in
-/// magnitude (a loop of absurd gains has eigenvalues of 300 digits).
-pub(crate) fn num(x: f64, decimals: usize) -> String {
-    if x.is_finite() && x.abs() >= 1e6 {
-        format!("{x:.3e}")
-    } else {
-        format!("{x:.decimals$}")
     }
 }
 

@@ -62,14 +62,14 @@ pub fn render(a: &Analysis) -> String {
         .iter()
         .map(|e| {
             if e.im.abs() > 1e-12 {
-                let im = super::num(e.im.abs(), 4);
+                let im = num(e.im.abs(), 4);
                 format!(
                     "{}{}{im}i",
-                    super::num(e.re, 4),
+                    num(e.re, 4),
                     if e.im < 0.0 { "-" } else { "+" }
                 )
             } else {
-                super::num(e.re, 4)
+                num(e.re, 4)
             }
         })
         .collect();
@@ -85,7 +85,7 @@ pub fn render(a: &Analysis) -> String {
     } else {
         "positive: the fast mode does not alternate"
     };
-    out += &format!("fastest eigenvalue   {} ({what})\n", super::num(fast.re, 4));
+    out += &format!("fastest eigenvalue   {} ({what})\n", num(fast.re, 4));
     let literal = if a.literal_damping_radius < 1e6 {
         format!("{:.4}", a.literal_damping_radius)
     } else {
@@ -130,4 +130,14 @@ pub fn render(a: &Analysis) -> String {
     }
     out += &format!("verdict: {}\n", a.summary);
     out
+}
+
+/// `x` with `decimals` decimals, or in scientific notation beyond 1e6 in
+/// magnitude (a loop of absurd gains has eigenvalues of 300 digits).
+pub(crate) fn num(x: f64, decimals: usize) -> String {
+    if x.is_finite() && x.abs() >= 1e6 {
+        format!("{x:.3e}")
+    } else {
+        format!("{x:.decimals$}")
+    }
 }
