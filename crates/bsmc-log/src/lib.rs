@@ -13,6 +13,7 @@ mod logger;
 mod options;
 mod records;
 mod recover;
+mod scan;
 mod sink;
 mod writer;
 
@@ -34,6 +35,7 @@ pub use records::{
     StepRecords, TermsRecord, PROTO_PACKAGE,
 };
 pub use recover::{recover, Recovered, MAX_RECOVER_INPUT_BYTES, METADATA_RECOVERED};
+pub use scan::{record_length_limit, scan_records, Tail};
 pub use sink::{LogSink, Tee};
 
 /// This crate's version, written into every log's `bsmc.run` metadata.

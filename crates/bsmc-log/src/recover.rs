@@ -4,7 +4,6 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use mcap::read::{ChunkFlattener, Options};
 use mcap::records::{MessageHeader, Metadata, Record};
 
 use crate::{partial_path, AtomicFile, LogError, VERSION};
@@ -99,45 +98,38 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
     }
     .map_err(create_err)?;
 
-    let mut profile = String::new();
-    let mut library = String::new();
-    let mut records = Vec::new();
-    let mut tail = Some("the file ends without a footer".to_string());
-    for r in ChunkFlattener::new_with_options(&bytes, Options::IgnoreEndMagic.into())
-        .map_err(LogError::from)?
-    {
-        match r {
-            Ok(Record::Header(h)) => {
-                profile = h.profile;
-                library = h.library;
-            }
-            Ok(Record::Footer(_)) => {
-                tail = None;
-                break;
-            }
-            Ok(rec) => records.push(rec),
-            Err(e) => {
-                tail = Some(format!("stopped at a truncated or corrupt record: {e}"));
-                break;
-            }
-        }
-    }
-
-    let mut w = mcap::WriteOptions::new()
-        .profile(profile)
-        .library(format!("{library}; recovered by bsmc-log {VERSION}"))
-        .compression(Some(mcap::Compression::Zstd))
-        .compression_threads(0)
-        .create(file)?;
+    // streamed: the writer starts at the header (the first record), each
+    // record is copied as it is read, so memory is the input, one chunk
+    // and the writer's indexes, whatever the log holds
+    let mut file = Some(file);
+    let mut w: Option<mcap::Writer<AtomicFile>> = None;
+    let start = |file: &mut Option<AtomicFile>, profile: &str, library: &str| {
+        mcap::WriteOptions::new()
+            .profile(profile)
+            .library(format!("{library}; recovered by bsmc-log {VERSION}"))
+            .compression(Some(mcap::Compression::Zstd))
+            .compression_threads(0)
+            .create(file.take().expect("the writer starts once"))
+    };
     let mut schemas: HashMap<u16, u16> = HashMap::new();
     let mut channels: HashMap<u16, u16> = HashMap::new();
     let mut done = Recovered {
         messages: 0,
         channels: 0,
         metadata: Vec::new(),
-        tail,
+        tail: None,
     };
-    for rec in records {
+    done.tail = crate::scan_records(&bytes, |rec| -> Result<(), LogError> {
+        if let Record::Header(h) = &rec {
+            if w.is_none() {
+                w = Some(start(&mut file, &h.profile, &h.library)?);
+            }
+            return Ok(());
+        }
+        let w = match &mut w {
+            Some(w) => w,
+            none => none.insert(start(&mut file, "", "")?),
+        };
         match rec {
             Record::Schema { header, data } => {
                 if let std::collections::hash_map::Entry::Vacant(e) = schemas.entry(header.id) {
@@ -146,32 +138,33 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             }
             Record::Channel(c) => {
                 if channels.contains_key(&c.id) {
-                    continue;
+                    return Ok(());
                 }
-                let schema =
-                    match c.schema_id {
-                        0 => 0,
-                        id => *schemas.get(&id).ok_or(LogError::Mcap(
-                            mcap::McapError::UnknownSchema(c.topic.clone(), id),
-                        ))?,
-                    };
+                // a channel naming a schema never read (a damaged summary
+                // record) is left out, with the messages it would carry
+                let schema = match c.schema_id {
+                    0 => 0,
+                    id => match schemas.get(&id) {
+                        Some(&s) => s,
+                        None => return Ok(()),
+                    },
+                };
                 let metadata: BTreeMap<String, String> = c.metadata.into_iter().collect();
                 let id = w.add_channel(schema, &c.topic, &c.message_encoding, &metadata)?;
                 channels.insert(c.id, id);
                 done.channels += 1;
             }
             Record::Message { header, data } => {
-                let Some(&channel_id) = channels.get(&header.channel_id) else {
-                    continue;
-                };
-                w.write_to_known_channel(
-                    &MessageHeader {
-                        channel_id,
-                        ..header
-                    },
-                    &data,
-                )?;
-                done.messages += 1;
+                if let Some(&channel_id) = channels.get(&header.channel_id) {
+                    w.write_to_known_channel(
+                        &MessageHeader {
+                            channel_id,
+                            ..header
+                        },
+                        &data,
+                    )?;
+                    done.messages += 1;
+                }
             }
             Record::Metadata(md) => {
                 done.metadata.push(md.name.clone());
@@ -179,7 +172,12 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             }
             _ => {}
         }
-    }
+        Ok(())
+    })?;
+    let mut w = match w {
+        Some(w) => w,
+        None => start(&mut file, "", "")?,
+    };
     let mut entries = BTreeMap::new();
     entries.insert("source".to_string(), input.display().to_string());
     entries.insert("messages".to_string(), done.messages.to_string());

@@ -167,41 +167,57 @@ impl RunData {
                 path.display()
             ))
         };
-        let stream = mcap::MessageStream::new(&bytes).map_err(|e| killed(e.to_string()))?;
+        // the two topics' channels by id: (is the measurement, encoding)
+        let mut channels: std::collections::HashMap<u16, (bool, String)> = Default::default();
         let mut ys: Vec<(u64, f64)> = Vec::new();
         let mut vs: Vec<(u64, f64)> = Vec::new();
-        for m in stream {
-            let m = m.map_err(|e| killed(e.to_string()))?;
-            let topic = m.channel.topic.as_str();
-            if topic != "/bsmc/measurement" && topic != "/bsmc/control" {
-                continue;
-            }
-            // the JSON encoding (`--log-encoding json`) by its field names
-            if m.channel.message_encoding == "json" {
-                let field = if topic == "/bsmc/measurement" {
-                    "y"
-                } else {
-                    "voltage"
-                };
-                let v: serde_json::Value =
-                    serde_json::from_slice(&m.data).map_err(|e| read(format!("{topic}: {e}")))?;
-                // a non-finite value is written as null: the sample is left out
-                if let Some(x) = v.get(field).and_then(serde_json::Value::as_f64) {
-                    if topic == "/bsmc/measurement" {
-                        ys.push((m.log_time, x));
+        let tail = bsmc_log::scan_records(&bytes, |rec| -> Result<(), IdentifyError> {
+            use mcap::records::Record;
+            match rec {
+                Record::Channel(c) => {
+                    let measurement = match c.topic.as_str() {
+                        "/bsmc/measurement" => true,
+                        "/bsmc/control" => false,
+                        _ => return Ok(()),
+                    };
+                    channels.insert(c.id, (measurement, c.message_encoding));
+                }
+                Record::Message { header, data } => {
+                    let Some((measurement, encoding)) = channels.get(&header.channel_id) else {
+                        return Ok(());
+                    };
+                    let measurement = *measurement;
+                    let (topic, field) = if measurement {
+                        ("/bsmc/measurement", "y")
                     } else {
-                        vs.push((m.log_time, x));
+                        ("/bsmc/control", "voltage")
+                    };
+                    // the JSON encoding (`--log-encoding json`) by its field names
+                    let x = if encoding == "json" {
+                        let v: serde_json::Value = serde_json::from_slice(&data)
+                            .map_err(|e| read(format!("{topic}: {e}")))?;
+                        // a non-finite value is written as null: the sample is left out
+                        v.get(field).and_then(serde_json::Value::as_f64)
+                    } else {
+                        match AnyRecord::decode(topic, encoding, &data)
+                            .map_err(|e| read(e.to_string()))?
+                        {
+                            AnyRecord::Measurement(r) => Some(r.y),
+                            AnyRecord::Control(r) => Some(r.voltage),
+                            _ => None,
+                        }
+                    };
+                    if let Some(x) = x {
+                        let into = if measurement { &mut ys } else { &mut vs };
+                        into.push((header.log_time, x));
                     }
                 }
-                continue;
-            }
-            let rec = AnyRecord::decode(topic, &m.channel.message_encoding, &m.data)
-                .map_err(|e| read(e.to_string()))?;
-            match rec {
-                AnyRecord::Measurement(r) => ys.push((m.log_time, r.y)),
-                AnyRecord::Control(r) => vs.push((m.log_time, r.voltage)),
                 _ => {}
             }
+            Ok(())
+        })?;
+        if let Some(why) = tail {
+            return Err(killed(why));
         }
         if ys.is_empty() || vs.is_empty() {
             return Err(read(format!(
