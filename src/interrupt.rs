@@ -7,6 +7,8 @@
 //! `interrupted`, a `reproduce` directory marked incomplete) and exits with
 //! status 130; a second signal ends the process at once (status 130). A
 //! command that does not poll is ended by the first signal (status 130).
+//! Either way the process says `bsmc: interrupted` on stderr and leaves no
+//! temporary of an unfinished output behind.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
@@ -22,8 +24,18 @@ pub fn requested() -> bool {
 }
 
 /// What the handler does on a signal (public for tests of polling code).
+/// Ending the process, it says so on stderr and removes the temporaries of
+/// the files being written (`bsmc_log::remove_open_temporaries`; a live
+/// run's log is kept), so that the same command can be run again at once.
 pub fn request() {
     if !DEFERRED.load(Ordering::SeqCst) || REQUESTED.swap(true, Ordering::SeqCst) {
+        let removed = bsmc_log::remove_open_temporaries();
+        let what = match removed {
+            0 => String::new(),
+            1 => ": removed the one unfinished output".into(),
+            n => format!(": removed {n} unfinished outputs"),
+        };
+        eprintln!("bsmc: interrupted{what}");
         std::process::exit(i32::from(EXIT_STATUS));
     }
 }

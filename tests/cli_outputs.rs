@@ -362,19 +362,45 @@ fn recover_makes_a_killed_log_a_complete_file() {
         .spawn()
         .unwrap();
     std::thread::sleep(Duration::from_millis(1800));
+    let partial = d.join(".run.mcap.partial");
+    // while the run writes it (#32 class 3): recover refuses its temporary
+    // and leaves it, and a second run to the path is refused
+    let o = bsmc(&["recover", partial.to_str().unwrap(), p.to_str().unwrap()]);
+    assert_failed(
+        &o,
+        &[".run.mcap.partial", "being written by a running process"],
+    );
+    let o = bsmc(&["run", "--t-end", "0.2", "--mcap", p.to_str().unwrap()]);
+    assert_failed(
+        &o,
+        &[".run.mcap.partial", "being written by another process"],
+    );
+    assert_eq!(files_in(&d), [".run.mcap.partial"]);
     signal(&child, "-KILL");
     let _ = wait_for(child, Duration::from_secs(10));
     // the killed run's data is in the temporary; the path was never written
     assert_eq!(files_in(&d), [".run.mcap.partial"]);
-    let partial = d.join(".run.mcap.partial");
     assert!(mcap::read::Summary::read(&std::fs::read(&partial).unwrap()).is_err());
-    // a new run to the path is refused, naming what to do
+    // the same command again succeeds (#32 acceptance 4): the killed log
+    // is set aside, named on stderr, not lost
     let o = bsmc(&["run", "--t-end", "0.2", "--mcap", p.to_str().unwrap()]);
-    assert_failed(&o, &["bsmc recover", ".run.mcap.partial"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(".run.mcap.killed-1.partial"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(files_in(&d), [".run.mcap.killed-1.partial", "run.mcap"]);
+    std::fs::remove_file(&p).unwrap();
+    let partial = d.join(".run.mcap.killed-1.partial");
 
     let o = bsmc(&["recover", partial.to_str().unwrap(), p.to_str().unwrap()]);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert_eq!(files_in(&d), ["run.mcap"], "the partial file is consumed");
+    assert_eq!(
+        files_in(&d),
+        [".run.mcap.killed-1.partial", "run.mcap"],
+        "a set-aside log is kept"
+    );
     let bytes = std::fs::read(&p).unwrap();
     let summary = mcap::read::Summary::read(&bytes).unwrap().expect("summary");
     let n = summary.stats.unwrap().message_count;

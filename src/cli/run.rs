@@ -142,6 +142,18 @@ pub(super) fn run_instrumented(
                 } else {
                     PublishTime::LogTime
                 });
+            // a killed run's log left at this path (a live run's data exists
+            // nowhere else) is set aside, not replaced
+            match bsmc_log::set_aside_killed_log(path) {
+                Ok(Some(aside)) => eprintln!(
+                    "bsmc: a killed run's log was left at this path; kept as {} \
+                     ({} makes it whole)",
+                    aside.display(),
+                    bsmc_log::recover_hint(&aside, std::path::Path::new("OUT.mcap"))
+                ),
+                Ok(None) => {}
+                Err(e) => return Err(format!("--mcap {}: {e}", path.display()).into()),
+            }
             if !realtime {
                 // chunks closed by size only: the file depends on the run
                 // alone, not on how fast the writer thread got through it

@@ -23,6 +23,136 @@ pub fn recover_hint(partial: &Path, dest: &Path) -> String {
     format!("`bsmc recover {} {}`", partial.display(), dest.display())
 }
 
+/// Opens `path` (created if missing, not truncated) with `open` and takes
+/// its exclusive lock: `Ok(None)` when another process holds it. The lock
+/// is taken on the file the path named when it was opened; when the path
+/// has been renamed or removed in between (a killed log set aside, another
+/// writer's temporary replaced), it is opened again, so the lock held is
+/// always on the file at `path`.
+fn lock_at(path: &Path, open: &OpenOptions) -> io::Result<Option<File>> {
+    for _ in 0..8 {
+        let file = open.open(path)?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => return Ok(None),
+            Err(std::fs::TryLockError::Error(e)) => return Err(e),
+        }
+        if same_file(&file, path) {
+            return Ok(Some(file));
+        }
+    }
+    Err(io::Error::other(format!(
+        "{}: kept changing while it was opened",
+        path.display()
+    )))
+}
+
+#[cfg(unix)]
+fn same_file(file: &File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt as _;
+    match (file.metadata(), std::fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &File, path: &Path) -> bool {
+    path.exists()
+}
+
+/// The temporaries of this process's [`AtomicFile`]s being written (not
+/// those kept on error): what [`remove_open_temporaries`] removes.
+static OPEN: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+fn open_temporaries<R>(f: impl FnOnce(&mut Vec<PathBuf>) -> R) -> R {
+    f(&mut OPEN
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner))
+}
+
+fn forget(temp: Option<&Path>) {
+    if let Some(temp) = temp {
+        open_temporaries(|open| open.retain(|p| p != temp));
+    }
+}
+
+/// Removes the temporaries of every [`AtomicFile`] of this process still
+/// being written (but those told to [`AtomicFile::keep_on_error`]) and
+/// returns how many: for a process about to end without running its
+/// destructors (`bsmc`'s exit at a signal), so that it leaves no
+/// `.NAME.partial` behind. A writer whose temporary was removed fails at its
+/// next commit; call it only on the way out.
+pub fn remove_open_temporaries() -> usize {
+    open_temporaries(|open| {
+        let n = open.len();
+        for temp in open.drain(..) {
+            let _ = std::fs::remove_file(temp);
+        }
+        n
+    })
+}
+
+/// Creates the temporary `temp`, or takes over one left by a killed writer
+/// (no process holds its lock: it is truncated), holding its exclusive lock.
+fn create_locked(temp: &Path) -> io::Result<File> {
+    let mut open = OpenOptions::new();
+    open.write(true).create(true).truncate(false);
+    let file = lock_at(temp, &open)?.ok_or(io::ErrorKind::AlreadyExists)?;
+    file.set_len(0)?;
+    Ok(file)
+}
+
+/// Whether a process is writing `path` through an [`AtomicFile`] (it holds
+/// the file's exclusive lock). [`crate::recover`] refuses such an input.
+pub fn is_being_written(path: &Path) -> bool {
+    File::open(path)
+        .is_ok_and(|f| matches!(f.try_lock_shared(), Err(std::fs::TryLockError::WouldBlock)))
+}
+
+/// Before a log is written to `dest`: when its temporary `.NAME.partial` is
+/// a killed writer's MCAP log (no process holds it, it starts with the MCAP
+/// magic and holds more than that), renames it to the first free
+/// `.NAME.killed-K.partial` (K = 1, 2, ...) and returns that path, so a new
+/// run to `dest` can start without losing the killed run's data (`bsmc
+/// recover` makes it whole). `None` when there is nothing to set aside.
+pub fn set_aside_killed_log(dest: &Path) -> io::Result<Option<PathBuf>> {
+    use std::io::Read as _;
+    let temp = partial_path(dest);
+    let mut head = [0u8; 9];
+    let holds_data = File::open(&temp)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok_and(|()| head[..8] == *mcap::MAGIC);
+    if !holds_data {
+        return Ok(None);
+    }
+    // held while it is renamed: a writer starting meanwhile finds it locked
+    let held = match lock_at(&temp, OpenOptions::new().read(true)) {
+        Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+        r => r?,
+    };
+    let Some(_held) = held else {
+        return Ok(None); // a live writer's: left alone
+    };
+    let name = dest
+        .file_name()
+        .map_or_else(|| "log".into(), |n| n.to_string_lossy().into_owned());
+    for k in 1..=1000 {
+        let aside = temp.with_file_name(format!(".{name}.killed-{k}.partial"));
+        if std::fs::symlink_metadata(&aside).is_err() {
+            std::fs::rename(&temp, &aside)?;
+            return Ok(Some(aside));
+        }
+    }
+    Err(io::Error::new(
+        io::ErrorKind::AlreadyExists,
+        format!(
+            "{}: 1000 killed logs are set aside beside it already",
+            dest.display()
+        ),
+    ))
+}
+
 /// Reads a whole input file of at most `limit` bytes: refused (an
 /// `InvalidInput` error saying why) when it is not a regular file (a
 /// device such as `/dev/zero`, a FIFO, a directory: reading one may never
@@ -62,9 +192,13 @@ pub fn read_bounded(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
 /// [`AtomicFile::commit`]: readers of the destination see the old file or the
 /// complete new one, never a part.
 ///
-/// - The temporary is created with `create_new`: while one writer has it, a
-///   second writer to the same destination fails (`AlreadyExists`, with a
-///   message naming the temporary and what to do if it is stale).
+/// - The temporary is created with `create_new` and held with an exclusive
+///   lock ([`File::try_lock`], released when the writer closes it or dies):
+///   while one writer has it, a second writer to the same destination fails
+///   (`AlreadyExists`, with a message naming the temporary), and
+///   [`crate::recover`] refuses to read it. A temporary that no process
+///   holds was left by a killed writer and is replaced (a killed log can
+///   first be set aside with [`set_aside_killed_log`]).
 /// - Dropped without `commit` (an error, a panic), it removes its
 ///   temporary: the destination is left as it was. [`AtomicFile::keep_temporary`]
 ///   leaves the temporary instead (a log keeps what it wrote before a write failed).
@@ -112,25 +246,23 @@ impl AtomicFile {
                 sync: true,
             });
         }
-        let file = OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(temp)
-            .map_err(|e| {
-                if e.kind() == io::ErrorKind::AlreadyExists {
-                    io::Error::new(
-                        e.kind(),
-                        format!(
-                            "{} exists: another process is writing this path, or one was killed \
-                             while writing it (an MCAP log: {} keeps its data; otherwise remove it)",
-                            temp.display(),
-                            recover_hint(temp, dest)
-                        ),
-                    )
-                } else {
-                    e
-                }
-            })?;
+        let file = create_locked(temp).map_err(|e| {
+            if e.kind() == io::ErrorKind::AlreadyExists {
+                io::Error::new(
+                    e.kind(),
+                    format!(
+                        "{} is being written by another process (it holds the file's lock): \
+                         wait for it to finish, or stop it; a killed writer's log is kept \
+                         by {}",
+                        temp.display(),
+                        recover_hint(temp, dest)
+                    ),
+                )
+            } else {
+                e
+            }
+        })?;
+        open_temporaries(|open| open.push(temp.to_path_buf()));
         Ok(Self {
             file: Some(BufWriter::new(file)),
             dest: dest.to_path_buf(),
@@ -189,6 +321,7 @@ impl AtomicFile {
         if let (Err(_), Some(temp), false) = (&r, &temp, self.keep_on_error) {
             let _ = std::fs::remove_file(temp);
         }
+        forget(temp.as_deref());
         r
     }
 
@@ -204,9 +337,17 @@ impl AtomicFile {
     }
 
     /// Makes a failed [`AtomicFile::commit`] leave the temporary, with what
-    /// was written, instead of removing it (a dropped file still removes it).
+    /// was written, instead of removing it (a dropped file still removes it),
+    /// and [`remove_open_temporaries`] (a process ended by a signal) leave it.
     pub fn keep_on_error(&mut self, keep: bool) {
         self.keep_on_error = keep;
+        if let Some(temp) = &self.temp {
+            if keep {
+                forget(Some(temp));
+            } else {
+                open_temporaries(|open| open.push(temp.clone()));
+            }
+        }
     }
 }
 
@@ -220,6 +361,7 @@ impl AtomicFile {
         if let Some(mut f) = self.file.take() {
             let _ = f.flush();
         }
+        forget(self.temp.as_deref());
         self.temp.take()
     }
 }
@@ -246,7 +388,8 @@ impl Drop for AtomicFile {
     fn drop(&mut self) {
         if let Some(temp) = self.temp.take() {
             drop(self.file.take());
-            let _ = std::fs::remove_file(temp);
+            let _ = std::fs::remove_file(&temp);
+            forget(Some(&temp));
         }
     }
 }
@@ -276,6 +419,55 @@ mod tests {
         f.commit().expect("commit");
         assert_eq!(std::fs::read_to_string(&dest).expect("read"), "new");
         assert!(!partial_path(&dest).exists());
+    }
+
+    #[test]
+    fn a_killed_writers_temporary_is_taken_over_a_live_ones_is_not() {
+        let d = dir("stale");
+        let dest = d.join("out.txt");
+        let temp = partial_path(&dest);
+        // left by a killed writer: no process holds it
+        std::fs::write(&temp, "stale bytes").expect("stale");
+        assert!(!is_being_written(&temp));
+        let mut f = AtomicFile::create(&dest).expect("a stale temporary is taken over");
+        assert!(is_being_written(&temp));
+        f.write_all(b"new").expect("write");
+        f.commit().expect("commit");
+        assert_eq!(std::fs::read_to_string(&dest).expect("read"), "new");
+        // one that another open file holds locked is refused, and kept
+        std::fs::write(&temp, "live").expect("live");
+        let holder = File::open(&temp).expect("open");
+        holder.try_lock().expect("lock");
+        let e = AtomicFile::create(&dest).expect_err("held");
+        assert_eq!(e.kind(), io::ErrorKind::AlreadyExists);
+        assert!(e.to_string().contains("another process"), "{e}");
+        assert_eq!(std::fs::read_to_string(&temp).expect("kept"), "live");
+        drop(holder);
+    }
+
+    #[test]
+    fn a_killed_log_is_set_aside_a_live_one_or_other_data_is_not() {
+        let d = dir("aside");
+        let dest = d.join("run.mcap");
+        let temp = partial_path(&dest);
+        assert_eq!(set_aside_killed_log(&dest).expect("none"), None);
+        std::fs::write(&temp, "not a log").expect("text");
+        assert_eq!(set_aside_killed_log(&dest).expect("text"), None);
+        let log = [mcap::MAGIC, b"data"].concat();
+        std::fs::write(&temp, &log).expect("log");
+        let holder = File::open(&temp).expect("open");
+        holder.try_lock().expect("lock");
+        assert_eq!(set_aside_killed_log(&dest).expect("held"), None);
+        drop(holder);
+        for k in 1..=2 {
+            std::fs::write(&temp, &log).expect("log");
+            let aside = set_aside_killed_log(&dest)
+                .expect("aside")
+                .expect("set aside");
+            assert_eq!(aside, d.join(format!(".run.mcap.killed-{k}.partial")));
+            assert_eq!(std::fs::read(&aside).expect("kept"), log);
+            assert!(!temp.exists());
+        }
     }
 
     #[test]

@@ -17,7 +17,10 @@ mod scan;
 mod sink;
 mod writer;
 
-pub use atomic::{partial_path, read_bounded, recover_hint, AtomicFile};
+pub use atomic::{
+    is_being_written, partial_path, read_bounded, recover_hint, remove_open_temporaries,
+    set_aside_killed_log, AtomicFile,
+};
 pub use background::{BackgroundLogger, QUEUE_CAPACITY};
 pub use config::{controller_config_json, strict_config_json};
 pub use error::LogError;

@@ -68,6 +68,15 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
             ),
         });
     }
+    // a log still being written (a `--realtime --mcap` run's temporary) is
+    // not recovered: the run would lose it, and it is not finished
+    if crate::is_being_written(input) {
+        return Err(read_err(std::io::Error::new(
+            std::io::ErrorKind::WouldBlock,
+            "is being written by a running process (it holds the file's lock): \
+             recover it after that process ends or is killed",
+        )));
+    }
     let bytes = crate::read_bounded(input, MAX_RECOVER_INPUT_BYTES).map_err(read_err)?;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(LogError::Read {
