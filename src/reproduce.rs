@@ -212,7 +212,7 @@ fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
         // a simulated run: no sync to disk on finish (reproduce makes it again)
         let options = LogOptions::new().sync_on_finish(false);
         let mut log = Logger::create(&path, options)?; // names the path
-        let mut rec = Recording::try_with_capacity(scenario.budget(None, true)?.control_steps)?;
+        let mut rec = Recording::try_for(&scenario, None)?;
         let metrics = run_logged(&scenario, j.preset, opts, &mut log, |s| rec.push(s))
             .map_err(|e| format!("{}: {e}", path.display()))?;
         log.close()

@@ -116,3 +116,28 @@ fn too_long_a_recording_is_refused_before_it_runs() {
     one_line_error(&out, &["controller.dt_secs", "columns", "GiB"]);
     assert!(!csv.exists());
 }
+
+/// An order-`n` run recorded for `--csv` whose memory is refused (the
+/// address space capped) exits 1 naming the allocation, before it runs
+/// (#32 class 8): its own columns are reserved with the shared ones. On
+/// bf61382 only the shared columns were reserved, and the order-`n` ones
+/// growing mid-run aborted the process (SIGABRT). 2e6 steps: 560 MB shared,
+/// 112 MB order-`n`; the cap (660 MB of address space) fits the first only.
+#[cfg(target_os = "linux")]
+#[test]
+fn an_order_n_recording_refused_memory_is_an_error_not_an_abort() {
+    let csv = std::env::temp_dir().join(format!("bsmc-budget-{}.csv", std::process::id()));
+    let cmd = format!(
+        "ulimit -v 660000; exec '{}' run -s flexible-joint --t-end 1000 --csv '{}'",
+        env!("CARGO_BIN_EXE_bsmc"),
+        csv.display()
+    );
+    let start = Instant::now();
+    let o = Command::new("bash").args(["-c", &cmd]).output().unwrap();
+    one_line_error(&o, &["cannot allocate", "control steps"]);
+    assert!(
+        start.elapsed() < Duration::from_secs(10),
+        "refused before it ran"
+    );
+    assert!(!csv.exists());
+}

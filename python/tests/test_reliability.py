@@ -400,3 +400,43 @@ def test_analyze_answers_absurd_gains_at_once() -> None:
         print(f"{key} = 1e300: {a['verdict']} in {took * 1e3:.0f} ms")
         assert a["verdict"] == "unstable"
         assert took < 5.0
+
+
+def test_a_pickled_controller_depends_on_no_file(tmp_path: Any, monkeypatch: Any) -> None:
+    """#32 class 10: a pickle carries the resolved scenario, not its path.
+    On bf61382 unpickling after the TOML's gains were edited rebuilt the
+    controller with the new gains and the old state (a different voltage),
+    and a relative path failed to unpickle from another directory."""
+    import pickle
+    import shutil
+
+    src = os.path.join(os.environ.get("BSMC_SOURCES", "python"), "..", "scenarios",
+                       "paper-sim.toml")
+    work = tmp_path / "work"
+    work.mkdir()
+    shutil.copy(src, work / "joint.toml")
+    monkeypatch.chdir(work)
+    plant = bsmc.Plant("paper-sim")
+    ctl = bsmc.Controller("bsdfc", "joint.toml", overrides={"gains.K2": 0.4})
+    for _ in range(500):
+        out = ctl.step(plant.measure(), *plant.reference_at(plant.time_secs))
+        plant.step(out.voltage)
+    blob = pickle.dumps(ctl)
+    ref = plant.reference_at(plant.time_secs)
+    y = plant.measure()
+    expected = pickle.loads(blob).step(y, *ref).voltage
+    # the file edited (its gains), then removed, and another directory
+    text = (work / "joint.toml").read_text()
+    assert "c1 = 25.0" in text
+    (work / "joint.toml").write_text(text.replace("c1 = 25.0", "c1 = 55.0", 1))
+    edited = bsmc.Controller("bsdfc", "joint.toml", overrides={"gains.K2": 0.4})
+    edited.import_state(ctl.export_state())
+    assert edited.step(y, *ref).voltage != expected, "the edit changes the law"
+    (work / "joint.toml").unlink()
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    monkeypatch.chdir(other)
+    back = pickle.loads(blob)
+    assert back.step(y, *ref).voltage == expected
+    assert back.scenario == ctl.scenario and back.preset == "bsdfc"
+    assert np.array_equal(pickle.loads(blob).export_state(), ctl.export_state())

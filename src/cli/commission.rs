@@ -103,7 +103,7 @@ pub(super) fn cmd_excite(a: ExciteArgs) -> Result<(), BoxError> {
         t_end: None,
         record: false,
     };
-    let mut rec = Recording::try_with_capacity(scenario.budget(None, true)?.control_steps)?;
+    let mut rec = Recording::try_for(&scenario, None)?;
     let metrics = match &a.mcap {
         Some(path) => {
             let log_err = |e: String| format!("--mcap {}: {e}", path.display());

@@ -75,9 +75,7 @@ pub(super) fn run_instrumented(
     };
     // checked against the recording budget and allocated once, in full
     let mut recording = match &a.csv {
-        Some(_) => Some(Recording::try_with_capacity(
-            scenario.budget(a.t_end, true)?.control_steps,
-        )?),
+        Some(_) => Some(Recording::try_for(scenario, a.t_end)?),
         None => None,
     };
     let realtime = a.realtime;

@@ -61,12 +61,29 @@ pub(crate) struct PyController {
     inner: Mutex<Ctl>,
     preset: Preset,
     scenario: String,
-    /// What built it, for pickling: the scenario argument, `q0_rad` and the
-    /// override pairs.
-    built_from: (PathBuf, Option<f64>, Vec<(String, String)>),
+    /// What built it, for pickling: the resolved scenario (file, `q0_rad`
+    /// and overrides applied) as TOML, so that a pickle depends on no file.
+    scenario_toml: String,
 }
 
 impl PyController {
+    /// The controller of the resolved scenario `s`.
+    fn build(mut s: bsmc_sim::Scenario, preset: Preset) -> Result<Self, crate::errors::Error> {
+        let inner = Ctl::for_scenario(&s, preset)?;
+        // the controller reads no reference: a pickle carries none, so
+        // that it names no trajectory file
+        if s.reference.kind == bsmc_sim::ReferenceKind::Csv {
+            s.reference = Default::default();
+        }
+        let scenario_toml = s.to_toml()?;
+        Ok(Self {
+            inner: Mutex::new(inner),
+            preset,
+            scenario: s.name,
+            scenario_toml,
+        })
+    }
+
     /// The controller, locked; waits (without the GIL) for another thread's call.
     fn lock(&self, py: Python<'_>) -> MutexGuard<'_, Ctl> {
         // a panic while locked is already reported as BsmcError; the state
@@ -209,13 +226,7 @@ impl PyController {
             let built = no_panic(|| {
                 let preset = parse_preset(&preset, "preset")?;
                 let s = load_scenario_at(&scenario, q0_rad, &sets)?;
-                let inner = Ctl::for_scenario(&s, preset)?;
-                Ok(Self {
-                    inner: Mutex::new(inner),
-                    preset,
-                    scenario: s.name,
-                    built_from: (scenario.clone(), q0_rad, sets.clone()),
-                })
+                Self::build(s, preset)
             })?;
             Ok(built)
         })
@@ -473,36 +484,25 @@ impl PyController {
         self.with_state(py, state, Ctl::warm_start)
     }
 
-    /// Pickling: the constructor's arguments ...
-    fn __getnewargs_ex__<'py>(
+    /// Pickling: the preset, the resolved scenario as TOML (the file it came
+    /// from, `q0_rad` and the overrides already applied: unpickling reads no
+    /// file and ignores later edits of it) and the estimator state.
+    fn __reduce__<'py>(
         &self,
         py: Python<'py>,
-    ) -> PyResult<(Bound<'py, PyTuple>, Bound<'py, PyDict>)> {
-        let (scenario, q0_rad, sets) = &self.built_from;
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyTuple>)> {
+        let restore = py
+            .import("bsmc._bsmc")?
+            .getattr("_controller_from_pickle")?;
         let args = PyTuple::new(
             py,
             [
                 self.preset.name().into_pyobject(py)?.into_any(),
-                scenario.clone().into_pyobject(py)?.into_any(),
+                self.scenario_toml.as_str().into_pyobject(py)?.into_any(),
+                self.export_state(py)?.into_any(),
             ],
         )?;
-        let kwargs = PyDict::new(py);
-        kwargs.set_item("q0_rad", *q0_rad)?;
-        let overrides = PyDict::new(py);
-        for (k, v) in sets {
-            overrides.set_item(k, v)?;
-        }
-        kwargs.set_item("overrides", overrides)?;
-        Ok((args, kwargs))
-    }
-
-    /// ... and the estimator state (`export_state`).
-    fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        self.export_state(py)
-    }
-
-    fn __setstate__(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
-        self.import_state(py, state)
+        Ok((restore, args))
     }
 
     /// The preset name ("bsdfc", ...).
@@ -564,4 +564,23 @@ impl PyController {
             self.q0_rad(py)
         )
     }
+}
+
+/// Unpickles a Controller (see `Controller.__reduce__`).
+#[pyfunction]
+pub(crate) fn _controller_from_pickle(
+    py: Python<'_>,
+    preset: &str,
+    scenario_toml: &str,
+    state: &Bound<'_, PyAny>,
+) -> PyResult<PyController> {
+    let ctl = guard(|| {
+        Ok(no_panic(|| {
+            let preset = parse_preset(preset, "preset")?;
+            let s = bsmc_sim::Scenario::from_toml(scenario_toml, "the pickled Controller")?;
+            PyController::build(s, preset)
+        })?)
+    })?;
+    ctl.import_state(py, state)?;
+    Ok(ctl)
 }

@@ -38,7 +38,7 @@ mod _bsmc {
 
     #[pymodule_export]
     use crate::{
-        controller::PyController,
+        controller::{_controller_from_pickle, PyController},
         errors::_test_panic,
         identify::{_identify, PyIdentification},
         mcap::_write_mcap,

@@ -305,6 +305,24 @@ pub fn run(scenario: &Scenario, preset: Preset, opts: RunOptions) -> Result<RunR
     run_until(scenario, preset, opts, || false).map(|(r, _)| r)
 }
 
+impl Recording {
+    /// A recording with room for every instant of `scenario` run for
+    /// `t_end` s (`None`: its `duration_secs`), its plant's order-`n`
+    /// columns included: checked against the recording budget
+    /// ([`Scenario::budget`]) and allocated in full before the first step,
+    /// so that a refused allocation is a [`SimError::OutOfMemory`], never an
+    /// abort mid-run.
+    pub fn try_for(scenario: &Scenario, t_end: Option<f64>) -> Result<Self, SimError> {
+        let b = scenario.budget(t_end, true)?;
+        let mut r = Recording::try_with_capacity(b.control_steps)?;
+        let extra = order_n_columns(scenario.plant.kind);
+        if !extra.is_empty() {
+            r.try_reserve_extra(extra, b.control_steps)?;
+        }
+        Ok(r)
+    }
+}
+
 /// [`run`] that stops early when `stop()` returns true (it is asked after
 /// every control instant): returns the result so far and whether it stopped.
 /// For cancelling runs from another thread (a flag `stop` reads).
@@ -315,13 +333,7 @@ pub fn run_until(
     mut stop: impl FnMut() -> bool,
 ) -> Result<(RunResult, bool), SimError> {
     let mut rec = if opts.record {
-        let b = scenario.budget(opts.t_end, true)?;
-        let mut r = Recording::try_with_capacity(b.control_steps)?;
-        let extra = order_n_columns(scenario.plant.kind);
-        if !extra.is_empty() {
-            r.try_reserve_extra(extra, b.control_steps)?;
-        }
-        Some(r)
+        Some(Recording::try_for(scenario, opts.t_end)?)
     } else {
         None
     };
