@@ -191,3 +191,85 @@ def test_live_keep_serves_after_the_run_until_ctrl_c(tmp_path: Path) -> None:
     assert b"still serving" in err and b"live: stopped" in err
     with open(table, newline="") as f:
         assert len(list(csv.DictReader(f))) == 100
+
+
+def _ws_frames(sock: socket.socket, buf: bytearray) -> Any:
+    """Yields the server's (unmasked) frames as (opcode, payload)."""
+    while True:
+        while len(buf) >= 2:
+            n = buf[1] & 0x7F
+            at = 2
+            if n == 126:
+                if len(buf) < 4:
+                    break
+                n, at = struct.unpack(">H", buf[2:4])[0], 4
+            elif n == 127:
+                if len(buf) < 10:
+                    break
+                n, at = struct.unpack(">Q", buf[2:10])[0], 10
+            if len(buf) < at + n:
+                break
+            frame = (buf[0] & 0x0F, bytes(buf[at:at + n]))
+            del buf[:at + n]
+            yield frame
+        chunk = sock.recv(65536)
+        if not chunk:
+            return
+        buf += chunk
+
+
+def test_a_subscribed_client_that_stops_reading_does_not_delay_the_exit() -> None:
+    """#32 class 4: a client subscribes to every channel, then reads no
+    more (its socket buffers fill, the server's sends to it block). The
+    run still ends within a second or so of its last step. On bf61382 the
+    exit waited about 10 s for that client."""
+    import time
+
+    exe = os.environ.get("BSMC_BIN")
+    if not exe:
+        pytest.skip("BSMC_BIN is not set")
+    port = free_port()
+    t_end = 2.0
+    proc = subprocess.Popen(
+        [exe, "run", "--t-end", str(t_end), "--realtime", "--live", f"127.0.0.1:{port}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        for _ in range(500):
+            try:
+                sock = socket.create_connection(("127.0.0.1", port), timeout=5)
+                break
+            except OSError:
+                time.sleep(0.01)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
+        key = base64.b64encode(os.urandom(16)).decode()
+        sock.sendall((f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                      f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                      "Sec-WebSocket-Version: 13\r\n"
+                      "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n").encode())
+        buf = bytearray()
+        while b"\r\n\r\n" not in buf:
+            buf += sock.recv(4096)
+        head, _, rest = bytes(buf).partition(b"\r\n\r\n")
+        assert b" 101 " in head.split(b"\r\n")[0], head
+        ids: List[int] = []
+        for opcode, payload in _ws_frames(sock, bytearray(rest)):
+            if opcode == 1 and json.loads(payload).get("op") == "advertise":
+                ids = [ch["id"] for ch in json.loads(payload)["channels"]]
+                break
+        assert len(ids) == 5, ids
+        sub = json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": i, "channelId": c} for i, c in enumerate(ids)]}).encode()
+        mask = os.urandom(4)
+        header = bytes([0x81, 0x80 | 126]) + struct.pack(">H", len(sub)) + mask
+        sock.sendall(header + bytes(b ^ mask[i % 4] for i, b in enumerate(sub)))
+        started = time.monotonic()
+        # ... and read nothing more
+        proc.wait(timeout=60)
+        took = time.monotonic() - started
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = proc.stderr.read().decode() if proc.stderr else ""
+    assert proc.returncode == 0, err
+    assert took < t_end + 3.0, f"exit {took:.1f} s after subscribing to a {t_end} s run"
+    sock.close()

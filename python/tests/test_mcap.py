@@ -220,7 +220,8 @@ def test_a_to_mcap_failing_midway_leaves_the_old_file_intact(tmp_path: Path) -> 
 def test_a_failed_to_mcap_leaves_the_old_file_intact(tmp_path: Path) -> None:
     """The file is written to .NAME.partial and renamed into place when
     complete: a write that cannot proceed (here: another writer holds the
-    temporary) raises and leaves the old file as it was; a successful one
+    temporary's lock) raises and leaves the old file as it was; a successful
+    one (the temporary no longer held: a killed writer's, taken over)
     replaces it and leaves no temporary."""
     run = bsmc.simulate("paper-sim", "bsdfc", t_end=0.2)
     path = tmp_path / "run.mcap"
@@ -229,11 +230,16 @@ def test_a_failed_to_mcap_leaves_the_old_file_intact(tmp_path: Path) -> None:
     busy = tmp_path / ".run.mcap.partial"
     busy.write_bytes(b"another writer's data")
     longer = bsmc.simulate("paper-sim", "bsdfc", t_end=0.4)
-    with pytest.raises(bsmc.BsmcError, match=r"\.run\.mcap\.partial exists"):
-        longer.to_mcap(path, start_secs=0)
+    import fcntl
+
+    # a writer holds its temporary's lock (flock, as bsmc's writers do)
+    with open(busy, "rb") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        with pytest.raises(bsmc.BsmcError, match=r"\.run\.mcap\.partial is being written"):
+            longer.to_mcap(path, start_secs=0)
     assert path.read_bytes() == old
     assert busy.read_bytes() == b"another writer's data"
-    busy.unlink()
+    # unlocked, it was a killed writer's: taken over
     longer.to_mcap(path, start_secs=0)
     assert path.read_bytes() != old
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
