@@ -218,18 +218,23 @@ def _ws_frames(sock: socket.socket, buf: bytearray) -> Any:
         buf += chunk
 
 
-def test_a_subscribed_client_that_stops_reading_does_not_delay_the_exit() -> None:
-    """#32 class 4: a client subscribes to every channel, then reads no
-    more (its socket buffers fill, the server's sends to it block). The
-    run still ends within a second or so of its last step. On bf61382 the
-    exit waited about 10 s for that client."""
+@pytest.mark.parametrize("client", ["silent", "half-handshake", "stalled-subscriber"])
+@pytest.mark.parametrize("stop", ["run-ends", "sigint"])
+def test_a_client_that_stops_talking_does_not_delay_the_exit(client: str, stop: str) -> None:
+    """#32 class 4: a client connects and sends nothing, or half its
+    upgrade request, or subscribes to every channel and then reads no more
+    (its socket buffers fill, the server's sends to it block). The run
+    still ends within a few seconds of its last step, or of one SIGINT. On
+    bf61382 a silent client kept a 3 s run alive for minutes and SIGINT did
+    nothing; a stalled subscriber delayed the exit by 10 s."""
+    import signal
     import time
 
     exe = os.environ.get("BSMC_BIN")
     if not exe:
         pytest.skip("BSMC_BIN is not set")
     port = free_port()
-    t_end = 2.0
+    t_end = 2.0 if stop == "run-ends" else 60.0
     proc = subprocess.Popen(
         [exe, "run", "--t-end", str(t_end), "--realtime", "--live", f"127.0.0.1:{port}"],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -242,34 +247,48 @@ def test_a_subscribed_client_that_stops_reading_does_not_delay_the_exit() -> Non
                 time.sleep(0.01)
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
         key = base64.b64encode(os.urandom(16)).decode()
-        sock.sendall((f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
-                      f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
-                      "Sec-WebSocket-Version: 13\r\n"
-                      "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n").encode())
-        buf = bytearray()
-        while b"\r\n\r\n" not in buf:
-            buf += sock.recv(4096)
-        head, _, rest = bytes(buf).partition(b"\r\n\r\n")
-        assert b" 101 " in head.split(b"\r\n")[0], head
-        ids: List[int] = []
-        for opcode, payload in _ws_frames(sock, bytearray(rest)):
-            if opcode == 1 and json.loads(payload).get("op") == "advertise":
-                ids = [ch["id"] for ch in json.loads(payload)["channels"]]
-                break
-        assert len(ids) == 5, ids
-        sub = json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": i, "channelId": c} for i, c in enumerate(ids)]}).encode()
-        mask = os.urandom(4)
-        header = bytes([0x81, 0x80 | 126]) + struct.pack(">H", len(sub)) + mask
-        sock.sendall(header + bytes(b ^ mask[i % 4] for i, b in enumerate(sub)))
+        request = (f"GET / HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\n"
+                   f"Connection: Upgrade\r\nSec-WebSocket-Key: {key}\r\n"
+                   "Sec-WebSocket-Version: 13\r\n"
+                   "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n").encode()
+        if client == "half-handshake":
+            sock.sendall(request[: len(request) // 2])
+        elif client == "stalled-subscriber":
+            sock.sendall(request)
+            buf = bytearray()
+            while b"\r\n\r\n" not in buf:
+                buf += sock.recv(4096)
+            head, _, rest = bytes(buf).partition(b"\r\n\r\n")
+            assert b" 101 " in head.split(b"\r\n")[0], head
+            ids: List[int] = []
+            for opcode, payload in _ws_frames(sock, bytearray(rest)):
+                if opcode == 1 and json.loads(payload).get("op") == "advertise":
+                    ids = [ch["id"] for ch in json.loads(payload)["channels"]]
+                    break
+            assert len(ids) == 5, ids
+            sub = json.dumps({"op": "subscribe", "subscriptions": [
+                {"id": i, "channelId": c} for i, c in enumerate(ids)]}).encode()
+            mask = os.urandom(4)
+            header = bytes([0x81, 0x80 | 126]) + struct.pack(">H", len(sub)) + mask
+            sock.sendall(header + bytes(b ^ mask[i % 4] for i, b in enumerate(sub)))
         started = time.monotonic()
-        # ... and read nothing more
-        proc.wait(timeout=60)
+        # ... and nothing more from the client
+        if stop == "sigint":
+            time.sleep(1.0)
+            proc.send_signal(signal.SIGINT)
+            limit = 1.0 + 3.0
+        else:
+            limit = t_end + 3.0
+        try:
+            proc.wait(timeout=limit + 30)
+        except subprocess.TimeoutExpired:
+            pass
         took = time.monotonic() - started
     finally:
         if proc.poll() is None:
             proc.kill()
+            proc.wait()
     err = proc.stderr.read().decode() if proc.stderr else ""
-    assert proc.returncode == 0, err
-    assert took < t_end + 3.0, f"exit {took:.1f} s after subscribing to a {t_end} s run"
+    assert proc.returncode == (0 if stop == "run-ends" else 130), err
+    assert took < limit, f"exit {took:.1f} s after the client went quiet ({stop})"
     sock.close()
