@@ -432,6 +432,7 @@ def test_a_pickled_controller_depends_on_no_file(tmp_path: Any, monkeypatch: Any
     edited = bsmc.Controller("bsdfc", "joint.toml", overrides={"gains.K2": 0.4})
     edited.import_state(ctl.export_state())
     assert edited.step(y, *ref).voltage != expected, "the edit changes the law"
+    assert pickle.loads(blob).step(y, *ref).voltage == expected, "not the pickled law"
     (work / "joint.toml").unlink()
     other = tmp_path / "elsewhere"
     other.mkdir()
