@@ -16,6 +16,7 @@
 #[cfg(test)]
 extern crate self as bsmc_core;
 
+mod baseline;
 mod config;
 mod controller;
 mod deadzone;
@@ -36,6 +37,7 @@ mod serde_arrays;
 mod sincos_f32;
 mod strict;
 
+pub use baseline::{Ladrc, LadrcConfig, Pid, PidConfig, LADRC_MAX_ORDER};
 pub use config::{
     BoundaryLayer, ControllerConfig, DampingScale, FaultOutput, FwnnChannel, Gains,
     MeasurementGate, NominalPlant, ObserverDrive, ObserverGains, SaturationFreeze,

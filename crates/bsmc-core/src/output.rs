@@ -76,6 +76,27 @@ pub struct Faults {
 /// controller stepped at 2x or 4x its period) is flagged.
 pub const PERIOD_TOLERANCE: f64 = 0.25;
 
+/// Records the sample's time `now` in `last` and says whether the time
+/// since the last one is off the period `dt` by more than
+/// [`PERIOD_TOLERANCE`] (a non-finite time, or one that does not advance, is
+/// off; it is not recorded when non-finite): [`Faults::timing`] of every
+/// controller's step.
+pub(crate) fn period_is_off(last: &mut Option<f64>, now: Option<f64>, dt: f64) -> bool {
+    let Some(now) = now else {
+        return false;
+    };
+    if !now.is_finite() {
+        return true;
+    }
+    let off = last.is_some_and(|last| {
+        // a NaN difference (an infinite span) is off too
+        let within = (now - last - dt).abs() <= PERIOD_TOLERANCE * dt;
+        !within
+    });
+    *last = Some(now);
+    off
+}
+
 /// What a step may be told beyond the measurement and the reference
 /// ([`StrictSmc::step_with`](crate::StrictSmc::step_with),
 /// [`BacksteppingSmc::step_with`](crate::BacksteppingSmc::step_with)).

@@ -164,3 +164,54 @@ fn order_3_and_4_steps_never_allocate() {
     order_n_never_allocates::<3>();
     order_n_never_allocates::<4>();
 }
+
+/// The baselines (issue #31), f64 and f32, orders 2 and 4: no allocation
+/// in construction-free steps, through rejected inputs and a reset.
+#[test]
+fn baseline_steps_never_allocate() {
+    use bsmc_core::{FaultOutput, Ladrc, LadrcConfig, Pid, PidConfig, ReferenceN};
+    fn run<T: bsmc_core::Real, const N: usize>(c: impl Fn(f64) -> T) {
+        let mut pid = Pid::<T, N>::new(PidConfig {
+            dt_secs: c(5e-4),
+            v_max_volts: c(24.0),
+            kp: c(80.0),
+            ki: c(300.0),
+            kd: c(4.0),
+            derivative_filter_secs: c(1e-3),
+            feed_forward_gain: Some(c(30.0)),
+            fault_output: FaultOutput::HoldLast,
+        })
+        .expect("pid");
+        let mut ladrc = Ladrc::<T, N>::new(LadrcConfig {
+            dt_secs: c(5e-4),
+            v_max_volts: c(24.0),
+            omega_c: c(40.0),
+            omega_o: c(200.0),
+            b0: c(30.0),
+            fault_output: FaultOutput::Zero,
+        })
+        .expect("ladrc");
+        let before = allocations();
+        for k in 0..5000 {
+            let t = k as f64 * 5e-4;
+            let y = if k % 97 == 0 {
+                f64::NAN
+            } else {
+                0.004 * (1.2 * t).sin()
+            };
+            let r = ReferenceN::<T, N>::constant(c(0.005 * (1.2566 * t).sin()));
+            let a = pid.step(c(y), r).voltage;
+            let b = ladrc.step(c(y), r).voltage;
+            assert!(a.is_finite() && b.is_finite());
+            if k == 2500 {
+                pid.reset();
+                ladrc.reset();
+            }
+        }
+        assert_eq!(allocations() - before, 0, "a baseline step allocated");
+    }
+    run::<f64, 2>(|x| x);
+    run::<f64, 4>(|x| x);
+    run::<f32, 2>(|x| x as f32);
+    run::<f32, 4>(|x| x as f32);
+}

@@ -219,3 +219,78 @@ proptest! {
         }
     }
 }
+
+/// The baselines (issue #31) at order `N`: a finite voltage within
+/// `[-V_max, V_max]` for any input, and a non-finite input rejected.
+fn baseline_case<const N: usize>(
+    pid: bool,
+    warmup: usize,
+    steps: &[(f64, f64, f64, f64)],
+) -> Result<(), TestCaseError> {
+    use bsmc_core::{FaultOutput, Ladrc, LadrcConfig, Pid, PidConfig, ReferenceN};
+    let mut p = Pid::<f64, N>::new(PidConfig {
+        dt_secs: 5e-4,
+        v_max_volts: 24.0,
+        kp: 80.0,
+        ki: 300.0,
+        kd: 4.0,
+        derivative_filter_secs: 1e-3,
+        feed_forward_gain: Some(30.0),
+        fault_output: FaultOutput::HoldLast,
+    })
+    .expect("pid");
+    let mut l = Ladrc::<f64, N>::new(LadrcConfig {
+        dt_secs: 5e-4,
+        v_max_volts: 24.0,
+        omega_c: 40.0,
+        omega_o: 200.0,
+        b0: 30.0,
+        fault_output: FaultOutput::HoldLast,
+    })
+    .expect("ladrc");
+    let mut step = |y: f64, r: ReferenceN<f64, N>| {
+        if pid {
+            p.step(y, r)
+        } else {
+            l.step(y, r)
+        }
+    };
+    for k in 0..warmup {
+        step(0.001 * k as f64, ReferenceN::constant(0.01));
+    }
+    for &(y, yd, a, b) in steps {
+        let r = ReferenceN {
+            y_d: yd,
+            derivatives: core::array::from_fn(|i| if i % 2 == 0 { a } else { b }),
+        };
+        let out = step(y, r);
+        prop_assert!(
+            out.voltage.is_finite() && out.voltage.abs() <= 24.0,
+            "voltage {}",
+            out.voltage
+        );
+        if !(y.is_finite() && yd.is_finite() && a.is_finite() && b.is_finite()) {
+            prop_assert!(out.faults.non_finite_input);
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: cases(100_000) / 20, failure_persistence: None, ..ProptestConfig::default() })]
+
+    /// PID and linear ADRC at orders 2, 3 and 4.
+    #[test]
+    fn baseline_steps_are_safe_for_any_input(
+        pid in any::<bool>(),
+        order in 2usize..5,
+        warmup in 0usize..40,
+        steps in proptest::collection::vec((adversarial(), adversarial(), adversarial(), adversarial()), 8),
+    ) {
+        match order {
+            2 => baseline_case::<2>(pid, warmup, &steps)?,
+            3 => baseline_case::<3>(pid, warmup, &steps)?,
+            _ => baseline_case::<4>(pid, warmup, &steps)?,
+        }
+    }
+}

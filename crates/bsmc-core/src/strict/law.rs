@@ -8,7 +8,7 @@ use crate::deadzone::DeadzoneEstimate;
 use crate::error::ConfigError;
 use crate::friction::FrictionEstimate;
 use crate::fwnn::{FwnnWeights, Regressor};
-use crate::output::{Faults, StepInput, StepOutput, Terms, PERIOD_TOLERANCE};
+use crate::output::{Faults, StepInput, StepOutput, Terms};
 use crate::scalar::{c, clamp, sat, sgn, sin_cos, Real};
 
 use super::ad::Univariate;
@@ -304,24 +304,12 @@ where
     }
 
     /// Records the sample's time and says whether the time since the last
-    /// one is off the configured period by more than [`PERIOD_TOLERANCE`]
+    /// one is off the configured period by more than [`crate::PERIOD_TOLERANCE`]
     /// (a non-finite time, or one that does not advance, is off; it is not
     /// recorded when non-finite).
     fn check_period(&mut self, now: Option<f64>) -> bool {
-        let Some(now) = now else {
-            return false;
-        };
-        if !now.is_finite() {
-            return true;
-        }
         let dt: f64 = self.cfg.dt_secs.to_subset().unwrap_or(f64::NAN);
-        let off = self.last_timestamp.is_some_and(|last| {
-            // a NaN difference (an infinite span) is off too
-            let within = (now - last - dt).abs() <= PERIOD_TOLERANCE * dt;
-            !within
-        });
-        self.last_timestamp = Some(now);
-        off
+        crate::output::period_is_off(&mut self.last_timestamp, now, dt)
     }
 
     fn step_checked(

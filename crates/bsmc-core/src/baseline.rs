@@ -1,0 +1,136 @@
+//! The baselines a control engineer runs today, with the step contract of
+//! the presets (issue #31): [`Pid`] (PID on the measured angle with a
+//! filtered derivative, anti-windup and reference feed-forward through the
+//! nominal input gain) and [`Ladrc`] (linear ADRC of the plant's order, Gao
+//! 2003: an extended-state observer with every pole at `-omega_o`, the law
+//! with every pole at `-omega_c`, discretized exactly).
+//!
+//! Both are `no_std`, heap-free and `f32`/`f64`, and share what a step
+//! promises ([`StepOutput`]): a finite voltage in `[-V_max, V_max]`, a
+//! non-finite measurement or reference rejected with the state left as it
+//! was and the [`FaultOutput`] voltage returned, the drive's applied voltage
+//! ([`StepInput::applied_volts`]) used as the input that was applied, and
+//! the period check ([`Faults::timing`]). The output's fields read as for
+//! the presets: `w1 = y - y_d`; `w2` the velocity error (PID: the filtered
+//! measured velocity; LADRC: the observer's); `s = w2`; the per-term
+//! breakdown puts the feedback and the reference feed-forward in
+//! `terms.backstepping` and the part that cancels the unknown load (PID's
+//! integral, LADRC's `-z_(n+1)/b0`) in `terms.fwnn`; the others are 0.
+
+mod ladrc;
+mod pid;
+
+pub use ladrc::{Ladrc, LadrcConfig, MAX_ORDER as LADRC_MAX_ORDER};
+pub use pid::{Pid, PidConfig};
+
+use crate::config::FaultOutput;
+use crate::output::{Faults, StepInput, StepOutput, Terms};
+use crate::Real;
+
+/// What both baselines keep between steps for the step contract.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Contract<T> {
+    /// The voltage returned last (0 before the first step).
+    last_voltage: T,
+    /// The time of the last timestamped step.
+    last_timestamp: Option<f64>,
+}
+
+impl<T: Real> Contract<T> {
+    fn new() -> Self {
+        Self {
+            last_voltage: T::zero(),
+            last_timestamp: None,
+        }
+    }
+
+    /// The period check of this step (see [`Faults::timing`]).
+    fn timing(&mut self, input: &StepInput<T>, dt: T) -> bool {
+        let dt: f64 = dt.to_subset().unwrap_or(f64::NAN);
+        crate::output::period_is_off(&mut self.last_timestamp, input.timestamp_secs, dt)
+    }
+
+    /// The voltage applied over the last period: the drive's report when it
+    /// gives a finite one (clipped to the limit it could not exceed), else
+    /// the voltage returned last; and whether it differed from that.
+    fn applied(&self, input: &StepInput<T>, v_max: T) -> (T, bool) {
+        match input.applied_volts {
+            Some(v) if v.is_finite() => {
+                let v = v.clamp(-v_max, v_max);
+                (v, v != self.last_voltage)
+            }
+            _ => (self.last_voltage, false),
+        }
+    }
+
+    /// The output of a rejected step: the state is left as it was.
+    fn rejected(&mut self, y: T, y_d: T, on_fault: FaultOutput, faults: Faults) -> StepOutput<T> {
+        let voltage = match on_fault {
+            FaultOutput::HoldLast => self.last_voltage,
+            FaultOutput::Zero => T::zero(),
+        };
+        self.last_voltage = voltage;
+        let w1 = y - y_d;
+        let finite = |x: T| if x.is_finite() { x } else { T::zero() };
+        StepOutput {
+            voltage,
+            v_desired: voltage,
+            v_unsaturated: voltage,
+            terms: Terms {
+                backstepping: voltage,
+                sliding_mode: T::zero(),
+                fwnn: T::zero(),
+                friction: T::zero(),
+                deadzone: T::zero(),
+            },
+            w1: finite(w1),
+            w2: T::zero(),
+            s: T::zero(),
+            friction_hat: T::zero(),
+            faults,
+        }
+    }
+
+    /// The output of a step whose unsaturated voltage is `feedback + load`:
+    /// saturated to `v_max`, recorded as the last voltage; `None` (nothing
+    /// recorded) when it is not finite.
+    fn output(
+        &mut self,
+        feedback: T,
+        load: T,
+        v_max: T,
+        w1: T,
+        w2: T,
+        mut faults: Faults,
+    ) -> Option<StepOutput<T>> {
+        let v = feedback + load;
+        if !all_finite(&[v, feedback, load, w1, w2]) {
+            return None;
+        }
+        let voltage = v.clamp(-v_max, v_max);
+        faults.saturated = voltage != v;
+        self.last_voltage = voltage;
+        Some(StepOutput {
+            voltage,
+            v_desired: v,
+            v_unsaturated: v,
+            terms: Terms {
+                backstepping: feedback,
+                sliding_mode: T::zero(),
+                fwnn: load,
+                friction: T::zero(),
+                deadzone: T::zero(),
+            },
+            w1,
+            w2,
+            s: w2,
+            friction_hat: T::zero(),
+            faults,
+        })
+    }
+}
+
+/// `true` when every value is finite.
+fn all_finite<T: Real>(values: &[T]) -> bool {
+    values.iter().all(|v| v.is_finite())
+}

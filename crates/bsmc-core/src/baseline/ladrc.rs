@@ -1,0 +1,492 @@
+//! Linear ADRC of order `N` (Gao 2003): an extended-state observer (ESO) of
+//! order `N + 1` with every pole at `-omega_o`, the law with every pole at
+//! `-omega_c`, the input gain `b0` from the nominal model.
+//!
+//! The model the ESO holds is the chain `x_1' = x_2, ..., x_N' = x_(N+1) +
+//! b0 u, x_(N+1)' = 0`: `x_1 .. x_N` the angle and its derivatives, `x_(N+1)`
+//! the "total disturbance" (everything of `y^(N)` that is not `b0 u`:
+//! gravity, friction, the model's error). It is discretized exactly for a
+//! voltage held over the period (`Phi = exp(A T)`, `Gamma = int_0^T exp(A s)
+//! ds B`), in the current-estimator form:
+//!
+//! ```text
+//! z-_k = Phi z_(k-1) + Gamma u_(k-1)           (u: the voltage applied)
+//! z_k  = z-_k + L (y_k - z-_(k,1))
+//! u_k  = (sum_i k_i (y_d^(i-1) - z_(k,i)) + y_d^(N) - z_(k,N+1)) / b0
+//! ```
+//!
+//! with `L` placing every eigenvalue of the estimation error's matrix
+//! `(I - L C) Phi` at `exp(-omega_o T)` (Ackermann's formula, in the
+//! coordinates `z_i T^(i-1)` where the matrices do not depend on `T`, so the
+//! design stays well conditioned at fast rates), and `k_i` the coefficients
+//! of `(s + omega_c)^N`. The ESO runs on the applied voltage (the saturated
+//! one, or the drive's report): that is ADRC's anti-windup. The first step
+//! starts the ESO at the measurement, every derivative and the disturbance
+//! at 0.
+// Every index is below `N + 1 <= MAX_STATES` (`new` refuses `N > 8`; the
+// fields are private, so no `Ladrc` of another `N` exists).
+#![allow(clippy::indexing_slicing, clippy::needless_range_loop)]
+
+use super::{all_finite, Contract};
+use crate::config::FaultOutput;
+use crate::error::{check, ConfigError};
+use crate::output::{Faults, StepInput, StepOutput};
+use crate::scalar::c;
+use crate::strict::ReferenceN;
+use crate::Real;
+
+/// The largest order a [`Ladrc`] takes (the ESO then has 9 states).
+pub const MAX_ORDER: usize = 8;
+const MAX_STATES: usize = MAX_ORDER + 1;
+
+/// The configuration of a [`Ladrc`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(bound = "T: crate::serde_arrays::Value"))]
+pub struct LadrcConfig<T> {
+    /// Sample period `T` (s).
+    pub dt_secs: T,
+    /// Voltage limit `V_max` (V).
+    pub v_max_volts: T,
+    /// Controller bandwidth `omega_c > 0` (rad/s): every pole of the law.
+    pub omega_c: T,
+    /// Observer bandwidth `omega_o > 0` (rad/s): every pole of the ESO
+    /// (commonly 3 to 10 times `omega_c`).
+    pub omega_o: T,
+    /// Input gain `b0 > 0` of the chain, `y^(N) = .. + b0 u` ((rad/s^N)/V):
+    /// the nominal model's (the link: `b_u_hat = K_u / J`).
+    pub b0: T,
+    /// The voltage of a rejected step.
+    pub fault_output: FaultOutput,
+}
+
+impl<T: Real> LadrcConfig<T> {
+    /// Checks every field, naming the first that is wrong.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        check::positive(self.dt_secs, "dt_secs")?;
+        check::positive(self.v_max_volts, "v_max_volts")?;
+        check::positive(self.omega_c, "omega_c")?;
+        check::positive(self.omega_o, "omega_o")?;
+        check::positive(self.b0, "b0")?;
+        Ok(())
+    }
+}
+
+/// Linear ADRC of a plant of order `N` (`1 <= N <= 8`): see the module docs.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ladrc<T, const N: usize> {
+    cfg: LadrcConfig<T>,
+    /// `Phi` in scaled coordinates (`Phi~_ij = 1/(j-i)!`, `j >= i`).
+    phi: [[T; MAX_STATES]; MAX_STATES],
+    /// `Gamma` in scaled coordinates, per volt.
+    gamma: [T; MAX_STATES],
+    /// `L` in scaled coordinates.
+    gain: [T; MAX_STATES],
+    /// `k_i`, the law's gains.
+    law: [T; MAX_ORDER],
+    /// `T^(i-1)`: scaled `z~_i = z_i T^(i-1)`.
+    scale: [T; MAX_STATES],
+    /// The ESO's estimate `z~` after the last correction (`None` before
+    /// the first step).
+    z: Option<[T; MAX_STATES]>,
+    contract: Contract<T>,
+}
+
+/// `|x|` and `x^k` without `std` (nalgebra's `libm` functions).
+fn abs(x: f64) -> f64 {
+    nalgebra::ComplexField::abs(x)
+}
+
+fn powi(x: f64, k: usize) -> f64 {
+    (0..k).fold(1.0, |p, _| p * x)
+}
+
+/// `n!` as `f64`.
+fn factorial(n: usize) -> f64 {
+    (1..=n).fold(1.0, |p, k| p * k as f64)
+}
+
+/// `binom(n, k)` as `f64`.
+fn binomial(n: usize, k: usize) -> f64 {
+    factorial(n) / (factorial(k) * factorial(n - k))
+}
+
+type Square = [[f64; MAX_STATES]; MAX_STATES];
+
+fn multiply(a: &Square, b: &Square, d: usize) -> Square {
+    let mut m = [[0.0; MAX_STATES]; MAX_STATES];
+    for i in 0..d {
+        for j in 0..d {
+            m[i][j] = (0..d).map(|k| a[i][k] * b[k][j]).sum();
+        }
+    }
+    m
+}
+
+/// Solves `a x = rhs` (`d x d`, Gaussian elimination with partial pivoting);
+/// `None` when `a` is singular.
+fn solve(mut a: Square, mut rhs: [f64; MAX_STATES], d: usize) -> Option<[f64; MAX_STATES]> {
+    for col in 0..d {
+        let pivot = (col..d).max_by(|&i, &j| abs(a[i][col]).total_cmp(&abs(a[j][col])))?;
+        if abs(a[pivot][col]) < 1e-300 {
+            return None;
+        }
+        a.swap(col, pivot);
+        rhs.swap(col, pivot);
+        for row in col + 1..d {
+            let f = a[row][col] / a[col][col];
+            for k in col..d {
+                a[row][k] -= f * a[col][k];
+            }
+            rhs[row] -= f * rhs[col];
+        }
+    }
+    let mut x = [0.0; MAX_STATES];
+    for row in (0..d).rev() {
+        let tail: f64 = (row + 1..d).map(|k| a[row][k] * x[k]).sum();
+        x[row] = (rhs[row] - tail) / a[row][row];
+    }
+    Some(x)
+}
+
+/// The ESO's design for order `n` in scaled coordinates (`T = 1`): `Phi~`
+/// and the gain `L~` placing every eigenvalue of `(I - L C) Phi` at `beta`.
+fn design(n: usize, beta: f64) -> Option<(Square, [f64; MAX_STATES])> {
+    let d = n + 1;
+    let mut phi = [[0.0; MAX_STATES]; MAX_STATES];
+    for (i, row) in phi.iter_mut().enumerate().take(d) {
+        for (j, v) in row.iter_mut().enumerate().take(d).skip(i) {
+            *v = 1.0 / factorial(j - i);
+        }
+    }
+    // (I - L C) Phi = Phi - L (C Phi): the predictor form with output row
+    // C Phi. Ackermann: L = p(Phi) O^-1 e_d, O's rows C Phi^(i+1)
+    let mut observability = [[0.0; MAX_STATES]; MAX_STATES];
+    let mut power = phi;
+    for row in observability.iter_mut().take(d) {
+        *row = power[0];
+        power = multiply(&power, &phi, d);
+    }
+    let mut e_d = [0.0; MAX_STATES];
+    e_d[n] = 1.0;
+    let q = solve(observability, e_d, d)?;
+    // p(Phi) = (Phi - beta I)^d
+    let mut shifted = phi;
+    for (i, row) in shifted.iter_mut().enumerate().take(d) {
+        row[i] -= beta;
+    }
+    let mut p = [[0.0; MAX_STATES]; MAX_STATES];
+    for (i, row) in p.iter_mut().enumerate().take(d) {
+        row[i] = 1.0;
+    }
+    for _ in 0..d {
+        p = multiply(&p, &shifted, d);
+    }
+    let mut gain = [0.0; MAX_STATES];
+    for (i, g) in gain.iter_mut().enumerate().take(d) {
+        *g = (0..d).map(|k| p[i][k] * q[k]).sum();
+    }
+    Some((phi, gain))
+}
+
+impl<T: Real, const N: usize> Ladrc<T, N> {
+    /// A linear ADRC with the validated `cfg` (`1 <= N <= 8`); the gains
+    /// are designed here, once (in `f64`, whatever `T`).
+    pub fn new(cfg: LadrcConfig<T>) -> Result<Self, ConfigError> {
+        cfg.validate()?;
+        if N == 0 || N > MAX_ORDER {
+            return Err(ConfigError::OutOfRange { field: "order" });
+        }
+        let f = |x: T| -> f64 { x.to_subset().unwrap_or(f64::NAN) };
+        let (dt, wo, wc) = (f(cfg.dt_secs), f(cfg.omega_o), f(cfg.omega_c));
+        let beta = nalgebra::ComplexField::exp(-wo * dt);
+        let (phi, gain) = design(N, beta).ok_or(ConfigError::OutOfRange { field: "omega_o" })?;
+        let d = N + 1;
+        let mut out = Self {
+            cfg,
+            phi: [[T::zero(); MAX_STATES]; MAX_STATES],
+            gamma: [T::zero(); MAX_STATES],
+            gain: [T::zero(); MAX_STATES],
+            law: [T::zero(); MAX_ORDER],
+            scale: [T::zero(); MAX_STATES],
+            z: None,
+            contract: Contract::new(),
+        };
+        for i in 0..d {
+            for j in 0..d {
+                out.phi[i][j] = c(phi[i][j]);
+            }
+            out.gain[i] = c(gain[i]);
+            out.scale[i] = c(powi(dt, i));
+            // the input enters x_N' = .. + b0 u: scaled, T^N b0 / (N - i)!
+            if i < N {
+                out.gamma[i] = c(powi(dt, N) * f(cfg.b0) / factorial(N - i));
+            }
+        }
+        for (i, k) in out.law.iter_mut().enumerate().take(N) {
+            *k = c(binomial(N, i) * powi(wc, N - i));
+        }
+        let all = out.phi.iter().flatten().chain(&out.gain).chain(&out.gamma);
+        if !all.chain(&out.law).chain(&out.scale).all(|v| v.is_finite()) {
+            return Err(ConfigError::OutOfRange { field: "omega_o" });
+        }
+        Ok(out)
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &LadrcConfig<T> {
+        &self.cfg
+    }
+
+    /// The ESO's estimates `z_1 .. z_(N+1)` after the last step: the angle,
+    /// its first `N - 1` derivatives and the total disturbance (zeros before
+    /// the first step; entries beyond `N + 1` are 0).
+    pub fn estimates(&self) -> [T; MAX_STATES] {
+        let mut z = [T::zero(); MAX_STATES];
+        if let Some(scaled) = &self.z {
+            for i in 0..=N {
+                z[i] = scaled[i] / self.scale[i];
+            }
+        }
+        z
+    }
+
+    /// Back to the state before the first step.
+    pub fn reset(&mut self) {
+        self.z = None;
+        self.contract = Contract::new();
+    }
+
+    /// One step at the measurement `y` (rad).
+    pub fn step(&mut self, y: T, reference: ReferenceN<T, N>) -> StepOutput<T> {
+        self.step_with(y, reference, StepInput::default())
+    }
+
+    /// [`Ladrc::step`] with what the caller knows beyond the measurement:
+    /// the voltage the drive applied (the ESO predicts with it,
+    /// [`Faults::drive_mismatch`]), a known part of `y^(N)`
+    /// (`known_accel`: subtracted from the disturbance the law cancels)
+    /// and the sample's time ([`Faults::timing`]).
+    pub fn step_with(
+        &mut self,
+        y: T,
+        reference: ReferenceN<T, N>,
+        input: StepInput<T>,
+    ) -> StepOutput<T> {
+        let timing = self.contract.timing(&input, self.cfg.dt_secs);
+        let (applied, mismatch) = self.contract.applied(&input, self.cfg.v_max_volts);
+        let mut faults = Faults {
+            timing,
+            drive_mismatch: mismatch,
+            ..Faults::default()
+        };
+        let finite = all_finite(&[y, reference.y_d, input.known_accel])
+            && all_finite(&reference.derivatives);
+        if !finite {
+            faults.non_finite_input = true;
+            return self
+                .contract
+                .rejected(y, reference.y_d, self.cfg.fault_output, faults);
+        }
+        let d = N + 1;
+        // predict with the voltage applied over the last period, correct
+        let mut z = [T::zero(); MAX_STATES];
+        match &self.z {
+            Some(last) => {
+                for i in 0..d {
+                    z[i] = (i..d).fold(T::zero(), |sum, j| sum + self.phi[i][j] * last[j])
+                        + self.gamma[i] * applied;
+                }
+                let innovation = y - z[0];
+                for i in 0..d {
+                    z[i] += self.gain[i] * innovation;
+                }
+            }
+            None => z[0] = y,
+        }
+        // the law on the unscaled estimates
+        let est = |i: usize| z[i] / self.scale[i];
+        let r = |i: usize| match i {
+            0 => reference.y_d,
+            i => reference.derivatives[i - 1],
+        };
+        let u0 = (0..N).fold(T::zero(), |sum, i| sum + self.law[i] * (r(i) - est(i))) + r(N);
+        let b0 = self.cfg.b0;
+        let feedback = u0 / b0;
+        let load = -(est(N) + input.known_accel) / b0;
+        let w2 = if N >= 2 { est(1) - r(1) } else { T::zero() };
+        let out = if all_finite(&z[..d]) {
+            let w1 = y - reference.y_d;
+            self.contract
+                .output(feedback, load, self.cfg.v_max_volts, w1, w2, faults)
+        } else {
+            None
+        };
+        let Some(out) = out else {
+            faults.numerical = true;
+            return self
+                .contract
+                .rejected(y, reference.y_d, self.cfg.fault_output, faults);
+        };
+        self.z = Some(z);
+        out
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    fn cfg(dt: f64) -> LadrcConfig<f64> {
+        LadrcConfig {
+            dt_secs: dt,
+            v_max_volts: 24.0,
+            omega_c: 30.0,
+            omega_o: 150.0,
+            b0: 20.0,
+            fault_output: FaultOutput::HoldLast,
+        }
+    }
+
+    /// The characteristic polynomial's coefficients of the `d x d` matrix
+    /// `m` (Faddeev-LeVerrier): `c[k]` of `lambda^(d-k)`.
+    fn char_poly(m: &Square, d: usize) -> [f64; MAX_STATES + 1] {
+        let mut c = [0.0; MAX_STATES + 1];
+        c[0] = 1.0;
+        let mut mk = [[0.0; MAX_STATES]; MAX_STATES]; // M_0 = 0
+        for k in 1..=d {
+            // M_k = m (M_(k-1) + c_(k-1) I)
+            let mut inner = mk;
+            for (i, row) in inner.iter_mut().enumerate().take(d) {
+                row[i] += c[k - 1];
+            }
+            mk = multiply(m, &inner, d);
+            let trace: f64 = (0..d).map(|i| mk[i][i]).sum();
+            c[k] = -trace / k as f64;
+        }
+        c
+    }
+
+    #[test]
+    fn the_eso_error_has_every_eigenvalue_at_exp_minus_omega_o_t() {
+        for n in 1..=MAX_ORDER.min(6) {
+            for (dt, wo) in [(0.002, 150.0), (5e-4, 400.0), (2e-4, 60.0)] {
+                let beta: f64 = f64::exp(-wo * dt);
+                let (phi, gain) = design(n, beta).unwrap();
+                let d = n + 1;
+                // (I - L C) Phi
+                let mut m = phi;
+                for i in 0..d {
+                    for j in 0..d {
+                        m[i][j] -= gain[i] * phi[0][j];
+                    }
+                }
+                let c = char_poly(&m, d);
+                for k in 0..=d {
+                    let want = binomial(d, k) * (-beta).powi(k as i32);
+                    assert!(
+                        (c[k] - want).abs() <= 1e-9 * binomial(d, k),
+                        "n {n} dt {dt}: lambda^{} coefficient {} vs {want}",
+                        d - k,
+                        c[k]
+                    );
+                }
+            }
+        }
+    }
+
+    /// The plant the ESO models, `y'' = b u + f` with a constant unknown
+    /// `f`, simulated exactly over each period.
+    #[test]
+    fn it_estimates_a_constant_disturbance_and_tracks() {
+        let dt = 0.002;
+        let mut ctl = Ladrc::<f64, 2>::new(cfg(dt)).unwrap();
+        let (b, f) = (25.0, -30.0); // b0 = 20 is off by 25 %
+        let (mut q, mut v) = (0.0_f64, 0.0_f64);
+        let mut last = 0.0;
+        for k in 0..5000 {
+            let t = k as f64 * dt;
+            let y_d = 0.2 * (2.0 * t).sin();
+            let r = ReferenceN {
+                y_d,
+                derivatives: [0.4 * (2.0 * t).cos(), -0.8 * (2.0 * t).sin()],
+            };
+            let out = ctl.step(q, r);
+            assert!(out.voltage.is_finite() && out.voltage.abs() <= 24.0);
+            last = (q - y_d).abs();
+            let a = b * out.voltage + f;
+            q += v * dt + 0.5 * a * dt * dt;
+            v += a * dt;
+        }
+        assert!(last < 2e-3, "tracking error {last}");
+        // the disturbance estimate moved to the truth, as the ESO sees it:
+        // y'' = b0 u + (f + (b - b0) u)
+        let z = ctl.estimates();
+        let u = ctl.contract.last_voltage;
+        let truth = f + (b - 20.0) * u;
+        assert!(
+            (z[2] - truth).abs() < 0.05 * truth.abs().max(1.0),
+            "{} vs {truth}",
+            z[2]
+        );
+    }
+
+    #[test]
+    fn the_law_has_every_pole_at_minus_omega_c() {
+        let ctl = Ladrc::<f64, 3>::new(cfg(0.001)).unwrap();
+        // (s + 30)^3 = s^3 + 90 s^2 + 2700 s + 27000
+        let law: [f64; 3] = [ctl.law[0], ctl.law[1], ctl.law[2]];
+        assert_eq!(law, [27_000.0, 2700.0, 90.0]);
+    }
+
+    #[test]
+    fn rejected_inputs_and_bad_gains() {
+        let mut ctl = Ladrc::<f64, 2>::new(cfg(0.002)).unwrap();
+        let r = ReferenceN::constant(0.1);
+        for _ in 0..100 {
+            ctl.step(0.0, r);
+        }
+        let before = ctl;
+        let out = ctl.step(f64::NAN, r);
+        assert!(out.faults.non_finite_input && out.voltage == before.contract.last_voltage);
+        assert_eq!(ctl.z, before.z);
+        let out = ctl.step(1e300, ReferenceN::constant(-1e300));
+        assert!(out.voltage.is_finite() && out.voltage.abs() <= 24.0);
+        for (c, field) in [
+            (
+                LadrcConfig {
+                    omega_o: 0.0,
+                    ..cfg(0.002)
+                },
+                "omega_o",
+            ),
+            (
+                LadrcConfig {
+                    b0: -1.0,
+                    ..cfg(0.002)
+                },
+                "b0",
+            ),
+            (
+                LadrcConfig {
+                    omega_c: f64::NAN,
+                    ..cfg(0.002)
+                },
+                "omega_c",
+            ),
+        ] {
+            assert_eq!(Ladrc::<f64, 2>::new(c).unwrap_err().field(), field);
+        }
+        assert!(Ladrc::<f64, 9>::new(cfg(0.002)).is_err());
+        assert!(Ladrc::<f32, 4>::new(LadrcConfig {
+            dt_secs: 5e-4_f32,
+            v_max_volts: 24.0,
+            omega_c: 30.0,
+            omega_o: 150.0,
+            b0: 20.0,
+            fault_output: FaultOutput::Zero,
+        })
+        .is_ok());
+    }
+}
