@@ -310,6 +310,27 @@ pub fn reproduce(out: &Path, options: Options) -> Result<String, BoxError> {
     }
 }
 
+/// Removes the `.NAME.partial` files in `dir` that no process is writing.
+fn clear_killed_temporaries(dir: &Path) -> Result<(), BoxError> {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return Ok(()); // no such directory: nothing left
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name();
+        let name = name.to_string_lossy();
+        let path = entry.path();
+        let is_file = entry.file_type().is_ok_and(|t| t.is_file());
+        if is_file
+            && name.starts_with('.')
+            && name.ends_with(".partial")
+            && !bsmc_log::is_being_written(&path)
+        {
+            std::fs::remove_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+    }
+    Ok(())
+}
+
 /// The marker of a directory `bsmc reproduce` has not finished.
 pub const INCOMPLETE: &str = "INCOMPLETE";
 
@@ -321,6 +342,11 @@ fn reproduce_into(out: &Path, options: Options) -> Result<String, BoxError> {
     let logs = out.join("logs");
     if options.logs {
         std::fs::create_dir_all(&logs).map_err(|e| format!("{}: {e}", logs.display()))?;
+    }
+    // the temporaries a killed reproduce left here are its own, and made
+    // again (a writer would set a log's aside, to keep it)
+    for dir in [&figures, &logs] {
+        clear_killed_temporaries(dir)?;
     }
     let jobs = jobs();
     let bar = ProgressBar::with_draw_target(

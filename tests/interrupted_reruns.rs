@@ -52,11 +52,16 @@ fn wait_for(mut child: Child, limit: Duration) -> Output {
     child.wait_with_output().unwrap()
 }
 
-/// Starts `args`, waits until a `.partial` appears in `watch` (the command
-/// is writing), sends `sig` and returns what the process said, or `None`
-/// when it finished before its temporary was seen (then nothing was
-/// interrupted and the caller tries again).
-fn interrupt_while_writing(args: &[&str], watch: &Path, sig: &str) -> Option<Output> {
+/// Starts `args`, waits until a `.partial` of at least `min_bytes` appears
+/// in `watch` (the command is writing), sends `sig` and returns what the
+/// process said, or `None` when it finished before its temporary was seen
+/// (then nothing was interrupted and the caller tries again).
+fn interrupt_while_writing(
+    args: &[&str],
+    watch: &Path,
+    sig: &str,
+    min_bytes: u64,
+) -> Option<Output> {
     let child = bin()
         .args(args)
         .stdout(Stdio::null())
@@ -66,7 +71,9 @@ fn interrupt_while_writing(args: &[&str], watch: &Path, sig: &str) -> Option<Out
     let start = Instant::now();
     let mut child = child;
     loop {
-        if watch.exists() && !partials(watch).is_empty() {
+        let big_enough =
+            |p: &String| std::fs::metadata(watch.join(p)).is_ok_and(|m| m.len() >= min_bytes);
+        if watch.exists() && partials(watch).iter().any(big_enough) {
             break;
         }
         if child.try_wait().unwrap().is_some() {
@@ -105,15 +112,17 @@ fn excite_and_run_interrupted_or_killed_run_again() {
     ];
     let t_end = ["--t-end", "120"];
     let run_args = [&["run", "--mcap", log.to_str().unwrap()][..], &t_end[..]].concat();
-    for (args, sig) in [
-        (&excite[..], "-INT"),
-        (&excite[..], "-KILL"),
-        (&run_args[..], "-KILL"),
+    // the run killed once its log holds data (a flushed chunk), so that
+    // there is a killed log to keep
+    for (args, sig, min_bytes) in [
+        (&excite[..], "-INT", 0),
+        (&excite[..], "-KILL", 0),
+        (&run_args[..], "-KILL", 64 << 10),
     ] {
         let mut interrupted = None;
         for _ in 0..5 {
             let _ = std::fs::remove_file(&log);
-            interrupted = interrupt_while_writing(args, &d, sig);
+            interrupted = interrupt_while_writing(args, &d, sig, min_bytes);
             if interrupted.is_some() {
                 break;
             }
@@ -140,9 +149,17 @@ fn excite_and_run_interrupted_or_killed_run_again() {
         let bytes = std::fs::read(&log).unwrap();
         assert!(mcap::read::Summary::read(&bytes).unwrap().is_some());
     }
-    // a killed run's log was set aside, not lost (bsmc recover reads it)
+    // a killed log was set aside, not lost (bsmc recover reads it): the
+    // run's, and the excitation's when it was killed while logging
     let aside = partials(&d);
-    assert_eq!(aside, [".x.mcap.killed-1.partial"], "{aside:?}");
+    assert!(!aside.is_empty(), "the killed run's log is gone");
+    for (k, name) in aside.iter().enumerate() {
+        assert_eq!(
+            *name,
+            format!(".x.mcap.killed-{}.partial", k + 1),
+            "{aside:?}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -151,7 +168,7 @@ fn reproduce_killed_while_writing_a_log_runs_again_past_it() {
     let d = dir("reproduce");
     let logs = d.join("logs");
     let args = ["reproduce", "--out", d.to_str().unwrap()];
-    let o = interrupt_while_writing(&args, &logs, "-KILL").expect("reproduce ended early");
+    let o = interrupt_while_writing(&args, &logs, "-KILL", 0).expect("reproduce ended early");
     assert!(!o.status.success());
     let left = partials(&logs);
     assert!(!left.is_empty(), "the kill left its log's temporary");

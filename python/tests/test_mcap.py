@@ -230,7 +230,7 @@ def test_a_failed_to_mcap_leaves_the_old_file_intact(tmp_path: Path) -> None:
     busy = tmp_path / ".run.mcap.partial"
     busy.write_bytes(b"another writer's data")
     longer = bsmc.simulate("paper-sim", "bsdfc", t_end=0.4)
-    import fcntl
+    fcntl = pytest.importorskip("fcntl")
 
     # a writer holds its temporary's lock (flock, as bsmc's writers do)
     with open(busy, "rb") as held:

@@ -29,7 +29,7 @@ pub fn recover_hint(partial: &Path, dest: &Path) -> String {
 /// has been renamed or removed in between (a killed log set aside, another
 /// writer's temporary replaced), it is opened again, so the lock held is
 /// always on the file at `path`.
-fn lock_at(path: &Path, open: &OpenOptions) -> io::Result<Option<File>> {
+pub(crate) fn lock_at(path: &Path, open: &OpenOptions) -> io::Result<Option<File>> {
     for _ in 0..8 {
         let file = open.open(path)?;
         match file.try_lock() {
@@ -48,7 +48,7 @@ fn lock_at(path: &Path, open: &OpenOptions) -> io::Result<Option<File>> {
 }
 
 #[cfg(unix)]
-fn same_file(file: &File, path: &Path) -> bool {
+pub(crate) fn same_file(file: &File, path: &Path) -> bool {
     use std::os::unix::fs::MetadataExt as _;
     match (file.metadata(), std::fs::metadata(path)) {
         (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
@@ -57,8 +57,15 @@ fn same_file(file: &File, path: &Path) -> bool {
 }
 
 #[cfg(not(unix))]
-fn same_file(_: &File, path: &Path) -> bool {
+pub(crate) fn same_file(_: &File, path: &Path) -> bool {
     path.exists()
+}
+
+/// A file kept open (its lock held) until its temporary is dealt with.
+#[allow(dead_code)] // held for its drop
+enum Held {
+    Buffered(BufWriter<File>),
+    File(File),
 }
 
 /// The temporaries of this process's [`AtomicFile`]s being written (not
@@ -94,11 +101,34 @@ pub fn remove_open_temporaries() -> usize {
 }
 
 /// Creates the temporary `temp`, or takes over one left by a killed writer
-/// (no process holds its lock: it is truncated), holding its exclusive lock.
+/// (no process holds its lock), holding its exclusive lock. A killed
+/// writer's MCAP log is set aside first ([`set_aside_killed_log`]: its data
+/// exists nowhere else); anything else left there is truncated. A symbolic
+/// link, or a file with other hard links, is refused, not written through.
 fn create_locked(temp: &Path) -> io::Result<File> {
+    let refuse = |why: &str| {
+        Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("{} {why}: refused as a temporary", temp.display()),
+        ))
+    };
+    if std::fs::symlink_metadata(temp).is_ok_and(|m| m.file_type().is_symlink()) {
+        return refuse("is a symbolic link");
+    }
+    set_aside(temp)?;
     let mut open = OpenOptions::new();
     open.write(true).create(true).truncate(false);
     let file = lock_at(temp, &open)?.ok_or(io::ErrorKind::AlreadyExists)?;
+    if std::fs::symlink_metadata(temp).is_ok_and(|m| m.file_type().is_symlink()) {
+        return refuse("is a symbolic link");
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt as _;
+        if file.metadata()?.nlink() > 1 {
+            return refuse("has other hard links");
+        }
+    }
     file.set_len(0)?;
     Ok(file)
 }
@@ -117,30 +147,36 @@ pub fn is_being_written(path: &Path) -> bool {
 /// run to `dest` can start without losing the killed run's data (`bsmc
 /// recover` makes it whole). `None` when there is nothing to set aside.
 pub fn set_aside_killed_log(dest: &Path) -> io::Result<Option<PathBuf>> {
+    set_aside(&partial_path(dest))
+}
+
+/// [`set_aside_killed_log`] of the temporary `temp` itself.
+fn set_aside(temp: &Path) -> io::Result<Option<PathBuf>> {
     use std::io::Read as _;
-    let temp = partial_path(dest);
     let mut head = [0u8; 9];
-    let holds_data = File::open(&temp)
+    let holds_data = File::open(temp)
         .and_then(|mut f| f.read_exact(&mut head))
         .is_ok_and(|()| head[..8] == *mcap::MAGIC);
     if !holds_data {
         return Ok(None);
     }
     // held while it is renamed: a writer starting meanwhile finds it locked
-    let held = match lock_at(&temp, OpenOptions::new().read(true)) {
+    let held = match lock_at(temp, OpenOptions::new().read(true)) {
         Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
         r => r?,
     };
     let Some(_held) = held else {
         return Ok(None); // a live writer's: left alone
     };
-    let name = dest
+    let name = temp
         .file_name()
-        .map_or_else(|| "log".into(), |n| n.to_string_lossy().into_owned());
+        .map(|n| n.to_string_lossy().into_owned())
+        .and_then(|n| Some(n.strip_prefix('.')?.strip_suffix(".partial")?.to_string()))
+        .unwrap_or_else(|| "log".into());
     for k in 1..=1000 {
         let aside = temp.with_file_name(format!(".{name}.killed-{k}.partial"));
         if std::fs::symlink_metadata(&aside).is_err() {
-            std::fs::rename(&temp, &aside)?;
+            std::fs::rename(temp, &aside)?;
             return Ok(Some(aside));
         }
     }
@@ -148,7 +184,7 @@ pub fn set_aside_killed_log(dest: &Path) -> io::Result<Option<PathBuf>> {
         io::ErrorKind::AlreadyExists,
         format!(
             "{}: 1000 killed logs are set aside beside it already",
-            dest.display()
+            temp.display()
         ),
     ))
 }
@@ -192,13 +228,14 @@ pub fn read_bounded(path: &Path, limit: u64) -> io::Result<Vec<u8>> {
 /// [`AtomicFile::commit`]: readers of the destination see the old file or the
 /// complete new one, never a part.
 ///
-/// - The temporary is created with `create_new` and held with an exclusive
-///   lock ([`File::try_lock`], released when the writer closes it or dies):
-///   while one writer has it, a second writer to the same destination fails
-///   (`AlreadyExists`, with a message naming the temporary), and
-///   [`crate::recover`] refuses to read it. A temporary that no process
-///   holds was left by a killed writer and is replaced (a killed log can
-///   first be set aside with [`set_aside_killed_log`]).
+/// - The temporary is held with an exclusive lock ([`File::try_lock`],
+///   released when the writer closes it or dies): while one writer has it,
+///   a second writer to the same destination fails (`AlreadyExists`, with a
+///   message naming the temporary), and [`crate::recover`] refuses to read
+///   it. A temporary that no process holds was left by a killed writer and
+///   is taken over, except that a killed MCAP log is first set aside as
+///   `.NAME.killed-K.partial` ([`set_aside_killed_log`]); a symbolic link
+///   or a hard-linked file there is refused.
 /// - Dropped without `commit` (an error, a panic), it removes its
 ///   temporary: the destination is left as it was. [`AtomicFile::keep_temporary`]
 ///   leaves the temporary instead (a log keeps what it wrote before a write failed).
@@ -305,22 +342,27 @@ impl AtomicFile {
             .ok_or_else(|| io::Error::other("the file was already committed"))?;
         let temp = self.temp.take();
         // the last buffered bytes, then (for a temporary) sync and rename; the
-        // temporary is removed on any error, whichever step failed
-        let r = file
-            .into_inner()
-            .map_err(io::IntoInnerError::into_error)
-            .and_then(|file| match &temp {
-                None => Ok(()),
-                Some(temp) => {
-                    if self.sync {
-                        file.sync_all()?;
-                    }
-                    std::fs::rename(temp, &self.dest)
-                }
-            });
+        // temporary is removed on any error, whichever step failed, while
+        // the file (and its lock) is still held, so that no other writer can
+        // have taken it over in between
+        let (r, held) = match file.into_inner() {
+            Err(e) => {
+                let (e, w) = e.into_parts();
+                (Err(e), Held::Buffered(w))
+            }
+            Ok(file) => {
+                let r = match &temp {
+                    None => Ok(()),
+                    Some(temp) => (if self.sync { file.sync_all() } else { Ok(()) })
+                        .and_then(|()| std::fs::rename(temp, &self.dest)),
+                };
+                (r, Held::File(file))
+            }
+        };
         if let (Err(_), Some(temp), false) = (&r, &temp, self.keep_on_error) {
             let _ = std::fs::remove_file(temp);
         }
+        drop(held);
         forget(temp.as_deref());
         r
     }
@@ -345,7 +387,11 @@ impl AtomicFile {
             if keep {
                 forget(Some(temp));
             } else {
-                open_temporaries(|open| open.push(temp.clone()));
+                open_temporaries(|open| {
+                    if !open.contains(temp) {
+                        open.push(temp.clone());
+                    }
+                });
             }
         }
     }
@@ -387,8 +433,9 @@ impl Seek for AtomicFile {
 impl Drop for AtomicFile {
     fn drop(&mut self) {
         if let Some(temp) = self.temp.take() {
-            drop(self.file.take());
+            // removed while the file (its lock) is held, then closed
             let _ = std::fs::remove_file(&temp);
+            drop(self.file.take());
             forget(Some(&temp));
         }
     }
@@ -443,6 +490,33 @@ mod tests {
         assert!(e.to_string().contains("another process"), "{e}");
         assert_eq!(std::fs::read_to_string(&temp).expect("kept"), "live");
         drop(holder);
+    }
+
+    #[test]
+    fn a_writer_sets_a_killed_log_aside_and_refuses_a_link() {
+        let d = dir("takeover");
+        let dest = d.join("run.mcap");
+        let temp = partial_path(&dest);
+        let log = [mcap::MAGIC, b"killed data"].concat();
+        std::fs::write(&temp, &log).expect("log");
+        let mut f = AtomicFile::create(&dest).expect("create");
+        f.write_all(b"new").expect("write");
+        f.commit().expect("commit");
+        let aside = d.join(".run.mcap.killed-1.partial");
+        assert_eq!(std::fs::read(&aside).expect("kept"), log, "not truncated");
+        #[cfg(unix)]
+        {
+            let target = d.join("elsewhere");
+            std::fs::write(&target, "precious").expect("target");
+            std::os::unix::fs::symlink(&target, &temp).expect("link");
+            let e = AtomicFile::create(&dest).expect_err("a link");
+            assert!(e.to_string().contains("symbolic link"), "{e}");
+            std::fs::remove_file(&temp).expect("unlink");
+            std::fs::hard_link(&target, &temp).expect("hard link");
+            let e = AtomicFile::create(&dest).expect_err("a hard link");
+            assert!(e.to_string().contains("hard links"), "{e}");
+            assert_eq!(std::fs::read_to_string(&target).expect("kept"), "precious");
+        }
     }
 
     #[test]

@@ -3,7 +3,7 @@
 #![doc = include_str!("../README.md")]
 #![deny(missing_docs)]
 
-mod atomic;
+pub(crate) mod atomic;
 mod background;
 mod config;
 mod error;

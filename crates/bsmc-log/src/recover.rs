@@ -69,14 +69,27 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
         });
     }
     // a log still being written (a `--realtime --mcap` run's temporary) is
-    // not recovered: the run would lose it, and it is not finished
-    if crate::is_being_written(input) {
-        return Err(read_err(std::io::Error::new(
+    // not recovered: the run would lose it, and it is not finished. The
+    // input's lock is held to the end, so no writer takes it over (or
+    // truncates it) while it is read, and it is removed, if it is removed,
+    // while held (only a regular file is opened: a FIFO would block)
+    let being_written = || {
+        read_err(std::io::Error::new(
             std::io::ErrorKind::WouldBlock,
             "is being written by a running process (it holds the file's lock): \
              recover it after that process ends or is killed",
-        )));
-    }
+        ))
+    };
+    let regular = std::fs::metadata(input).map_err(read_err)?.is_file();
+    let held = if regular {
+        match crate::atomic::lock_at(input, std::fs::OpenOptions::new().read(true)) {
+            Ok(Some(f)) => Some(f),
+            Ok(None) => return Err(being_written()),
+            Err(e) => return Err(read_err(e)),
+        }
+    } else {
+        None // refused by the bounded read, with its own message
+    };
     let bytes = crate::read_bounded(input, MAX_RECOVER_INPUT_BYTES).map_err(read_err)?;
     if !bytes.starts_with(mcap::MAGIC) {
         return Err(LogError::Read {
@@ -205,7 +218,13 @@ pub fn recover(input: &Path, output: &Path) -> Result<Recovered, LogError> {
     let mut file = w.into_inner();
     file.commit().map_err(create_err)?;
     if own_temp {
-        std::fs::remove_file(input).map_err(read_err)?;
+        // still the file read (held since), then removed while held
+        let same = held
+            .as_ref()
+            .is_some_and(|f| crate::atomic::same_file(f, input));
+        if same {
+            std::fs::remove_file(input).map_err(read_err)?;
+        }
     }
     Ok(done)
 }

@@ -6,9 +6,10 @@
 //! them reserve up to 1.8e19 bytes (an abort) or overflow a capacity (a
 //! panic). This drives the crate's sans-io reader itself with a record
 //! length limit tied to the file's size ([`record_length_limit`]) and the
-//! chunk CRCs checked before a chunk's records are given out, so every
-//! record handed on is intact and reading stops at the first one that is
-//! not. The crate's record parser also reserves a string's stated length
+//! chunk CRCs checked before a chunk's records are given out, so a damaged
+//! chunk gives out none of its records and reading stops there (a chunk
+//! written with a CRC of 0, "none", and records outside chunks have no CRC
+//! to check: bsmc writes every chunk's). The crate's record parser also reserves a string's stated length
 //! (up to 4 GiB) before reading it, so each record's strings and maps are
 //! first checked to lie inside the record (`fits`).
 
@@ -16,12 +17,15 @@ use mcap::records::{op, Record};
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 /// The longest record (and a chunk's longest decompressed content) read
-/// from a file of `file_len` bytes: 64 MiB plus 16 times the file. A longer
-/// one is a damaged length; the bound is what keeps a flipped bit from
-/// reserving memory the machine does not have (bsmc's own chunks are at
-/// most a few hundred KiB, compressed about 2:1).
+/// from a file of `file_len` bytes: 64 MiB plus 16 times the file, and
+/// never more than 256 MiB. A longer one is a damaged length; the bound is
+/// what keeps a flipped bit from reserving memory the machine does not have
+/// (the reader zero-fills a chunk's stated size before it decompresses;
+/// bsmc's own chunks are at most a few hundred KiB, compressed about 2:1).
 pub fn record_length_limit(file_len: usize) -> usize {
-    (64usize << 20).saturating_add(file_len.saturating_mul(16))
+    (64usize << 20)
+        .saturating_add(file_len.saturating_mul(16))
+        .min(256 << 20)
 }
 
 /// Why a scan stopped before the file's footer, or `None` at a footer.

@@ -505,6 +505,12 @@ impl PyController {
         Ok((restore, args))
     }
 
+    /// Unpickling a pickle written before the scenario travelled with it
+    /// (constructor arguments, then this state).
+    fn __setstate__(&self, py: Python<'_>, state: &Bound<'_, PyAny>) -> PyResult<()> {
+        self.import_state(py, state)
+    }
+
     /// The preset name ("bsdfc", ...).
     #[getter]
     fn preset(&self) -> &'static str {
