@@ -266,6 +266,105 @@ fn painted_stack(f: impl FnOnce()) -> u32 {
     sp - lowest
 }
 
+/// A baseline (issue #31) as the harness steps it.
+trait Baseline<T: Real, const N: usize> {
+    fn step_once(&mut self, y: T, r: bsmc_core::ReferenceN<T, N>) -> T;
+}
+
+impl<T: Real, const N: usize> Baseline<T, N> for bsmc_core::Pid<T, N> {
+    fn step_once(&mut self, y: T, r: bsmc_core::ReferenceN<T, N>) -> T {
+        self.step(y, r).voltage
+    }
+}
+
+impl<T: Real, const N: usize> Baseline<T, N> for bsmc_core::Ladrc<T, N> {
+    fn step_once(&mut self, y: T, r: bsmc_core::ReferenceN<T, N>) -> T {
+        self.step(y, r).voltage
+    }
+}
+
+/// `n` baseline steps on the shared trajectory.
+#[inline(never)]
+pub fn run_baseline<T: Real, const N: usize, B: Baseline<T, N>>(
+    ctl: &mut B,
+    traj: &mut Trajectory<T>,
+    n: u32,
+) -> T {
+    let mut acc = T::zero();
+    for _ in 0..n {
+        let (y, r) = traj.next_sample_n::<N>();
+        acc += ctl.step_once(y, r);
+    }
+    acc
+}
+
+/// Ticks of `N1` and `N2` steps of the baseline `make()` builds (each from
+/// a fresh one), printed as a `steps` line named `case`, and its stack.
+fn measure_baseline<T: Real, const N: usize, B: Baseline<T, N>>(
+    clock: &mut Clock,
+    case: &str,
+    make: impl Fn() -> Option<B>,
+) {
+    let fresh = || match make() {
+        Some(b) => b,
+        None => {
+            hprintln!("error=baseline config rejected");
+            exit(false)
+        }
+    };
+    let mut ticks = [0u32; 2];
+    for (t, n) in ticks.iter_mut().zip([N1, N2]) {
+        let mut ctl = fresh();
+        let mut traj = Trajectory::<T>::new();
+        *t = clock.ticks(|| run_baseline(&mut ctl, &mut traj, n));
+    }
+    hprintln!(
+        "steps preset={} n1={} ticks1={} n2={} ticks2={}",
+        case,
+        N1,
+        ticks[0],
+        N2,
+        ticks[1]
+    );
+    let mut ctl = fresh();
+    let mut traj = Trajectory::<T>::new();
+    run_baseline(&mut ctl, &mut traj, 10);
+    let bytes = painted_stack(|| {
+        black_box(run_baseline(&mut ctl, &mut traj, 1));
+    });
+    hprintln!("stack preset={} bytes={}", case, bytes);
+}
+
+/// The baselines' configurations for the harness: the paper's link
+/// (`b0 = K_u / J`), 2 ms, 12 V.
+fn pid<T: Real, const N: usize>() -> Option<bsmc_core::Pid<T, N>> {
+    let c = |x: f64| -> T { nalgebra::convert(x) };
+    bsmc_core::Pid::new(bsmc_core::PidConfig {
+        dt_secs: c(0.002),
+        v_max_volts: c(12.0),
+        kp: c(60.0),
+        ki: c(200.0),
+        kd: c(3.0),
+        derivative_filter_secs: c(0.004),
+        feed_forward_gain: Some(c(22.0)),
+        fault_output: bsmc_core::FaultOutput::HoldLast,
+    })
+    .ok()
+}
+
+fn ladrc<T: Real, const N: usize>() -> Option<bsmc_core::Ladrc<T, N>> {
+    let c = |x: f64| -> T { nalgebra::convert(x) };
+    bsmc_core::Ladrc::new(bsmc_core::LadrcConfig {
+        dt_secs: c(0.002),
+        v_max_volts: c(12.0),
+        omega_c: c(20.0),
+        omega_o: c(100.0),
+        b0: c(22.0),
+        fault_output: bsmc_core::FaultOutput::HoldLast,
+    })
+    .ok()
+}
+
 /// Runs every measurement for scalar `T` and prints it.
 pub fn measure<T: Real>(scalar: &str, syst: SYST) {
     let mut clock = Clock::new(syst);
@@ -330,5 +429,9 @@ pub fn measure<T: Real>(scalar: &str, syst: SYST) {
             configs::n4::<T>(filtered),
         );
     }
+    // the baselines (issue #31)
+    measure_baseline::<T, 2, _>(&mut clock, "pid-n2", pid::<T, 2>);
+    measure_baseline::<T, 2, _>(&mut clock, "ladrc-n2", ladrc::<T, 2>);
+    measure_baseline::<T, 4, _>(&mut clock, "ladrc-n4", ladrc::<T, 4>);
     hprintln!("done");
 }

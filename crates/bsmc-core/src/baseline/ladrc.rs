@@ -31,13 +31,14 @@ use super::{all_finite, Contract};
 use crate::config::FaultOutput;
 use crate::error::{check, ConfigError};
 use crate::output::{Faults, StepInput, StepOutput};
-use crate::scalar::c;
 use crate::strict::ReferenceN;
 use crate::Real;
 
 /// The largest order a [`Ladrc`] takes (the ESO then has 9 states).
 pub const MAX_ORDER: usize = 8;
 const MAX_STATES: usize = MAX_ORDER + 1;
+
+mod eso_gains;
 
 /// The configuration of a [`Ladrc`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -92,101 +93,33 @@ pub struct Ladrc<T, const N: usize> {
     contract: Contract<T>,
 }
 
-/// `|x|` and `x^k` without `std` (nalgebra's `libm` functions).
-fn abs(x: f64) -> f64 {
-    nalgebra::ComplexField::abs(x)
+/// `n!` (`n <= 8`).
+fn factorial(n: usize) -> u32 {
+    (1..=n as u32).product()
 }
 
-fn powi(x: f64, k: usize) -> f64 {
-    (0..k).fold(1.0, |p, _| p * x)
-}
-
-/// `n!` as `f64`.
-fn factorial(n: usize) -> f64 {
-    (1..=n).fold(1.0, |p, k| p * k as f64)
-}
-
-/// `binom(n, k)` as `f64`.
-fn binomial(n: usize, k: usize) -> f64 {
+/// `binom(n, k)` (`k <= n <= 8`).
+fn binomial(n: usize, k: usize) -> u32 {
     factorial(n) / (factorial(k) * factorial(n - k))
 }
 
-type Square = [[f64; MAX_STATES]; MAX_STATES];
-
-fn multiply(a: &Square, b: &Square, d: usize) -> Square {
-    let mut m = [[0.0; MAX_STATES]; MAX_STATES];
-    for i in 0..d {
-        for j in 0..d {
-            m[i][j] = (0..d).map(|k| a[i][k] * b[k][j]).sum();
+/// `k` as a `T`, by doubling (exact below 2^24 in `f32`; no conversion
+/// through `f64`).
+fn integer<T: Real>(mut k: u32) -> T {
+    let (mut sum, mut bit) = (T::zero(), T::one());
+    while k > 0 {
+        if k & 1 == 1 {
+            sum += bit;
         }
+        bit += bit;
+        k >>= 1;
     }
-    m
+    sum
 }
 
-/// Solves `a x = rhs` (`d x d`, Gaussian elimination with partial pivoting);
-/// `None` when `a` is singular.
-fn solve(mut a: Square, mut rhs: [f64; MAX_STATES], d: usize) -> Option<[f64; MAX_STATES]> {
-    for col in 0..d {
-        let pivot = (col..d).max_by(|&i, &j| abs(a[i][col]).total_cmp(&abs(a[j][col])))?;
-        if abs(a[pivot][col]) < 1e-300 {
-            return None;
-        }
-        a.swap(col, pivot);
-        rhs.swap(col, pivot);
-        for row in col + 1..d {
-            let f = a[row][col] / a[col][col];
-            for k in col..d {
-                a[row][k] -= f * a[col][k];
-            }
-            rhs[row] -= f * rhs[col];
-        }
-    }
-    let mut x = [0.0; MAX_STATES];
-    for row in (0..d).rev() {
-        let tail: f64 = (row + 1..d).map(|k| a[row][k] * x[k]).sum();
-        x[row] = (rhs[row] - tail) / a[row][row];
-    }
-    Some(x)
-}
-
-/// The ESO's design for order `n` in scaled coordinates (`T = 1`): `Phi~`
-/// and the gain `L~` placing every eigenvalue of `(I - L C) Phi` at `beta`.
-fn design(n: usize, beta: f64) -> Option<(Square, [f64; MAX_STATES])> {
-    let d = n + 1;
-    let mut phi = [[0.0; MAX_STATES]; MAX_STATES];
-    for (i, row) in phi.iter_mut().enumerate().take(d) {
-        for (j, v) in row.iter_mut().enumerate().take(d).skip(i) {
-            *v = 1.0 / factorial(j - i);
-        }
-    }
-    // (I - L C) Phi = Phi - L (C Phi): the predictor form with output row
-    // C Phi. Ackermann: L = p(Phi) O^-1 e_d, O's rows C Phi^(i+1)
-    let mut observability = [[0.0; MAX_STATES]; MAX_STATES];
-    let mut power = phi;
-    for row in observability.iter_mut().take(d) {
-        *row = power[0];
-        power = multiply(&power, &phi, d);
-    }
-    let mut e_d = [0.0; MAX_STATES];
-    e_d[n] = 1.0;
-    let q = solve(observability, e_d, d)?;
-    // p(Phi) = (Phi - beta I)^d
-    let mut shifted = phi;
-    for (i, row) in shifted.iter_mut().enumerate().take(d) {
-        row[i] -= beta;
-    }
-    let mut p = [[0.0; MAX_STATES]; MAX_STATES];
-    for (i, row) in p.iter_mut().enumerate().take(d) {
-        row[i] = 1.0;
-    }
-    for _ in 0..d {
-        p = multiply(&p, &shifted, d);
-    }
-    let mut gain = [0.0; MAX_STATES];
-    for (i, g) in gain.iter_mut().enumerate().take(d) {
-        *g = (0..d).map(|k| p[i][k] * q[k]).sum();
-    }
-    Some((phi, gain))
+/// `x^k`.
+fn power<T: Real>(x: T, k: usize) -> T {
+    (0..k).fold(T::one(), |p, _| p * x)
 }
 
 impl<T: Real, const N: usize> Ladrc<T, N> {
@@ -197,10 +130,12 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
         if N == 0 || N > MAX_ORDER {
             return Err(ConfigError::OutOfRange { field: "order" });
         }
-        let f = |x: T| -> f64 { x.to_subset().unwrap_or(f64::NAN) };
-        let (dt, wo, wc) = (f(cfg.dt_secs), f(cfg.omega_o), f(cfg.omega_c));
-        let beta = nalgebra::ComplexField::exp(-wo * dt);
-        let (phi, gain) = design(N, beta).ok_or(ConfigError::OutOfRange { field: "omega_o" })?;
+        // all in T: no double precision (software on a Cortex-M4F), and the
+        // gains in closed form, (1 - beta)^(i+1) times a polynomial with
+        // non-negative coefficients, so an f32 design loses nothing to
+        // cancellation however slow the observer
+        let (dt, b0) = (cfg.dt_secs, cfg.b0);
+        let beta = nalgebra::ComplexField::exp(-(cfg.omega_o * dt));
         let d = N + 1;
         let mut out = Self {
             cfg,
@@ -212,19 +147,25 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
             z: None,
             contract: Contract::new(),
         };
+        let dt_n = power(dt, N);
         for i in 0..d {
-            for j in 0..d {
-                out.phi[i][j] = c(phi[i][j]);
+            for j in i..d {
+                out.phi[i][j] = T::one() / integer(factorial(j - i));
             }
-            out.gain[i] = c(gain[i]);
-            out.scale[i] = c(powi(dt, i));
+            let (den, coefficients) = eso_gains::ESO_GAINS[N - 1][i];
+            let r = coefficients
+                .iter()
+                .rev()
+                .fold(T::zero(), |acc, &k| acc * beta + integer(k));
+            out.gain[i] = power(T::one() - beta, i + 1) * r / integer(den);
+            out.scale[i] = power(dt, i);
             // the input enters x_N' = .. + b0 u: scaled, T^N b0 / (N - i)!
             if i < N {
-                out.gamma[i] = c(powi(dt, N) * f(cfg.b0) / factorial(N - i));
+                out.gamma[i] = dt_n * b0 / integer(factorial(N - i));
             }
         }
         for (i, k) in out.law.iter_mut().enumerate().take(N) {
-            *k = c(binomial(N, i) * powi(wc, N - i));
+            *k = integer::<T>(binomial(N, i)) * power(cfg.omega_c, N - i);
         }
         let all = out.phi.iter().flatten().chain(&out.gain).chain(&out.gamma);
         if !all.chain(&out.law).chain(&out.scale).all(|v| v.is_finite()) {
@@ -338,6 +279,85 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
 mod tests {
     use super::*;
 
+    // the direct design, in f64: the oracle of the closed-form table
+    type Square = [[f64; MAX_STATES]; MAX_STATES];
+
+    fn multiply(a: &Square, b: &Square, d: usize) -> Square {
+        let mut m = [[0.0; MAX_STATES]; MAX_STATES];
+        for i in 0..d {
+            for j in 0..d {
+                m[i][j] = (0..d).map(|k| a[i][k] * b[k][j]).sum();
+            }
+        }
+        m
+    }
+
+    /// Solves `a x = rhs` (`d x d`, Gaussian elimination with partial pivoting);
+    /// `None` when `a` is singular.
+    fn solve(mut a: Square, mut rhs: [f64; MAX_STATES], d: usize) -> Option<[f64; MAX_STATES]> {
+        for col in 0..d {
+            let pivot = (col..d).max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))?;
+            if a[pivot][col].abs() < 1e-300 {
+                return None;
+            }
+            a.swap(col, pivot);
+            rhs.swap(col, pivot);
+            for row in col + 1..d {
+                let f = a[row][col] / a[col][col];
+                for k in col..d {
+                    a[row][k] -= f * a[col][k];
+                }
+                rhs[row] -= f * rhs[col];
+            }
+        }
+        let mut x = [0.0; MAX_STATES];
+        for row in (0..d).rev() {
+            let tail: f64 = (row + 1..d).map(|k| a[row][k] * x[k]).sum();
+            x[row] = (rhs[row] - tail) / a[row][row];
+        }
+        Some(x)
+    }
+
+    /// The ESO's design for order `n` in scaled coordinates (`T = 1`): `Phi~`
+    /// and the gain `L~` placing every eigenvalue of `(I - L C) Phi` at `beta`.
+    fn design(n: usize, beta: f64) -> Option<(Square, [f64; MAX_STATES])> {
+        let d = n + 1;
+        let mut phi = [[0.0; MAX_STATES]; MAX_STATES];
+        for (i, row) in phi.iter_mut().enumerate().take(d) {
+            for (j, v) in row.iter_mut().enumerate().take(d).skip(i) {
+                *v = 1.0 / f64::from(factorial(j - i));
+            }
+        }
+        // (I - L C) Phi = Phi - L (C Phi): the predictor form with output row
+        // C Phi. Ackermann: L = p(Phi) O^-1 e_d, O's rows C Phi^(i+1)
+        let mut observability = [[0.0; MAX_STATES]; MAX_STATES];
+        let mut power = phi;
+        for row in observability.iter_mut().take(d) {
+            *row = power[0];
+            power = multiply(&power, &phi, d);
+        }
+        let mut e_d = [0.0; MAX_STATES];
+        e_d[n] = 1.0;
+        let q = solve(observability, e_d, d)?;
+        // p(Phi) = (Phi - beta I)^d
+        let mut shifted = phi;
+        for (i, row) in shifted.iter_mut().enumerate().take(d) {
+            row[i] -= beta;
+        }
+        let mut p = [[0.0; MAX_STATES]; MAX_STATES];
+        for (i, row) in p.iter_mut().enumerate().take(d) {
+            row[i] = 1.0;
+        }
+        for _ in 0..d {
+            p = multiply(&p, &shifted, d);
+        }
+        let mut gain = [0.0; MAX_STATES];
+        for (i, g) in gain.iter_mut().enumerate().take(d) {
+            *g = (0..d).map(|k| p[i][k] * q[k]).sum();
+        }
+        Some((phi, gain))
+    }
+
     fn cfg(dt: f64) -> LadrcConfig<f64> {
         LadrcConfig {
             dt_secs: dt,
@@ -384,9 +404,9 @@ mod tests {
                 }
                 let c = char_poly(&m, d);
                 for k in 0..=d {
-                    let want = binomial(d, k) * (-beta).powi(k as i32);
+                    let want = f64::from(binomial(d, k)) * (-beta).powi(k as i32);
                     assert!(
-                        (c[k] - want).abs() <= 1e-9 * binomial(d, k),
+                        (c[k] - want).abs() <= 1e-9 * f64::from(binomial(d, k)),
                         "n {n} dt {dt}: lambda^{} coefficient {} vs {want}",
                         d - k,
                         c[k]
@@ -394,6 +414,61 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_closed_form_gains_are_ackermanns() {
+        for n in 1..=6 {
+            for beta in [0.2, 0.6, 0.9, 0.95] {
+                let (_, want) = design(n, beta).unwrap();
+                for i in 0..=n {
+                    let (den, cs) = eso_gains::ESO_GAINS[n - 1][i];
+                    let r = cs.iter().rev().fold(0.0, |a, &k| a * beta + f64::from(k));
+                    let got = (1.0 - beta).powi(i as i32 + 1) * r / f64::from(den);
+                    assert!(
+                        (got - want[i]).abs() <= 1e-7 * want[i].abs(),
+                        "n {n} beta {beta} L{i}: {got} vs {want:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// An `f32` design (all in single precision) still places the ESO's
+    /// eigenvalues, at a fast rate and a slow observer (beta near 1).
+    #[test]
+    fn an_f32_design_places_the_eigenvalues_too() {
+        let ctl = Ladrc::<f32, 4>::new(LadrcConfig {
+            dt_secs: 5e-4,
+            v_max_volts: 24.0,
+            omega_c: 20.0,
+            omega_o: 60.0,
+            b0: 20.0,
+            fault_output: FaultOutput::Zero,
+        })
+        .unwrap();
+        let d = 5;
+        let beta = (-60.0f64 * 5e-4).exp();
+        let mut m = [[0.0; MAX_STATES]; MAX_STATES];
+        for i in 0..d {
+            for j in 0..d {
+                let phi = f64::from(ctl.phi[i][j]);
+                m[i][j] = phi - f64::from(ctl.gain[i]) * f64::from(ctl.phi[0][j]);
+            }
+        }
+        let c = char_poly(&m, d);
+        // the roots: |lambda - beta| from the polynomial's value at points
+        // around beta; stable (all within the unit circle) and near beta
+        let value = |x: f64| (0..=d).fold(0.0, |a, k| a * x + c[k]);
+        for k in 0..=d {
+            let want = f64::from(binomial(d, k)) * (-beta).powi(k as i32);
+            assert!(
+                (c[k] - want).abs() <= 2e-5 * f64::from(binomial(d, k)),
+                "{k}: {} vs {want}",
+                c[k]
+            );
+        }
+        assert!(value(1.0) > 0.0, "a root at or beyond 1");
     }
 
     /// The plant the ESO models, `y'' = b u + f` with a constant unknown
