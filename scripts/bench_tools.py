@@ -618,6 +618,8 @@ def report(d):
             "Per step = difference of two runs (N1, N2 steps from a fresh controller), so set-up and timer reads cancel; "
             f"resolution about {m4['steps']['bsdfc']['resolution']:.2f} instructions. "
             + ("Deterministic: two QEMU runs printed identical counts." if meta.get("m4_deterministic") else "**Two QEMU runs differed.**")
+            + (f" This section was measured again on {meta['m4_git']} ({meta.get('m4_date', '?')}), the rest of this file on {meta.get('git', '?')}."
+               if meta.get("m4_git") else "")
         )
         w("")
         w("Instructions are not cycles: on a real M4F most FPU and ALU instructions take 1 cycle, loads and taken branches 2-3, `vdiv`/`vsqrt` 14, so cycles are somewhat higher; at 168 MHz a 2 ms period is 336,000 cycles.")
@@ -642,6 +644,23 @@ def report(d):
                 "the call and the two timer reads, a few tens of instructions). The spread comes from the "
                 f"data-dependent branches of the law and of `libm`; the longest BSDFC step was step {e['max_at_step']}."
             )
+            w("")
+        base = [c for c in ("pid-n2", "ladrc-n2", "ladrc-n4") if c in m4["steps"]]
+        if base:
+            w(
+                "The baselines (issue #31: `bsmc_core::Pid` and `Ladrc` as `embedded/m4-harness` configures them, "
+                "the paper's link with `b0 = K_u / J`, 2 ms, 12 V), on the same trajectory (`-n2`: order 2, "
+                "`ladrc-n4`: order 4, an ESO of 5 states). Each figure includes the harness's loop and sample "
+                "generation, the same for every row of this section:"
+            )
+            w("")
+            w("| baseline | f32 instructions / step | f32 stack (bytes) | f64 (software double) instructions / step |")
+            w("| --- | ---: | ---: | ---: |")
+            for c in base:
+                s = m4["steps"][c]["instr_per_step"]
+                dd = m4d["steps"][c]["instr_per_step"] if m4d and c in m4d["steps"] else float("nan")
+                st = m4.get("stack_by_case", {}).get(c, "-")
+                w(f"| {c} | {s:,.1f} | {st} | {dd:,.0f} |")
             w("")
         so = m4["size_of"]
         w("Memory and code (f32 build, `opt-level = 3`, fat LTO):")
