@@ -17,6 +17,8 @@ __all__ = [
     "COLUMNS",
     "Controller",
     "Identification",
+    "Ladrc",
+    "Pid",
     "ORDER_N_COLUMNS",
     "PERIOD_TOLERANCE",
     "Plant",
@@ -85,6 +87,65 @@ class StepOutput:
     def to_dict(self) -> Dict[str, Union[float, bool]]: ...
 
 # Thread safety: a Controller or Plant may be shared between threads; each
+# The baselines (bsmc_core::Pid, bsmc_core::Ladrc), orders 1 to 4.
+@final
+class Pid:
+    def __new__(
+        cls,
+        dt_secs: float,
+        v_max_volts: float,
+        kp: float,
+        ki: float,
+        kd: float,
+        derivative_filter_secs: float = 0.0,
+        feed_forward_gain: Optional[float] = None,
+        *,
+        order: int = 2,
+        fault_output: str = "hold",
+    ) -> "Pid": ...
+    def step(
+        self,
+        y: float,
+        y_d: float,
+        *derivatives: float,
+        applied_volts: Optional[float] = None,
+        known_accel: float = 0.0,
+        timestamp: Optional[float] = None,
+    ) -> StepOutput: ...
+    def reset(self) -> None: ...
+    @property
+    def integral(self) -> float: ...
+    @property
+    def order(self) -> int: ...
+
+@final
+class Ladrc:
+    def __new__(
+        cls,
+        dt_secs: float,
+        v_max_volts: float,
+        omega_c: float,
+        omega_o: float,
+        b0: float,
+        *,
+        order: int = 2,
+        fault_output: str = "hold",
+    ) -> "Ladrc": ...
+    def step(
+        self,
+        y: float,
+        y_d: float,
+        *derivatives: float,
+        applied_volts: Optional[float] = None,
+        known_accel: float = 0.0,
+        timestamp: Optional[float] = None,
+    ) -> StepOutput: ...
+    def reset(self) -> None: ...
+    @property
+    def estimates(self) -> List[float]: ...
+    @property
+    def order(self) -> int: ...
+
 # method holds an internal lock for its whole call, so concurrent calls run
 # one after another (never "Already borrowed"); waiting releases the GIL.
 @final

@@ -14,6 +14,7 @@
 //! `sweep` layered on the private functions here) is documented in
 //! `python/bsmc/__init__.py` and typed in `python/bsmc/_bsmc.pyi`.
 
+mod baseline;
 mod controller;
 mod convert;
 mod ctl;
@@ -38,6 +39,7 @@ mod _bsmc {
 
     #[pymodule_export]
     use crate::{
+        baseline::{PyLadrc, PyPid},
         controller::{_controller_from_pickle, PyController},
         errors::_test_panic,
         identify::{_identify, PyIdentification},

@@ -1,0 +1,292 @@
+//! `bsmc.Pid` and `bsmc.Ladrc`: the baselines of `bsmc_core` (issue #31)
+//! for a loop written in Python, orders 1 to 4.
+
+use std::sync::{Mutex, MutexGuard};
+
+use bsmc_core::{
+    FaultOutput, Ladrc, LadrcConfig, Pid, PidConfig, ReferenceN, StepInput, StepOutput,
+};
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+use crate::errors::{guard, Error};
+use crate::step_output::PyStepOutput;
+
+/// One baseline of every supported order.
+#[derive(Debug)]
+enum Any<P1, P2, P3, P4> {
+    O1(P1),
+    O2(P2),
+    O3(P3),
+    O4(P4),
+}
+
+type AnyPid = Any<Pid<f64, 1>, Pid<f64, 2>, Pid<f64, 3>, Pid<f64, 4>>;
+type AnyLadrc = Any<Ladrc<f64, 1>, Ladrc<f64, 2>, Ladrc<f64, 3>, Ladrc<f64, 4>>;
+
+/// `f(controller)` for whichever order it is.
+macro_rules! each {
+    ($any:expr, $c:ident => $body:expr) => {
+        match $any {
+            Any::O1($c) => $body,
+            Any::O2($c) => $body,
+            Any::O3($c) => $body,
+            Any::O4($c) => $body,
+        }
+    };
+}
+
+/// The reference of order `N` from `y_d` and the derivatives given (none:
+/// a set point; else exactly `N`).
+fn reference<const N: usize>(y_d: f64, derivatives: &[f64]) -> Result<ReferenceN<f64, N>, Error> {
+    let mut r = ReferenceN::constant(y_d);
+    match derivatives.len() {
+        0 => {}
+        n if n == N => r.derivatives.copy_from_slice(derivatives),
+        n => {
+            return Err(Error::config(
+                "derivatives",
+                format!(
+                    "an order-{N} baseline takes y_d and either none or all {N} of its \
+                     derivatives, got {n}"
+                ),
+            ))
+        }
+    }
+    Ok(r)
+}
+
+fn fault_output(name: &str) -> Result<FaultOutput, Error> {
+    match name {
+        "hold" => Ok(FaultOutput::HoldLast),
+        "zero" => Ok(FaultOutput::Zero),
+        other => Err(Error::config(
+            "fault_output",
+            format!("fault_output {other:?}: \"hold\" (the last voltage) or \"zero\""),
+        )),
+    }
+}
+
+fn order_error(order: usize) -> Error {
+    Error::config("order", format!("order {order}: 1 to 4"))
+}
+
+fn derivatives(higher: &Bound<'_, PyTuple>) -> PyResult<Vec<f64>> {
+    higher.iter().map(|h| h.extract::<f64>()).collect()
+}
+
+fn input(applied_volts: Option<f64>, known_accel: f64, timestamp: Option<f64>) -> StepInput<f64> {
+    StepInput {
+        applied_volts,
+        known_accel,
+        timestamp_secs: timestamp,
+    }
+}
+
+/// PID on the measured angle: a filtered derivative on the measurement,
+/// clamping anti-windup, feed-forward `y_d^(n) / b0` (`bsmc_core::Pid`).
+///
+/// Args:
+///     dt_secs: sample period (s). v_max_volts: voltage limit (V).
+///     kp, ki, kd: gains (V/rad, V/(rad s), V s/rad), each >= 0.
+///     derivative_filter_secs: time constant of the derivative's filter (s).
+///     feed_forward_gain: the nominal input gain b0 ((rad/s^n)/V) for the
+///         feed-forward, or None for none.
+///     order: the plant's order n (1 to 4): `step` takes y_d and none or
+///         all n of its derivatives.
+///     fault_output: "hold" (default) or "zero", the voltage of a rejected step.
+///
+/// Raises:
+///     bsmc.ConfigError: a gain out of its range, naming it.
+#[pyclass(name = "Pid", module = "bsmc", frozen)]
+#[derive(Debug)]
+pub(crate) struct PyPid {
+    inner: Mutex<AnyPid>,
+    order: usize,
+}
+
+#[pymethods]
+impl PyPid {
+    #[new]
+    #[pyo3(signature = (dt_secs, v_max_volts, kp, ki, kd, derivative_filter_secs = 0.0, feed_forward_gain = None, *, order = 2, fault_output = "hold"))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        dt_secs: f64,
+        v_max_volts: f64,
+        kp: f64,
+        ki: f64,
+        kd: f64,
+        derivative_filter_secs: f64,
+        feed_forward_gain: Option<f64>,
+        order: usize,
+        fault_output: &str,
+    ) -> PyResult<Self> {
+        guard(|| {
+            let cfg = PidConfig {
+                dt_secs,
+                v_max_volts,
+                kp,
+                ki,
+                kd,
+                derivative_filter_secs,
+                feed_forward_gain,
+                fault_output: self::fault_output(fault_output)?,
+            };
+            let inner = match order {
+                1 => Any::O1(Pid::new(cfg).map_err(Error::from)?),
+                2 => Any::O2(Pid::new(cfg).map_err(Error::from)?),
+                3 => Any::O3(Pid::new(cfg).map_err(Error::from)?),
+                4 => Any::O4(Pid::new(cfg).map_err(Error::from)?),
+                n => return Err(order_error(n).into()),
+            };
+            Ok(Self {
+                inner: Mutex::new(inner),
+                order,
+            })
+        })
+    }
+
+    /// One step: the measured angle `y` (rad), the reference `y_d` and none
+    /// or all `order` of its derivatives; `applied_volts`, `known_accel`
+    /// and `timestamp` as for `Controller.step`.
+    #[pyo3(signature = (y, y_d, *derivatives, applied_volts = None, known_accel = 0.0, timestamp = None))]
+    fn step(
+        &self,
+        y: f64,
+        y_d: f64,
+        derivatives: &Bound<'_, PyTuple>,
+        applied_volts: Option<f64>,
+        known_accel: f64,
+        timestamp: Option<f64>,
+    ) -> PyResult<PyStepOutput> {
+        let d = self::derivatives(derivatives)?;
+        let i = input(applied_volts, known_accel, timestamp);
+        let mut c = lock(&self.inner);
+        guard(|| {
+            let out: StepOutput<f64> = each!(&mut *c, c => c.step_with(y, reference(y_d, &d)?, i));
+            Ok(PyStepOutput::from(out))
+        })
+    }
+
+    /// Back to the state before the first step.
+    fn reset(&self) {
+        each!(&mut *lock(&self.inner), c => c.reset());
+    }
+
+    /// The integral term (V).
+    #[getter]
+    fn integral(&self) -> f64 {
+        each!(&*lock(&self.inner), c => c.integral())
+    }
+
+    /// The plant's order n.
+    #[getter]
+    fn order(&self) -> usize {
+        self.order
+    }
+}
+
+/// Linear ADRC of order n (Gao 2003; `bsmc_core::Ladrc`): an extended-state
+/// observer of order n + 1 with every pole at `-omega_o`, discretized
+/// exactly, and the law with every pole at `-omega_c`.
+///
+/// Args:
+///     dt_secs: sample period (s). v_max_volts: voltage limit (V).
+///     omega_c: controller bandwidth (rad/s). omega_o: observer bandwidth
+///         (rad/s, commonly 3 to 10 times omega_c). b0: the input gain of
+///         the chain, y^(n) = .. + b0 u ((rad/s^n)/V).
+///     order: the plant's order n (1 to 4).
+///     fault_output: "hold" (default) or "zero".
+///
+/// Raises:
+///     bsmc.ConfigError: a parameter out of its range, naming it.
+#[pyclass(name = "Ladrc", module = "bsmc", frozen)]
+#[derive(Debug)]
+pub(crate) struct PyLadrc {
+    inner: Mutex<AnyLadrc>,
+    order: usize,
+}
+
+#[pymethods]
+impl PyLadrc {
+    #[new]
+    #[pyo3(signature = (dt_secs, v_max_volts, omega_c, omega_o, b0, *, order = 2, fault_output = "hold"))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        dt_secs: f64,
+        v_max_volts: f64,
+        omega_c: f64,
+        omega_o: f64,
+        b0: f64,
+        order: usize,
+        fault_output: &str,
+    ) -> PyResult<Self> {
+        guard(|| {
+            let cfg = LadrcConfig {
+                dt_secs,
+                v_max_volts,
+                omega_c,
+                omega_o,
+                b0,
+                fault_output: self::fault_output(fault_output)?,
+            };
+            let inner = match order {
+                1 => Any::O1(Ladrc::new(cfg).map_err(Error::from)?),
+                2 => Any::O2(Ladrc::new(cfg).map_err(Error::from)?),
+                3 => Any::O3(Ladrc::new(cfg).map_err(Error::from)?),
+                4 => Any::O4(Ladrc::new(cfg).map_err(Error::from)?),
+                n => return Err(order_error(n).into()),
+            };
+            Ok(Self {
+                inner: Mutex::new(inner),
+                order,
+            })
+        })
+    }
+
+    /// One step, as `Pid.step`.
+    #[pyo3(signature = (y, y_d, *derivatives, applied_volts = None, known_accel = 0.0, timestamp = None))]
+    fn step(
+        &self,
+        y: f64,
+        y_d: f64,
+        derivatives: &Bound<'_, PyTuple>,
+        applied_volts: Option<f64>,
+        known_accel: f64,
+        timestamp: Option<f64>,
+    ) -> PyResult<PyStepOutput> {
+        let d = self::derivatives(derivatives)?;
+        let i = input(applied_volts, known_accel, timestamp);
+        let mut c = lock(&self.inner);
+        guard(|| {
+            let out: StepOutput<f64> = each!(&mut *c, c => c.step_with(y, reference(y_d, &d)?, i));
+            Ok(PyStepOutput::from(out))
+        })
+    }
+
+    /// Back to the state before the first step.
+    fn reset(&self) {
+        each!(&mut *lock(&self.inner), c => c.reset());
+    }
+
+    /// The observer's estimates z_1 .. z_(n+1): the angle, its first n - 1
+    /// derivatives and the total disturbance (rad/s^n).
+    #[getter]
+    fn estimates(&self) -> Vec<f64> {
+        let order = self.order;
+        let z = each!(&*lock(&self.inner), c => c.estimates());
+        z.iter().take(order + 1).copied().collect()
+    }
+
+    /// The plant's order n.
+    #[getter]
+    fn order(&self) -> usize {
+        self.order
+    }
+}
+
+/// The lock (a panic inside a step is already a `BsmcError`; the state a
+/// step leaves is whole, so a poisoned lock stays usable).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(std::sync::PoisonError::into_inner)
+}
