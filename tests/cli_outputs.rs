@@ -9,8 +9,12 @@
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
+
+#[path = "common/process.rs"]
+mod process;
+use process::{signal, wait_for};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_bsmc"))
@@ -39,26 +43,6 @@ fn assert_failed(o: &Output, needles: &[&str]) {
     for n in needles {
         assert!(err.contains(n), "`{n}` missing in: {err}");
     }
-}
-
-fn signal(child: &Child, sig: &str) {
-    let ok = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-}
-
-fn wait_for(mut child: Child, limit: Duration) -> Output {
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("still running after {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    child.wait_with_output().unwrap()
 }
 
 fn files_in(d: &Path) -> Vec<String> {

@@ -8,8 +8,12 @@
 //! the path fail with "exists".
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
+
+#[path = "common/process.rs"]
+mod process;
+use process::{signal, wait_for};
 
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_bsmc"))
@@ -30,26 +34,6 @@ fn partials(d: &Path) -> Vec<String> {
         .collect();
     v.sort();
     v
-}
-
-fn signal(child: &Child, sig: &str) {
-    let ok = Command::new("kill")
-        .args([sig, &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(ok.success());
-}
-
-fn wait_for(mut child: Child, limit: Duration) -> Output {
-    let start = Instant::now();
-    while child.try_wait().unwrap().is_none() {
-        if start.elapsed() > limit {
-            let _ = child.kill();
-            panic!("still running after {limit:?}");
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child.wait_with_output().unwrap()
 }
 
 /// Starts `args`, waits until a `.partial` of at least `min_bytes` appears

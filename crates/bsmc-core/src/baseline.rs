@@ -25,6 +25,7 @@ pub use pid::{Pid, PidConfig};
 
 use crate::config::FaultOutput;
 use crate::output::{Faults, StepInput, StepOutput, Terms};
+use crate::strict::ReferenceN;
 use crate::Real;
 
 /// What both baselines keep between steps for the step contract.
@@ -44,23 +45,42 @@ impl<T: Real> Contract<T> {
         }
     }
 
-    /// The period check of this step (see [`Faults::timing`]).
-    fn timing(&mut self, input: &StepInput<T>, dt: T) -> bool {
+    /// The start of a step: the period check ([`Faults::timing`]), the
+    /// voltage applied over the last period (the drive's report when it
+    /// gives a finite one, clipped to the limit it could not exceed, else
+    /// the voltage returned last; [`Faults::drive_mismatch`] when they
+    /// differ), and the input check: `Err` with the rejected step's output
+    /// when the measurement, the reference (every derivative, used or not)
+    /// or `known_accel` is not finite.
+    fn begin<const N: usize>(
+        &mut self,
+        y: T,
+        reference: &ReferenceN<T, N>,
+        input: &StepInput<T>,
+        (dt, v_max, on_fault): (T, T, FaultOutput),
+    ) -> Result<(T, Faults), StepOutput<T>> {
         let dt: f64 = dt.to_subset().unwrap_or(f64::NAN);
-        crate::output::period_is_off(&mut self.last_timestamp, input.timestamp_secs, dt)
-    }
-
-    /// The voltage applied over the last period: the drive's report when it
-    /// gives a finite one (clipped to the limit it could not exceed), else
-    /// the voltage returned last; and whether it differed from that.
-    fn applied(&self, input: &StepInput<T>, v_max: T) -> (T, bool) {
-        match input.applied_volts {
+        let timing =
+            crate::output::period_is_off(&mut self.last_timestamp, input.timestamp_secs, dt);
+        let (applied, mismatch) = match input.applied_volts {
             Some(v) if v.is_finite() => {
                 let v = v.clamp(-v_max, v_max);
                 (v, v != self.last_voltage)
             }
             _ => (self.last_voltage, false),
+        };
+        let mut faults = Faults {
+            timing,
+            drive_mismatch: mismatch,
+            ..Faults::default()
+        };
+        let finite = all_finite(&[y, reference.y_d, input.known_accel])
+            && all_finite(&reference.derivatives);
+        if !finite {
+            faults.non_finite_input = true;
+            return Err(self.rejected(y, reference.y_d, on_fault, faults));
         }
+        Ok((applied, faults))
     }
 
     /// The output of a rejected step: the state is left as it was.

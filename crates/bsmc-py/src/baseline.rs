@@ -75,12 +75,52 @@ fn derivatives(higher: &Bound<'_, PyTuple>) -> PyResult<Vec<f64>> {
     higher.iter().map(|h| h.extract::<f64>()).collect()
 }
 
-fn input(applied_volts: Option<f64>, known_accel: f64, timestamp: Option<f64>) -> StepInput<f64> {
-    StepInput {
+/// A step of either baseline, whatever its order.
+trait Steps {
+    fn step_any(
+        &mut self,
+        y: f64,
+        y_d: f64,
+        derivatives: &[f64],
+        input: StepInput<f64>,
+    ) -> Result<StepOutput<f64>, Error>;
+}
+
+macro_rules! impl_steps {
+    ($($t:ty),*) => {$(
+        impl Steps for $t {
+            fn step_any(
+                &mut self,
+                y: f64,
+                y_d: f64,
+                derivatives: &[f64],
+                input: StepInput<f64>,
+            ) -> Result<StepOutput<f64>, Error> {
+                Ok(each!(self, c => c.step_with(y, reference(y_d, derivatives)?, input)))
+            }
+        }
+    )*};
+}
+
+impl_steps!(AnyPid, AnyLadrc);
+
+/// `step` of both classes: the arguments as Python gives them.
+fn step_on<C: Steps>(
+    inner: &Mutex<C>,
+    (y, y_d): (f64, f64),
+    derivatives: &Bound<'_, PyTuple>,
+    applied_volts: Option<f64>,
+    known_accel: f64,
+    timestamp: Option<f64>,
+) -> PyResult<PyStepOutput> {
+    let d = self::derivatives(derivatives)?;
+    let input = StepInput {
         applied_volts,
         known_accel,
         timestamp_secs: timestamp,
-    }
+    };
+    let mut c = lock(inner);
+    guard(|| Ok(PyStepOutput::from(c.step_any(y, y_d, &d, input)?)))
 }
 
 /// PID on the measured angle: a filtered derivative on the measurement,
@@ -159,13 +199,14 @@ impl PyPid {
         known_accel: f64,
         timestamp: Option<f64>,
     ) -> PyResult<PyStepOutput> {
-        let d = self::derivatives(derivatives)?;
-        let i = input(applied_volts, known_accel, timestamp);
-        let mut c = lock(&self.inner);
-        guard(|| {
-            let out: StepOutput<f64> = each!(&mut *c, c => c.step_with(y, reference(y_d, &d)?, i));
-            Ok(PyStepOutput::from(out))
-        })
+        step_on(
+            &self.inner,
+            (y, y_d),
+            derivatives,
+            applied_volts,
+            known_accel,
+            timestamp,
+        )
     }
 
     /// Back to the state before the first step.
@@ -255,13 +296,14 @@ impl PyLadrc {
         known_accel: f64,
         timestamp: Option<f64>,
     ) -> PyResult<PyStepOutput> {
-        let d = self::derivatives(derivatives)?;
-        let i = input(applied_volts, known_accel, timestamp);
-        let mut c = lock(&self.inner);
-        guard(|| {
-            let out: StepOutput<f64> = each!(&mut *c, c => c.step_with(y, reference(y_d, &d)?, i));
-            Ok(PyStepOutput::from(out))
-        })
+        step_on(
+            &self.inner,
+            (y, y_d),
+            derivatives,
+            applied_volts,
+            known_accel,
+            timestamp,
+        )
     }
 
     /// Back to the state before the first step.

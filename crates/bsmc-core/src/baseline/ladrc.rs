@@ -30,7 +30,7 @@
 use super::{all_finite, Contract};
 use crate::config::FaultOutput;
 use crate::error::{check, ConfigError};
-use crate::output::{Faults, StepInput, StepOutput};
+use crate::output::{StepInput, StepOutput};
 use crate::strict::ReferenceN;
 use crate::Real;
 
@@ -205,30 +205,25 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
 
     /// [`Ladrc::step`] with what the caller knows beyond the measurement:
     /// the voltage the drive applied (the ESO predicts with it,
-    /// [`Faults::drive_mismatch`]), a known part of `y^(N)`
+    /// [`Faults::drive_mismatch`](crate::Faults::drive_mismatch)), a known part of `y^(N)`
     /// (`known_accel`: subtracted from the disturbance the law cancels)
-    /// and the sample's time ([`Faults::timing`]).
+    /// and the sample's time ([`Faults::timing`](crate::Faults::timing)).
     pub fn step_with(
         &mut self,
         y: T,
         reference: ReferenceN<T, N>,
         input: StepInput<T>,
     ) -> StepOutput<T> {
-        let timing = self.contract.timing(&input, self.cfg.dt_secs);
-        let (applied, mismatch) = self.contract.applied(&input, self.cfg.v_max_volts);
-        let mut faults = Faults {
-            timing,
-            drive_mismatch: mismatch,
-            ..Faults::default()
+        let c = &self.cfg;
+        let (applied, mut faults) = match self.contract.begin(
+            y,
+            &reference,
+            &input,
+            (c.dt_secs, c.v_max_volts, c.fault_output),
+        ) {
+            Ok(started) => started,
+            Err(rejected) => return rejected,
         };
-        let finite = all_finite(&[y, reference.y_d, input.known_accel])
-            && all_finite(&reference.derivatives);
-        if !finite {
-            faults.non_finite_input = true;
-            return self
-                .contract
-                .rejected(y, reference.y_d, self.cfg.fault_output, faults);
-        }
         let d = N + 1;
         // predict with the voltage applied over the last period, correct
         let mut z = [T::zero(); MAX_STATES];

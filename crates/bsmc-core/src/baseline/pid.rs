@@ -17,10 +17,10 @@
 //! feed-forward is the nominal model's inverse, `y^(n) = b0 u`: `b0` is the
 //! chain's input gain (the link: `b_u_hat = K_u / J`).
 
-use super::{all_finite, Contract};
+use super::Contract;
 use crate::config::FaultOutput;
 use crate::error::{check, ConfigError};
-use crate::output::{Faults, StepInput, StepOutput};
+use crate::output::{StepInput, StepOutput};
 use crate::strict::ReferenceN;
 use crate::Real;
 
@@ -134,8 +134,8 @@ impl<T: Real, const N: usize> Pid<T, N> {
 
     /// [`Pid::step`] with what the caller knows beyond the measurement: the
     /// voltage the drive applied (a drive that clipped below the command
-    /// holds the integral as saturation does, [`Faults::drive_mismatch`])
-    /// and the sample's time ([`Faults::timing`]). `known_accel` is added
+    /// holds the integral as saturation does, [`Faults::drive_mismatch`](crate::Faults::drive_mismatch))
+    /// and the sample's time ([`Faults::timing`](crate::Faults::timing)). `known_accel` is added
     /// to the feed-forward (`-known_accel / b0`) when there is one.
     pub fn step_with(
         &mut self,
@@ -143,25 +143,18 @@ impl<T: Real, const N: usize> Pid<T, N> {
         reference: ReferenceN<T, N>,
         input: StepInput<T>,
     ) -> StepOutput<T> {
-        let timing = self.contract.timing(&input, self.cfg.dt_secs);
-        let (applied, mismatch) = self.contract.applied(&input, self.cfg.v_max_volts);
+        let c = &self.cfg;
+        let (applied, mut faults) = match self.contract.begin(
+            y,
+            &reference,
+            &input,
+            (c.dt_secs, c.v_max_volts, c.fault_output),
+        ) {
+            Ok(started) => started,
+            Err(rejected) => return rejected,
+        };
         let y_dot_d = reference.derivatives.first().copied().unwrap_or(T::zero());
         let top = reference.derivatives.last().copied().unwrap_or(T::zero());
-        let mut faults = Faults {
-            timing,
-            drive_mismatch: mismatch,
-            ..Faults::default()
-        };
-        // every derivative, used or not: a non-finite reference is a fault
-        if !(all_finite(&[y, reference.y_d, input.known_accel])
-            && all_finite(&reference.derivatives))
-        {
-            faults.non_finite_input = true;
-            return self
-                .contract
-                .rejected(y, reference.y_d, self.cfg.fault_output, faults);
-        }
-        let c = &self.cfg;
         let e = reference.y_d - y;
         let velocity = match self.y_prev {
             Some(prev) => {
@@ -183,7 +176,7 @@ impl<T: Real, const N: usize> Pid<T, N> {
         let unsat = feedback + candidate;
         let saturated_further =
             (unsat > v_max && pushes(unsat - v_max)) || (unsat < -v_max && pushes(unsat + v_max));
-        let drive_blocked = mismatch && pushes(self.contract.last_voltage - applied);
+        let drive_blocked = faults.drive_mismatch && pushes(self.contract.last_voltage - applied);
         let integral = if saturated_further || drive_blocked {
             self.integral
         } else {
