@@ -62,6 +62,21 @@ pub struct LadrcConfig<T> {
 }
 
 impl<T: Real> LadrcConfig<T> {
+    /// Gao's rule: the controller bandwidth `omega_c` (rad/s) and the
+    /// observer five times faster (the usual range is 3 to 10), with the
+    /// nominal input gain `b0`. A starting point for tuning.
+    pub fn for_bandwidth(dt_secs: T, v_max_volts: T, b0: T, omega_c: T) -> Self {
+        let five = T::one() + T::one() + T::one() + T::one() + T::one();
+        Self {
+            dt_secs,
+            v_max_volts,
+            omega_c,
+            omega_o: five * omega_c,
+            b0,
+            fault_output: FaultOutput::HoldLast,
+        }
+    }
+
     /// Checks every field, naming the first that is wrong.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.dt_secs, "dt_secs")?;

@@ -51,6 +51,27 @@ pub struct PidConfig<T> {
 }
 
 impl<T: Real> PidConfig<T> {
+    /// The bandwidth rule for the nominal double integrator `y'' = b0 u`:
+    /// every closed-loop pole at `-omega` (rad/s), `(s + omega)^3 = s^3 +
+    /// b0 kd s^2 + b0 kp s + b0 ki`, so `kp = 3 omega^2 / b0`, `ki = omega^3
+    /// / b0`, `kd = 3 omega / b0`; the derivative filtered at ten times the
+    /// bandwidth (`tau = 0.1 / omega`) and the feed-forward through `b0`.
+    /// A starting point for tuning (`bsmc tune`), as `omega_c` is for ADRC.
+    pub fn for_bandwidth(dt_secs: T, v_max_volts: T, b0: T, omega: T) -> Self {
+        let three = T::one() + T::one() + T::one();
+        let ten = three * three + T::one();
+        Self {
+            dt_secs,
+            v_max_volts,
+            kp: three * omega * omega / b0,
+            ki: omega * omega * omega / b0,
+            kd: three * omega / b0,
+            derivative_filter_secs: T::one() / (ten * omega),
+            feed_forward_gain: Some(b0),
+            fault_output: FaultOutput::HoldLast,
+        }
+    }
+
     /// Checks every field, naming the first that is wrong.
     pub fn validate(&self) -> Result<(), ConfigError> {
         check::positive(self.dt_secs, "dt_secs")?;
@@ -318,6 +339,17 @@ mod tests {
         // huge finite values: finite, saturated output
         let out = pid.step(1e300, r(-1e300, 1e300, 1e300));
         assert!(out.voltage.is_finite() && out.voltage.abs() <= 12.0);
+    }
+
+    #[test]
+    fn the_bandwidth_rule_places_the_nominal_poles() {
+        let (b0, w) = (7.0_f64, 20.0_f64);
+        let c = PidConfig::for_bandwidth(0.002, 12.0, b0, w);
+        // (s + w)^3 against s^3 + b0 kd s^2 + b0 kp s + b0 ki
+        assert!((b0 * c.kd - 3.0 * w).abs() < 1e-12);
+        assert!((b0 * c.kp - 3.0 * w * w).abs() < 1e-9);
+        assert!((b0 * c.ki - w * w * w).abs() < 1e-9);
+        assert!(Pid::<f64, 2>::new(c).is_ok());
     }
 
     #[test]
