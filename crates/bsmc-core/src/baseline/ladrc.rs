@@ -105,6 +105,9 @@ pub struct Ladrc<T, const N: usize> {
     /// The ESO's estimate `z~` after the last correction (`None` before
     /// the first step).
     z: Option<[T; MAX_STATES]>,
+    /// The `known_accel` of the last step: it acted over the period the
+    /// ESO predicts across, alongside the applied voltage.
+    known: T,
     contract: Contract<T>,
 }
 
@@ -160,6 +163,7 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
             law: [T::zero(); MAX_ORDER],
             scale: [T::zero(); MAX_STATES],
             z: None,
+            known: T::zero(),
             contract: Contract::new(),
         };
         let dt_n = power(dt, N);
@@ -210,6 +214,7 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
     /// Back to the state before the first step.
     pub fn reset(&mut self) {
         self.z = None;
+        self.known = T::zero();
         self.contract = Contract::new();
     }
 
@@ -221,7 +226,9 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
     /// [`Ladrc::step`] with what the caller knows beyond the measurement:
     /// the voltage the drive applied (the ESO predicts with it,
     /// [`Faults::drive_mismatch`](crate::Faults::drive_mismatch)), a known part of `y^(N)`
-    /// (`known_accel`: subtracted from the disturbance the law cancels)
+    /// (`known_accel`: the ESO predicts with it as with the voltage, so its
+    /// disturbance estimate is left only the unknown rest, and the law
+    /// cancels both)
     /// and the sample's time ([`Faults::timing`](crate::Faults::timing)).
     pub fn step_with(
         &mut self,
@@ -246,7 +253,7 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
             Some(last) => {
                 for i in 0..d {
                     z[i] = (i..d).fold(T::zero(), |sum, j| sum + self.phi[i][j] * last[j])
-                        + self.gamma[i] * applied;
+                        + self.gamma[i] * (applied + self.known / self.cfg.b0);
                 }
                 let innovation = y - z[0];
                 for i in 0..d {
@@ -280,6 +287,7 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
                 .rejected(y, reference.y_d, self.cfg.fault_output, faults);
         };
         self.z = Some(z);
+        self.known = input.known_accel;
         out
     }
 }
@@ -513,6 +521,41 @@ mod tests {
         assert!(
             (z[2] - truth).abs() < 0.05 * truth.abs().max(1.0),
             "{} vs {truth}",
+            z[2]
+        );
+    }
+
+    /// A disturbance given as `known_accel` is not estimated again: the
+    /// ESO's estimate is left only the model's error, and the loop tracks.
+    #[test]
+    fn a_known_acceleration_is_not_counted_twice() {
+        let dt = 0.002;
+        let mut ctl = Ladrc::<f64, 2>::new(cfg(dt)).unwrap();
+        let (b, f) = (20.0, -30.0); // b0 exact: the known part is all there is
+        let (mut q, mut v) = (0.0_f64, 0.0_f64);
+        let mut last = 0.0;
+        for k in 0..5000 {
+            let t = k as f64 * dt;
+            let y_d = 0.2 * (2.0 * t).sin();
+            let r = ReferenceN {
+                y_d,
+                derivatives: [0.4 * (2.0 * t).cos(), -0.8 * (2.0 * t).sin()],
+            };
+            let input = StepInput {
+                known_accel: f,
+                ..StepInput::default()
+            };
+            let out = ctl.step_with(q, r, input);
+            last = (q - y_d).abs();
+            let a = b * out.voltage + f;
+            q += v * dt + 0.5 * a * dt * dt;
+            v += a * dt;
+        }
+        assert!(last < 2e-3, "tracking error {last}");
+        let z = ctl.estimates();
+        assert!(
+            z[2].abs() < 0.5,
+            "disturbance estimate {} (the known part counted)",
             z[2]
         );
     }
