@@ -50,7 +50,8 @@ if missing or not ext:
 EOF
 
 step "the bsmc CLI (for the parity tests)"
-cargo build --release -p bsmc --bin bsmc
+# the command scripts/test-mcap.sh runs (the same features: no rebuild)
+cargo build --release --bin bsmc
 bsmc_bin=${CARGO_TARGET_DIR:-$root/target}/release/bsmc
 
 step "stubtest: bsmc/_bsmc.pyi against the installed extension"

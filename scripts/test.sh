@@ -50,7 +50,11 @@ for ex in custom_joint two_joints; do
 done
 
 step "benches compile"
-cargo bench --no-run >/dev/null
+# with the release profile's settings: the bench profile's own (debug info
+# for profilers, Cargo.toml) would rebuild every crate (8.7 min of a 33 min
+# run); with the same settings cargo reuses the release build's artifacts
+CARGO_PROFILE_BENCH_DEBUG=false CARGO_PROFILE_BENCH_STRIP=debuginfo \
+  cargo bench --no-run >/dev/null
 
 step "MCAP logs: official Python reader, SIGKILL crash test"
 scripts/test-mcap.sh
