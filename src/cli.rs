@@ -44,9 +44,11 @@ fn write_out(args: std::fmt::Arguments<'_>) {
 mod commission;
 mod run;
 mod studies;
+mod tune;
 use commission::{cmd_excite, cmd_identify};
 use run::{cmd_run, same_file};
 use studies::{cmd_analyze, cmd_compare, cmd_sweep};
+use tune::{cmd_tune, TuneArgs};
 
 /// Adaptive backstepping sliding-mode control (Han & Lee 2013) on a simulated Scorbot link.
 #[derive(Parser, Debug)]
@@ -70,6 +72,9 @@ enum Command {
     Reproduce(ReproduceArgs),
     /// Will these gains be stable at this sample period? Linearised-loop analysis, no simulation.
     Analyze(AnalyzeArgs),
+    /// Search a preset's gains (CMA-ES, screened by the analysis) for the
+    /// lowest tracking error on a scenario; writes the tuned scenario.
+    Tune(TuneArgs),
     /// Rewrite a killed MCAP log (no summary, no footer) as a complete file.
     ///
     /// A `bsmc run --mcap DIR/NAME` that was killed leaves its data in
@@ -479,6 +484,7 @@ pub fn execute(cli: Cli) -> Result<(), BoxError> {
         Command::Compare(a) => cmd_compare(a),
         Command::Sweep(a) => cmd_sweep(a),
         Command::Analyze(a) => cmd_analyze(a),
+        Command::Tune(a) => cmd_tune(a),
         Command::Excite(a) => cmd_excite(a),
         Command::Identify(a) => cmd_identify(a),
         Command::Recover(a) => {

@@ -33,6 +33,7 @@ mod runner;
 mod runner_n;
 mod scenario;
 mod sensor;
+mod tune;
 
 pub use analysis::{
     analyze_config, analyze_order_n, analyze_scenario, radius_grid, render, Analysis, Eigen,
@@ -70,3 +71,7 @@ pub use scenario::{
     MAX_SCENARIO_BYTES, MAX_TRAJECTORY_BYTES, SHIPPED,
 };
 pub use sensor::Sensor;
+pub use tune::{
+    apply, current_value, default_parameters, evaluate, Candidate, Evaluation, Objective,
+    Rejection, Scores, Screen, TuneParam, TuneSpec, TuneSummary, TunedKey, Tuner,
+};

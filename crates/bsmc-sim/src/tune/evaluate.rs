@@ -1,0 +1,196 @@
+//! One candidate's evaluation: the analysis' screen, then the closed loop.
+
+use super::Screen;
+use crate::{analyze_scenario, run, RunOptions, Scenario, SimError};
+use bsmc_core::Preset;
+use serde::{Deserialize, Serialize};
+
+/// One candidate: the values of the tuned keys.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
+    /// Its index in the run (0: the shipped gains).
+    pub index: usize,
+    /// `(key, value)` per tuned parameter, in [`super::TuneSpec::params`] order.
+    pub assignments: Vec<(String, f64)>,
+}
+
+/// Why a candidate was not scored.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum Rejection {
+    /// The scenario does not accept the values.
+    Invalid {
+        /// The error.
+        message: String,
+    },
+    /// The analysis finds the loop unstable or too close to it.
+    Unstable {
+        /// Spectral radius (NaN: the analysis failed).
+        radius: f64,
+        /// The analysis' verdict.
+        verdict: String,
+    },
+    /// The predicted chatter exceeds the budget.
+    Chatter {
+        /// Predicted chatter (V).
+        predicted_volts: f64,
+    },
+    /// The run diverged or lost tracking (MODEL.md section 10).
+    LostTracking {
+        /// Its RMS error, if it has one (rad).
+        rms_error_rad: Option<f64>,
+    },
+}
+
+impl std::fmt::Display for Rejection {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Rejection::Invalid { message } => write!(f, "invalid: {message}"),
+            Rejection::Unstable { radius, verdict } => {
+                write!(f, "analysis: {verdict} (radius {radius:.6})")
+            }
+            Rejection::Chatter { predicted_volts } => {
+                write!(
+                    f,
+                    "predicted chatter {predicted_volts:.3} V over the budget"
+                )
+            }
+            Rejection::LostTracking { .. } => write!(f, "lost tracking"),
+        }
+    }
+}
+
+/// A candidate's closed-loop numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Scores {
+    /// RMS tracking error (rad).
+    pub rms_error_rad: f64,
+    /// Peak tracking error (rad).
+    pub max_error_rad: f64,
+    /// Chatter, the std of the per-sample voltage change (V).
+    pub chatter_volts: f64,
+    /// Spectral radius by the analysis.
+    pub radius: f64,
+    /// Predicted chatter for the sensor (V; 0 without a noise model).
+    pub predicted_chatter_volts: f64,
+}
+
+/// A candidate's evaluation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    /// The candidate's index.
+    pub index: usize,
+    /// Its numbers, or why it was rejected.
+    pub outcome: Result<Scores, Rejection>,
+}
+
+/// Evaluates one candidate: applies its values to `base`, screens it by the
+/// analysis, then simulates it. Pure: the same inputs give the same result
+/// on any thread or machine process.
+pub fn evaluate(
+    base: &Scenario,
+    preset: Preset,
+    candidate: &Candidate,
+    screen: &Screen,
+) -> Evaluation {
+    Evaluation {
+        index: candidate.index,
+        outcome: evaluate_outcome(base, preset, &candidate.assignments, screen),
+    }
+}
+
+fn evaluate_outcome(
+    base: &Scenario,
+    preset: Preset,
+    assignments: &[(String, f64)],
+    screen: &Screen,
+) -> Result<Scores, Rejection> {
+    let s = apply(base, assignments).map_err(|e| Rejection::Invalid {
+        message: e.to_string(),
+    })?;
+    let a = analyze_scenario(&s, preset).map_err(|e| Rejection::Invalid {
+        message: e.to_string(),
+    })?;
+    let joint_ok = a.joint.as_ref().is_none_or(|j| j.verdict == "stable");
+    if a.verdict != "stable"
+        || a.spectral_radius.is_nan()
+        || a.spectral_radius > screen.max_radius
+        || !joint_ok
+    {
+        return Err(Rejection::Unstable {
+            radius: a.spectral_radius,
+            verdict: if joint_ok {
+                a.verdict.to_string()
+            } else {
+                "unstable against the true plant".to_string()
+            },
+        });
+    }
+    let predicted = a.noise_gain.map_or(0.0, |g| g.predicted_chatter_volts);
+    if predicted > screen.chatter_budget_volts {
+        return Err(Rejection::Chatter {
+            predicted_volts: predicted,
+        });
+    }
+    let m = run(
+        &s,
+        preset,
+        RunOptions {
+            t_end: screen.t_end,
+            record: false,
+        },
+    )
+    .map_err(|e| Rejection::Invalid {
+        message: e.to_string(),
+    })?
+    .metrics;
+    match (m.ranked(), m.rms_error_rad, m.max_error_rad) {
+        (true, Some(rms), Some(max)) => Ok(Scores {
+            rms_error_rad: rms,
+            max_error_rad: max,
+            chatter_volts: m.voltage_chatter_volts.unwrap_or(0.0),
+            radius: a.spectral_radius,
+            predicted_chatter_volts: predicted,
+        }),
+        _ => Err(Rejection::LostTracking {
+            rms_error_rad: m.rms_error_rad,
+        }),
+    }
+}
+
+/// `base` with the assignments applied (an array key set to the value at
+/// every index).
+pub fn apply(base: &Scenario, assignments: &[(String, f64)]) -> Result<Scenario, SimError> {
+    let root = toml::Value::try_from(base).ok();
+    let pairs: Vec<(String, String)> = assignments
+        .iter()
+        .map(|(key, v)| {
+            let text = match root.as_ref().and_then(|r| lookup(r, key)) {
+                Some(toml::Value::Array(a)) => {
+                    format!("[{}]", vec![format!("{v:?}"); a.len()].join(", "))
+                }
+                _ => format!("{v:?}"),
+            };
+            (key.clone(), text)
+        })
+        .collect();
+    let mut s = base.clone();
+    s.set_all(&pairs)?;
+    Ok(s)
+}
+
+fn lookup<'a>(root: &'a toml::Value, key: &str) -> Option<&'a toml::Value> {
+    key.split('.').try_fold(root, |v, part| v.get(part))
+}
+
+/// The current value of a tuned key in `s`: a number, the first entry of an
+/// array of numbers, or `None` (a rule word, an unknown key).
+pub fn current_value(s: &Scenario, key: &str) -> Option<f64> {
+    let root = toml::Value::try_from(s).ok()?;
+    let v = lookup(&root, key)?;
+    let num = |v: &toml::Value| v.as_float().or_else(|| v.as_integer().map(|i| i as f64));
+    match v {
+        toml::Value::Array(a) => a.first().and_then(num),
+        other => num(other),
+    }
+}

@@ -1,0 +1,134 @@
+#![allow(clippy::unwrap_used)]
+
+use super::params::reflect;
+use super::*;
+use crate::{analyze_scenario, run, RunOptions};
+use bsmc_core::Preset;
+
+const MY_JOINT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/my-joint.toml");
+
+fn tuner(name: &str, evaluations: usize, seed: u64) -> Tuner {
+    let s = Scenario::load(name).unwrap();
+    let mut spec = TuneSpec::new(&s, Preset::Bsdfc);
+    spec.evaluations = evaluations;
+    spec.seed = seed;
+    Tuner::new(s, spec).unwrap()
+}
+
+/// Runs the tuner to its end, evaluating each batch in `order` (a
+/// permutation function of the batch length).
+fn drive(t: &mut Tuner, reverse: bool) {
+    while let Some(batch) = t.ask() {
+        let mut evals: Vec<Evaluation> = batch
+            .iter()
+            .map(|c| evaluate(t.base(), t.spec().preset, c, &t.spec().screen))
+            .collect();
+        if reverse {
+            evals.reverse();
+        }
+        t.tell(evals).unwrap();
+    }
+}
+
+#[test]
+fn coordinates_round_trip_and_reflect_into_the_box() {
+    let p = TuneParam::log("gains.c1", 2.5, 250.0);
+    assert!((p.value(p.coordinate(25.0)) - 25.0).abs() < 1e-9);
+    assert_eq!(p.value(0.0), 2.5);
+    assert_eq!(p.value(1.0), 250.0);
+    // reflected: 1.2 is 0.8, -0.3 is 0.3
+    assert_eq!(p.value(1.2), p.value(0.8));
+    assert_eq!(p.value(-0.3), p.value(0.3));
+    assert_eq!(reflect(f64::NAN), 0.5);
+    let lin = TuneParam::parse("order_n.damping_beyond_step2=0:1").unwrap();
+    assert!(!lin.log);
+    assert_eq!(lin.value(0.25), 0.25);
+    assert!(TuneParam::parse("gains.c1=5").is_err());
+    assert!(TuneParam::parse("gains.c1=9:5").is_err());
+    assert!(TuneParam::parse("gains.c1=x:5").is_err());
+}
+
+#[test]
+fn the_first_batch_is_the_shipped_gains_and_a_batch_is_told_whole() {
+    let mut t = tuner("paper-sim", 10, 1);
+    let first = t.ask().unwrap();
+    assert_eq!(first.len(), 1);
+    let c1 = first[0].assignments.iter().find(|(k, _)| k == "gains.c1");
+    assert_eq!(c1.unwrap().1, 25.0);
+    // asked again before telling: the same batch
+    assert_eq!(t.ask().unwrap(), first);
+    assert!(t.tell(vec![]).is_err());
+    let e = evaluate(t.base(), Preset::Bsdfc, &first[0], &t.spec().screen);
+    t.tell(vec![e]).unwrap();
+    let second = t.ask().unwrap();
+    assert_eq!(second[0].index, 1);
+    assert!(t.tell(vec![]).is_err(), "a partial batch is refused");
+}
+
+#[test]
+fn unknown_and_rule_keys_are_refused_before_the_search() {
+    let s = Scenario::load("paper-sim").unwrap();
+    let mut spec = TuneSpec::new(&s, Preset::Bsdfc);
+    spec.params = vec![TuneParam::log("gains.nope", 1.0, 2.0)];
+    let e = Tuner::new(s.clone(), spec.clone()).unwrap_err();
+    assert!(e.to_string().contains("gains.nope"), "{e}");
+    spec.params = vec![TuneParam::log("controller.boundary_layer", 1e-3, 1.0)];
+    assert!(Tuner::new(s.clone(), spec.clone()).is_err(), "a rule word");
+    spec.params = vec![TuneParam::log("gains.c1", 1.0, 2.0); 2];
+    assert!(Tuner::new(s, spec).is_err(), "a key twice");
+}
+
+#[test]
+fn an_unstable_candidate_is_rejected_by_the_analysis_not_simulated() {
+    let s = Scenario::load("paper-sim").unwrap();
+    // an observer far too slow for the loop
+    let c = Candidate {
+        index: 1,
+        assignments: vec![("gains.k1".into(), 0.5), ("gains.k2".into(), 0.01)],
+    };
+    let e = evaluate(&s, Preset::Bsdfc, &c, &Screen::default());
+    match e.outcome {
+        Err(Rejection::Unstable { radius, .. }) => {
+            assert!(radius.is_nan() || radius > 0.999, "{radius}")
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn the_same_seed_gives_the_same_result_whatever_the_evaluation_order() {
+    let mut a = tuner(MY_JOINT, 25, 7);
+    let mut b = tuner(MY_JOINT, 25, 7);
+    drive(&mut a, false);
+    drive(&mut b, true);
+    assert_eq!(a.told(), b.told());
+    assert_eq!(a.best(), b.best());
+    let mut c = tuner(MY_JOINT, 25, 8);
+    drive(&mut c, false);
+    assert_ne!(a.told()[1], c.told()[1], "another seed, other candidates");
+}
+
+#[test]
+fn tuning_lowers_the_rms_error_of_my_joint_and_keeps_it_stable() {
+    let mut t = tuner(MY_JOINT, 60, 1);
+    drive(&mut t, false);
+    let (_, shipped) = t.shipped().unwrap();
+    let (best_c, best) = t.best().unwrap();
+    let s0 = shipped.outcome.as_ref().unwrap();
+    let s1 = best.outcome.as_ref().unwrap();
+    assert!(best_c.index > 0, "no candidate beat the shipped gains");
+    assert!(
+        s1.rms_error_rad < s0.rms_error_rad,
+        "{} !< {}",
+        s1.rms_error_rad,
+        s0.rms_error_rad
+    );
+    // the tuned scenario re-runs to the same number and is stable
+    let tuned = t.best_scenario().unwrap();
+    let a = analyze_scenario(&tuned, Preset::Bsdfc).unwrap();
+    assert_eq!(a.verdict, "stable");
+    let m = run(&tuned, Preset::Bsdfc, RunOptions::default())
+        .unwrap()
+        .metrics;
+    assert_eq!(m.rms_error_rad, Some(s1.rms_error_rad));
+}

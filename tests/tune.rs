@@ -1,0 +1,126 @@
+//! `bsmc tune` (issue 31): the tuned gains beat the shipped ones on the
+//! user's joint and the two higher-order plants, stable by the analysis,
+//! the file re-runs to the number it reports, and the same seed gives the
+//! same bytes on 1 and 2 threads.
+
+#[path = "common/cli.rs"]
+mod cli;
+use cli::bsmc;
+
+use std::path::Path;
+
+fn json(out: &std::process::Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn tune(scenario: &str, out: &Path, extra: &[&str]) -> serde_json::Value {
+    let mut args = vec![
+        "tune",
+        "-s",
+        scenario,
+        "-p",
+        "bsdfc",
+        "--json",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    json(&bsmc(&args))
+}
+
+/// Tunes `scenario` with `evaluations`, then checks the tuned file: RMS
+/// error below the shipped gains', stable by `bsmc analyze`, and `bsmc run`
+/// of it gives the RMS error the tuner reported.
+fn tuned_beats_shipped(scenario: &str, evaluations: &str) {
+    let dir = tempfile_dir(scenario);
+    let out = dir.join("tuned.toml");
+    let s = tune(scenario, &out, &["--evaluations", evaluations]);
+    let shipped = s["shipped"]["rms_error_rad"].as_f64().unwrap();
+    let tuned = s["tuned"]["rms_error_rad"].as_f64().unwrap();
+    assert!(s["best_index"].as_u64().unwrap() > 0, "{s}");
+    assert!(
+        tuned < shipped,
+        "{scenario}: tuned {tuned} !< shipped {shipped}"
+    );
+    let path = out.to_str().unwrap();
+    let a = json(&bsmc(&["analyze", "-s", path, "-p", "bsdfc", "--json"]));
+    assert_eq!(a["verdict"], "stable", "{a}");
+    assert!(a["spectral_radius"].as_f64().unwrap() <= 0.999);
+    let r = json(&bsmc(&["run", "-s", path, "-p", "bsdfc", "--json"]));
+    assert_eq!(r["rms_error_rad"].as_f64().unwrap(), tuned);
+    assert_eq!(r["lost_tracking"], false);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+fn tempfile_dir(tag: &str) -> std::path::PathBuf {
+    let tag: String = tag
+        .chars()
+        .map(|c| if c.is_alphanumeric() { c } else { '_' })
+        .collect();
+    let d = std::env::temp_dir().join(format!("bsmc-tune-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn tuning_my_joint_beats_its_derived_gains() {
+    tuned_beats_shipped(
+        concat!(env!("CARGO_MANIFEST_DIR"), "/scenarios/my-joint.toml"),
+        "300",
+    );
+}
+
+#[test]
+fn tuning_the_motor_link_beats_its_shipped_gains() {
+    // 40 evaluations (four generations): the README's transcript runs 300
+    tuned_beats_shipped("motor-link", "40");
+}
+
+#[test]
+fn tuning_the_flexible_joint_beats_its_shipped_gains() {
+    tuned_beats_shipped("flexible-joint", "40");
+}
+
+#[test]
+fn the_same_seed_gives_the_same_file_on_one_and_two_threads() {
+    let dir = tempfile_dir("threads");
+    let (one, two) = (dir.join("one.toml"), dir.join("two.toml"));
+    let a = tune("paper-sim", &one, &["--threads", "1", "--seed", "3"]);
+    let b = tune("paper-sim", &two, &["--threads", "2", "--seed", "3"]);
+    assert_eq!(a, b);
+    assert_eq!(std::fs::read(&one).unwrap(), std::fs::read(&two).unwrap());
+    let c = tune("paper-sim", &dir.join("other.toml"), &["--seed", "4"]);
+    assert_ne!(a["keys"], c["keys"], "another seed, another search");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn bad_tune_inputs_are_refused_with_the_key() {
+    let dir = tempfile_dir("bad");
+    let out = dir.join("x.toml");
+    let o = out.to_str().unwrap();
+    for (args, needle) in [
+        (vec!["--param", "gains.nope=1:2"], "gains.nope"),
+        (vec!["--param", "gains.c1=9:2"], "lo < hi"),
+        (
+            vec!["--param", "controller.boundary_layer=1e-3:1"],
+            "rule word",
+        ),
+        (vec!["--objective", "fast"], "unknown objective"),
+        (vec!["--evaluations", "1"], "at least 2"),
+    ] {
+        let mut a = vec!["tune", "-s", "paper-sim", "--out", o];
+        a.extend_from_slice(&args);
+        let r = bsmc(&a);
+        assert!(!r.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!out.exists(), "nothing written on an error");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
