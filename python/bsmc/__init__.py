@@ -19,6 +19,10 @@ The controller and the simulator are Rust (the ``bsmc-core`` and
   estimated from recorded runs (CSV, MCAP logs or arrays), with standard
   errors, as an :class:`Identification` that writes a scenario TOML
   (``bsmc identify``).
+* :func:`tune` - a preset's gains searched (CMA-ES, every candidate
+  screened by the analysis) for the lowest tracking error, as a
+  :class:`TuneResult` with the tuned scenario's TOML (``bsmc tune``); the
+  evaluations on any ``concurrent.futures.Executor``.
 * :func:`compare` and :func:`sweep` - many runs at once, in parallel in Rust
   with the GIL released, or on any ``concurrent.futures.Executor``.
 
@@ -56,6 +60,7 @@ from bsmc._bsmc import (
 )
 from bsmc._errors import BsmcError, ConfigError
 from bsmc._identify import Identification, RunArg, identify
+from bsmc._tune import TuneResult, tune, tune_evaluate
 from bsmc._api import (
     OverrideValue,
     Run,
@@ -86,6 +91,7 @@ __all__ = [
     "RunSpec",
     "ScenarioArg",
     "StepOutput",
+    "TuneResult",
     "analyze",
     "compare",
     "describe",
@@ -93,4 +99,6 @@ __all__ = [
     "scenarios",
     "simulate",
     "sweep",
+    "tune",
+    "tune_evaluate",
 ]

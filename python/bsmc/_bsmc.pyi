@@ -33,6 +33,8 @@ __all__ = [
     "_simulate",
     "_sweep",
     "_test_panic",
+    "_Tuner",
+    "_tune_evaluate",
     "_write_mcap",
     "describe",
     "scenarios",
@@ -348,3 +350,28 @@ def _identify(
     inertia: Optional[float] = None,
     min_speed: Optional[float] = None,
 ) -> Identification: ...
+
+@final
+class _Tuner:
+    def __new__(
+        cls,
+        scenario: _Scenario,
+        preset: str,
+        overrides: _Overrides,
+        evaluations: int,
+        seed: int,
+        objective: str,
+        chatter_weight: float,
+        params: Optional[Sequence[Tuple[str, float, float]]],
+        max_radius: float,
+        chatter_budget: float,
+        population: Optional[int],
+        t_end: Optional[float],
+    ) -> "_Tuner": ...
+    def ask_jobs(self) -> Optional[List[str]]: ...
+    def evaluate_here(self) -> List[str]: ...
+    def tell(self, results: List[str]) -> None: ...
+    def summary_json(self, interrupted: bool) -> str: ...
+    def tuned_toml(self, interrupted: bool) -> str: ...
+
+def _tune_evaluate(job: str) -> str: ...

@@ -25,6 +25,7 @@ mod plant;
 mod runs;
 mod scenarios;
 mod step_output;
+mod tune;
 
 use pyo3::prelude::*;
 
@@ -48,6 +49,7 @@ mod _bsmc {
         runs::{_analyze, _compare, _rust_step_ns, _simulate, _sweep},
         scenarios::{describe, scenarios},
         step_output::PyStepOutput,
+        tune::{_tune_evaluate, PyTuner},
     };
 
     #[pymodule_init]

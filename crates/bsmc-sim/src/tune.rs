@@ -271,12 +271,7 @@ impl Tuner {
                 }
                 Rejection::Chatter { predicted_volts } => 2.0 * REJECTED + predicted_volts.min(1e6),
                 Rejection::Unstable { radius, .. } => {
-                    4.0 * REJECTED
-                        + if radius.is_finite() {
-                            radius.min(1e6)
-                        } else {
-                            1e6
-                        }
+                    4.0 * REJECTED + radius.map_or(1e6, |r| r.min(1e6))
                 }
                 Rejection::Invalid { .. } => 8.0 * REJECTED,
             },

@@ -25,8 +25,8 @@ pub enum Rejection {
     },
     /// The analysis finds the loop unstable or too close to it.
     Unstable {
-        /// Spectral radius (NaN: the analysis failed).
-        radius: f64,
+        /// Spectral radius (`None`: not finite, the analysis failed).
+        radius: Option<f64>,
         /// The analysis' verdict.
         verdict: String,
     },
@@ -46,9 +46,10 @@ impl std::fmt::Display for Rejection {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Rejection::Invalid { message } => write!(f, "invalid: {message}"),
-            Rejection::Unstable { radius, verdict } => {
-                write!(f, "analysis: {verdict} (radius {radius:.6})")
-            }
+            Rejection::Unstable { radius, verdict } => match radius {
+                Some(r) => write!(f, "analysis: {verdict} (radius {r:.6})"),
+                None => write!(f, "analysis: {verdict} (no finite radius)"),
+            },
             Rejection::Chatter { predicted_volts } => {
                 write!(
                     f,
@@ -118,7 +119,7 @@ fn evaluate_outcome(
         || !joint_ok
     {
         return Err(Rejection::Unstable {
-            radius: a.spectral_radius,
+            radius: Some(a.spectral_radius).filter(|r| r.is_finite()),
             verdict: if joint_ok {
                 a.verdict.to_string()
             } else {
@@ -127,9 +128,14 @@ fn evaluate_outcome(
         });
     }
     let predicted = a.noise_gain.map_or(0.0, |g| g.predicted_chatter_volts);
-    if predicted > screen.chatter_budget_volts {
+    // (a NaN prediction is refused too; every number here survives JSON)
+    if predicted.is_nan() || predicted > screen.chatter_budget_volts {
         return Err(Rejection::Chatter {
-            predicted_volts: predicted,
+            predicted_volts: if predicted.is_finite() {
+                predicted
+            } else {
+                f64::MAX
+            },
         });
     }
     let m = run(
@@ -153,7 +159,7 @@ fn evaluate_outcome(
             predicted_chatter_volts: predicted,
         }),
         _ => Err(Rejection::LostTracking {
-            rms_error_rad: m.rms_error_rad,
+            rms_error_rad: m.rms_error_rad.filter(|v| v.is_finite()),
         }),
     }
 }

@@ -89,7 +89,7 @@ fn an_unstable_candidate_is_rejected_by_the_analysis_not_simulated() {
     let e = evaluate(&s, Preset::Bsdfc, &c, &Screen::default());
     match e.outcome {
         Err(Rejection::Unstable { radius, .. }) => {
-            assert!(radius.is_nan() || radius > 0.999, "{radius}")
+            assert!(radius.is_none_or(|r| r > 0.999), "{radius:?}")
         }
         other => panic!("{other:?}"),
     }
