@@ -5,13 +5,14 @@
 #   3. instructions per step, memory and code size on an emulated Cortex-M4F,
 #      and the no-soft-double check (scripts/m4-count.sh),
 #   4. the size of a 20 s log, and how small a lossless one gets at best (scripts/log_size_bound.py),
-#   5. through the CLI: a 20 s paper-sim run with and without --mcap (scripts/cli_logging_cost.py, 9
+#   5. `bsmc tune` of BSDFC on paper-sim, 300 evaluations, 5 runs (the CLI's wall time),
+#   6. through the CLI: a 20 s paper-sim run with and without --mcap (scripts/cli_logging_cost.py, 9
 #      pairs) and against a plain Python loop of the same physics (python/benches/plain_loop.py, 5
 #      pairs; the extension built into target/bench-venv with maturin).
 # Takes about 4 minutes on 2 cores once the release build is cached (a cold build adds 2-3).
 #
 #   scripts/bench.sh               # everything, writes BENCHMARKS.md
-#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4 | logsize | cli), still writes BENCHMARKS.md
+#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4 | logsize | tune | cli), still writes BENCHMARKS.md
 #
 # Results (criterion's JSON, callgrind outputs, QEMU logs) go to target/bench-results/.
 # The MCAP logging bench (benches/logging.rs) runs as a second `cargo bench`, its output in logging.log.
@@ -77,6 +78,28 @@ if [ "$only" = all ] || [ "$only" = cli ]; then
   "$venv/bin/python" python/benches/plain_loop.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" \
     --pairs 5 --json "$out/plain-loop.json"
 fi
+if [ "$only" = all ] || [ "$only" = tune ]; then
+  cargo build --release --bin bsmc
+  echo "== bsmc tune: BSDFC on paper-sim, 300 evaluations, 5 runs =="
+  python3 - "$out" "${CARGO_TARGET_DIR:-target}/release/bsmc" "$(git rev-parse --short HEAD 2>/dev/null || echo unknown)" <<'PY'
+import json, os, statistics, subprocess, sys, tempfile, time
+out, exe, rev = sys.argv[1:4]
+walls, summary = [], None
+with tempfile.TemporaryDirectory() as d:
+    for i in range(5):
+        t0 = time.perf_counter()
+        r = subprocess.run([exe, "tune", "-s", "paper-sim", "-p", "bsdfc", "--evaluations", "300",
+                            "--json", "--out", os.path.join(d, "t.toml")],
+                           check=True, capture_output=True, text=True)
+        walls.append(time.perf_counter() - t0)
+        summary = json.loads(r.stdout)
+res = {"walls_secs": walls, "median_secs": statistics.median(walls), "evaluations": summary["evaluations"],
+       "threads": os.cpu_count(), "git": rev, "shipped_rms": summary["shipped"]["rms_error_rad"],
+       "tuned_rms": summary["tuned"]["rms_error_rad"]}
+json.dump(res, open(os.path.join(out, "tune-time.json"), "w"), indent=1)
+print(json.dumps(res))
+PY
+fi
 if [ "$only" = all ] || [ "$only" = callgrind ]; then
   echo "== callgrind: instructions per step on the host =="
   scripts/callgrind-count.sh "$out"
@@ -105,8 +128,21 @@ try:
     size = json.load(open("$out/m4-size.json"))
 except FileNotFoundError:
     pass
+now = subprocess.run(["date", "-u", "+%Y-%m-%d %H:%M UTC"], capture_output=True, text=True).stdout.strip()
+if "$only" != "all":
+    # one part re-run: the rest of the file keeps its own tree and date;
+    # the part's are recorded beside them (BENCHMARKS.md names both)
+    try:
+        meta = json.load(open(sys.argv[1] + "/meta.json"))
+    except FileNotFoundError:
+        meta = None
+    if meta is not None:
+        meta["$only" + "_git"] = "$rev$dirty"
+        meta["$only" + "_date"] = now
+        json.dump(meta, open(sys.argv[1] + "/meta.json", "w"), indent=1)
+        sys.exit(0)
 json.dump({
-    "date": subprocess.run(["date", "-u", "+%Y-%m-%d %H:%M UTC"], capture_output=True, text=True).stdout.strip(),
+    "date": now,
     "cpu": """$cpu""",
     "cores": "$(nproc)",
     "load": "$load",

@@ -414,6 +414,9 @@ def report(d):
     w(f"* Toolchain: {meta.get('rustc', '?')}; valgrind {meta.get('valgrind', '?')}; {meta.get('qemu', '?')}")
     w(f"* Tree: {meta.get('git', '?')}")
     w(f"* Command: `{meta.get('command', 'scripts/bench.sh')}`")
+    for part in ("tune", "cli", "logsize", "callgrind", "criterion"):
+        if meta.get(f"{part}_git"):
+            w(f"* Re-run since with `BENCH_ONLY={part} scripts/bench.sh`: on {meta[f'{part}_git']} ({meta.get(f'{part}_date', '?')})")
     w("")
 
     # targets
@@ -433,6 +436,10 @@ def report(d):
     if elf32 is not None:
         n = len(elf32["soft_double_symbols"])
         w(f"| Cortex-M4F f32 build: no software double precision (`__aeabi_d*`) | {n} soft-double symbols in the binary | {'**met**' if n == 0 else '**missed**'} |")
+    tt = load(os.path.join(d, "tune-time.json"))
+    if tt:
+        per = tt["median_secs"] / tt["evaluations"] * 1e3
+        w(f"| `bsmc tune -s paper-sim -p bsdfc`, 300 evaluations, <= 60 s (median of 5 runs, {tt['threads']} threads, tree {tt['git']}) | {tt['median_secs']:.2f} s ({per:.1f} ms per evaluation; RMS error {tt['shipped_rms']:.3e} -> {tt['tuned_rms']:.3e} rad) | {verdict(tt['median_secs'], 60.0)} |")
     o4 = crit.get("order_n_step/f64/n4-filtered")
     if o4:
         w(f"| host command-filtered n = 4 step (f64), median <= 1 us | {fmt_time(o4['median_ns'])} | {verdict(o4['median_ns'], 1000.0)} |")

@@ -5,6 +5,8 @@
 
 #[path = "common/cli.rs"]
 mod cli;
+#[path = "common/process.rs"]
+mod process;
 use cli::bsmc;
 
 use std::path::Path;
@@ -122,5 +124,45 @@ fn bad_tune_inputs_are_refused_with_the_key() {
         assert!(err.contains(needle), "{args:?}: {err}");
         assert!(!out.exists(), "nothing written on an error");
     }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn ctrl_c_writes_the_best_so_far_and_exits_130() {
+    use std::process::{Command, Stdio};
+    use std::time::Duration;
+    let dir = tempfile_dir("sigint");
+    let out = dir.join("tuned.toml");
+    // motor-link: about 90 ms per evaluation, 300 of them take tens of seconds
+    let child = Command::new(env!("CARGO_BIN_EXE_bsmc"))
+        .args(["tune", "-s", "motor-link", "--json", "--out"])
+        .arg(&out)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(Duration::from_secs(3));
+    process::signal(&child, "-INT");
+    let o = process::wait_for(child, Duration::from_secs(60));
+    assert_eq!(
+        o.status.code(),
+        Some(130),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("the best so far is in"), "{err}");
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(s["interrupted"], true);
+    let n = s["evaluations"].as_u64().unwrap();
+    assert!(n >= 1 && n < 300, "{n}");
+    let toml = std::fs::read_to_string(&out).unwrap();
+    assert!(
+        toml.lines().next().unwrap().contains("interrupted"),
+        "{toml}"
+    );
+    // the file is a scenario the other commands take
+    let a = json(&bsmc(&["analyze", "-s", out.to_str().unwrap(), "--json"]));
+    assert_eq!(a["verdict"], "stable");
     std::fs::remove_dir_all(&dir).unwrap();
 }
