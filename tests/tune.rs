@@ -155,7 +155,7 @@ fn ctrl_c_writes_the_best_so_far_and_exits_130() {
     let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(s["interrupted"], true);
     let n = s["evaluations"].as_u64().unwrap();
-    assert!(n >= 1 && n < 300, "{n}");
+    assert!((1..300).contains(&n), "{n}");
     let toml = std::fs::read_to_string(&out).unwrap();
     assert!(
         toml.lines().next().unwrap().contains("interrupted"),

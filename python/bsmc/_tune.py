@@ -68,6 +68,7 @@ def tune(
     chatter_budget: float = 0.5,
     population: Optional[int] = None,
     t_end: Optional[float] = None,
+    robust: int = 0,
     overrides: Optional[Mapping[str, OverrideValue]] = None,
     executor: Optional[Executor] = None,
 ) -> TuneResult:
@@ -100,6 +101,9 @@ def tune(
         chatter_budget: the largest predicted chatter accepted (V).
         population: CMA-ES population (default ``4 + 3 ln d``).
         t_end: each evaluation's simulated duration (s).
+        robust: also run every candidate on this many perturbed plants
+            (inertia and payload +/- 20 %, friction +/- 50 %, deadzone +/- 30
+            %, the controller's model kept) and score the worst case.
         overrides: scenario keys set before tuning (``{"gains.c1": 30.0}``).
         executor: where to run the evaluations.
 
@@ -125,6 +129,7 @@ def tune(
         chatter_budget,
         population,
         t_end,
+        robust,
     )
     interrupted = False
     told = 0

@@ -55,6 +55,11 @@ pub(super) struct TuneArgs {
     /// CMA-ES population per generation (default 4 + 3 ln d).
     #[arg(long)]
     population: Option<usize>,
+    /// Also run every candidate on N perturbed plants (inertia and payload
+    /// +/- 20 %, friction +/- 50 %, deadzone +/- 30 %, spread by a Halton
+    /// sequence; the controller's model kept) and score the worst case.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    robust: usize,
     /// Simulated duration of each evaluation (s), overriding the scenario's.
     #[arg(long, value_name = "SECS", value_parser = parse_t_end)]
     t_end: Option<f64>,
@@ -88,6 +93,7 @@ pub(super) fn cmd_tune(a: TuneArgs) -> Result<(), BoxError> {
     spec.screen.max_radius = a.max_radius;
     spec.screen.chatter_budget_volts = a.chatter_budget;
     spec.screen.t_end = a.t_end;
+    spec.screen.robust = bsmc_sim::Perturbation::halton(a.robust, 0, &bsmc_sim::Spread::default());
     let mut tuner = Tuner::new(scenario, spec).map_err(|e| format!("tune: {e}"))?;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
@@ -145,7 +151,7 @@ fn evaluate_batch(
     t: &Tuner,
     batch: &[Candidate],
 ) -> Option<Vec<Evaluation>> {
-    let (base, preset, screen) = (t.base(), t.spec().preset, t.spec().screen);
+    let (base, preset, screen) = (t.base(), t.spec().preset, &t.spec().screen);
     pool.install(|| {
         batch
             .par_iter()
@@ -153,7 +159,7 @@ fn evaluate_batch(
                 if interrupt::requested() {
                     None
                 } else {
-                    Some(evaluate(base, preset, c, &screen))
+                    Some(evaluate(base, preset, c, screen))
                 }
             })
             .collect::<Option<Vec<_>>>()
@@ -179,6 +185,12 @@ fn print_summary(s: &bsmc_sim::TuneSummary, out: &Path, elapsed: Duration) {
         s.rejected_lost_tracking,
         s.rejected_invalid
     );
+    if s.robust_plants > 0 {
+        outln!(
+            "scores: the worst case over the scenario's plant and {} perturbed plants",
+            s.robust_plants
+        );
+    }
     if let Some(c) = &s.converged {
         outln!("converged: {c}");
     }
@@ -191,6 +203,11 @@ fn print_summary(s: &bsmc_sim::TuneSummary, out: &Path, elapsed: Duration) {
         outln!("{:<32} {:>12} {:>12}", name, v(&s.shipped), v(&s.tuned));
     };
     row("rms_error_rad", |x| format!("{:.4e}", x.rms_error_rad));
+    if s.robust_plants > 0 {
+        row("rms_error_rad (own plant)", |x| {
+            format!("{:.4e}", x.nominal_rms_error_rad)
+        });
+    }
     row("max_error_rad", |x| format!("{:.4e}", x.max_error_rad));
     row("voltage_chatter_volts", |x| {
         format!("{:.4}", x.chatter_volts)

@@ -39,7 +39,7 @@ pub(crate) struct PyTuner {
 impl PyTuner {
     #[new]
     #[pyo3(signature = (scenario, preset, overrides, evaluations, seed, objective,
-        chatter_weight, params, max_radius, chatter_budget, population, t_end))]
+        chatter_weight, params, max_radius, chatter_budget, population, t_end, robust))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         scenario: PathBuf,
@@ -54,6 +54,7 @@ impl PyTuner {
         chatter_budget: f64,
         population: Option<usize>,
         t_end: Option<f64>,
+        robust: usize,
     ) -> PyResult<Self> {
         guard(|| {
             let sets = override_pairs(overrides)?;
@@ -80,6 +81,8 @@ impl PyTuner {
                 spec.screen.max_radius = max_radius;
                 spec.screen.chatter_budget_volts = chatter_budget;
                 spec.screen.t_end = t_end;
+                spec.screen.robust =
+                    bsmc_sim::Perturbation::halton(robust, 0, &bsmc_sim::Spread::default());
                 let base_toml = s.to_toml().map_err(Error::from)?;
                 let inner = Tuner::new(s, spec).map_err(Error::from)?;
                 Ok(PyTuner { inner, base_toml })
@@ -94,7 +97,7 @@ impl PyTuner {
                 return Ok(None);
             };
             let preset = self.inner.spec().preset.name().to_string();
-            let screen = self.inner.spec().screen;
+            let screen = self.inner.spec().screen.clone();
             let jobs = batch
                 .into_iter()
                 .map(|candidate| {
@@ -102,7 +105,7 @@ impl PyTuner {
                         scenario: self.base_toml.clone(),
                         preset: preset.clone(),
                         candidate,
-                        screen,
+                        screen: screen.clone(),
                     })
                 })
                 .collect::<Result<Vec<_>, _>>()
@@ -119,7 +122,7 @@ impl PyTuner {
         let (base, preset, screen) = (
             self.inner.base(),
             self.inner.spec().preset,
-            self.inner.spec().screen,
+            &self.inner.spec().screen,
         );
         interruptible(py, |cancel| {
             let evals: Option<Vec<Evaluation>> = batch
@@ -128,7 +131,7 @@ impl PyTuner {
                     if cancel.load(Ordering::Relaxed) {
                         None
                     } else {
-                        Some(evaluate(base, preset, c, &screen))
+                        Some(evaluate(base, preset, c, screen))
                     }
                 })
                 .collect();

@@ -73,5 +73,6 @@ pub use scenario::{
 pub use sensor::Sensor;
 pub use tune::{
     apply, current_value, default_parameters, evaluate, Candidate, Evaluation, Objective,
-    Rejection, Scores, Screen, TuneParam, TuneSpec, TuneSummary, TunedKey, Tuner,
+    Perturbation, Rejection, Scores, Screen, Spread, TuneParam, TuneSpec, TuneSummary, TunedKey,
+    Tuner,
 };

@@ -24,6 +24,7 @@
 mod evaluate;
 mod params;
 mod report;
+mod robust;
 mod spec;
 
 use crate::{Scenario, SimError};
@@ -34,6 +35,7 @@ use std::rc::Rc;
 pub use evaluate::{apply, current_value, evaluate, Candidate, Evaluation, Rejection, Scores};
 pub use params::{default_parameters, TuneParam};
 pub use report::{TuneSummary, TunedKey};
+pub use robust::{Perturbation, Spread};
 pub use spec::{Objective, Screen, TuneSpec};
 
 /// Scores at or above this rank below every scored candidate (rejections).

@@ -81,6 +81,52 @@ impl Scenario {
         plant
     }
 
+    /// The same scenario with every `[nominal]` key the plant kind reads set
+    /// to the model the controller has now (its inertia and gravity torque
+    /// included), so that a change to `[plant]` moves the true plant only:
+    /// a perturbed plant for robustness studies (`bsmc tune --robust`).
+    pub(crate) fn with_model_frozen(&self) -> Scenario {
+        let n = self.nominal_plant_spec();
+        let lp = link_params_of(&n);
+        let mut s = self.clone();
+        let kind = self.plant.kind;
+        s.nominal = crate::NominalSpec {
+            m: Some(n.m),
+            L: Some(n.L),
+            g: Some(n.g),
+            J: Some(lp.inertia_kg_m2(n.m)),
+            tau_g: if n.gravity {
+                Some(lp.gravity_torque_peak_nm(n.m))
+            } else {
+                self.nominal.tau_g
+            },
+            n: Some(n.n),
+            k_t: Some(n.k_t),
+            R_m: Some(n.R_m),
+            m_r: Some(n.m_r),
+            m_l: Some(n.m_l),
+            d_r: Some(n.d_r),
+            d_l: Some(n.d_l),
+            sigma0: Some(n.sigma0),
+            sigma1: Some(n.sigma1),
+            sigma2: Some(n.sigma2),
+            F_c: Some(n.F_c),
+            F_s: Some(n.F_s),
+            v_s: Some(n.v_s),
+            z_ba_fraction: Some(n.z_ba_fraction),
+            L_m: (kind == PlantKind::MotorLink)
+                .then_some(n.L_m)
+                .or(self.nominal.L_m),
+            k_s: (kind == PlantKind::FlexibleJoint)
+                .then_some(n.k_s)
+                .or(self.nominal.k_s),
+            J_m: (kind == PlantKind::FlexibleJoint)
+                .then_some(n.J_m)
+                .or(self.nominal.J_m),
+        };
+        s
+    }
+
     /// The controller configuration for `preset`: nominal model from the
     /// plant's initial parameters (or `[nominal]`), estimates offset by
     /// [`InitialSpec`].

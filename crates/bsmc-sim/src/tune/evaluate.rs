@@ -74,6 +74,10 @@ pub struct Scores {
     pub radius: f64,
     /// Predicted chatter for the sensor (V; 0 without a noise model).
     pub predicted_chatter_volts: f64,
+    /// RMS tracking error on the scenario's own plant (rad): `rms_error_rad`
+    /// itself unless perturbed plants ([`Screen::robust`]) are scored too,
+    /// when the three numbers above it are the worst over all of them.
+    pub nominal_rms_error_rad: f64,
 }
 
 /// A candidate's evaluation.
@@ -138,11 +142,42 @@ fn evaluate_outcome(
             },
         });
     }
+    let own = run_scored(&s, preset, screen.t_end)?;
+    let mut worst = Scores {
+        rms_error_rad: own.0,
+        max_error_rad: own.1,
+        chatter_volts: own.2,
+        radius: a.spectral_radius,
+        predicted_chatter_volts: predicted,
+        nominal_rms_error_rad: own.0,
+    };
+    for p in &screen.robust {
+        let perturbed = p.apply(base).map_err(|e| Rejection::Invalid {
+            message: format!("perturbed plant {p:?}: {e}"),
+        })?;
+        let t = apply(&perturbed, assignments).map_err(|e| Rejection::Invalid {
+            message: e.to_string(),
+        })?;
+        let (rms, max, chatter) = run_scored(&t, preset, screen.t_end)?;
+        worst.rms_error_rad = worst.rms_error_rad.max(rms);
+        worst.max_error_rad = worst.max_error_rad.max(max);
+        worst.chatter_volts = worst.chatter_volts.max(chatter);
+    }
+    Ok(worst)
+}
+
+/// One closed loop's `(rms, max, chatter)`, or the rejection of a run that
+/// diverged or lost tracking.
+fn run_scored(
+    s: &Scenario,
+    preset: Preset,
+    t_end: Option<f64>,
+) -> Result<(f64, f64, f64), Rejection> {
     let m = run(
-        &s,
+        s,
         preset,
         RunOptions {
-            t_end: screen.t_end,
+            t_end,
             record: false,
         },
     )
@@ -151,13 +186,7 @@ fn evaluate_outcome(
     })?
     .metrics;
     match (m.ranked(), m.rms_error_rad, m.max_error_rad) {
-        (true, Some(rms), Some(max)) => Ok(Scores {
-            rms_error_rad: rms,
-            max_error_rad: max,
-            chatter_volts: m.voltage_chatter_volts.unwrap_or(0.0),
-            radius: a.spectral_radius,
-            predicted_chatter_volts: predicted,
-        }),
+        (true, Some(rms), Some(max)) => Ok((rms, max, m.voltage_chatter_volts.unwrap_or(0.0))),
         _ => Err(Rejection::LostTracking {
             rms_error_rad: m.rms_error_rad.filter(|v| v.is_finite()),
         }),

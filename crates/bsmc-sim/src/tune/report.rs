@@ -55,6 +55,10 @@ pub struct TuneSummary {
     pub best_score: f64,
     /// The tuned keys.
     pub keys: Vec<TunedKey>,
+    /// Perturbed plants each candidate also ran on (0: the scenario's
+    /// plant alone; otherwise `shipped` and `tuned` are the worst case over
+    /// them and the scenario's own).
+    pub robust_plants: usize,
     /// The search was stopped (Ctrl-C) before its end.
     pub interrupted: bool,
 }
@@ -104,6 +108,7 @@ impl Tuner {
             best_index: best.map_or(0, |(c, _)| c.index),
             best_score: best.map_or(f64::NAN, |(_, e)| self.score(e)),
             keys,
+            robust_plants: self.spec().screen.robust.len(),
             interrupted,
         }
     }
@@ -143,11 +148,29 @@ impl Tuner {
         );
         let fmt = |x: &Option<Scores>| match x {
             Some(v) => format!(
-                "RMS error {:.4e} rad, max {:.4e} rad, chatter {:.4} V, radius {:.6}",
-                v.rms_error_rad, v.max_error_rad, v.chatter_volts, v.radius
+                "RMS error {:.4e} rad{}, max {:.4e} rad, chatter {:.4} V, radius {:.6}",
+                v.rms_error_rad,
+                if s.robust_plants > 0 {
+                    format!(" ({:.4e})", v.nominal_rms_error_rad)
+                } else {
+                    String::new()
+                },
+                v.max_error_rad,
+                v.chatter_volts,
+                v.radius
             ),
             None => "rejected".to_string(),
         };
+        if s.robust_plants > 0 {
+            line(
+                &mut h,
+                format!(
+                    "scored by the worst case over the scenario's plant and {} perturbed plants \
+                     (the controller's model kept); RMS error on its own plant in brackets",
+                    s.robust_plants
+                ),
+            );
+        }
         line(&mut h, format!("shipped: {}", fmt(&s.shipped)));
         line(
             &mut h,

@@ -1,6 +1,6 @@
 //! What a search is asked to do: the objective, the screen, the spec.
 
-use super::{default_parameters, TuneParam};
+use super::{default_parameters, Perturbation, TuneParam};
 use crate::Scenario;
 use bsmc_core::Preset;
 use serde::{Deserialize, Serialize};
@@ -50,7 +50,7 @@ impl std::str::FromStr for Objective {
 
 /// The candidates' screen: what the analysis must say before a candidate
 /// is simulated.
-#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Screen {
     /// Largest spectral radius of the linearised sampled loop accepted
     /// (default 0.999: the analysis' own `stable`, within 1e-3 of 1 is
@@ -62,6 +62,11 @@ pub struct Screen {
     pub chatter_budget_volts: f64,
     /// Simulated duration (s; `None`: the scenario's).
     pub t_end: Option<f64>,
+    /// Perturbed plants each candidate also runs on (the controller's model
+    /// kept, [`Perturbation::apply`]); the scores are then the worst over
+    /// the scenario's own plant and these, and a candidate that loses
+    /// tracking on any is rejected. Empty: the scenario's plant alone.
+    pub robust: Vec<Perturbation>,
 }
 
 impl Default for Screen {
@@ -70,6 +75,7 @@ impl Default for Screen {
             max_radius: 0.999,
             chatter_budget_volts: 0.5,
             t_end: None,
+            robust: Vec::new(),
         }
     }
 }
@@ -157,6 +163,14 @@ impl TuneSpec {
         let s = &self.screen;
         if !(s.max_radius.is_finite() && s.max_radius > 0.0) {
             return Err(format!("max radius must be > 0 (got {})", s.max_radius));
+        }
+        for p in &s.robust {
+            let f = [p.inertia, p.payload, p.friction, p.deadzone];
+            if f.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(format!(
+                    "a perturbed plant's factors must be > 0 (got {p:?})"
+                ));
+            }
         }
         if !(s.chatter_budget_volts.is_finite() && s.chatter_budget_volts > 0.0) {
             return Err(format!(

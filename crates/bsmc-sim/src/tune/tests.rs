@@ -132,3 +132,85 @@ fn tuning_lowers_the_rms_error_of_my_joint_and_keeps_it_stable() {
         .metrics;
     assert_eq!(m.rms_error_rad, Some(s1.rms_error_rad));
 }
+
+#[test]
+fn a_perturbed_plant_moves_the_truth_and_keeps_the_controllers_model() {
+    let s = Scenario::load(MY_JOINT).unwrap();
+    let p = Perturbation {
+        inertia: 1.1,
+        payload: 1.2,
+        friction: 0.5,
+        deadzone: 1.3,
+    };
+    let t = p.apply(&s).unwrap();
+    let (c0, c1) = (
+        s.controller_config(Preset::Bsdfc).unwrap(),
+        t.controller_config(Preset::Bsdfc).unwrap(),
+    );
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1.0);
+    assert!(close(c0.nominal.b_u_hat, c1.nominal.b_u_hat));
+    assert!(close(c0.nominal.b_hat, c1.nominal.b_hat));
+    let (l0, l1) = (s.link_params(), t.link_params());
+    assert!(close(l1.mass_kg, 1.2 * l0.mass_kg));
+    assert!(close(
+        l1.inertia_kg_m2(l1.mass_kg),
+        1.2 * 1.1 * l0.inertia_kg_m2(l0.mass_kg)
+    ));
+    assert!(close(
+        l1.friction.stribeck.f_c,
+        0.5 * l0.friction.stribeck.f_c
+    ));
+    assert!(close(l1.deadzone.d_r_volts, 1.3 * l0.deadzone.d_r_volts));
+    // the order-n plants keep their model too
+    let m = Scenario::load("flexible-joint").unwrap();
+    let mt = p.apply(&m).unwrap();
+    let (a, b) = (
+        m.strict_config::<4>(Preset::Bsdfc).unwrap(),
+        mt.strict_config::<4>(Preset::Bsdfc).unwrap(),
+    );
+    assert!(close(a.nominal.b_u_hat, b.nominal.b_u_hat));
+}
+
+#[test]
+fn halton_plants_are_deterministic_inside_the_spread_and_held_out_sets_differ() {
+    let sp = Spread::default();
+    let a = Perturbation::halton(8, 0, &sp);
+    assert_eq!(a, Perturbation::halton(8, 0, &sp));
+    for p in &a {
+        assert!((p.inertia - 1.0).abs() <= sp.inertia);
+        assert!((p.payload - 1.0).abs() <= sp.payload);
+        assert!((p.friction - 1.0).abs() <= sp.friction);
+        assert!((p.deadzone - 1.0).abs() <= sp.deadzone);
+    }
+    let held_out = Perturbation::halton(8, 1000, &sp);
+    assert!(a.iter().all(|p| !held_out.contains(p)));
+}
+
+#[test]
+fn the_robust_score_is_the_worst_over_the_plants() {
+    let s = Scenario::load(MY_JOINT).unwrap();
+    let c = Candidate {
+        index: 1,
+        assignments: vec![("gains.c1".into(), 40.0)],
+    };
+    let plain = evaluate(&s, Preset::Bsdfc, &c, &Screen::default());
+    let screen = Screen {
+        robust: Perturbation::halton(3, 0, &Spread::default()),
+        ..Screen::default()
+    };
+    let robust = evaluate(&s, Preset::Bsdfc, &c, &screen);
+    let (p, r) = (plain.outcome.unwrap(), robust.outcome.unwrap());
+    assert_eq!(r.nominal_rms_error_rad, p.rms_error_rad);
+    // each plant alone: they differ from the scenario's own, and the robust
+    // score is the worst of all
+    let mut worst = p.rms_error_rad;
+    for q in &screen.robust {
+        let t = q.apply(&s).unwrap();
+        let e = evaluate(&t, Preset::Bsdfc, &c, &Screen::default());
+        let rms = e.outcome.unwrap().rms_error_rad;
+        assert_ne!(rms, p.rms_error_rad, "{q:?}");
+        worst = worst.max(rms);
+    }
+    assert_eq!(r.rms_error_rad, worst);
+    assert!(r.max_error_rad >= p.max_error_rad);
+}
