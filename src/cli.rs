@@ -314,7 +314,8 @@ struct ScenarioArgs {
 struct RunArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Controller preset: bc, bsc, bsdc, bdfc or bsdfc.
+    /// Controller preset: bc, bsc, bsdc, bdfc or bsdfc, or a baseline: pid
+    /// or ladrc (their gains in `[baseline]`; with --json, --csv, --t-end).
     #[arg(long, short = 'p', default_value = "bsdfc")]
     preset: String,
     /// Simulated duration (s), overriding the scenario's.
@@ -395,7 +396,8 @@ struct RunArgs {
 struct CompareArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Comma-separated presets (default: all five).
+    /// Comma-separated presets (default: all five), and the baselines
+    /// `pid` and `ladrc` (PID and linear ADRC, their gains in `[baseline]`).
     #[arg(long, value_delimiter = ',')]
     presets: Option<Vec<String>>,
     /// Simulated duration (s), overriding the scenario's.

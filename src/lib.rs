@@ -38,13 +38,14 @@ pub fn load_scenario(name_or_path: &str, sets: &[String]) -> Result<Scenario, Si
     Ok(s)
 }
 
-/// Parses preset names (`bc`, `bsc`, `bsdc`, `bdfc`, `bsdfc`).
-pub fn parse_presets(names: &[String]) -> Result<Vec<Preset>, String> {
+/// Parses controller names: the presets (`bc`, `bsc`, `bsdc`, `bdfc`,
+/// `bsdfc`) and the baselines (`pid`, `ladrc`).
+pub fn parse_presets(names: &[String]) -> Result<Vec<bsmc_sim::LoopLaw>, String> {
     names
         .iter()
         .map(|n| {
             n.trim()
-                .parse::<Preset>()
+                .parse::<bsmc_sim::LoopLaw>()
                 .map_err(|e| format!("--presets {n}: {e}"))
         })
         .collect()

@@ -235,8 +235,19 @@ fn bad_arguments_fail_cleanly() {
     assert_one_line_error(&out, &["no-such-scenario"]);
     let out = bsmc(&["run", "--scenario", "/nonexistent/dir/x.toml"]);
     assert_one_line_error(&out, &["/nonexistent/dir/x.toml"]);
-    let out = bsmc(&["run", "--preset", "pid"]);
-    assert_one_line_error(&out, &["pid"]);
+    let out = bsmc(&["run", "--preset", "lqr"]);
+    assert_one_line_error(&out, &["lqr", "pid", "ladrc"]);
+    // the baselines run with --json, --csv and --t-end only
+    let out = bsmc(&[
+        "run",
+        "--preset",
+        "pid",
+        "--t-end",
+        "1",
+        "--mcap",
+        "/tmp/x.mcap",
+    ]);
+    assert_one_line_error(&out, &["--mcap", "pid"]);
     let out = bsmc(&["run", "--t-end", "1", "--csv", "/nonexistent/dir/out.csv"]);
     assert_one_line_error(&out, &["/nonexistent/dir/out.csv"]);
 }
@@ -267,6 +278,7 @@ fn argument_errors_name_what_the_user_typed() {
         "sweep",
         "reproduce",
         "analyze",
+        "tune",
     ] {
         assert!(
             text.contains(&format!("  {c} ")),

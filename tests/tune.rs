@@ -166,3 +166,71 @@ fn ctrl_c_writes_the_best_so_far_and_exits_130() {
     assert_eq!(a["verdict"], "stable");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+#[test]
+fn the_baselines_run_compare_and_tune_beside_the_presets() {
+    let c = json(&bsmc(&[
+        "compare",
+        "-s",
+        "paper-sim",
+        "--presets",
+        "pid,ladrc,bsdfc",
+        "--t-end",
+        "6",
+        "--json",
+    ]));
+    let names: Vec<&str> = c["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|m| m["preset"].as_str().unwrap())
+        .collect();
+    assert_eq!(names, ["pid", "ladrc", "bsdfc"]);
+    let r = json(&bsmc(&[
+        "run",
+        "-s",
+        "paper-sim",
+        "-p",
+        "ladrc",
+        "--t-end",
+        "6",
+        "--json",
+    ]));
+    assert_eq!(r, c["results"][1]);
+    // tuned, each beats its default gains (screened by its run: the
+    // analysis covers the paper's law only)
+    let dir = tempfile_dir("baselines");
+    for (law, scenario) in [("pid", "paper-sim"), ("ladrc", "motor-link")] {
+        let out = dir.join(format!("{law}.toml"));
+        let s = json(&bsmc(&[
+            "tune",
+            "-s",
+            scenario,
+            "-p",
+            law,
+            "--evaluations",
+            "40",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ]));
+        assert!(s["best_index"].as_u64().unwrap() > 0, "{s}");
+        assert!(s["tuned"]["radius"].is_null());
+        let tuned = s["tuned"]["rms_error_rad"].as_f64().unwrap();
+        // the default LADRC loses tracking on the motor-link: no number to beat
+        if let Some(shipped) = s["shipped"]["rms_error_rad"].as_f64() {
+            assert!(tuned < shipped, "{law}: {tuned} !< {shipped}");
+        }
+        let r = json(&bsmc(&[
+            "run",
+            "-s",
+            out.to_str().unwrap(),
+            "-p",
+            law,
+            "--json",
+        ]));
+        assert_eq!(r["rms_error_rad"].as_f64().unwrap(), tuned);
+        assert_eq!(r["lost_tracking"], false);
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -90,7 +90,7 @@ def tune(
 
     Args:
         scenario: a shipped scenario name or a TOML path.
-        preset: bc, bsc, bsdc, bdfc or bsdfc.
+        preset: bc, bsc, bsdc, bdfc or bsdfc, or a baseline: pid or ladrc.
         evaluations: closed-loop evaluations, the scenario's own gains included.
         seed: the optimizer's seed.
         objective: ``"rms"``, ``"max"`` or ``"rms+chatter"``.
@@ -132,7 +132,6 @@ def tune(
         robust,
     )
     interrupted = False
-    told = 0
     try:
         while True:
             jobs = t.ask_jobs()
@@ -143,9 +142,9 @@ def tune(
             else:
                 results = list(executor.map(tune_evaluate, jobs))
             t.tell(results)
-            told += len(results)
     except KeyboardInterrupt:
-        if told == 0:
+        # what was told is kept: nothing told, nothing to keep
+        if json.loads(t.summary_json(True))["evaluations"] == 0:
             raise
         interrupted = True
     summary = json.loads(t.summary_json(interrupted))

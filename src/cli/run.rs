@@ -5,10 +5,14 @@ use super::*;
 
 pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
     let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
-    let preset: Preset = a
+    let law: bsmc_sim::LoopLaw = a
         .preset
         .parse()
         .map_err(|e| format!("--preset {}: {e}", a.preset))?;
+    let preset = match law {
+        bsmc_sim::LoopLaw::Preset(p) => p,
+        bsmc_sim::LoopLaw::Baseline(b) => return run_baseline(&a, &scenario, b),
+    };
     if let (Some(csv), Some(mcap)) = (&a.csv, &a.mcap) {
         if same_file(csv, mcap) {
             return Err(format!(
@@ -41,6 +45,58 @@ pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
         }
         l.stop();
         eprintln!("live: stopped");
+    }
+    Ok(())
+}
+
+/// `bsmc run -p pid|ladrc`: the baseline's loop, printed and (with
+/// `--csv`) recorded. Its MCAP log, live view and real-time pacing are
+/// the presets' (their records carry the paper's law's configuration).
+fn run_baseline(
+    a: &RunArgs,
+    scenario: &bsmc_sim::Scenario,
+    b: bsmc_sim::Baseline,
+) -> Result<(), BoxError> {
+    for (set, flag) in [
+        (a.mcap.is_some(), "--mcap"),
+        (a.live.is_some(), "--live"),
+        (a.realtime, "--realtime"),
+    ] {
+        if set {
+            return Err(format!(
+                "{flag} is for the presets; the baseline {b} runs with --json, --csv and --t-end"
+            )
+            .into());
+        }
+    }
+    let mut recording = match &a.csv {
+        Some(_) => Some(Recording::try_for(scenario, a.t_end)?),
+        None => None,
+    };
+    let opts = RunOptions {
+        t_end: a.t_end,
+        record: false,
+    };
+    interrupt::defer();
+    let metrics = bsmc_sim::run_baseline_with_stop(scenario, b, opts, |s| {
+        if let Some(r) = recording.as_mut() {
+            r.push(s);
+        }
+        stop_if_interrupted()
+    })?;
+    if let (Some(path), Some(rec)) = (&a.csv, &recording) {
+        write_csv(path, rec).map_err(|e| format!("--csv {}: {e}", path.display()))?;
+    }
+    if a.json {
+        outln!("{}", serde_json::to_string(&metrics)?);
+    } else {
+        print_table(&scenario.name, std::slice::from_ref(&metrics));
+    }
+    if interrupt::requested() {
+        return Err(Box::new(Interrupted(format!(
+            "run: stopped at {:.3} s",
+            metrics.duration_secs
+        ))));
     }
     Ok(())
 }

@@ -8,12 +8,12 @@ pub(super) fn cmd_compare(a: CompareArgs) -> Result<(), BoxError> {
     let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
     let presets = match &a.presets {
         Some(list) => parse_presets(list)?,
-        None => Preset::ALL.to_vec(),
+        None => Preset::ALL.iter().map(|&p| p.into()).collect(),
     };
     let results: Result<Vec<Metrics>, _> = presets
         .par_iter()
         .map(|p| {
-            run(
+            bsmc_sim::run_law(
                 &scenario,
                 *p,
                 RunOptions {
@@ -21,7 +21,6 @@ pub(super) fn cmd_compare(a: CompareArgs) -> Result<(), BoxError> {
                     record: false,
                 },
             )
-            .map(|r| r.metrics)
         })
         .collect();
     let results = results?;

@@ -21,7 +21,9 @@ use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 pub(super) struct TuneArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Controller preset: bc, bsc, bsdc, bdfc or bsdfc.
+    /// Controller preset: bc, bsc, bsdc, bdfc or bsdfc, or a baseline: pid
+    /// or ladrc (their gains in `[baseline]`; the analysis does not cover
+    /// them, so their candidates are screened by the run alone).
     #[arg(long, short = 'p', default_value = "bsdfc")]
     preset: String,
     /// Closed-loop evaluations, the scenario's own gains included.
@@ -77,7 +79,7 @@ fn parse_objective(s: &str) -> Result<Objective, String> {
 
 pub(super) fn cmd_tune(a: TuneArgs) -> Result<(), BoxError> {
     let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
-    let preset: Preset = a
+    let preset: bsmc_sim::LoopLaw = a
         .preset
         .parse()
         .map_err(|e| format!("--preset {}: {e}", a.preset))?;
@@ -95,6 +97,14 @@ pub(super) fn cmd_tune(a: TuneArgs) -> Result<(), BoxError> {
     spec.screen.t_end = a.t_end;
     spec.screen.robust = bsmc_sim::Perturbation::halton(a.robust, 0, &bsmc_sim::Spread::default());
     let mut tuner = Tuner::new(scenario, spec).map_err(|e| format!("tune: {e}"))?;
+    // a search is not run for a file that cannot be written
+    let dir = match a.out.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(format!("--out {}: no directory {}", a.out.display(), dir.display()).into());
+    }
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(a.threads.unwrap_or(0))
         .build()
@@ -212,9 +222,12 @@ fn print_summary(s: &bsmc_sim::TuneSummary, out: &Path, elapsed: Duration) {
     row("voltage_chatter_volts", |x| {
         format!("{:.4}", x.chatter_volts)
     });
-    row("spectral_radius", |x| format!("{:.6}", x.radius));
+    row("spectral_radius", |x| {
+        x.radius.map_or("-".into(), |r| format!("{r:.6}"))
+    });
     row("predicted_chatter_volts", |x| {
-        format!("{:.4}", x.predicted_chatter_volts)
+        x.predicted_chatter_volts
+            .map_or("-".into(), |c| format!("{c:.4}"))
     });
     if let Some(r) = &s.shipped_rejection {
         outln!("the scenario's own gains were rejected: {r}");
@@ -223,6 +236,13 @@ fn print_summary(s: &bsmc_sim::TuneSummary, out: &Path, elapsed: Duration) {
         outln!(
             "no candidate beat the scenario's own gains; {} holds them",
             out.display()
+        );
+    } else if s.shipped.is_none() {
+        outln!(
+            "wrote {} (evaluation {}; the scenario's own gains were rejected: compare the \
+             numbers above)",
+            out.display(),
+            s.best_index
         );
     } else {
         outln!(

@@ -5,12 +5,15 @@
 use std::path::PathBuf;
 use std::sync::atomic::Ordering;
 
-use bsmc_sim::{evaluate, Candidate, Evaluation, Scenario, Screen, TuneParam, TuneSpec, Tuner};
+use bsmc_sim::{
+    evaluate, Candidate, Evaluation, LoopLaw, Rejection, Scenario, Screen, TuneParam, TuneSpec,
+    Tuner,
+};
 use pyo3::prelude::*;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::convert::{load_scenario, override_pairs, parse_preset};
+use crate::convert::{load_scenario, override_pairs};
 use crate::errors::{guard, no_panic, Error};
 use crate::runs::interruptible;
 
@@ -60,7 +63,9 @@ impl PyTuner {
             let sets = override_pairs(overrides)?;
             {
                 let s = load_scenario(&scenario, &sets)?;
-                let p = parse_preset(&preset, "preset")?;
+                let p: LoopLaw = preset
+                    .parse()
+                    .map_err(|m: String| Error::config("preset", m))?;
                 let mut spec = TuneSpec::new(&s, p);
                 if let Some(params) = params {
                     spec.params = params
@@ -182,9 +187,24 @@ pub(crate) fn _tune_evaluate(py: Python<'_>, job: String) -> PyResult<String> {
         let r = py.detach(|| {
             no_panic(|| {
                 let job: Job = serde_json::from_str(&job).map_err(internal)?;
-                let base = Scenario::from_toml(&job.scenario, "a tune job")?;
-                let preset = parse_preset(&job.preset, "preset")?;
-                let e = evaluate(&base, preset, &job.candidate, &job.screen);
+                // a job whose scenario does not load here (a reference file
+                // this worker cannot see) is that candidate's rejection, not
+                // the search's end
+                let e = match Scenario::from_toml(&job.scenario, "a tune job") {
+                    Ok(base) => {
+                        let law: LoopLaw = job
+                            .preset
+                            .parse()
+                            .map_err(|m: String| Error::config("preset", m))?;
+                        evaluate(&base, law, &job.candidate, &job.screen)
+                    }
+                    Err(err) => Evaluation {
+                        index: job.candidate.index,
+                        outcome: Err(Rejection::Invalid {
+                            message: format!("the worker could not load the scenario: {err}"),
+                        }),
+                    },
+                };
                 serde_json::to_string(&e).map_err(internal)
             })
         });

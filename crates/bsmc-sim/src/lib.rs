@@ -30,6 +30,7 @@ mod metrics;
 mod ode;
 mod plant;
 mod runner;
+mod runner_baseline;
 mod runner_n;
 mod scenario;
 mod sensor;
@@ -61,8 +62,11 @@ pub use runner::{
     order_n_columns, run, run_until, run_with, run_with_stop, Extra, Recording, RunOptions,
     RunResult, Sample, MAX_EXTRA_COLUMNS,
 };
+pub use runner_baseline::{
+    run_baseline, run_baseline_with_stop, run_law, run_law_with_stop, Baseline, LoopLaw,
+};
 pub use scenario::{
-    key_reference_markdown, AdaptationSpec, ControllerSpec, DampingRule, DampingSpec,
+    key_reference_markdown, AdaptationSpec, BaselineSpec, ControllerSpec, DampingRule, DampingSpec,
     DerivativeMode, Disturbances, Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec,
     InitialSpec, IntegratorKind, Law, LawFormSpec, MassChange, NominalSpec, ObserverGainsSpec,
     OffWord, OrderNSpec, PlantKind, PlantSpec, ReferenceKind, ReferenceSegment, ReferenceSpec,

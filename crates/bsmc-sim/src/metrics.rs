@@ -1,7 +1,6 @@
 //! A run's metrics: what they are ([`Metrics`]) and how they are counted,
 //! one control instant at a time ([`Tally`], shared by every plant's loop).
 
-use bsmc_core::Preset;
 use serde::Serialize;
 
 use crate::runner::Sample;
@@ -169,7 +168,8 @@ pub(crate) struct Tally {
 /// What [`Tally::finish`] needs besides the tally.
 pub(crate) struct Finish<'a> {
     pub scenario: &'a Scenario,
-    pub preset: Preset,
+    /// The preset's (or baseline's) name.
+    pub preset: &'static str,
     pub steps: u64,
     pub dt: f64,
     pub friction_compensation: bool,
@@ -335,7 +335,7 @@ impl Tally {
         });
         Metrics {
             scenario: f.scenario.name.clone(),
-            preset: f.preset.name().to_string(),
+            preset: f.preset.to_string(),
             duration_secs: f.steps as f64 * f.dt,
             steps: f.steps,
             window,

@@ -475,7 +475,7 @@ pub fn run_with_stop(
     Ok(tally.finish(
         Finish {
             scenario,
-            preset,
+            preset: preset.name(),
             steps: done,
             dt,
             friction_compensation: cfg.switches.friction_compensation,

@@ -19,8 +19,9 @@ use crate::runner::{order_n_columns, Extra, Sample, MAX_EXTRA_COLUMNS};
 use crate::scenario::{PlantKind, Scenario};
 use nalgebra::SVector;
 
-/// What the loop needs of an order-`n` plant.
-trait OrderNPlant {
+/// What the loop needs of a plant (the order-`n` ones, and the link for
+/// the baselines' loop, [`crate::runner_baseline`]).
+pub(crate) trait OrderNPlant {
     /// `(q, q', z)` of the link (and the bristles of the friction channel).
     fn link(&self) -> (f64, f64, f64);
     fn friction_torque(&self) -> f64;
@@ -66,6 +67,35 @@ macro_rules! delegate_plant {
 
 fn at<const N: usize>(v: &[f64; N], i: usize) -> f64 {
     v.get(i).copied().unwrap_or(f64::NAN)
+}
+
+impl OrderNPlant for crate::plant::Plant {
+    fn link(&self) -> (f64, f64, f64) {
+        let s = self.state();
+        (s.q, s.v, s.z)
+    }
+    fn friction_torque(&self) -> f64 {
+        crate::plant::Plant::friction_torque(self)
+    }
+    fn set_mass_kg(&mut self, kg: f64) {
+        crate::plant::Plant::set_mass_kg(self, kg);
+    }
+    fn mass_kg(&self) -> f64 {
+        crate::plant::Plant::mass_kg(self)
+    }
+    fn advance(&mut self, voltage: f64, period_secs: f64) {
+        crate::plant::Plant::advance(self, voltage, period_secs);
+    }
+    fn splits(&self) -> u64 {
+        crate::plant::Plant::splits(self)
+    }
+    fn steps(&self) -> u64 {
+        crate::plant::Plant::steps(self)
+    }
+    /// The link has no order-`n` columns.
+    fn extra<const N: usize>(&self, _: &SVector<f64, N>, _: &[f64; N], _: f64) -> Extra {
+        Extra::default()
+    }
 }
 
 impl OrderNPlant for MotorLink {
@@ -222,7 +252,7 @@ where
     Ok(tally.finish(
         Finish {
             scenario,
-            preset,
+            preset: preset.name(),
             steps: done,
             dt,
             friction_compensation: cfg.switches.friction_compensation,

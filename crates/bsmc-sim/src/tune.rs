@@ -64,15 +64,42 @@ pub struct Tuner {
 impl Tuner {
     /// A tuner of `spec.params` on `base`, starting at the scenario's own
     /// values (clamped into the ranges).
-    pub fn new(base: Scenario, spec: TuneSpec) -> Result<Self, SimError> {
+    ///
+    /// A range that does not hold the scenario's own value is widened to
+    /// hold it (the shipped gains are evaluated unchanged first, and the
+    /// search starts there). The run's budget (`screen.t_end`) is checked,
+    /// and it must end after the metrics window opens.
+    pub fn new(base: Scenario, mut spec: TuneSpec) -> Result<Self, SimError> {
+        // PID's gains unset in the scenario start from the bandwidth rule,
+        // written out so that they are numbers to search from
+        let base = if spec.preset == crate::LoopLaw::Baseline(crate::Baseline::Pid) {
+            base.with_pid_gains_resolved()?
+        } else {
+            base
+        };
         spec.check().map_err(|message| SimError::Config {
             field: "tune".into(),
             message,
         })?;
+        base.budget(spec.screen.t_end, false)?;
+        let end = spec.screen.t_end.unwrap_or(base.duration_secs);
+        if end <= base.metrics_start_secs {
+            return Err(SimError::Config {
+                field: "t_end".into(),
+                message: format!(
+                    "the runs must last beyond the metrics window's start ({} s), got {end} s",
+                    base.metrics_start_secs
+                ),
+            });
+        }
         let mut x0 = Vec::with_capacity(spec.params.len());
-        for p in &spec.params {
+        for p in &mut spec.params {
             params::check_key(&base, &p.key)?;
             let v = current_value(&base, &p.key).unwrap_or(p.lo);
+            if v.is_finite() && (v < p.lo || v > p.hi) && (!p.log || v > 0.0) {
+                p.lo = p.lo.min(v);
+                p.hi = p.hi.max(v);
+            }
             x0.push(p.coordinate(v));
         }
         // every key must take a value of its range (the scenario's own
@@ -132,9 +159,10 @@ impl Tuner {
         }
         let done = self.told.len();
         if done == 0 {
+            // the scenario as it is: no assignment
             let shipped = Candidate {
                 index: 0,
-                assignments: self.assign(&self.x0),
+                assignments: Vec::new(),
             };
             self.pending = vec![shipped];
             return Some(self.pending.clone());
@@ -229,6 +257,10 @@ impl Tuner {
                     Ok(s) => (s.rms_error_rad, s.max_error_rad, s.chatter_volts),
                     Err(_) => (f64::NAN, f64::NAN, f64::NAN),
                 });
+                if let Err(Rejection::Invalid { message }) = &e.outcome {
+                    // every candidate would fail the same way
+                    self.converged = Some(format!("the scenario itself does not run: {message}"));
+                }
             } else {
                 let score = self.score(&e);
                 self.scores.push(score);
@@ -287,9 +319,13 @@ impl Tuner {
 
     /// The best candidate so far and its evaluation (lowest score, the
     /// earliest of equals: the shipped gains unless a candidate beat them).
+    /// A candidate must have been scored (not rejected) to beat them.
     pub fn best(&self) -> Option<(&Candidate, &Evaluation)> {
         let mut best: Option<(&Candidate, &Evaluation, f64)> = None;
         for (c, e) in &self.told {
+            if c.index > 0 && e.outcome.is_err() {
+                continue;
+            }
             let s = self.score(e);
             if best.is_none_or(|(_, _, b)| s < b) {
                 best = Some((c, e, s));
@@ -321,8 +357,8 @@ impl Tuner {
     /// The base scenario with the best candidate's values.
     pub fn best_scenario(&self) -> Result<Scenario, SimError> {
         match self.best() {
-            Some((c, _)) => apply(&self.base, &c.assignments),
-            None => Ok(self.base.clone()),
+            Some((c, _)) if c.index > 0 => apply(&self.base, &c.assignments),
+            _ => Ok(self.base.clone()),
         }
     }
 }

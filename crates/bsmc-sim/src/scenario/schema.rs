@@ -158,6 +158,8 @@ pub struct Scenario {
     /// The angle sensor the controller reads (MODEL.md section 10), for
     /// every plant.
     pub sensor: SensorSpec,
+    /// The baseline controllers' gains (PID, linear ADRC), for every plant.
+    pub baseline: BaselineSpec,
 }
 
 /// The angle sensor (MODEL.md section 10): the controller gets at sample
@@ -446,6 +448,7 @@ impl Default for Scenario {
             faults: Vec::new(),
             order_n: OrderNSpec::default(),
             sensor: SensorSpec::default(),
+            baseline: BaselineSpec::default(),
         }
     }
 }

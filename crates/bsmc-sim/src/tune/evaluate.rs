@@ -1,7 +1,8 @@
 //! One candidate's evaluation: the analysis' screen, then the closed loop.
 
 use super::Screen;
-use crate::{analyze_scenario, run, RunOptions, Scenario, SimError};
+use crate::{analyze_scenario, RunOptions, Scenario, SimError};
+use crate::{run_law, LoopLaw};
 use bsmc_core::Preset;
 use serde::{Deserialize, Serialize};
 
@@ -70,10 +71,12 @@ pub struct Scores {
     pub max_error_rad: f64,
     /// Chatter, the std of the per-sample voltage change (V).
     pub chatter_volts: f64,
-    /// Spectral radius by the analysis.
-    pub radius: f64,
-    /// Predicted chatter for the sensor (V; 0 without a noise model).
-    pub predicted_chatter_volts: f64,
+    /// Spectral radius by the analysis (`None`: a baseline, which the
+    /// analysis does not cover; it is screened by its run alone).
+    pub radius: Option<f64>,
+    /// Predicted chatter for the sensor (V; 0 without a noise model;
+    /// `None` for a baseline).
+    pub predicted_chatter_volts: Option<f64>,
     /// RMS tracking error on the scenario's own plant (rad): `rms_error_rad`
     /// itself unless perturbed plants ([`Screen::robust`]) are scored too,
     /// when the three numbers above it are the worst over all of them.
@@ -94,26 +97,64 @@ pub struct Evaluation {
 /// on any thread or machine process.
 pub fn evaluate(
     base: &Scenario,
-    preset: Preset,
+    preset: impl Into<LoopLaw>,
     candidate: &Candidate,
     screen: &Screen,
 ) -> Evaluation {
     Evaluation {
         index: candidate.index,
-        outcome: evaluate_outcome(base, preset, &candidate.assignments, screen),
+        outcome: evaluate_outcome(base, preset.into(), &candidate.assignments, screen),
     }
 }
 
 fn evaluate_outcome(
     base: &Scenario,
-    preset: Preset,
+    law: LoopLaw,
     assignments: &[(String, f64)],
     screen: &Screen,
 ) -> Result<Scores, Rejection> {
     let s = apply(base, assignments).map_err(|e| Rejection::Invalid {
         message: e.to_string(),
     })?;
-    let a = analyze_scenario(&s, preset).map_err(|e| Rejection::Invalid {
+    let (radius, predicted) = match law.preset() {
+        Some(p) => {
+            let (r, c) = screen_by_analysis(&s, p, screen)?;
+            (Some(r), Some(c))
+        }
+        None => (None, None),
+    };
+    let own = run_scored(&s, law, screen.t_end)?;
+    let mut worst = Scores {
+        rms_error_rad: own.0,
+        max_error_rad: own.1,
+        chatter_volts: own.2,
+        radius,
+        predicted_chatter_volts: predicted,
+        nominal_rms_error_rad: own.0,
+    };
+    for p in &screen.robust {
+        let perturbed = p.apply(base).map_err(|e| Rejection::Invalid {
+            message: format!("perturbed plant {p:?}: {e}"),
+        })?;
+        let t = apply(&perturbed, assignments).map_err(|e| Rejection::Invalid {
+            message: e.to_string(),
+        })?;
+        let (rms, max, chatter) = run_scored(&t, law, screen.t_end)?;
+        worst.rms_error_rad = worst.rms_error_rad.max(rms);
+        worst.max_error_rad = worst.max_error_rad.max(max);
+        worst.chatter_volts = worst.chatter_volts.max(chatter);
+    }
+    Ok(worst)
+}
+
+/// The analysis' screen of a preset's candidate: `(radius, predicted
+/// chatter)`, or the rejection.
+fn screen_by_analysis(
+    s: &Scenario,
+    preset: Preset,
+    screen: &Screen,
+) -> Result<(f64, f64), Rejection> {
+    let a = analyze_scenario(s, preset).map_err(|e| Rejection::Invalid {
         message: e.to_string(),
     })?;
     let joint_ok = a.joint.as_ref().is_none_or(|j| j.verdict == "stable");
@@ -142,40 +183,19 @@ fn evaluate_outcome(
             },
         });
     }
-    let own = run_scored(&s, preset, screen.t_end)?;
-    let mut worst = Scores {
-        rms_error_rad: own.0,
-        max_error_rad: own.1,
-        chatter_volts: own.2,
-        radius: a.spectral_radius,
-        predicted_chatter_volts: predicted,
-        nominal_rms_error_rad: own.0,
-    };
-    for p in &screen.robust {
-        let perturbed = p.apply(base).map_err(|e| Rejection::Invalid {
-            message: format!("perturbed plant {p:?}: {e}"),
-        })?;
-        let t = apply(&perturbed, assignments).map_err(|e| Rejection::Invalid {
-            message: e.to_string(),
-        })?;
-        let (rms, max, chatter) = run_scored(&t, preset, screen.t_end)?;
-        worst.rms_error_rad = worst.rms_error_rad.max(rms);
-        worst.max_error_rad = worst.max_error_rad.max(max);
-        worst.chatter_volts = worst.chatter_volts.max(chatter);
-    }
-    Ok(worst)
+    Ok((a.spectral_radius, predicted))
 }
 
 /// One closed loop's `(rms, max, chatter)`, or the rejection of a run that
 /// diverged or lost tracking.
 fn run_scored(
     s: &Scenario,
-    preset: Preset,
+    law: LoopLaw,
     t_end: Option<f64>,
 ) -> Result<(f64, f64, f64), Rejection> {
-    let m = run(
+    let m = run_law(
         s,
-        preset,
+        law,
         RunOptions {
             t_end,
             record: false,
@@ -183,8 +203,7 @@ fn run_scored(
     )
     .map_err(|e| Rejection::Invalid {
         message: e.to_string(),
-    })?
-    .metrics;
+    })?;
     match (m.ranked(), m.rms_error_rad, m.max_error_rad) {
         (true, Some(rms), Some(max)) => Ok((rms, max, m.voltage_chatter_volts.unwrap_or(0.0))),
         _ => Err(Rejection::LostTracking {

@@ -1,7 +1,6 @@
 //! The tuned gains: their ranges, coordinates, and the defaults per preset.
 
 use crate::{Scenario, SimError};
-use bsmc_core::Preset;
 use serde::{Deserialize, Serialize};
 
 /// One tunable gain: the scenario key it sets and the interval searched.
@@ -143,11 +142,24 @@ fn round_sig(v: f64, digits: i32) -> f64 {
 /// | `order_n.damping_beyond_step2` | 0.01 .. 1 | n >= 3 |
 /// | `controller.boundary_layer` | 5e-4 .. 0.05 | n >= 3 (a number there) |
 ///
+/// The baselines, every plant (ranges a decade either side of the
+/// scenario's value, so they follow the joint's scale):
+///
+/// | key | range | tuned for |
+/// |---|---|---|
+/// | `baseline.pid_kp`, `pid_ki`, `pid_kd`, `pid_filter_secs` | value / 10 .. value x 10 | `pid` (the unset ones written out from `pid_omega_rad_s` first) |
+/// | `baseline.omega_c_rad_s`, `baseline.omega_o_rad_s` | value / 10 .. value x 10 | `ladrc` |
+/// | `baseline.b0_scale` | 0.3 .. 3 | `ladrc` |
+///
 /// Ranges are a decade or two around the shipped values: wide enough for
 /// another joint, narrow enough for a few hundred evaluations. A key whose
 /// scenario value is a rule word (`boundary_layer = "rule"` at n = 2) is
 /// left out: [`super::Tuner::new`] needs a number to start from.
-pub fn default_parameters(scenario: &Scenario, preset: Preset) -> Vec<TuneParam> {
+pub fn default_parameters(scenario: &Scenario, law: crate::LoopLaw) -> Vec<TuneParam> {
+    let preset = match law {
+        crate::LoopLaw::Preset(p) => p,
+        crate::LoopLaw::Baseline(b) => return baseline_parameters(scenario, b),
+    };
     let sw = preset.switches();
     let mut p = Vec::new();
     if scenario.order() <= 2 {
@@ -184,6 +196,39 @@ pub fn default_parameters(scenario: &Scenario, preset: Preset) -> Vec<TuneParam>
         }
     }
     p
+}
+
+fn baseline_parameters(scenario: &Scenario, b: crate::Baseline) -> Vec<TuneParam> {
+    let around = |key: &str, fallback: f64| {
+        let v = super::current_value(scenario, key)
+            .filter(|v| *v > 0.0)
+            .unwrap_or(fallback);
+        TuneParam::log(key, v / 10.0, v * 10.0)
+    };
+    match b {
+        crate::Baseline::Pid => {
+            // the gains the bandwidth rule gives where unset
+            let c = scenario.pid_config().ok();
+            let pick = |v: Option<f64>, f: fn(&bsmc_core::PidConfig<f64>) -> f64| {
+                v.or(c.as_ref().map(f)).filter(|v| *v > 0.0).unwrap_or(1.0)
+            };
+            let bl = &scenario.baseline;
+            vec![
+                around("baseline.pid_kp", pick(bl.pid_kp, |c| c.kp)),
+                around("baseline.pid_ki", pick(bl.pid_ki, |c| c.ki)),
+                around("baseline.pid_kd", pick(bl.pid_kd, |c| c.kd)),
+                around(
+                    "baseline.pid_filter_secs",
+                    pick(bl.pid_filter_secs, |c| c.derivative_filter_secs),
+                ),
+            ]
+        }
+        crate::Baseline::Ladrc => vec![
+            around("baseline.omega_c_rad_s", 10.0),
+            around("baseline.omega_o_rad_s", 50.0),
+            TuneParam::log("baseline.b0_scale", 0.3, 3.0),
+        ],
+    }
 }
 
 /// Checks that `key` is one the scenario has (for a clear error before a

@@ -74,7 +74,6 @@ impl Tuner {
         };
         let shipped = self.shipped();
         let best = self.best();
-        let shipped_values = self.assignments_of_shipped();
         let keys = self
             .spec()
             .params
@@ -82,10 +81,11 @@ impl Tuner {
             .enumerate()
             .map(|(i, p)| TunedKey {
                 key: p.key.clone(),
-                shipped: shipped_values.get(i).map_or(f64::NAN, |a| a.1),
-                tuned: best
-                    .and_then(|(c, _)| c.assignments.get(i))
-                    .map_or(f64::NAN, |a| a.1),
+                shipped: super::current_value(self.base(), &p.key).unwrap_or(f64::NAN),
+                tuned: match best {
+                    Some((c, _)) if c.index > 0 => c.assignments.get(i).map_or(f64::NAN, |a| a.1),
+                    _ => super::current_value(self.base(), &p.key).unwrap_or(f64::NAN),
+                },
                 range: [p.lo, p.hi],
             })
             .collect();
@@ -110,13 +110,6 @@ impl Tuner {
             keys,
             robust_plants: self.spec().screen.robust.len(),
             interrupted,
-        }
-    }
-
-    fn assignments_of_shipped(&self) -> Vec<(String, f64)> {
-        match self.shipped() {
-            Some((c, _)) => c.assignments.clone(),
-            None => Vec::new(),
         }
     }
 
@@ -148,7 +141,7 @@ impl Tuner {
         );
         let fmt = |x: &Option<Scores>| match x {
             Some(v) => format!(
-                "RMS error {:.4e} rad{}, max {:.4e} rad, chatter {:.4} V, radius {:.6}",
+                "RMS error {:.4e} rad{}, max {:.4e} rad, chatter {:.4} V, radius {}",
                 v.rms_error_rad,
                 if s.robust_plants > 0 {
                     format!(" ({:.4e})", v.nominal_rms_error_rad)
@@ -158,6 +151,9 @@ impl Tuner {
                 v.max_error_rad,
                 v.chatter_volts,
                 v.radius
+                    .map_or("not analysed (a baseline)".to_string(), |r| format!(
+                        "{r:.6}"
+                    ))
             ),
             None => "rejected".to_string(),
         };

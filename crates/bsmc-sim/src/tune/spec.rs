@@ -1,8 +1,8 @@
 //! What a search is asked to do: the objective, the screen, the spec.
 
 use super::{default_parameters, Perturbation, TuneParam};
+use crate::LoopLaw;
 use crate::Scenario;
-use bsmc_core::Preset;
 use serde::{Deserialize, Serialize};
 
 /// What a candidate is scored on (lower is better), relative to the
@@ -85,7 +85,7 @@ impl Default for Screen {
 pub struct TuneSpec {
     /// The preset whose gains are tuned.
     #[serde(with = "preset_name")]
-    pub preset: Preset,
+    pub preset: LoopLaw,
     /// The gains searched ([`default_parameters`] for the preset's list).
     pub params: Vec<TuneParam>,
     /// The objective.
@@ -105,12 +105,12 @@ pub struct TuneSpec {
 }
 
 mod preset_name {
-    use bsmc_core::Preset;
+    use crate::LoopLaw;
     use serde::{Deserialize, Deserializer, Serializer};
-    pub fn serialize<S: Serializer>(p: &Preset, s: S) -> Result<S::Ok, S::Error> {
+    pub fn serialize<S: Serializer>(p: &LoopLaw, s: S) -> Result<S::Ok, S::Error> {
         s.serialize_str(p.name())
     }
-    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Preset, D::Error> {
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<LoopLaw, D::Error> {
         let s = String::deserialize(d)?;
         s.parse().map_err(serde::de::Error::custom)
     }
@@ -119,7 +119,8 @@ mod preset_name {
 impl TuneSpec {
     /// The preset's default list of gains ([`default_parameters`]), 300
     /// evaluations, seed 1, the RMS error.
-    pub fn new(scenario: &Scenario, preset: Preset) -> Self {
+    pub fn new(scenario: &Scenario, preset: impl Into<LoopLaw>) -> Self {
+        let preset = preset.into();
         Self {
             preset,
             params: default_parameters(scenario, preset),
@@ -157,12 +158,15 @@ impl TuneSpec {
                 self.chatter_weight
             ));
         }
-        if matches!(self.population, Some(p) if p < 2) {
-            return Err("the population must be at least 2".into());
+        if matches!(self.population, Some(p) if !(2..=10_000).contains(&p)) {
+            return Err("the population must be 2 .. 10000".into());
         }
         let s = &self.screen;
-        if !(s.max_radius.is_finite() && s.max_radius > 0.0) {
-            return Err(format!("max radius must be > 0 (got {})", s.max_radius));
+        if !(s.max_radius > 0.0 && s.max_radius <= 1.0) {
+            return Err(format!(
+                "max radius must be in (0, 1] (got {})",
+                s.max_radius
+            ));
         }
         for p in &s.robust {
             let f = [p.inertia, p.payload, p.friction, p.deadzone];

@@ -53,8 +53,8 @@ fn the_first_batch_is_the_shipped_gains_and_a_batch_is_told_whole() {
     let mut t = tuner("paper-sim", 10, 1);
     let first = t.ask().unwrap();
     assert_eq!(first.len(), 1);
-    let c1 = first[0].assignments.iter().find(|(k, _)| k == "gains.c1");
-    assert_eq!(c1.unwrap().1, 25.0);
+    // the scenario as it is (no value rounded or clamped)
+    assert!(first[0].assignments.is_empty());
     // asked again before telling: the same batch
     assert_eq!(t.ask().unwrap(), first);
     assert!(t.tell(vec![]).is_err());
@@ -213,4 +213,30 @@ fn the_robust_score_is_the_worst_over_the_plants() {
     }
     assert_eq!(r.rms_error_rad, worst);
     assert!(r.max_error_rad >= p.max_error_rad);
+}
+
+#[test]
+fn a_range_without_the_scenarios_value_is_widened_to_hold_it() {
+    // the experiment's K1 = 70 lies beyond the default 0.5 .. 50
+    let s = Scenario::load("paper-experiment").unwrap();
+    let mut spec = TuneSpec::new(&s, Preset::Bsdfc);
+    spec.evaluations = 2;
+    let t = Tuner::new(s, spec).unwrap();
+    let k1 = t
+        .spec()
+        .params
+        .iter()
+        .find(|p| p.key == "gains.K1")
+        .unwrap();
+    assert_eq!((k1.lo, k1.hi), (0.5, 70.0));
+}
+
+#[test]
+fn a_run_too_short_for_the_metrics_window_is_refused_up_front() {
+    let s = Scenario::load("paper-sim").unwrap();
+    let mut spec = TuneSpec::new(&s, Preset::Bsdfc);
+    spec.screen.t_end = Some(s.metrics_start_secs);
+    assert!(Tuner::new(s.clone(), spec.clone()).is_err());
+    spec.screen.t_end = Some(-1.0);
+    assert!(Tuner::new(s, spec).is_err());
 }

@@ -303,3 +303,51 @@ impl Default for InitialSpec {
         }
     }
 }
+
+/// The baseline controllers' gains (`bsmc run -p pid`, `-p ladrc`): what a
+/// joint runs today, for the comparison with the paper's law (issue 31).
+/// Both work on the measured angle with the nominal model's input gain `b0`
+/// (the link: `K_u / J`; order `n`: the chain's `b_u`) times `b0_scale`.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaselineSpec {
+    /// PID's bandwidth (rad/s): every pole at `-omega` on the nominal
+    /// double integrator (`kp = 3 omega^2 / b0`, `ki = omega^3 / b0`, `kd =
+    /// 3 omega / b0`, the derivative filtered at `0.1 / omega`) for each of
+    /// its gains not set below.
+    pub pid_omega_rad_s: f64,
+    /// LADRC's law: every closed-loop pole at `-omega_c` (rad/s).
+    pub omega_c_rad_s: f64,
+    /// LADRC's extended-state observer: every pole at `-omega_o` (rad/s).
+    pub omega_o_rad_s: f64,
+    /// `b0` over the nominal model's input gain (1: the model's).
+    pub b0_scale: f64,
+    /// PID's proportional gain (V/rad); unset = from `pid_omega_rad_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pid_kp: Option<f64>,
+    /// PID's integral gain (V/(rad s)); unset = from `pid_omega_rad_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pid_ki: Option<f64>,
+    /// PID's derivative gain (V s/rad); unset = from `pid_omega_rad_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pid_kd: Option<f64>,
+    /// PID's derivative filter time constant (s); unset = `0.1 /
+    /// pid_omega_rad_s`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pid_filter_secs: Option<f64>,
+}
+
+impl Default for BaselineSpec {
+    fn default() -> Self {
+        Self {
+            pid_omega_rad_s: 10.0,
+            omega_c_rad_s: 10.0,
+            omega_o_rad_s: 50.0,
+            b0_scale: 1.0,
+            pid_kp: None,
+            pid_ki: None,
+            pid_kd: None,
+            pid_filter_secs: None,
+        }
+    }
+}

@@ -1,0 +1,94 @@
+//! The baselines' closed loop (issue 31): PID and linear ADRC on every
+//! plant, with the scenario's sensor, through the same metrics as the
+//! presets.
+
+#![allow(clippy::unwrap_used)]
+
+use bsmc_core::Preset;
+use bsmc_sim::{run_law, Baseline, LoopLaw, RunOptions, Scenario};
+
+fn metrics(s: &Scenario, law: LoopLaw) -> bsmc_sim::Metrics {
+    run_law(s, law, RunOptions::default()).unwrap()
+}
+
+#[test]
+fn names_parse_and_print() {
+    for n in LoopLaw::NAMES {
+        assert_eq!(n.parse::<LoopLaw>().unwrap().name(), n);
+    }
+    assert_eq!("PID".parse::<LoopLaw>().unwrap(), Baseline::Pid.into());
+    assert_eq!("bsdfc".parse::<LoopLaw>().unwrap(), Preset::Bsdfc.into());
+    let e = "lqr".parse::<LoopLaw>().unwrap_err();
+    assert!(e.contains("pid") && e.contains("bsdfc"), "{e}");
+}
+
+#[test]
+fn pid_designs_with_the_links_input_gain() {
+    // on the link, K_u / J is the law's own b_u_hat
+    let s = Scenario::load("paper-sim").unwrap();
+    let b = s.controller_config(Preset::Bc).unwrap().nominal.b_u_hat;
+    assert!((s.pid_b0() - b).abs() <= 1e-12 * b);
+    // and the closed-loop polynomial's gains follow from it and omega_c
+    let c = s.pid_config().unwrap();
+    let w = s.baseline.pid_omega_rad_s;
+    assert!((c.kp - 3.0 * w * w / b).abs() <= 1e-9 * c.kp);
+    assert!((c.ki - w * w * w / b).abs() <= 1e-9 * c.ki);
+    assert!((c.kd - 3.0 * w / b).abs() <= 1e-9 * c.kd);
+}
+
+#[test]
+fn both_baselines_track_the_paper_link_with_their_default_gains() {
+    let s = Scenario::load("paper-sim").unwrap();
+    for b in Baseline::ALL {
+        let m = metrics(&s, b.into());
+        assert_eq!(m.preset, b.name());
+        assert_eq!(m.lost_tracking, Some(false), "{b}: {m:?}");
+        // a 5 mrad sine tracked to well under a tenth of it
+        assert!(m.rms_error_rad.unwrap() < 5e-4, "{b}: {m:?}");
+    }
+}
+
+#[test]
+fn pid_tracks_the_higher_order_plants_and_ladrc_of_their_order_with_a_fast_observer() {
+    for name in ["motor-link", "flexible-joint"] {
+        let mut s = Scenario::load(name).unwrap();
+        let m = metrics(&s, Baseline::Pid.into());
+        assert_eq!(m.lost_tracking, Some(false), "{name}: {m:?}");
+        // LADRC of order n needs an observer past the plant's fast dynamics
+        let (wc, wo) = if name == "motor-link" {
+            (20.0, 1000.0)
+        } else {
+            (20.0, 200.0)
+        };
+        s.baseline.omega_c_rad_s = wc;
+        s.baseline.omega_o_rad_s = wo;
+        let m = metrics(&s, Baseline::Ladrc.into());
+        assert_eq!(m.lost_tracking, Some(false), "{name}: {m:?}");
+    }
+}
+
+#[test]
+fn the_loop_is_deterministic_and_a_faulted_scenario_is_refused() {
+    let s = Scenario::load("paper-sim").unwrap();
+    assert_eq!(
+        metrics(&s, Baseline::Ladrc.into()),
+        metrics(&s, Baseline::Ladrc.into())
+    );
+    let mut f = s.clone();
+    f.set(
+        "faults",
+        r#"[{kind = "encoder-dropout", start_secs = 1.0, end_secs = 1.1}]"#,
+    )
+    .unwrap();
+    let e = run_law(&f, Baseline::Pid.into(), RunOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("faults"), "{e}");
+}
+
+#[test]
+fn baseline_gains_are_checked_with_their_key() {
+    let mut s = Scenario::load("paper-sim").unwrap();
+    let e = s.set("baseline.omega_c_rad_s", "-1").unwrap_err();
+    assert!(e.to_string().contains("baseline.omega_c_rad_s"), "{e}");
+    let e = s.set("baseline.pid_kp", "-3").unwrap_err();
+    assert!(e.to_string().contains("baseline.pid_kp"), "{e}");
+}
