@@ -26,14 +26,7 @@ pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
     // Ctrl-C / SIGTERM stop the loop at the next control step (see run_instrumented).
     interrupt::defer();
     let (metrics, recording, live) = run_instrumented(&a, &scenario, preset)?;
-    if let (Some(path), Some(rec)) = (&a.csv, &recording) {
-        write_csv(path, rec).map_err(|e| format!("--csv {}: {e}", path.display()))?;
-    }
-    if a.json {
-        outln!("{}", serde_json::to_string(&metrics)?);
-    } else {
-        print_table(&scenario.name, std::slice::from_ref(&metrics));
-    }
+    write_outputs(&a, &scenario, &metrics, recording.as_ref())?;
     if let Some(l) = live {
         // --live-keep: every output is written; serve until Ctrl-C
         eprintln!(
@@ -45,6 +38,24 @@ pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
         }
         l.stop();
         eprintln!("live: stopped");
+    }
+    Ok(())
+}
+
+/// A run's `--csv` file and its metrics on stdout (`--json` or the table).
+fn write_outputs(
+    a: &RunArgs,
+    scenario: &bsmc_sim::Scenario,
+    metrics: &Metrics,
+    recording: Option<&Recording>,
+) -> Result<(), BoxError> {
+    if let (Some(path), Some(rec)) = (&a.csv, recording) {
+        write_csv(path, rec).map_err(|e| format!("--csv {}: {e}", path.display()))?;
+    }
+    if a.json {
+        outln!("{}", serde_json::to_string(metrics)?);
+    } else {
+        print_table(&scenario.name, std::slice::from_ref(metrics));
     }
     Ok(())
 }
@@ -84,14 +95,7 @@ fn run_baseline(
         }
         stop_if_interrupted()
     })?;
-    if let (Some(path), Some(rec)) = (&a.csv, &recording) {
-        write_csv(path, rec).map_err(|e| format!("--csv {}: {e}", path.display()))?;
-    }
-    if a.json {
-        outln!("{}", serde_json::to_string(&metrics)?);
-    } else {
-        print_table(&scenario.name, std::slice::from_ref(&metrics));
-    }
+    write_outputs(a, scenario, &metrics, recording.as_ref())?;
     if interrupt::requested() {
         return Err(Box::new(Interrupted(format!(
             "run: stopped at {:.3} s",
