@@ -38,6 +38,9 @@ def blocks(report: str) -> dict:
             l for l in section(
                 report, "### Observer gains: placed poles against steady-state Kalman gains").splitlines()
             if l.startswith("|")),
+        "tuned-verdicts": "\n".join(
+            l for l in section(report, "## Does it pay off? PID, linear ADRC and BSDFC, each tuned").splitlines()
+            if l.startswith("- ")),
     }
 
 

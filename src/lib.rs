@@ -15,7 +15,9 @@ mod plot;
 mod report;
 mod report_encoder;
 mod report_n;
+mod report_tuned;
 pub mod reproduce;
+pub mod tuning;
 
 use bsmc_sim::{Scenario, SimError};
 

@@ -456,6 +456,38 @@ fn reproduce_into(out: &Path, options: Options) -> Result<String, BoxError> {
         &encoder_figure,
         out,
     ));
+    // the tuned comparison: its searches run on every core, after the runs
+    let pool = rayon::ThreadPoolBuilder::new()
+        .build()
+        .map_err(|e| format!("the tuned comparison's threads: {e}"))?;
+    let searches = (crate::report_tuned::PLANTS.len() * 4) as u64;
+    let bar = ProgressBar::with_draw_target(
+        Some(searches),
+        match progress {
+            Progress::Auto => ProgressDrawTarget::stderr(),
+            Progress::Hidden => ProgressDrawTarget::hidden(),
+        },
+    );
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {pos}/{len} tuned loops {elapsed}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let tuned = crate::report_tuned::study(&pool, || bar.inc(1)).map_err(|e| -> BoxError {
+        if e.is::<crate::interrupt::Interrupted>() {
+            Box::new(crate::interrupt::Interrupted(format!(
+                "{e}; {} marked incomplete",
+                out.join(INCOMPLETE).display()
+            )))
+        } else {
+            e
+        }
+    })?;
+    bar.finish_and_clear();
+    write(
+        &out.join("tuned.json"),
+        &serde_json::to_string_pretty(&tuned)?,
+    )?;
+    report.push_str(&crate::report_tuned::markdown(&tuned));
     write(&out.join("REPORT.md"), &report)?;
     Ok(format!(
         "{} runs in {:.1} s; report: {}, data: {}, figures: {}, logs: {}",

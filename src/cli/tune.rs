@@ -3,7 +3,7 @@
 //! as TOML.
 
 use super::*;
-use bsmc_sim::{evaluate, Candidate, Evaluation, Objective, TuneParam, TuneSpec, Tuner};
+use bsmc_sim::{Objective, TuneParam, TuneSpec, Tuner};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// Search a preset's gains (CMA-ES) for the lowest tracking error on a
@@ -117,12 +117,7 @@ pub(super) fn cmd_tune(a: TuneArgs) -> Result<(), BoxError> {
     );
     interrupt::defer();
     let start = Instant::now();
-    let completed = tuner
-        .run_with(|t, batch| {
-            let evals = evaluate_batch(&pool, t, batch)?;
-            bar.inc(evals.len() as u64);
-            Some(evals)
-        })
+    let completed = bsmc::tuning::run(&mut tuner, &pool, |n| bar.inc(n as u64))
         .map_err(|e| format!("tune: {e}"))?;
     if let Some(best) = tuner.best() {
         bar.set_message(format!("best: evaluation {}", best.0.index));
@@ -152,29 +147,6 @@ pub(super) fn cmd_tune(a: TuneArgs) -> Result<(), BoxError> {
         ))));
     }
     Ok(())
-}
-
-/// One batch in parallel on `pool`, in candidate order; `None` once an
-/// interrupt arrives (the batch is dropped).
-fn evaluate_batch(
-    pool: &rayon::ThreadPool,
-    t: &Tuner,
-    batch: &[Candidate],
-) -> Option<Vec<Evaluation>> {
-    let (base, preset, screen) = (t.base(), t.spec().preset, &t.spec().screen);
-    pool.install(|| {
-        batch
-            .par_iter()
-            .map(|c| {
-                if interrupt::requested() {
-                    None
-                } else {
-                    Some(evaluate(base, preset, c, screen))
-                }
-            })
-            .collect::<Option<Vec<_>>>()
-    })
-    .filter(|_| !interrupt::requested())
 }
 
 fn print_summary(s: &bsmc_sim::TuneSummary, out: &Path, elapsed: Duration) {

@@ -31,9 +31,10 @@ pub enum Rejection {
         /// The analysis' verdict.
         verdict: String,
     },
-    /// The predicted chatter exceeds the budget.
+    /// The predicted chatter (the analysis'), or the chatter measured in
+    /// the run, exceeds the budget.
     Chatter {
-        /// Predicted chatter (V).
+        /// Predicted (or measured) chatter (V).
         predicted_volts: f64,
     },
     /// The run diverged or lost tracking (MODEL.md section 10).
@@ -132,6 +133,13 @@ fn evaluate_outcome(
         predicted_chatter_volts: predicted,
         nominal_rms_error_rad: own.0,
     };
+    // the measured chatter against the same budget: the baselines have no
+    // prediction to screen by, and the budget binds every controller alike
+    if worst.chatter_volts > screen.chatter_budget_volts {
+        return Err(Rejection::Chatter {
+            predicted_volts: worst.chatter_volts,
+        });
+    }
     for p in &screen.robust {
         let perturbed = p.apply(base).map_err(|e| Rejection::Invalid {
             message: format!("perturbed plant {p:?}: {e}"),

@@ -56,9 +56,10 @@ pub struct Screen {
     /// (default 0.999: the analysis' own `stable`, within 1e-3 of 1 is
     /// `marginal`).
     pub max_radius: f64,
-    /// Largest predicted chatter for the scenario's sensor (V; MODEL.md
-    /// section 10's noise budget, 0.5 V). Checked where the sensor has a
-    /// noise model (a resolution or noise); an ideal sensor predicts none.
+    /// Largest chatter (V; MODEL.md section 10's noise budget, 0.5 V):
+    /// the analysis' prediction for the scenario's sensor (a preset's
+    /// candidate, before it runs; an ideal sensor predicts none) and the
+    /// chatter measured in its run (every candidate, the baselines too).
     pub chatter_budget_volts: f64,
     /// Simulated duration (s; `None`: the scenario's).
     pub t_end: Option<f64>,
