@@ -412,21 +412,7 @@ impl Scenario {
             ));
         }
         pos(self.duration_secs, "duration_secs")?;
-        let b = &self.baseline;
-        pos(b.pid_omega_rad_s, "baseline.pid_omega_rad_s")?;
-        pos(b.omega_c_rad_s, "baseline.omega_c_rad_s")?;
-        pos(b.omega_o_rad_s, "baseline.omega_o_rad_s")?;
-        pos(b.b0_scale, "baseline.b0_scale")?;
-        for (v, f) in [
-            (b.pid_kp, "baseline.pid_kp"),
-            (b.pid_ki, "baseline.pid_ki"),
-            (b.pid_kd, "baseline.pid_kd"),
-            (b.pid_filter_secs, "baseline.pid_filter_secs"),
-        ] {
-            if let Some(v) = v {
-                nonneg(v, f)?;
-            }
-        }
+        self.baseline.validate()?;
         if self.duration_secs > MAX_DURATION_SECS {
             return Err(err(
                 "duration_secs",

@@ -351,3 +351,35 @@ impl Default for BaselineSpec {
         }
     }
 }
+
+impl BaselineSpec {
+    /// Every bandwidth and `b0_scale` finite and > 0, every PID gain set
+    /// finite and >= 0; the error names the key.
+    pub(crate) fn validate(&self) -> Result<(), crate::SimError> {
+        let bad = |field: &str, what: &str| crate::SimError::Config {
+            field: format!("baseline.{field}"),
+            message: format!("must be a finite number {what}"),
+        };
+        for (v, f) in [
+            (self.pid_omega_rad_s, "pid_omega_rad_s"),
+            (self.omega_c_rad_s, "omega_c_rad_s"),
+            (self.omega_o_rad_s, "omega_o_rad_s"),
+            (self.b0_scale, "b0_scale"),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(bad(f, "> 0"));
+            }
+        }
+        for (v, f) in [
+            (self.pid_kp, "pid_kp"),
+            (self.pid_ki, "pid_ki"),
+            (self.pid_kd, "pid_kd"),
+            (self.pid_filter_secs, "pid_filter_secs"),
+        ] {
+            if v.is_some_and(|v| !(v.is_finite() && v >= 0.0)) {
+                return Err(bad(f, ">= 0"));
+            }
+        }
+        Ok(())
+    }
+}
