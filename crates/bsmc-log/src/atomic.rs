@@ -129,7 +129,12 @@ fn create_locked(temp: &Path) -> io::Result<File> {
             return refuse("has other hard links");
         }
     }
-    file.set_len(0)?;
+    // only a file left with content is truncated: on ext4 (its default
+    // `auto_da_alloc`) truncating a file to 0 makes its close write the
+    // whole file out synchronously, 9 ms of a 16 ms run for a 5.5 MB log
+    if file.metadata()?.len() > 0 {
+        file.set_len(0)?;
+    }
     Ok(file)
 }
 
