@@ -315,7 +315,7 @@ struct RunArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// Controller preset: bc, bsc, bsdc, bdfc or bsdfc, or a baseline: pid
-    /// or ladrc (their gains in `[baseline]`; with --json, --csv, --t-end).
+    /// or ladrc (their gains in `[baseline]`; docs/TUNE.md).
     #[arg(long, short = 'p', default_value = "bsdfc")]
     preset: String,
     /// Simulated duration (s), overriding the scenario's.

@@ -237,17 +237,6 @@ fn bad_arguments_fail_cleanly() {
     assert_one_line_error(&out, &["/nonexistent/dir/x.toml"]);
     let out = bsmc(&["run", "--preset", "lqr"]);
     assert_one_line_error(&out, &["lqr", "pid", "ladrc"]);
-    // the baselines run with --json, --csv and --t-end only
-    let out = bsmc(&[
-        "run",
-        "--preset",
-        "pid",
-        "--t-end",
-        "1",
-        "--mcap",
-        "/tmp/x.mcap",
-    ]);
-    assert_one_line_error(&out, &["--mcap", "pid"]);
     let out = bsmc(&["run", "--t-end", "1", "--csv", "/nonexistent/dir/out.csv"]);
     assert_one_line_error(&out, &["/nonexistent/dir/out.csv"]);
 }

@@ -234,3 +234,86 @@ fn the_baselines_run_compare_and_tune_beside_the_presets() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The MCAP log of a baseline's run: one message per step per channel, its
+/// own configuration in `bsmc.config`, the printed metrics in `bsmc.summary`,
+/// and the voltages of its `--csv`.
+#[test]
+fn a_baseline_run_logs_to_mcap_with_its_own_configuration() {
+    let dir = tempfile_dir("baseline-logs");
+    for (law, scenario, order) in [("pid", "paper-sim", 2), ("ladrc", "flexible-joint", 4)] {
+        let log = dir.join(format!("{law}.mcap"));
+        let csv = dir.join(format!("{law}.csv"));
+        let metrics = json(&bsmc(&[
+            "run",
+            "-s",
+            scenario,
+            "-p",
+            law,
+            "--t-end",
+            "0.5",
+            "--json",
+            "--mcap",
+            log.to_str().unwrap(),
+            "--csv",
+            csv.to_str().unwrap(),
+        ]));
+        let steps = metrics["steps"].as_u64().unwrap();
+        let bytes = std::fs::read(&log).unwrap();
+        let summary = mcap::read::Summary::read(&bytes)
+            .unwrap()
+            .expect("finished");
+        assert_eq!(summary.stats.unwrap().message_count, 5 * steps);
+        let meta: std::collections::BTreeMap<String, std::collections::BTreeMap<String, String>> =
+            summary
+                .metadata_indexes
+                .iter()
+                .map(|ix| {
+                    let m = mcap::read::metadata(&bytes, ix).unwrap();
+                    (m.name, m.metadata)
+                })
+                .collect();
+        assert_eq!(meta["bsmc.run"]["preset"], law);
+        let cfg: serde_json::Value =
+            serde_json::from_str(&meta["bsmc.config"]["controller"]).unwrap();
+        assert_eq!(cfg["law"], law, "{cfg}");
+        if law == "ladrc" {
+            // the flexible joint's own [baseline]: order 4, omega_c 20 rad/s
+            assert_eq!(cfg["order"], order);
+            assert_eq!(cfg["omega_c"], 20.0);
+        } else {
+            assert!(cfg["kp"].as_f64().unwrap() > 0.0, "{cfg}");
+        }
+        let logged: serde_json::Value =
+            serde_json::from_str(&meta["bsmc.summary"]["metrics"]).unwrap();
+        assert_eq!(logged, metrics);
+        // the control channel's voltages are the run's
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let mut lines = text.lines();
+        let col = lines
+            .next()
+            .unwrap()
+            .split(',')
+            .position(|c| c == "voltage")
+            .unwrap();
+        let want: Vec<f64> = lines
+            .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+            .collect();
+        let got: Vec<f64> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap())
+            .filter(|m| m.channel.topic == bsmc_log::topics::CONTROL)
+            .map(|m| {
+                let r = bsmc_log::AnyRecord::decode(&m.channel.topic, "protobuf", &m.data)
+                    .unwrap()
+                    .to_json();
+                r["voltage"].as_f64().unwrap()
+            })
+            .collect();
+        assert_eq!(got.len() as u64, steps);
+        for (g, w) in got.iter().zip(&want) {
+            assert!((g - w).abs() <= 1e-12 * w.abs().max(1.0), "{g} vs {w}");
+        }
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}

@@ -338,7 +338,12 @@ def simulate(
     Args:
         scenario: a shipped scenario name (``bsmc.scenarios()``) or a path to
             a scenario TOML file.
-        preset: ``"bc"``, ``"bsc"``, ``"bsdc"``, ``"bdfc"`` or ``"bsdfc"``.
+        preset: ``"bc"``, ``"bsc"``, ``"bsdc"``, ``"bdfc"`` or ``"bsdfc"``,
+            or a baseline: ``"pid"`` or ``"ladrc"`` (their gains in the
+            scenario's ``[baseline]`` table, docs/TUNE.md; a baseline
+            estimates nothing, so its estimate columns are 0 and an order-n
+            plant's observer columns NaN; :meth:`Run.to_mcap` logs its own
+            configuration in ``bsmc.config``).
         t_end: simulated duration (s), replacing the scenario's.
         overrides: dotted keys as for the CLI's ``--set``
             (``{"gains.c1": 30.0}``).
@@ -370,7 +375,8 @@ def compare(
 
     Args:
         scenario: a shipped scenario name or a path to a TOML file.
-        presets: preset names (default: all five, in the paper's order).
+        presets: preset names, baselines (``"pid"``, ``"ladrc"``)
+            included (default: the paper's five, in its order).
         t_end, overrides: as for :func:`simulate`.
 
     Returns:

@@ -87,3 +87,54 @@ def test_rejected_inputs_and_an_order_4_reference() -> None:
     pid.step(0.0, 0.1)
     assert pid.step(float("inf"), 0.1).voltage == 0.0
     assert pid.integral > 0.0
+
+
+# --- the baselines in the closed-loop runs: simulate, compare, sweep ---------
+
+@pytest.mark.parametrize("scenario,law", [("paper-sim", "pid"), ("motor-link", "ladrc"),
+                                          ("flexible-joint", "pid")])
+def test_simulate_runs_a_baseline_as_the_cli_does(bsmc_cli, scenario: str, law: str) -> None:
+    run = bsmc.simulate(scenario, law, t_end=0.5)
+    cli = bsmc_cli("run", "-s", scenario, "-p", law, "--t-end", "0.5")
+    assert run.metrics == cli
+    assert run.metrics["preset"] == law and len(run) == run.metrics["steps"]
+    assert np.isfinite(run.voltage).all() and np.isfinite(run.y).all()
+    # a baseline estimates nothing
+    assert (run.x1_hat == 0.0).all() and (run.theta2_norm == 0.0).all()
+
+
+def test_compare_and_sweep_take_baselines(bsmc_cli) -> None:
+    laws = ["pid", "ladrc", "bsdfc"]
+    got = bsmc.compare("paper-sim", laws, t_end=0.5)
+    assert got == bsmc_cli("compare", "-s", "paper-sim", "--presets", ",".join(laws),
+                           "--t-end", "0.5")
+    assert [r["preset"] for r in got["results"]] == laws
+    runs = bsmc.sweep([bsmc.RunSpec("motor-link", law, 0.2) for law in laws])
+    assert [r.metrics["preset"] for r in runs] == laws
+    for r, m in zip(runs, bsmc.compare("motor-link", laws, t_end=0.2)["results"]):
+        assert r.metrics == m
+
+
+def test_where_a_baseline_is_not_taken_the_error_says_where_it_is(tmp_path) -> None:
+    with pytest.raises(bsmc.ConfigError, match="unknown controller \"pidd\".*pid, ladrc"):
+        bsmc.simulate("paper-sim", "pidd")
+    with pytest.raises(bsmc.ConfigError, match="baseline.*simulate, compare, sweep and tune"):
+        bsmc.analyze("paper-sim", "pid")
+    with pytest.raises(bsmc.ConfigError, match="baseline"):
+        bsmc.Controller("ladrc")
+
+
+def test_a_baseline_run_to_mcap_logs_its_own_configuration(tmp_path) -> None:
+    """(test_mcap.py checks the file against the CLI's, message by message.)"""
+    reader_mod = pytest.importorskip("mcap.reader")
+    run = bsmc.simulate("motor-link", "ladrc", t_end=0.2)
+    run.to_mcap(tmp_path / "run.mcap", start_secs=0)
+    with open(tmp_path / "run.mcap", "rb") as fh:
+        reader = reader_mod.make_reader(fh)
+        meta = {m.name: dict(m.metadata) for m in reader.iter_metadata()}
+        n = sum(1 for _ in reader.iter_messages())
+    assert n == 5 * len(run)
+    assert meta["bsmc.run"]["preset"] == "ladrc"
+    import json
+    cfg = json.loads(meta["bsmc.config"]["controller"])
+    assert cfg["law"] == "ladrc" and cfg["order"] == 3 and cfg["omega_c"] == 20.0

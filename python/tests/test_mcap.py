@@ -179,6 +179,9 @@ def read_all(path: Path) -> Tuple[List[Tuple[str, int, int, bytes]], Dict[str, D
     ("paper-experiment", "bc", 1.0),
     ("flexible-joint-disturbed", "bsdfc", 1.0),
     ("motor-link-vertical", "bdfc", 1.0),
+    # the baselines (issue 31): their own configuration in bsmc.config
+    ("paper-sim", "pid", 1.0),
+    ("flexible-joint", "ladrc", 0.5),
 ])
 def test_to_mcap_writes_what_the_cli_writes(tmp_path: Path, scenario: str, preset: str,
                                             t_end: float) -> None:

@@ -9,10 +9,6 @@ pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
         .preset
         .parse()
         .map_err(|e| format!("--preset {}: {e}", a.preset))?;
-    let preset = match law {
-        bsmc_sim::LoopLaw::Preset(p) => p,
-        bsmc_sim::LoopLaw::Baseline(b) => return run_baseline(&a, &scenario, b),
-    };
     if let (Some(csv), Some(mcap)) = (&a.csv, &a.mcap) {
         if same_file(csv, mcap) {
             return Err(format!(
@@ -25,7 +21,7 @@ pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
     }
     // Ctrl-C / SIGTERM stop the loop at the next control step (see run_instrumented).
     interrupt::defer();
-    let (metrics, recording, live) = run_instrumented(&a, &scenario, preset)?;
+    let (metrics, recording, live) = run_instrumented(&a, &scenario, law)?;
     write_outputs(&a, &scenario, &metrics, recording.as_ref())?;
     if let Some(l) = live {
         // --live-keep: every output is written; serve until Ctrl-C
@@ -60,51 +56,6 @@ fn write_outputs(
     Ok(())
 }
 
-/// `bsmc run -p pid|ladrc`: the baseline's loop, printed and (with
-/// `--csv`) recorded. Its MCAP log, live view and real-time pacing are
-/// the presets' (their records carry the paper's law's configuration).
-fn run_baseline(
-    a: &RunArgs,
-    scenario: &bsmc_sim::Scenario,
-    b: bsmc_sim::Baseline,
-) -> Result<(), BoxError> {
-    for (set, flag) in [
-        (a.mcap.is_some(), "--mcap"),
-        (a.live.is_some(), "--live"),
-        (a.realtime, "--realtime"),
-    ] {
-        if set {
-            return Err(format!(
-                "{flag} is for the presets; the baseline {b} runs with --json, --csv and --t-end"
-            )
-            .into());
-        }
-    }
-    let mut recording = match &a.csv {
-        Some(_) => Some(Recording::try_for(scenario, a.t_end)?),
-        None => None,
-    };
-    let opts = RunOptions {
-        t_end: a.t_end,
-        record: false,
-    };
-    interrupt::defer();
-    let metrics = bsmc_sim::run_baseline_with_stop(scenario, b, opts, |s| {
-        if let Some(r) = recording.as_mut() {
-            r.push(s);
-        }
-        stop_if_interrupted()
-    })?;
-    write_outputs(a, scenario, &metrics, recording.as_ref())?;
-    if interrupt::requested() {
-        return Err(Box::new(Interrupted(format!(
-            "run: stopped at {:.3} s",
-            metrics.duration_secs
-        ))));
-    }
-    Ok(())
-}
-
 /// Two paths name one file (the same path, or the same file through another
 /// spelling of its directory).
 pub(super) fn same_file(a: &Path, b: &Path) -> bool {
@@ -118,7 +69,8 @@ pub(super) fn same_file(a: &Path, b: &Path) -> bool {
     a == b || matches!((resolved(a), resolved(b)), (Some(x), Some(y)) if x == y)
 }
 
-/// `run`: the loop through `run_with_stop`, each instant recorded (for --csv),
+/// `run`: the loop of a preset or a baseline (`run_law_with_stop`), each
+/// instant recorded (for --csv),
 /// logged (with --mcap, on the logger's writer thread) and, in real time,
 /// released at its wall-clock instant. The loop stops at the first log
 /// failure, and at the next control step after an interrupt: the MCAP log
@@ -127,7 +79,7 @@ pub(super) fn same_file(a: &Path, b: &Path) -> bool {
 pub(super) fn run_instrumented(
     a: &RunArgs,
     scenario: &bsmc_sim::Scenario,
-    preset: Preset,
+    law: bsmc_sim::LoopLaw,
 ) -> Result<(Metrics, Option<Recording>, Option<LiveServer>), BoxError> {
     let opts = RunOptions {
         t_end: a.t_end,
@@ -227,12 +179,12 @@ pub(super) fn run_instrumented(
             // LogError::Create names the path itself
             let mut log =
                 BackgroundLogger::create(path, options).map_err(|e| format!("--mcap {e}"))?;
-            if let Err(e) = log.write_run_info(&run_info(scenario, preset, opts)?) {
+            if let Err(e) = log.write_run_info(&run_info(scenario, law, opts)?) {
                 drop(log);
                 return Err(mcap_failure(path, e).into());
             }
             let mut failed: Option<LogError> = None;
-            let m = run_with_stop(scenario, preset, opts, |s| {
+            let m = bsmc_sim::run_law_with_stop(scenario, law, opts, |s| {
                 // pace first, so each step is queued at its wall-clock instant
                 pace(s);
                 serve(s)?;
@@ -283,7 +235,7 @@ pub(super) fn run_instrumented(
             }
             m
         }
-        None => run_with_stop(scenario, preset, opts, |s| {
+        None => bsmc_sim::run_law_with_stop(scenario, law, opts, |s| {
             pace(s);
             serve(s)?;
             per_sample(s);

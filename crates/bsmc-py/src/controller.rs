@@ -204,6 +204,19 @@ impl PyController {
             // a lone name that is neither: say both, not only "unknown preset"
             None => {
                 let name = preset.to_string_lossy().into_owned();
+                if <bsmc_sim::Baseline as std::str::FromStr>::from_str(name.trim()).is_ok() {
+                    return guard(|| {
+                        Err(crate::errors::Error::config(
+                            "preset",
+                            format!(
+                                "\"{name}\" is a baseline: its controller is bsmc.Pid or \
+                                 bsmc.Ladrc (bsmc.Controller runs the paper's presets: bc, \
+                                 bsc, bsdc, bdfc, bsdfc)"
+                            ),
+                        )
+                        .into())
+                    });
+                }
                 return guard(|| {
                     let why = bsmc_sim::Scenario::load(&name)
                         .err()

@@ -5,7 +5,7 @@ use std::str::FromStr;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use bsmc_core::Preset;
-use bsmc_sim::Scenario;
+use bsmc_sim::{LoopLaw, Scenario};
 use numpy::{PyArray1, PyArrayDescrMethods, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::exceptions::{PyImportError, PyOverflowError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
@@ -163,8 +163,29 @@ pub(crate) fn load_scenario_at(
     Ok(s)
 }
 
+/// One of the paper's presets (what the controller, `analyze` and
+/// `to_mcap` take); a baseline's name is told where it does run.
 pub(crate) fn parse_preset(name: &str, key: &str) -> Result<Preset, Error> {
-    Preset::from_str(name.trim()).map_err(|e| Error::config(key, format!("{key} {name:?}: {e}")))
+    Preset::from_str(name.trim()).map_err(|e| {
+        if bsmc_sim::Baseline::from_str(name.trim()).is_ok() {
+            Error::config(
+                key,
+                format!(
+                    "{key} {name:?} is a baseline: here only the paper's presets \
+                     (bc, bsc, bsdc, bdfc, bsdfc) are taken; pid and ladrc run in \
+                     simulate, compare, sweep and tune"
+                ),
+            )
+        } else {
+            Error::config(key, format!("{key} {name:?}: {e}"))
+        }
+    })
+}
+
+/// A preset or a baseline (`pid`, `ladrc`): what `simulate`, `compare` and
+/// `sweep` run.
+pub(crate) fn parse_law(name: &str, key: &str) -> Result<LoopLaw, Error> {
+    LoopLaw::from_str(name.trim()).map_err(|e| Error::config(key, format!("{key} {name:?}: {e}")))
 }
 
 /// Converts an array-like of real numbers to a 1-D float64 vector: `TypeError`

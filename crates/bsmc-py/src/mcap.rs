@@ -4,13 +4,12 @@
 use std::collections::HashMap;
 use std::path::PathBuf;
 
-use bsmc_core::Preset;
-use bsmc_sim::{Extra, Recording, RunOptions, Sample, Scenario};
+use bsmc_sim::{Extra, LoopLaw, Recording, RunOptions, Sample, Scenario};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use crate::convert::{load_scenario, override_pairs, parse_preset, real_vector};
+use crate::convert::{load_scenario, override_pairs, parse_law, real_vector};
 use crate::errors::{guard, no_panic, Error};
 
 /// One recorded instant as the simulator's [`Sample`]. The struct literal
@@ -31,7 +30,7 @@ fn write_mcap(
     cols: &HashMap<&'static str, Vec<f64>>,
     metrics: &serde_json::Value,
     scenario: &Scenario,
-    preset: Preset,
+    law: LoopLaw,
     t_end: Option<f64>,
     options: bsmc_log::LogOptions,
 ) -> Result<(), Error> {
@@ -50,7 +49,7 @@ fn write_mcap(
         t_end,
         record: false,
     };
-    let info = run_info(scenario, preset, opts)?;
+    let info = run_info(scenario, law, opts)?;
     // chunks closed by size only (no timed flush): identical runs give identical files
     // a simulated run: no sync to disk on finish (it can be made again)
     let options = options
@@ -139,9 +138,9 @@ pub(crate) fn _write_mcap(
             .map_err(|e| PyValueError::new_err(format!("metrics: {e}")))?;
         py.detach(|| {
             no_panic(|| {
-                let preset = parse_preset(&preset, "preset")?;
+                let law = parse_law(&preset, "preset")?;
                 let options = bsmc_log::LogOptions::new().encoding(encoding).start(start);
-                write_mcap(&path, &cols, &metrics, &s, preset, t_end, options)
+                write_mcap(&path, &cols, &metrics, &s, law, t_end, options)
             })
         })
         .map_err(|e| e.into_pyerr(py))

@@ -8,13 +8,13 @@ use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
 use bsmc_core::{Preset, Reference};
-use bsmc_sim::{run, run_until, Metrics, Recording, RunOptions, Scenario};
+use bsmc_sim::{run, run_law_until, LoopLaw, Metrics, Recording, RunOptions, Scenario};
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rayon::prelude::*;
 
-use crate::convert::{load_scenario, numpy_ready, override_pairs, parse_preset};
+use crate::convert::{load_scenario, numpy_ready, override_pairs, parse_law, parse_preset};
 use crate::ctl::Controller;
 use crate::errors::{guard, no_panic, panic_message, Error};
 
@@ -76,7 +76,7 @@ pub(crate) fn interruptible<T: Send>(
 /// [`Error::Cancelled`]) once `stop()` is true (asked after every step).
 fn run_loaded(
     s: &Scenario,
-    preset: Preset,
+    law: LoopLaw,
     t_end: Option<f64>,
     record: bool,
     stop: &(dyn Fn() -> bool + Sync),
@@ -85,7 +85,7 @@ fn run_loaded(
         if stop() {
             return Err(Error::Cancelled);
         }
-        let (res, stopped) = run_until(s, preset, RunOptions { t_end, record }, stop)?;
+        let (res, stopped) = run_law_until(s, law, RunOptions { t_end, record }, stop)?;
         if stopped {
             return Err(Error::Cancelled);
         }
@@ -101,9 +101,9 @@ fn load_run(
     t_end: Option<f64>,
     sets: &[(String, String)],
     record: bool,
-) -> Result<(Scenario, Preset), Error> {
+) -> Result<(Scenario, LoopLaw), Error> {
     no_panic(|| {
-        let preset = parse_preset(preset, "preset")?;
+        let preset = parse_law(preset, "preset")?;
         let s = load_scenario(scenario, sets)?;
         s.budget(t_end, record)?;
         Ok((s, preset))
@@ -171,12 +171,12 @@ pub(crate) fn _compare(
             no_panic(|| {
                 let s = load_scenario(&scenario, &sets)?;
                 s.budget(t_end, false)?;
-                let presets: Vec<Preset> = match &presets {
+                let presets: Vec<LoopLaw> = match &presets {
                     Some(list) => list
                         .iter()
-                        .map(|p| parse_preset(p, "presets"))
+                        .map(|p| parse_law(p, "presets"))
                         .collect::<Result<_, _>>()?,
-                    None => Preset::ALL.to_vec(),
+                    None => Preset::ALL.iter().map(|&p| p.into()).collect(),
                 };
                 let results: Vec<Metrics> = presets
                     .par_iter()

@@ -63,7 +63,8 @@ pub use runner::{
     RunResult, Sample, MAX_EXTRA_COLUMNS,
 };
 pub use runner_baseline::{
-    run_baseline, run_baseline_with_stop, run_law, run_law_with_stop, Baseline, LoopLaw,
+    run_baseline, run_baseline_with_stop, run_law, run_law_until, run_law_with_stop, Baseline,
+    LoopLaw,
 };
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, BaselineSpec, ControllerSpec, DampingRule, DampingSpec,

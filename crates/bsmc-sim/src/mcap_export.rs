@@ -22,8 +22,9 @@
 
 use std::ops::ControlFlow;
 
-use crate::{run_with_stop, Metrics, RunOptions, Sample, Scenario, SimError};
-use bsmc_core::Preset;
+use crate::{
+    run_law_with_stop, Baseline, LoopLaw, Metrics, RunOptions, Sample, Scenario, SimError,
+};
 /// One control instant as the five records (bsmc-log's, where the loggers take it).
 #[doc(inline)]
 pub use bsmc_log::StepRecords;
@@ -124,24 +125,67 @@ pub fn log_sample<L: LogSink + ?Sized>(
     log.log_step_and_plant(s.t, &r)
 }
 
-/// The run's metadata: scenario, preset, this program's version, the full
-/// controller configuration and the scenario definition.
+/// The run's metadata: scenario, preset (or baseline), this program's
+/// version, the full controller configuration (a baseline's
+/// [`bsmc_core::PidConfig`] or [`bsmc_core::LadrcConfig`], with its `law`)
+/// and the scenario definition.
 pub fn run_info(
     scenario: &Scenario,
-    preset: Preset,
+    law: impl Into<LoopLaw>,
     opts: RunOptions,
 ) -> Result<RunInfo, SimError> {
+    let law = law.into();
     let definition = serde_json::to_value(scenario).map_err(|e| SimError::Serialize {
         what: "the scenario",
         message: e.to_string(),
     })?;
-    let info = RunInfo::new(scenario.name.clone(), preset.name())
+    let info = RunInfo::new(scenario.name.clone(), law.name())
         .application(concat!("bsmc ", env!("CARGO_PKG_VERSION")));
     // the configuration the run's controller is built from, of its order
-    let info = match scenario.order() {
-        3 => info.strict_config(&scenario.strict_config::<3>(preset)?),
-        4 => info.strict_config(&scenario.strict_config::<4>(preset)?),
-        _ => info.controller_config(&scenario.controller_config(preset)?),
+    let info = match law {
+        LoopLaw::Baseline(b) => {
+            // by hand: bsmc-sim builds the core without its `serde` feature
+            let (config, debug) = match b {
+                Baseline::Pid => {
+                    let c = scenario.pid_config()?;
+                    let config = serde_json::json!({
+                        "law": b.name(),
+                        "dt_secs": c.dt_secs,
+                        "v_max_volts": c.v_max_volts,
+                        "kp": c.kp,
+                        "ki": c.ki,
+                        "kd": c.kd,
+                        "derivative_filter_secs": c.derivative_filter_secs,
+                        "feed_forward_gain": c.feed_forward_gain,
+                        "fault_output": format!("{:?}", c.fault_output),
+                    });
+                    (config, format!("{c:?}"))
+                }
+                Baseline::Ladrc => {
+                    let c = scenario.ladrc_config()?;
+                    let config = serde_json::json!({
+                        "law": b.name(),
+                        "order": scenario.order(),
+                        "dt_secs": c.dt_secs,
+                        "v_max_volts": c.v_max_volts,
+                        "omega_c": c.omega_c,
+                        "omega_o": c.omega_o,
+                        "b0": c.b0,
+                        "fault_output": format!("{:?}", c.fault_output),
+                    });
+                    (config, format!("{c:?}"))
+                }
+            };
+            let mut info = info;
+            info.controller = Some(config);
+            info.controller_debug = Some(debug);
+            info
+        }
+        LoopLaw::Preset(preset) => match scenario.order() {
+            3 => info.strict_config(&scenario.strict_config::<3>(preset)?),
+            4 => info.strict_config(&scenario.strict_config::<4>(preset)?),
+            _ => info.controller_config(&scenario.controller_config(preset)?),
+        },
     };
     Ok(info
         .scenario_definition(definition)
@@ -173,14 +217,15 @@ pub enum ExportError {
 /// which is returned.
 pub fn run_logged<L: LogSink + ?Sized>(
     scenario: &Scenario,
-    preset: Preset,
+    law: impl Into<LoopLaw>,
     opts: RunOptions,
     log: &mut L,
     mut also: impl FnMut(&Sample),
 ) -> Result<Metrics, ExportError> {
-    log.write_run_info(&run_info(scenario, preset, opts)?)?;
+    let law = law.into();
+    log.write_run_info(&run_info(scenario, law, opts)?)?;
     let mut failed: Option<LogError> = None;
-    let metrics = run_with_stop(scenario, preset, opts, |s| {
+    let metrics = run_law_with_stop(scenario, law, opts, |s| {
         if let Err(e) = log_sample(log, scenario, s) {
             failed = Some(e);
             return ControlFlow::Break(());

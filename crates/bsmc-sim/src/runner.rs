@@ -330,32 +330,9 @@ pub fn run_until(
     scenario: &Scenario,
     preset: Preset,
     opts: RunOptions,
-    mut stop: impl FnMut() -> bool,
+    stop: impl FnMut() -> bool,
 ) -> Result<(RunResult, bool), SimError> {
-    let mut rec = if opts.record {
-        Some(Recording::try_for(scenario, opts.t_end)?)
-    } else {
-        None
-    };
-    let mut stopped = false;
-    let metrics = run_with_stop(scenario, preset, opts, |s| {
-        if let Some(r) = rec.as_mut() {
-            r.push(s);
-        }
-        if stop() {
-            stopped = true;
-            ControlFlow::Break(())
-        } else {
-            ControlFlow::Continue(())
-        }
-    })?;
-    Ok((
-        RunResult {
-            metrics,
-            recording: rec,
-        },
-        stopped,
-    ))
+    crate::run_law_until(scenario, preset.into(), opts, stop)
 }
 
 /// Runs one closed loop, handing every control instant to `sink`.

@@ -11,7 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use crate::metrics::{Finish, Metrics, Tally};
-use crate::runner::{RunOptions, Sample};
+use crate::runner::{Recording, RunOptions, RunResult, Sample};
 use crate::runner_n::OrderNPlant;
 use crate::scenario::{PlantKind, Scenario};
 
@@ -368,4 +368,40 @@ pub fn run_law_with_stop(
         LoopLaw::Preset(p) => crate::run_with_stop(scenario, p, opts, sink),
         LoopLaw::Baseline(b) => run_baseline_with_stop(scenario, b, opts, sink),
     }
+}
+
+/// [`crate::run_until`] for a preset or a baseline: the metrics and, if
+/// `opts.record`, the recording (a baseline estimates nothing: its estimate
+/// columns are 0, as [`run_baseline_with_stop`] says), stopped early once `stop()`
+/// is true (asked after every step; the `bool` says whether it was).
+pub fn run_law_until(
+    scenario: &Scenario,
+    law: LoopLaw,
+    opts: RunOptions,
+    mut stop: impl FnMut() -> bool,
+) -> Result<(RunResult, bool), SimError> {
+    let mut rec = if opts.record {
+        Some(Recording::try_for(scenario, opts.t_end)?)
+    } else {
+        None
+    };
+    let mut stopped = false;
+    let metrics = run_law_with_stop(scenario, law, opts, |s| {
+        if let Some(r) = rec.as_mut() {
+            r.push(s);
+        }
+        if stop() {
+            stopped = true;
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })?;
+    Ok((
+        RunResult {
+            metrics,
+            recording: rec,
+        },
+        stopped,
+    ))
 }
