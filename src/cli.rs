@@ -443,7 +443,8 @@ struct ReproduceArgs {
 struct AnalyzeArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
-    /// Controller preset.
+    /// Controller preset, or a baseline: pid or ladrc (its linear loop's
+    /// spectral radius; no --grid).
     #[arg(long, short = 'p', default_value = "bsdfc")]
     preset: String,
     /// Print the analysis as one JSON object.

@@ -317,3 +317,46 @@ fn a_baseline_run_logs_to_mcap_with_its_own_configuration() {
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// `bsmc analyze -p pid|ladrc`: the baseline's linear loop, stable as
+/// shipped on the order-n plants, unstable with a late sensor and fast
+/// gains; no stability map for a baseline.
+#[test]
+fn analyze_takes_the_baselines() {
+    for (law, scenario, order) in [("ladrc", "motor-link", 3), ("pid", "flexible-joint", 4)] {
+        let a = json(&bsmc(&["analyze", "-s", scenario, "-p", law, "--json"]));
+        assert_eq!(a["preset"], law);
+        assert_eq!(a["order"], order);
+        assert_eq!(a["verdict"], "stable", "{a}");
+        let r = a["spectral_radius"].as_f64().unwrap();
+        assert!(r > 0.9 && r < 1.0, "{a}");
+        // eigenvalues: plant, law (PID 3 states, LADRC n + 1), largest first
+        let eig = a["eigenvalues"].as_array().unwrap();
+        let law_states = if law == "pid" { 3 } else { order + 1 };
+        assert_eq!(eig.len(), order + law_states);
+        let modulus = |e: &serde_json::Value| e[0].as_f64().unwrap().hypot(e[1].as_f64().unwrap());
+        assert!((modulus(&eig[0]) - r).abs() < 1e-12);
+    }
+    let a = json(&bsmc(&[
+        "analyze",
+        "-p",
+        "pid",
+        "--set",
+        "baseline.pid_omega_rad_s=400",
+        "--set",
+        "sensor.latency_samples=3",
+        "--json",
+    ]));
+    assert_eq!(a["verdict"], "unstable", "{a}");
+    let out = bsmc(&[
+        "analyze",
+        "-p",
+        "ladrc",
+        "--grid",
+        "controller.dt_secs=0.001:0.004:3",
+        "--grid",
+        "baseline.omega_c_rad_s=5:20:3",
+    ]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--grid is for the presets"));
+}

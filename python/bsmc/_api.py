@@ -406,7 +406,12 @@ def analyze(
     Args:
         scenario: a shipped scenario name or a path to a TOML file (its
             gains, rates and sample period are analysed).
-        preset: ``"bc"``, ``"bsc"``, ``"bsdc"``, ``"bdfc"`` or ``"bsdfc"``.
+        preset: ``"bc"``, ``"bsc"``, ``"bsdc"``, ``"bdfc"`` or ``"bsdfc"``,
+            or a baseline, ``"pid"`` or ``"ladrc"``: then the dict of
+            ``bsmc analyze -p pid --json`` (``spectral_radius``, ``verdict``,
+            ``eigenvalues``, ``drive_gain``, ``true_plant_radius``,
+            ``summary``: the baseline's linear loop on the joint while it
+            moves, docs/TUNE.md).
         overrides: dotted keys as for ``--set``, e.g.
             ``{"controller.dt_secs": 0.004}``.
 

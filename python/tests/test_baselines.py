@@ -118,8 +118,6 @@ def test_compare_and_sweep_take_baselines(bsmc_cli) -> None:
 def test_where_a_baseline_is_not_taken_the_error_says_where_it_is(tmp_path) -> None:
     with pytest.raises(bsmc.ConfigError, match="unknown controller \"pidd\".*pid, ladrc"):
         bsmc.simulate("paper-sim", "pidd")
-    with pytest.raises(bsmc.ConfigError, match="baseline.*simulate, compare, sweep and tune"):
-        bsmc.analyze("paper-sim", "pid")
     with pytest.raises(bsmc.ConfigError, match="baseline"):
         bsmc.Controller("ladrc")
 
@@ -138,3 +136,15 @@ def test_a_baseline_run_to_mcap_logs_its_own_configuration(tmp_path) -> None:
     import json
     cfg = json.loads(meta["bsmc.config"]["controller"])
     assert cfg["law"] == "ladrc" and cfg["order"] == 3 and cfg["omega_c"] == 20.0
+
+
+def test_analyze_takes_a_baseline_as_the_cli_does(bsmc_cli) -> None:
+    for scenario, law in [("paper-sim", "pid"), ("flexible-joint", "ladrc")]:
+        a = bsmc.analyze(scenario, law)
+        assert a == bsmc_cli("analyze", "-s", scenario, "-p", law)
+        assert a["preset"] == law and a["verdict"] == "stable"
+        assert 0.0 < a["spectral_radius"] < 1.0
+    # a late sensor and fast gains break the PID's loop
+    a = bsmc.analyze("paper-sim", "pid", overrides={"baseline.pid_omega_rad_s": 400.0,
+                                                    "sensor.latency_samples": 3})
+    assert a["verdict"] == "unstable" and a["spectral_radius"] > 1.0

@@ -108,13 +108,70 @@ pub(super) fn cmd_sweep(a: SweepArgs) -> Result<(), BoxError> {
     Ok(())
 }
 
+/// `bsmc analyze -p pid|ladrc` as text.
+fn render_baseline(r: &bsmc_sim::BaselineAnalysis) -> String {
+    let eig: Vec<String> = r
+        .eigenvalues
+        .iter()
+        .take(6)
+        .map(|&(re, im)| {
+            if im == 0.0 {
+                format!("{re:.4}")
+            } else if im > 0.0 {
+                format!("{re:.4}+{im:.4}i")
+            } else {
+                format!("{re:.4}-{:.4}i", -im)
+            }
+        })
+        .collect();
+    let mut s = format!(
+        "scenario {}  baseline {}  T = {} ms  order {}\n\
+         spectral radius      {:.6} ({})\n\
+         eigenvalues          {}{}\n\
+         drive gain           {:.4e} per V (the deadzone's slope; latency {} samples)\n",
+        r.scenario,
+        r.preset,
+        r.dt_secs * 1e3,
+        r.order,
+        r.spectral_radius,
+        r.verdict,
+        eig.join(", "),
+        if r.eigenvalues.len() > 6 { ", ..." } else { "" },
+        r.drive_gain,
+        r.latency_samples,
+    );
+    if let Some(t) = r.true_plant_radius {
+        s += &format!("true plant           {t:.6}\n");
+    }
+    s += "the linear loop: unsaturated, at the operating point (docs/TUNE.md)\n";
+    s
+}
+
 pub(super) fn cmd_analyze(a: AnalyzeArgs) -> Result<(), BoxError> {
     use bsmc::analyze::{analyze_scenario, draw_map, radius_grid, render, GridAxis};
     let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
-    let preset: Preset = a
+    let law: bsmc_sim::LoopLaw = a
         .preset
         .parse()
         .map_err(|e| format!("--preset {}: {e}", a.preset))?;
+    let preset = match law {
+        bsmc_sim::LoopLaw::Preset(p) => p,
+        bsmc_sim::LoopLaw::Baseline(b) => {
+            if !a.grid.is_empty() {
+                return Err(format!(
+                    "--grid is for the presets; `analyze -p {b}` gives the baseline's radius"
+                )
+                .into());
+            }
+            let r = bsmc_sim::analyze_baseline(&scenario, b)?;
+            if a.json {
+                outln!("{}", serde_json::to_string(&r)?);
+            } else {
+                out!("{}", render_baseline(&r));
+            }
+            return Ok(());
+        }
+    };
     match a.grid.len() {
         0 => {
             let r = analyze_scenario(&scenario, preset)?;

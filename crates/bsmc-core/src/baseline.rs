@@ -23,6 +23,65 @@ mod pid;
 pub use ladrc::{Ladrc, LadrcConfig, MAX_ORDER as LADRC_MAX_ORDER};
 pub use pid::{Pid, PidConfig};
 
+/// The most states a [`LinearLaw`] has: LADRC's `N + 1` at its largest order.
+pub const LINEAR_LAW_MAX_STATES: usize = LADRC_MAX_ORDER + 1;
+
+/// A baseline's law as a linear map, unsaturated, around a constant zero
+/// reference: its state `sigma` (the first `dim` entries) and the
+/// measurement `y` give the voltage and the next state,
+///
+/// ```text
+/// u_k         = C sigma_k + D y_k
+/// sigma_(k+1) = A sigma_k + B y_k
+/// ```
+///
+/// exactly what its `step` computes there once it has taken its first
+/// step ([`Pid::linear_law`], [`Ladrc::linear_law`]; unit tests replay
+/// `step` through it). With a sampled plant it closes the loop whose
+/// spectral radius `bsmc analyze -p pid|ladrc` reports. In `f64`, whatever
+/// the controller's `T`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinearLaw {
+    /// The state's dimension (PID 3: filtered velocity, integral, last
+    /// reading; LADRC `N + 1`: the ESO's estimates, in its scaled coordinates).
+    pub dim: usize,
+    /// `A` (rows and columns beyond `dim` are 0).
+    pub a: [[f64; LINEAR_LAW_MAX_STATES]; LINEAR_LAW_MAX_STATES],
+    /// `B`.
+    pub b: [f64; LINEAR_LAW_MAX_STATES],
+    /// `C`.
+    pub c: [f64; LINEAR_LAW_MAX_STATES],
+    /// `D`.
+    pub d: f64,
+}
+
+impl LinearLaw {
+    /// One step of the map: the voltage, `sigma` advanced in place.
+    pub fn step(&self, sigma: &mut [f64; LINEAR_LAW_MAX_STATES], y: f64) -> f64 {
+        let n = self.dim.min(LINEAR_LAW_MAX_STATES);
+        let u = self
+            .c
+            .iter()
+            .zip(sigma.iter())
+            .take(n)
+            .map(|(c, x)| c * x)
+            .sum::<f64>()
+            + self.d * y;
+        let mut next = [0.0; LINEAR_LAW_MAX_STATES];
+        for ((row, b), out) in self.a.iter().zip(&self.b).zip(next.iter_mut()).take(n) {
+            *out = row
+                .iter()
+                .zip(sigma.iter())
+                .take(n)
+                .map(|(a, x)| a * x)
+                .sum::<f64>()
+                + b * y;
+        }
+        *sigma = next;
+        u
+    }
+}
+
 use crate::config::FaultOutput;
 use crate::output::{Faults, StepInput, StepOutput, Terms};
 use crate::strict::ReferenceN;

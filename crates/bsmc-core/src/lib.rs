@@ -37,7 +37,9 @@ mod serde_arrays;
 mod sincos_f32;
 mod strict;
 
-pub use baseline::{Ladrc, LadrcConfig, Pid, PidConfig, LADRC_MAX_ORDER};
+pub use baseline::{
+    Ladrc, LadrcConfig, LinearLaw, Pid, PidConfig, LADRC_MAX_ORDER, LINEAR_LAW_MAX_STATES,
+};
 pub use config::{
     BoundaryLayer, ControllerConfig, DampingScale, FaultOutput, FwnnChannel, Gains,
     MeasurementGate, NominalPlant, ObserverDrive, ObserverGains, SaturationFreeze,

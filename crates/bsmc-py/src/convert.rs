@@ -163,8 +163,8 @@ pub(crate) fn load_scenario_at(
     Ok(s)
 }
 
-/// One of the paper's presets (what the controller, `analyze` and
-/// `to_mcap` take); a baseline's name is told where it does run.
+/// One of the paper's presets (what `bsmc.Controller` and the step
+/// timing take); a baseline's name is told where it does run.
 pub(crate) fn parse_preset(name: &str, key: &str) -> Result<Preset, Error> {
     Preset::from_str(name.trim()).map_err(|e| {
         if bsmc_sim::Baseline::from_str(name.trim()).is_ok() {
@@ -173,7 +173,7 @@ pub(crate) fn parse_preset(name: &str, key: &str) -> Result<Preset, Error> {
                 format!(
                     "{key} {name:?} is a baseline: here only the paper's presets \
                      (bc, bsc, bsdc, bdfc, bsdfc) are taken; pid and ladrc run in \
-                     simulate, compare, sweep and tune"
+                     simulate, compare, sweep, analyze and tune"
                 ),
             )
         } else {

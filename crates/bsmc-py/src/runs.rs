@@ -207,9 +207,11 @@ pub(crate) fn _analyze(
         // extreme setting 0.14 s), on a worker so that Ctrl-C is seen meanwhile
         interruptible(py, |_| {
             let s = load_scenario(&scenario, &sets)?;
-            let p = parse_preset(&preset, "preset")?;
-            let a = bsmc_sim::analyze_scenario(&s, p)?;
-            serde_json::to_string(&a).map_err(|e| Error::Internal(e.to_string()))
+            let json = match parse_law(&preset, "preset")? {
+                LoopLaw::Preset(p) => serde_json::to_string(&bsmc_sim::analyze_scenario(&s, p)?),
+                LoopLaw::Baseline(b) => serde_json::to_string(&bsmc_sim::analyze_baseline(&s, b)?),
+            };
+            json.map_err(|e| Error::Internal(e.to_string()))
         })
     })
 }

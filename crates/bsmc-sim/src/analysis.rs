@@ -171,7 +171,7 @@ pub struct JointCheck {
     pub verdict: &'static str,
 }
 
-fn verdict_name(v: Verdict) -> &'static str {
+pub(crate) fn verdict_name(v: Verdict) -> &'static str {
     match v {
         Verdict::Stable => "stable",
         Verdict::Marginal => "marginal",

@@ -20,6 +20,7 @@
 
 // The modules are private: every public item is exported once, here.
 mod analysis;
+mod analysis_baseline;
 mod error;
 mod excite;
 mod faults;
@@ -40,6 +41,7 @@ pub use analysis::{
     analyze_config, analyze_order_n, analyze_scenario, radius_grid, render, Analysis, Eigen,
     GridAxis, JointCheck, Margin, NoiseGainReport,
 };
+pub use analysis_baseline::{analyze_baseline, baseline_loop, BaselineAnalysis};
 pub use error::{derived_from, scenario_key, SimError};
 pub use excite::{
     check_excitable, design_excitation, excitation_scenario, Excitation, ExciteSpec, Segment,

@@ -27,7 +27,7 @@
 // fields are private, so no `Ladrc` of another `N` exists).
 #![allow(clippy::indexing_slicing, clippy::needless_range_loop)]
 
-use super::{all_finite, Contract};
+use super::{all_finite, Contract, LinearLaw, LINEAR_LAW_MAX_STATES};
 use crate::config::FaultOutput;
 use crate::error::{check, ConfigError};
 use crate::output::{StepInput, StepOutput};
@@ -209,6 +209,66 @@ impl<T: Real, const N: usize> Ladrc<T, N> {
             }
         }
         z
+    }
+
+    /// The law as a linear map ([`LinearLaw`]) on the ESO's scaled
+    /// estimates `z~` after the last correction: with `F z~` the voltage
+    /// (`-(sum_i k_i z~_i / T^(i-1) + z~_(N+1) / T^N) / b0` at a zero
+    /// reference), the prediction `M = Phi + Gamma F` with the voltage last
+    /// applied, then the correction, `A = (I - L e_1') M`, `B = L`, `C = F
+    /// A`, `D = F L`.
+    pub fn linear_law(&self) -> LinearLaw
+    where
+        T: Into<f64>,
+    {
+        let d = N + 1;
+        let b0: f64 = self.cfg.b0.into();
+        let mut f = [0.0; LINEAR_LAW_MAX_STATES];
+        for i in 0..N {
+            let (k, s): (f64, f64) = (self.law[i].into(), self.scale[i].into());
+            f[i] = -k / (s * b0);
+        }
+        f[N] = -1.0 / (Into::<f64>::into(self.scale[N]) * b0);
+        let mut m = [[0.0; LINEAR_LAW_MAX_STATES]; LINEAR_LAW_MAX_STATES];
+        for i in 0..d {
+            for j in 0..d {
+                m[i][j] =
+                    Into::<f64>::into(self.phi[i][j]) + Into::<f64>::into(self.gamma[i]) * f[j];
+            }
+        }
+        let gain: [f64; LINEAR_LAW_MAX_STATES] = core::array::from_fn(|i| self.gain[i].into());
+        let mut law = LinearLaw {
+            dim: d,
+            a: [[0.0; LINEAR_LAW_MAX_STATES]; LINEAR_LAW_MAX_STATES],
+            b: [0.0; LINEAR_LAW_MAX_STATES],
+            c: [0.0; LINEAR_LAW_MAX_STATES],
+            d: (0..d).map(|i| f[i] * gain[i]).sum(),
+        };
+        for i in 0..d {
+            for j in 0..d {
+                law.a[i][j] = m[i][j] - gain[i] * m[0][j];
+            }
+            law.b[i] = gain[i];
+        }
+        for j in 0..d {
+            law.c[j] = (0..d).map(|i| f[i] * law.a[i][j]).sum();
+        }
+        law
+    }
+
+    /// The state of [`Ladrc::linear_law`]: the scaled estimates `z~` (0
+    /// before the first step).
+    pub fn linear_state(&self) -> [f64; LINEAR_LAW_MAX_STATES]
+    where
+        T: Into<f64>,
+    {
+        let mut s = [0.0; LINEAR_LAW_MAX_STATES];
+        if let Some(z) = &self.z {
+            for (out, v) in s.iter_mut().zip(z) {
+                *out = (*v).into();
+            }
+        }
+        s
     }
 
     /// Back to the state before the first step.

@@ -17,7 +17,7 @@
 //! feed-forward is the nominal model's inverse, `y^(n) = b0 u`: `b0` is the
 //! chain's input gain (the link: `b_u_hat = K_u / J`).
 
-use super::Contract;
+use super::{Contract, LinearLaw, LINEAR_LAW_MAX_STATES};
 use crate::config::FaultOutput;
 use crate::error::{check, ConfigError};
 use crate::output::{StepInput, StepOutput};
@@ -134,6 +134,46 @@ impl<T: Real, const N: usize> Pid<T, N> {
     /// The filtered measured velocity `v` (rad/s).
     pub fn velocity(&self) -> T {
         self.velocity
+    }
+
+    /// The law as a linear map ([`LinearLaw`]) on the state `(v, I,
+    /// y_prev)`: with `e = -y`, `v' = a v + (1 - a)(y - y_prev)/T`,
+    /// `I' = I + ki T e` and `u = kp e - kd v' + I'` (the feed-forward is 0
+    /// at a constant reference).
+    pub fn linear_law(&self) -> LinearLaw
+    where
+        T: Into<f64>,
+    {
+        let c = &self.cfg;
+        let (a, dt): (f64, f64) = (self.filter.into(), c.dt_secs.into());
+        let (kp, ki, kd): (f64, f64, f64) = (c.kp.into(), c.ki.into(), c.kd.into());
+        let slope = (1.0 - a) / dt;
+        let mut law = LinearLaw {
+            dim: 3,
+            a: [[0.0; LINEAR_LAW_MAX_STATES]; LINEAR_LAW_MAX_STATES],
+            b: [0.0; LINEAR_LAW_MAX_STATES],
+            c: [0.0; LINEAR_LAW_MAX_STATES],
+            d: -kp - kd * slope - ki * dt,
+        };
+        law.a[0][0] = a;
+        law.a[0][2] = -slope;
+        law.a[1][1] = 1.0;
+        law.b[..3].copy_from_slice(&[slope, -ki * dt, 1.0]);
+        law.c[..3].copy_from_slice(&[-kd * a, 1.0, kd * slope]);
+        law
+    }
+
+    /// The state of [`Pid::linear_law`]: `(v, I, y_prev)` (`y_prev` 0
+    /// before the first step).
+    pub fn linear_state(&self) -> [f64; LINEAR_LAW_MAX_STATES]
+    where
+        T: Into<f64>,
+    {
+        let mut s = [0.0; LINEAR_LAW_MAX_STATES];
+        s[0] = self.velocity.into();
+        s[1] = self.integral.into();
+        s[2] = self.y_prev.map_or(0.0, Into::into);
+        s
     }
 
     /// Back to the state before the first step.

@@ -205,6 +205,65 @@ where
 }
 
 impl<const N: usize> StrictPlant<N> {
+    /// The plant under a zero-order hold of the voltage over `dt_secs`,
+    /// exactly (the matrix exponential of `[[A, B], [0, 0]] dt`): `x_(k+1) =
+    /// Phi x_k + Gamma V_k`, the state `x_1 .. x_N` and then one bristle
+    /// state per friction channel that is not folded into the position
+    /// below it. Presliding friction is a spring to the bristles' anchor:
+    /// where the channel below the velocity is its position (`x_(i-1)' =
+    /// x_i`, no coupling in that row), `z = scale x_(i-1)` up to a constant,
+    /// and a separate bristle state would only add the conserved quantity
+    /// `z - scale x_(i-1)` (an eigenvalue at exactly 1 that is no mode of the
+    /// loop). There the friction enters `A` as that spring; elsewhere `z` is
+    /// a state of its own. The loop analyses of the paper's law and of the
+    /// baselines ([`crate::LinearLaw`]) hold the plant this way.
+    pub fn sampled(&self, dt_secs: f64) -> Result<(DMatrix<f64>, DVector<f64>), ConfigError> {
+        let mut plant_friction = Vec::new();
+        for (i, f) in self.friction.iter().enumerate() {
+            if let Some((b, scale, sigma0, viscous)) = *f {
+                plant_friction.push(PlantFriction {
+                    channel: i,
+                    b,
+                    scale,
+                    sigma0,
+                    // sigma1 + sigma2
+                    viscous,
+                });
+            }
+        }
+        let (folded, plant_friction): (Vec<PlantFriction>, Vec<PlantFriction>) =
+            plant_friction.into_iter().partition(|f| {
+                f.channel >= 1 && (0..N).all(|j| self.linear[(f.channel - 1, j)] == 0.0)
+            });
+        let np = N + plant_friction.len();
+        let mut big = DMatrix::<f64>::zeros(np + 1, np + 1);
+        for i in 0..N {
+            for j in 0..N {
+                big[(i, j)] = self.linear[(i, j)];
+            }
+            if i + 1 < N {
+                big[(i, i + 1)] += 1.0;
+            }
+        }
+        for f in &folded {
+            big[(f.channel, f.channel)] -= f.b * f.viscous * f.scale;
+            big[(f.channel, f.channel - 1)] -= f.b * f.sigma0 * f.scale;
+        }
+        for (k, f) in plant_friction.iter().enumerate() {
+            big[(f.channel, f.channel)] -= f.b * f.viscous * f.scale;
+            big[(f.channel, N + k)] -= f.b * f.sigma0;
+            big[(N + k, f.channel)] = f.scale;
+        }
+        big[(N - 1, np)] = self.b_u;
+        let e = (big * dt_secs).exp();
+        if dt_secs.is_nan() || dt_secs <= 0.0 || !e.iter().all(|x| x.is_finite()) {
+            return Err(ConfigError::OutOfRange { field: "dt_secs" });
+        }
+        let phi_p = e.view((0, 0), (np, np)).into_owned();
+        let g_p: DVector<f64> = e.view((0, np), (np, 1)).column(0).into_owned();
+        Ok((phi_p, g_p))
+    }
+
     /// The plant [`analyze_strict`] takes for `cfg`: its nominal model, the
     /// friction observers' initial estimates as the plant's presliding
     /// friction, the drive gain `b_u_hat`.
@@ -286,76 +345,26 @@ where
         f.enabled = false;
     }
     let compensate = c.switches.friction_compensation;
-    let mut plant_friction = Vec::new();
     for f in c.friction.iter_mut().flatten() {
         // the parameter laws off: the analysis is of the loop, not of learning
         f.observer.gate_rad = 0.0;
-    }
-    for (i, f) in plant.friction.iter().enumerate() {
-        if let Some((b, scale, sigma0, viscous)) = *f {
-            plant_friction.push(PlantFriction {
-                channel: i,
-                b,
-                scale,
-                sigma0,
-                // sigma1 + sigma2
-                viscous,
-            });
-        }
     }
     c.v_max_volts = 1e12;
     let base = StrictSmc::new(c)?;
     let phi = base.boundary_layer();
     let sliding = c.switches.sliding_mode;
     let filtered = matches!(c.derivatives, Derivatives::CommandFiltered { .. });
-    // Presliding friction is a spring to the bristles' anchor: where the
-    // channel below the velocity is its position (`x_(i-1)' = x_i`, no
-    // coupling in that row), `z = scale x_(i-1)` up to a constant, and a
-    // separate bristle state would only add the conserved quantity
-    // `z - scale x_(i-1)` (an eigenvalue at exactly 1 that is no mode of the
-    // loop). There the friction enters `A` as that spring; elsewhere `z`
-    // is a state of its own.
     // the friction observers' channels (the controller's `z_hat` states)
     let channels: Vec<usize> = (0..N).filter(|&i| c.friction[i].is_some()).collect();
-    let (folded, plant_friction): (Vec<PlantFriction>, Vec<PlantFriction>) = plant_friction
-        .into_iter()
-        .partition(|f| f.channel >= 1 && (0..N).all(|j| plant.linear[(f.channel - 1, j)] == 0.0));
-    let nf = plant_friction.len();
+    let (phi_p, g_p) = plant.sampled(c.dt_secs)?;
+    let np = phi_p.nrows();
     let nz = if compensate { channels.len() } else { 0 };
-    let np = N + nf;
     let n_obs = np + N;
     let n_ctl = n_obs + nz;
     let n_lat = n_ctl + if filtered { 3 * (N - 1) } else { 0 };
     // the delay line of readings (newest first), then the noise input / the
     // voltage output as one more coordinate
     let dim = n_lat + lat;
-
-    // the plant with friction, zero-order hold of [[A, B], [0, 0]]
-    let mut big = DMatrix::<f64>::zeros(np + 1, np + 1);
-    for i in 0..N {
-        for j in 0..N {
-            big[(i, j)] = plant.linear[(i, j)];
-        }
-        if i + 1 < N {
-            big[(i, i + 1)] += 1.0;
-        }
-    }
-    for f in &folded {
-        big[(f.channel, f.channel)] -= f.b * f.viscous * f.scale;
-        big[(f.channel, f.channel - 1)] -= f.b * f.sigma0 * f.scale;
-    }
-    for (k, f) in plant_friction.iter().enumerate() {
-        big[(f.channel, f.channel)] -= f.b * f.viscous * f.scale;
-        big[(f.channel, N + k)] -= f.b * f.sigma0;
-        big[(N + k, f.channel)] = f.scale;
-    }
-    big[(N - 1, np)] = plant.b_u;
-    let e = (big * c.dt_secs).exp();
-    if !e.iter().all(|x| x.is_finite()) {
-        return Err(ConfigError::OutOfRange { field: "dt_secs" });
-    }
-    let phi_p = e.view((0, 0), (np, np)).into_owned();
-    let g_p: DVector<f64> = e.view((0, np), (np, 1)).column(0).into_owned();
 
     let rejected = core::cell::Cell::new(false);
     // one period from the full state x and the reading's noise x[dim];

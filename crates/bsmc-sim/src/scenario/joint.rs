@@ -15,6 +15,7 @@
 //! nominal analysis.
 
 use bsmc_core::{DeadzoneEstimate, LinearizationOptions, Preset, StrictConfig, StrictPlant};
+use nalgebra::SMatrix;
 
 use super::build::link_params_of;
 use super::order_n::strict_model;
@@ -136,6 +137,49 @@ impl Scenario {
             b_u: model.b_u * self.deadzone_gain(spec, preset, &cfg.deadzone.initial),
             linear: model.linear,
             friction,
+        }
+    }
+
+    /// The plant a baseline's loop analysis linearises (`bsmc analyze -p
+    /// pid|ladrc`, [`crate::analyze_baseline`]): the joint while it moves,
+    /// the loop that tracks. The order-`N` model of `spec` (the link's rigid
+    /// body for `N = 2`) with gravity's slope at `q0` in its couplings (a
+    /// baseline cancels no gravity: its integral or its ESO carries it),
+    /// friction's viscous part `sigma2` (the bristles deflected: the
+    /// presliding spring of the linearisation at rest would add a mode of
+    /// ~10 s, an integrating loop hunting against stiction, which no
+    /// tracking run shows), and the drive's gain through the deadzone's
+    /// slope on the side of the holding voltage, or where the link holds
+    /// nothing (the holding voltage inside the deadzone, where a loop at
+    /// rest is open) the mean of both sides'.
+    pub(crate) fn baseline_plant<const N: usize>(&self, truth: bool) -> StrictPlant<N> {
+        let spec = &self.analysed_spec(truth);
+        let d = self.holding_output(spec);
+        let slope = if d.abs() <= AT_REST_VOLTS {
+            0.5 * (spec.m_r + spec.m_l)
+        } else if d > 0.0 {
+            spec.m_r
+        } else {
+            spec.m_l
+        };
+        let (b_u, mut linear, gravity, (fc, b, scale)) =
+            if N == 2 || self.plant.kind == PlantKind::Link {
+                let p = link_params_of(spec);
+                let j = p.inertia_kg_m2(p.mass_kg);
+                let g = spec.gravity_torque_peak_nm() / j;
+                (p.torque_gain() / j, SMatrix::zeros(), g, (1, 1.0 / j, 1.0))
+            } else {
+                let m = strict_model::<N>(spec);
+                (m.b_u, m.linear, -m.gravity[1], m.friction)
+            };
+        // x_2' = .. - g cos(x_1): the slope g sin(q0)
+        linear[(1, 0)] += gravity * self.q0_rad.sin();
+        // x_c' = .. - b F, F = sigma2 v, v = scale x_c
+        linear[(fc, fc)] -= b * spec.sigma2 * scale;
+        StrictPlant {
+            b_u: b_u * slope,
+            linear,
+            friction: [None; N],
         }
     }
 

@@ -1,0 +1,175 @@
+//! The sampled-loop analysis of a baseline (issue 31: `bsmc analyze -p
+//! pid|ladrc`): the spectral radius of one control period of the linear
+//! loop, the baseline's law as its exact linear map
+//! ([`bsmc_core::LinearLaw`], unsaturated, at a constant reference) closed
+//! around the scenario's plant linearised at the operating point
+//! (the joint while it moves: the couplings with gravity's slope, the
+//! viscous friction, the drive's gain through the deadzone's slope) and
+//! held over the period exactly ([`StrictPlant::sampled`]), with the
+//! sensor's latency as a delay line of readings.
+//!
+//! Unlike the paper's law the baselines are linear, so the loop's Jacobian
+//! is written out, not differenced; its eigenvalues are taken after
+//! balancing ([`bsmc_core::balanced_eigenvalues`]) as the presets' are.
+
+use bsmc_core::{balanced_eigenvalues, Ladrc, LinearLaw, Pid, StrictPlant, Verdict};
+use nalgebra::DMatrix;
+use serde::Serialize;
+
+use crate::error::SimError;
+use crate::runner_baseline::Baseline;
+use crate::scenario::Scenario;
+
+/// The most latency samples the analysis takes (as the presets').
+const MAX_LATENCY: u32 = 64;
+
+/// `bsmc analyze -p pid|ladrc`: the baseline's linearised sampled loop.
+#[derive(Clone, Debug, Serialize)]
+pub struct BaselineAnalysis {
+    /// Scenario name.
+    pub scenario: String,
+    /// `pid` or `ladrc`.
+    pub preset: &'static str,
+    /// The control period (s).
+    pub dt_secs: f64,
+    /// The plant's order.
+    pub order: usize,
+    /// The sensor's latency in the loop (samples).
+    pub latency_samples: u32,
+    /// The drive's gain the loop sees (`x_n'` per volt).
+    pub drive_gain: f64,
+    /// Spectral radius of the loop's one-period map.
+    pub spectral_radius: f64,
+    /// `stable`, `marginal` or `unstable` ([`Verdict`]).
+    pub verdict: &'static str,
+    /// Every eigenvalue `(re, im)`, largest modulus first.
+    pub eigenvalues: Vec<(f64, f64)>,
+    /// With `[nominal]` differing from `[plant]`: the radius against the
+    /// true plant (the analysis above is against the nominal one, which
+    /// the baseline's `b0` comes from).
+    pub true_plant_radius: Option<f64>,
+    /// One line.
+    pub summary: String,
+}
+
+/// The spectral radius and the eigenvalues (largest modulus first) of the
+/// loop of `law` around `plant` sampled at `dt_secs`, with `latency_samples`
+/// periods between the plant's angle and the reading the law takes.
+pub fn baseline_loop<const N: usize>(
+    plant: &StrictPlant<N>,
+    law: &LinearLaw,
+    dt_secs: f64,
+    latency_samples: u32,
+) -> Result<(f64, Vec<(f64, f64)>), SimError> {
+    if latency_samples > MAX_LATENCY {
+        return Err(bsmc_core::ConfigError::OutOfRange {
+            field: "sensor.latency_samples (the analysis takes at most 64)",
+        }
+        .into());
+    }
+    let (phi, gamma) = plant.sampled(dt_secs)?;
+    let (np, lat, m) = (phi.nrows(), latency_samples as usize, law.dim);
+    let dim = np + lat + m;
+    let (line, sigma) = (np, np + lat);
+    // the reading the law takes, as a row over the state
+    let mut y = vec![0.0; dim];
+    y[if lat == 0 { 0 } else { line + lat - 1 }] = 1.0;
+    // the voltage: C sigma + D y
+    let mut u = vec![0.0; dim];
+    for j in 0..m {
+        u[sigma + j] += law.c[j];
+    }
+    for (uj, yj) in u.iter_mut().zip(&y) {
+        *uj += law.d * yj;
+    }
+    let mut jac = DMatrix::<f64>::zeros(dim, dim);
+    for i in 0..np {
+        for j in 0..np {
+            jac[(i, j)] = phi[(i, j)];
+        }
+        for (j, uj) in u.iter().enumerate() {
+            jac[(i, j)] += gamma[i] * uj;
+        }
+    }
+    if lat > 0 {
+        // newest reading first: the plant's angle now
+        jac[(line, 0)] = 1.0;
+        for k in 1..lat {
+            jac[(line + k, line + k - 1)] = 1.0;
+        }
+    }
+    for i in 0..m {
+        for j in 0..m {
+            jac[(sigma + i, sigma + j)] = law.a[i][j];
+        }
+        for (j, yj) in y.iter().enumerate() {
+            jac[(sigma + i, j)] += law.b[i] * yj;
+        }
+    }
+    if !jac.iter().all(|x| x.is_finite()) {
+        return Err(bsmc_core::ConfigError::NonFinite {
+            field: "the baseline's loop (its gains or the plant's constants)",
+        }
+        .into());
+    }
+    let (radius, mut eig) = balanced_eigenvalues(&jac);
+    eig.sort_by(|a, b| b.0.hypot(b.1).total_cmp(&a.0.hypot(a.1)));
+    Ok((radius, eig))
+}
+
+/// The baseline's law as it runs on `s` ([`Scenario::pid_config`]: PID of
+/// the double integrator on every plant; [`Scenario::ladrc_config`]: LADRC
+/// of the plant's order `N`).
+fn law_of<const N: usize>(s: &Scenario, b: Baseline) -> Result<LinearLaw, SimError> {
+    Ok(match b {
+        Baseline::Pid => Pid::<f64, 2>::new(s.pid_config()?)?.linear_law(),
+        Baseline::Ladrc => Ladrc::<f64, N>::new(s.ladrc_config()?)?.linear_law(),
+    })
+}
+
+fn analyze_at<const N: usize>(s: &Scenario, b: Baseline) -> Result<BaselineAnalysis, SimError> {
+    let law = law_of::<N>(s, b)?;
+    let dt = s.controller.dt_secs;
+    let latency = s.sensor_spec().latency_samples;
+    let plant = s.baseline_plant::<N>(false);
+    let (radius, eigenvalues) = baseline_loop(&plant, &law, dt, latency)?;
+    let true_plant_radius = if s.model_mismatch().is_empty() {
+        None
+    } else {
+        Some(baseline_loop(&s.baseline_plant::<N>(true), &law, dt, latency)?.0)
+    };
+    let verdict = crate::analysis::verdict_name(Verdict::of_radius(radius));
+    let summary = format!(
+        "{} on {}: spectral radius {radius:.6} ({verdict}) at T = {} ms, \
+         order {N}, latency {latency} samples{}",
+        b.name(),
+        s.name,
+        dt * 1e3,
+        true_plant_radius.map_or(String::new(), |r| format!(
+            "; against the true plant {r:.6} ({})",
+            crate::analysis::verdict_name(Verdict::of_radius(r))
+        )),
+    );
+    Ok(BaselineAnalysis {
+        scenario: s.name.clone(),
+        preset: b.name(),
+        dt_secs: dt,
+        order: N,
+        latency_samples: latency,
+        drive_gain: plant.b_u,
+        spectral_radius: radius,
+        verdict,
+        eigenvalues,
+        true_plant_radius,
+        summary,
+    })
+}
+
+/// `bsmc analyze -p pid|ladrc` for the scenario `s` (see the module docs).
+pub fn analyze_baseline(s: &Scenario, b: Baseline) -> Result<BaselineAnalysis, SimError> {
+    match s.order() {
+        3 => analyze_at::<3>(s, b),
+        4 => analyze_at::<4>(s, b),
+        _ => analyze_at::<2>(s, b),
+    }
+}
