@@ -221,8 +221,9 @@ pub fn markdown(rows: &[Row]) -> String {
     m.push_str("\n## Does it pay off? PID, linear ADRC and BSDFC, each tuned\n\n");
     m.push_str(&format!(
         "Each controller tuned by the same search (`bsmc tune`, docs/TUNE.md: CMA-ES, {BUDGET} \
-         evaluations, seed {SEED}, the RMS tracking error; BSDFC's candidates screened by the \
-         analysis, the baselines' by their runs), on the scenario with its own sensor; BSDFC \
+         evaluations, seed {SEED}, the RMS tracking error; every candidate screened by the \
+         analysis of its loop, the baselines' linear one by `bsmc analyze -p pid|ladrc`, and \
+         by its run's chatter), on the scenario with its own sensor; BSDFC \
          with the shipped gains beside them. Then each loop on {HELD_OUT} perturbed plants the \
          search never saw (Halton points {}..{} of inertia and payload +/-20 %, friction +/-50 \
          %, deadzone +/-30 %, the controller's model kept): the worst RMS error over those it \

@@ -197,8 +197,8 @@ fn the_baselines_run_compare_and_tune_beside_the_presets() {
         "--json",
     ]));
     assert_eq!(r, c["results"][1]);
-    // tuned, each beats its default gains (screened by its run: the
-    // analysis covers the paper's law only)
+    // tuned, each beats its default gains, stable by the analysis of its
+    // linear loop (`analyze -p pid|ladrc`)
     let dir = tempfile_dir("baselines");
     for (law, scenario) in [("pid", "paper-sim"), ("ladrc", "motor-link")] {
         let out = dir.join(format!("{law}.toml"));
@@ -215,7 +215,17 @@ fn the_baselines_run_compare_and_tune_beside_the_presets() {
             out.to_str().unwrap(),
         ]));
         assert!(s["best_index"].as_u64().unwrap() > 0, "{s}");
-        assert!(s["tuned"]["radius"].is_null());
+        let radius = s["tuned"]["radius"].as_f64().unwrap();
+        assert!(radius < 0.999, "{s}");
+        let a = json(&bsmc(&[
+            "analyze",
+            "-s",
+            out.to_str().unwrap(),
+            "-p",
+            law,
+            "--json",
+        ]));
+        assert_eq!(a["spectral_radius"].as_f64().unwrap(), radius);
         let tuned = s["tuned"]["rms_error_rad"].as_f64().unwrap();
         // the default LADRC loses tracking on the motor-link: no number to beat
         if let Some(shipped) = s["shipped"]["rms_error_rad"].as_f64() {

@@ -22,8 +22,8 @@ pub(super) struct TuneArgs {
     #[command(flatten)]
     scenario: ScenarioArgs,
     /// Controller preset: bc, bsc, bsdc, bdfc or bsdfc, or a baseline: pid
-    /// or ladrc (their gains in `[baseline]`; the analysis does not cover
-    /// them, so their candidates are screened by the run alone).
+    /// or ladrc (their gains in `[baseline]`; screened by the radius of
+    /// their linear loop, `bsmc analyze -p pid`, and their run's chatter).
     #[arg(long, short = 'p', default_value = "bsdfc")]
     preset: String,
     /// Closed-loop evaluations, the scenario's own gains included.

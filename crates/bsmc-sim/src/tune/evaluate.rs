@@ -72,8 +72,9 @@ pub struct Scores {
     pub max_error_rad: f64,
     /// Chatter, the std of the per-sample voltage change (V).
     pub chatter_volts: f64,
-    /// Spectral radius by the analysis (`None`: a baseline, which the
-    /// analysis does not cover; it is screened by its run alone).
+    /// Spectral radius by the analysis (a baseline's: its linear loop,
+    /// [`crate::analyze_baseline`]; `None` only in summaries written before
+    /// the baselines were analysed).
     pub radius: Option<f64>,
     /// Predicted chatter for the sensor (V; 0 without a noise model;
     /// `None` for a baseline).
@@ -117,12 +118,12 @@ fn evaluate_outcome(
     let s = apply(base, assignments).map_err(|e| Rejection::Invalid {
         message: e.to_string(),
     })?;
-    let (radius, predicted) = match law.preset() {
-        Some(p) => {
+    let (radius, predicted) = match law {
+        LoopLaw::Preset(p) => {
             let (r, c) = screen_by_analysis(&s, p, screen)?;
             (Some(r), Some(c))
         }
-        None => (None, None),
+        LoopLaw::Baseline(b) => (Some(screen_baseline(&s, b, screen)?), None),
     };
     let own = run_scored(&s, law, screen.t_end)?;
     let mut worst = Scores {
@@ -192,6 +193,31 @@ fn screen_by_analysis(
         });
     }
     Ok((a.spectral_radius, predicted))
+}
+
+/// The analysis' screen of a baseline's candidate ([`crate::analyze_baseline`]:
+/// its linear loop on the joint while it moves): the radius, or the
+/// rejection. It predicts no chatter: the run's measured chatter screens that.
+fn screen_baseline(s: &Scenario, b: crate::Baseline, screen: &Screen) -> Result<f64, Rejection> {
+    let a = crate::analyze_baseline(s, b).map_err(|e| Rejection::Invalid {
+        message: e.to_string(),
+    })?;
+    let joint_ok = a.true_plant_radius.is_none_or(|r| r <= screen.max_radius);
+    if a.verdict != "stable"
+        || a.spectral_radius.is_nan()
+        || a.spectral_radius > screen.max_radius
+        || !joint_ok
+    {
+        return Err(Rejection::Unstable {
+            radius: Some(a.spectral_radius).filter(|r| r.is_finite()),
+            verdict: if joint_ok {
+                a.verdict.to_string()
+            } else {
+                "unstable against the true plant".to_string()
+            },
+        });
+    }
+    Ok(a.spectral_radius)
 }
 
 /// One closed loop's `(rms, max, chatter)`, or the rejection of a run that

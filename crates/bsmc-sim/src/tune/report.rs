@@ -151,9 +151,7 @@ impl Tuner {
                 v.max_error_rad,
                 v.chatter_volts,
                 v.radius
-                    .map_or("not analysed (a baseline)".to_string(), |r| format!(
-                        "{r:.6}"
-                    ))
+                    .map_or("not analysed".to_string(), |r| format!("{r:.6}"))
             ),
             None => "rejected".to_string(),
         };
