@@ -321,6 +321,7 @@ fn a_baseline_run_logs_to_mcap_with_its_own_configuration() {
             })
             .collect();
         assert_eq!(got.len() as u64, steps);
+        assert_eq!(want.len() as u64, steps);
         for (g, w) in got.iter().zip(&want) {
             assert!((g - w).abs() <= 1e-12 * w.abs().max(1.0), "{g} vs {w}");
         }

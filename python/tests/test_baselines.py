@@ -118,8 +118,9 @@ def test_compare_and_sweep_take_baselines(bsmc_cli) -> None:
 def test_where_a_baseline_is_not_taken_the_error_says_where_it_is(tmp_path) -> None:
     with pytest.raises(bsmc.ConfigError, match="unknown controller \"pidd\".*pid, ladrc"):
         bsmc.simulate("paper-sim", "pidd")
-    with pytest.raises(bsmc.ConfigError, match="baseline"):
-        bsmc.Controller("ladrc")
+    for args in (("ladrc",), ("paper-sim", "pid"), ("pid", "paper-sim")):
+        with pytest.raises(bsmc.ConfigError, match="baseline.*bsmc.Pid or bsmc.Ladrc"):
+            bsmc.Controller(*args)
 
 
 def test_a_baseline_run_to_mcap_logs_its_own_configuration(tmp_path) -> None:

@@ -130,8 +130,9 @@ fn create_locked(temp: &Path) -> io::Result<File> {
         }
     }
     // only a file left with content is truncated: on ext4 (its default
-    // `auto_da_alloc`) truncating a file to 0 makes its close write the
-    // whole file out synchronously, 9 ms of a 16 ms run for a 5.5 MB log
+    // `auto_da_alloc`) truncating a file to 0 makes its close start writing
+    // the whole file out (under strace the close of a 5.5 MB log took 9 ms;
+    // without it the CLI's timing moved within its noise)
     if file.metadata()?.len() > 0 {
         file.set_len(0)?;
     }

@@ -187,6 +187,26 @@ impl PyController {
             s.to_str()
                 .is_some_and(|s| parse_preset(s, "preset").is_ok())
         };
+        // a baseline's name in either place: say where it runs
+        let baseline = [Some(&preset), scenario.as_ref()]
+            .into_iter()
+            .flatten()
+            .filter_map(|p| p.to_str())
+            .find(|p| <bsmc_sim::Baseline as std::str::FromStr>::from_str(p.trim()).is_ok());
+        if let Some(name) = baseline {
+            let name = name.to_string();
+            return guard(|| {
+                Err(crate::errors::Error::config(
+                    "preset",
+                    format!(
+                        "\"{name}\" is a baseline: its controller is bsmc.Pid or \
+                         bsmc.Ladrc (bsmc.Controller runs the paper's presets: bc, \
+                         bsc, bsdc, bdfc, bsdfc)"
+                    ),
+                )
+                .into())
+            });
+        }
         let (preset, mut scenario) = match scenario {
             _ if is_preset(&preset) => (
                 preset,
@@ -204,19 +224,6 @@ impl PyController {
             // a lone name that is neither: say both, not only "unknown preset"
             None => {
                 let name = preset.to_string_lossy().into_owned();
-                if <bsmc_sim::Baseline as std::str::FromStr>::from_str(name.trim()).is_ok() {
-                    return guard(|| {
-                        Err(crate::errors::Error::config(
-                            "preset",
-                            format!(
-                                "\"{name}\" is a baseline: its controller is bsmc.Pid or \
-                                 bsmc.Ladrc (bsmc.Controller runs the paper's presets: bc, \
-                                 bsc, bsdc, bdfc, bsdfc)"
-                            ),
-                        )
-                        .into())
-                    });
-                }
                 return guard(|| {
                     let why = bsmc_sim::Scenario::load(&name)
                         .err()

@@ -61,6 +61,12 @@ pub fn baseline_loop<const N: usize>(
     dt_secs: f64,
     latency_samples: u32,
 ) -> Result<(f64, Vec<(f64, f64)>), SimError> {
+    if law.dim > bsmc_core::LINEAR_LAW_MAX_STATES {
+        return Err(bsmc_core::ConfigError::OutOfRange {
+            field: "the linear law's dim (at most LINEAR_LAW_MAX_STATES)",
+        }
+        .into());
+    }
     if latency_samples > MAX_LATENCY {
         return Err(bsmc_core::ConfigError::OutOfRange {
             field: "sensor.latency_samples (the analysis takes at most 64)",
@@ -171,5 +177,68 @@ pub fn analyze_baseline(s: &Scenario, b: Baseline) -> Result<BaselineAnalysis, S
         3 => analyze_at::<3>(s, b),
         4 => analyze_at::<4>(s, b),
         _ => analyze_at::<2>(s, b),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PlantState;
+
+    /// The linearised link of `baseline_plant` against the simulator's own
+    /// right-hand side ([`crate::Plant::derivatives`], central differences):
+    /// gravity's slope at `q0`, the drive's gain per volt through the
+    /// deadzone's slope on the holding voltage's side, friction's viscous
+    /// slope while sliding (the bristles at their steady state).
+    #[test]
+    fn the_link_is_linearised_from_the_simulators_right_hand_side() {
+        for name in ["paper-sim", "paper-sim-vertical"] {
+            let s = Scenario::load(name).unwrap();
+            let lin = s.baseline_plant::<2>(false);
+            let plant = s.link_plant();
+            let q0 = s.q0_rad;
+            let acc =
+                |q: f64, v: f64, z: f64, u: f64| plant.derivatives(&PlantState { q, v, z }, u).v;
+            let close = |a: f64, b: f64, rel: f64, what: &str| {
+                assert!(
+                    (a - b).abs() <= rel * b.abs().max(1e-12),
+                    "{name} {what}: {a} vs {b}"
+                );
+            };
+            // gravity at rest (no velocity, no deflection: no friction)
+            let h = 1e-6;
+            let slope = (acc(q0 + h, 0.0, 0.0, 0.0) - acc(q0 - h, 0.0, 0.0, 0.0)) / (2.0 * h);
+            if name == "paper-sim" {
+                // horizontal: gravity's slope vanishes at q0 = 0
+                assert!(slope.abs() < 1e-6 && lin.linear[(1, 0)].abs() < 1e-9);
+            } else {
+                close(lin.linear[(1, 0)], slope, 1e-6, "gravity slope");
+            }
+            // the drive: per volt of the deadzone's output, times its slope
+            // on the side gravity needs (none at all: the mean of both)
+            let per_volt = (acc(q0, 0.0, 0.0, 1.0) - acc(q0, 0.0, 0.0, -1.0)) / 2.0;
+            let pull = acc(q0, 0.0, 0.0, 0.0);
+            let p = &s.plant;
+            let dz = if pull.abs() < 1e-9 {
+                0.5 * (p.m_r + p.m_l)
+            } else if pull < 0.0 {
+                p.m_r
+            } else {
+                p.m_l
+            };
+            close(lin.b_u, per_volt * dz, 1e-9, "drive gain");
+            // sliding at 50 v_s (the Stribeck hump gone), the bristles where
+            // z' = 0 (z' is affine in z at a fixed velocity)
+            let steady = |v: f64| {
+                let at = |z: f64| plant.derivatives(&PlantState { q: q0, v, z }, 0.0).z;
+                let (z0, z1) = (at(0.0), at(1.0));
+                acc(q0, v, z0 / (z0 - z1), 0.0)
+            };
+            let v0 = 50.0 * p.v_s;
+            let dv = 1e-4 * v0;
+            let viscous = (steady(v0 + dv) - steady(v0 - dv)) / (2.0 * dv);
+            close(lin.linear[(1, 1)], viscous, 1e-3, "viscous slope");
+            assert!(lin.linear[(1, 1)] < 0.0);
+        }
     }
 }

@@ -4,6 +4,7 @@ use super::Screen;
 use crate::{analyze_scenario, RunOptions, Scenario, SimError};
 use crate::{run_law, LoopLaw};
 use bsmc_core::Preset;
+use bsmc_core::Verdict;
 use serde::{Deserialize, Serialize};
 
 /// One candidate: the values of the tuned keys.
@@ -202,14 +203,22 @@ fn screen_baseline(s: &Scenario, b: crate::Baseline, screen: &Screen) -> Result<
     let a = crate::analyze_baseline(s, b).map_err(|e| Rejection::Invalid {
         message: e.to_string(),
     })?;
-    let joint_ok = a.true_plant_radius.is_none_or(|r| r <= screen.max_radius);
+    // the true plant judged as a preset's is: by the analysis' verdict
+    let true_radius = a.true_plant_radius;
+    let joint_ok = true_radius.is_none_or(|r| Verdict::of_radius(r) == Verdict::Stable);
     if a.verdict != "stable"
         || a.spectral_radius.is_nan()
         || a.spectral_radius > screen.max_radius
         || !joint_ok
     {
+        // the radius that failed: the true plant's when that one did
+        let radius = if joint_ok {
+            a.spectral_radius
+        } else {
+            true_radius.unwrap_or(f64::NAN)
+        };
         return Err(Rejection::Unstable {
-            radius: Some(a.spectral_radius).filter(|r| r.is_finite()),
+            radius: Some(radius).filter(|r| r.is_finite()),
             verdict: if joint_ok {
                 a.verdict.to_string()
             } else {

@@ -96,6 +96,38 @@ fn an_unstable_candidate_is_rejected_by_the_analysis_not_simulated() {
 }
 
 #[test]
+fn a_baselines_unstable_candidate_is_rejected_by_its_loops_analysis() {
+    // three samples late and forty times the shipped bandwidth: the PID's
+    // linear loop grows (radius 1.7); refused before its run
+    let mut s = Scenario::load("paper-sim").unwrap();
+    s.set_all(&[("sensor.latency_samples", "3")]).unwrap();
+    let c = Candidate {
+        index: 1,
+        assignments: vec![("baseline.pid_omega_rad_s".into(), 400.0)],
+    };
+    let e = evaluate(&s, crate::Baseline::Pid, &c, &Screen::default());
+    match e.outcome {
+        Err(Rejection::Unstable { radius, verdict }) => {
+            assert!(radius.is_some_and(|r| r > 1.0), "{radius:?}");
+            assert_eq!(verdict, "unstable");
+        }
+        other => panic!("{other:?}"),
+    }
+    // the shipped gains pass the screen, with their radius
+    let ok = evaluate(
+        &Scenario::load("paper-sim").unwrap(),
+        crate::Baseline::Pid,
+        &Candidate {
+            index: 0,
+            assignments: vec![],
+        },
+        &Screen::default(),
+    );
+    let radius = ok.outcome.expect("shipped PID").radius.unwrap();
+    assert!(radius > 0.99 && radius < 0.999, "{radius}");
+}
+
+#[test]
 fn the_same_seed_gives_the_same_result_whatever_the_evaluation_order() {
     let mut a = tuner(MY_JOINT, 25, 7);
     let mut b = tuner(MY_JOINT, 25, 7);
