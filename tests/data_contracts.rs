@@ -282,3 +282,116 @@ fn rankings_never_see_an_unscored_run() {
     let full = metrics(&[], Some(3.0));
     assert!(full.scored() && full.ranked_rms_error_rad() == full.rms_error_rad);
 }
+
+/// Every numeric key of the order-`n` scenarios (`motor-link`,
+/// `flexible-joint`: `bsmc scenarios show`, the `[order_n]` lists entry by
+/// entry), set to 0, -1 and NaN: whenever the value is refused the one-line
+/// error names the key that was set, and the values no design can take
+/// (NaN anywhere; the order-`n` plant's constants, periods, poles and
+/// the smoothing widths at 0 or -1) are refused.
+#[test]
+fn every_bad_order_n_value_is_reported_by_the_key_that_was_set() {
+    let (mut refused, mut wrong, mut accepted) = (0, Vec::new(), Vec::new());
+    for scenario in ["motor-link", "flexible-joint"] {
+        let shown: toml::Table = toml::from_str(&ok(&["scenarios", "show", scenario])).unwrap();
+        // (key, how to set a value v)
+        type Setter = Box<dyn Fn(&str) -> String>;
+        let mut keys: Vec<(String, Setter)> = Vec::new();
+        for (k, v) in &shown {
+            let toml::Value::Table(t) = v else { continue };
+            for (k2, v2) in t {
+                let key = format!("{k}.{k2}");
+                match v2 {
+                    toml::Value::Float(_) | toml::Value::Integer(_) => {
+                        let kk = key.clone();
+                        keys.push((key, Box::new(move |v| format!("{kk}={v}"))));
+                    }
+                    toml::Value::Array(a)
+                        if k == "order_n" && a.iter().all(|x| x.is_float() || x.is_integer()) =>
+                    {
+                        for i in 0..a.len() {
+                            let (kk, a) = (key.clone(), a.clone());
+                            keys.push((
+                                format!("{key}[{i}]"),
+                                Box::new(move |v| {
+                                    let items: Vec<String> = a
+                                        .iter()
+                                        .enumerate()
+                                        .map(
+                                            |(j, x)| {
+                                                if j == i {
+                                                    v.to_string()
+                                                } else {
+                                                    x.to_string()
+                                                }
+                                            },
+                                        )
+                                        .collect();
+                                    format!("{kk}=[{}]", items.join(", "))
+                                }),
+                            ));
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        assert!(keys.len() > 60, "{scenario}: {} keys", keys.len());
+        for (k, set) in &keys {
+            for v in ["0", "-1", "nan"] {
+                let set = set(v);
+                let out = bsmc(&["scenarios", "show", scenario, "--set", &set]);
+                if out.status.success() {
+                    accepted.push(format!("{scenario} {k}={v}"));
+                    continue;
+                }
+                refused += 1;
+                let err = String::from_utf8_lossy(&out.stderr);
+                let base = k.split('[').next().unwrap();
+                if err.trim_end().lines().count() != 1
+                    || !err.contains(&format!("`{k}`"))
+                        && !err.contains(&format!("`{base}`"))
+                        && !err.contains(&format!("--set {base}"))
+                {
+                    wrong.push(format!("{scenario} {set}: {}", err.trim_end()));
+                }
+            }
+        }
+    }
+    assert!(
+        wrong.is_empty(),
+        "{} errors do not name the key set:\n{}",
+        wrong.len(),
+        wrong.join("\n")
+    );
+    let must_refuse = |k: &str, v: &str| {
+        v == "nan" && !k.starts_with("disturbances.")
+            || (v == "0" || v == "-1")
+                && [
+                    "plant.L_m",
+                    "plant.k_s",
+                    "plant.J_m",
+                    "controller.dt_secs",
+                    "order_n.observer_pole_rad_s",
+                    "order_n.filter_omega_n_t",
+                    "order_n.filter_zeta",
+                    "order_n.kalman_input_noise_volts",
+                    "order_n.kappa",
+                ]
+                .iter()
+                .any(|p| k.starts_with(p))
+    };
+    let silently: Vec<&String> = accepted
+        .iter()
+        .filter(|s| {
+            let (_, kv) = s.split_once(' ').unwrap();
+            let (k, v) = kv.rsplit_once('=').unwrap();
+            must_refuse(k, v)
+        })
+        .collect();
+    assert!(
+        silently.is_empty(),
+        "accepted values no design can take:\n{silently:#?}"
+    );
+    assert!(refused > 150, "only {refused} refusals");
+}

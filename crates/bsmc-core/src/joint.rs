@@ -342,17 +342,9 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
         network2: FuzzyWaveletNetwork<T, 2, M>,
     ) -> Self {
         let one = T::one();
-        let dz = spec.deadzone;
-        let nominal_dz = dz.as_estimate();
+        let nominal_dz = spec.deadzone.as_estimate();
         let max = |a: T, b: T| if a > b { a } else { b };
-        let min = |a: T, b: T| if a < b { a } else { b };
-        let three: T = c(3.0);
-        let bounds = DeadzoneBounds {
-            mr: (c::<T>(0.5) * dz.m_r, c::<T>(1.5) * dz.m_r),
-            ml: (c::<T>(0.5) * dz.m_l, c::<T>(1.5) * dz.m_l),
-            dmr: (T::zero(), max(one, three * nominal_dz.dmr)),
-            dml: (min(-one, three * nominal_dz.dml), T::zero()),
-        };
+        let bounds = bounds_around(&spec.deadzone);
         // scale factors of the gates: 1 up to the paper's range
         let gate_scale = max(one, spec.range.position_rad / c(PAPER_AMPLITUDE_RAD));
         let innovation_scale = max(one, spec.range.position_rad / c(0.1));
@@ -411,6 +403,23 @@ impl<T: Real, const M: usize> ControllerConfig<T, M> {
             gate_settle_samples: samples(0.02),
             friction,
         }
+    }
+}
+
+/// The deadzone's projection bounds around its nominal values (see
+/// [`ControllerConfig::for_joint`]): `m_r, m_l` within `[0.5, 1.5]` times
+/// nominal, `0 <= dmr <= max(1 V, 3 m_r d_r)`, `min(-1 V, 3 m_l d_l) <= dml <= 0`.
+pub(crate) fn bounds_around<T: Real>(dz: &Deadzone<T>) -> DeadzoneBounds<T> {
+    let one = T::one();
+    let nominal = dz.as_estimate();
+    let max = |a: T, b: T| if a > b { a } else { b };
+    let min = |a: T, b: T| if a < b { a } else { b };
+    let three: T = c(3.0);
+    DeadzoneBounds {
+        mr: (c::<T>(0.5) * dz.m_r, c::<T>(1.5) * dz.m_r),
+        ml: (c::<T>(0.5) * dz.m_l, c::<T>(1.5) * dz.m_l),
+        dmr: (T::zero(), max(one, three * nominal.dmr)),
+        dml: (min(-one, three * nominal.dml), T::zero()),
     }
 }
 

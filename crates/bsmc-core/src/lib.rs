@@ -75,10 +75,10 @@ pub use strict::{
     radius_by_powers, NoiseGain, StrictLoopAnalysis, StrictPlant,
 };
 pub use strict::{
-    kalman_gains_for, observer_gains_for, schur, zoh, Ad, Base, Derivatives, Dual2,
+    kalman_gains_for, observer_gains_for, schur, zoh, Ad, Base, Derivatives, DrivenLink, Dual2,
     FrictionChannel, LawForm, Level, ObserverDiscretization, Order, ReferenceN, StrictConfig,
-    StrictGains, StrictNominal, StrictSmc, StrictSnapshot, StrictState, SupportedOrder, Univariate,
-    Up,
+    StrictGains, StrictModel, StrictNominal, StrictSmc, StrictSnapshot, StrictSpec, StrictState,
+    SupportedOrder, Univariate, Up,
 };
 
 /// The paper's controller: `f64`, 7 fuzzy rules.

@@ -231,6 +231,13 @@ pub fn scenario_key(core_field: &'static str) -> &'static str {
         "friction.initial.sigma4" => "initial.sigma4_factor",
         "friction.initial.alpha" => "initial.alpha",
         "friction.gate_rad" => "controller.friction_gate_rad",
+        // the order-n constructor's own fields (`StrictSpec`)
+        "observer_pole_rad_s" => "order_n.observer_pole_rad_s",
+        "damping_beyond_step2" => "order_n.damping_beyond_step2",
+        "eta_theta" => "order_n.eta_theta",
+        "friction_innovation_gain" => "order_n.friction_innovation_gain",
+        "m_theta" => "adaptation.m_theta",
+        "friction_gate_rad" => "controller.friction_gate_rad",
         // the order-n law's per-step gains (`StrictConfig`): the list keys
         other => match other.split_once('[').map(|(base, _)| base) {
             Some("gains.c") => "order_n.c",

@@ -256,6 +256,9 @@ impl<T: Real, const N: usize, const M: usize> StrictConfig<T, N, M> {
             check::positive(g.c[i], name(&C, i))?;
             if i + 1 < N {
                 check::positive(g.gamma[i], name(&GAMMA, i))?;
+            } else {
+                // unused (`s` ends with `w_n`), but a NaN there is a mistake
+                check::finite(g.gamma[i], name(&GAMMA, i))?;
             }
             check::non_negative(g.rho[i], name(&RHO, i))?;
             check::positive(g.kappa[i], name(&KAPPA, i))?;

@@ -14,6 +14,7 @@ mod chain;
 mod config;
 mod law;
 mod placement;
+mod spec;
 mod zoh;
 
 pub use ad::{Ad, Dual2, Univariate};
@@ -29,6 +30,7 @@ pub use config::{
 };
 pub use law::{ReferenceN, StrictSmc, StrictSnapshot, StrictState};
 pub use placement::{kalman_gains_for, observer_gains_for};
+pub use spec::{DrivenLink, StrictModel, StrictSpec};
 pub use zoh::{schur, zoh};
 
 #[cfg(test)]

@@ -128,13 +128,17 @@ impl Scenario {
     ) -> StrictPlant<N> {
         let spec = &self.analysed_spec(truth);
         let model = strict_model::<N>(spec);
-        let (fc, b, scale) = model.friction;
+        let (fc, b, scale) = (
+            model.friction_channel,
+            model.friction_gain,
+            model.velocity_scale,
+        );
         let mut friction = [None; N];
         if let Some(f) = friction.get_mut(fc) {
             *f = Some((b, scale, spec.sigma0, spec.sigma1 + spec.sigma2));
         }
         StrictPlant {
-            b_u: model.b_u * self.deadzone_gain(spec, preset, &cfg.deadzone.initial),
+            b_u: model.b_u_hat * self.deadzone_gain(spec, preset, &cfg.deadzone.initial),
             linear: model.linear,
             friction,
         }
@@ -170,7 +174,8 @@ impl Scenario {
                 (p.torque_gain() / j, SMatrix::zeros(), g, (1, 1.0 / j, 1.0))
             } else {
                 let m = strict_model::<N>(spec);
-                (m.b_u, m.linear, -m.gravity[1], m.friction)
+                let fr = (m.friction_channel, m.friction_gain, m.velocity_scale);
+                (m.b_u_hat, m.linear, -m.gravity[1], fr)
             };
         // x_2' = .. - g cos(x_1): the slope g sin(q0)
         linear[(1, 0)] += gravity * self.q0_rad.sin();

@@ -13,96 +13,61 @@
 //!   with `b_u = k K_u / (J J_m)`; the drive velocity is `q2' = (J/k) x4`.
 
 use bsmc_core::{
-    kalman_gains_for, observer_gains_for, Derivatives, FrictionChannel, FwnnChannel, LawForm,
-    ObserverDiscretization, Preset, ReferenceN, StrictConfig, StrictGains, StrictNominal,
+    kalman_gains_for, Derivatives, DrivenLink, LawForm, Preset, ReferenceN, StrictConfig,
+    StrictGains, StrictModel, StrictSpec,
 };
 use nalgebra::{SMatrix, SVector};
 
+use super::build::link_params_of;
 use super::*;
 use crate::error::SimError;
 use crate::higher_order::{FlexibleJoint, JointParams, MotorLink};
 
-/// The known part of an order-`n` plant in the controller's coordinates.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct StrictModel<const N: usize> {
-    /// Input gain of the last channel.
-    pub b_u: f64,
-    /// Lower-triangular couplings `a_ij`.
-    pub linear: SMatrix<f64, N, N>,
-    /// Coefficients of `cos(x1)`.
-    pub gravity: SVector<f64, N>,
-    /// The friction channel (0-based), its gain `b_i` on `F_f` and the
-    /// physical velocity per unit of its state.
-    pub friction: (usize, f64, f64),
-}
-
-/// The model of `p` in the coordinates above, for order `N` (3 or 4).
-pub(crate) fn strict_model<const N: usize>(p: &PlantSpec) -> StrictModel<N> {
-    let j = p.link_inertia_kg_m2();
-    let kn = p.n * p.k_t;
-    let mgl = p.gravity_torque_peak_nm();
-    let mut linear = SMatrix::<f64, N, N>::zeros();
-    let mut gravity = SVector::<f64, N>::zeros();
-    gravity[1] = -mgl / j;
-    match p.kind {
-        PlantKind::FlexibleJoint if N == 4 => {
-            let (k, jm) = (p.k_s, p.J_m);
-            linear[(1, 0)] = -k / j;
-            linear[(3, 0)] = k * k / (j * jm);
-            linear[(3, 2)] = -k / jm;
-            StrictModel {
-                b_u: k * (kn / p.R_m) / (j * jm),
-                linear,
-                gravity,
-                friction: (3, k / (j * jm), j / k),
-            }
-        }
-        // motor-link (the only other kind built at order 3)
-        _ => {
-            linear[(2, 2)] = -p.R_m / p.L_m;
-            linear[(2, 1)] = -kn * kn / (j * p.L_m);
-            StrictModel {
-                b_u: kn / (j * p.L_m),
-                linear,
-                gravity,
-                friction: (1, 1.0 / j, 1.0),
-            }
-        }
+/// The scenario's nominal plant as the core's [`DrivenLink`].
+pub(crate) fn driven_link(p: &PlantSpec) -> DrivenLink<f64> {
+    let link = link_params_of(p);
+    DrivenLink {
+        inertia_kg_m2: p.link_inertia_kg_m2(),
+        gravity_torque_nm: p.gravity_torque_peak_nm(),
+        gear_ratio: p.n,
+        torque_constant_nm_per_a: p.k_t,
+        resistance_ohm: p.R_m,
+        deadzone: link.deadzone,
+        friction: link.friction,
     }
 }
 
-/// How an order-`n` plant's adaptation is scaled from the `n = 2` link's
-/// (MODEL.md section 9, "adaptation scaled to the plant"; docs/MODEL.md
-/// 9.13): `[adaptation]` and `M_theta` are given in the link's units, and
-/// each law keeps the adaptation bandwidth it has on the link. An estimate
-/// `p` that enters the last channel through a gain `b` obeys, with its law
-/// `p' = eta phi s`, `s'' ~ -eta b phi^2 s`: its bandwidth is `sqrt(eta b) |phi|`.
-/// So
-/// - the deadzone estimates (volts, through `b_u`): `eta / (b_u / b_u,link)`;
-/// - the friction parameters (newton metres, through the channel's `b_i`):
-///   `eta / (b_i / b_link)`;
-/// - the last channel's FWNN learns `f_n` in that channel's own units
-///   (`theta` enters with gain 1): its rate is the link's, and its radius
-///   `M_theta b_u / b_u,link` gives it the link's authority in volts
-///   (`M_theta / b_u,link`; unscaled it had 2.8 mV on the flexible joint);
-///   the lower channels' FWNNs (link accelerations) keep `M_theta`.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub(crate) struct AdaptationScale {
-    /// `b_u / b_u,link` (`b_u,link = K_u / J`).
-    pub input: f64,
-    /// `b_i / b_link` of the friction channel (`b_link = 1 / J`).
-    pub friction: f64,
+/// The same model at the order `N` the caller works in (`A == N`, checked
+/// by [`Scenario::strict_config`] before).
+fn at_order<const A: usize, const N: usize>(m: StrictModel<f64, A>) -> StrictModel<f64, N> {
+    let at = |i: usize, j: usize| {
+        if i < A && j < A {
+            m.linear[(i, j)]
+        } else {
+            0.0
+        }
+    };
+    StrictModel {
+        b_u_hat: m.b_u_hat,
+        linear: SMatrix::from_fn(at),
+        gravity: SVector::from_fn(|i, _| if i < A { m.gravity[i] } else { 0.0 }),
+        friction_channel: m.friction_channel,
+        friction_gain: m.friction_gain,
+        velocity_scale: m.velocity_scale,
+        link: m.link,
+    }
 }
 
-impl AdaptationScale {
-    fn of<const N: usize>(
-        model: &StrictModel<N>,
-        link: &bsmc_core::ControllerConfig<f64, 7>,
-    ) -> Self {
-        Self {
-            input: model.b_u / link.nominal.b_u_hat,
-            friction: model.friction.1 / link.nominal.b_hat,
+/// The model of `p` in the controller's coordinates (docs/MODEL.md 9.13),
+/// for order `N` (3: `motor-link`, 4: `flexible-joint`).
+pub(crate) fn strict_model<const N: usize>(p: &PlantSpec) -> StrictModel<f64, N> {
+    let d = driven_link(p);
+    match p.kind {
+        PlantKind::FlexibleJoint if N == 4 => {
+            at_order(StrictModel::<f64, 4>::flexible_joint(&d, p.k_s, p.J_m))
         }
+        // motor-link (the only other kind built at order 3)
+        _ => at_order(StrictModel::<f64, 3>::motor_link(&d, p.L_m)),
     }
 }
 
@@ -203,92 +168,32 @@ impl Scenario {
         let o = &self.order_n;
         let model = strict_model::<N>(&self.nominal_plant_spec());
         let link = self.link_config(preset);
-        let observer_gains = match o.observer {
-            ObserverGainsSpec::Poles => observer_gains_for(&model.linear, o.observer_pole_rad_s)
-                .filter(|_| o.observer_pole_rad_s.is_finite() && o.observer_pole_rad_s > 0.0)
-                .ok_or_else(|| SimError::Config {
-                    field: "order_n.observer_pole_rad_s".into(),
-                    message: "must be a finite number > 0".into(),
-                })?,
-            ObserverGainsSpec::Kalman => {
-                // MODEL.md section 10: the encoder's rounding as white noise
-                // of q^2/12, plus its noise; the process noise a held input
-                // disturbance of kalman_input_noise_volts, b_u w on x_n'
-                let sensor = self.sensor_spec();
-                let r = sensor.resolution_rad.powi(2) / 12.0 + sensor.noise_rad.powi(2);
-                if r.is_nan() || r <= 0.0 {
-                    return Err(SimError::Config {
-                        field: "order_n.observer".into(),
-                        message:
-                            "\"kalman\" needs the sensor's variance: set sensor.resolution_rad \
-                                  or sensor.noise_rad (the ideal sensor has none)"
-                                .into(),
-                    });
-                }
-                let sv = o.kalman_input_noise_volts * model.b_u;
-                kalman_gains_for(&model.linear, self.controller.dt_secs, r, sv * sv).ok_or_else(
-                    || SimError::Config {
-                        field: "order_n.kalman_input_noise_volts".into(),
-                        message: "must be a finite number > 0 for which the Riccati equation \
-                                  converges"
-                            .into(),
-                    },
-                )?
-            }
-        };
-        let adapt = AdaptationScale::of(&model, &link);
-        let mut fwnn = [FwnnChannel {
-            enabled: false,
-            network: link.fwnn2.network,
-            rate: o.eta_theta,
-            radius: link.fwnn2.radius,
-            initial: bsmc_core::FwnnWeights::zeros(),
-        }; N];
-        fwnn[N - 1].radius = link.fwnn2.radius * adapt.input;
+        let mut fwnn_channels = [false; N];
         for (i, &ch) in o.fwnn_channels.iter().enumerate() {
             let slot = (ch as usize)
                 .checked_sub(1)
-                .and_then(|k| fwnn.get_mut(k))
+                .and_then(|k| fwnn_channels.get_mut(k))
                 .ok_or_else(|| SimError::Config {
                     field: format!("order_n.fwnn_channels[{i}]"),
                     message: format!("must be a channel 1 ..= {N}, got {ch}"),
                 })?;
-            if slot.enabled {
+            if *slot {
                 return Err(SimError::Config {
                     field: format!("order_n.fwnn_channels[{i}]"),
                     message: format!("channel {ch} is listed twice"),
                 });
             }
-            slot.enabled = true;
+            *slot = true;
         }
-        let mut friction = [None; N];
-        let (fc, b_f, scale) = model.friction;
-        let mut observer = link.friction;
-        let r = &mut observer.rates;
-        for eta in [&mut r.eta_0, &mut r.eta_3, &mut r.eta_4, &mut r.eta_alpha] {
-            *eta /= adapt.friction;
-        }
-        let mut deadzone = link.deadzone;
-        let r = &mut deadzone.rates;
-        for eta in [&mut r.eta_mr, &mut r.eta_ml, &mut r.eta_dr, &mut r.eta_dl] {
-            *eta /= adapt.input;
-        }
-        friction[fc] = Some(FrictionChannel {
-            observer,
-            b_hat: b_f,
-            velocity_scale: scale,
-            innovation_gain: o.friction_innovation_gain,
-        });
-        let derivatives = match o.derivatives {
-            DerivativeMode::Exact => Derivatives::Exact,
-            DerivativeMode::CommandFiltered => Derivatives::CommandFiltered {
-                omega_n: o.filter_omega_n_t / self.controller.dt_secs,
-                zeta: o.filter_zeta,
-            },
-        };
-        let cfg = StrictConfig {
+        let nominal = self.nominal_link_params();
+        // the core's constructor from the plant's constants, with this
+        // scenario's gains and `[adaptation]` (in the link's units)
+        let spec = StrictSpec::<f64, N, 7> {
             dt_secs: link.dt_secs,
-            switches: preset.switches(),
+            model,
+            q0_rad: self.q0_rad,
+            deadzone: nominal.deadzone,
+            friction: nominal.friction,
             gains: StrictGains {
                 c: per_step(&o.c, "c")?,
                 gamma: per_step(&o.gamma, "gamma")?,
@@ -297,32 +202,74 @@ impl Scenario {
                 big_k1: self.gains.K1,
                 big_k2: self.gains.K2,
             },
-            observer_gains,
-            observer_discretization: ObserverDiscretization::ZeroOrderHold,
-            derivatives,
-            damping_scale: link.damping_scale,
+            observer_pole_rad_s: o.observer_pole_rad_s,
             damping_beyond_step2: o.damping_beyond_step2,
-            form: match o.form {
-                LawFormSpec::Robust => LawForm::Robust,
-                LawFormSpec::Literal => LawForm::Literal,
-            },
             boundary_layer: link.boundary_layer,
             v_max_volts: link.v_max_volts,
-            nominal: StrictNominal {
-                b_u_hat: model.b_u,
-                linear: model.linear,
-                gravity: model.gravity,
-                q0_rad: self.q0_rad,
-            },
-            observer_drive: link.observer_drive,
-            fault_output: link.fault_output,
-            gate: link.gate,
-            fwnn,
-            deadzone,
-            friction,
-            saturation_freeze: link.saturation_freeze,
-            gate_settle_samples: link.gate_settle_samples,
+            fwnn_channels,
+            network: link.fwnn2.network,
+            eta_theta: o.eta_theta,
+            m_theta: link.fwnn2.radius,
+            deadzone_rates: link.deadzone.rates,
+            friction_rates: link.friction.rates,
+            friction_gate_rad: link.friction.gate_rad,
+            friction_innovation_gain: o.friction_innovation_gain,
+            preset,
         };
+        let mut cfg = StrictConfig::for_plant(&spec)?;
+        // what a scenario sets beyond the constructor's defaults
+        if o.observer == ObserverGainsSpec::Kalman {
+            // MODEL.md section 10: the encoder's rounding as white noise
+            // of q^2/12, plus its noise; the process noise a held input
+            // disturbance of kalman_input_noise_volts, b_u w on x_n'
+            let sensor = self.sensor_spec();
+            let r = sensor.resolution_rad.powi(2) / 12.0 + sensor.noise_rad.powi(2);
+            if r.is_nan() || r <= 0.0 {
+                return Err(SimError::Config {
+                    field: "order_n.observer".into(),
+                    message: "\"kalman\" needs the sensor's variance: set sensor.resolution_rad \
+                              or sensor.noise_rad (the ideal sensor has none)"
+                        .into(),
+                });
+            }
+            let sv = o.kalman_input_noise_volts * cfg.nominal.b_u_hat;
+            cfg.observer_gains =
+                kalman_gains_for(&cfg.nominal.linear, self.controller.dt_secs, r, sv * sv)
+                    .ok_or_else(|| SimError::Config {
+                        field: "order_n.kalman_input_noise_volts".into(),
+                        message: "must be a finite number > 0 for which the Riccati equation \
+                                  converges"
+                            .into(),
+                    })?;
+        }
+        cfg.derivatives = match o.derivatives {
+            DerivativeMode::Exact => Derivatives::Exact,
+            DerivativeMode::CommandFiltered => Derivatives::CommandFiltered {
+                omega_n: o.filter_omega_n_t / self.controller.dt_secs,
+                zeta: o.filter_zeta,
+            },
+        };
+        cfg.form = match o.form {
+            LawFormSpec::Robust => LawForm::Robust,
+            LawFormSpec::Literal => LawForm::Literal,
+        };
+        cfg.damping_scale = link.damping_scale;
+        cfg.observer_drive = link.observer_drive;
+        cfg.fault_output = link.fault_output;
+        cfg.gate = link.gate;
+        cfg.saturation_freeze = link.saturation_freeze;
+        cfg.gate_settle_samples = link.gate_settle_samples;
+        cfg.deadzone = bsmc_core::DeadzoneConfig {
+            rates: cfg.deadzone.rates,
+            ..link.deadzone
+        };
+        if let Some(f) = cfg.friction.iter_mut().flatten().next() {
+            // `[initial]`'s offsets and `[controller]`'s gate, the rates scaled
+            f.observer = bsmc_core::FrictionObserverConfig {
+                rates: f.observer.rates,
+                ..link.friction
+            };
+        }
         cfg.validate()?;
         Ok(cfg)
     }
