@@ -391,12 +391,63 @@ def check_kill(bsmc, work, seconds):
           f"{os.path.getsize(log)} recovered; {tail})")
 
 
+# the order-4 columns an own loop's StepRecords::strict fills (and the
+# flexible joint's truth); `current` is the motor-link's, absent here
+ORDER4_PRESENT = {
+    "/bsmc/control": ["w1", "w2", "w3", "w4", "s", "voltage", "friction_hat"],
+    "/bsmc/estimates": ["x1_hat", "x2_hat", "x3_hat", "x4_hat", "theta1_norm",
+                        "theta2_norm", "theta3_norm", "theta4_norm"],
+    "/bsmc/plant": ["q", "v", "q_drive", "v_drive"],
+    "/bsmc/reference": ["y_d", "y_d_dot", "y_d_ddot"],
+    "/bsmc/measurement": ["y"],
+}
+
+
+def check_own_order4_loop(example, work, seconds=3.0):
+    """examples/order_n_from_constants.rs: a user's own order-4 loop (the
+    controller from physical constants) logged with StepRecords::strict,
+    read by the official reader: every channel one message per 0.5 ms step,
+    every order-4 column present and finite, the motor-link's current absent,
+    and the configuration in the metadata."""
+    log = os.path.join(work, "own-order4.mcap")
+    out = run([example, log, str(seconds)])
+    assert "order 4 (flexible joint)" in out and "DOES NOT TRACK" not in out, out
+    steps = round(seconds / 5e-4)
+    with open(log, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        assert set(channels) == set(TOPICS), sorted(channels)
+        counts = summary.statistics.channel_message_counts
+        assert all(counts[c.id] == steps for c in channels.values()), (counts, steps)
+        meta = {m.name: m.metadata for m in reader.iter_metadata()}
+        cfg = json.loads(meta["bsmc.config"]["controller"])
+        assert len(cfg["observer_gains"]) == 4, cfg["observer_gains"]
+        seen = {t: 0 for t in TOPICS}
+        for schema, channel, message in reader.iter_messages(log_time_order=False):
+            m = decode(schema, channel, message)
+            seen[channel.topic] += 1
+            for name in ORDER4_PRESENT[channel.topic]:
+                assert m.HasField(name) if name in OPTIONAL else True, (channel.topic, name)
+                v = getattr(m, name)
+                assert math.isfinite(v), (channel.topic, name, v)
+            if channel.topic == "/bsmc/plant":
+                assert not m.HasField("current"), "a flexible joint has no armature current"
+        assert all(n == steps for n in seen.values()), seen
+    print(f"  {steps} steps, every order-4 column present: {sorted(sum(ORDER4_PRESENT.values(), []))}")
+
+
+OPTIONAL = {"w3", "w4", "x3_hat", "x4_hat", "theta1_norm", "theta3_norm", "theta4_norm",
+            "q_drive", "v_drive", "current"}
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--bsmc", required=True)
     ap.add_argument("--work", required=True)
     ap.add_argument("--kill-after", type=float, default=3.0)
     ap.add_argument("--kill-runs", type=int, default=3)
+    ap.add_argument("--order4-example", help="examples/order_n_from_constants, built")
     args = ap.parse_args()
     os.makedirs(args.work, exist_ok=True)
     checks = [("official reader reads a CLI-written log (protobuf)",
@@ -408,6 +459,9 @@ def main():
                lambda: check_dropout_protobuf(args.bsmc, args.work)),
               ("every message of a dropout run validates against its schema (json)",
                lambda: check_dropout_schemas(args.bsmc, args.work))]
+    if args.order4_example:
+        checks.append(("a user's own order-4 loop logged with StepRecords::strict",
+                       lambda: check_own_order4_loop(args.order4_example, args.work)))
     for i in range(args.kill_runs):
         # different kill phases relative to the chunk boundaries
         after = args.kill_after + 0.037 * i

@@ -13,5 +13,6 @@ cd "$(dirname "$0")/.."
 
 PY=$(scripts/mcap-venv.sh)
 
-cargo build --release --bin bsmc
-"$PY" scripts/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test "$@"
+cargo build --release --bin bsmc --example order_n_from_constants
+"$PY" scripts/mcap_reader.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --work target/mcap-test \
+  --order4-example "${CARGO_TARGET_DIR:-target}/release/examples/order_n_from_constants" "$@"
