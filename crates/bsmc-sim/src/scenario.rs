@@ -14,6 +14,7 @@ mod order_n;
 mod reference;
 mod schema;
 pub(crate) mod signals;
+mod signals_n;
 
 pub use budget::RunBudget;
 pub use reference::key_reference_markdown;

@@ -92,3 +92,66 @@ fn baseline_gains_are_checked_with_their_key() {
     let e = s.set("baseline.pid_kp", "-3").unwrap_err();
     assert!(e.to_string().contains("baseline.pid_kp"), "{e}");
 }
+
+/// A baseline follows the scenario's reference whatever its kind, the same
+/// `y_d` the presets' loop of that order follows (it used to track the sine of
+/// `[reference]` on every scenario: `csv-trajectory` with `-p pid` ran a
+/// sine), on the link and on both order-`n` plants.
+#[test]
+fn a_baseline_follows_every_reference_kind() {
+    let csv = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../scenarios/pick-and-place.csv"
+    );
+    let kinds: [&[(&str, &str)]; 5] = [
+        &[
+            ("reference.kind", "\"step\""),
+            ("reference.amplitude_rad", "0.02"),
+        ],
+        &[
+            ("reference.kind", "\"ramp\""),
+            ("reference.rate_rad_s", "0.01"),
+        ],
+        &[
+            ("reference.kind", "\"chirp\""),
+            ("reference.sweep_secs", "2.0"),
+        ],
+        &[
+            ("reference.kind", "\"min-jerk\""),
+            ("reference.amplitude_rad", "0.02"),
+        ],
+        &[
+            ("reference.kind", "\"csv\""),
+            ("reference.file", &format!("\"{csv}\"")),
+        ],
+    ];
+    for base in ["paper-sim", "motor-link", "flexible-joint"] {
+        for keys in kinds {
+            let mut s = Scenario::load(base).unwrap();
+            let mut pairs = keys.to_vec();
+            pairs.push(("reference.fade_in_secs", "0"));
+            s.set_all(&pairs).unwrap();
+            s.duration_secs = 2.0;
+            for law in [Baseline::Pid, Baseline::Ladrc] {
+                let (mut worst, mut moved) = (0.0f64, 0.0f64);
+                bsmc_sim::run_law_with_stop(&s, law.into(), RunOptions::default(), |x| {
+                    // what the presets' loop of this order follows
+                    let y_d = match s.order() {
+                        2 => s.reference_at(x.t).y_d,
+                        3 => s.reference_n::<3>(x.t).y_d,
+                        _ => s.reference_n::<4>(x.t).y_d,
+                    };
+                    worst = worst.max((x.y_d - y_d).abs());
+                    moved = moved.max((x.y_d - s.q0_rad).abs());
+                    std::ops::ControlFlow::Continue(())
+                })
+                .unwrap();
+                assert!(
+                    worst <= 1e-15,
+                    "{base} {keys:?} {law:?}: y_d off by {worst}"
+                );
+                assert!(moved > 1e-3, "{base} {keys:?} {law:?}: the reference moves");
+            }
+        }
+    }
+}

@@ -274,24 +274,16 @@ impl Scenario {
         Ok(cfg)
     }
 
-    /// The reference and its first `N` derivatives at `t`: the sine of
-    /// `[reference]` (the one kind an order-`n` scenario takes: it is
-    /// differentiable to every order), `y_d^(k) = a w^k sin(w t + k pi/2)`,
-    /// times the fade-in envelope of `reference.fade_in_secs` (Leibniz's
-    /// rule for the derivatives; `N <= 4`).
+    /// The reference and its first `N` derivatives at `t`, for the order-`N`
+    /// laws and the baselines (every kind: [`super::signals_n`]). The sine
+    /// follows its schedule (phase continuous; its derivatives jump where a
+    /// segment starts, as the link's do), `y_d^(k) = a w^k sin(phi + k
+    /// pi/2)`, times the fade-in envelope of `reference.fade_in_secs`
+    /// (Leibniz's rule); the step and the ramp pass through a prefilter of
+    /// order `max(3, N)`. Derivatives above the fourth are 0 (the simulator's
+    /// plants are of order 4 at most).
     pub fn reference_n<const N: usize>(&self, t: f64) -> ReferenceN<f64, N> {
-        let (a, w) = (self.reference.amplitude_rad, self.reference.frequency_rad_s);
-        let phase = w * t;
-        let mut sine = [0.0; 5];
-        let mut gain = a;
-        for (k, d) in sine.iter_mut().enumerate() {
-            *d = gain * (phase + k as f64 * core::f64::consts::FRAC_PI_2).sin();
-            gain *= w;
-        }
-        let y = super::signals::faded(
-            &super::signals::fade_envelope(self.reference.fade_in_secs, t),
-            &sine,
-        );
+        let y = self.reference_derivatives(t, N);
         let mut derivatives = [0.0; N];
         for (d, v) in derivatives.iter_mut().zip(&y[1..]) {
             *d = *v;
@@ -300,6 +292,79 @@ impl Scenario {
             y_d: self.q0_rad + y[0],
             derivatives,
         }
+    }
+
+    /// `y_d - q0` and its first four derivatives at `t` for a law of order `n`.
+    fn reference_derivatives(&self, t: f64, n: usize) -> [f64; 5] {
+        use super::signals;
+        use super::signals_n;
+        let r = &self.reference;
+        let local = t - r.start_secs;
+        let m = n.max(3);
+        let with = |(y, v, a): signals::Triple, (j, s): (f64, f64)| [y, v, a, j, s];
+        match r.kind {
+            ReferenceKind::Sine => {}
+            ReferenceKind::Step if m == 3 => {
+                let mut y =
+                    signals_n::filtered_step(r.amplitude_rad, r.time_constant_secs, 3, local);
+                // the first three bit for bit the link's
+                let (a, b, c) =
+                    signals::filtered_step(r.amplitude_rad, r.time_constant_secs, local);
+                y[..3].copy_from_slice(&[a, b, c]);
+                return y;
+            }
+            ReferenceKind::Step => {
+                return signals_n::filtered_step(r.amplitude_rad, r.time_constant_secs, m, local)
+            }
+            ReferenceKind::Ramp if m == 3 => {
+                let mut y = signals_n::filtered_ramp(r.rate_rad_s, r.time_constant_secs, 3, local);
+                let (a, b, c) = signals::filtered_ramp(r.rate_rad_s, r.time_constant_secs, local);
+                y[..3].copy_from_slice(&[a, b, c]);
+                return y;
+            }
+            ReferenceKind::Ramp => {
+                return signals_n::filtered_ramp(r.rate_rad_s, r.time_constant_secs, m, local)
+            }
+            ReferenceKind::Chirp => {
+                let args = (
+                    r.amplitude_rad,
+                    r.frequency_rad_s,
+                    r.end_frequency_rad_s,
+                    r.sweep_secs,
+                );
+                return with(
+                    signals::chirp(args.0, args.1, args.2, args.3, local),
+                    signals_n::chirp_higher(args.0, args.1, args.2, args.3, local),
+                );
+            }
+            ReferenceKind::MinJerk => {
+                return with(
+                    signals::min_jerk(r.amplitude_rad, r.move_secs, local),
+                    signals_n::min_jerk_higher(r.amplitude_rad, r.move_secs, local),
+                )
+            }
+            ReferenceKind::Csv => {
+                return r
+                    .trajectory
+                    .as_ref()
+                    .map_or([0.0; 5], |tr| with(tr.at(local), tr.higher(local)))
+            }
+        }
+        let (mut a, mut w, mut phase, mut since) = (r.amplitude_rad, r.frequency_rad_s, 0.0, 0.0);
+        for seg in r.schedule.iter().take_while(|g| g.start_secs <= t) {
+            phase += w * (seg.start_secs - since);
+            since = seg.start_secs;
+            a = seg.amplitude_rad;
+            w = seg.frequency_rad_s;
+        }
+        let phase = phase + w * (t - since);
+        let mut sine = [0.0; 5];
+        let mut gain = a;
+        for (k, d) in sine.iter_mut().enumerate() {
+            *d = gain * (phase + k as f64 * core::f64::consts::FRAC_PI_2).sin();
+            gain *= w;
+        }
+        signals::faded(&signals::fade_envelope(r.fade_in_secs, t), &sine)
     }
 
     /// Checks an order-`n` scenario's configuration for every preset, and
@@ -313,12 +378,6 @@ impl Scenario {
                 self.order()
             ),
         };
-        if self.reference.kind != ReferenceKind::Sine || !self.reference.schedule.is_empty() {
-            return Err(unsupported(
-                "reference.kind",
-                "a reference other than a sine without schedule (the law needs y_d's first n derivatives)",
-            ));
-        }
         if !self.faults.is_empty() {
             return Err(unsupported("faults", "fault injection"));
         }

@@ -207,6 +207,11 @@ impl Default for SensorSpec {
 /// to `end_frequency_rad_s` over `sweep_secs`, then held) and `"min-jerk"`
 /// (a minimum-jerk move by `amplitude_rad` in `move_secs`) and `"csv"` (a
 /// trajectory sampled in the CSV file `file`, interpolated: see `file`).
+/// Every kind runs on every plant: for an order-`n` plant (and the
+/// baselines) each gives its first `n` derivatives in closed form, the step
+/// and the ramp through a prefilter of order `max(3, n)` (a fourth-order
+/// one for the flexible joint), the trajectory's from its interpolant
+/// (above the second they jump at the samples).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, JsonSchema)]
 #[serde(deny_unknown_fields, default)]
 pub struct ReferenceSpec {

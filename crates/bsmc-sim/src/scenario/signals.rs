@@ -270,6 +270,22 @@ impl Trajectory {
         built.map_err(|e| format!("{}: {e}", path.display()))
     }
 
+    /// The coefficients `c0 .. c5` of interval `i`'s quintic in `t - t_i`
+    /// (length `h`), matching `y`, `y'`, `y''` at both ends.
+    fn quintic(&self, i: usize, h: f64) -> [f64; 6] {
+        let (y0, v0, a0) = (self.y[i], self.v[i], self.a[i]);
+        let (y1, v1, a1) = (self.y[i + 1], self.v[i + 1], self.a[i + 1]);
+        let c2 = 0.5 * a0;
+        let dy = y1 - (y0 + v0 * h + c2 * h * h);
+        let dv = v1 - (v0 + 2.0 * c2 * h);
+        let da = a1 - a0;
+        let (h2, h3) = (h * h, h * h * h);
+        let c3 = (10.0 * dy - 4.0 * dv * h + 0.5 * da * h2) / h3;
+        let c4 = (-15.0 * dy + 7.0 * dv * h - da * h2) / (h3 * h);
+        let c5 = (6.0 * dy - 3.0 * dv * h + 0.5 * da * h2) / (h3 * h2);
+        [y0, v0, c2, c3, c4, c5]
+    }
+
     /// `(y, y', y'')` at `t`.
     pub fn at(&self, t: f64) -> Triple {
         let n = self.t.len();
@@ -287,16 +303,7 @@ impl Trajectory {
         let h = self.t[i + 1] - self.t[i];
         let tau = t - self.t[i];
         if self.hermite {
-            let (y0, v0, a0) = (self.y[i], self.v[i], self.a[i]);
-            let (y1, v1, a1) = (self.y[i + 1], self.v[i + 1], self.a[i + 1]);
-            let c2 = 0.5 * a0;
-            let dy = y1 - (y0 + v0 * h + c2 * h * h);
-            let dv = v1 - (v0 + 2.0 * c2 * h);
-            let da = a1 - a0;
-            let (h2, h3) = (h * h, h * h * h);
-            let c3 = (10.0 * dy - 4.0 * dv * h + 0.5 * da * h2) / h3;
-            let c4 = (-15.0 * dy + 7.0 * dv * h - da * h2) / (h3 * h);
-            let c5 = (6.0 * dy - 3.0 * dv * h + 0.5 * da * h2) / (h3 * h2);
+            let [y0, v0, c2, c3, c4, c5] = self.quintic(i, h);
             let y = y0 + tau * (v0 + tau * (c2 + tau * (c3 + tau * (c4 + tau * c5))));
             let v = v0 + tau * (2.0 * c2 + tau * (3.0 * c3 + tau * (4.0 * c4 + tau * 5.0 * c5)));
             let a = 2.0 * c2 + tau * (6.0 * c3 + tau * (12.0 * c4 + tau * 20.0 * c5));
@@ -312,6 +319,34 @@ impl Trajectory {
                 (-m0 * u * u + m1 * tau * tau) / (2.0 * h) + (y1 - y0) / h - (m1 - m0) * h / 6.0;
             let a = (m0 * u + m1 * tau) / h;
             (y, v, a)
+        }
+    }
+}
+
+impl Trajectory {
+    /// `(y''', y'''')` at `t`, for the order-`n` laws: the Hermite
+    /// quintic's (both may jump at the samples: each interval's quintic
+    /// matches `y`, `y'`, `y''` only), or the spline's piecewise constant
+    /// third derivative and zero fourth; zero outside the samples.
+    pub(super) fn higher(&self, t: f64) -> (f64, f64) {
+        let n = self.t.len();
+        let (Some(&first), Some(&last)) = (self.t.first(), self.t.last()) else {
+            return (0.0, 0.0);
+        };
+        if t.is_nan() || t <= first || t >= last {
+            return (0.0, 0.0);
+        }
+        let i = self.t.partition_point(|&x| x <= t).clamp(1, n - 1) - 1;
+        let h = self.t[i + 1] - self.t[i];
+        let tau = t - self.t[i];
+        if self.hermite {
+            let [_, _, _, c3, c4, c5] = self.quintic(i, h);
+            (
+                6.0 * c3 + tau * (24.0 * c4 + tau * 60.0 * c5),
+                24.0 * c4 + tau * 120.0 * c5,
+            )
+        } else {
+            ((self.a[i + 1] - self.a[i]) / h, 0.0)
         }
     }
 }
