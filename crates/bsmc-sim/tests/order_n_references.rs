@@ -11,8 +11,11 @@
 use bsmc_core::Preset;
 use bsmc_sim::{run_with, RunOptions, Scenario};
 
+/// The keys a case sets, as `(key, TOML literal)`.
+type Keys = Vec<(&'static str, String)>;
+
 /// `(name, keys to set, instants where a top derivative may jump)`.
-fn kinds() -> Vec<(&'static str, Vec<(&'static str, String)>, Vec<f64>)> {
+fn kinds() -> Vec<(&'static str, Keys, Vec<f64>)> {
     let csv = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../../scenarios/pick-and-place.csv"
