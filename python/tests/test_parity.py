@@ -304,3 +304,27 @@ def test_reporting_the_applied_voltage_by_hand_is_what_simulate_does(tmp_path: P
     blind = bsmc.simulate(str(scenario), "bsdfc",
                           overrides={"controller.report_applied": False})
     assert np.any(blind.alpha[during] != blind.alpha[during][0])
+
+
+ORDER_N_FAULTS = (
+    '[{kind = "encoder-stuck", start_secs = 0.3, end_secs = 0.35},'
+    ' {kind = "encoder-spike", start_secs = 0.4, end_secs = 0.6, value = 0.5, period_secs = 0.1},'
+    ' {kind = "encoder-dropout", start_secs = 0.7, end_secs = 0.75},'
+    ' {kind = "actuator-limit", start_secs = 0.8, end_secs = 0.9, value = 9.0},'
+    ' {kind = "friction-increase", start_secs = 1.0, value = 2.0}]'
+)
+
+
+@pytest.mark.parametrize("scenario", ["motor-link", "flexible-joint"])
+def test_hand_stepping_with_faults_on_the_order_n_plants(scenario: str) -> None:
+    """Every fault kind on the order-n plants: Controller and Plant stepped
+    by hand are `simulate`, to the bit (the Plant injects the faults on its
+    reading, its drive and its friction as the runner does)."""
+    overrides = {"faults": ORDER_N_FAULTS}
+    run = bsmc.simulate(scenario, "bsdfc", t_end=1.2, overrides=overrides)
+    assert run.metrics["fault_steps"] > 0  # the spikes and the dropout were rejected
+    clean = bsmc.simulate(scenario, "bsdfc", t_end=1.2)
+    assert not np.array_equal(clean.voltage, run.voltage)
+    rows = hand_loop(scenario, "bsdfc", 1.2, overrides=overrides)
+    for name, values in rows.items():
+        assert np.array_equal(np.asarray(values), getattr(run, name), equal_nan=True), name

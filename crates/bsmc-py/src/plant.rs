@@ -29,8 +29,8 @@ use crate::errors::{guard, no_panic, warn_renamed, Error};
 /// scenario's mass at t (a payload change takes effect at the first instant
 /// at or after its time), the voltage pulses active at t are added to the
 /// voltage that `step` holds from t, and `[[faults]]` act on the reading
-/// (`measure()`), the drive and the friction as in the runner (order-n
-/// scenarios take no faults). A loop of `Controller.step` and `Plant.step`
+/// (`measure()`), the drive and the friction as in the runner, on every
+/// plant. A loop of `Controller.step` and `Plant.step`
 /// with the same scenario and preset reproduces `bsmc.simulate` to the bit.
 ///
 /// Args:
@@ -67,6 +67,8 @@ pub(crate) struct PlantInner {
     sensor: Sensor,
     /// The sensor's output at this instant (before encoder faults).
     reading: f64,
+    /// The scenario's `[[faults]]`, on the reading, the drive and the friction.
+    injector: FaultInjector,
 }
 
 /// The simulated plant of a scenario, of its order.
@@ -74,27 +76,20 @@ pub(crate) struct PlantInner {
 // one per Python object: the variants' sizes do not matter
 #[allow(clippy::large_enum_variant)]
 enum Body {
-    Link {
-        plant: Plant,
-        injector: FaultInjector,
-    },
+    Link { plant: Plant },
     MotorLink(MotorLink),
     FlexibleJoint(FlexibleJoint),
 }
 
 impl Body {
     /// The plant as `bsmc.simulate` starts it.
-    fn new(s: &Scenario, dt: f64) -> Self {
+    fn new(s: &Scenario) -> Self {
         match s.order() {
             3 => Self::MotorLink(s.motor_link()),
             4 => Self::FlexibleJoint(s.flexible_joint()),
-            _ => {
-                let base = s.link_params();
-                Self::Link {
-                    plant: s.link_plant(),
-                    injector: FaultInjector::new(&s.faults, base, dt),
-                }
-            }
+            _ => Self::Link {
+                plant: s.link_plant(),
+            },
         }
     }
 
@@ -182,10 +177,7 @@ impl PyPlant {
 impl PlantInner {
     fn measure(&mut self) -> f64 {
         let t = self.time();
-        match &mut self.body {
-            Body::Link { injector, .. } => injector.reading(t, self.reading),
-            _ => self.reading,
-        }
+        self.injector.reading(t, self.reading)
     }
 
     fn time(&self) -> f64 {
@@ -201,12 +193,18 @@ impl PlantInner {
         if mass != self.body.mass_kg() {
             self.body.set_mass_kg(mass);
         }
-        if let Body::Link {
-            plant, injector, ..
-        } = &mut self.body
-        {
-            if injector.changes_plant() {
-                plant.params = injector.plant_params(t);
+        if self.injector.changes_plant() {
+            let faulty = self.injector.plant_params(t);
+            match &mut self.body {
+                Body::Link { plant } => plant.params = faulty,
+                // the runner's `set_friction`: a frictionless plant stays so
+                Body::MotorLink(p) if p.params.friction.is_some() => {
+                    p.params.friction = Some(faulty.friction);
+                }
+                Body::FlexibleJoint(p) if p.params.friction.is_some() => {
+                    p.params.friction = Some(faulty.friction);
+                }
+                _ => {}
             }
         }
         // the sensor takes this instant's reading, as the runner does
@@ -232,7 +230,8 @@ impl PyPlant {
                 let s = load_scenario_at(&scenario, q0_rad, &sets)?;
                 let dt = s.controller.dt_secs;
                 let mut p = PlantInner {
-                    body: Body::new(&s, dt),
+                    body: Body::new(&s),
+                    injector: FaultInjector::new(&s.faults, s.link_params(), dt),
                     dt,
                     sensor: s.sensor(),
                     reading: f64::NAN,
@@ -267,12 +266,11 @@ impl PyPlant {
             let t = this.time();
             let applied = voltage + this.scenario.disturbances.voltage_at(t);
             let before = this.body.clone();
+            let driven = this.injector.drive(t, applied);
             match &mut this.body {
-                Body::Link {
-                    plant, injector, ..
-                } => plant.advance(injector.drive(t, applied), this.dt),
-                Body::MotorLink(p) => p.advance(applied, this.dt),
-                Body::FlexibleJoint(p) => p.advance(applied, this.dt),
+                Body::Link { plant } => plant.advance(driven, this.dt),
+                Body::MotorLink(p) => p.advance(driven, this.dt),
+                Body::FlexibleJoint(p) => p.advance(driven, this.dt),
             }
             if !this.body.finite() {
                 this.body = before;
@@ -332,7 +330,10 @@ impl PyPlant {
     fn reset(&self, py: Python<'_>) {
         let mut locked = self.lock(py);
         let this = &mut *locked;
-        this.body = Body::new(&this.scenario, this.dt);
+        this.body = Body::new(&this.scenario);
+        // a stuck encoder's held reading starts over too
+        this.injector =
+            FaultInjector::new(&this.scenario.faults, this.scenario.link_params(), this.dt);
         this.k = 0;
         this.sensor.reset();
         this.enter_instant();

@@ -33,6 +33,7 @@ mod plant;
 mod runner;
 mod runner_baseline;
 mod runner_n;
+mod sample;
 mod scenario;
 mod sensor;
 mod tune;
@@ -60,14 +61,12 @@ pub use mcap_export::{
 };
 pub use metrics::{DisturbancePeak, Metrics, MetricsWindow};
 pub use plant::{Integrator, LinkParams, MassGeometry, Plant, PlantState, Tolerance, MAX_SPLIT};
-pub use runner::{
-    order_n_columns, run, run_until, run_with, run_with_stop, Extra, Recording, RunOptions,
-    RunResult, Sample, MAX_EXTRA_COLUMNS,
-};
+pub use runner::{run, run_until, run_with, run_with_stop, RunOptions, RunResult};
 pub use runner_baseline::{
     run_baseline, run_baseline_with_stop, run_law, run_law_until, run_law_with_stop, Baseline,
     LoopLaw,
 };
+pub use sample::{order_n_columns, Extra, Recording, Sample, MAX_EXTRA_COLUMNS};
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, BaselineSpec, ControllerSpec, DampingRule, DampingSpec,
     DerivativeMode, Disturbances, Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec,

@@ -3,7 +3,7 @@
 
 use serde::Serialize;
 
-use crate::runner::Sample;
+use crate::sample::Sample;
 use crate::scenario::Scenario;
 
 /// The peak error after one disturbance event.

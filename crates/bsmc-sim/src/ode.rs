@@ -35,8 +35,6 @@
 //!   accepted; a non-finite error (a non-finite state) is accepted as it is
 //!   and propagates, as with RK4.
 
-use crate::plant::PlantState;
-
 /// The plants' shortest adaptive step is their `substep_secs` divided by
 /// this: the stiff bristle's explicit stability bound at `|v|` up to about
 /// 1,600 rad/s with the paper's friction, as far as RK4's split rule reaches.
@@ -104,7 +102,7 @@ pub(crate) trait OdeState: Copy {
 }
 
 #[inline(always)]
-fn ratio(e: f64, a: f64, rtol: f64, x0: f64, x1: f64) -> f64 {
+pub(crate) fn ratio(e: f64, a: f64, rtol: f64, x0: f64, x1: f64) -> f64 {
     let r = e.abs() / (a + rtol * x0.abs().max(x1.abs()));
     // f64::max drops a NaN: carry it explicitly
     if e.is_nan() || x1.is_nan() {
@@ -116,7 +114,7 @@ fn ratio(e: f64, a: f64, rtol: f64, x0: f64, x1: f64) -> f64 {
 
 /// The largest of `ratio`s, NaN if one is.
 #[inline(always)]
-fn worst(rs: impl Iterator<Item = f64>) -> f64 {
+pub(crate) fn worst(rs: impl Iterator<Item = f64>) -> f64 {
     rs.fold(0.0, |m: f64, r| {
         if r.is_nan() || m.is_nan() {
             f64::NAN
@@ -124,37 +122,6 @@ fn worst(rs: impl Iterator<Item = f64>) -> f64 {
             m.max(r)
         }
     })
-}
-
-impl OdeState for PlantState {
-    #[inline(always)]
-    fn combine(x: &Self, h: f64, terms: &[(f64, &Self)]) -> Self {
-        let (mut q, mut v, mut z) = (0.0, 0.0, 0.0);
-        for (a, k) in terms {
-            q += a * k.q;
-            v += a * k.v;
-            z += a * k.z;
-        }
-        PlantState {
-            q: h.mul_add(q, x.q),
-            v: h.mul_add(v, x.v),
-            z: h.mul_add(z, x.z),
-        }
-    }
-    #[inline(always)]
-    fn error_norm(e: &Self, x0: &Self, x1: &Self, atol: &Self, rtol: f64) -> f64 {
-        worst(
-            [
-                ratio(e.q, atol.q, rtol, x0.q, x1.q),
-                ratio(e.v, atol.v, rtol, x0.v, x1.v),
-                ratio(e.z, atol.z, rtol, x0.z, x1.z),
-            ]
-            .into_iter(),
-        )
-    }
-    fn zero() -> Self {
-        Self::default()
-    }
 }
 
 impl<const D: usize> OdeState for nalgebra::SVector<f64, D> {

@@ -27,7 +27,7 @@
 use bsmc_core::{paper, AdhesionModel, Deadzone, ElastoPlastic, Stribeck};
 
 pub use crate::ode::Tolerance;
-use crate::ode::{Rhs, Stepper};
+use crate::ode::{ratio, worst, OdeState, Rhs, Stepper};
 use kernel::{stribeck_y_cut, Kernel, StageInput};
 
 /// How [`Plant::advance`] integrates a period.
@@ -176,6 +176,38 @@ pub struct PlantState {
     pub v: f64,
     /// Bristle deflection `z` (rad).
     pub z: f64,
+}
+
+// the integrators' arithmetic on the link's state
+impl OdeState for PlantState {
+    #[inline(always)]
+    fn combine(x: &Self, h: f64, terms: &[(f64, &Self)]) -> Self {
+        let (mut q, mut v, mut z) = (0.0, 0.0, 0.0);
+        for (a, k) in terms {
+            q += a * k.q;
+            v += a * k.v;
+            z += a * k.z;
+        }
+        PlantState {
+            q: h.mul_add(q, x.q),
+            v: h.mul_add(v, x.v),
+            z: h.mul_add(z, x.z),
+        }
+    }
+    #[inline(always)]
+    fn error_norm(e: &Self, x0: &Self, x1: &Self, atol: &Self, rtol: f64) -> f64 {
+        worst(
+            [
+                ratio(e.q, atol.q, rtol, x0.q, x1.q),
+                ratio(e.v, atol.v, rtol, x0.v, x1.v),
+                ratio(e.z, atol.z, rtol, x0.z, x1.z),
+            ]
+            .into_iter(),
+        )
+    }
+    fn zero() -> Self {
+        Self::default()
+    }
 }
 
 /// Largest number of pieces a sub-step is split into (keeps a step bounded).

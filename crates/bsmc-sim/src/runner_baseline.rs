@@ -5,14 +5,15 @@
 
 use std::ops::ControlFlow;
 
-use bsmc_core::{Ladrc, LadrcConfig, Pid, PidConfig, Preset, ReferenceN, StepOutput};
+use bsmc_core::{Ladrc, LadrcConfig, Pid, PidConfig, Preset, ReferenceN, StepInput, StepOutput};
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
 use crate::error::SimError;
 use crate::metrics::{Finish, Metrics, Tally};
-use crate::runner::{Recording, RunOptions, RunResult, Sample};
+use crate::runner::{RunOptions, RunResult};
 use crate::runner_n::OrderNPlant;
+use crate::sample::{Recording, Sample};
 use crate::scenario::{PlantKind, Scenario};
 
 /// A baseline controller: what a joint runs today.
@@ -158,19 +159,20 @@ impl<const N: usize> Law<N> {
         })
     }
 
-    fn step(&mut self, y: f64, r: ReferenceN<f64, N>) -> StepOutput<f64> {
+    fn step(&mut self, y: f64, r: ReferenceN<f64, N>, input: StepInput<f64>) -> StepOutput<f64> {
         match self {
             Law::Pid(c) => {
                 let d = |i: usize| r.derivatives.get(i).copied().unwrap_or(0.0);
-                c.step(
+                c.step_with(
                     y,
                     ReferenceN {
                         y_d: r.y_d,
                         derivatives: [d(0), d(1)],
                     },
+                    input,
                 )
             }
-            Law::Ladrc(c) => c.step(y, r),
+            Law::Ladrc(c) => c.step_with(y, r, input),
         }
     }
 }
@@ -179,8 +181,8 @@ impl<const N: usize> Law<N> {
 /// control instant to `sink` (which may end the run), as
 /// [`crate::run_with_stop`] does for a preset. The estimate columns
 /// (`x1_hat`, the deadzone and friction estimates, ...) are 0: the
-/// baselines estimate none of them. The scenario's `[[faults]]` are not
-/// injected (an error if it has any).
+/// baselines estimate none of them. The scenario's `[[faults]]` and
+/// `controller.report_applied` act as in the presets' loop.
 pub fn run_baseline_with_stop(
     scenario: &Scenario,
     baseline: Baseline,
@@ -189,15 +191,6 @@ pub fn run_baseline_with_stop(
 ) -> Result<Metrics, SimError> {
     let steps = scenario.budget(opts.t_end, false)?.control_steps;
     let duration = opts.t_end.unwrap_or(scenario.duration_secs);
-    if !scenario.faults.is_empty() {
-        return Err(SimError::Config {
-            field: "faults".into(),
-            message: format!(
-                "the baselines' loop does not inject faults; run {} without [[faults]]",
-                baseline.name()
-            ),
-        });
-    }
     match scenario.plant.kind {
         PlantKind::Link => {
             let plant = scenario.link_plant();
@@ -239,16 +232,30 @@ fn run<const N: usize, P: OrderNPlant>(
     let mut sensor = scenario.sensor();
     let mut done = 0u64;
     let no_state = SVector::<f64, N>::zeros();
+    let mut injector =
+        crate::faults::FaultInjector::new(&scenario.faults, scenario.link_params(), dt);
+    // what the drive applied over the last period, when it reports it
+    let mut applied: Option<f64> = None;
     for k in 0..steps {
         let t = k as f64 * dt;
         let mass = dist.mass_at(scenario.plant.m, t);
         if mass != plant.mass_kg() {
             plant.set_mass_kg(mass);
         }
+        if injector.changes_plant() {
+            plant.set_friction(injector.plant_params(t).friction);
+        }
         let (q, v, z) = plant.link();
-        let y = sensor.read(q);
+        let y = injector.reading(t, sensor.read(q));
         let r = scenario.reference_n::<N>(t);
-        let out = law.step(y, r);
+        let out = law.step(
+            y,
+            r,
+            StepInput {
+                applied_volts: applied,
+                ..StepInput::default()
+            },
+        );
         let v_dist = dist.voltage_at(t);
         let e_true = q - r.y_d;
         let sample = Sample {
@@ -273,7 +280,10 @@ fn run<const N: usize, P: OrderNPlant>(
         if flow.is_break() {
             break;
         }
-        plant.advance(out.voltage + v_dist, dt);
+        plant.advance(injector.drive(t, out.voltage + v_dist), dt);
+        if scenario.controller.report_applied {
+            applied = Some(injector.drive(t, out.voltage));
+        }
     }
     Ok(tally.finish(
         Finish {

@@ -1,7 +1,8 @@
 //! The sampled-data closed loop of the order-`n` plants (`motor-link`,
-//! `flexible-joint`) with the order-`n` controller: the same records and
-//! metrics as the link's loop ([`crate::runner`]), the columns carrying the
-//! link's states and the estimates of the friction channel.
+//! `flexible-joint`) with the order-`n` controller: the same records,
+//! metrics, `[[faults]]` and applied-voltage report as the link's loop
+//! ([`crate::runner`]), the columns carrying the link's states and the
+//! estimates of the friction channel.
 //!
 //! Both plants start at rest at `q0` with the drive holding the link against
 //! gravity (its static equilibrium), and the controller's observer starts at
@@ -10,12 +11,12 @@
 
 use std::ops::ControlFlow;
 
-use bsmc_core::{Preset, StrictSmc};
+use bsmc_core::{ElastoPlastic, Preset, StepInput, StrictSmc};
 
 use crate::error::SimError;
 use crate::higher_order::{FlexibleJoint, MotorLink};
 use crate::metrics::{Finish, Metrics, Tally};
-use crate::runner::{order_n_columns, Extra, Sample, MAX_EXTRA_COLUMNS};
+use crate::sample::{order_n_columns, Extra, Sample, MAX_EXTRA_COLUMNS};
 use crate::scenario::{PlantKind, Scenario};
 use nalgebra::SVector;
 
@@ -27,6 +28,8 @@ pub(crate) trait OrderNPlant {
     fn friction_torque(&self) -> f64;
     fn set_mass_kg(&mut self, kg: f64);
     fn mass_kg(&self) -> f64;
+    /// The friction's constants from now on (a `friction-increase` fault).
+    fn set_friction(&mut self, friction: ElastoPlastic<f64>);
     fn advance(&mut self, voltage: f64, period_secs: f64);
     fn splits(&self) -> u64;
     fn steps(&self) -> u64;
@@ -52,6 +55,12 @@ macro_rules! delegate_plant {
         }
         fn mass_kg(&self) -> f64 {
             self.params.mass_kg
+        }
+        fn set_friction(&mut self, friction: ElastoPlastic<f64>) {
+            // a frictionless plant (physics tests) stays frictionless
+            if self.params.friction.is_some() {
+                self.params.friction = Some(friction);
+            }
         }
         fn advance(&mut self, voltage: f64, period_secs: f64) {
             $plant::advance(self, voltage, period_secs);
@@ -82,6 +91,9 @@ impl OrderNPlant for crate::plant::Plant {
     }
     fn mass_kg(&self) -> f64 {
         crate::plant::Plant::mass_kg(self)
+    }
+    fn set_friction(&mut self, friction: ElastoPlastic<f64>) {
+        self.params.friction = friction;
     }
     fn advance(&mut self, voltage: f64, period_secs: f64) {
         crate::plant::Plant::advance(self, voltage, period_secs);
@@ -197,17 +209,31 @@ where
     let dist = &scenario.disturbances;
     let mut tally = Tally::new(scenario, duration);
     let mut sensor = scenario.sensor();
+    let mut injector =
+        crate::faults::FaultInjector::new(&scenario.faults, scenario.link_params(), dt);
     let mut done = 0u64;
+    // what the drive applied over the last period, when it reports it
+    let mut applied: Option<f64> = None;
     for k in 0..steps {
         let t = k as f64 * dt;
         let mass = dist.mass_at(scenario.plant.m, t);
         if mass != plant.mass_kg() {
             plant.set_mass_kg(mass);
         }
+        if injector.changes_plant() {
+            plant.set_friction(injector.plant_params(t).friction);
+        }
         let (q, v, z) = plant.link();
-        let y = sensor.read(q);
+        let y = injector.reading(t, sensor.read(q));
         let r = scenario.reference_n::<N>(t);
-        let out = ctl.step(y, r);
+        let out = ctl.step_with(
+            y,
+            r,
+            StepInput {
+                applied_volts: applied,
+                ..StepInput::default()
+            },
+        );
         let st = ctl.state();
         let v_dist = dist.voltage_at(t);
         let e_true = q - r.y_d;
@@ -246,7 +272,10 @@ where
         if flow.is_break() {
             break;
         }
-        plant.advance(out.voltage + v_dist, dt);
+        plant.advance(injector.drive(t, out.voltage + v_dist), dt);
+        if scenario.controller.report_applied {
+            applied = Some(injector.drive(t, out.voltage));
+        }
     }
     let theta_norm = ctl.state().theta[1].norm();
     Ok(tally.finish(

@@ -68,7 +68,7 @@ fn pid_tracks_the_higher_order_plants_and_ladrc_of_their_order_with_a_fast_obser
 }
 
 #[test]
-fn the_loop_is_deterministic_and_a_faulted_scenario_is_refused() {
+fn the_loop_is_deterministic_and_injects_the_scenarios_faults() {
     let s = Scenario::load("paper-sim").unwrap();
     assert_eq!(
         metrics(&s, Baseline::Ladrc.into()),
@@ -80,8 +80,13 @@ fn the_loop_is_deterministic_and_a_faulted_scenario_is_refused() {
         r#"[{kind = "encoder-dropout", start_secs = 1.0, end_secs = 1.1}]"#,
     )
     .unwrap();
-    let e = run_law(&f, Baseline::Pid.into(), RunOptions::default()).unwrap_err();
-    assert!(e.to_string().contains("faults"), "{e}");
+    for law in [Baseline::Pid, Baseline::Ladrc] {
+        let m = metrics(&f, law.into());
+        // every sample of the 0.1 s dropout at 500 Hz rejected, and only those
+        assert_eq!(m.fault_steps, 50, "{law:?}");
+        assert_eq!(m, metrics(&f, law.into()), "{law:?}: deterministic");
+        assert_eq!(metrics(&s, law.into()).fault_steps, 0);
+    }
 }
 
 #[test]

@@ -151,8 +151,8 @@ impl Scenario {
     /// baseline cancels no gravity: its integral or its ESO carries it),
     /// friction's viscous part `sigma2` (the bristles deflected: the
     /// presliding spring of the linearisation at rest would add a mode of
-    /// ~10 s, an integrating loop hunting against stiction, which no
-    /// tracking run shows), and the drive's gain through the deadzone's
+    /// ~10 s, an integrating loop hunting against stiction: a joint at
+    /// rest, not one that tracks), and the drive's gain through the deadzone's
     /// slope on the side of the holding voltage, or where the link holds
     /// nothing (the holding voltage inside the deadzone, where a loop at
     /// rest is open) the mean of both sides'.

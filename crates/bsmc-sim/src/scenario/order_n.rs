@@ -367,27 +367,8 @@ impl Scenario {
         signals::faded(&signals::fade_envelope(r.fade_in_secs, t), &sine)
     }
 
-    /// Checks an order-`n` scenario's configuration for every preset, and
-    /// what its runner supports.
+    /// Checks an order-`n` scenario's configuration for every preset.
     pub(super) fn check_order_n(&self) -> Result<(), SimError> {
-        let unsupported = |field: &str, what: &str| SimError::Config {
-            field: field.into(),
-            message: format!(
-                "{what} is not supported for `plant.kind = \"{}\"` (an order-{} plant)",
-                self.plant.kind.name(),
-                self.order()
-            ),
-        };
-        if !self.faults.is_empty() {
-            return Err(unsupported("faults", "fault injection"));
-        }
-        if self.controller.report_applied {
-            // without faults the drive applies the command: nothing to report
-            return Err(unsupported(
-                "controller.report_applied",
-                "reporting the applied voltage",
-            ));
-        }
         for preset in Preset::ALL {
             match self.order() {
                 3 => drop(self.strict_config::<3>(preset)?),

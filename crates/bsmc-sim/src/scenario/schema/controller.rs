@@ -141,8 +141,8 @@ pub struct ControllerSpec {
     /// adaptive laws hold while it differs from the command). The report is
     /// the command through the drive's own limit (an `actuator-limit`
     /// fault), without the disturbance voltage, which stays unknown. Default
-    /// `false`: the controller assumes its own output was applied. Link
-    /// only.
+    /// `false`: the controller assumes its own output was applied. Every
+    /// plant, for the presets and the baselines.
     pub report_applied: bool,
 }
 
