@@ -34,6 +34,9 @@ cargo clippy -p bsmc-py --all-targets -- -D warnings
 step "API docs: no rustdoc warnings, every public item documented once"
 python3 scripts/check-docs.py
 
+step "no two modules of a crate import each other in a circle"
+python3 scripts/module_cycles.py
+
 step "README: the blocks copied from docs/REPORT.md are current"
 python3 scripts/readme_from_report.py --check
 

@@ -17,6 +17,7 @@ mod report_encoder;
 mod report_n;
 mod report_tuned;
 pub mod reproduce;
+mod results;
 pub mod tuning;
 
 use bsmc_sim::{Scenario, SimError};

@@ -5,7 +5,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::reproduce::{comparison_table, preset_label, Entry, PAPER_SCENARIOS};
+use crate::results::{comparison_table, preset_label, Entry, PAPER_SCENARIOS};
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 

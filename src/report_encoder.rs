@@ -12,7 +12,7 @@ use plotters::prelude::*;
 
 use crate::plot::COLORS;
 use crate::report::Captioned;
-use crate::reproduce::Entry;
+use crate::results::Entry;
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 

@@ -11,7 +11,7 @@ use bsmc_sim::{Metrics, Recording, Scenario};
 
 use crate::plot::{self, Figure, Line, Panel, COLORS};
 use crate::report::{Captioned, Verdict};
-use crate::reproduce::Entry;
+use crate::results::Entry;
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 

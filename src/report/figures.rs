@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use bsmc_sim::{Metrics, Recording, Scenario};
 
 use crate::plot::{self, Figure, HLine, Line, Mark, Panel, COLORS};
-use crate::reproduce::preset_label;
+use crate::results::preset_label;
 
 use super::BoxError;
 

@@ -6,7 +6,7 @@ use std::fmt::Write as _;
 use bsmc_sim::Metrics;
 use serde::Serialize;
 
-use crate::reproduce::{preset_label, Entry, PAPER_SCENARIOS};
+use crate::results::{preset_label, Entry, PAPER_SCENARIOS};
 
 /// One claim with its measured verdict.
 #[derive(Clone, Debug, Serialize)]

@@ -6,10 +6,9 @@ use crate::deadzone::DeadzoneConfig;
 use crate::error::{check, ConfigError};
 use crate::friction::FrictionObserverConfig;
 use crate::fwnn::{FuzzyWaveletNetwork, FwnnWeights};
-use crate::joint::{JointSpec, Rates};
 use crate::observer::validate_observer_gains;
 use crate::paper;
-use crate::preset::{Preset, Switches};
+use crate::preset::Switches;
 use crate::scalar::{c, clamp, Real};
 
 /// Controller gains, named by their MODEL.md symbols.
@@ -375,38 +374,6 @@ pub struct ControllerConfig<T: Real, const M: usize> {
     pub gate_settle_samples: u32,
     /// Friction observer.
     pub friction: FrictionObserverConfig<T>,
-}
-
-impl<T: Real> ControllerConfig<T, 7> {
-    /// The simulation gain set (paper section 4.1) with the MODEL.md section 8
-    /// defaults, at operating point `q0 = 0`: [`ControllerConfig::for_joint`]'s
-    /// construction for [`JointSpec::paper_simulation`], with the printed
-    /// network and the rate table of MODEL.md section 8 (tuned on this link)
-    /// in place of the derived ones.
-    pub fn paper_simulation(preset: Preset) -> Self {
-        Self::paper(
-            JointSpec::paper_simulation(preset),
-            Rates::paper_simulation(),
-        )
-    }
-
-    /// The experiment gain set (paper section 4.2) with the MODEL.md section 8
-    /// defaults, at operating point `q0 = 0` (built as
-    /// [`ControllerConfig::paper_simulation`] is).
-    pub fn paper_experiment(preset: Preset) -> Self {
-        Self::paper(
-            JointSpec::paper_experiment(preset),
-            Rates::paper_experiment(),
-        )
-    }
-
-    fn paper(spec: JointSpec<T>, rates: Rates<T>) -> Self {
-        let mut cfg = Self::derived(&spec, rates, FuzzyWaveletNetwork::paper());
-        cfg.fwnn1.network = FuzzyWaveletNetwork::paper();
-        cfg.fwnn1.radius = c(100.0);
-        cfg.fwnn2.radius = c(100.0);
-        cfg
-    }
 }
 
 impl<T: Real, const M: usize> ControllerConfig<T, M> {

@@ -13,7 +13,8 @@ use bsmc_core::{Estimates, Reference, StepOutput};
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::logger::{log_time_ns, wall_clock_ns};
+use crate::logger::log_time_ns;
+use crate::options::wall_clock_ns;
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, PlantRecord, Record,
     ReferenceRecord, StepRecords,

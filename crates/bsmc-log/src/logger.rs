@@ -4,14 +4,14 @@ use std::collections::BTreeMap;
 use std::fmt;
 use std::io::{Seek, Write};
 use std::path::Path;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use bsmc_core::{Estimates, Reference, StepOutput};
 use serde::Serialize;
 use serde_json::Value;
 
 use crate::atomic::AtomicFile;
-use crate::options::{LogOptions, PublishTime, RunInfo};
+use crate::options::{wall_clock_ns, LogOptions, PublishTime, RunInfo};
 use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, Record, ReferenceRecord,
 };
@@ -124,12 +124,6 @@ pub(crate) fn log_time_ns(t_secs: f64) -> Result<u64, LogError> {
     } else {
         Err(LogError::BadTime { t_secs })
     }
-}
-
-pub(crate) fn wall_clock_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
 impl<W: Write + Seek> Logger<W> {

@@ -171,7 +171,7 @@ impl LogStart {
     /// The start in ns since the UNIX epoch (reads the clock for `WallClock`).
     pub fn resolve(self) -> u64 {
         match self {
-            LogStart::WallClock => crate::logger::wall_clock_ns(),
+            LogStart::WallClock => wall_clock_ns(),
             LogStart::UnixNs(ns) => ns,
         }
     }
@@ -479,4 +479,11 @@ impl RunInfo {
         self.extra.insert(key.into(), value.into());
         self
     }
+}
+
+/// The wall clock now, in nanoseconds since the Unix epoch (0 before it).
+pub(crate) fn wall_clock_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }

@@ -266,8 +266,8 @@ where
     /// non-finite intermediate, leave the state unchanged and return the
     /// [`FaultOutput`] voltage with the fault flagged.
     ///
-    /// In the output, `w1` is `w_1`, `w2` the last step's error `w_n`, and
-    /// `s` the sliding surface; `terms.fwnn` and `terms.friction` are the
+    /// In the output, `w1` is `w_1`, `w2` is `w_2` and `s` the sliding
+    /// surface; `terms.fwnn` and `terms.friction` are the
     /// last channel's compensation (the lower channels' enter through the
     /// recursion and count as `backstepping`); `friction_hat` is the
     /// estimate of the highest channel that has a friction observer.

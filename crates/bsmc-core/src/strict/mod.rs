@@ -13,8 +13,10 @@ mod analysis;
 mod chain;
 mod config;
 mod law;
+mod names;
 mod placement;
 mod spec;
+mod validate;
 mod zoh;
 
 pub use ad::{Ad, Dual2, Univariate};

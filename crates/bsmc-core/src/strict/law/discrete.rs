@@ -119,7 +119,7 @@ pub(crate) fn discretize<T: Real, const N: usize, const M: usize>(
                 }
             }
             return Err(ConfigError::OutOfRange {
-                field: crate::strict::config::name(&crate::strict::config::C, worst),
+                field: crate::strict::names::name(&crate::strict::names::C, worst),
             });
         }
     };
