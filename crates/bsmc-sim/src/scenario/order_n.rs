@@ -275,7 +275,7 @@ impl Scenario {
     }
 
     /// The reference and its first `N` derivatives at `t`, for the order-`N`
-    /// laws and the baselines (every kind: [`super::signals_n`]). The sine
+    /// laws and the baselines (every kind: `scenario/signals_n.rs`). The sine
     /// follows its schedule (phase continuous; its derivatives jump where a
     /// segment starts, as the link's do), `y_d^(k) = a w^k sin(phi + k
     /// pi/2)`, times the fade-in envelope of `reference.fade_in_secs`
