@@ -21,6 +21,9 @@
 // The modules are private: every public item is exported once, here.
 mod analysis;
 mod analysis_baseline;
+mod any_controller;
+mod closed_loop;
+mod dispatch;
 mod error;
 mod excite;
 mod faults;
@@ -32,10 +35,10 @@ mod ode;
 mod plant;
 mod runner;
 mod runner_baseline;
-mod runner_n;
 mod sample;
 mod scenario;
 mod sensor;
+mod sim_plant;
 mod tune;
 
 pub use analysis::{
@@ -43,6 +46,8 @@ pub use analysis::{
     GridAxis, JointCheck, Margin, NoiseGainReport,
 };
 pub use analysis_baseline::{analyze_baseline, baseline_loop, BaselineAnalysis};
+pub use any_controller::AnyController;
+pub use dispatch::{AtOrder, OrderParts};
 pub use error::{derived_from, scenario_key, SimError};
 pub use excite::{
     check_excitable, design_excitation, excitation_scenario, Excitation, ExciteSpec, Segment,
@@ -66,7 +71,9 @@ pub use runner_baseline::{
     run_baseline, run_baseline_with_stop, run_law, run_law_until, run_law_with_stop, Baseline,
     LoopLaw,
 };
-pub use sample::{order_n_columns, Extra, Recording, Sample, MAX_EXTRA_COLUMNS};
+pub use sample::{
+    all_order_n_columns, order_n_columns, Extra, Recording, Sample, MAX_EXTRA_COLUMNS,
+};
 pub use scenario::{
     key_reference_markdown, AdaptationSpec, BaselineSpec, ControllerSpec, DampingRule, DampingSpec,
     DerivativeMode, Disturbances, Drive, Freeze, FrictionModel, FwnnPreset, GainsSpec, GateSpec,
@@ -77,6 +84,7 @@ pub use scenario::{
     MAX_SCENARIO_BYTES, MAX_TRAJECTORY_BYTES, SHIPPED,
 };
 pub use sensor::Sensor;
+pub use sim_plant::{AnyPlant, SimPlant};
 pub use tune::{
     apply, current_value, default_parameters, evaluate, Candidate, Evaluation, Objective,
     Perturbation, Rejection, Scores, Screen, Spread, TuneParam, TuneSpec, TuneSummary, TunedKey,

@@ -1,14 +1,18 @@
-//! The sampled-data closed loop: controller step, zero-order hold of the
-//! voltage over `T`, plant sub-steps; per-instant records and metrics.
+//! Runs of the paper's law for a preset: the one loop
+//! ([`crate::closed_loop`]) at the scenario's order
+//! ([`Scenario::at_order`]), with its records and metrics.
 
 use std::ops::ControlFlow;
 
-use bsmc_core::{BacksteppingSmc, Preset, StepInput};
+use bsmc_core::{Order, Preset, SupportedOrder};
 
+use crate::closed_loop::{run_loop, LoopRun, PaperLaw};
+use crate::dispatch::{AtOrder, OrderParts};
 use crate::error::SimError;
-use crate::metrics::{Finish, Metrics, Tally};
-use crate::sample::{order_n_columns, Recording, Sample};
-use crate::scenario::{PlantKind, Scenario};
+use crate::metrics::Metrics;
+use crate::sample::{Recording, Sample};
+use crate::scenario::Scenario;
+use crate::sim_plant::SimPlant;
 
 /// Options of one run.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -47,7 +51,7 @@ impl Recording {
     pub fn try_for(scenario: &Scenario, t_end: Option<f64>) -> Result<Self, SimError> {
         let b = scenario.budget(t_end, true)?;
         let mut r = Recording::try_with_capacity(b.control_steps)?;
-        let extra = order_n_columns(scenario.plant.kind);
+        let extra = scenario.order_n_columns();
         if !extra.is_empty() {
             r.try_reserve_extra(extra, b.control_steps)?;
         }
@@ -93,104 +97,44 @@ pub fn run_with_stop(
     // the duration's range and the step counts, checked once (Scenario::budget)
     let steps = scenario.budget(opts.t_end, false)?.control_steps;
     let duration = opts.t_end.unwrap_or(scenario.duration_secs);
-    match scenario.plant.kind {
-        PlantKind::Link => {}
-        PlantKind::MotorLink => {
-            return crate::runner_n::run_motor_link(scenario, preset, steps, duration, sink)
-        }
-        PlantKind::FlexibleJoint => {
-            return crate::runner_n::run_flexible_joint(scenario, preset, steps, duration, sink)
-        }
-    }
-    let cfg = scenario.controller_config(preset)?;
-    let mut ctl = BacksteppingSmc::new(cfg)?;
-    let params = scenario.link_params();
-    let dz = params.deadzone;
-    let mut plant = scenario.link_plant();
-    let dt = cfg.dt_secs;
-    let dist = &scenario.disturbances;
-    let mut tally = Tally::new(scenario, duration);
-    let mut injector = crate::faults::FaultInjector::new(&scenario.faults, params, dt);
-    let mut sensor = scenario.sensor();
-    let mut done = 0u64;
-    // what the drive applied over the last period, when it reports it
-    let mut applied: Option<f64> = None;
+    scenario.at_order(PresetLoop {
+        preset,
+        steps,
+        duration,
+        sink: &mut sink,
+    })
+}
 
-    for k in 0..steps {
-        let t = k as f64 * dt;
-        // payload changes take effect at the first instant at or after their time
-        let mass = dist.mass_at(scenario.plant.m, t);
-        if mass != plant.mass_kg() {
-            plant.set_mass_kg(mass);
-        }
-        if injector.changes_plant() {
-            plant.params = injector.plant_params(t);
-        }
-        let y = injector.reading(t, sensor.read(plant.state().q));
-        let r = scenario.reference_at(t);
-        let out = ctl.step_with(
-            y,
-            r,
-            StepInput {
-                applied_volts: applied,
-                ..StepInput::default()
-            },
-        );
-        let st = plant.state();
-        let est = ctl.estimates();
-        let v_dist = dist.voltage_at(t);
-        let e = y - r.y_d;
-        // metrics and divergence use the true error: a faulty encoder must not hide it
-        let e_true = st.q - r.y_d;
-        let d_v = dz.output(out.voltage);
-        let sample = Sample {
-            t,
-            y,
-            y_d: r.y_d,
-            e,
-            q: st.q,
-            v: st.v,
-            z: st.z,
-            d_v,
-            v_dist,
-            friction: plant.friction_torque(),
-            x1_hat: est.x1_hat,
-            x2_hat: est.x2_hat,
-            theta2_norm: est.theta2_norm,
-            mr: est.deadzone.mr,
-            ml: est.deadzone.ml,
-            dmr: est.deadzone.dmr,
-            dml: est.deadzone.dml,
-            sigma0: est.friction.sigma0,
-            sigma3: est.friction.sigma3,
-            sigma4: est.friction.sigma4,
-            alpha: est.friction.alpha,
-            z_hat: est.friction.z,
-            ..Sample::from_output(&out)
+/// The paper's law for a preset in the loop, at the scenario's order.
+struct PresetLoop<'s, S> {
+    preset: Preset,
+    steps: u64,
+    duration: f64,
+    sink: &'s mut S,
+}
+
+impl<S: FnMut(&Sample) -> ControlFlow<()>> AtOrder for PresetLoop<'_, S> {
+    type Output = Result<Metrics, SimError>;
+    fn at<const N: usize, P: SimPlant>(self, parts: OrderParts<'_, N, P>) -> Self::Output
+    where
+        Order<N>: SupportedOrder,
+    {
+        let ctl = parts.controller(self.preset)?;
+        let run = LoopRun {
+            scenario: parts.scenario,
+            name: self.preset.name(),
+            friction_compensation: ctl.config().switches.friction_compensation,
+            steps: self.steps,
+            duration: self.duration,
         };
-        let flow = sink(&sample);
-        done = k + 1;
-        if tally.observe(&sample, e_true, &out.faults) {
-            break;
-        }
-        if flow.is_break() {
-            break;
-        }
-        plant.advance(injector.drive(t, out.voltage + v_dist), dt);
-        if scenario.controller.report_applied {
-            applied = Some(injector.drive(t, out.voltage));
-        }
+        let mut law = PaperLaw::new(ctl);
+        let reference = parts.reference_fn();
+        Ok(run_loop(
+            run,
+            &mut law,
+            parts.plant,
+            reference,
+            &mut *self.sink,
+        ))
     }
-    Ok(tally.finish(
-        Finish {
-            scenario,
-            preset: preset.name(),
-            steps: done,
-            dt,
-            friction_compensation: cfg.switches.friction_compensation,
-            substep_splits: plant.splits(),
-            plant_steps: plant.steps(),
-        },
-        ctl.estimates().theta2_norm,
-    ))
 }

@@ -9,12 +9,14 @@ use bsmc_core::{Ladrc, LadrcConfig, Pid, PidConfig, Preset, ReferenceN, StepInpu
 use nalgebra::SVector;
 use serde::{Deserialize, Serialize};
 
+use crate::closed_loop::{run_loop, LoopRun, LoopStep};
+use crate::dispatch::{AtOrder, OrderParts};
 use crate::error::SimError;
-use crate::metrics::{Finish, Metrics, Tally};
+use crate::metrics::Metrics;
 use crate::runner::{RunOptions, RunResult};
-use crate::runner_n::OrderNPlant;
 use crate::sample::{Recording, Sample};
 use crate::scenario::{PlantKind, Scenario};
+use crate::sim_plant::SimPlant;
 
 /// A baseline controller: what a joint runs today.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -158,7 +160,9 @@ impl<const N: usize> Law<N> {
             ),
         })
     }
+}
 
+impl<const N: usize> LoopStep<N> for Law<N> {
     fn step(&mut self, y: f64, r: ReferenceN<f64, N>, input: StepInput<f64>) -> StepOutput<f64> {
         match self {
             Law::Pid(c) => {
@@ -175,6 +179,16 @@ impl<const N: usize> Law<N> {
             Law::Ladrc(c) => c.step_with(y, r, input),
         }
     }
+
+    /// The baselines estimate nothing: the estimate columns stay 0, the
+    /// order-n ones NaN but the plant's states.
+    fn fill<P: SimPlant>(&self, plant: &P, s: &mut Sample) {
+        s.extra = plant.extra(&SVector::<f64, N>::zeros(), &[f64::NAN; N], f64::NAN);
+    }
+
+    fn theta_norm(&self) -> f64 {
+        0.0
+    }
 }
 
 /// Runs a baseline's closed loop on the scenario's plant, handing every
@@ -187,23 +201,46 @@ pub fn run_baseline_with_stop(
     scenario: &Scenario,
     baseline: Baseline,
     opts: RunOptions,
-    sink: impl FnMut(&Sample) -> ControlFlow<()>,
+    mut sink: impl FnMut(&Sample) -> ControlFlow<()>,
 ) -> Result<Metrics, SimError> {
     let steps = scenario.budget(opts.t_end, false)?.control_steps;
     let duration = opts.t_end.unwrap_or(scenario.duration_secs);
-    match scenario.plant.kind {
-        PlantKind::Link => {
-            let plant = scenario.link_plant();
-            run::<2, _>(scenario, baseline, steps, duration, plant, sink)
-        }
-        PlantKind::MotorLink => {
-            let plant = scenario.motor_link();
-            run::<3, _>(scenario, baseline, steps, duration, plant, sink)
-        }
-        PlantKind::FlexibleJoint => {
-            let plant = scenario.flexible_joint();
-            run::<4, _>(scenario, baseline, steps, duration, plant, sink)
-        }
+    scenario.at_order(BaselineLoop {
+        baseline,
+        steps,
+        duration,
+        sink: &mut sink,
+    })
+}
+
+/// A baseline in the loop, at the scenario's order.
+struct BaselineLoop<'s, S> {
+    baseline: Baseline,
+    steps: u64,
+    duration: f64,
+    sink: &'s mut S,
+}
+
+impl<S: FnMut(&Sample) -> ControlFlow<()>> AtOrder for BaselineLoop<'_, S> {
+    type Output = Result<Metrics, SimError>;
+    fn at<const N: usize, P: SimPlant>(self, parts: OrderParts<'_, N, P>) -> Self::Output {
+        let scenario = parts.scenario;
+        let mut law = Law::<N>::new(scenario, self.baseline)?;
+        let run = LoopRun {
+            scenario,
+            name: self.baseline.name(),
+            friction_compensation: false,
+            steps: self.steps,
+            duration: self.duration,
+        };
+        // the order-n reference at every order (OrderParts::reference)
+        Ok(run_loop(
+            run,
+            &mut law,
+            parts.plant,
+            |t| scenario.reference_n::<N>(t),
+            &mut *self.sink,
+        ))
     }
 }
 
@@ -214,89 +251,6 @@ pub fn run_baseline(
     opts: RunOptions,
 ) -> Result<Metrics, SimError> {
     run_baseline_with_stop(scenario, baseline, opts, |_| ControlFlow::Continue(()))
-}
-
-fn run<const N: usize, P: OrderNPlant>(
-    scenario: &Scenario,
-    baseline: Baseline,
-    steps: u64,
-    duration: f64,
-    mut plant: P,
-    mut sink: impl FnMut(&Sample) -> ControlFlow<()>,
-) -> Result<Metrics, SimError> {
-    let mut law = Law::<N>::new(scenario, baseline)?;
-    let dz = scenario.link_params().deadzone;
-    let dt = scenario.controller.dt_secs;
-    let dist = &scenario.disturbances;
-    let mut tally = Tally::new(scenario, duration);
-    let mut sensor = scenario.sensor();
-    let mut done = 0u64;
-    let no_state = SVector::<f64, N>::zeros();
-    let mut injector =
-        crate::faults::FaultInjector::new(&scenario.faults, scenario.link_params(), dt);
-    // what the drive applied over the last period, when it reports it
-    let mut applied: Option<f64> = None;
-    for k in 0..steps {
-        let t = k as f64 * dt;
-        let mass = dist.mass_at(scenario.plant.m, t);
-        if mass != plant.mass_kg() {
-            plant.set_mass_kg(mass);
-        }
-        if injector.changes_plant() {
-            plant.set_friction(injector.plant_params(t).friction);
-        }
-        let (q, v, z) = plant.link();
-        let y = injector.reading(t, sensor.read(q));
-        let r = scenario.reference_n::<N>(t);
-        let out = law.step(
-            y,
-            r,
-            StepInput {
-                applied_volts: applied,
-                ..StepInput::default()
-            },
-        );
-        let v_dist = dist.voltage_at(t);
-        let e_true = q - r.y_d;
-        let sample = Sample {
-            t,
-            y,
-            y_d: r.y_d,
-            e: y - r.y_d,
-            q,
-            v,
-            z,
-            d_v: dz.output(out.voltage),
-            v_dist,
-            friction: plant.friction_torque(),
-            extra: plant.extra(&no_state, &[f64::NAN; N], f64::NAN),
-            ..Sample::from_output(&out)
-        };
-        let flow = sink(&sample);
-        done = k + 1;
-        if tally.observe(&sample, e_true, &out.faults) {
-            break;
-        }
-        if flow.is_break() {
-            break;
-        }
-        plant.advance(injector.drive(t, out.voltage + v_dist), dt);
-        if scenario.controller.report_applied {
-            applied = Some(injector.drive(t, out.voltage));
-        }
-    }
-    Ok(tally.finish(
-        Finish {
-            scenario,
-            preset: baseline.name(),
-            steps: done,
-            dt,
-            friction_compensation: false,
-            substep_splits: plant.splits(),
-            plant_steps: plant.steps(),
-        },
-        0.0,
-    ))
 }
 
 /// What runs in the loop: one of the paper's presets or a baseline.

@@ -259,6 +259,27 @@ pub fn order_n_columns(kind: PlantKind) -> &'static [&'static str] {
     }
 }
 
+/// Every order-`n` column any plant records, each once, in the order of
+/// [`order_n_columns`] over the plants.
+pub fn all_order_n_columns() -> Vec<&'static str> {
+    let mut all: Vec<&'static str> = Vec::new();
+    for kind in [PlantKind::MotorLink, PlantKind::FlexibleJoint] {
+        for c in order_n_columns(kind) {
+            if !all.contains(c) {
+                all.push(c);
+            }
+        }
+    }
+    all
+}
+
+impl crate::Scenario {
+    /// The order-`n` columns its plant records ([`order_n_columns`]).
+    pub fn order_n_columns(&self) -> &'static [&'static str] {
+        order_n_columns(self.plant.kind)
+    }
+}
+
 /// The order-`n` columns of one instant: their names ([`order_n_columns`])
 /// and values, in that order (the rest of `values` unused).
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
