@@ -37,6 +37,10 @@ python3 scripts/check-docs.py
 step "no two modules of a crate import each other in a circle"
 python3 scripts/module_cycles.py
 
+step "one place decides the order: no branch on the plant kind or order outside the dispatch"
+python3 scripts/order_dispatch.py --self-test
+python3 scripts/order_dispatch.py
+
 step "README: the blocks copied from docs/REPORT.md are current"
 python3 scripts/readme_from_report.py --check
 

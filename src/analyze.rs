@@ -16,17 +16,13 @@ pub use bsmc_sim::{
 fn value_of(s: &Scenario, preset: Preset, key: &str) -> Option<f64> {
     // "rule" settings: the value the rule gives
     match key {
-        // the order-n analysis reports both (d_2 and phi)
-        "controller.damping_scale" if s.order() > 2 => {
+        // the analysis of every order reports both (d_2 and phi)
+        "controller.damping_scale" => {
             return analyze_scenario(s, preset).ok().map(|a| a.damping_scale)
         }
-        "controller.boundary_layer" if s.order() > 2 => {
+        "controller.boundary_layer" => {
             return analyze_scenario(s, preset).ok().map(|a| a.boundary_layer)
         }
-        "controller.damping_scale" => {
-            return s.controller_config(preset).ok().map(|c| c.damping_scale())
-        }
-        "controller.boundary_layer" => return s.controller_config(preset).ok().map(|c| c.phi()),
         _ => {}
     }
     let mut v = toml::Value::try_from(s).ok()?;

@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
 
-use bsmc_core::{Preset, StrictSmc};
-use bsmc_sim::{Metrics, Recording, Scenario};
+use bsmc_core::Preset;
+use bsmc_sim::{AtOrder, Metrics, OrderParts, Recording, Scenario};
 
 use crate::plot::{self, Figure, Line, Panel, COLORS};
 use crate::report::{Captioned, Verdict};
@@ -179,36 +179,37 @@ fn mrad(x: Option<f64>) -> String {
 /// measurement of `rec` (and the scenario's reference) `repeats` times; the
 /// median ns per step.
 pub(crate) fn step_cost_ns(s: &Scenario, preset: Preset, rec: &Recording) -> Result<f64, BoxError> {
-    fn time<const N: usize>(s: &Scenario, preset: Preset, rec: &Recording) -> Result<f64, BoxError>
-    where
-        bsmc_core::Order<N>: bsmc_core::SupportedOrder,
-    {
-        let cfg = s.strict_config::<N>(preset)?;
-        let inputs: Vec<_> = rec
-            .t
-            .iter()
-            .zip(&rec.y)
-            .map(|(t, y)| (*y, s.reference_n::<N>(*t)))
-            .collect();
-        let mut times = Vec::new();
-        for _ in 0..5 {
-            let mut ctl = StrictSmc::new(cfg)?;
-            let start = Instant::now();
-            let mut acc = 0.0;
-            for (y, r) in &inputs {
-                acc += std::hint::black_box(ctl.step(*y, *r)).voltage;
+    struct Time<'r>(Preset, &'r Recording);
+    impl AtOrder for Time<'_> {
+        type Output = Result<f64, BoxError>;
+        fn at<const N: usize, P>(self, parts: OrderParts<'_, N, P>) -> Self::Output
+        where
+            bsmc_core::Order<N>: bsmc_core::SupportedOrder,
+        {
+            let (preset, rec) = (self.0, self.1);
+            let fresh = parts.controller(preset)?;
+            let inputs: Vec<_> = rec
+                .t
+                .iter()
+                .zip(&rec.y)
+                .map(|(t, y)| (*y, parts.reference(*t)))
+                .collect();
+            let mut times = Vec::new();
+            for _ in 0..5 {
+                let mut ctl = fresh.clone();
+                let start = Instant::now();
+                let mut acc = 0.0;
+                for (y, r) in &inputs {
+                    acc += std::hint::black_box(ctl.step(*y, *r)).voltage;
+                }
+                std::hint::black_box(acc);
+                times.push(start.elapsed().as_secs_f64() * 1e9 / inputs.len().max(1) as f64);
             }
-            std::hint::black_box(acc);
-            times.push(start.elapsed().as_secs_f64() * 1e9 / inputs.len().max(1) as f64);
+            times.sort_by(f64::total_cmp);
+            Ok(times[times.len() / 2])
         }
-        times.sort_by(f64::total_cmp);
-        Ok(times[times.len() / 2])
     }
-    match s.order() {
-        3 => time::<3>(s, preset, rec),
-        4 => time::<4>(s, preset, rec),
-        n => Err(format!("step cost: order {n} is not an order-n plant").into()),
-    }
+    s.at_order(Time(preset, rec))
 }
 
 /// One step cost: plant, mode, median ns per step.

@@ -5,7 +5,7 @@ use std::path::Path;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::Instant;
 
-use bsmc_core::{linearize, spectral_radius, LinearizationOptions, Preset};
+use bsmc_core::Preset;
 use bsmc_log::{LogOptions, Logger};
 use bsmc_sim::{run, Metrics, Recording, RunOptions, RunResult};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -193,12 +193,7 @@ fn execute(j: &Job, logs: Option<&Path>) -> Result<Done, BoxError> {
     } else {
         run(&scenario, j.preset, opts)?
     };
-    let radius = if scenario.order() > 2 {
-        bsmc_sim::analyze_scenario(&scenario, j.preset)?.spectral_radius
-    } else {
-        let cfg = scenario.controller_config(j.preset)?;
-        spectral_radius(&linearize(&cfg, &LinearizationOptions::default()))
-    };
+    let radius = bsmc_sim::nominal_radius(&scenario, j.preset)?;
     let final_deadzone = res
         .recording
         .as_ref()

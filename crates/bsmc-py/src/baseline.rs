@@ -3,58 +3,13 @@
 
 use std::sync::{Mutex, MutexGuard};
 
-use bsmc_core::{
-    FaultOutput, Ladrc, LadrcConfig, Pid, PidConfig, ReferenceN, StepInput, StepOutput,
-};
+use bsmc_core::{FaultOutput, LadrcConfig, PidConfig, StepInput, StepOutput};
+use bsmc_sim::{AnyLadrc, AnyPid};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
 use crate::errors::{guard, Error};
 use crate::step_output::PyStepOutput;
-
-/// One baseline of every supported order.
-#[derive(Debug)]
-enum Any<P1, P2, P3, P4> {
-    O1(P1),
-    O2(P2),
-    O3(P3),
-    O4(P4),
-}
-
-type AnyPid = Any<Pid<f64, 1>, Pid<f64, 2>, Pid<f64, 3>, Pid<f64, 4>>;
-type AnyLadrc = Any<Ladrc<f64, 1>, Ladrc<f64, 2>, Ladrc<f64, 3>, Ladrc<f64, 4>>;
-
-/// `f(controller)` for whichever order it is.
-macro_rules! each {
-    ($any:expr, $c:ident => $body:expr) => {
-        match $any {
-            Any::O1($c) => $body,
-            Any::O2($c) => $body,
-            Any::O3($c) => $body,
-            Any::O4($c) => $body,
-        }
-    };
-}
-
-/// The reference of order `N` from `y_d` and the derivatives given (none:
-/// a set point; else exactly `N`).
-fn reference<const N: usize>(y_d: f64, derivatives: &[f64]) -> Result<ReferenceN<f64, N>, Error> {
-    let mut r = ReferenceN::constant(y_d);
-    match derivatives.len() {
-        0 => {}
-        n if n == N => r.derivatives.copy_from_slice(derivatives),
-        n => {
-            return Err(Error::config(
-                "derivatives",
-                format!(
-                    "an order-{N} baseline takes y_d and either none or all {N} of its \
-                     derivatives, got {n}"
-                ),
-            ))
-        }
-    }
-    Ok(r)
-}
 
 fn fault_output(name: &str) -> Result<FaultOutput, Error> {
     match name {
@@ -65,10 +20,6 @@ fn fault_output(name: &str) -> Result<FaultOutput, Error> {
             format!("fault_output {other:?}: \"hold\" (the last voltage) or \"zero\""),
         )),
     }
-}
-
-fn order_error(order: usize) -> Error {
-    Error::config("order", format!("order {order}: 1 to 4"))
 }
 
 fn derivatives(higher: &Bound<'_, PyTuple>) -> PyResult<Vec<f64>> {
@@ -93,10 +44,10 @@ macro_rules! impl_steps {
                 &mut self,
                 y: f64,
                 y_d: f64,
-                derivatives: &[f64],
+                d: &[f64],
                 input: StepInput<f64>,
             ) -> Result<StepOutput<f64>, Error> {
-                Ok(each!(self, c => c.step_with(y, reference(y_d, derivatives)?, input)))
+                Ok(self.step(y, y_d, d, input)?)
             }
         }
     )*};
@@ -172,13 +123,7 @@ impl PyPid {
                 feed_forward_gain,
                 fault_output: self::fault_output(fault_output)?,
             };
-            let inner = match order {
-                1 => Any::O1(Pid::new(cfg).map_err(Error::from)?),
-                2 => Any::O2(Pid::new(cfg).map_err(Error::from)?),
-                3 => Any::O3(Pid::new(cfg).map_err(Error::from)?),
-                4 => Any::O4(Pid::new(cfg).map_err(Error::from)?),
-                n => return Err(order_error(n).into()),
-            };
+            let inner = AnyPid::new(order, cfg).map_err(Error::from)?;
             Ok(Self {
                 inner: Mutex::new(inner),
                 order,
@@ -211,13 +156,13 @@ impl PyPid {
 
     /// Back to the state before the first step.
     fn reset(&self) {
-        each!(&mut *lock(&self.inner), c => c.reset());
+        lock(&self.inner).reset();
     }
 
     /// The integral term (V).
     #[getter]
     fn integral(&self) -> f64 {
-        each!(&*lock(&self.inner), c => c.integral())
+        lock(&self.inner).integral()
     }
 
     /// The plant's order n.
@@ -271,13 +216,7 @@ impl PyLadrc {
                 b0,
                 fault_output: self::fault_output(fault_output)?,
             };
-            let inner = match order {
-                1 => Any::O1(Ladrc::new(cfg).map_err(Error::from)?),
-                2 => Any::O2(Ladrc::new(cfg).map_err(Error::from)?),
-                3 => Any::O3(Ladrc::new(cfg).map_err(Error::from)?),
-                4 => Any::O4(Ladrc::new(cfg).map_err(Error::from)?),
-                n => return Err(order_error(n).into()),
-            };
+            let inner = AnyLadrc::new(order, cfg).map_err(Error::from)?;
             Ok(Self {
                 inner: Mutex::new(inner),
                 order,
@@ -308,16 +247,14 @@ impl PyLadrc {
 
     /// Back to the state before the first step.
     fn reset(&self) {
-        each!(&mut *lock(&self.inner), c => c.reset());
+        lock(&self.inner).reset();
     }
 
     /// The observer's estimates z_1 .. z_(n+1): the angle, its first n - 1
     /// derivatives and the total disturbance (rad/s^n).
     #[getter]
     fn estimates(&self) -> Vec<f64> {
-        let order = self.order;
-        let z = each!(&*lock(&self.inner), c => c.estimates());
-        z.iter().take(order + 1).copied().collect()
+        lock(&self.inner).estimates()
     }
 
     /// The plant's order n.

@@ -69,7 +69,7 @@ pub(crate) struct PyController {
 impl PyController {
     /// The controller of the resolved scenario `s`.
     fn build(mut s: bsmc_sim::Scenario, preset: Preset) -> Result<Self, crate::errors::Error> {
-        let inner = Ctl::for_scenario(&s, preset)?;
+        let inner = s.any_controller(preset)?;
         // the controller reads no reference: a pickle carries none, so
         // that it names no trajectory file
         if s.reference.kind == bsmc_sim::ReferenceKind::Csv {
@@ -312,7 +312,7 @@ impl PyController {
     ) -> PyResult<PyStepOutput> {
         let mut derivatives = [0.0; 4];
         let given = check_derivatives(
-            self.lock(py).order(),
+            &self.lock(py),
             y_d_dot.is_some(),
             y_d_ddot.is_some(),
             higher.len(),
@@ -383,8 +383,7 @@ impl PyController {
                 higher.push(real_vector(py, &format!("y_d_higher[{k}]"), &a?)?);
             }
         }
-        let given =
-            check_derivatives(self.lock(py).order(), dot_passed, ddot_passed, higher.len())?;
+        let given = check_derivatives(&self.lock(py), dot_passed, ddot_passed, higher.len())?;
         let mut columns = vec![
             ("y_d", &y_d),
             ("y_d_dot", &y_d_dot),

@@ -58,17 +58,7 @@ mod _bsmc {
         m.add("__version__", env!("CARGO_PKG_VERSION"))?;
         m.add("COLUMNS", PyTuple::new(py, Recording::COLUMNS)?)?;
         // every order-n column any plant records (each plant records its own subset)
-        let mut order_n: Vec<&str> = Vec::new();
-        for kind in [
-            bsmc_sim::PlantKind::MotorLink,
-            bsmc_sim::PlantKind::FlexibleJoint,
-        ] {
-            for c in bsmc_sim::order_n_columns(kind) {
-                if !order_n.contains(c) {
-                    order_n.push(c);
-                }
-            }
-        }
+        let order_n = bsmc_sim::all_order_n_columns();
         m.add("ORDER_N_COLUMNS", PyTuple::new(py, order_n)?)?;
         m.add("STEP_FIELDS", PyTuple::new(py, STEP_FIELDS)?)?;
         m.add("PERIOD_TOLERANCE", bsmc_core::PERIOD_TOLERANCE)?;

@@ -58,7 +58,7 @@ fn write_mcap(
     let mut log = Logger::create(path, options).map_err(log_err)?;
     log.write_run_info(&info).map_err(log_err)?;
     // the order-n columns of the scenario's plant (none for the link)
-    let names = bsmc_sim::order_n_columns(scenario.plant.kind);
+    let names = scenario.order_n_columns();
     for i in 0..n {
         let mut extra = Extra {
             names,

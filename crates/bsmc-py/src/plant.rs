@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use bsmc_sim::{FaultInjector, FlexibleJoint, LinkParams, MotorLink, Plant, Scenario, Sensor};
+use bsmc_sim::{AnyPlant, FaultInjector, Scenario, Sensor, SimPlant};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -59,7 +59,7 @@ pub(crate) struct PyPlant {
 /// The state behind a `Plant`'s lock.
 #[derive(Debug)]
 pub(crate) struct PlantInner {
-    body: Body,
+    body: AnyPlant,
     scenario: Scenario,
     k: u64,
     dt: f64,
@@ -69,99 +69,6 @@ pub(crate) struct PlantInner {
     reading: f64,
     /// The scenario's `[[faults]]`, on the reading, the drive and the friction.
     injector: FaultInjector,
-}
-
-/// The simulated plant of a scenario, of its order.
-#[derive(Clone, Debug)]
-// one per Python object: the variants' sizes do not matter
-#[allow(clippy::large_enum_variant)]
-enum Body {
-    Link { plant: Plant },
-    MotorLink(MotorLink),
-    FlexibleJoint(FlexibleJoint),
-}
-
-impl Body {
-    /// The plant as `bsmc.simulate` starts it.
-    fn new(s: &Scenario) -> Self {
-        match s.order() {
-            3 => Self::MotorLink(s.motor_link()),
-            4 => Self::FlexibleJoint(s.flexible_joint()),
-            _ => Self::Link {
-                plant: s.link_plant(),
-            },
-        }
-    }
-
-    /// `(q, q', z)` of the link.
-    fn link(&self) -> (f64, f64, f64) {
-        match self {
-            Self::Link { plant, .. } => {
-                let s = plant.state();
-                (s.q, s.v, s.z)
-            }
-            Self::MotorLink(p) => {
-                let s = p.state();
-                (s.q, s.v, s.z)
-            }
-            Self::FlexibleJoint(p) => {
-                let s = p.state();
-                (s.q1, s.v1, s.z)
-            }
-        }
-    }
-
-    /// The whole state by name.
-    fn full_state(&self) -> Vec<(&'static str, f64)> {
-        match self {
-            Self::Link { plant, .. } => {
-                let s = plant.state();
-                vec![("q", s.q), ("v", s.v), ("z", s.z)]
-            }
-            Self::MotorLink(p) => {
-                let s = p.state();
-                vec![("q", s.q), ("v", s.v), ("i", s.i), ("z", s.z)]
-            }
-            Self::FlexibleJoint(p) => {
-                let s = p.state();
-                vec![
-                    ("q1", s.q1),
-                    ("v1", s.v1),
-                    ("q2", s.q2),
-                    ("v2", s.v2),
-                    ("z", s.z),
-                ]
-            }
-        }
-    }
-
-    fn mass_kg(&self) -> f64 {
-        match self {
-            Self::Link { plant, .. } => plant.mass_kg(),
-            Self::MotorLink(p) => p.params.mass_kg,
-            Self::FlexibleJoint(p) => p.params.mass_kg,
-        }
-    }
-
-    fn set_mass_kg(&mut self, kg: f64) {
-        match self {
-            Self::Link { plant, .. } => plant.set_mass_kg(kg),
-            Self::MotorLink(p) => p.params.mass_kg = kg,
-            Self::FlexibleJoint(p) => p.params.mass_kg = kg,
-        }
-    }
-
-    fn friction_torque(&self) -> f64 {
-        match self {
-            Self::Link { plant, .. } => plant.friction_torque(),
-            Self::MotorLink(p) => p.friction_torque(),
-            Self::FlexibleJoint(p) => p.friction_torque(),
-        }
-    }
-
-    fn finite(&self) -> bool {
-        self.full_state().iter().all(|(_, v)| v.is_finite())
-    }
 }
 
 impl PyPlant {
@@ -194,18 +101,9 @@ impl PlantInner {
             self.body.set_mass_kg(mass);
         }
         if self.injector.changes_plant() {
-            let faulty = self.injector.plant_params(t);
-            match &mut self.body {
-                Body::Link { plant } => plant.params = faulty,
-                // the runner's `set_friction`: a frictionless plant stays so
-                Body::MotorLink(p) if p.params.friction.is_some() => {
-                    p.params.friction = Some(faulty.friction);
-                }
-                Body::FlexibleJoint(p) if p.params.friction.is_some() => {
-                    p.params.friction = Some(faulty.friction);
-                }
-                _ => {}
-            }
+            // the loop's `set_friction`: a frictionless plant stays so
+            self.body
+                .set_friction(self.injector.plant_params(t).friction);
         }
         // the sensor takes this instant's reading, as the runner does
         self.reading = self.sensor.read(self.body.link().0);
@@ -230,7 +128,7 @@ impl PyPlant {
                 let s = load_scenario_at(&scenario, q0_rad, &sets)?;
                 let dt = s.controller.dt_secs;
                 let mut p = PlantInner {
-                    body: Body::new(&s),
+                    body: s.any_plant(),
                     injector: FaultInjector::new(&s.faults, s.link_params(), dt),
                     dt,
                     sensor: s.sensor(),
@@ -267,12 +165,8 @@ impl PyPlant {
             let applied = voltage + this.scenario.disturbances.voltage_at(t);
             let before = this.body.clone();
             let driven = this.injector.drive(t, applied);
-            match &mut this.body {
-                Body::Link { plant } => plant.advance(driven, this.dt),
-                Body::MotorLink(p) => p.advance(driven, this.dt),
-                Body::FlexibleJoint(p) => p.advance(driven, this.dt),
-            }
-            if !this.body.finite() {
+            this.body.advance(driven, this.dt);
+            if !this.body.is_finite() {
                 this.body = before;
                 return Err(Error::Runtime(format!(
                     "the plant state became non-finite at t = {t} s with {voltage} V; the step was undone"
@@ -302,21 +196,7 @@ impl PyPlant {
     /// after `y`.
     fn reference_at<'py>(&self, py: Python<'py>, t: f64) -> PyResult<Bound<'py, PyTuple>> {
         let this = self.lock(py);
-        let s = &this.scenario;
-        let values: Vec<f64> = match s.order() {
-            3 => {
-                let r = s.reference_n::<3>(t);
-                std::iter::once(r.y_d).chain(r.derivatives).collect()
-            }
-            4 => {
-                let r = s.reference_n::<4>(t);
-                std::iter::once(r.y_d).chain(r.derivatives).collect()
-            }
-            _ => {
-                let r = s.reference_at(t);
-                vec![r.y_d, r.y_d_dot, r.y_d_ddot]
-            }
-        };
+        let values = this.scenario.reference_values(t);
         PyTuple::new(py, values)
     }
 
@@ -330,7 +210,7 @@ impl PyPlant {
     fn reset(&self, py: Python<'_>) {
         let mut locked = self.lock(py);
         let this = &mut *locked;
-        this.body = Body::new(&this.scenario);
+        this.body = this.scenario.any_plant();
         // a stuck encoder's held reading starts over too
         this.injector =
             FaultInjector::new(&this.scenario.faults, this.scenario.link_params(), this.dt);
@@ -456,27 +336,7 @@ impl PyPlant {
         let this = self.lock(py);
         // an order-n plant's link, drive, deadzone and friction are the
         // scenario's link constants (at the current mass)
-        let (p, extra): (LinkParams, Vec<(&str, f64)>) = match &this.body {
-            Body::Link { plant, .. } => (plant.params, Vec::new()),
-            Body::MotorLink(m) => (
-                LinkParams {
-                    mass_kg: m.params.mass_kg,
-                    ..this.scenario.link_params()
-                },
-                vec![("inductance_h", m.inductance_h)],
-            ),
-            Body::FlexibleJoint(f) => (
-                LinkParams {
-                    mass_kg: f.params.mass_kg,
-                    ..this.scenario.link_params()
-                },
-                vec![
-                    ("stiffness_nm_per_rad", f.stiffness_nm_per_rad),
-                    ("drive_inertia_kg_m2", f.drive_inertia_kg_m2),
-                    ("elastic_mode_rad_s", f.elastic_mode_rad_s()),
-                ],
-            ),
-        };
+        let (p, extra) = this.body.constants(this.scenario.link_params());
         drop(this);
         let f = &p.friction;
         let d = PyDict::new(py);

@@ -173,11 +173,14 @@ fn analyze_at<const N: usize>(s: &Scenario, b: Baseline) -> Result<BaselineAnaly
 
 /// `bsmc analyze -p pid|ladrc` for the scenario `s` (see the module docs).
 pub fn analyze_baseline(s: &Scenario, b: Baseline) -> Result<BaselineAnalysis, SimError> {
-    match s.order() {
-        3 => analyze_at::<3>(s, b),
-        4 => analyze_at::<4>(s, b),
-        _ => analyze_at::<2>(s, b),
+    struct At(Baseline);
+    impl crate::AtOrder for At {
+        type Output = Result<BaselineAnalysis, SimError>;
+        fn at<const N: usize, P>(self, parts: crate::OrderParts<'_, N, P>) -> Self::Output {
+            analyze_at::<N>(parts.scenario, self.0)
+        }
     }
+    s.at_order(At(b))
 }
 
 #[cfg(test)]

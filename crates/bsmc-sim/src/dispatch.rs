@@ -14,6 +14,9 @@ use bsmc_core::{
     BacksteppingSmc, Order, Preset, ReferenceN, StrictConfig, StrictSmc, SupportedOrder,
 };
 
+use serde_json::Value;
+
+use crate::analysis::{self, Analysis};
 use crate::any_controller::AnyController;
 use crate::error::SimError;
 use crate::higher_order::{FlexibleJoint, MotorLink};
@@ -34,15 +37,69 @@ pub trait AtOrder {
         StrictSmc<f64, N, 7>: Into<AnyController>;
 }
 
+/// A law's configuration as a run's record holds it: JSON and `Debug`.
+pub type ConfigRecord = (Value, String);
+
+/// What differs between the orders without the order in its type: the
+/// link's n = 2 analysis and configuration record, the order-`n` ones
+/// ([`Scenario::order_ops`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct OrderOps {
+    /// [`crate::analyze_scenario`].
+    pub analyze: fn(&Scenario, Preset) -> Result<Analysis, SimError>,
+    /// [`crate::nominal_radius`].
+    pub nominal_radius: fn(&Scenario, Preset) -> Result<f64, SimError>,
+    /// The radius [`crate::radius_grid`] maps.
+    pub design_radius: fn(&Scenario, Preset) -> Result<f64, SimError>,
+    /// The law's configuration for a run's record: JSON and `Debug`
+    /// ([`Scenario::config_record`]).
+    pub describe: fn(&Scenario, Preset) -> Result<ConfigRecord, SimError>,
+}
+
+const LINK_OPS: OrderOps = OrderOps {
+    analyze: analysis::analyze_link,
+    nominal_radius: analysis::link_nominal_radius,
+    design_radius: analysis::link_design_radius,
+    describe: |s, preset| {
+        let cfg = s.controller_config(preset)?;
+        Ok((bsmc_log::controller_config_json(&cfg), format!("{cfg:?}")))
+    },
+};
+
+/// The order-`N` operations.
+struct StrictOps<const N: usize>;
+
+impl<const N: usize> StrictOps<N>
+where
+    Order<N>: SupportedOrder,
+{
+    const OPS: OrderOps = OrderOps {
+        analyze: analysis::analyze_order_n::<N>,
+        nominal_radius: analysis::order_n_radius::<N>,
+        design_radius: analysis::order_n_radius::<N>,
+        describe: |s, preset| {
+            let cfg = s.strict_config::<N>(preset)?;
+            Ok((bsmc_log::strict_config_json(&cfg), format!("{cfg:?}")))
+        },
+    };
+}
+
 /// What a scenario is made of at its order `N` with plant type `P`.
 #[derive(Debug)]
 pub struct OrderParts<'a, const N: usize, P> {
     /// The scenario.
     pub scenario: &'a Scenario,
-    /// Its plant as a run starts it (at rest at `q0`).
-    pub plant: P,
+    plant: fn(&Scenario) -> P,
     controller: fn(&Scenario, Preset) -> Result<StrictSmc<f64, N, 7>, SimError>,
     reference: fn(&Scenario, f64) -> ReferenceN<f64, N>,
+    ops: OrderOps,
+}
+
+impl<const N: usize, P> OrderParts<'_, N, P> {
+    /// The scenario's plant as a run starts it (at rest at `q0`), fresh.
+    pub fn plant(&self) -> P {
+        (self.plant)(self.scenario)
+    }
 }
 
 impl<'a, const N: usize, P> OrderParts<'a, N, P>
@@ -72,8 +129,7 @@ where
         (self.reference)(self.scenario, t)
     }
 
-    /// [`OrderParts::reference`] as a function that outlives the parts
-    /// (for a loop that takes the plant out of them).
+    /// [`OrderParts::reference`] as a function that outlives the parts.
     pub fn reference_fn(&self) -> impl Fn(f64) -> ReferenceN<f64, N> + 'a {
         let (scenario, f) = (self.scenario, self.reference);
         move |t| f(scenario, t)
@@ -115,21 +171,24 @@ impl Scenario {
         match self.plant.kind {
             PlantKind::Link => f.at::<2, Plant>(OrderParts {
                 scenario: self,
-                plant: self.link_plant(),
+                plant: Scenario::link_plant,
                 controller: link_controller,
                 reference: link_reference,
+                ops: LINK_OPS,
             }),
             PlantKind::MotorLink => f.at::<3, MotorLink>(OrderParts {
                 scenario: self,
-                plant: self.motor_link(),
+                plant: Scenario::motor_link,
                 controller: strict_controller::<3>,
                 reference: Scenario::reference_n::<3>,
+                ops: StrictOps::<3>::OPS,
             }),
             PlantKind::FlexibleJoint => f.at::<4, FlexibleJoint>(OrderParts {
                 scenario: self,
-                plant: self.flexible_joint(),
+                plant: Scenario::flexible_joint,
                 controller: strict_controller::<4>,
                 reference: Scenario::reference_n::<4>,
+                ops: StrictOps::<4>::OPS,
             }),
         }
     }
@@ -151,6 +210,26 @@ impl Scenario {
         self.at_order(Values(t))
     }
 
+    /// The order-dependent operations without the order in their type.
+    pub(crate) fn order_ops(&self) -> OrderOps {
+        struct Ops;
+        impl AtOrder for Ops {
+            type Output = OrderOps;
+            fn at<const N: usize, P>(self, parts: OrderParts<'_, N, P>) -> OrderOps {
+                parts.ops
+            }
+        }
+        self.at_order(Ops)
+    }
+
+    /// The paper's law's configuration for `preset`, as a run's record
+    /// holds it: JSON (the link's n = 2 configuration,
+    /// [`bsmc_log::controller_config_json`], or the order-`n` one,
+    /// [`bsmc_log::strict_config_json`]) and its `Debug` text.
+    pub fn config_record(&self, preset: Preset) -> Result<ConfigRecord, SimError> {
+        (self.order_ops().describe)(self, preset)
+    }
+
     /// The scenario's plant as [`crate::run`] starts it, of its kind.
     pub fn any_plant(&self) -> AnyPlant {
         struct Build;
@@ -160,7 +239,7 @@ impl Scenario {
             where
                 P: Into<AnyPlant>,
             {
-                parts.plant.into()
+                parts.plant().into()
             }
         }
         self.at_order(Build)

@@ -21,6 +21,7 @@
 // The modules are private: every public item is exported once, here.
 mod analysis;
 mod analysis_baseline;
+mod any_baseline;
 mod any_controller;
 mod closed_loop;
 mod dispatch;
@@ -42,12 +43,13 @@ mod sim_plant;
 mod tune;
 
 pub use analysis::{
-    analyze_config, analyze_order_n, analyze_scenario, radius_grid, render, Analysis, Eigen,
-    GridAxis, JointCheck, Margin, NoiseGainReport,
+    analyze_config, analyze_order_n, analyze_scenario, nominal_radius, radius_grid, render,
+    Analysis, Eigen, GridAxis, JointCheck, Margin, NoiseGainReport,
 };
 pub use analysis_baseline::{analyze_baseline, baseline_loop, BaselineAnalysis};
+pub use any_baseline::{AnyLadrc, AnyOrder, AnyPid};
 pub use any_controller::AnyController;
-pub use dispatch::{AtOrder, OrderParts};
+pub use dispatch::{AtOrder, ConfigRecord, OrderParts};
 pub use error::{derived_from, scenario_key, SimError};
 pub use excite::{
     check_excitable, design_excitation, excitation_scenario, Excitation, ExciteSpec, Segment,

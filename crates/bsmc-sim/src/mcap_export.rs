@@ -181,11 +181,13 @@ pub fn run_info(
             info.controller_debug = Some(debug);
             info
         }
-        LoopLaw::Preset(preset) => match scenario.order() {
-            3 => info.strict_config(&scenario.strict_config::<3>(preset)?),
-            4 => info.strict_config(&scenario.strict_config::<4>(preset)?),
-            _ => info.controller_config(&scenario.controller_config(preset)?),
-        },
+        LoopLaw::Preset(preset) => {
+            let (config, debug) = scenario.config_record(preset)?;
+            let mut info = info;
+            info.controller = Some(config);
+            info.controller_debug = Some(debug);
+            info
+        }
     };
     Ok(info
         .scenario_definition(definition)

@@ -132,7 +132,7 @@ impl<S: FnMut(&Sample) -> ControlFlow<()>> AtOrder for PresetLoop<'_, S> {
         Ok(run_loop(
             run,
             &mut law,
-            parts.plant,
+            parts.plant(),
             reference,
             &mut *self.sink,
         ))

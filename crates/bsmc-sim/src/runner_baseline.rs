@@ -15,7 +15,7 @@ use crate::error::SimError;
 use crate::metrics::Metrics;
 use crate::runner::{RunOptions, RunResult};
 use crate::sample::{Recording, Sample};
-use crate::scenario::{PlantKind, Scenario};
+use crate::scenario::Scenario;
 use crate::sim_plant::SimPlant;
 
 /// A baseline controller: what a joint runs today.
@@ -63,12 +63,17 @@ impl Scenario {
     /// The nominal model's input gain `b0` ((rad/s^n)/V): the link's `K_u /
     /// J`, an order-`n` chain's `b_u`, times `baseline.b0_scale`.
     pub fn baseline_b0(&self) -> Result<f64, SimError> {
-        let b = match self.order() {
-            3 => self.strict_config::<3>(Preset::Bc)?.nominal.b_u_hat,
-            4 => self.strict_config::<4>(Preset::Bc)?.nominal.b_u_hat,
-            _ => self.controller_config(Preset::Bc)?.nominal.b_u_hat,
-        };
-        Ok(b * self.baseline.b0_scale)
+        struct B0;
+        impl AtOrder for B0 {
+            type Output = Result<f64, SimError>;
+            fn at<const N: usize, P>(self, parts: OrderParts<'_, N, P>) -> Self::Output
+            where
+                bsmc_core::Order<N>: bsmc_core::SupportedOrder,
+            {
+                Ok(parts.config(Preset::Bc)?.nominal.b_u_hat)
+            }
+        }
+        Ok(self.at_order(B0)? * self.baseline.b0_scale)
     }
 
     /// The gain PID designs with, on every plant: the rigid joint's
@@ -80,11 +85,7 @@ impl Scenario {
     pub fn pid_b0(&self) -> f64 {
         let lp = self.nominal_link_params();
         let k_u = lp.gear_ratio * lp.torque_constant_nm_per_a / lp.resistance_ohm;
-        let mut j = lp.inertia_kg_m2(lp.mass_kg);
-        if self.plant.kind == PlantKind::FlexibleJoint {
-            j += self.nominal.J_m.unwrap_or(self.plant.J_m);
-        }
-        k_u / j * self.baseline.b0_scale
+        k_u / self.nominal_rigid_inertia() * self.baseline.b0_scale
     }
 
     /// The PID's configuration: `[baseline]`'s gains, each unset one from
@@ -237,7 +238,7 @@ impl<S: FnMut(&Sample) -> ControlFlow<()>> AtOrder for BaselineLoop<'_, S> {
         Ok(run_loop(
             run,
             &mut law,
-            parts.plant,
+            parts.plant(),
             |t| scenario.reference_n::<N>(t),
             &mut *self.sink,
         ))

@@ -1,8 +1,7 @@
 //! What one control instant records ([`Sample`]), a run's record of them
 //! ([`Recording`]) and the order-`n` plants' extra columns ([`Extra`]):
-//! the data every loop ([`crate::runner`], [`crate::runner_n`],
-//! [`crate::runner_baseline`]) writes and the metrics
-//! ([`crate::metrics`]) read.
+//! the data the loop ([`crate::closed_loop`], for every plant and law)
+//! writes and the metrics ([`crate::metrics`]) read.
 
 use serde::Serialize;
 

@@ -13,19 +13,17 @@ pub fn render(a: &Analysis) -> String {
         a.preset,
         a.dt_secs * 1e3
     );
-    if a.order > 2 {
-        let d: Vec<String> = a
-            .damping_scales
-            .iter()
-            .map(|d| format!("{d:.3e}"))
-            .collect();
-        out += &format!(
-            "order n = {}, derivatives {}, damping scales d_1..d_n {}\n",
-            a.order,
-            a.derivatives,
-            d.join(", ")
-        );
-    }
+    let d: Vec<String> = a
+        .damping_scales
+        .iter()
+        .map(|d| format!("{d:.3e}"))
+        .collect();
+    out += &format!(
+        "order n = {}, derivatives {}, damping scales d_1..d_n {}\n",
+        a.order,
+        a.derivatives,
+        d.join(", ")
+    );
     // the radius' own verdict (the overall one may add the holding voltage)
     let radius_verdict = if a.spectral_radius.is_nan() {
         Verdict::Unstable
@@ -92,10 +90,9 @@ pub fn render(a: &Analysis) -> String {
         format!("{:.3e}", a.literal_damping_radius)
     };
     out += &format!(
-        "damping scale d2     {:.4} in use, {:.4} by the rule; literal {} = 1 gives radius {literal} ({})\n",
+        "damping scale d2     {:.4} in use, {:.4} by the rule; literal d_i = 1 (i >= 2) gives radius {literal} ({})\n",
         a.damping_scale,
         a.damping_scale_rule,
-        if a.order > 2 { "d_i" } else { "d2" },
         a.literal_damping_verdict
     );
     out += &format!("boundary layer phi   {:.4}\n", a.boundary_layer);

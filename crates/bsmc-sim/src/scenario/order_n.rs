@@ -117,6 +117,18 @@ impl Scenario {
         plant
     }
 
+    /// The inertia the drive moves as one rigid body in the nominal model
+    /// (kg m^2): the link's, plus the drive's own on `flexible-joint` (the
+    /// spring taken as rigid).
+    pub(crate) fn nominal_rigid_inertia(&self) -> f64 {
+        let lp = self.nominal_link_params();
+        let link = lp.inertia_kg_m2(lp.mass_kg);
+        match self.plant.kind {
+            PlantKind::FlexibleJoint => link + self.nominal.J_m.unwrap_or(self.plant.J_m),
+            PlantKind::Link | PlantKind::MotorLink => link,
+        }
+    }
+
     /// The `flexible-joint` plant of the scenario as [`crate::run`] starts
     /// it: at rest at `q0` with the spring and the drive holding the link
     /// against gravity, `[plant]`'s `k_s`, `J_m`, sub-step and integrator.
