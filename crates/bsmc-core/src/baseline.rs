@@ -111,6 +111,9 @@ impl<T: Real> Contract<T> {
     /// differ), and the input check: `Err` with the rejected step's output
     /// when the measurement, the reference (every derivative, used or not)
     /// or `known_accel` is not finite.
+    // inlined, so that a step without a timestamp (`StepInput::default`)
+    // carries no f64 period check: the f32 build links no software double
+    #[inline]
     fn begin<const N: usize>(
         &mut self,
         y: T,

@@ -81,6 +81,7 @@ pub const PERIOD_TOLERANCE: f64 = 0.25;
 /// [`PERIOD_TOLERANCE`] (a non-finite time, or one that does not advance, is
 /// off; it is not recorded when non-finite): [`Faults::timing`] of every
 /// controller's step.
+#[inline]
 pub(crate) fn period_is_off(last: &mut Option<f64>, now: Option<f64>, dt: f64) -> bool {
     let Some(now) = now else {
         return false;
