@@ -1,8 +1,9 @@
 //! One `StrictSmc::step` of the order-`n` controller, for `n = 2, 3, 4`,
 //! exact and command-filtered derivatives, `f64` and `f32`, on the
 //! configurations of `common/order_n_configs.rs` (`n2`: the paper's BSDFC
-//! controller; `n3`, `n4`: the motor-link-like and flexible-joint-like test
-//! plants of `crates/bsmc-core/tests/common/order_n.rs`).
+//! controller; `n3`, `n4`: the motor-link and flexible-joint controllers
+//! built from the Scorbot's constants, `StrictConfig::motor_link` and
+//! `StrictConfig::flexible_joint`).
 //!
 //! Input: the shared trajectory (`common/trajectory.rs`) with its first `n`
 //! derivatives. Target: command-filtered `n = 4` in `f64`, median <= 1 us.
@@ -21,8 +22,6 @@ use trajectory::Trajectory;
 
 #[path = "common/order_n_configs.rs"]
 mod configs;
-#[path = "../crates/bsmc-core/tests/common/order_n.rs"]
-mod order_n;
 use configs::{n2, n3, n4};
 
 fn bench_case<T: Real, const N: usize>(

@@ -29,8 +29,6 @@ mod trajectory;
 use trajectory::Trajectory;
 #[path = "../benches/common/order_n_configs.rs"]
 mod configs;
-#[path = "../crates/bsmc-core/tests/common/order_n.rs"]
-mod order_n;
 
 /// The measured region of the order-`n` cases.
 #[inline(never)]

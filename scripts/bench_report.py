@@ -72,8 +72,9 @@ def order_n_section(w, crit, cg, m4, m4d):
     w(
         "One step of the order-n controller on the configurations of `benches/common/order_n_configs.rs`: "
         "`n2` is the paper's BSDFC controller as an order-2 configuration (exact mode: the same law as "
-        "`BacksteppingSmc`), `n3` the motor-link-like test plant (FWNN on channel 3, friction on channel 2), "
-        "`n4` the flexible-joint-like one (FWNNs on channels 2 and 4, friction on channel 4), all BSDFC, "
+        "`BacksteppingSmc`), `n3` the motor-link controller and `n4` the flexible-joint one, each built "
+        "from the Scorbot's constants in one call (`StrictConfig::motor_link`, 2 mH; "
+        "`StrictConfig::flexible_joint`, 100 Nm/rad, 0.02 kg m^2: the shipped designs), all BSDFC, "
         "fed the shared trajectory with its first n derivatives. Exact: the virtual controls' derivatives "
         "by nested dual numbers (depth n - 1); filtered: command filters at omega_n T = 1."
     )

@@ -1,20 +1,19 @@
 //! The order-`n` benchmark configurations, shared by the criterion bench
 //! (`benches/order_n_step.rs`), the callgrind example
 //! (`examples/step_count.rs`) and the Cortex-M4F harness, so the three
-//! count the same work. The including crate also includes
-//! `crates/bsmc-core/tests/common/order_n.rs` as `order_n`.
+//! count the same work: each built as a user builds it, from the joint's
+//! physical constants in one call.
 //!
 //! - `n2`: the paper's BSDFC controller (`ControllerConfig::paper_simulation`)
 //!   as an order-2 configuration (`to_strict`);
-//! - `n3`: the motor-link-like test plant (FWNN on channel 3, friction on
-//!   channel 2, BSDFC);
-//! - `n4`: the flexible-joint-like test plant (FWNNs on channels 2 and 4,
-//!   friction on channel 4, BSDFC).
+//! - `n3`: the Scorbot link driven through an armature inductance of 2 mH
+//!   (`StrictConfig::motor_link`, BSDFC: the shipped `motor-link` design);
+//! - `n4`: the Scorbot link driven through a 100 Nm/rad spring by a
+//!   0.02 kg m^2 drive (`StrictConfig::flexible_joint`, BSDFC: the shipped
+//!   `flexible-joint` design).
 #![allow(dead_code)]
 
-use bsmc_core::{ControllerConfig, Derivatives, Preset, Real, StrictConfig};
-
-use super::order_n;
+use bsmc_core::{ControllerConfig, Derivatives, DrivenLink, Preset, Real, StrictConfig};
 
 fn mode<T: Real>(filtered: bool, dt: T) -> Derivatives<T> {
     if filtered {
@@ -31,14 +30,27 @@ pub fn n2<T: Real>(filtered: bool) -> StrictConfig<T, 2, 7> {
     c
 }
 
-/// The motor-link-like test plant's configuration in the given mode.
+/// The motor-link controller from the Scorbot's constants, in the given mode.
 pub fn n3<T: Real>(filtered: bool) -> StrictConfig<T, 3, 7> {
-    order_n::motor_link_like::<T>(mode(filtered, nalgebra::convert(order_n::DT)))
+    let link = DrivenLink::<T>::scorbot();
+    let mut c = StrictConfig::<T, 3, 7>::motor_link(&link, nalgebra::convert(2e-3), Preset::Bsdfc)
+        .expect("the Scorbot's motor-link constants are valid");
+    c.derivatives = mode(filtered, c.dt_secs);
+    c
 }
 
-/// The flexible-joint-like test plant's configuration in the given mode.
+/// The flexible-joint controller from the Scorbot's constants, in the given mode.
 pub fn n4<T: Real>(filtered: bool) -> StrictConfig<T, 4, 7> {
-    order_n::flexible_joint_like::<T>(mode(filtered, nalgebra::convert(order_n::DT)))
+    let link = DrivenLink::<T>::scorbot();
+    let mut c = StrictConfig::<T, 4, 7>::flexible_joint(
+        &link,
+        nalgebra::convert(100.0),
+        nalgebra::convert(0.02),
+        Preset::Bsdfc,
+    )
+    .expect("the Scorbot's flexible-joint constants are valid");
+    c.derivatives = mode(filtered, c.dt_secs);
+    c
 }
 
 /// The case names, in order: `n2-exact`, `n2-filtered`, .., `n4-filtered`.

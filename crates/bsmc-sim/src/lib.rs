@@ -7,6 +7,16 @@
 //! (n = 4), run the order-`n` controller through the same loop and metrics
 //! (`plant.kind` and `[order_n]` in a scenario; docs/MODEL.md 9.13).
 //!
+//! How a run flows: a [`Scenario`] (TOML, `--set`) is dispatched once at
+//! its plant's order ([`Scenario::at_order`], `dispatch.rs`: the plant, the
+//! paper's law for a preset and its reference, handed to [`AtOrder`] code);
+//! the one loop (`closed_loop.rs`) reads the link angle through the sensor
+//! ([`Sensor`]) and the `[[faults]]` ([`FaultInjector`]), steps the law,
+//! holds the voltage over `T` while the plant ([`SimPlant`]) integrates,
+//! and hands every instant ([`Sample`]) to the metrics and the caller's
+//! sink ([`run_with`], [`run_logged`] for MCAP). Code that keeps a plant
+//! or a controller between calls holds [`AnyPlant`] and [`AnyController`].
+//!
 //! ```
 //! use bsmc_sim::{run, RunOptions, Scenario};
 //! use bsmc_core::Preset;

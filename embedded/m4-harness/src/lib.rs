@@ -32,8 +32,6 @@ mod trajectory;
 pub use trajectory::Trajectory;
 #[path = "../../../benches/common/order_n_configs.rs"]
 mod configs;
-#[path = "../../../crates/bsmc-core/tests/common/order_n.rs"]
-mod order_n;
 
 /// Steps of the shorter run.
 pub const N1: u32 = 500;
