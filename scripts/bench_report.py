@@ -102,8 +102,9 @@ def order_n_section(w, crit, cg, m4, m4d):
             f"command-filtered n3/n2 = {g('n3-filtered') / g('n2-filtered'):.2f}, n4/n3 = {g('n4-filtered') / g('n3-filtered'):.2f}. "
             "The exact mode evaluates step 1 on numbers of 3^(n-1) reals (each nesting level carries a value "
             "and two tangents), so its cost grows about geometrically with n; the filtered mode adds one "
-            "second-order filter and one compensation state per step, so it grows about linearly. The plants "
-            "differ too (n4 runs two FWNNs, n2 and n3 one), so the ratios mix both effects."
+            "second-order filter and one compensation state per step, so it grows about linearly. The designs "
+            "differ too (each runs one FWNN, on its last channel; n4's friction laws are off, their gate 0), "
+            "so the ratios mix both effects."
         )
         w("")
 

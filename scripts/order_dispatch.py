@@ -15,9 +15,18 @@ the order. A line counts as a branch when it
 - builds one kind's plant (`link_plant()`, `motor_link()`,
   `flexible_joint()`).
 
-Comments, strings and `#[cfg(test)]` modules are left out. Prints every
-branch found and exits 1 if there is one; `--self-test` plants one in a copy
-of a checked file and fails unless it is found.
+- names a variant of the enums over the orders (`AnyPlant::Link`,
+  `AnyController::N2`, `AnyOrder::O1`, ...: matching them is deciding the
+  order again).
+
+Comments, strings and inline `#[cfg(test)] mod .. { }` blocks are left out. Not checked:
+the rest of `bsmc-sim`, where a scenario is built for its plant kind
+(`scenario/`), and the parts whose content differs per order rather than
+dispatching on it (the gain search's parameter sets, `tune/params.rs`; the
+excitation, n = 2 only, `excite.rs`; identification's order-n note,
+`identify/fit.rs`). Prints every branch found and exits 1 if there is one;
+`--self-test` plants one branch of each kind in a copy of a checked file
+and fails unless each is found (and the clean file passes).
 
     python3 scripts/order_dispatch.py [--self-test]
 """
@@ -49,18 +58,37 @@ PATTERNS = [
     (re.compile(r"\bmatch\b[^{;]*\b(order\b|order\(\)|kind\b)"), "matches on the order or kind"),
     (re.compile(r"::<\s*[2-8]\s*[,>]"), "picks an order by a literal"),
     (re.compile(r"\b(link_plant|motor_link|flexible_joint)\(\)"), "builds one kind's plant"),
+    (re.compile(r"\b(AnyPlant|AnyController|AnyOrder)::[A-Z]"), "names an order's variant"),
+]
+
+# one line of each kind, for --self-test
+PLANTED = [
+    "let link = s.plant.kind == PlantKind::Link;",
+    "let deep = s.order() > 2;",
+    "if order == 2 { return; }",
+    "if N < 3 { return; }",
+    "match s.order() {",
+    "let c = s.strict_config::<3>(preset);",
+    "let p = s.motor_link();",
+    "let two = matches!(c, AnyController::N2(_));",
 ]
 
 
+def blank(m):
+    """A match blanked, its line breaks kept."""
+    return re.sub(r"[^\n]", " ", m.group(0))
+
+
 def strip(text):
-    """The code of a file: comments and strings blanked (lines kept), its
-    test module cut."""
-    i = text.find("#[cfg(test)]")
-    if i >= 0:
-        text = text[:i]
-    text = re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group(0)), text, flags=re.S)
+    """The code of a file: comments and string literals blanked (lines
+    kept, multi-line strings too), its inline test module (`#[cfg(test)] mod
+    tests { .. }`, the file's last item by convention) cut."""
+    text = re.sub(r"/\*.*?\*/", blank, text, flags=re.S)
     text = re.sub(r"//[^\n]*", "", text)
-    return re.sub(r'"(?:\\.|[^"\\\n])*"', '""', text)
+    text = re.sub(r'r(#*)".*?"\1', blank, text, flags=re.S)
+    text = re.sub(r'"(?:\\.|[^"\\])*"', blank, text, flags=re.S)
+    m = re.search(r"#\[cfg\(test\)\]\s*mod\s+\w+\s*\{", text)
+    return text if m is None else text[: m.start()]
 
 
 def files():
@@ -86,12 +114,16 @@ def main():
         path = os.path.join(ROOT, "crates/bsmc-sim/src/mcap_export.rs")
         with open(path) as f:
             text = f.read()
-        planted = text.replace("pub fn run_info(", "fn planted(s: &Scenario) -> bool {\n"
-                               "    s.order() > 2 // a branch\n}\n\npub fn run_info(", 1)
-        if not branches(path, planted) or branches(path, text):
-            print("order_dispatch: self-test FAILED (a planted branch not found, or a clean file flagged)")
+        if branches(path, text):
+            print("order_dispatch: self-test FAILED: the clean file is flagged")
             return 1
-        print("order_dispatch: self-test ok")
+        for line in PLANTED:
+            planted = text.replace("pub fn run_info(", "fn planted() {\n    " + line
+                                   + "\n}\n\npub fn run_info(", 1)
+            if len(branches(path, planted)) != 1:
+                print(f"order_dispatch: self-test FAILED: {line!r} not found")
+                return 1
+        print(f"order_dispatch: self-test ok ({len(PLANTED)} planted kinds found)")
         return 0
     found = []
     for path in files():

@@ -330,7 +330,10 @@ impl PyPlant {
         self.lock(py).scenario.name.clone()
     }
 
-    /// The physical parameters (SI units) as a dict.
+    /// The physical parameters (SI units) as a dict, at the current link
+    /// mass (a payload change moves `mass_kg`, `inertia_kg_m2` and
+    /// `gravity_torque_nm`), a friction fault's constants included on the
+    /// link.
     #[getter]
     fn params<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let this = self.lock(py);

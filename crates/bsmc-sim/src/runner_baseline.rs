@@ -197,7 +197,8 @@ impl<const N: usize> LoopStep<N> for Law<N> {
 /// [`crate::run_with_stop`] does for a preset. The estimate columns
 /// (`x1_hat`, the deadzone and friction estimates, ...) are 0: the
 /// baselines estimate none of them. The scenario's `[[faults]]` and
-/// `controller.report_applied` act as in the presets' loop.
+/// `controller.report_applied` act as for the presets (the same loop,
+/// `closed_loop.rs`).
 pub fn run_baseline_with_stop(
     scenario: &Scenario,
     baseline: Baseline,
