@@ -6,10 +6,13 @@
 //! loop's thread: the total work logging adds) and
 //! `simulate+background-log/zstd` (a `BackgroundLogger` into memory: what
 //! logging adds to the loop's wall-clock time when a second core is free)
-//! and `simulate+background-log/zstd/file`, the path `bsmc run --mcap` takes:
-//! `BackgroundLogger::create` on a file (a temporary renamed into place),
-//! the CLI's options (chunks closed by size, no sync on finish), the run's
-//! metadata, every step, the summary, `close`. `(simulate+log - simulate) /
+//! `simulate+log-on-thread/zstd` (a `Logger` encoding on the loop's thread,
+//! compressing and writing on a thread of its own: `compress_on_thread`),
+//! and `simulate+log-on-thread/zstd/file`, the path `bsmc run --mcap` of a
+//! simulated run takes (src/cli/run.rs, `RunLog`): `Logger::create` on a
+//! file (a temporary renamed into place), `compress_on_thread`, the CLI's
+//! options (chunks closed by size, no sync on finish), the run's metadata,
+//! every step, the summary, `close`. `(simulate+log - simulate) /
 //! simulate` is the cost of logging relative to the simulation. Each in the
 //! default protobuf encoding, and `.../json` in the JSON one.
 //!
@@ -132,16 +135,30 @@ fn bench(c: &mut Criterion) {
             })
         });
     }
-    // what `bsmc run --mcap FILE` does (src/cli/run.rs), into a file
+    g.bench_function("simulate+log-on-thread/zstd", |b| {
+        b.iter(|| {
+            let mut log = Logger::new(
+                Cursor::new(Vec::with_capacity(16 << 20)),
+                LogOptions::new().flush_interval(std::time::Duration::MAX),
+            )
+            .expect("logger");
+            log.compress_on_thread().expect("thread");
+            logged_run(&mut log, &scenario, opts);
+            black_box(log.finish().expect("finish").into_inner().len())
+        })
+    });
+    // what `bsmc run --mcap FILE` does (src/cli/run.rs, a simulated run),
+    // into a file
     let dir = std::env::temp_dir().join(format!("bsmc-bench-logging-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("run.mcap");
-    g.bench_function("simulate+background-log/zstd/file", |b| {
+    g.bench_function("simulate+log-on-thread/zstd/file", |b| {
         b.iter(|| {
             let options = LogOptions::new()
                 .flush_interval(std::time::Duration::MAX)
                 .sync_on_finish(false);
-            let mut log = BackgroundLogger::create(&path, options).expect("logger");
+            let mut log = Logger::create(&path, options).expect("logger");
+            log.compress_on_thread().expect("thread");
             let m = bsmc_sim::run_logged(&scenario, Preset::Bsdfc, opts, &mut log, |s| {
                 black_box(s);
             })

@@ -234,7 +234,7 @@ def report(d):
     if base:
         w("### What MCAP logging adds (`cargo bench --bench logging`)")
         w("")
-        w("20 s `paper-sim` BSDFC runs, every step logged on all five channels into memory. `simulate+log` logs on the loop's thread (the total work logging adds); `simulate+background-log` uses the `BackgroundLogger` that `bsmc run --mcap` uses (encoding, compression and I/O on a writer thread: what logging adds to the run's wall time when a second core is free).")
+        w("20 s `paper-sim` BSDFC runs, every step logged on all five channels into memory (`/file`: into a file). `simulate+log` logs on the loop's thread (the total work logging adds); `simulate+background-log` uses a `BackgroundLogger`, what `bsmc run --realtime --mcap` uses (encoding, compression and I/O on a writer thread: the loop's thread only copies each step's records); `simulate+log-on-thread` is what a simulated `bsmc run --mcap` uses, a `Logger` encoding on the loop's thread with compression and I/O on a thread of their own (`Logger::compress_on_thread`: the work split over the two cores), and `/file` that path into a file, as the CLI writes it.")
         w("")
         w("| run | median | added by logging, relative to the simulation |")
         w("| --- | --- | --- |")

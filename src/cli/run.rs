@@ -2,6 +2,7 @@
 //! logged (MCAP), served live (Foxglove) and paced in real time.
 
 use super::*;
+use bsmc_log::{AnyRecord, LogSink, Logger, RunInfo, StepRecords};
 
 pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
     let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
@@ -178,7 +179,7 @@ pub(super) fn run_instrumented(
             }
             // LogError::Create names the path itself
             let mut log =
-                BackgroundLogger::create(path, options).map_err(|e| format!("--mcap {e}"))?;
+                RunLog::create(path, options, realtime).map_err(|e| format!("--mcap {e}"))?;
             if let Err(e) = log.write_run_info(&run_info(scenario, law, opts)?) {
                 drop(log);
                 return Err(mcap_failure(path, e).into());
@@ -317,5 +318,75 @@ pub(super) fn stop_if_interrupted() -> ControlFlow<()> {
         ControlFlow::Break(())
     } else {
         ControlFlow::Continue(())
+    }
+}
+
+/// The `--mcap` logger. A simulated run has no deadline: it encodes the
+/// records on its own thread and compresses and writes them on a second
+/// ([`Logger::compress_on_thread`]), so that the work splits over two cores
+/// (a 20 s `paper-sim` run logs in about 1.4x the unlogged run's time; with
+/// the encoding on the writer thread too, that thread had more work than
+/// the simulation and the run waited for it). A real-time run keeps its
+/// loop's thread to copying records ([`BackgroundLogger`]).
+// one per run, on the stack: its size does not matter
+#[allow(clippy::large_enum_variant)]
+enum RunLog {
+    Simulated(Logger<AtomicFile>),
+    Realtime(BackgroundLogger<AtomicFile>),
+}
+
+impl RunLog {
+    fn create(path: &Path, options: LogOptions, realtime: bool) -> Result<Self, LogError> {
+        if realtime {
+            return BackgroundLogger::create(path, options).map(RunLog::Realtime);
+        }
+        let mut log = Logger::create(path, options)?;
+        log.compress_on_thread()?;
+        Ok(RunLog::Simulated(log))
+    }
+
+    fn write_metadata(
+        &mut self,
+        name: &str,
+        entries: std::collections::BTreeMap<String, String>,
+    ) -> Result<(), LogError> {
+        match self {
+            RunLog::Simulated(l) => l.write_metadata(name, entries),
+            RunLog::Realtime(l) => l.write_metadata(name, entries),
+        }
+    }
+
+    fn close(self) -> Result<(), LogError> {
+        match self {
+            RunLog::Simulated(l) => l.close(),
+            RunLog::Realtime(l) => l.close(),
+        }
+    }
+}
+
+impl LogSink for RunLog {
+    fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
+        match self {
+            RunLog::Simulated(l) => LogSink::log_any(l, t_secs, record),
+            RunLog::Realtime(l) => LogSink::log_any(l, t_secs, record),
+        }
+    }
+    fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {
+        match self {
+            RunLog::Simulated(l) => l.log_step_and_plant(t_secs, r),
+            RunLog::Realtime(l) => l.log_step_and_plant(t_secs, r),
+        }
+    }
+    fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
+        match self {
+            RunLog::Simulated(l) => LogSink::write_run_info(l, info),
+            RunLog::Realtime(l) => LogSink::write_run_info(l, info),
+        }
+    }
+    fn write_summary_value(&mut self, metrics: &serde_json::Value) -> Result<(), LogError> {
+        match self {
+            RunLog::Simulated(l) => l.write_summary_value(metrics),
+            RunLog::Realtime(l) => l.write_summary_value(metrics),
+        }
     }
 }

@@ -129,18 +129,9 @@ fn apply<W: Write + Seek>(log: &mut Logger<W>, cmd: Command) -> Result<(), LogEr
         Command::Step {
             t_secs,
             publish_ns,
-            records: r,
+            records,
             plant,
-        } => {
-            log.log_at(t_secs, publish_ns, &r.reference)?;
-            log.log_at(t_secs, publish_ns, &r.measurement)?;
-            log.log_at(t_secs, publish_ns, &r.control)?;
-            log.log_at(t_secs, publish_ns, &r.estimates)?;
-            if plant {
-                log.log_at(t_secs, publish_ns, &r.plant)?;
-            }
-            Ok(())
-        }
+        } => log.log_step_at(t_secs, publish_ns, &records, plant),
         Command::Metadata { name, entries } => log.write_metadata(&name, entries),
         Command::RunInfo(info) => log.write_run_info(&info),
         Command::Summary(v) => log.write_summary(&v),

@@ -1,21 +1,20 @@
 //! The MCAP logger: channels, chunking, flushing, metadata.
 
+mod messages;
+
 use std::collections::BTreeMap;
 use std::fmt;
 use std::io::{Seek, Write};
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use bsmc_core::{Estimates, Reference, StepOutput};
 use serde::Serialize;
 use serde_json::Value;
 
 use crate::atomic::AtomicFile;
-use crate::options::{wall_clock_ns, LogOptions, PublishTime, RunInfo};
-use crate::records::{
-    AnyRecord, ControlRecord, EstimatesRecord, Kind, MeasurementRecord, Record, ReferenceRecord,
-};
-use crate::writer::{McapWriter, MESSAGE_HEADER, RECORD_PREFIX};
+use crate::options::{LogOptions, RunInfo};
+use crate::records::Kind;
+use crate::writer::{McapWriter, RECORD_PREFIX};
 use crate::{Encoding, LogError, VERSION};
 
 /// Name of the metadata record with the scenario, preset and versions.
@@ -178,7 +177,7 @@ impl<W: Write + Seek> Logger<W> {
     }
 
     fn writer(&mut self) -> Result<&mut McapWriter<W>, LogError> {
-        self.writer.as_mut().ok_or(LogError::Poisoned)
+        self.writer.as_mut().ok_or_else(|| LogError::Poisoned)
     }
 
     /// Runs `f` on the writer; an error leaves the logger unusable.
@@ -192,7 +191,7 @@ impl<W: Write + Seek> Logger<W> {
             // Keep what is on disk as it is: release the stream without
             // writing a summary over a failed one (a file keeps its
             // temporary: what was flushed is recoverable).
-            if let Some(mut inner) = self.writer.take().map(McapWriter::into_inner) {
+            if let Some(mut inner) = self.writer.take().and_then(McapWriter::into_inner) {
                 if let Some(keep) = self.on_failure {
                     keep(&mut inner);
                 }
@@ -234,11 +233,22 @@ impl<W: Write + Seek> Logger<W> {
         })
     }
 
-    /// Makes room for `bytes` more in the open chunk, closing it if needed.
+    /// Makes room for `bytes` more in the open chunk, closing it if needed:
+    /// a flush, or with the output on its thread
+    /// ([`Logger::compress_on_thread`]) the chunk handed over without a
+    /// wait for it to be written; the logger then stays dirty and the time
+    /// of the last flush unchanged, so that the flush interval still bounds
+    /// what a crash can lose.
     fn reserve(&mut self, bytes: usize) -> Result<(), LogError> {
-        let open = self.writer()?.chunk_len() as u64;
+        let w = self.writer()?;
+        let (open, on_thread) = (w.chunk_len() as u64, w.on_thread());
         if open > 0 && open + bytes as u64 > self.options.chunk_size_bytes {
-            self.flush()?;
+            if on_thread {
+                self.with_writer(|w| w.close_chunk().map_err(LogError::from))?;
+                self.flushes += 1;
+            } else {
+                self.flush()?;
+            }
         }
         Ok(())
     }
@@ -262,84 +272,6 @@ impl<W: Write + Seek> Logger<W> {
         let id = w.add_channel(schema_id, topic, message_encoding);
         self.channels[kind.index()] = Some(id);
         Ok(id)
-    }
-
-    /// Logs one record on its channel (registered on first use), with log
-    /// time = `t_secs` (the control-instant time) in ns and the channel's next
-    /// sequence number (from 0: the step index when every step is logged).
-    pub fn log<R: Record>(&mut self, t_secs: f64, record: &R) -> Result<(), LogError> {
-        self.log_at(t_secs, None, record)
-    }
-
-    /// Logs a record of any kind (see [`Logger::log`]).
-    pub fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
-        self.log_any_at(t_secs, None, record)
-    }
-
-    pub(crate) fn log_any_at(
-        &mut self,
-        t_secs: f64,
-        publish_ns: Option<u64>,
-        record: &AnyRecord,
-    ) -> Result<(), LogError> {
-        match record {
-            AnyRecord::Reference(r) => self.log_at(t_secs, publish_ns, r),
-            AnyRecord::Measurement(r) => self.log_at(t_secs, publish_ns, r),
-            AnyRecord::Control(r) => self.log_at(t_secs, publish_ns, r),
-            AnyRecord::Estimates(r) => self.log_at(t_secs, publish_ns, r),
-            AnyRecord::Plant(r) => self.log_at(t_secs, publish_ns, r),
-        }
-    }
-
-    /// [`Logger::log`] with the publish time given (the background logger
-    /// takes the wall clock on the caller's thread).
-    pub(crate) fn log_at<R: Record>(
-        &mut self,
-        t_secs: f64,
-        publish_ns: Option<u64>,
-        record: &R,
-    ) -> Result<(), LogError> {
-        let log_time = log_time_ns(t_secs)?
-            .checked_add(self.start_ns)
-            .ok_or(LogError::BadTime { t_secs })?;
-        let k = R::KIND.index();
-        let channel_id = match self.channels[k] {
-            Some(id) => id,
-            None => self.register(R::KIND)?,
-        };
-        // the buffer grows once, to the largest record
-        crate::records::encode_record(record, self.options.encoding, &mut self.buf)?;
-        self.reserve(RECORD_PREFIX + MESSAGE_HEADER + self.buf.len())?;
-        let publish_time = match (self.options.publish_time, publish_ns) {
-            (PublishTime::LogTime, _) => log_time,
-            (PublishTime::WallClock, Some(ns)) => ns,
-            (PublishTime::WallClock, None) => wall_clock_ns(),
-        };
-        let sequence = self.sequences[k];
-        let buf = std::mem::take(&mut self.buf);
-        self.writer()?
-            .message(channel_id, sequence, log_time, publish_time, &buf);
-        self.buf = buf;
-        self.sequences[k] = self.sequences[k].wrapping_add(1);
-        self.messages += 1;
-        self.dirty = true;
-        self.flush_if_due()
-    }
-
-    /// Logs one controller step: the reference, the measurement `y`, the
-    /// output and the estimates after the step, all at `t_secs`.
-    pub fn log_step<T: Copy + Into<f64>>(
-        &mut self,
-        t_secs: f64,
-        y: T,
-        reference: &Reference<T>,
-        output: &StepOutput<T>,
-        estimates: &Estimates<T>,
-    ) -> Result<(), LogError> {
-        self.log(t_secs, &ReferenceRecord::new(reference))?;
-        self.log(t_secs, &MeasurementRecord::new(y))?;
-        self.log(t_secs, &ControlRecord::new(output))?;
-        self.log(t_secs, &EstimatesRecord::new(estimates))
     }
 
     /// Writes a metadata record (outside chunks; it closes the open chunk).
@@ -414,13 +346,12 @@ impl<W: Write + Seek> Logger<W> {
         let mut w = self.writer.take().ok_or(LogError::Poisoned)?;
         if let Err(e) = w.finish() {
             // as a failed write: the stream released, a kept temporary kept
-            let mut inner = w.into_inner();
-            if let Some(keep) = self.on_failure {
+            if let (Some(mut inner), Some(keep)) = (w.into_inner(), self.on_failure) {
                 keep(&mut inner);
             }
             return Err(e.into());
         }
-        let mut inner = w.into_inner();
+        let mut inner = w.into_inner().ok_or(LogError::Poisoned)?;
         if let Some(commit) = self.on_finish.take() {
             commit(&mut inner)?;
         }
@@ -453,6 +384,7 @@ impl<W: Write + Seek> Drop for Logger<W> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::options::wall_clock_ns;
     use crate::{Compression, LogStart};
     use std::io::{Cursor, SeekFrom};
 

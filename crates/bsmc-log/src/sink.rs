@@ -50,6 +50,26 @@ impl<W: Write + Seek> LogSink for Logger<W> {
     fn log_any(&mut self, t_secs: f64, record: &AnyRecord) -> Result<(), LogError> {
         Logger::log_any(self, t_secs, record)
     }
+    fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        let r = StepRecords {
+            reference,
+            measurement,
+            control,
+            estimates,
+            plant: Default::default(),
+        };
+        self.log_step_at(t_secs, None, &r, false)
+    }
+    fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {
+        Logger::log_step_and_plant(self, t_secs, r)
+    }
     fn write_run_info(&mut self, info: &RunInfo) -> Result<(), LogError> {
         Logger::write_run_info(self, info)
     }

@@ -23,6 +23,11 @@ use std::io::{self, Seek, Write};
 
 use crate::Compression;
 
+mod codec;
+mod thread;
+use codec::Codec;
+use thread::OutputThread;
+
 /// The MCAP magic bytes, at both ends of a file.
 pub(crate) const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
@@ -126,57 +131,6 @@ struct MetadataIndex {
     offset: u64,
     length: u64,
     name: String,
-}
-
-/// The chunk compressor, its context kept from chunk to chunk.
-enum Codec {
-    None,
-    Lz4(u32),
-    Zstd(Box<zstd::bulk::Compressor<'static>>),
-}
-
-impl Codec {
-    /// `level` is in the codec's range ([`LogOptions::validate`](crate::LogOptions::validate)).
-    fn new(compression: Compression, level: i32) -> io::Result<Self> {
-        Ok(match compression {
-            Compression::None => Codec::None,
-            Compression::Lz4 => Codec::Lz4(level.max(0).unsigned_abs()),
-            Compression::Zstd => Codec::Zstd(Box::new(zstd::bulk::Compressor::new(level)?)),
-        })
-    }
-
-    fn name(&self) -> &'static str {
-        match self {
-            Codec::None => "",
-            Codec::Lz4(_) => "lz4",
-            Codec::Zstd(_) => "zstd",
-        }
-    }
-
-    /// `data` compressed into `out` (cleared first).
-    fn compress(&mut self, data: &[u8], out: &mut Vec<u8>) -> io::Result<()> {
-        out.clear();
-        match self {
-            Codec::None => out.extend_from_slice(data),
-            Codec::Lz4(level) => {
-                // an LZ4 frame without block checksums, as mcap::Writer writes
-                // (the chunk's CRC covers the data)
-                let mut enc = lz4::EncoderBuilder::new()
-                    .level(*level)
-                    .block_checksum(lz4::liblz4::BlockChecksum::NoBlockChecksum)
-                    .build(std::mem::take(out))?;
-                enc.write_all(data)?;
-                let (buf, r) = enc.finish();
-                *out = buf;
-                r?;
-            }
-            Codec::Zstd(z) => {
-                out.reserve(zstd::zstd_safe::compress_bound(data.len()));
-                z.compress_to_buffer(data, out)?;
-            }
-        }
-        Ok(())
-    }
 }
 
 /// One closed chunk's records (uncompressed) and its message index.
@@ -299,12 +253,18 @@ impl<W: Write> Output<W> {
 /// A chunked, indexed MCAP file being written to `W`.
 ///
 /// Messages are appended to the open chunk here; a closed chunk is
-/// compressed and written by the [`Output`]. (Compressing on a thread of
-/// its own, beside the background logger's encoding, was tried: on the
-/// 2-core machine the three threads made a logged 20 s `paper-sim` run
-/// slower, 16.5 ms against 13.)
+/// compressed and written by the [`Output`], in the call that closes it or
+/// on the output's own thread ([`McapWriter::write_on_thread`], for a
+/// caller that logs faster than real time; see [`thread`]). Behind a
+/// [`BackgroundLogger`](crate::BackgroundLogger) the output stays in line:
+/// a third thread beside its writer and the loop made a logged 20 s
+/// `paper-sim` run slower on the 2-core machine (16.5 ms against 13): two
+/// of the three threads share a core whichever they are.
 pub(crate) struct McapWriter<W: Write + Seek> {
-    out: Output<W>,
+    /// The output, written here (`None` while it is on its thread).
+    out: Option<Output<W>>,
+    /// The output on a thread of its own ([`McapWriter::write_on_thread`]).
+    thread: Option<OutputThread<W>>,
     /// The open chunk.
     chunk: ChunkData,
     schemas: Vec<Schema>,
@@ -340,7 +300,8 @@ impl<W: Write + Seek> McapWriter<W> {
         head.end_record(at);
         output.write_out(&head)?;
         Ok(Self {
-            out: output,
+            out: Some(output),
+            thread: None,
             chunk: ChunkData {
                 records: Vec::new(),
                 times: None,
@@ -352,6 +313,11 @@ impl<W: Write + Seek> McapWriter<W> {
             channel_message_counts: Vec::new(),
             times: None,
         })
+    }
+
+    /// Whether the output is on its thread ([`McapWriter::write_on_thread`]).
+    pub(crate) fn on_thread(&self) -> bool {
+        self.thread.is_some()
     }
 
     /// Uncompressed bytes in the open chunk.
@@ -420,20 +386,65 @@ impl<W: Write + Seek> McapWriter<W> {
         self.times = Some(widen(self.times, log_time));
     }
 
-    /// Writes the open chunk (if it has anything) and its message indexes.
+    /// Closes the open chunk (if it has anything): compresses and writes it
+    /// with its message indexes, or hands it to the output's thread.
     pub(crate) fn close_chunk(&mut self) -> io::Result<()> {
         if self.chunk.records.is_empty() {
             return Ok(());
         }
-        let r = self.out.chunk(&self.chunk);
-        self.chunk.clear();
-        r
+        let Some(thread) = self.thread.as_mut() else {
+            let r = match self.out.as_mut() {
+                Some(out) => out.chunk(&self.chunk),
+                None => Err(lost()),
+            };
+            self.chunk.clear();
+            return r;
+        };
+        let mut next = thread.spare().unwrap_or_else(|| ChunkData {
+            records: Vec::with_capacity(self.chunk.records.capacity()),
+            times: None,
+            messages: Vec::new(),
+        });
+        next.messages
+            .resize_with(self.chunk.messages.len(), Vec::new);
+        let closed = std::mem::replace(&mut self.chunk, next);
+        let r = thread.chunk(closed);
+        r.map_err(|e| self.thread_failed(e))
     }
 
-    /// Closes the open chunk and flushes `out`.
+    /// The error a failed hand-over stands for: the one the output's thread
+    /// stopped at, once it has given the output back.
+    fn thread_failed(&mut self, e: io::Error) -> io::Error {
+        match self.thread.take().and_then(OutputThread::join) {
+            Some((out, r)) => {
+                self.out = Some(out);
+                r.err().unwrap_or(e)
+            }
+            None => e,
+        }
+    }
+
+    /// The output, back from its thread (once that has written everything
+    /// handed over) if it is on one.
+    fn output(&mut self) -> io::Result<&mut Output<W>> {
+        if let Some(thread) = self.thread.take() {
+            let (out, r) = thread.join().ok_or_else(lost)?;
+            self.out = Some(out);
+            r?;
+        }
+        self.out.as_mut().ok_or_else(lost)
+    }
+
+    /// Closes the open chunk, writes every closed one and flushes `out`.
     pub(crate) fn flush(&mut self) -> io::Result<()> {
         self.close_chunk()?;
-        self.out.out.flush()
+        match self.thread.as_mut() {
+            Some(thread) => {
+                let r = thread.flush();
+                r.map_err(|e| self.thread_failed(e))
+            }
+            None => self.output()?.out.flush(),
+        }
     }
 
     /// Writes a metadata record (after closing the open chunk).
@@ -443,14 +454,23 @@ impl<W: Write + Seek> McapWriter<W> {
         entries: &BTreeMap<String, String>,
     ) -> io::Result<()> {
         self.close_chunk()?;
-        self.out.metadata(name, entries)
+        match self.thread.as_mut() {
+            Some(thread) => {
+                let r = thread.metadata(name, entries);
+                r.map_err(|e| self.thread_failed(e))
+            }
+            None => self.output()?.metadata(name, entries),
+        }
     }
 
     /// Finishes the file: the open chunk, data end, the summary section with
     /// its offsets, the footer and the closing magic; flushes `out`.
     pub(crate) fn finish(&mut self) -> io::Result<()> {
         self.close_chunk()?;
-        let out = &mut self.out;
+        self.output()?;
+        let Some(out) = self.out.as_mut() else {
+            return Err(lost());
+        };
         let mut end = Vec::new();
         let at = end.start_record(op::DATA_END);
         end.u32(0); // no data-section CRC (allowed: 0 means not computed)
@@ -547,16 +567,47 @@ impl<W: Write + Seek> McapWriter<W> {
         out.out.flush()
     }
 
-    /// The underlying writer.
-    pub(crate) fn into_inner(self) -> W {
-        self.out.out
+    /// The underlying writer (`None`: lost with a thread that panicked).
+    pub(crate) fn into_inner(mut self) -> Option<W> {
+        if let Some(thread) = self.thread.take() {
+            self.out = thread.join().map(|(out, _)| out);
+        }
+        self.out.take().map(|o| o.out)
     }
 
     /// Where `out` stands against the bytes counted.
     #[cfg(test)]
     pub(crate) fn position(&mut self) -> io::Result<(u64, u64)> {
-        Ok((self.out.out.stream_position()?, self.out.pos))
+        let out = self.output()?;
+        Ok((out.out.stream_position()?, out.pos))
     }
+}
+
+impl<W: Write + Seek + Send + 'static> McapWriter<W> {
+    /// From now on compresses and writes each closed chunk (and the
+    /// metadata records, and flushes) on a thread of its own, in order: the
+    /// file's bytes do not change (see [`thread`]).
+    pub(crate) fn write_on_thread(&mut self) -> io::Result<()> {
+        if self.thread.is_some() {
+            return Ok(());
+        }
+        let out = self.out.take().ok_or_else(lost)?;
+        match OutputThread::spawn(out) {
+            Ok(thread) => {
+                self.thread = Some(thread);
+                Ok(())
+            }
+            Err(failed) => {
+                let (e, out) = *failed;
+                self.out = Some(out);
+                Err(e)
+            }
+        }
+    }
+}
+
+fn lost() -> io::Error {
+    io::Error::other("the log's output was lost with its thread")
 }
 
 fn widen(bounds: Option<(u64, u64)>, t: u64) -> (u64, u64) {
@@ -587,131 +638,4 @@ fn put_channel(buf: &mut Vec<u8>, c: &Channel) {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use std::io::Cursor;
-
-    fn write(compression: Compression, chunk_every: usize) -> Vec<u8> {
-        let mut w =
-            McapWriter::new(Cursor::new(Vec::new()), "p", "lib", compression, 1).expect("writer");
-        let s = w.add_schema("a.A", "protobuf", b"schema");
-        let a = w.add_channel(s, "/a", "protobuf");
-        let s2 = w.add_schema("b.B", "jsonschema", b"{}");
-        let b = w.add_channel(s2, "/b", "json");
-        let mut md = BTreeMap::new();
-        md.insert("k".to_string(), "v".to_string());
-        w.metadata("first", &md).expect("metadata");
-        for k in 0..1000u64 {
-            w.message(a, k as u32, k * 10, k * 10 + 1, &k.to_le_bytes());
-            if k % 3 == 0 {
-                w.message(b, (k / 3) as u32, k * 10, k * 10, b"{\"x\":1}");
-            }
-            if k % chunk_every as u64 == chunk_every as u64 - 1 {
-                w.flush().expect("flush");
-            }
-        }
-        w.metadata("last", &BTreeMap::new()).expect("metadata");
-        w.finish().expect("finish");
-        w.into_inner().into_inner()
-    }
-
-    #[test]
-    fn the_mcap_crate_reads_every_message_index_and_record_back() {
-        for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
-            for every in [7, 100, 5000] {
-                let bytes = write(compression, every);
-                // the messages, in order, with their fields
-                let msgs: Vec<_> = mcap::MessageStream::new_with_options(
-                    &bytes,
-                    mcap::read::Options::ValidateChunkCrcs.into(),
-                )
-                .expect("stream")
-                .map(|m| m.expect("message"))
-                .collect();
-                assert_eq!(msgs.len(), 1000 + 334);
-                let a: Vec<_> = msgs.iter().filter(|m| m.channel.topic == "/a").collect();
-                for (k, m) in a.iter().enumerate() {
-                    assert_eq!(m.sequence, k as u32);
-                    assert_eq!(m.log_time, k as u64 * 10);
-                    assert_eq!(m.publish_time, k as u64 * 10 + 1);
-                    assert_eq!(&m.data[..], &(k as u64).to_le_bytes());
-                    assert_eq!(
-                        m.channel.schema.as_ref().expect("schema").data.as_ref(),
-                        b"schema"
-                    );
-                }
-                // the summary: statistics, chunk indexes, metadata indexes
-                let summary = mcap::Summary::read(&bytes)
-                    .expect("summary")
-                    .expect("has a summary");
-                let stats = summary.stats.as_ref().expect("stats");
-                assert_eq!(stats.message_count, 1334);
-                assert_eq!(stats.channel_count, 2);
-                assert_eq!(stats.schema_count, 2);
-                assert_eq!(stats.metadata_count, 2);
-                assert_eq!(
-                    (stats.message_start_time, stats.message_end_time),
-                    (0, 9990)
-                );
-                assert_eq!(stats.chunk_count as usize, summary.chunk_indexes.len());
-                // the schemas and channels' chunk, closed by the first metadata record
-                assert_eq!(summary.chunk_indexes.len(), 1 + 1000_usize.div_ceil(every));
-                assert_eq!(summary.metadata_indexes.len(), 2);
-                // the indexed read: every chunk's message indexes point at its messages
-                let mut indexed = 0;
-                for ci in summary.chunk_indexes.iter().skip(1) {
-                    let idx = summary.read_message_indexes(&bytes, ci).expect("indexes");
-                    for (channel, entries) in idx {
-                        for e in entries {
-                            let m = summary.seek_message(&bytes, ci, &e).expect("seek");
-                            assert_eq!(m.channel.id, channel.id);
-                            assert_eq!(m.log_time, e.log_time);
-                            indexed += 1;
-                        }
-                    }
-                }
-                assert_eq!(indexed, 1334);
-                for mi in &summary.metadata_indexes {
-                    let md = mcap::read::metadata(&bytes, mi).expect("metadata");
-                    assert_eq!(md.name, mi.name);
-                }
-                // every record, with CRCs checked, linearly
-                let mut n = 0;
-                for r in mcap::read::LinearReader::new(&bytes).expect("linear") {
-                    r.expect("record");
-                    n += 1;
-                }
-                assert!(n > 10);
-            }
-        }
-    }
-
-    #[test]
-    fn a_flush_leaves_every_message_so_far_readable_without_a_summary() {
-        let mut w = McapWriter::new(Cursor::new(Vec::new()), "p", "lib", Compression::Zstd, 1)
-            .expect("writer");
-        let s = w.add_schema("a.A", "protobuf", b"x");
-        let a = w.add_channel(s, "/a", "protobuf");
-        for k in 0..50u64 {
-            w.message(a, k as u32, k, k, b"m");
-        }
-        w.flush().expect("flush");
-        assert_eq!(w.chunk_len(), 0);
-        w.message(a, 50, 50, 50, b"unflushed");
-        let (at, counted) = w.position().expect("pos");
-        assert_eq!(at, counted);
-        let bytes = w.into_inner().into_inner();
-        // an unfinished file: the records up to the flush, read without the summary
-        let n = mcap::read::LinearReader::new_with_options(
-            &bytes,
-            mcap::read::Options::IgnoreEndMagic.into(),
-        )
-        .expect("linear")
-        .filter_map(|r| match r {
-            Ok(mcap::records::Record::Chunk { .. }) => Some(()),
-            _ => None,
-        })
-        .count();
-        assert_eq!(n, 1);
-    }
-}
+mod tests;

@@ -62,11 +62,15 @@ macro_rules! proto_scalar {
 #[inline]
 fn put_double(tag: u32, v: f64, buf: &mut impl BufMut) {
     if tag < 16 {
-        buf.put_u8(((tag << 3) | WireType::SixtyFourBit as u32) as u8);
+        // key and value as one slice: one capacity check, one copy
+        let mut field = [0u8; 9];
+        field[0] = ((tag << 3) | WireType::SixtyFourBit as u32) as u8;
+        field[1..].copy_from_slice(&v.to_le_bytes());
+        buf.put_slice(&field);
     } else {
         pe::encode_key(tag, WireType::SixtyFourBit, buf);
+        buf.put_f64_le(v);
     }
-    buf.put_f64_le(v);
 }
 
 impl FieldType for f64 {
