@@ -35,7 +35,6 @@ pub struct Logger<W: Write + Seek> {
     writer: Option<McapWriter<W>>,
     channels: [Option<u16>; Kind::ALL.len()],
     sequences: [u32; Kind::ALL.len()],
-    buf: Vec<u8>,
     options: LogOptions,
     last_flush: Instant,
     messages: u64,
@@ -143,7 +142,6 @@ impl<W: Write + Seek> Logger<W> {
             writer: Some(writer),
             channels: [None; Kind::ALL.len()],
             sequences: [0; Kind::ALL.len()],
-            buf: Vec::with_capacity(1024),
             options,
             last_flush: Instant::now(),
             messages: 0,
@@ -240,15 +238,22 @@ impl<W: Write + Seek> Logger<W> {
     /// of the last flush unchanged, so that the flush interval still bounds
     /// what a crash can lose.
     fn reserve(&mut self, bytes: usize) -> Result<(), LogError> {
-        let w = self.writer()?;
-        let (open, on_thread) = (w.chunk_len() as u64, w.on_thread());
+        let open = self.writer()?.chunk_len() as u64;
         if open > 0 && open + bytes as u64 > self.options.chunk_size_bytes {
-            if on_thread {
-                self.with_writer(|w| w.close_chunk().map_err(LogError::from))?;
-                self.flushes += 1;
-            } else {
-                self.flush()?;
-            }
+            self.with_writer(|w| w.close_chunk().map_err(LogError::from))?;
+            self.chunk_closed()?;
+        }
+        Ok(())
+    }
+
+    /// After a chunk closed because it was full (see [`Logger::reserve`]).
+    fn chunk_closed(&mut self) -> Result<(), LogError> {
+        self.flushes += 1;
+        if !self.writer()?.on_thread() {
+            // written: a flush like any other
+            self.with_writer(|w| w.flush_here().map_err(LogError::from))?;
+            self.last_flush = Instant::now();
+            self.dirty = false;
         }
         Ok(())
     }

@@ -40,7 +40,7 @@ use serde_json::{json, Map, Value};
 mod from_core;
 mod kinds;
 mod scalars;
-pub(crate) use kinds::encode_record;
+pub(crate) use kinds::append_record;
 pub use kinds::{AnyRecord, Kind, StepRecords};
 
 /// The protobuf package of every record message.
@@ -209,7 +209,15 @@ macro_rules! record {
 
         impl FieldType for $name {
             fn proto_encode(&self, tag: u32, buf: &mut impl BufMut) {
-                pe::message::encode(tag, self, buf);
+                let len = prost::Message::encoded_len(self);
+                if tag < 16 && len < 128 {
+                    // key and length as their one byte each (prost's
+                    // general varints: two calls per nested message)
+                    buf.put_slice(&[((tag << 3) | WireType::LengthDelimited as u32) as u8, len as u8]);
+                    prost::Message::encode_raw(self, buf);
+                } else {
+                    pe::message::encode(tag, self, buf);
+                }
             }
             fn proto_len(&self, tag: u32) -> usize {
                 pe::message::encoded_len(tag, self)

@@ -137,7 +137,7 @@ struct MetadataIndex {
 struct ChunkData {
     records: Vec<u8>,
     /// The messages' log-time bounds.
-    times: Option<(u64, u64)>,
+    times: Bounds,
     /// Per channel id (the index): (log time, offset in `records`).
     messages: Vec<Vec<(u64, u64)>>,
 }
@@ -145,7 +145,7 @@ struct ChunkData {
 impl ChunkData {
     fn clear(&mut self) {
         self.records.clear();
-        self.times = None;
+        self.times = Bounds::EMPTY;
         self.messages.iter_mut().for_each(Vec::clear);
     }
 }
@@ -177,7 +177,7 @@ impl<W: Write> Output<W> {
     fn chunk(&mut self, chunk: &ChunkData) -> io::Result<()> {
         let uncompressed_crc = crc32fast::hash(&chunk.records);
         self.codec.compress(&chunk.records, &mut self.compressed)?;
-        let (start_time, end_time) = chunk.times.unwrap_or((0, 0));
+        let (start_time, end_time) = chunk.times.get();
         let offset = self.pos;
         let mut rec = std::mem::take(&mut self.record);
         rec.clear();
@@ -267,11 +267,13 @@ pub(crate) struct McapWriter<W: Write + Seek> {
     thread: Option<OutputThread<W>>,
     /// The open chunk.
     chunk: ChunkData,
+    /// A record moved from a full chunk into the next.
+    moved: Vec<u8>,
     schemas: Vec<Schema>,
     channels: Vec<Channel>,
     message_count: u64,
     channel_message_counts: Vec<u64>,
-    times: Option<(u64, u64)>,
+    times: Bounds,
 }
 
 impl<W: Write + Seek> McapWriter<W> {
@@ -302,16 +304,17 @@ impl<W: Write + Seek> McapWriter<W> {
         Ok(Self {
             out: Some(output),
             thread: None,
+            moved: Vec::new(),
             chunk: ChunkData {
                 records: Vec::new(),
-                times: None,
+                times: Bounds::EMPTY,
                 messages: Vec::new(),
             },
             schemas: Vec::new(),
             channels: Vec::new(),
             message_count: 0,
             channel_message_counts: Vec::new(),
-            times: None,
+            times: Bounds::EMPTY,
         })
     }
 
@@ -355,8 +358,9 @@ impl<W: Write + Seek> McapWriter<W> {
         id
     }
 
-    /// Appends a message record to the open chunk. `channel_id` is one that
-    /// [`McapWriter::add_channel`] returned.
+    /// Appends a message record to the open chunk (it is never closed
+    /// here). `channel_id` is one that [`McapWriter::add_channel`] returned.
+    #[cfg(test)]
     pub(crate) fn message(
         &mut self,
         channel_id: u16,
@@ -365,25 +369,79 @@ impl<W: Write + Seek> McapWriter<W> {
         publish_time: u64,
         data: &[u8],
     ) {
-        let c = usize::from(channel_id);
-        let chunk = &mut self.chunk;
-        let offset = chunk.records.len() as u64;
-        // the record's prefix and header as one array, one copy
+        let appended = self.message_in_place(
+            channel_id,
+            sequence,
+            log_time,
+            publish_time,
+            u64::MAX,
+            |buf| -> io::Result<()> {
+                buf.extend_from_slice(data);
+                Ok(())
+            },
+        );
+        debug_assert!(matches!(appended, Ok(false)));
+    }
+
+    /// Appends a message record whose payload `encode` writes in place,
+    /// after the record's header, into the open chunk (no copy of it).
+    /// When the open chunk held anything and the record takes it past
+    /// `limit` bytes, the chunk is closed without it and the record opens
+    /// the next one (as closing first would have): `Ok(true)`. The same
+    /// bytes as encoding first and [`McapWriter::message`].
+    pub(crate) fn message_in_place<E: From<io::Error>>(
+        &mut self,
+        channel_id: u16,
+        sequence: u32,
+        log_time: u64,
+        publish_time: u64,
+        limit: u64,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
+    ) -> Result<bool, E> {
+        let start = self.chunk.records.len();
         let mut head = [0u8; RECORD_PREFIX + MESSAGE_HEADER];
         head[0] = op::MESSAGE;
-        head[1..9].copy_from_slice(&((MESSAGE_HEADER + data.len()) as u64).to_le_bytes());
         head[9..11].copy_from_slice(&channel_id.to_le_bytes());
         head[11..15].copy_from_slice(&sequence.to_le_bytes());
         head[15..23].copy_from_slice(&log_time.to_le_bytes());
         head[23..31].copy_from_slice(&publish_time.to_le_bytes());
-        chunk.records.reserve(head.len() + data.len());
-        chunk.records.extend_from_slice(&head);
-        chunk.records.extend_from_slice(data);
-        chunk.messages[c].push((log_time, offset));
-        chunk.times = Some(widen(chunk.times, log_time));
+        self.chunk.records.extend_from_slice(&head);
+        if let Err(e) = encode(&mut self.chunk.records) {
+            self.chunk.records.truncate(start);
+            return Err(e);
+        }
+        let record_len = self.chunk.records.len() - start;
+        let len = (record_len - RECORD_PREFIX) as u64;
+        self.chunk.records[start + 1..start + RECORD_PREFIX].copy_from_slice(&len.to_le_bytes());
+        let closed = start > 0 && self.chunk.records.len() as u64 > limit;
+        if closed {
+            // once a chunk: the record moves to the next one
+            let mut moved = std::mem::take(&mut self.moved);
+            moved.clear();
+            moved.extend_from_slice(&self.chunk.records[start..]);
+            self.chunk.records.truncate(start);
+            let r = self.close_chunk();
+            self.chunk.records.extend_from_slice(&moved);
+            self.moved = moved;
+            r?;
+        }
+        let c = usize::from(channel_id);
+        let offset = (self.chunk.records.len() - record_len) as u64;
+        self.chunk.messages[c].push((log_time, offset));
+        self.chunk.times.widen(log_time);
         self.channel_message_counts[c] += 1;
         self.message_count += 1;
-        self.times = Some(widen(self.times, log_time));
+        self.times.widen(log_time);
+        Ok(closed)
+    }
+
+    /// Flushes `out` when it is written here (on its thread, each chunk
+    /// written is flushed there).
+    pub(crate) fn flush_here(&mut self) -> io::Result<()> {
+        match self.out.as_mut() {
+            Some(out) if self.thread.is_none() => out.out.flush(),
+            _ => Ok(()),
+        }
     }
 
     /// Closes the open chunk (if it has anything): compresses and writes it
@@ -402,7 +460,7 @@ impl<W: Write + Seek> McapWriter<W> {
         };
         let mut next = thread.spare().unwrap_or_else(|| ChunkData {
             records: Vec::with_capacity(self.chunk.records.capacity()),
-            times: None,
+            times: Bounds::EMPTY,
             messages: Vec::new(),
         });
         next.messages
@@ -501,7 +559,7 @@ impl<W: Write + Seek> McapWriter<W> {
         group(&mut s, op::CHANNEL, g);
         let g = s.len();
         let at = s.start_record(op::STATISTICS);
-        let (start_time, end_time) = self.times.unwrap_or((0, 0));
+        let (start_time, end_time) = self.times.get();
         s.u64(self.message_count);
         s.u16(self.schemas.len() as u16);
         s.u32(self.channels.len() as u32);
@@ -610,10 +668,33 @@ fn lost() -> io::Error {
     io::Error::other("the log's output was lost with its thread")
 }
 
-fn widen(bounds: Option<(u64, u64)>, t: u64) -> (u64, u64) {
-    match bounds {
-        None => (t, t),
-        Some((a, b)) => (a.min(t), b.max(t)),
+/// The log-time bounds of a set of messages (empty: `lo > hi`); widened
+/// without a branch, once per message.
+#[derive(Clone, Copy)]
+struct Bounds {
+    lo: u64,
+    hi: u64,
+}
+
+impl Bounds {
+    const EMPTY: Bounds = Bounds {
+        lo: u64::MAX,
+        hi: 0,
+    };
+
+    #[inline]
+    fn widen(&mut self, t: u64) {
+        self.lo = self.lo.min(t);
+        self.hi = self.hi.max(t);
+    }
+
+    /// `(first, last)`, `(0, 0)` when empty (as MCAP writes no messages).
+    fn get(self) -> (u64, u64) {
+        if self.lo > self.hi {
+            (0, 0)
+        } else {
+            (self.lo, self.hi)
+        }
     }
 }
 

@@ -11,7 +11,6 @@ use crate::records::{
     AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, PlantRecord, Record,
     ReferenceRecord, StepRecords,
 };
-use crate::writer::{MESSAGE_HEADER, RECORD_PREFIX};
 use crate::LogError;
 
 impl<W: Write + Seek> Logger<W> {
@@ -110,14 +109,16 @@ impl<W: Write + Seek> Logger<W> {
             Some(id) => id,
             None => self.register(R::KIND)?,
         };
-        // the buffer grows once, to the largest record
-        crate::records::encode_record(record, self.options.encoding, &mut self.buf)?;
-        self.reserve(RECORD_PREFIX + MESSAGE_HEADER + self.buf.len())?;
-        let sequence = self.sequences[k];
-        let buf = std::mem::take(&mut self.buf);
-        self.writer()?
-            .message(channel_id, sequence, log_time, publish_time, &buf);
-        self.buf = buf;
+        let (sequence, encoding) = (self.sequences[k], self.options.encoding);
+        let limit = self.options.chunk_size_bytes;
+        let closed = self.with_writer(|w| {
+            w.message_in_place(channel_id, sequence, log_time, publish_time, limit, |buf| {
+                crate::records::append_record(record, encoding, buf)
+            })
+        })?;
+        if closed {
+            self.chunk_closed()?;
+        }
         self.sequences[k] = self.sequences[k].wrapping_add(1);
         self.messages += 1;
         self.dirty = true;

@@ -223,6 +223,16 @@ pub(crate) fn encode_record<R: Record>(
     buf: &mut Vec<u8>,
 ) -> Result<(), crate::LogError> {
     buf.clear();
+    append_record(r, e, buf)
+}
+
+/// [`encode_record`] appended to what `buf` holds (the logger encodes in
+/// place, after the message record's header in the open chunk).
+pub(crate) fn append_record<R: Record>(
+    r: &R,
+    e: crate::Encoding,
+    buf: &mut Vec<u8>,
+) -> Result<(), crate::LogError> {
     match e {
         crate::Encoding::Protobuf => prost::Message::encode_raw(r, buf),
         crate::Encoding::Json => serde_json::to_writer(&mut *buf, r)?,
