@@ -12,7 +12,8 @@
 # Takes about 4 minutes on 2 cores once the release build is cached (a cold build adds 2-3).
 #
 #   scripts/bench.sh               # everything, writes BENCHMARKS.md
-#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | callgrind | m4 | logsize | tune | cli), still writes BENCHMARKS.md
+#   BENCH_ONLY=m4 scripts/bench.sh # one part (criterion | logging | callgrind | m4 | logsize | tune | cli), still writes BENCHMARKS.md
+#                                  # (logging: benches/logging.rs alone, also part of criterion)
 #
 # Results (criterion's JSON, callgrind outputs, QEMU logs) go to target/bench-results/.
 # The MCAP logging bench (benches/logging.rs) runs as a second `cargo bench`, its output in logging.log.
@@ -35,10 +36,14 @@ if [ "$only" = all ] || [ "$only" = criterion ]; then
   CRITERION_HOME="$PWD/$out/criterion" cargo bench "${bench_flags[@]}" -- "${CRITERION_ARGS[@]}" 2>&1 |
     tee "$out/criterion.log" | grep -E '^[a-z_]+/|time:' || true
   [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "cargo bench failed, see $out/criterion.log" >&2; exit 1; }
+fi
+if [ "$only" = all ] || [ "$only" = criterion ] || [ "$only" = logging ]; then
   echo "== what MCAP logging adds to a 20 s closed loop (benches/logging.rs) =="
   CRITERION_HOME="$PWD/$out/criterion" cargo bench --bench logging -- "${CRITERION_ARGS[@]}" 2>&1 |
     tee "$out/logging.log" | grep -E '^[a-z_0-9]+/|time:' || true
   [ "${PIPESTATUS[0]}" -eq 0 ] || { echo "logging bench failed, see $out/logging.log" >&2; exit 1; }
+fi
+if [ "$only" = all ] || [ "$only" = criterion ]; then
   cargo build --release --bin bsmc
   echo "== bsmc reproduce: wall clock against CPU time =="
   rm -rf "$out/reproduce"

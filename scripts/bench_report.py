@@ -143,7 +143,7 @@ def report(d):
     w(f"* Toolchain: {meta.get('rustc', '?')}; valgrind {meta.get('valgrind', '?')}; {meta.get('qemu', '?')}")
     w(f"* Tree: {meta.get('git', '?')}")
     w(f"* Command: `{meta.get('command', 'scripts/bench.sh')}`")
-    for part in ("tune", "cli", "logsize", "callgrind", "criterion"):
+    for part in ("tune", "cli", "logsize", "callgrind", "criterion", "logging"):
         if meta.get(f"{part}_git"):
             w(f"* Re-run since with `BENCH_ONLY={part} scripts/bench.sh`: on {meta[f'{part}_git']} ({meta.get(f'{part}_date', '?')})")
     w("")
