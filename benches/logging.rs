@@ -12,7 +12,8 @@
 //! simulated run takes (src/cli/run.rs, `RunLog`): `Logger::create` on a
 //! file (a temporary renamed into place), `compress_on_thread`, the CLI's
 //! options (chunks closed by size, no sync on finish), the run's metadata,
-//! every step, the summary, `close`. `(simulate+log - simulate) /
+//! every step, the summary, `close`; `simulate+background-log/zstd/file`
+//! the same behind a `BackgroundLogger` (`bsmc run --realtime --mcap`). `(simulate+log - simulate) /
 //! simulate` is the cost of logging relative to the simulation. Each in the
 //! default protobuf encoding, and `.../json` in the JSON one.
 //!
@@ -152,6 +153,22 @@ fn bench(c: &mut Criterion) {
     let dir = std::env::temp_dir().join(format!("bsmc-bench-logging-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     let path = dir.join("run.mcap");
+    // the same into a file behind a BackgroundLogger: what `bsmc run
+    // --realtime --mcap` uses, and a simulated run used before
+    g.bench_function("simulate+background-log/zstd/file", |b| {
+        b.iter(|| {
+            let options = LogOptions::new()
+                .flush_interval(std::time::Duration::MAX)
+                .sync_on_finish(false);
+            let mut log = BackgroundLogger::create(&path, options).expect("logger");
+            let m = bsmc_sim::run_logged(&scenario, Preset::Bsdfc, opts, &mut log, |s| {
+                black_box(s);
+            })
+            .expect("run");
+            log.close().expect("close");
+            black_box(m)
+        })
+    });
     g.bench_function("simulate+log-on-thread/zstd/file", |b| {
         b.iter(|| {
             let options = LogOptions::new()

@@ -199,7 +199,8 @@ def report(d):
         w(f"| (no target) the same against the loop hand-tuned for CPython (three floats, tuples, local names) | {pl['cli_ms']:.1f} ms against {pl['plain_scalar_ms']:.0f} ms: {pl['ratio_scalar']:.0f}x | - |")
     lc = load(os.path.join(d, "cli-logging.json"))
     if lc:
-        w(f"| `bsmc run --mcap` of that run <= 1.5x the unlogged run's wall time (`scripts/cli_logging_cost.py`, median of {lc['pairs']} pairs) | {lc['mcap_ms']:.1f} ms against {lc['plain_ms']:.1f} ms: {lc['ratio']:.2f}x | {verdict(lc['ratio'], 1.5)} |")
+        two = f"; two unlogged runs at once took {lc['two_at_once_ratio']:.2f}x one run's time" if lc.get("two_at_once_ratio") else ""
+        w(f"| `bsmc run --mcap` of that run <= 1.5x the unlogged run's wall time (`scripts/cli_logging_cost.py`, median of {lc['pairs']} pairs) | {lc['mcap_ms']:.1f} ms against {lc['plain_ms']:.1f} ms: {lc['ratio']:.2f}x{two} | {verdict(lc['ratio'], 1.5)} |")
     if hb:
         ratio = hb["per_step"] / BEFORE_SENSOR["host_bsdfc_f64_instructions"]
         w(f"| host BSDFC step (f64) instructions <= 1.05x of before the sensor model ({BEFORE_SENSOR['host_bsdfc_f64_instructions']:,.1f}, tree {BEFORE_SENSOR['tree']}) | {hb['per_step']:,.1f} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
@@ -242,6 +243,8 @@ def report(d):
             m = crit[k]["median_ns"]
             extra = "" if k.endswith("/simulate") else f"{(m - base['median_ns']) / base['median_ns']:.2f}x"
             w(f"| `{k}` | {fmt_time(m)} | {extra} |")
+        w("")
+        w("In this bench (one process, warm, the runs back to back) the `BackgroundLogger` into a file is the faster of the two; through the CLI (a fresh process each run, the file replaced each time, as `scripts/cli_logging_cost.py` runs it) the output thread was the faster in alternating runs of one build with either path, by about a tenth of the unlogged run (the measurements are in the message of the commit that made the switch). Both paths are measured here; the figure that counts for the CLI is `scripts/cli_logging_cost.py`'s.")
         w("")
         w("Each in the default protobuf encoding; `/json` in the JSON one (`--log-encoding json`). Chunks of 256 KiB (the default, four times the 64 KiB of the JSON logs before: the MCAP writer pays per chunk). The logger encodes 50,000 messages; most of its time is the MCAP writer's and zstd's (compare `simulate+log/none`).")
         w("")

@@ -3,7 +3,9 @@
 (issue 34, acceptance 3): wall clock of `bsmc run -s paper-sim -p bsdfc`
 against the same with `--mcap FILE` (protobuf, zstd: the defaults), in
 pairs run alternately, the medians and their ratio (the issue asks at most
-1.5x on the 2-core machine). Standard library only.
+1.5x on the 2-core machine). Then what the machine gives two busy threads:
+two unlogged runs started at once against one (the logged run's encoding
+and its compression run on two threads). Standard library only.
 
     python3 scripts/cli_logging_cost.py [--bsmc target/release/bsmc] [--pairs 9] [--json FILE]
 """
@@ -43,6 +45,20 @@ def main() -> None:
             plain.append(wall(plain_cmd))
             logged.append(wall(logged_cmd))
         size = os.path.getsize(log)
+        # how much two busy threads get from the machine: two unlogged runs
+        # at once against one (1.0x on two free cores, 2.0x on one)
+        def two_at_once() -> float:
+            t0 = time.perf_counter()
+            ps = [subprocess.Popen(plain_cmd, stdout=subprocess.DEVNULL) for _ in range(2)]
+            for p in ps:
+                if p.wait() != 0:
+                    raise SystemExit("bsmc run failed")
+            return time.perf_counter() - t0
+
+        one, two = [], []
+        for _ in range(a.pairs):
+            one.append(wall(plain_cmd))
+            two.append(two_at_once())
     r = {
         "pairs": a.pairs,
         "plain_ms": statistics.median(plain) * 1e3,
@@ -50,8 +66,11 @@ def main() -> None:
         "log_bytes": size,
     }
     r["ratio"] = r["mcap_ms"] / r["plain_ms"]
+    r["two_at_once_ratio"] = statistics.median(two) / statistics.median(one)
     print(f"`bsmc run -s paper-sim -p bsdfc`: median {r['plain_ms']:.1f} ms; with --mcap: "
           f"{r['mcap_ms']:.1f} ms ({r['ratio']:.2f}x, {a.pairs} pairs, alternately; log {size / 1e6:.2f} MB)")
+    print(f"two unlogged runs at once: {r['two_at_once_ratio']:.2f}x one run's wall time "
+          f"(1.0x when two cores are free for them; the logged run's second thread gets what they get)")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(r, fh, indent=1)
