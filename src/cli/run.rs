@@ -2,7 +2,10 @@
 //! logged (MCAP), served live (Foxglove) and paced in real time.
 
 use super::*;
-use bsmc_log::{AnyRecord, LogSink, Logger, RunInfo, StepRecords};
+use bsmc_log::{
+    AnyRecord, ControlRecord, EstimatesRecord, LogSink, Logger, MeasurementRecord, ReferenceRecord,
+    RunInfo, StepRecords,
+};
 
 pub(super) fn cmd_run(a: RunArgs) -> Result<(), BoxError> {
     let scenario = load_scenario(&a.scenario.scenario, &a.scenario.set)?;
@@ -341,7 +344,10 @@ impl RunLog {
             return BackgroundLogger::create(path, options).map(RunLog::Realtime);
         }
         let mut log = Logger::create(path, options)?;
-        log.compress_on_thread()?;
+        if let Err(e) = log.compress_on_thread() {
+            // the logger is whole: it writes on this thread instead
+            eprintln!("bsmc: --mcap: {e}; compressing on the run's thread");
+        }
         Ok(RunLog::Simulated(log))
     }
 
@@ -369,6 +375,23 @@ impl LogSink for RunLog {
         match self {
             RunLog::Simulated(l) => LogSink::log_any(l, t_secs, record),
             RunLog::Realtime(l) => LogSink::log_any(l, t_secs, record),
+        }
+    }
+    fn log_step_records(
+        &mut self,
+        t_secs: f64,
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Result<(), LogError> {
+        match self {
+            RunLog::Simulated(l) => {
+                l.log_step_records(t_secs, reference, measurement, control, estimates)
+            }
+            RunLog::Realtime(l) => {
+                l.log_step_records(t_secs, reference, measurement, control, estimates)
+            }
         }
     }
     fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {

@@ -169,7 +169,9 @@ impl<W: Write + Seek> Logger<W> {
         self.messages
     }
 
-    /// Flushes so far (on time, on a full chunk, or asked for).
+    /// Flushes so far (on time, on a full chunk, or asked for; with
+    /// [`Logger::compress_on_thread`] a full chunk counts when it is
+    /// handed to the output thread).
     pub fn flushes(&self) -> u64 {
         self.flushes
     }

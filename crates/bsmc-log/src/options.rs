@@ -287,7 +287,10 @@ impl LogOptions {
     /// Upper bound on a chunk's uncompressed size, 1 KiB to 16 MiB
     /// (default 256 KiB). A chunk is closed before the record that would
     /// overflow it, so every chunk stays within the bound unless a single
-    /// record is larger (ours are < 1 KiB). Finished chunks survive a crash.
+    /// record is larger (ours are < 1 KiB). Finished chunks survive a crash
+    /// (with [`Logger::compress_on_thread`](crate::Logger::compress_on_thread),
+    /// once the output thread has written them: up to five closed chunks
+    /// can be on their way; the flush interval bounds the loss all the same).
     pub fn chunk_size_bytes(mut self, bytes: u64) -> Self {
         self.chunk_size_bytes = bytes;
         self

@@ -420,10 +420,10 @@ impl<W: Write + Seek> McapWriter<W> {
             moved.clear();
             moved.extend_from_slice(&self.chunk.records[start..]);
             self.chunk.records.truncate(start);
-            let r = self.close_chunk();
+            // a failed close leaves the record out (the logger stops there)
+            self.close_chunk()?;
             self.chunk.records.extend_from_slice(&moved);
             self.moved = moved;
-            r?;
         }
         let c = usize::from(channel_id);
         let offset = (self.chunk.records.len() - record_len) as u64;

@@ -54,8 +54,9 @@ fn exchange_and_remove(temp: &Path, dest: &Path) -> bool {
         return false;
     }
     // the exchange has put the new file in place; failing to remove the
-    // old one (it cannot, in a directory just written) would only leave it
-    // at the temporary's name
+    // old one (unlikely, in a directory just written to) leaves it at the
+    // temporary's name, where the next run to this path sets it aside as a
+    // killed run's log: kept, not lost
     let _ = std::fs::remove_file(temp);
     drop(old);
     true

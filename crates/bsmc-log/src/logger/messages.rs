@@ -153,8 +153,11 @@ impl<W: Write + Seek + Send + 'static> Logger<W> {
     /// than real time, such as a simulation (`bsmc run --mcap`), whose
     /// caller has no deadline, so that logging splits over two cores. The
     /// file's bytes do not change; [`Logger::flush`] still returns once
-    /// everything logged is written; a write error comes back from the
-    /// call after it. A control loop with a deadline uses a
+    /// everything logged is written; a write error on the thread comes back
+    /// from a later call (the next chunk handed over, metadata record,
+    /// flush or finish), which poisons the logger as any write error does.
+    /// A thread that cannot be started is an error that leaves the logger
+    /// as it was, writing on the caller's thread. A control loop with a deadline uses a
     /// [`BackgroundLogger`](crate::BackgroundLogger) instead, which takes
     /// the encoding off its thread too.
     ///
@@ -172,6 +175,7 @@ impl<W: Write + Seek + Send + 'static> Logger<W> {
     /// assert_eq!(mcap::MessageStream::new(&bytes).unwrap().count(), 10_000);
     /// ```
     pub fn compress_on_thread(&mut self) -> Result<(), LogError> {
-        self.with_writer(|w| w.write_on_thread().map_err(LogError::from))
+        // a failed start gives the output back: nothing to poison
+        Ok(self.writer()?.write_on_thread()?)
     }
 }

@@ -157,7 +157,7 @@ impl<W: Write> OutputThread<W> {
 
 impl<W: Write> Drop for OutputThread<W> {
     fn drop(&mut self) {
-        // what it holds is dropped on the thread (an unfinished file)
+        // the output comes back and is dropped here (an unfinished file)
         let _ = self.end();
     }
 }
