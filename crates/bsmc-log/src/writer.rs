@@ -24,8 +24,10 @@ use std::io::{self, Seek, Write};
 use crate::Compression;
 
 mod codec;
+mod output;
 mod thread;
 use codec::Codec;
+use output::Output;
 use thread::OutputThread;
 
 /// The MCAP magic bytes, at both ends of a file.
@@ -147,106 +149,6 @@ impl ChunkData {
         self.records.clear();
         self.times = Bounds::EMPTY;
         self.messages.iter_mut().for_each(Vec::clear);
-    }
-}
-
-/// The file's bytes: what needs the offsets (chunks compressed and written
-/// with their message indexes, metadata records, and the indexes of both
-/// for the summary).
-struct Output<W: Write> {
-    out: W,
-    /// Bytes written to `out` (the next record's offset).
-    pos: u64,
-    codec: Codec,
-    /// Reused by each chunk's compression and its records.
-    compressed: Vec<u8>,
-    record: Vec<u8>,
-    chunk_indexes: Vec<ChunkIndex>,
-    metadata_indexes: Vec<MetadataIndex>,
-}
-
-impl<W: Write> Output<W> {
-    fn write_out(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.out.write_all(bytes)?;
-        self.pos += bytes.len() as u64;
-        Ok(())
-    }
-
-    /// Writes a chunk record (compressed in one call) and its message
-    /// indexes, in channel order.
-    fn chunk(&mut self, chunk: &ChunkData) -> io::Result<()> {
-        let uncompressed_crc = crc32fast::hash(&chunk.records);
-        self.codec.compress(&chunk.records, &mut self.compressed)?;
-        let (start_time, end_time) = chunk.times.get();
-        let offset = self.pos;
-        let mut rec = std::mem::take(&mut self.record);
-        rec.clear();
-        let at = rec.start_record(op::CHUNK);
-        rec.u64(start_time);
-        rec.u64(end_time);
-        rec.u64(chunk.records.len() as u64);
-        rec.u32(uncompressed_crc);
-        rec.string(self.codec.name());
-        rec.u64(self.compressed.len() as u64);
-        // the header, then the compressed records written as they are
-        let header_len = rec.len() - at - RECORD_PREFIX;
-        let len = (header_len + self.compressed.len()) as u64;
-        rec[at + 1..at + RECORD_PREFIX].copy_from_slice(&len.to_le_bytes());
-        let r = self
-            .out
-            .write_all(&rec)
-            .and_then(|()| self.out.write_all(&self.compressed));
-        let chunk_length = (rec.len() + self.compressed.len()) as u64;
-        self.pos += chunk_length;
-        rec.clear();
-        let mut message_index_offsets = Vec::new();
-        let index_start = self.pos;
-        for (id, entries) in chunk.messages.iter().enumerate() {
-            if entries.is_empty() {
-                continue;
-            }
-            message_index_offsets.push((id as u16, index_start + rec.len() as u64));
-            let at = rec.start_record(op::MESSAGE_INDEX);
-            rec.u16(id as u16);
-            rec.u32((entries.len() * 16) as u32);
-            for &(t, o) in entries {
-                rec.u64(t);
-                rec.u64(o);
-            }
-            rec.end_record(at);
-        }
-        let r = r.and_then(|()| self.out.write_all(&rec));
-        self.pos += rec.len() as u64;
-        self.chunk_indexes.push(ChunkIndex {
-            start_time,
-            end_time,
-            offset,
-            length: chunk_length,
-            message_index_offsets,
-            message_index_length: rec.len() as u64,
-            compressed_size: self.compressed.len() as u64,
-            uncompressed_size: chunk.records.len() as u64,
-        });
-        self.record = rec;
-        r
-    }
-
-    fn metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> io::Result<()> {
-        let mut rec = std::mem::take(&mut self.record);
-        rec.clear();
-        let at = rec.start_record(op::METADATA);
-        rec.string(name);
-        put_string_map(&mut rec, entries);
-        rec.end_record(at);
-        let offset = self.pos;
-        let r = self.write_out(&rec);
-        self.metadata_indexes.push(MetadataIndex {
-            offset,
-            length: rec.len() as u64,
-            name: name.to_string(),
-        });
-        self.record = rec;
-        r
     }
 }
 
