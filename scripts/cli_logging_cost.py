@@ -3,7 +3,8 @@
 (issue 34, acceptance 3): wall clock of `bsmc run -s paper-sim -p bsdfc`
 against the same with `--mcap FILE` (protobuf, zstd: the defaults), in
 pairs run alternately, the medians and their ratio (the issue asks at most
-1.5x on the 2-core machine). Then what the machine gives two busy threads:
+1.5x on the 2-core machine), and the spread of the pairs' own ratios (the
+shared host's load moves them). Then what the machine gives two busy threads:
 two unlogged runs started at once against one (the logged run's encoding
 and its compression run on two threads). Standard library only.
 
@@ -66,9 +67,13 @@ def main() -> None:
         "log_bytes": size,
     }
     r["ratio"] = r["mcap_ms"] / r["plain_ms"]
+    # each pair's own ratio: how far the shared host's load moves the figure
+    pair = sorted(lg / pl for pl, lg in zip(plain, logged))
+    r["pair_ratio_min"], r["pair_ratio_max"] = pair[0], pair[-1]
     r["two_at_once_ratio"] = statistics.median(two) / statistics.median(one)
     print(f"`bsmc run -s paper-sim -p bsdfc`: median {r['plain_ms']:.1f} ms; with --mcap: "
           f"{r['mcap_ms']:.1f} ms ({r['ratio']:.2f}x, {a.pairs} pairs, alternately; log {size / 1e6:.2f} MB)")
+    print(f"the pairs' own ratios: {r['pair_ratio_min']:.2f}x to {r['pair_ratio_max']:.2f}x")
     print(f"two unlogged runs at once: {r['two_at_once_ratio']:.2f}x one run's wall time "
           f"(1.0x when two cores are free for them; the logged run's second thread gets what they get)")
     if a.json:

@@ -23,9 +23,11 @@ use std::io::{self, Seek, Write};
 
 use crate::Compression;
 
+mod chunk;
 mod codec;
 mod output;
 mod thread;
+use chunk::{Bounds, ChunkData, PACK_WHEN_PENDING};
 use codec::Codec;
 use output::Output;
 use thread::OutputThread;
@@ -135,23 +137,6 @@ struct MetadataIndex {
     name: String,
 }
 
-/// One closed chunk's records (uncompressed) and its message index.
-struct ChunkData {
-    records: Vec<u8>,
-    /// The messages' log-time bounds.
-    times: Bounds,
-    /// Per channel id (the index): (log time, offset in `records`).
-    messages: Vec<Vec<(u64, u64)>>,
-}
-
-impl ChunkData {
-    fn clear(&mut self) {
-        self.records.clear();
-        self.times = Bounds::EMPTY;
-        self.messages.iter_mut().for_each(Vec::clear);
-    }
-}
-
 /// A chunked, indexed MCAP file being written to `W`.
 ///
 /// Messages are appended to the open chunk here; a closed chunk is
@@ -171,6 +156,12 @@ pub(crate) struct McapWriter<W: Write + Seek> {
     chunk: ChunkData,
     /// A record moved from a full chunk into the next.
     moved: Vec<u8>,
+    /// The caller's own codec, for chunks it compresses while the output's
+    /// thread is busy (made at the first; `Err`: it could not be made).
+    packer: Option<io::Result<Codec>>,
+    codec_config: (Compression, i32),
+    /// See [`PACK_WHEN_PENDING`] (tests set 0: every chunk here).
+    pack_when_pending: usize,
     schemas: Vec<Schema>,
     channels: Vec<Channel>,
     message_count: u64,
@@ -207,11 +198,10 @@ impl<W: Write + Seek> McapWriter<W> {
             out: Some(output),
             thread: None,
             moved: Vec::new(),
-            chunk: ChunkData {
-                records: Vec::new(),
-                times: Bounds::EMPTY,
-                messages: Vec::new(),
-            },
+            chunk: ChunkData::new(0),
+            packer: None,
+            codec_config: (compression, level),
+            pack_when_pending: PACK_WHEN_PENDING,
             schemas: Vec::new(),
             channels: Vec::new(),
             message_count: 0,
@@ -348,7 +338,26 @@ impl<W: Write + Seek> McapWriter<W> {
 
     /// Closes the open chunk (if it has anything): compresses and writes it
     /// with its message indexes, or hands it to the output's thread.
+    ///
+    /// With the output on its thread, a chunk closed while
+    /// [`PACK_WHEN_PENDING`] earlier ones wait to be written is compressed
+    /// here, by a codec of the same kind and level, and handed over ready to
+    /// write (the file's bytes do not depend on which thread compressed a
+    /// chunk: each is compressed alone). A codec that cannot be made here,
+    /// or fails, leaves the chunk to the output's thread, which reports a
+    /// failure of its own.
     pub(crate) fn close_chunk(&mut self) -> io::Result<()> {
+        self.close_chunk_packing(self.pack_when_pending)
+    }
+
+    /// Chunks compressed here from now on: those closed with at least
+    /// `pending` waiting (0: every one).
+    #[cfg(test)]
+    pub(crate) fn pack_when_pending(&mut self, pending: usize) {
+        self.pack_when_pending = pending;
+    }
+
+    fn close_chunk_packing(&mut self, pack_when_pending: usize) -> io::Result<()> {
         if self.chunk.records.is_empty() {
             return Ok(());
         }
@@ -360,14 +369,23 @@ impl<W: Write + Seek> McapWriter<W> {
             self.chunk.clear();
             return r;
         };
-        let mut next = thread.spare().unwrap_or_else(|| ChunkData {
-            records: Vec::with_capacity(self.chunk.records.capacity()),
-            times: Bounds::EMPTY,
-            messages: Vec::new(),
-        });
+        let mut next = thread
+            .spare()
+            .unwrap_or_else(|| ChunkData::new(self.chunk.records.capacity()));
         next.messages
             .resize_with(self.chunk.messages.len(), Vec::new);
-        let closed = std::mem::replace(&mut self.chunk, next);
+        let mut closed = std::mem::replace(&mut self.chunk, next);
+        if thread.pending() >= pack_when_pending {
+            let (compression, level) = self.codec_config;
+            let packer = self
+                .packer
+                .get_or_insert_with(|| Codec::new(compression, level));
+            if let Ok(codec) = packer {
+                if closed.pack(codec).is_err() {
+                    closed.packed = None;
+                }
+            }
+        }
         let r = thread.chunk(closed);
         r.map_err(|e| self.thread_failed(e))
     }
@@ -426,7 +444,7 @@ impl<W: Write + Seek> McapWriter<W> {
     /// Finishes the file: the open chunk, data end, the summary section with
     /// its offsets, the footer and the closing magic; flushes `out`.
     pub(crate) fn finish(&mut self) -> io::Result<()> {
-        self.close_chunk()?;
+        self.close_chunk_packing(self.pack_when_pending.min(1))?;
         self.output()?;
         let Some(out) = self.out.as_mut() else {
             return Err(lost());
@@ -568,36 +586,6 @@ impl<W: Write + Seek + Send + 'static> McapWriter<W> {
 
 fn lost() -> io::Error {
     io::Error::other("the log's output was lost with its thread")
-}
-
-/// The log-time bounds of a set of messages (empty: `lo > hi`); widened
-/// without a branch, once per message.
-#[derive(Clone, Copy)]
-struct Bounds {
-    lo: u64,
-    hi: u64,
-}
-
-impl Bounds {
-    const EMPTY: Bounds = Bounds {
-        lo: u64::MAX,
-        hi: 0,
-    };
-
-    #[inline]
-    fn widen(&mut self, t: u64) {
-        self.lo = self.lo.min(t);
-        self.hi = self.hi.max(t);
-    }
-
-    /// `(first, last)`, `(0, 0)` when empty (as MCAP writes no messages).
-    fn get(self) -> (u64, u64) {
-        if self.lo > self.hi {
-            (0, 0)
-        } else {
-            (self.lo, self.hi)
-        }
-    }
 }
 
 fn put_schema(buf: &mut Vec<u8>, s: &Schema) {

@@ -151,7 +151,9 @@ impl<W: Write + Seek + Send + 'static> Logger<W> {
     /// metadata records, and the flushes) on a thread of its own, in order,
     /// while the caller encodes the next chunk: for a loop that logs faster
     /// than real time, such as a simulation (`bsmc run --mcap`), whose
-    /// caller has no deadline, so that logging splits over two cores. The
+    /// caller has no deadline, so that logging splits over two cores (a
+    /// chunk closed while three wait to be written is compressed by the
+    /// caller, and at the finish the last chunk once one waits). The
     /// file's bytes do not change; [`Logger::flush`] still returns once
     /// everything logged is written; a write error on the thread comes back
     /// from a later call (the next chunk handed over, metadata record,

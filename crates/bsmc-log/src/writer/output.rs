@@ -32,8 +32,25 @@ impl<W: Write> Output<W> {
     /// Writes a chunk record (compressed in one call) and its message
     /// indexes, in channel order.
     pub(super) fn chunk(&mut self, chunk: &ChunkData) -> io::Result<()> {
-        let uncompressed_crc = crc32fast::hash(&chunk.records);
-        self.codec.compress(&chunk.records, &mut self.compressed)?;
+        if let Some(crc) = chunk.packed {
+            return self.write_chunk(chunk, crc, &chunk.compressed);
+        }
+        let crc = crc32fast::hash(&chunk.records);
+        let mut compressed = std::mem::take(&mut self.compressed);
+        let r = self
+            .codec
+            .compress(&chunk.records, &mut compressed)
+            .and_then(|()| self.write_chunk(chunk, crc, &compressed));
+        self.compressed = compressed;
+        r
+    }
+
+    fn write_chunk(
+        &mut self,
+        chunk: &ChunkData,
+        uncompressed_crc: u32,
+        compressed: &[u8],
+    ) -> io::Result<()> {
         let (start_time, end_time) = chunk.times.get();
         let offset = self.pos;
         let mut rec = std::mem::take(&mut self.record);
@@ -44,16 +61,16 @@ impl<W: Write> Output<W> {
         rec.u64(chunk.records.len() as u64);
         rec.u32(uncompressed_crc);
         rec.string(self.codec.name());
-        rec.u64(self.compressed.len() as u64);
+        rec.u64(compressed.len() as u64);
         // the header, then the compressed records written as they are
         let header_len = rec.len() - at - RECORD_PREFIX;
-        let len = (header_len + self.compressed.len()) as u64;
+        let len = (header_len + compressed.len()) as u64;
         rec[at + 1..at + RECORD_PREFIX].copy_from_slice(&len.to_le_bytes());
         let r = self
             .out
             .write_all(&rec)
-            .and_then(|()| self.out.write_all(&self.compressed));
-        let chunk_length = (rec.len() + self.compressed.len()) as u64;
+            .and_then(|()| self.out.write_all(compressed));
+        let chunk_length = (rec.len() + compressed.len()) as u64;
         self.pos += chunk_length;
         rec.clear();
         let mut message_index_offsets = Vec::new();
@@ -81,7 +98,7 @@ impl<W: Write> Output<W> {
             length: chunk_length,
             message_index_offsets,
             message_index_length: rec.len() as u64,
-            compressed_size: self.compressed.len() as u64,
+            compressed_size: compressed.len() as u64,
             uncompressed_size: chunk.records.len() as u64,
         });
         self.record = rec;

@@ -15,10 +15,24 @@ fn write_with(
     threaded: bool,
     closes: bool,
 ) -> Vec<u8> {
+    write_packing(compression, chunk_every, threaded, closes, None)
+}
+
+/// `pack_when_pending`: see [`McapWriter::pack_when_pending`] (`None`: the default).
+fn write_packing(
+    compression: Compression,
+    chunk_every: usize,
+    threaded: bool,
+    closes: bool,
+    pack_when_pending: Option<usize>,
+) -> Vec<u8> {
     let mut w =
         McapWriter::new(Cursor::new(Vec::new()), "p", "lib", compression, 1).expect("writer");
     if threaded {
         w.write_on_thread().expect("thread");
+    }
+    if let Some(n) = pack_when_pending {
+        w.pack_when_pending(n);
     }
     let s = w.add_schema("a.A", "protobuf", b"schema");
     let a = w.add_channel(s, "/a", "protobuf");
@@ -50,6 +64,23 @@ fn the_output_thread_writes_the_same_bytes_as_the_caller() {
             let here = write_with(compression, every, false, true);
             let there = write_with(compression, every, true, true);
             assert!(here == there, "{compression}, flush every {every}");
+        }
+    }
+}
+
+#[test]
+fn chunks_compressed_by_the_caller_are_the_bytes_the_output_thread_writes() {
+    for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
+        for every in [7, 100, 5000] {
+            let here = write_with(compression, every, false, true);
+            // every chunk compressed by the caller, then whichever is pending
+            for pack in [0, 1] {
+                let packed = write_packing(compression, every, true, true, Some(pack));
+                assert!(
+                    here == packed,
+                    "{compression}, flush every {every}, pack at {pack}"
+                );
+            }
         }
     }
 }

@@ -8,6 +8,9 @@
 //! splits over two cores at one hand-over per chunk. On the 2-core
 //! machine, for a 20 s `paper-sim` log, zstd and the file's system calls
 //! were about as much work as the simulation, and encoding a third of it.
+//! When this thread falls behind ([`OutputThread::pending`]), the caller
+//! compresses the chunks it closes itself and hands them over ready to
+//! write (see [`McapWriter::close_chunk`](super::McapWriter::close_chunk)).
 //!
 //! Both sides poll rather than block: a thread blocked in a channel is
 //! woken by a system call, onto the waker's core, where the two then took
@@ -16,7 +19,9 @@
 
 use std::collections::BTreeMap;
 use std::io::{self, Write};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc::{self, Receiver, SyncSender, TryRecvError, TrySendError};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::Duration;
 
@@ -47,6 +52,8 @@ pub(super) struct OutputThread<W: Write> {
     /// Written chunks' buffers, cleared, for the next ones.
     recycled: Receiver<ChunkData>,
     flushed: Receiver<()>,
+    /// Chunks handed over and not yet written.
+    pending: Arc<AtomicUsize>,
     /// `None` from the thread: it never received the output (`spawn`
     /// reports that case itself).
     worker: Option<JoinHandle<Option<Ended<W>>>>,
@@ -65,11 +72,13 @@ impl<W: Write + Send + 'static> OutputThread<W> {
         let (flush_done, flushed) = mpsc::sync_channel(1);
         // `out` goes to the thread once it runs, so a failed spawn keeps it
         let (give, take) = mpsc::sync_channel::<Output<W>>(1);
+        let pending = Arc::new(AtomicUsize::new(0));
+        let written = Arc::clone(&pending);
         let worker = std::thread::Builder::new()
             .name("bsmc-log-output".into())
             .spawn(move || {
                 let out = take.recv().ok()?;
-                Some(serve(out, &work, &recycle, &flush_done))
+                Some(serve(out, &work, &recycle, &flush_done, &written))
             });
         let worker = match worker {
             Ok(w) => w,
@@ -82,6 +91,7 @@ impl<W: Write + Send + 'static> OutputThread<W> {
             jobs: Some(jobs),
             recycled,
             flushed,
+            pending,
             worker: Some(worker),
         })
     }
@@ -114,9 +124,19 @@ impl<W: Write> OutputThread<W> {
         }
     }
 
-    /// Hands over a closed chunk.
+    /// Chunks handed over that the thread has not written yet.
+    pub(super) fn pending(&self) -> usize {
+        self.pending.load(Ordering::Acquire)
+    }
+
+    /// Hands over a closed chunk (compressed already or not).
     pub(super) fn chunk(&mut self, chunk: ChunkData) -> io::Result<()> {
-        self.send(Job::Chunk(chunk))
+        self.pending.fetch_add(1, Ordering::AcqRel);
+        let r = self.send(Job::Chunk(chunk));
+        if r.is_err() {
+            self.pending.fetch_sub(1, Ordering::AcqRel);
+        }
+        r
     }
 
     /// Hands over a metadata record.
@@ -168,6 +188,7 @@ fn serve<W: Write>(
     work: &Receiver<Job>,
     recycle: &SyncSender<ChunkData>,
     flush_done: &SyncSender<()>,
+    pending: &AtomicUsize,
 ) -> Ended<W> {
     let mut nap = NAP_MIN;
     loop {
@@ -185,6 +206,7 @@ fn serve<W: Write>(
             Job::Chunk(mut chunk) => {
                 // flushed after each chunk, as a chunk closed in line is
                 let r = out.chunk(&chunk).and_then(|()| out.out.flush());
+                pending.fetch_sub(1, Ordering::AcqRel);
                 chunk.clear();
                 let _ = recycle.try_send(chunk);
                 r
