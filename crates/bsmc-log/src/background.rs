@@ -16,8 +16,8 @@ use serde_json::Value;
 use crate::logger::log_time_ns;
 use crate::options::wall_clock_ns;
 use crate::records::{
-    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, PlantRecord, Record,
-    ReferenceRecord, StepRecords,
+    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, Record, ReferenceRecord,
+    StepRecords,
 };
 use crate::{AtomicFile, LogError, LogOptions, Logger, PublishTime, RunInfo};
 
@@ -280,13 +280,8 @@ impl<W: Write + Seek + Send + 'static> BackgroundLogger<W> {
         output: &StepOutput<T>,
         estimates: &Estimates<T>,
     ) -> Result<(), LogError> {
-        self.log_step_records(
-            t_secs,
-            ReferenceRecord::new(reference),
-            MeasurementRecord::new(y),
-            ControlRecord::new(output),
-            EstimatesRecord::new(estimates),
-        )
+        let records = StepRecords::from_step(y, reference, output, estimates);
+        self.send_step(t_secs, records, false)
     }
 
     /// Queues one step's four controller records as one command.
@@ -298,13 +293,7 @@ impl<W: Write + Seek + Send + 'static> BackgroundLogger<W> {
         control: ControlRecord,
         estimates: EstimatesRecord,
     ) -> Result<(), LogError> {
-        let records = StepRecords {
-            reference,
-            measurement,
-            control,
-            estimates,
-            plant: PlantRecord::default(),
-        };
+        let records = StepRecords::controller(reference, measurement, control, estimates);
         self.send_step(t_secs, records, false)
     }
 

@@ -58,13 +58,7 @@ impl<W: Write + Seek> LogSink for Logger<W> {
         control: ControlRecord,
         estimates: EstimatesRecord,
     ) -> Result<(), LogError> {
-        let r = StepRecords {
-            reference,
-            measurement,
-            control,
-            estimates,
-            plant: Default::default(),
-        };
+        let r = StepRecords::controller(reference, measurement, control, estimates);
         self.log_step_at(t_secs, None, &r, false)
     }
     fn log_step_and_plant(&mut self, t_secs: f64, r: &StepRecords) -> Result<(), LogError> {

@@ -7,10 +7,7 @@ use bsmc_core::{Estimates, Reference, StepOutput};
 
 use super::{log_time_ns, Logger};
 use crate::options::{wall_clock_ns, PublishTime};
-use crate::records::{
-    AnyRecord, ControlRecord, EstimatesRecord, MeasurementRecord, PlantRecord, Record,
-    ReferenceRecord, StepRecords,
-};
+use crate::records::{AnyRecord, Record, StepRecords};
 use crate::LogError;
 
 impl<W: Write + Seek> Logger<W> {
@@ -135,13 +132,7 @@ impl<W: Write + Seek> Logger<W> {
         output: &StepOutput<T>,
         estimates: &Estimates<T>,
     ) -> Result<(), LogError> {
-        let r = StepRecords {
-            reference: ReferenceRecord::new(reference),
-            measurement: MeasurementRecord::new(y),
-            control: ControlRecord::new(output),
-            estimates: EstimatesRecord::new(estimates),
-            plant: PlantRecord::default(),
-        };
+        let r = StepRecords::from_step(y, reference, output, estimates);
         self.log_step_at(t_secs, None, &r, false)
     }
 }

@@ -104,6 +104,41 @@ pub struct StepRecords {
     pub plant: PlantRecord,
 }
 
+impl StepRecords {
+    /// A controller's step: its four records, the plant's left empty (not
+    /// logged by [`Logger::log_step`](crate::Logger::log_step) and the
+    /// other controller-only calls).
+    pub(crate) fn controller(
+        reference: ReferenceRecord,
+        measurement: MeasurementRecord,
+        control: ControlRecord,
+        estimates: EstimatesRecord,
+    ) -> Self {
+        Self {
+            reference,
+            measurement,
+            control,
+            estimates,
+            plant: PlantRecord::default(),
+        }
+    }
+
+    /// [`StepRecords::controller`] from the controller's own types.
+    pub(crate) fn from_step<T: Copy + Into<f64>>(
+        y: T,
+        reference: &bsmc_core::Reference<T>,
+        output: &bsmc_core::StepOutput<T>,
+        estimates: &bsmc_core::Estimates<T>,
+    ) -> Self {
+        Self::controller(
+            ReferenceRecord::new(reference),
+            MeasurementRecord::new(y),
+            ControlRecord::new(output),
+            EstimatesRecord::new(estimates),
+        )
+    }
+}
+
 /// A record of any kind (what the [`BackgroundLogger`](crate::BackgroundLogger) queues).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum AnyRecord {
