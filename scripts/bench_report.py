@@ -246,7 +246,10 @@ def report(d):
             extra = "" if k.endswith("/simulate") else f"{(m - base['median_ns']) / base['median_ns']:.2f}x"
             w(f"| `{k}` | {fmt_time(m)} | {extra} |")
         w("")
-        w("In this bench (one process, warm, the runs back to back) the `BackgroundLogger` into a file is the faster of the two; through the CLI (a fresh process each run, the file replaced each time, as `scripts/cli_logging_cost.py` runs it) the output thread was the faster in alternating runs of one build with either path, by about a tenth of the unlogged run (the measurements are in the message of the commit that made the switch). Both paths are measured here; the figure that counts for the CLI is `scripts/cli_logging_cost.py`'s.")
+        bg, th = crit.get("closed_loop_20s/simulate+background-log/zstd/file"), crit.get("closed_loop_20s/simulate+log-on-thread/zstd/file")
+        if bg and th:
+            faster = "the `BackgroundLogger`" if bg["median_ns"] < th["median_ns"] else "the output thread (`Logger::compress_on_thread`)"
+            w(f"In this bench (one process, warm, the runs back to back) {faster} is the faster of the two into a file ({fmt_time(min(bg['median_ns'], th['median_ns']))} against {fmt_time(max(bg['median_ns'], th['median_ns']))}; which one moves with the shared host's load from run to run of this bench); through the CLI (a fresh process each run, the file replaced each time, as `scripts/cli_logging_cost.py` runs it) the output thread was the faster in alternating runs of one build with either path, by about a tenth of the unlogged run (the measurements are in the message of the commit that made the switch). Both paths are measured here; the figure that counts for the CLI is `scripts/cli_logging_cost.py`'s. With the output on its thread, the loop's thread compresses a chunk itself once three wait to be written, and the last one at the finish once one waits (`PACK_WHEN_PENDING` in `crates/bsmc-log/src/writer/chunk.rs`).")
         w("")
         w("Each in the default protobuf encoding; `/json` in the JSON one (`--log-encoding json`). Chunks of 256 KiB (the default, four times the 64 KiB of the JSON logs before: the MCAP writer pays per chunk). The logger encodes 50,000 messages; most of its time is the MCAP writer's and zstd's (compare `simulate+log/none`).")
         w("")
