@@ -326,10 +326,12 @@ pub(super) fn stop_if_interrupted() -> ControlFlow<()> {
 
 /// The `--mcap` logger. A simulated run has no deadline: it encodes the
 /// records on its own thread and compresses and writes them on a second
-/// ([`Logger::compress_on_thread`]), so that the work splits over two cores
-/// (a 20 s `paper-sim` run logs in about 1.4x the unlogged run's time; with
-/// the encoding on the writer thread too, that thread had more work than
-/// the simulation and the run waited for it). A real-time run keeps its
+/// ([`Logger::compress_on_thread`]; the first compresses a chunk itself
+/// when the second falls behind), so that the work splits over two cores
+/// (a 20 s `paper-sim` run logs in 1.4x to 2.1x the unlogged run's time,
+/// as the shared host's load goes; with the encoding on the writer thread
+/// too, that thread had more work than the simulation and the run waited
+/// for it). A real-time run keeps its
 /// loop's thread to copying records ([`BackgroundLogger`]).
 // one per run, on the stack: its size does not matter
 #[allow(clippy::large_enum_variant)]

@@ -142,7 +142,9 @@ struct MetadataIndex {
 /// Messages are appended to the open chunk here; a closed chunk is
 /// compressed and written by the [`Output`], in the call that closes it or
 /// on the output's own thread ([`McapWriter::write_on_thread`], for a
-/// caller that logs faster than real time; see [`thread`]). Behind a
+/// caller that logs faster than real time; see [`thread`]), which then
+/// writes as they are the chunks compressed here while it was behind
+/// ([`McapWriter::close_chunk`]). Behind a
 /// [`BackgroundLogger`](crate::BackgroundLogger) the output stays in line:
 /// a third thread beside its writer and the loop made a logged 20 s
 /// `paper-sim` run slower on the 2-core machine (16.5 ms against 13): two
@@ -162,6 +164,8 @@ pub(crate) struct McapWriter<W: Write + Seek> {
     codec_config: (Compression, i32),
     /// See [`PACK_WHEN_PENDING`] (tests set 0: every chunk here).
     pack_when_pending: usize,
+    #[cfg(test)]
+    packed_here: usize,
     schemas: Vec<Schema>,
     channels: Vec<Channel>,
     message_count: u64,
@@ -202,6 +206,8 @@ impl<W: Write + Seek> McapWriter<W> {
             packer: None,
             codec_config: (compression, level),
             pack_when_pending: PACK_WHEN_PENDING,
+            #[cfg(test)]
+            packed_here: 0,
             schemas: Vec::new(),
             channels: Vec::new(),
             message_count: 0,
@@ -344,17 +350,25 @@ impl<W: Write + Seek> McapWriter<W> {
     /// here, by a codec of the same kind and level, and handed over ready to
     /// write (the file's bytes do not depend on which thread compressed a
     /// chunk: each is compressed alone). A codec that cannot be made here,
-    /// or fails, leaves the chunk to the output's thread, which reports a
-    /// failure of its own.
+    /// or fails, leaves the chunk to the output's thread (which reports its
+    /// own failure, if it has one). Uncompressed chunks are never packed
+    /// here: that would only copy them on the busier thread.
     pub(crate) fn close_chunk(&mut self) -> io::Result<()> {
         self.close_chunk_packing(self.pack_when_pending)
     }
 
     /// Chunks compressed here from now on: those closed with at least
-    /// `pending` waiting (0: every one).
+    /// `pending` waiting (0: every one; `usize::MAX`: none, but the last,
+    /// which [`McapWriter::finish`] packs once one waits).
     #[cfg(test)]
     pub(crate) fn pack_when_pending(&mut self, pending: usize) {
         self.pack_when_pending = pending;
+    }
+
+    /// Chunks compressed here so far.
+    #[cfg(test)]
+    pub(crate) fn packed_here(&self) -> usize {
+        self.packed_here
     }
 
     fn close_chunk_packing(&mut self, pack_when_pending: usize) -> io::Result<()> {
@@ -375,14 +389,18 @@ impl<W: Write + Seek> McapWriter<W> {
         next.messages
             .resize_with(self.chunk.messages.len(), Vec::new);
         let mut closed = std::mem::replace(&mut self.chunk, next);
-        if thread.pending() >= pack_when_pending {
-            let (compression, level) = self.codec_config;
+        let (compression, level) = self.codec_config;
+        if compression != Compression::None && thread.pending() >= pack_when_pending {
             let packer = self
                 .packer
                 .get_or_insert_with(|| Codec::new(compression, level));
+            // on failure `closed` stays unpacked, for the output's thread
             if let Ok(codec) = packer {
-                if closed.pack(codec).is_err() {
-                    closed.packed = None;
+                if closed.pack(codec).is_ok() {
+                    #[cfg(test)]
+                    {
+                        self.packed_here += 1;
+                    }
                 }
             }
         }
@@ -563,8 +581,10 @@ impl<W: Write + Seek> McapWriter<W> {
 
 impl<W: Write + Seek + Send + 'static> McapWriter<W> {
     /// From now on compresses and writes each closed chunk (and the
-    /// metadata records, and flushes) on a thread of its own, in order: the
-    /// file's bytes do not change (see [`thread`]).
+    /// metadata records, and flushes) on a thread of its own, in order, but
+    /// for those this thread compresses while that one is behind
+    /// ([`McapWriter::close_chunk`]): the file's bytes do not change (see
+    /// [`thread`]).
     pub(crate) fn write_on_thread(&mut self) -> io::Result<()> {
         if self.thread.is_some() {
             return Ok(());

@@ -5,16 +5,18 @@ use std::io;
 
 use super::Codec;
 
-/// One closed chunk's records (uncompressed) and its message index.
+/// A chunk's records (uncompressed) and its message index: the open chunk,
+/// or a closed one on its way to the output, compressed already or not.
 pub(super) struct ChunkData {
     pub(super) records: Vec<u8>,
     /// The messages' log-time bounds.
     pub(super) times: Bounds,
     /// Per channel id (the index): (log time, offset in `records`).
     pub(super) messages: Vec<Vec<(u64, u64)>>,
-    /// `records` compressed where the chunk was closed (the output's thread
-    /// was busy, see [`McapWriter::close_chunk`](super::McapWriter::close_chunk)): their CRC; `None`: the
-    /// output compresses them.
+    /// The CRC of `records` when they were compressed where the chunk was
+    /// closed, into `compressed` (the output's thread was behind, see
+    /// [`McapWriter::close_chunk`](super::McapWriter::close_chunk));
+    /// `None`: the output compresses them.
     pub(super) packed: Option<u32>,
     /// The compressed bytes when `packed` (kept for the next chunk).
     pub(super) compressed: Vec<u8>,
@@ -49,12 +51,13 @@ impl ChunkData {
     }
 }
 
-/// Chunks handed to the output's thread and not yet written at which the
-/// caller compresses the chunk it closes itself, rather than queue it
-/// uncompressed: it helps only once the output's thread has fallen three
-/// chunks behind (zstd on the output's thread took about as long per chunk
-/// as the simulation took to fill one, on the 2-core machine), and at the
-/// end, when it has nothing else to do, once one is pending. Against never
+/// How many chunks handed to the output's thread and not yet written make
+/// the caller compress the chunk it closes itself, rather than queue it
+/// uncompressed. At three, the caller helps only once the output's thread
+/// has fallen three chunks behind (zstd on the output's thread took about
+/// as long per chunk as the simulation took to fill one, on the 2-core
+/// machine), and at the end, when it has nothing else to do, once one is
+/// pending. Against never
 /// (`bsmc run --mcap` of a 20 s `paper-sim` run, 5 sets of 11 alternating
 /// runs on one day): 1.66x, 1.56x, 1.25x, 1.77x and 1.58x the unlogged
 /// run's time against 1.73x, 1.40x, 1.52x, 2.04x and 1.71x; from one chunk

@@ -15,7 +15,7 @@ pub(super) struct Output<W: Write> {
     /// Bytes written to `out` (the next record's offset).
     pub(super) pos: u64,
     pub(super) codec: Codec,
-    /// Reused by each chunk's compression and its records.
+    /// Reused by each chunk compressed here, and by the records.
     pub(super) compressed: Vec<u8>,
     pub(super) record: Vec<u8>,
     pub(super) chunk_indexes: Vec<ChunkIndex>,
@@ -30,7 +30,8 @@ impl<W: Write> Output<W> {
     }
 
     /// Writes a chunk record (compressed in one call) and its message
-    /// indexes, in channel order.
+    /// indexes, in channel order; a chunk compressed where it was closed
+    /// (`chunk.packed`) is written as it is.
     pub(super) fn chunk(&mut self, chunk: &ChunkData) -> io::Result<()> {
         if let Some(crc) = chunk.packed {
             return self.write_chunk(chunk, crc, &chunk.compressed);

@@ -15,25 +15,46 @@ fn write_with(
     threaded: bool,
     closes: bool,
 ) -> Vec<u8> {
-    write_packing(compression, chunk_every, threaded, closes, None)
+    write_packing(compression, chunk_every, threaded, closes, Packing::Default).0
 }
 
-/// `pack_when_pending`: see [`McapWriter::pack_when_pending`] (`None`: the default).
+/// Which chunks the caller compresses itself (see [`McapWriter::pack_when_pending`]).
+#[derive(Clone, Copy, Debug)]
+enum Packing {
+    /// [`PACK_WHEN_PENDING`].
+    Default,
+    /// Every one.
+    Every,
+    /// Every one closed while one waits (as timing has it).
+    Pending,
+    /// Every other one (each buffer then comes back packed or not in turn).
+    Alternate,
+}
+
+/// The file, and how many chunks the caller compressed.
 fn write_packing(
     compression: Compression,
     chunk_every: usize,
     threaded: bool,
     closes: bool,
-    pack_when_pending: Option<usize>,
-) -> Vec<u8> {
+    packing: Packing,
+) -> (Vec<u8>, usize) {
     let mut w =
         McapWriter::new(Cursor::new(Vec::new()), "p", "lib", compression, 1).expect("writer");
     if threaded {
         w.write_on_thread().expect("thread");
     }
-    if let Some(n) = pack_when_pending {
-        w.pack_when_pending(n);
-    }
+    let mut every_other = false;
+    let mut next_packing = |w: &mut McapWriter<Cursor<Vec<u8>>>| match packing {
+        Packing::Default => {}
+        Packing::Every => w.pack_when_pending(0),
+        Packing::Pending => w.pack_when_pending(1),
+        Packing::Alternate => {
+            every_other = !every_other;
+            w.pack_when_pending(if every_other { 0 } else { usize::MAX });
+        }
+    };
+    next_packing(&mut w);
     let s = w.add_schema("a.A", "protobuf", b"schema");
     let a = w.add_channel(s, "/a", "protobuf");
     let s2 = w.add_schema("b.B", "jsonschema", b"{}");
@@ -41,6 +62,7 @@ fn write_packing(
     let mut md = BTreeMap::new();
     md.insert("k".to_string(), "v".to_string());
     w.metadata("first", &md).expect("metadata");
+    next_packing(&mut w);
     for k in 0..1000u64 {
         w.message(a, k as u32, k * 10, k * 10 + 1, &k.to_le_bytes());
         if k % 3 == 0 {
@@ -48,13 +70,16 @@ fn write_packing(
         }
         if k % chunk_every as u64 == chunk_every as u64 - 1 {
             w.flush().expect("flush");
+            next_packing(&mut w);
         } else if closes && k % 50 == 49 {
             w.close_chunk().expect("close");
+            next_packing(&mut w);
         }
     }
     w.metadata("last", &BTreeMap::new()).expect("metadata");
     w.finish().expect("finish");
-    w.into_inner().expect("writer").into_inner()
+    let packed = w.packed_here();
+    (w.into_inner().expect("writer").into_inner(), packed)
 }
 
 #[test]
@@ -73,13 +98,28 @@ fn chunks_compressed_by_the_caller_are_the_bytes_the_output_thread_writes() {
     for compression in [Compression::None, Compression::Lz4, Compression::Zstd] {
         for every in [7, 100, 5000] {
             let here = write_with(compression, every, false, true);
-            // every chunk compressed by the caller, then whichever is pending
-            for pack in [0, 1] {
-                let packed = write_packing(compression, every, true, true, Some(pack));
-                assert!(
-                    here == packed,
-                    "{compression}, flush every {every}, pack at {pack}"
-                );
+            let chunks = mcap::Summary::read(&here)
+                .expect("summary")
+                .expect("a summary")
+                .chunk_indexes
+                .len();
+            assert!(chunks > 2, "{chunks} chunks");
+            for packing in [Packing::Every, Packing::Alternate, Packing::Pending] {
+                let (bytes, packed) = write_packing(compression, every, true, true, packing);
+                let what = format!("{compression}, flush every {every}, {packing:?}");
+                assert!(here == bytes, "{what}");
+                // uncompressed chunks are never packed: that would only copy them
+                match (compression, packing) {
+                    (Compression::None, _) => assert_eq!(packed, 0, "{what}"),
+                    (_, Packing::Every) => assert_eq!(packed, chunks, "{what}"),
+                    (_, Packing::Alternate) => {
+                        assert!(
+                            packed > 0 && packed < chunks,
+                            "{what}: {packed} of {chunks}"
+                        )
+                    }
+                    _ => {}
+                }
             }
         }
     }

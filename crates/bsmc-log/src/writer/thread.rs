@@ -1,6 +1,6 @@
 //! The file's side of a [`McapWriter`](super::McapWriter) on a thread of
-//! its own: closed chunks compressed and written, metadata records and
-//! flushes, in the order the writer hands them over.
+//! its own: closed chunks compressed (unless the writer did) and written,
+//! metadata records and flushes, in the order the writer hands them over.
 //!
 //! For a loop that logs faster than real time (a simulation), where the
 //! caller has no deadline: the caller encodes the messages into the open
