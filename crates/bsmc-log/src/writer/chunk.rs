@@ -62,7 +62,8 @@ impl ChunkData {
 /// runs on one day): 1.66x, 1.56x, 1.25x, 1.77x and 1.58x the unlogged
 /// run's time against 1.73x, 1.40x, 1.52x, 2.04x and 1.71x; from one chunk
 /// behind (the caller compressing about every other chunk) it was slower
-/// in four sets of five: the caller's thread is the busier of the two.
+/// than at three in all five sets, and than never in three: the caller's
+/// thread is the busier of the two.
 pub(super) const PACK_WHEN_PENDING: usize = 3;
 
 /// The log-time bounds of a set of messages (empty: `lo > hi`); widened
