@@ -251,7 +251,7 @@ def report(d):
             faster = "the `BackgroundLogger`" if bg["median_ns"] < th["median_ns"] else "the output thread (`Logger::compress_on_thread`)"
             w(f"In this bench (one process, warm, the runs back to back) {faster} is the faster of the two into a file ({fmt_time(min(bg['median_ns'], th['median_ns']))} against {fmt_time(max(bg['median_ns'], th['median_ns']))}; which one moves with the shared host's load from run to run of this bench); through the CLI (a fresh process each run, the file replaced each time, as `scripts/cli_logging_cost.py` runs it) the output thread was the faster in alternating runs of one build with either path, by about a tenth of the unlogged run (the measurements are in the message of the commit that made the switch). Both paths are measured here; the figure that counts for the CLI is `scripts/cli_logging_cost.py`'s. With the output on its thread, the loop's thread compresses a chunk itself once three wait to be written, and the last one at the finish once one waits (`PACK_WHEN_PENDING` in `crates/bsmc-log/src/writer/chunk.rs`).")
         w("")
-        w("Each in the default protobuf encoding; `/json` in the JSON one (`--log-encoding json`). Chunks of 256 KiB (the default, four times the 64 KiB of the JSON logs before: the MCAP writer pays per chunk). The logger encodes 50,000 messages; most of its time is the MCAP writer's and zstd's (compare `simulate+log/none`).")
+        w("Each in the default protobuf encoding; `/json` in the JSON one (`--log-encoding json`). Chunks of 64 KiB (the default: this writer pays little per chunk, and with the output on its thread smaller chunks are less memory in flight, see `DEFAULT_CHUNK_SIZE_BYTES`). The logger encodes 50,000 messages; most of its time is the MCAP writer's and zstd's (compare `simulate+log/none`).")
         w("")
         enq = crit.get("log_step/enqueue")
         inline = crit.get("log_step/inline-protobuf")
@@ -273,7 +273,7 @@ def report(d):
         fl = load(os.path.join(d, "log-size-bound.json"))
         if fl and "values_zstd" in fl:
             z = {(e["layout"], e["level"]): e for e in fl["values_zstd"]}
-            w(f"**The issue's bound, at most half of 3.7 MB ({fl['issue_bound_bytes'] / 1e6:.2f} MB), is out of reach for a lossless log** (one whose messages equal the `--csv` columns, acceptance 1). `scripts/log_size_bound.py` measures it from the same run. The doubles alone take these sizes in zstd, the codec MCAP chunks use (lz4, the other one, is weaker). That is {fl['doubles']:,} values ({fl['columns']} a step), with no index, message header, field tag or time stamp, each layout as one stream (at least as compressible as the writer's 256 KiB chunks):")
+            w(f"**The issue's bound, at most half of 3.7 MB ({fl['issue_bound_bytes'] / 1e6:.2f} MB), is out of reach for a lossless log** (one whose messages equal the `--csv` columns, acceptance 1). `scripts/log_size_bound.py` measures it from the same run. The doubles alone take these sizes in zstd, the codec MCAP chunks use (lz4, the other one, is weaker). That is {fl['doubles']:,} values ({fl['columns']} a step), with no index, message header, field tag or time stamp, each layout as one stream (at least as compressible as the writer's 64 KiB chunks):")
             w("")
             w("| the doubles alone, as | zstd level -1 (the writer's) | zstd level 19 |")
             w("| --- | ---: | ---: |")

@@ -32,7 +32,7 @@ the layouts and codecs tried:
 
 For comparison it also estimates what the same five channels would take with
 every double written as a 32-bit float (lossy, so not equal to the CSV):
-the messages re-encoded with `float` fields, in the writer's 256 KiB chunks
+the messages re-encoded with `float` fields, in the writer's 64 KiB chunks
 at its zstd level, plus the same indexes.
 
 Run by `scripts/bench.sh` (the `logsize` part), which writes BENCHMARKS.md:
@@ -56,7 +56,7 @@ CHUNK_OPCODE = 0x06
 MESSAGE_INDEX_OPCODE = 0x07
 # the issue's baseline: the 20 s zstd JSON log when it was filed
 ISSUE_BASELINE_BYTES = 3.7e6
-CHUNK_BYTES = 256 * 1024
+CHUNK_BYTES = 64 * 1024  # bsmc-log's default (DEFAULT_CHUNK_SIZE_BYTES)
 WRITER_ZSTD_LEVEL = -1  # bsmc-log's default (LogOptions::compression_level)
 
 
@@ -165,7 +165,7 @@ def best_lossless(cols):
 def zstd_layouts(cols):
     """The doubles alone as rows and as columns, through zstd at the
     writer's level and at 19: {(layout, level): (bytes, seconds)}. Each as
-    one stream, which compresses at least as well as the writer's 256 KiB
+    one stream, which compresses at least as well as the writer's 64 KiB
     chunks."""
     cs = list(cols.values())
     steps = len(cs[0])

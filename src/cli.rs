@@ -329,7 +329,7 @@ struct RunArgs {
     json: bool,
     /// Write the run as an MCAP log (channels `/bsmc/reference`,
     /// `/bsmc/measurement`, `/bsmc/control`, `/bsmc/estimates`, `/bsmc/plant`,
-    /// protobuf by default; crash-safe: chunks <= 256 KiB and, with
+    /// protobuf by default; crash-safe: chunks <= 64 KiB and, with
     /// --realtime, a flush at least every 0.5 s).
     #[arg(long, value_name = "FILE", group = "sink")]
     mcap: Option<PathBuf>,

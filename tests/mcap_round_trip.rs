@@ -481,14 +481,14 @@ fn every_compression_round_trips_and_the_default_log_is_smaller_than_the_json_on
             false,
         );
         assert_eq!(rec.t.len(), 10_000);
-        // every chunk names the codec and stays within 256 KiB uncompressed
+        // every chunk names the codec and stays within the default size uncompressed
         let mut chunks = 0;
         for r in mcap::read::LinearReader::new(&bytes).unwrap() {
             if let mcap::records::Record::Chunk { header, .. } = r.unwrap() {
                 let name = if c == Compression::None { "" } else { c.name() };
                 assert_eq!(header.compression, name);
                 assert!(
-                    header.uncompressed_size <= 256 * 1024,
+                    header.uncompressed_size <= bsmc_log::DEFAULT_CHUNK_SIZE_BYTES,
                     "{}",
                     header.uncompressed_size
                 );

@@ -11,11 +11,18 @@ use serde_json::Value;
 
 use crate::{controller_config_json, LogError};
 
-/// Default chunk size: 256 KiB of uncompressed records (about 560 steps
-/// of the five protobuf records). Larger chunks cost the writer less (it
-/// pays per chunk); a crash loses at most what was logged since the last flush, which
-/// [`DEFAULT_FLUSH_INTERVAL`] bounds whatever the chunk size.
-pub const DEFAULT_CHUNK_SIZE_BYTES: u64 = 256 * 1024;
+/// Default chunk size: 64 KiB of uncompressed records (about 140 steps
+/// of the five protobuf records). The writer pays little per chunk (a
+/// 20 s `paper-sim` log in 73 chunks took 0.7 % more instructions to write
+/// than in 18 of 256 KiB, and its file is 0.75 % larger), while a smaller
+/// chunk is less memory in flight: with the output on its thread
+/// ([`Logger::compress_on_thread`](crate::Logger::compress_on_thread)) each
+/// chunk on its way has a buffer of its own, whose pages the caller's
+/// thread faults in as it fills them (a third fewer page faults in that
+/// run), and a chunk compressed in line holds up its logger for a quarter
+/// of the time. A crash loses at most what was logged since the last
+/// flush, which [`DEFAULT_FLUSH_INTERVAL`] bounds whatever the chunk size.
+pub const DEFAULT_CHUNK_SIZE_BYTES: u64 = 64 * 1024;
 /// Default flush interval: 0.5 s of wall-clock time.
 pub const DEFAULT_FLUSH_INTERVAL: Duration = Duration::from_millis(500);
 /// zstd's first fast level: on chunks of these records it compresses to
@@ -239,7 +246,7 @@ impl Default for LogOptions {
 }
 
 impl LogOptions {
-    /// The defaults: protobuf, zstd, 256 KiB chunks, a flush at least every 0.5 s.
+    /// The defaults: protobuf, zstd, 64 KiB chunks, a flush at least every 0.5 s.
     pub fn new() -> Self {
         Self::default()
     }
@@ -285,7 +292,7 @@ impl LogOptions {
     }
 
     /// Upper bound on a chunk's uncompressed size, 1 KiB to 16 MiB
-    /// (default 256 KiB). A chunk is closed before the record that would
+    /// (default 64 KiB). A chunk is closed before the record that would
     /// overflow it, so every chunk stays within the bound unless a single
     /// record is larger (ours are < 1 KiB). Finished chunks survive a crash
     /// (with [`Logger::compress_on_thread`](crate::Logger::compress_on_thread),

@@ -278,3 +278,44 @@ fn a_flush_leaves_every_message_so_far_readable_without_a_summary() {
     .count();
     assert_eq!(n, 1);
 }
+
+#[test]
+fn reserved_chunks_fill_and_close_without_growing() {
+    // a record of 131 bytes (31 of header), chunks of at most 4 KiB: the
+    // record that overflows one is encoded into it before it moves on
+    let limit = 4096u64;
+    for threaded in [false, true] {
+        let mut w = McapWriter::new(Cursor::new(Vec::new()), "p", "lib", Compression::Zstd, 1)
+            .expect("writer");
+        w.reserve_chunks(limit as usize + 256);
+        if threaded {
+            w.write_on_thread().expect("thread");
+        }
+        let s = w.add_schema("a.A", "protobuf", b"x");
+        let a = w.add_channel(s, "/a", "protobuf");
+        let capacity = w.chunk.records.capacity();
+        assert!(capacity >= limit as usize + 256);
+        let mut closed = 0;
+        for k in 0..2000u64 {
+            let start = w.chunk.records.as_ptr();
+            let full = w
+                .message_in_place::<io::Error>(a, k as u32, k, k, limit, |buf| {
+                    buf.extend_from_slice(&[7u8; 100]);
+                    Ok(())
+                })
+                .expect("message");
+            closed += usize::from(full);
+            // no chunk grew: every buffer has the reserved room, and a
+            // chunk keeps its buffer until it closes
+            assert_eq!(w.chunk.records.capacity(), capacity, "threaded: {threaded}");
+            if !full {
+                assert_eq!(w.chunk.records.as_ptr(), start, "threaded: {threaded}");
+            }
+        }
+        assert!(closed > 50, "{closed} chunks closed");
+        w.finish().expect("finish");
+        let bytes = w.into_inner().expect("writer").into_inner();
+        let n = mcap::MessageStream::new(&bytes).expect("stream").count();
+        assert_eq!(n, 2000);
+    }
+}

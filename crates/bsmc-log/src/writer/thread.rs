@@ -27,7 +27,8 @@ use std::time::Duration;
 
 use super::{ChunkData, Output};
 
-/// Closed chunks queued before the caller waits (about 1 MiB of records).
+/// Closed chunks queued before the caller waits (256 KiB of records at
+/// the default chunk size).
 const DEPTH: usize = 4;
 
 /// The thread's first nap after it found work, and the caller's while it
