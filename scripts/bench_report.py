@@ -275,14 +275,14 @@ def report(d):
             z = {(e["layout"], e["level"]): e for e in fl["values_zstd"]}
             w(f"**The issue's bound, at most half of 3.7 MB ({fl['issue_bound_bytes'] / 1e6:.2f} MB), is out of reach for a lossless log** (one whose messages equal the `--csv` columns, acceptance 1). `scripts/log_size_bound.py` measures it from the same run. The doubles alone take these sizes in zstd, the codec MCAP chunks use (lz4, the other one, is weaker). That is {fl['doubles']:,} values ({fl['columns']} a step), with no index, message header, field tag or time stamp, each layout as one stream (at least as compressible as the writer's 64 KiB chunks):")
             w("")
-            w("| the doubles alone, as | zstd level -1 (the writer's) | zstd level 19 |")
+            w("| the doubles alone, as | zstd level -3 (the writer's) | zstd level 19 |")
             w("| --- | ---: | ---: |")
             for layout, what in (("rows", "rows (a step's values together, as messages hold them)"), ("columns", "columns (a field's values together)")):
                 lo, hi = z.get((layout, 1)), z.get((layout, 19))
                 if lo and hi:
                     w(f"| {what} | {lo['bytes'] / 1e6:.2f} MB ({lo['secs'] * 1e3:.0f} ms) | {hi['bytes'] / 1e6:.2f} MB ({hi['secs'] * 1e3:.0f} ms) |")
             w("")
-            w("Only columns at level 19 come in under the bound. But a message is a row: one a step, so that Foxglove plots it against time. And level 19 compresses many times slower than the writer's level -1 (the times above, single-threaded, in Python's zstd).")
+            w("Only columns at level 19 come in under the bound. But a message is a row: one a step, so that Foxglove plots it against time. And level 19 compresses many times slower than the writer's level -3 (the times above, single-threaded, in Python's zstd).")
             w("")
             w(f"Outside MCAP's codecs, the best column layout tried takes {fl['values_best_bytes'] / 1e6:.2f} MB ({fl['values_best_layout']}). The layouts tried were XOR with the previous value or with a linear prediction, with and without byte planes. (Exact copies and constant fields cost next to nothing in these codecs; recomputing the fields derived from others, such as `w1 = y - y_d`, would save those columns, w1 being one of the 34.) Any log Foxglove can seek in also needs its message indexes on top: {fl['message_index_bytes'] / 1e6:.2f} MB ({fl['messages']:,} messages, 16 bytes each, uncompressed). Foxglove's indexed reader (`@mcap/core`'s `ChunkCursor`) refuses a chunk that holds messages but no message indexes; a file without chunk indexes opens too, but is read whole, as a stream. Even that codec, with the indexes, comes to {fl['floor_bytes'] / 1e6:.2f} MB ({fl['floor_over_bound']:.2f}x the bound). The default log's chunks take {fl['chunk_bytes'] / 1e6:.2f} MB.")
             w("")

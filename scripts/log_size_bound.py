@@ -10,7 +10,7 @@ the layouts and codecs tried:
 1. **The values.** Every double the messages carry (one column per topic
    and field, in step order), nothing else: no index, message header, field
    tag or time stamp. Compressed with the codec MCAP chunks use (zstd; lz4
-   is the other, and weaker) at the writer's level (-1, zstd's first fast level) and at level 19, both
+   is the other, and weaker) at the writer's level (-3, zstd's third fast level) and at level 19, both
    as rows (a step's values together, as messages hold them) and as columns
    (a field's values together). Then the best of several column layouts that
    suit such signals (as they are, XOR with the previous value, XOR with a
@@ -57,7 +57,7 @@ MESSAGE_INDEX_OPCODE = 0x07
 # the issue's baseline: the 20 s zstd JSON log when it was filed
 ISSUE_BASELINE_BYTES = 3.7e6
 CHUNK_BYTES = 64 * 1024  # bsmc-log's default (DEFAULT_CHUNK_SIZE_BYTES)
-WRITER_ZSTD_LEVEL = -1  # bsmc-log's default (LogOptions::compression_level)
+WRITER_ZSTD_LEVEL = -3  # bsmc-log's default (LogOptions::compression_level)
 
 
 def top_level_records(data):

@@ -533,7 +533,7 @@ mod tests {
                 .compression(Compression::None)
         )
         .is_ok());
-        assert_eq!(LogOptions::new().get_compression_level(), -1);
+        assert_eq!(LogOptions::new().get_compression_level(), -3);
         assert_eq!(
             LogOptions::new()
                 .encoding(Encoding::Json)
