@@ -6,8 +6,8 @@
 #      and the no-soft-double check (scripts/m4-count.sh),
 #   4. the size of a 20 s log, and how small a lossless one gets at best (scripts/log_size_bound.py),
 #   5. `bsmc tune` of BSDFC on paper-sim, 300 evaluations, 5 runs (the CLI's wall time),
-#   6. through the CLI: a 20 s paper-sim run with and without --mcap (scripts/cli_logging_cost.py, 9
-#      pairs) and against a plain Python loop of the same physics (python/benches/plain_loop.py, 5
+#   6. through the CLI: a 20 s paper-sim run with and without --mcap (scripts/cli_logging_cost.py, 5
+#      sets of 9 pairs) and against a plain Python loop of the same physics (python/benches/plain_loop.py, 5
 #      pairs; the extension built into target/bench-venv with maturin).
 # Takes about 4 minutes on 2 cores once the release build is cached (a cold build adds 2-3).
 #
@@ -73,7 +73,7 @@ fi
 if [ "$only" = all ] || [ "$only" = cli ]; then
   cargo build --release --bin bsmc
   echo "== through the CLI: what --mcap adds (scripts/cli_logging_cost.py) =="
-  python3 scripts/cli_logging_cost.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --pairs 9 \
+  python3 scripts/cli_logging_cost.py --bsmc "${CARGO_TARGET_DIR:-target}/release/bsmc" --pairs 9 --sets 5 \
     --json "$out/cli-logging.json"
   echo "== through the CLI against a plain Python loop (python/benches/plain_loop.py) =="
   venv=$PWD/target/bench-venv

@@ -202,6 +202,15 @@ def report(d):
         two = f"; two unlogged runs at once took {lc['two_at_once_ratio']:.2f}x one run's time" if lc.get("two_at_once_ratio") else ""
         if lc.get("pair_ratio_min"):
             two = f"; the pairs' own ratios {lc['pair_ratio_min']:.2f}x to {lc['pair_ratio_max']:.2f}x" + two
+        sets = lc.get("sets") or []
+        of_sets = ""
+        if len(sets) > 1:
+            # the headline is the median set: say what the others measured
+            each = ", ".join(f"{x['ratio']:.2f}x" for x in sets)
+            at_once = ", ".join(f"{x['two_at_once_ratio']:.2f}x" for x in sets)
+            of_sets = (f" (the median of {len(sets)} sets, one after the other: {each}; "
+                       f"{lc['sets_within_bound']} of {len(sets)} within 1.5x; two runs at once in each: {at_once})")
+            two += of_sets
         w(f"| `bsmc run --mcap` of that run <= 1.5x the unlogged run's wall time (`scripts/cli_logging_cost.py`, median of {lc['pairs']} pairs) | {lc['mcap_ms']:.1f} ms against {lc['plain_ms']:.1f} ms: {lc['ratio']:.2f}x{two} | {verdict(lc['ratio'], 1.5)} |")
     if hb:
         ratio = hb["per_step"] / BEFORE_SENSOR["host_bsdfc_f64_instructions"]

@@ -529,7 +529,7 @@ fn every_compression_round_trips_and_the_default_log_is_smaller_than_the_json_on
     let zstd = sizes[2].1 as f64;
     assert!(none / zstd >= 1.5, "zstd {zstd} vs none {none}");
     // The default log (protobuf, zstd) against the JSON one (zstd), measured
-    // 3.31 MB against 3.58 MB (0.93x). Both carry the same full-precision
+    // 3.46 MB against 3.72 MB (0.93x). Both carry the same full-precision
     // doubles, which no lossless coding of these messages gets much below
     // ~2 MB (zstd -19 of the whole uncompressed file: 2.08 MB; each column
     // alone: 7.5 bytes a value, measured once), and the same 0.8 MB of MCAP message

@@ -328,7 +328,7 @@ pub(super) fn stop_if_interrupted() -> ControlFlow<()> {
 /// records on its own thread and compresses and writes them on a second
 /// ([`Logger::compress_on_thread`]; the first compresses a chunk itself
 /// when the second falls behind), so that the work splits over two cores
-/// (a 20 s `paper-sim` run logs in 1.4x to 2.1x the unlogged run's time,
+/// (a 20 s `paper-sim` run logs in 1.35x to 2.0x the unlogged run's time,
 /// as the shared host's load goes; with the encoding on the writer thread
 /// too, that thread had more work than the simulation and the run waited
 /// for it). A real-time run keeps its
