@@ -124,19 +124,6 @@ pub(crate) fn log_time_ns(t_secs: f64) -> Result<u64, LogError> {
     }
 }
 
-/// Room beyond a chunk's size limit in its buffer, for the record that
-/// overflows it (ours are well under 1 KiB, as JSON too; a larger one
-/// grows the buffer once).
-const CHUNK_HEADROOM: usize = 4096;
-
-/// A chunk's buffer for chunks of at most `limit` bytes (see
-/// [`McapWriter::reserve_chunks`]).
-fn chunk_capacity(limit: u64) -> usize {
-    usize::try_from(limit)
-        .unwrap_or(usize::MAX)
-        .saturating_add(CHUNK_HEADROOM)
-}
-
 impl<W: Write + Seek> Logger<W> {
     /// Starts a log in `writer` (any `Write + Seek`: a `BufWriter<File>`, a
     /// `Cursor<Vec<u8>>`, ...).
@@ -149,7 +136,7 @@ impl<W: Write + Seek> Logger<W> {
             options.compression,
             options.get_compression_level(),
         )?;
-        writer.reserve_chunks(chunk_capacity(options.chunk_size_bytes));
+        writer.reserve_chunks(options.chunk_buffer_bytes());
         let start_ns = options.start.resolve();
         Ok(Self {
             start_ns,

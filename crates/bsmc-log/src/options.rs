@@ -312,6 +312,17 @@ impl LogOptions {
         self
     }
 
+    /// A chunk's buffer: the size limit and room for the record that
+    /// overflows it, which is encoded into the chunk before it moves to
+    /// the next (ours are well under 1 KiB, as JSON too; a larger one grows
+    /// the buffer once). See `McapWriter::reserve_chunks`.
+    pub(crate) fn chunk_buffer_bytes(&self) -> usize {
+        const HEADROOM: usize = 4096;
+        usize::try_from(self.chunk_size_bytes)
+            .unwrap_or(usize::MAX)
+            .saturating_add(HEADROOM)
+    }
+
     /// Longest wall-clock time between flushes (default 0.5 s; zero flushes
     /// on every record). A flush closes the open chunk and flushes the
     /// writer, so a killed process loses at most what it logged since.
