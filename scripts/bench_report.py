@@ -199,19 +199,21 @@ def report(d):
         w(f"| (no target) the same against the loop hand-tuned for CPython (three floats, tuples, local names) | {pl['cli_ms']:.1f} ms against {pl['plain_scalar_ms']:.0f} ms: {pl['ratio_scalar']:.0f}x | - |")
     lc = load(os.path.join(d, "cli-logging.json"))
     if lc:
-        two = f"; two unlogged runs at once took {lc['two_at_once_ratio']:.2f}x one run's time" if lc.get("two_at_once_ratio") else ""
-        if lc.get("pair_ratio_min"):
-            two = f"; the pairs' own ratios {lc['pair_ratio_min']:.2f}x to {lc['pair_ratio_max']:.2f}x" + two
         sets = lc.get("sets") or []
-        of_sets = ""
+        # the headline is the median set (cli_logging_cost.py): say what the others measured
+        what = ""
         if len(sets) > 1:
-            # the headline is the median set: say what the others measured
             each = ", ".join(f"{x['ratio']:.2f}x" for x in sets)
-            at_once = ", ".join(f"{x['two_at_once_ratio']:.2f}x" for x in sets)
-            of_sets = (f" (the median of {len(sets)} sets, one after the other: {each}; "
-                       f"{lc['sets_within_bound']} of {len(sets)} within 1.5x; two runs at once in each: {at_once})")
-            two += of_sets
-        w(f"| `bsmc run --mcap` of that run <= 1.5x the unlogged run's wall time (`scripts/cli_logging_cost.py`, median of {lc['pairs']} pairs) | {lc['mcap_ms']:.1f} ms against {lc['plain_ms']:.1f} ms: {lc['ratio']:.2f}x{two} | {verdict(lc['ratio'], 1.5)} |")
+            within = sum(x["ratio"] <= 1.5 for x in sets)
+            what = f", the median of {len(sets)} sets made one after the other ({each}; {within} of {len(sets)} within 1.5x)"
+        that = " in that set" if len(sets) > 1 else ""
+        if lc.get("pair_ratio_min"):
+            what += f"; the pairs' own ratios{that} {lc['pair_ratio_min']:.2f}x to {lc['pair_ratio_max']:.2f}x"
+        if lc.get("two_at_once_ratio"):
+            what += f"; two unlogged runs at once took {lc['two_at_once_ratio']:.2f}x one run's time{that}"
+            if len(sets) > 1:
+                what += " (" + ", ".join(f"{x['two_at_once_ratio']:.2f}x" for x in sets) + " in the sets)"
+        w(f"| `bsmc run --mcap` of that run <= 1.5x the unlogged run's wall time (`scripts/cli_logging_cost.py`, median of {lc['pairs']} pairs) | {lc['mcap_ms']:.1f} ms against {lc['plain_ms']:.1f} ms: {lc['ratio']:.2f}x{what} | {verdict(lc['ratio'], 1.5)} |")
     if hb:
         ratio = hb["per_step"] / BEFORE_SENSOR["host_bsdfc_f64_instructions"]
         w(f"| host BSDFC step (f64) instructions <= 1.05x of before the sensor model ({BEFORE_SENSOR['host_bsdfc_f64_instructions']:,.1f}, tree {BEFORE_SENSOR['tree']}) | {hb['per_step']:,.1f} ({ratio:.3f}x) | {verdict(ratio, 1.05)} |")
@@ -282,16 +284,19 @@ def report(d):
         fl = load(os.path.join(d, "log-size-bound.json"))
         if fl and "values_zstd" in fl:
             z = {(e["layout"], e["level"]): e for e in fl["values_zstd"]}
-            w(f"**The issue's bound, at most half of 3.7 MB ({fl['issue_bound_bytes'] / 1e6:.2f} MB), is out of reach for a lossless log** (one whose messages equal the `--csv` columns, acceptance 1). `scripts/log_size_bound.py` measures it from the same run. The doubles alone take these sizes in zstd, the codec MCAP chunks use (lz4, the other one, is weaker). That is {fl['doubles']:,} values ({fl['columns']} a step), with no index, message header, field tag or time stamp, each layout as one stream (at least as compressible as the writer's 64 KiB chunks):")
+            # older JSON: the level its values_zstd were measured at
+            level = fl.get("writer_zstd_level", next((e["level"] for e in fl["values_zstd"] if e["level"] != 19), -1))
+            chunk_kib = fl.get("writer_chunk_bytes", 256 * 1024) // 1024
+            w(f"**The issue's bound, at most half of 3.7 MB ({fl['issue_bound_bytes'] / 1e6:.2f} MB), is out of reach for a lossless log** (one whose messages equal the `--csv` columns, acceptance 1). `scripts/log_size_bound.py` measures it from the same run. The doubles alone take these sizes in zstd, the codec MCAP chunks use (lz4, the other one, is weaker). That is {fl['doubles']:,} values ({fl['columns']} a step), with no index, message header, field tag or time stamp, each layout as one stream (at least as compressible as the writer's {chunk_kib} KiB chunks):")
             w("")
-            w("| the doubles alone, as | zstd level -3 (the writer's) | zstd level 19 |")
+            w(f"| the doubles alone, as | zstd level {level} (the writer's) | zstd level 19 |")
             w("| --- | ---: | ---: |")
             for layout, what in (("rows", "rows (a step's values together, as messages hold them)"), ("columns", "columns (a field's values together)")):
-                lo, hi = z.get((layout, 1)), z.get((layout, 19))
+                lo, hi = z.get((layout, level)), z.get((layout, 19))
                 if lo and hi:
                     w(f"| {what} | {lo['bytes'] / 1e6:.2f} MB ({lo['secs'] * 1e3:.0f} ms) | {hi['bytes'] / 1e6:.2f} MB ({hi['secs'] * 1e3:.0f} ms) |")
             w("")
-            w("Only columns at level 19 come in under the bound. But a message is a row: one a step, so that Foxglove plots it against time. And level 19 compresses many times slower than the writer's level -3 (the times above, single-threaded, in Python's zstd).")
+            w(f"Only columns at level 19 come in under the bound. But a message is a row: one a step, so that Foxglove plots it against time. And level 19 compresses many times slower than the writer's level {level} (the times above, single-threaded, in Python's zstd).")
             w("")
             w(f"Outside MCAP's codecs, the best column layout tried takes {fl['values_best_bytes'] / 1e6:.2f} MB ({fl['values_best_layout']}). The layouts tried were XOR with the previous value or with a linear prediction, with and without byte planes. (Exact copies and constant fields cost next to nothing in these codecs; recomputing the fields derived from others, such as `w1 = y - y_d`, would save those columns, w1 being one of the 34.) Any log Foxglove can seek in also needs its message indexes on top: {fl['message_index_bytes'] / 1e6:.2f} MB ({fl['messages']:,} messages, 16 bytes each, uncompressed). Foxglove's indexed reader (`@mcap/core`'s `ChunkCursor`) refuses a chunk that holds messages but no message indexes; a file without chunk indexes opens too, but is read whole, as a stream. Even that codec, with the indexes, comes to {fl['floor_bytes'] / 1e6:.2f} MB ({fl['floor_over_bound']:.2f}x the bound). The default log's chunks take {fl['chunk_bytes'] / 1e6:.2f} MB.")
             w("")

@@ -39,18 +39,24 @@ def wall(cmd: list) -> float:
 def two_at_once(cmd: list) -> float:
     t0 = time.perf_counter()
     ps = [subprocess.Popen(cmd, stdout=subprocess.DEVNULL) for _ in range(2)]
-    for p in ps:
-        if p.wait() != 0:
-            raise SystemExit("bsmc run failed")
-    return time.perf_counter() - t0
+    codes = [p.wait() for p in ps]
+    dt = time.perf_counter() - t0
+    if any(codes):
+        raise SystemExit("bsmc run failed")
+    return dt
 
 
 def one_set(plain_cmd: list, logged_cmd: list, pairs: int) -> dict:
-    """`pairs` alternating pairs, then as many of one run against two at once."""
+    """`pairs` alternating pairs (each other one logged first), then as
+    many of one run against two at once."""
     plain, logged = [], []
-    for _ in range(pairs):
-        plain.append(wall(plain_cmd))
-        logged.append(wall(logged_cmd))
+    for k in range(pairs):
+        if k % 2:
+            logged.append(wall(logged_cmd))
+            plain.append(wall(plain_cmd))
+        else:
+            plain.append(wall(plain_cmd))
+            logged.append(wall(logged_cmd))
     one, two = [], []
     for _ in range(pairs):
         one.append(wall(plain_cmd))
@@ -89,23 +95,20 @@ def main() -> None:
         print(f"set {i}: {s['plain_ms']:.1f} ms unlogged, {s['mcap_ms']:.1f} ms with --mcap: "
               f"{s['ratio']:.2f}x (pairs {s['pair_ratio_min']:.2f}x to {s['pair_ratio_max']:.2f}x); "
               f"two unlogged runs at once {s['two_at_once_ratio']:.2f}x one")
-    # the headline: the set with the median ratio (the lower middle one of an even count)
+    # the headline: the set with the median ratio (of an even count, the
+    # upper middle one: the less flattering)
     by_ratio = sorted(sets, key=lambda s: s["ratio"])
-    r = dict(by_ratio[(len(sets) - 1) // 2])
-    r.update({
-        "pairs": a.pairs,
-        "log_bytes": size,
-        "sets": sets,
-        "sets_within_bound": sum(s["ratio"] <= BOUND for s in sets),
-        "bound": BOUND,
-    })
+    r = dict(by_ratio[len(sets) // 2])
+    r.update({"pairs": a.pairs, "log_bytes": size, "sets": sets})
+    within = sum(s["ratio"] <= BOUND for s in sets)
+    of_sets = f"the median of {a.sets} sets of {a.pairs} pairs" if a.sets > 1 else f"{a.pairs} pairs"
     print(f"`bsmc run -s paper-sim -p bsdfc`: median {r['plain_ms']:.1f} ms; with --mcap: "
-          f"{r['mcap_ms']:.1f} ms ({r['ratio']:.2f}x, the median of {a.sets} sets of {a.pairs} pairs, "
+          f"{r['mcap_ms']:.1f} ms ({r['ratio']:.2f}x, {of_sets}, "
           f"alternately; log {size / 1e6:.2f} MB)")
     print(f"that set's pairs: {r['pair_ratio_min']:.2f}x to {r['pair_ratio_max']:.2f}x; "
           f"two unlogged runs at once: {r['two_at_once_ratio']:.2f}x one run's wall time "
           f"(1.0x when two cores are free for them; the logged run's second thread gets what they get)")
-    print(f"sets within {BOUND}x: {r['sets_within_bound']} of {a.sets}")
+    print(f"sets within {BOUND}x: {within} of {a.sets}")
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(r, fh, indent=1)

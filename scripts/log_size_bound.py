@@ -278,6 +278,8 @@ def main():
             for (layout, level), (n, secs) in z.items()
         ],
         "f32_estimate_bytes": f32,
+        "writer_zstd_level": WRITER_ZSTD_LEVEL,
+        "writer_chunk_bytes": CHUNK_BYTES,
     }
     with open(a.out, "w") as f:
         json.dump(result, f, indent=1)

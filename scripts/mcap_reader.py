@@ -95,9 +95,11 @@ FIELDS = {
 DT_NS = 2_000_000
 # A killed run loses at most the data since the writer's last flush: one
 # flush interval (bsmc-log DEFAULT_FLUSH_INTERVAL, 500 ms) plus the
-# writer thread's scheduling delay. The kill after exactly 3.000 s lands
-# just before a flush (measured: 498.0, 499.8 and, with the cores busy,
-# 500.9 ms), so the bound carries 100 ms for that delay.
+# writer thread's scheduling delay. With 256 KiB chunks the kill after
+# exactly 3.000 s landed just before a timed flush (measured: 498.0, 499.8
+# and, with the cores busy, 500.9 ms), so the bound carries 100 ms for that
+# delay; 64 KiB chunks (the default since) are flushed as they fill, about
+# every 0.28 s of this loop, and lost 27-270 ms.
 MAX_LOSS_NS = 600_000_000
 
 

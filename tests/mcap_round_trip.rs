@@ -495,7 +495,8 @@ fn every_compression_round_trips_and_the_default_log_is_smaller_than_the_json_on
                 chunks += 1;
             }
         }
-        assert!(chunks > 15, "{chunks} chunks");
+        // about 73 of the default 64 KiB (18 of 256 KiB)
+        assert!(chunks > 60, "{chunks} chunks");
         let msgs = decode(&bytes);
         assert_eq!(msgs.len(), 5 * 10_000);
         match &reference {

@@ -165,6 +165,12 @@ impl<W: Write + Seek> Logger<W> {
         &self.options
     }
 
+    /// The open chunk's buffer size (`None`: no writer).
+    #[cfg(test)]
+    pub(crate) fn chunk_capacity(&self) -> Option<usize> {
+        self.writer.as_ref().map(McapWriter::chunk_capacity)
+    }
+
     /// Messages written so far (all channels).
     pub fn messages_written(&self) -> u64 {
         self.messages

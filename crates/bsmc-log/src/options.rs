@@ -26,19 +26,22 @@ pub const DEFAULT_CHUNK_SIZE_BYTES: u64 = 64 * 1024;
 /// Default flush interval: 0.5 s of wall-clock time.
 pub const DEFAULT_FLUSH_INTERVAL: Duration = Duration::from_millis(500);
 /// zstd's third fast level: on chunks of these records it compresses in
-/// 62 % of level 1's time and 78 % of level -1's, to within 6 % of level
+/// 61 % of level 1's time and 78 % of level -1's, to within 6 % of level
 /// 1's size and 5 % of -1's (a 20 s `paper-sim` log's 4.7 MB of records in
 /// 64 KiB chunks, one thread: 6.6 ms against 10.8 ms and 8.5 ms; 2.63 MB
 /// against 2.48 MB and 2.50 MB; the file 3.46 MB against 3.34 MB at -1).
 /// The compression is most of what logging costs (three quarters of the
 /// instructions it adds to `bsmc run --mcap`, whose two threads share the
 /// 2-core machine's two vCPUs: a busy one slowed the other by about 40 %,
-/// so work moved to the second thread is not free). -2 is as large as -3
-/// and slower; -5 takes 83 % of -3's time for 5 % more bytes, and was no
-/// faster through `bsmc run --mcap` (three sets of 11 alternating runs).
+/// so work moved to the second thread is not free): through it, -3 took
+/// 1.39x to 1.40x the unlogged run where -1 took 1.46x to 1.49x (4 of 5
+/// sets of 25 alternating runs; 1.95x against 2.02x in the fifth). -2 is
+/// as large as -3 and slower; -5 takes 83 % of -3's time for 5 % more
+/// bytes, and was no faster through `bsmc run --mcap` (three sets of 11
+/// alternating runs).
 const DEFAULT_ZSTD_LEVEL: i32 = -3;
 /// zstd's level for JSON messages: on text the fast levels lose much more
-/// (the same log: 3.6 MB at level 1, 5.3 MB at -1).
+/// (the same log: 3.7 MB at level 1; 5.3 MB at -1, in 256 KiB chunks).
 const DEFAULT_ZSTD_LEVEL_JSON: i32 = 1;
 /// lz4's levels: 0 fast, up to 12 (high compression).
 const LZ4_LEVELS: std::ops::RangeInclusive<i32> = 0..=12;
@@ -280,9 +283,9 @@ impl LogOptions {
     /// default, 3; up to 22; see `zstd::compression_level_range`) or lz4's
     /// (0 fast, up to 12). Default: zstd -3 (1 for JSON messages), lz4 0.
     /// On chunks of the protobuf records zstd -3 compresses to within 6 % of
-    /// level 1's size in 62 % of its time (-1: within 1 %, in 78 %); on JSON
-    /// text the fast levels lose much more (-1: 5.3 MB against 3.6 MB for a
-    /// 20 s run). A level
+    /// level 1's size in 61 % of its time (-1: within 1 %, in 79 %); on JSON
+    /// text the fast levels lose much more (-1: 5.3 MB against 3.7 MB at 1
+    /// for a 20 s run). A level
     /// outside the codec's range is refused when the logger starts; without
     /// compression the level is ignored.
     pub fn compression_level(mut self, level: i32) -> Self {

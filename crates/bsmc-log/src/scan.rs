@@ -21,7 +21,7 @@ use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 /// never more than 256 MiB. A longer one is a damaged length; the bound is
 /// what keeps a flipped bit from reserving memory the machine does not have
 /// (the reader zero-fills a chunk's stated size before it decompresses;
-/// bsmc's own chunks are at most a few hundred KiB, compressed about 2:1).
+/// bsmc's own chunks are 64 KiB by default, compressed about 2:1).
 pub fn record_length_limit(file_len: usize) -> usize {
     (64usize << 20)
         .saturating_add(file_len.saturating_mul(16))

@@ -217,14 +217,19 @@ impl<W: Write + Seek> McapWriter<W> {
     }
 
     /// Room for `bytes` of records in the open chunk and in each new one
-    /// (the chunk's size limit and a record past it, which is encoded in
-    /// place before it moves to the next chunk): a chunk then never grows
-    /// while it fills. Without it the first chunk doubled its way up from
-    /// nothing, a copy (and fresh pages) at every power of two, to twice
-    /// the limit, and every buffer after it was made that large.
+    /// ([`LogOptions::chunk_buffer_bytes`](crate::LogOptions), called on a
+    /// new writer): a chunk then never grows while it fills. Without it
+    /// the first chunk doubled its way up from nothing, a copy (and fresh
+    /// pages) at every power of two, to twice the limit, and every buffer
+    /// after it was made that large.
     pub(crate) fn reserve_chunks(&mut self, bytes: usize) {
-        let more = bytes.saturating_sub(self.chunk.records.len());
-        self.chunk.records.reserve(more);
+        self.chunk.records.reserve_exact(bytes);
+    }
+
+    /// The open chunk's buffer size.
+    #[cfg(test)]
+    pub(crate) fn chunk_capacity(&self) -> usize {
+        self.chunk.records.capacity()
     }
 
     /// Whether the output is on its thread ([`McapWriter::write_on_thread`]).

@@ -63,7 +63,9 @@ impl ChunkData {
 /// run's time against 1.73x, 1.40x, 1.52x, 2.04x and 1.71x; from one chunk
 /// behind (the caller compressing about every other chunk) it was slower
 /// than at three in all five sets, and than never in three: the caller's
-/// thread is the busier of the two.
+/// thread is the busier of the two. (Measured with 256 KiB chunks at zstd
+/// -1; at 64 KiB and -3, packing the last chunk at the finish from one
+/// waiting or from three made no difference, 3 sets of 40 pairs.)
 pub(super) const PACK_WHEN_PENDING: usize = 3;
 
 /// The log-time bounds of a set of messages (empty: `lo > hi`); widened

@@ -319,3 +319,26 @@ fn reserved_chunks_fill_and_close_without_growing() {
         assert_eq!(n, 2000);
     }
 }
+
+#[test]
+fn a_logger_reserves_its_chunks_inline_and_with_the_output_on_its_thread() {
+    for threaded in [false, true] {
+        let options = crate::LogOptions::new().chunk_size_bytes(8 * 1024);
+        let room = options.chunk_buffer_bytes();
+        let mut log = crate::Logger::new(Cursor::new(Vec::new()), options).expect("logger");
+        if threaded {
+            log.compress_on_thread().expect("thread");
+        }
+        let capacity = log.chunk_capacity();
+        assert!(capacity >= Some(room), "{capacity:?} < {room}");
+        // 3,000 records of 40 bytes: about 15 chunks, none of them grown
+        for k in 0..3000u32 {
+            let y = f64::from(k);
+            log.log(y * 0.002, &crate::MeasurementRecord { y })
+                .expect("log");
+            assert_eq!(log.chunk_capacity(), capacity, "threaded: {threaded}");
+        }
+        assert!(log.flushes() > 10, "{} chunks closed", log.flushes());
+        log.finish().expect("finish");
+    }
+}

@@ -34,8 +34,9 @@ const DEPTH: usize = 4;
 /// The thread's first nap after it found work, and the caller's while it
 /// waits; each empty look doubles the thread's, up to [`NAP_MAX`].
 const NAP_MIN: Duration = Duration::from_micros(50);
-/// The longest nap of an idle thread (a real-time loop closes a chunk
-/// about once a second); a flush or the finish wakes it at once.
+/// The longest nap of an idle thread (a real-time loop of 2 ms steps
+/// closes a 64 KiB chunk about every 0.3 s); a flush or the finish wakes
+/// it at once.
 const NAP_MAX: Duration = Duration::from_millis(2);
 
 enum Job {
